@@ -1,0 +1,1 @@
+"""softleg control: leg model, Eigenmanifold, estimation, controller, recording and analysis."""

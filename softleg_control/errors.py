@@ -1,0 +1,31 @@
+"""Exceptions of softleg: each names the offending quantity and value."""
+
+from __future__ import annotations
+
+__all__ = [
+    'SoftlegError',
+    'ParameterError',
+    'StateError',
+    'SingularStateError',
+    'ConfigError',
+]
+
+
+class SoftlegError(Exception):
+    """Base class of every error softleg raises on purpose."""
+
+
+class ParameterError(SoftlegError, ValueError):
+    """A parameter is out of range, non-finite or inconsistent with another."""
+
+
+class StateError(SoftlegError, ValueError):
+    """A state is malformed or non-finite."""
+
+
+class SingularStateError(StateError):
+    """A state at or beyond the straight-leg singularity (or a fully folded knee)."""
+
+
+class ConfigError(SoftlegError):
+    """A configuration file cannot be found, read or understood."""

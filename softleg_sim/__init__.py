@@ -1,0 +1,1 @@
+"""softleg simulation: the joint-space plant of the soft leg and its ROS simulator node."""

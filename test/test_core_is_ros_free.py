@@ -1,0 +1,18 @@
+"""The maths modules import numpy/scipy only: importing them must not pull in rclpy."""
+
+import subprocess
+import sys
+
+import pytest
+
+CORE_MODULES = [
+    'softleg_control.model',
+    'softleg_control.config',
+]
+
+
+@pytest.mark.parametrize('module', CORE_MODULES)
+def test_core_module_does_not_import_rclpy(module):
+    code = f'import sys, {module}; print("rclpy" in sys.modules)'
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == 'False', f'{module} imports rclpy'

@@ -1,0 +1,161 @@
+"""The leg model against the facts of CONVENTIONS.md section 3 and independent formulas."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from softleg_control.errors import ParameterError, SingularStateError, StateError
+from softleg_control.model import LegModel, LegParameters
+
+
+@pytest.fixture(scope='module')
+def model():
+    return LegModel(LegParameters())
+
+
+def test_default_leg_reproduces_the_reference_facts(model):
+    # Independent computation quoted in CONVENTIONS.md section 3, to 5 significant digits:
+    # half a unit of the last quoted digit.
+    swing, _ = model.linear_frequencies()
+    assert model.equilibrium_radius() == pytest.approx(0.65272, abs=5e-6)
+    assert model.equilibrium_energy() == pytest.approx(19.763, abs=5e-4)
+    assert swing == pytest.approx(4.9082, abs=5e-5)
+    assert 2.0 * math.pi / swing == pytest.approx(1.2801, abs=5e-5)
+
+
+def test_equilibrium_is_a_rest_point(model):
+    r = model.equilibrium_radius()
+    theta_ddot, r_ddot = model.acceleration((0.0, r), (0.0, 0.0))
+    # r* is a Brent root to 1e-15 m; the radial stiffness is ~160 m/s^2 per m.
+    assert abs(theta_ddot) < 1e-12
+    assert abs(r_ddot) < 1e-11
+
+
+def test_linear_frequencies_match_finite_difference_of_the_dynamics(model):
+    # omega^2 = -d(acceleration)/d(coordinate) at the equilibrium (the two modes decouple).
+    r = model.equilibrium_radius()
+    h = 1e-6
+    d_theta = (model.acceleration((h, r), (0.0, 0.0))[0]
+               - model.acceleration((-h, r), (0.0, 0.0))[0]) / (2 * h)
+    d_r = (model.acceleration((0.0, r + h), (0.0, 0.0))[1]
+           - model.acceleration((0.0, r - h), (0.0, 0.0))[1]) / (2 * h)
+    swing, radial = model.linear_frequencies()
+    # Central differences: O(h^2) truncation + O(eps / h) rounding, ~1e-8 relative.
+    assert swing ** 2 == pytest.approx(-d_theta, rel=1e-7)
+    assert radial ** 2 == pytest.approx(-d_r, rel=1e-7)
+
+
+def test_polar_potential_equals_the_joint_space_spring_and_gravity_potential(model):
+    # CONVENTIONS.md section 2 with delta = 0:
+    # V(x) = m g b (cos x1 + cos x2) + k/2 (x1 - phi0/2)^2 + k/2 (x2 + phi0/2)^2.
+    p = model.params
+    rng = np.random.default_rng(1)
+    theta = rng.uniform(-0.6, 0.6, 50)
+    r = rng.uniform(0.3, 0.69, 50)
+    x1, x2 = model.polar_to_joint(theta, r)
+    phi0 = p.rest_knee_bend
+    joint_v = (p.mass * p.gravity * p.link_length * (np.cos(x1) + np.cos(x2))
+               + 0.5 * p.stiffness * ((x1 - phi0 / 2) ** 2 + (x2 + phi0 / 2) ** 2))
+    np.testing.assert_allclose(model.potential((theta, r)), joint_v, rtol=1e-12, atol=1e-12)
+
+
+def test_kinetic_energy_equals_body_speed_squared(model):
+    # T = m/2 |p_dot|^2 with p = b (sin x1 + sin x2, cos x1 + cos x2), differentiated by hand.
+    p = model.params
+    rng = np.random.default_rng(2)
+    x2 = rng.uniform(-0.8, 0.2, 40)
+    x1 = x2 + rng.uniform(0.2, 2.5, 40)
+    x1_dot, x2_dot = rng.normal(size=(2, 40))
+    px_dot = p.link_length * (np.cos(x1) * x1_dot + np.cos(x2) * x2_dot)
+    py_dot = -p.link_length * (np.sin(x1) * x1_dot + np.sin(x2) * x2_dot)
+    theta, r = model.joint_to_polar(x1, x2)
+    q_dot = model.joint_to_polar_velocity(x1, x2, x1_dot, x2_dot)
+    np.testing.assert_allclose(model.kinetic_energy((theta, r), q_dot),
+                               0.5 * p.mass * (px_dot ** 2 + py_dot ** 2), rtol=1e-12)
+
+
+def test_joint_polar_round_trip_and_jacobian(model):
+    x1, x2 = 0.9, 0.1
+    theta, r = model.joint_to_polar(x1, x2)
+    assert model.polar_to_joint(theta, r) == pytest.approx((x1, x2), abs=1e-14)
+    h = 1e-7
+    numeric = np.array([
+        [(a - b) / (2 * h) for a, b in zip(model.joint_to_polar(x1 + h, x2),
+                                           model.joint_to_polar(x1 - h, x2), strict=True)],
+        [(a - b) / (2 * h) for a, b in zip(model.joint_to_polar(x1, x2 + h),
+                                           model.joint_to_polar(x1, x2 - h), strict=True)],
+    ]).T
+    np.testing.assert_allclose(model.jacobian(x1, x2), numeric, atol=1e-8)
+    tau = model.polar_to_joint_torque(x1, x2, 0.3, -2.0)
+    np.testing.assert_allclose(tau, model.jacobian(x1, x2).T @ [0.3, -2.0], atol=1e-15)
+
+
+def test_scalar_and_array_evaluation_agree(model):
+    theta = np.array([-0.3, 0.0, 0.4])
+    r = np.array([0.5, 0.6, 0.68])
+    theta_dot = np.array([1.0, -2.0, 0.5])
+    r_dot = np.array([0.1, 0.0, -0.3])
+    energies = model.energy((theta, r), (theta_dot, r_dot))
+    accelerations = np.array(model.acceleration((theta, r), (theta_dot, r_dot), (0.2, 1.0)))
+    for i in range(3):
+        q, q_dot = (float(theta[i]), float(r[i])), (float(theta_dot[i]), float(r_dot[i]))
+        assert isinstance(model.energy(q, q_dot), float)
+        assert model.energy(q, q_dot) == pytest.approx(energies[i], rel=1e-14)
+        np.testing.assert_allclose(model.acceleration(q, q_dot, (0.2, 1.0)),
+                                   accelerations[:, i], rtol=1e-13)
+
+
+def test_free_undamped_motion_conserves_energy(model):
+    # DOP853 at rtol = atol = 1e-12 over 20 s (about 15 swings): the energy drift is bounded by
+    # the integration error, far below the 1e-9 relative budget.
+    state0 = [0.3, model.equilibrium_radius() - 0.02, 0.0, 0.1]
+    sol = solve_ivp(lambda t, s: model.state_derivative(s), (0.0, 20.0), state0,
+                    method='DOP853', rtol=1e-12, atol=1e-12, dense_output=True)
+    assert sol.success
+    t = np.linspace(0.0, 20.0, 2001)
+    theta, r, theta_dot, r_dot = sol.sol(t)
+    energy = model.energy((theta, r), (theta_dot, r_dot))
+    assert np.max(np.abs(energy - energy[0])) / energy[0] < 1e-9
+
+
+@pytest.mark.parametrize('field, value', [
+    ('mass', 0.0), ('mass', -3.0), ('link_length', 0.0), ('stiffness', -1.0),
+    ('gravity', 0.0), ('rest_knee_angle', 0.0), ('rest_knee_angle', math.pi),
+    ('mass', math.nan), ('stiffness', math.inf), ('mass', '3'), ('mass', True),
+])
+def test_bad_leg_parameter_raises_with_field_and_value(field, value):
+    with pytest.raises(ParameterError, match=rf'leg\.{field}') as info:
+        LegParameters(**{field: value})
+    assert repr(value if isinstance(value, (str, bool)) else float(value)) in str(info.value)
+
+
+def test_leg_that_cannot_stand_is_refused():
+    with pytest.raises(ParameterError, match='no upright equilibrium.*5.0 N m/rad'):
+        LegModel(LegParameters(stiffness=5.0)).linear_frequencies()
+
+
+@pytest.mark.parametrize('call', [
+    lambda m: m.joint_to_polar(0.2, 0.2),                 # straight leg, phi = 0
+    lambda m: m.joint_to_polar(0.0, 0.3),                 # bent backwards, phi < 0
+    lambda m: m.joint_to_polar(2.0, -1.2),                # folded, phi >= pi
+    lambda m: m.energy((0.0, 0.7), (0.0, 0.0)),           # r = 2 b
+    lambda m: m.acceleration((0.0, 0.71), (0.0, 0.0)),    # r > 2 b
+    lambda m: m.energy((0.0, [0.5, 0.7]), (0.0, 0.0)),    # one singular entry in an array
+    lambda m: m.knee_angle(0.0),                          # r = 0
+])
+def test_singular_states_raise(model, call):
+    with pytest.raises(SingularStateError, match=r'rad|m'):
+        call(model)
+
+
+@pytest.mark.parametrize('call', [
+    lambda m: m.energy((math.nan, 0.6), (0.0, 0.0)),
+    lambda m: m.energy((0.0, 0.6), (math.inf, 0.0)),
+    lambda m: m.acceleration((0.0, math.nan), (0.0, 0.0)),
+    lambda m: m.joint_to_polar(np.array([0.5, math.nan]), 0.1),
+])
+def test_non_finite_states_raise(model, call):
+    with pytest.raises(StateError, match='finite'):
+        call(model)
