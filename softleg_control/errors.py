@@ -8,6 +8,7 @@ __all__ = [
     'StateError',
     'SingularStateError',
     'ConfigError',
+    'RecordingError',
 ]
 
 
@@ -29,3 +30,7 @@ class SingularStateError(StateError):
 
 class ConfigError(SoftlegError):
     """A configuration file cannot be found, read or understood."""
+
+
+class RecordingError(SoftlegError):
+    """A bag cannot be written or read: existing output, unknown topic type, bad bag."""
