@@ -8,6 +8,8 @@ __all__ = [
     'StateError',
     'SingularStateError',
     'ConfigError',
+    'EmbeddingError',
+    'NormalModeError',
     'RecordingError',
 ]
 
@@ -34,3 +36,11 @@ class ConfigError(SoftlegError):
 
 class RecordingError(SoftlegError):
     """A bag cannot be written or read: existing output, unknown topic type, bad bag."""
+
+
+class EmbeddingError(SoftlegError):
+    """An Eigenmanifold embedding cannot be fitted, or a saved one cannot be read or trusted."""
+
+
+class NormalModeError(SoftlegError):
+    """No exact swing normal mode of the requested amplitude: the family ends before it."""
