@@ -11,6 +11,8 @@ __all__ = [
     'EmbeddingError',
     'NormalModeError',
     'RecordingError',
+    'FallError',
+    'CommandError',
 ]
 
 
@@ -32,6 +34,14 @@ class SingularStateError(StateError):
 
 class ConfigError(SoftlegError):
     """A configuration file cannot be found, read or understood."""
+
+
+class FallError(StateError):
+    """The simulated leg fell: its swing angle went beyond the fall limit."""
+
+
+class CommandError(SoftlegError, ValueError):
+    """A motor command is malformed, non-finite or beyond the displacement limit."""
 
 
 class RecordingError(SoftlegError):
