@@ -1,0 +1,197 @@
+"""The Eigenmanifold: Galerkin embedding, its files, and the exact swing normal modes."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+from scipy.integrate import solve_ivp
+
+from softleg_control.eigenmanifold import (
+    Embedding,
+    fit_embedding,
+    x_dot_powers,
+    x_powers,
+)
+from softleg_control.errors import EmbeddingError, ParameterError, StateError
+from softleg_control.model import LegModel, LegParameters
+
+
+@pytest.fixture(scope='module')
+def model():
+    return LegModel(LegParameters())
+
+
+@pytest.fixture(scope='module')
+def embeddings(model):
+    return {order: fit_embedding(model, order=order, amplitude=0.5) for order in (2, 4, 6)}
+
+
+# --------------------------------------------------------------------------- basis and call
+
+def test_basis_has_the_symmetric_monomials_up_to_the_order():
+    assert x_powers(4) == ((0, 0), (2, 0), (0, 2), (4, 0), (2, 2), (0, 4))
+    assert x_dot_powers(4) == ((1, 1), (3, 1), (1, 3))
+    # Even/even monomials of total degree <= n: (n/2 + 1)(n/2 + 2)/2; odd/odd: (n/2)(n/2 + 1)/2.
+    for order in (2, 6, 10):
+        h = order // 2
+        assert len(x_powers(order)) == (h + 1) * (h + 2) // 2
+        assert len(x_dot_powers(order)) == h * (h + 1) // 2
+
+
+def test_call_evaluates_the_polynomials_for_floats_and_arrays(embeddings):
+    emb = embeddings[4]
+    rng = np.random.default_rng(3)
+    theta = rng.uniform(-0.5, 0.5, 40)
+    theta_dot = rng.uniform(-2.5, 2.5, 40)
+    # Direct sums over the monomials (independent of the Horner tables).
+    r_sum = sum(c * theta ** p * theta_dot ** q
+                for c, (p, q) in zip(emb.x_coefficients, x_powers(4), strict=True))
+    rd_sum = sum(c * theta ** p * theta_dot ** q
+                 for c, (p, q) in zip(emb.x_dot_coefficients, x_dot_powers(4), strict=True))
+    r, r_dot = emb(theta, theta_dot)
+    np.testing.assert_allclose(r, r_sum, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(r_dot, rd_sum, rtol=1e-12, atol=1e-15)
+    r1, rd1 = emb(float(theta[0]), float(theta_dot[0]))
+    assert type(r1) is float and type(rd1) is float
+    assert r1 == pytest.approx(r[0], abs=1e-15) and rd1 == pytest.approx(r_dot[0], abs=1e-15)
+    r2, rd2 = emb(theta[:, None], theta_dot[None, :5])
+    assert r2.shape == rd2.shape == (40, 5)
+
+
+def test_embedding_is_even_even_and_odd_odd(embeddings):
+    rng = np.random.default_rng(4)
+    theta = rng.uniform(0.01, 0.5, 30)
+    theta_dot = rng.uniform(0.01, 2.5, 30)
+    for emb in embeddings.values():
+        r, r_dot = emb(theta, theta_dot)
+        for s_theta, s_rate in ((-1, 1), (1, -1), (-1, -1)):
+            r_m, r_dot_m = emb(s_theta * theta, s_rate * theta_dot)
+            np.testing.assert_array_equal(r_m, r)
+            np.testing.assert_array_equal(r_dot_m, s_theta * s_rate * r_dot)
+        assert np.all(r_dot != 0.0)
+
+
+def test_non_finite_input_is_refused(embeddings):
+    emb = embeddings[4]
+    with pytest.raises(StateError, match='finite'):
+        emb(math.nan, 0.0)
+    with pytest.raises(StateError, match='finite'):
+        emb(np.array([0.1, np.inf]), 0.0)
+
+
+# --------------------------------------------------------------------------- the fit
+
+def test_fit_starts_at_the_equilibrium_and_shortens_the_leg_with_rate(model, embeddings):
+    # At the equilibrium the manifold passes through r* (residual O(A^2) of the domain-wide fit:
+    # the constant term absorbs part of the quadratic ones; below 1 mm for A = 0.5 rad).
+    for emb in embeddings.values():
+        r, r_dot = emb(0.0, 0.0)
+        assert r == pytest.approx(model.equilibrium_radius(), abs=1e-3)
+        assert r_dot == 0.0
+    emb = fit_embedding(model, order=4, amplitude=0.01)
+    assert emb(0.0, 0.0)[0] == pytest.approx(model.equilibrium_radius(), abs=1e-8)
+    omega, _ = model.linear_frequencies()
+    assert emb.frequency == omega
+    assert emb.leg == model.params
+
+
+def test_residual_falls_with_order(embeddings):
+    residuals = [embeddings[order].residual for order in (2, 4, 6)]
+    assert residuals[0] > 2.0 * residuals[1] > 4.0 * residuals[2] > 0.0
+
+
+def _deviation_along_trajectory(model, emb, amplitude):
+    """Max |X - r|, |Xdot - r_dot| [m, m/s] over one linear period from a manifold state."""
+    r0, rd0 = emb(amplitude, 0.0)
+    period = 2.0 * math.pi / model.linear_frequencies()[0]
+    sol = solve_ivp(lambda t, y: model.state_derivative(y), (0.0, period),
+                    [amplitude, r0, 0.0, rd0], method='DOP853', rtol=1e-10, atol=1e-12,
+                    dense_output=True)
+    theta, r, theta_dot, r_dot = sol.sol(np.linspace(0.0, period, 400))
+    x, x_dot = emb(theta, theta_dot)
+    return np.max(np.abs(x - r)), np.max(np.abs(x_dot - r_dot))
+
+
+def test_manifold_is_nearly_invariant_under_the_model(model, embeddings):
+    # Started on the fitted surface, the free leg stays on it to within a millimetre for the
+    # 4th-order fit (independent of the fit: integration of LegModel.state_derivative); the
+    # 2nd-order fit drifts by more than twice as much.
+    for amplitude in (0.2, 0.4):
+        dev = {order: _deviation_along_trajectory(model, embeddings[order], amplitude)
+               for order in (2, 4)}
+        assert dev[4][0] < 1e-3
+        assert dev[2][0] > 2.0 * dev[4][0]
+
+
+@pytest.mark.parametrize('order', [3, 0, -2, 2.0, True, '4'])
+def test_bad_order_is_a_parameter_error(model, order):
+    with pytest.raises(ParameterError, match='order'):
+        fit_embedding(model, order=order)
+
+
+@pytest.mark.parametrize('amplitude', [0.0, -0.1, math.nan, math.inf, 'big'])
+def test_bad_amplitude_is_a_parameter_error(model, amplitude):
+    with pytest.raises(ParameterError, match='amplitude'):
+        fit_embedding(model, amplitude=amplitude)
+
+
+def test_domain_too_large_for_the_leg_is_an_embedding_error(model):
+    # At 1.5 rad the polynomial is driven through the straight leg.
+    with pytest.raises(EmbeddingError, match='amplitude 1.5 rad'):
+        fit_embedding(model, order=4, amplitude=1.5)
+
+
+# --------------------------------------------------------------------------- files
+
+@pytest.mark.parametrize('name', ['emb.yaml', 'emb.yml', 'sub/dir/emb.json'])
+def test_save_load_round_trip(embeddings, tmp_path, name):
+    for emb in embeddings.values():
+        path = emb.save(tmp_path / name)
+        loaded = Embedding.load(path)
+        assert loaded == emb
+        assert loaded(0.3, 1.0) == emb(0.3, 1.0)
+
+
+def _saved(emb, tmp_path, edit, suffix='.yaml'):
+    data = emb.to_dict()
+    edit(data)
+    path = tmp_path / f'bad{suffix}'
+    path.write_text(json.dumps(data) if suffix == '.json' else yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize('edit, match', [
+    (lambda d: d.update(version=2), 'unknown embedding version 2'),
+    (lambda d: d.update(format='other'), 'not a softleg embedding'),
+    (lambda d: d['x_coefficients'].pop(), 'needs 6 coefficients, got 5'),
+    (lambda d: d['x_dot_coefficients'].__setitem__(1, math.nan), 'finite'),
+    (lambda d: d['x_coefficients'].__setitem__(0, 'a'), 'finite'),
+    (lambda d: d.update(order=5), 'even integer'),
+    (lambda d: d.update(amplitude=-1.0), 'amplitude'),
+    (lambda d: d.pop('residual'), "missing \\['residual'\\]"),
+    (lambda d: d.update(extra=1), "unknown \\['extra'\\]"),
+    (lambda d: d['leg'].update(mass=-3.0), 'leg.mass'),
+    (lambda d: d['leg'].update(colour=1.0), 'embedding leg'),
+    (lambda d: d.update(x_powers=[[0, 0]] * 6), 'x_powers'),
+])
+def test_bad_files_are_rejected_naming_the_problem(embeddings, tmp_path, edit, match):
+    path = _saved(embeddings[4], tmp_path, edit)
+    with pytest.raises(EmbeddingError, match=match):
+        Embedding.load(path)
+
+
+def test_unreadable_files_are_rejected(embeddings, tmp_path):
+    with pytest.raises(EmbeddingError, match='suffix'):
+        embeddings[4].save(tmp_path / 'emb.txt')
+    with pytest.raises(EmbeddingError, match='could not read'):
+        Embedding.load(tmp_path / 'missing.yaml')
+    broken = tmp_path / 'broken.json'
+    broken.write_text('{"format": ')
+    with pytest.raises(EmbeddingError, match='could not read'):
+        Embedding.load(broken)
+    listed = tmp_path / 'list.yaml'
+    listed.write_text('- 1\n- 2\n')
+    with pytest.raises(EmbeddingError, match='mapping'):
+        Embedding.load(listed)
