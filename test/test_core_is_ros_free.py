@@ -9,6 +9,9 @@ CORE_MODULES = [
     'softleg_control.model',
     'softleg_control.config',
     'softleg_control.eigenmanifold',
+    'softleg_control.estimation',
+    'softleg_control.regulators',
+    'softleg_control.controller',
 ]
 
 
