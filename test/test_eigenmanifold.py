@@ -10,11 +10,13 @@ from scipy.integrate import solve_ivp
 
 from softleg_control.eigenmanifold import (
     Embedding,
+    embedding_error,
     fit_embedding,
+    nnm_family,
     x_dot_powers,
     x_powers,
 )
-from softleg_control.errors import EmbeddingError, ParameterError, StateError
+from softleg_control.errors import EmbeddingError, NormalModeError, ParameterError, StateError
 from softleg_control.model import LegModel, LegParameters
 
 
@@ -195,3 +197,112 @@ def test_unreadable_files_are_rejected(embeddings, tmp_path):
     listed.write_text('- 1\n- 2\n')
     with pytest.raises(EmbeddingError, match='mapping'):
         Embedding.load(listed)
+
+
+# --------------------------------------------------------------------------- exact normal modes
+
+FAMILY = (0.1, 0.2, 0.3, 0.4, 0.5)
+
+
+@pytest.fixture(scope='module')
+def family(model):
+    return nnm_family(model, FAMILY)
+
+
+def _integrate(model, state, duration, **kwargs):
+    return solve_ivp(lambda t, y: model.state_derivative(y), (0.0, duration), state,
+                     method='DOP853', rtol=1e-12, atol=1e-13, **kwargs)
+
+
+def test_normal_mode_reproduces_the_reference_facts(model, family):
+    # CONVENTIONS.md section 3 (independent computation), to 5 significant digits.
+    orbit = family[2]
+    assert orbit.amplitude == 0.3
+    assert orbit.energy == pytest.approx(21.155, abs=5e-4)
+    assert orbit.period == pytest.approx(1.2919, abs=5e-5)
+
+
+def test_small_normal_mode_is_the_linear_mode(model):
+    # Period and r_turn deviate from the linear ones by O(A^2): at 0.1 rad by 1.7e-3 s and
+    # 1.6e-4 m (family fixture), so at 0.01 rad by ~2e-5 s and ~2e-6 m.
+    (orbit,) = nnm_family(model, [0.01])
+    omega, _ = model.linear_frequencies()
+    assert orbit.period == pytest.approx(2.0 * math.pi / omega, abs=5e-5)
+    assert orbit.r_turn == pytest.approx(model.equilibrium_radius(), abs=5e-6)
+
+
+def test_exact_orbits_close_on_themselves(model, family):
+    # Integrate one full period from the turning point (not using the quarter-orbit symmetry
+    # the family is built with) and come back to the start to 1e-8.
+    for orbit in family:
+        start = [orbit.amplitude, orbit.r_turn, 0.0, 0.0]
+        end = _integrate(model, start, orbit.period).y[:, -1]
+        np.testing.assert_allclose(end, start, rtol=0.0, atol=1e-8)
+
+
+def test_sampled_orbit_is_the_integrated_trajectory(model, family):
+    for orbit in family[::2]:
+        sol = _integrate(model, [orbit.amplitude, orbit.r_turn, 0.0, 0.0], orbit.period,
+                         dense_output=True)
+        samples = np.array([orbit.theta, orbit.r, orbit.theta_dot, orbit.r_dot])
+        np.testing.assert_allclose(samples, sol.sol(orbit.t), rtol=0.0, atol=1e-8)
+        assert orbit.t[0] == 0.0 and orbit.t[-1] == orbit.period
+        # Free motion conserves energy; the orbit's energy is that of its turning point.
+        energy = model.energy((orbit.theta, orbit.r), (orbit.theta_dot, orbit.r_dot))
+        np.testing.assert_allclose(energy, orbit.energy, rtol=0.0, atol=1e-9)
+
+
+def test_family_grows_in_energy_and_period_with_amplitude(family):
+    energies = [orbit.energy for orbit in family]
+    periods = [orbit.period for orbit in family]
+    assert np.all(np.diff(energies) > 0.0) and np.all(np.diff(periods) > 0.0)
+
+
+def test_results_follow_the_order_of_the_request(model, family):
+    orbits = nnm_family(model, [0.3, 0.1, 0.3], samples=9)
+    assert [o.amplitude for o in orbits] == [0.3, 0.1, 0.3]
+    assert orbits[0].r_turn == pytest.approx(family[2].r_turn, abs=1e-11)
+    assert orbits[0].t.shape == (9,)
+
+
+@pytest.mark.parametrize('amplitudes', [[0.1, 0.0], [-0.2], [math.nan], ['x']])
+def test_bad_amplitudes_are_a_parameter_error(model, amplitudes):
+    with pytest.raises(ParameterError, match='amplitude'):
+        nnm_family(model, amplitudes)
+
+
+def test_too_few_samples_is_a_parameter_error(model):
+    with pytest.raises(ParameterError, match='samples'):
+        nnm_family(model, [0.1], samples=4)
+
+
+def test_family_end_is_a_clear_error(model):
+    # The default leg straightens at the swing's extremes beyond ~0.69 rad.
+    with pytest.raises(NormalModeError, match=r'amplitude 0.8 rad.*ends after 0.6\d* rad.*'
+                                              r'straightens'):
+        nnm_family(model, [0.2, 0.8])
+
+
+# --------------------------------------------------------------------------- embedding error
+
+def test_embedding_error_measures_the_deviation_along_each_orbit(family, embeddings):
+    emb = embeddings[4]
+    deviations = embedding_error(emb, family)
+    assert [d.amplitude for d in deviations] == list(FAMILY)
+    for orbit, dev in zip(family, deviations, strict=True):
+        x, x_dot = emb(orbit.theta, orbit.theta_dot)
+        assert dev.r_error == np.max(np.abs(x - orbit.r))
+        assert dev.r_dot_error == np.max(np.abs(x_dot - orbit.r_dot))
+        assert dev.energy == orbit.energy
+
+
+def test_fourth_order_embedding_is_within_a_millimetre_and_error_falls_with_order(
+        family, embeddings):
+    # Fitted over 0.5 rad, compared with the exact orbits of amplitude <= 0.4 rad.
+    inner = [orbit for orbit in family if orbit.amplitude <= 0.4]
+    worst = {order: (max(d.r_error for d in embedding_error(emb, inner)),
+                     max(d.r_dot_error for d in embedding_error(emb, inner)))
+             for order, emb in embeddings.items()}
+    assert worst[4][0] < 1e-3
+    assert worst[2][0] > worst[4][0] > worst[6][0]
+    assert worst[2][1] > worst[4][1] > worst[6][1]
