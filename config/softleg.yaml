@@ -10,3 +10,28 @@
       stiffness: 25.0        # spring stiffness k of each joint [N m/rad]
       rest_knee_angle: 2.7   # inner knee angle Upsilon0 at spring rest [rad]
       gravity: 9.81          # [m/s^2]
+
+# Controller node (softleg-controller). Defaults calibrated in simulation (test/test_controller.py,
+# closed loop on the paper's polar model at 1 kHz): from rest at the equilibrium, bang_bang with
+# alpha = 0.5 N m brings E(X, Xdot) into [21, 22] J after ~9 s, r within 0.2 mm RMS of X.
+# Changeable at run time (next step): every parameter but the leg, joint_names, topics, embedding_*.
+softleg_controller:
+  ros__parameters:
+    regulator: bang_bang      # energy law: bang_bang (paper eq. 3) | continuous (theta_dot (E* - E))
+    alpha: 0.5                # energy action gain [N m]: tau_theta = alpha tau_E (paper: 0.2 .. 0.9)
+    energy_lower: 21.0        # band E- [J] (paper)
+    energy_upper: 22.0        # band E+ [J] (paper); continuous law targets the centre 21.5 J
+    window_lower: -0.1        # gate on theta [rad], < 0: energy is injected only near theta = 0
+    window_upper: 0.1         # [rad], > 0; 0.1 rad = about a third of the 0.28 rad swing at 21 J
+    kp: 400.0                 # PD on r - X [1/s^2]: with kd, critically damped at 20 rad/s,
+    kd: 40.0                  # [1/s]; 1.6x the radial mode (12.7 rad/s), 4x the swing (4.9)
+    velocity_cutoff_hz: 20.0  # high-pass velocity filter [Hz]: lag 1/wc = 8 ms, 2 deg at the swing
+    max_displacement: 0.5     # motor displacement saturation [rad] (12.5 N m of joint torque)
+    state_timeout: 0.1        # [s] watchdog: no joint state for this long -> safe command; a gap
+                              # this long between stamps restarts the velocity filter
+    min_knee_bend: 0.1        # [rad] x1 - x2 below this (near the straight leg) -> safe command
+    embedding_file: ''        # Eigenmanifold file (softleg-manifold); '' = fit at start-up
+    embedding_order: 4        # polynomial order of the fit at start-up (paper: 4)
+    embedding_amplitude: 0.5  # swing amplitude [rad] of the fit domain
+    joint_state_topic: /joint_states
+    command_topic: /motor_displacement_controller/commands

@@ -38,8 +38,9 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
 from softleg_control.estimation import VelocityEstimator
@@ -114,6 +115,20 @@ class ControllerGains:
             raise ParameterError(f'window_lower must be < 0 rad, got {self.window_lower!r}')
         if not self.window_upper > 0.0:
             raise ParameterError(f'window_upper must be > 0 rad, got {self.window_upper!r}')
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> ControllerGains:
+        """Gains from flat parameters (e.g. :func:`softleg_control.config.load_parameters`).
+
+        Keys that are not fields of this class are ignored; missing fields take the defaults.
+
+        Raises
+        ------
+        ParameterError
+            If a value is invalid.
+        """
+        names = {spec.name for spec in fields(cls)}
+        return cls(**{name: value for name, value in params.items() if name in names})
 
 
 class Status(enum.IntEnum):

@@ -1,0 +1,317 @@
+"""The controller step: laws against their matrix form, every safe-command case, closed loop."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from softleg_control.config import config_file, load_parameters
+from softleg_control.controller import (
+    Controller,
+    ControllerGains,
+    Status,
+    select_joints,
+)
+from softleg_control.eigenmanifold import fit_embedding
+from softleg_control.errors import ParameterError, StateError
+from softleg_control.estimation import high_pass_pole
+from softleg_control.model import LegModel
+
+MS = 1_000_000   # [ns]
+
+
+@pytest.fixture(scope='module')
+def model():
+    return LegModel()
+
+
+@pytest.fixture(scope='module')
+def embedding(model):
+    return fit_embedding(model, order=4, amplitude=0.5)
+
+
+def joints(model, theta, r):
+    return model.polar_to_joint(theta, r)
+
+
+def two_steps(controller, first, second, dt_ns=MS):
+    controller.step(first, 0)
+    return controller.step(second, dt_ns)
+
+
+def test_step_matches_the_matrix_form_of_the_laws(model, embedding):
+    # Two samples 1 ms apart; the estimator's second output is (1 - a) (x - x0) / dt.
+    gains = ControllerGains(kp=300.0, kd=30.0, alpha=0.5)
+    controller = Controller(model, embedding, gains)
+    r_star = model.equilibrium_radius()
+    x0 = joints(model, 0.01, r_star - 0.004)
+    x = joints(model, 0.0115, r_star - 0.0035)
+    out = two_steps(controller, x0, x)
+    assert out.status is Status.OK and out.reason == ''
+
+    dt = 1e-3
+    a = high_pass_pole(gains.velocity_cutoff_hz, dt)
+    x_dot = (1.0 - a) / dt * (np.array(x) - np.array(x0))
+    jac = model.jacobian(*x)
+    b = model.params.link_length
+    q = np.array([0.5 * (x[0] + x[1]), 2 * b * math.cos(0.5 * (x[0] - x[1]))])
+    q_dot = jac @ x_dot
+    X, X_dot = embedding(float(q[0]), float(q_dot[0]))
+    # Modal coordinate theta is its own reference: X_q = (theta, X), X_q_dot = (theta_dot, X_dot).
+    pd = model.mass_matrix(q) @ (gains.kp * (np.array([q[0], X]) - q)
+                                 + gains.kd * (np.array([q_dot[0], X_dot]) - q_dot))
+    energy = model.energy((q[0], X), (q_dot[0], X_dot))
+    assert energy < gains.energy_lower and gains.window_lower <= q[0] <= gains.window_upper
+    tau_e = 1.0 if q_dot[0] > 0 else -1.0       # eq. 3 below the band, in the window
+    tau = pd + np.array([gains.alpha * tau_e, 0.0])
+    tau_x = jac.T @ tau
+    delta = tau_x / model.params.stiffness
+
+    assert out.dt == pytest.approx(dt, abs=1e-15)
+    assert (out.x1_dot, out.x2_dot) == pytest.approx(tuple(x_dot), rel=1e-12)
+    assert (out.theta, out.r, out.theta_dot, out.r_dot) == pytest.approx(
+        (*q, *q_dot), rel=1e-12, abs=1e-15)
+    assert (out.X, out.X_dot, out.energy, out.tau_E) == pytest.approx(
+        (X, X_dot, energy, tau_e), rel=1e-12)
+    assert (out.tau_theta, out.tau_r) == pytest.approx(tuple(tau), rel=1e-10, abs=1e-12)
+    assert (out.tau1, out.tau2) == pytest.approx(tuple(tau_x), rel=1e-10)
+    assert out.command == pytest.approx(tuple(delta), rel=1e-10)
+    assert not out.saturated and not out.safe
+
+
+def test_first_sample_is_the_safe_command(model, embedding):
+    out = Controller(model, embedding).step(joints(model, 0.0, 0.65), 123)
+    assert (out.status, out.command, out.t_ns) == (Status.FIRST_SAMPLE, (0.0, 0.0), 123)
+    assert math.isnan(out.theta) and 'first sample' in out.reason
+
+
+@pytest.mark.parametrize(('positions', 'match'), [
+    ((math.nan, 0.0), 'finite'),
+    ((0.3, math.inf), 'finite'),
+    ((0.3,), 'expected 2'),
+    ((0.3, -0.3, 0.1), 'expected 2'),
+    (None, 'expected 2'),
+    (('a', 'b'), 'expected 2'),
+])
+def test_bad_positions_give_the_safe_command_and_leave_the_state_alone(model, embedding,
+                                                                       positions, match):
+    r_star = model.equilibrium_radius()
+    x0, x1, x2 = (joints(model, 0.001 * i, r_star) for i in range(3))
+    clean = Controller(model, embedding)
+    clean.step(x0, 0)
+    clean.step(x1, MS)
+    expected = clean.step(x2, 2 * MS)
+
+    controller = Controller(model, embedding)
+    controller.step(x0, 0)
+    controller.step(x1, MS)
+    bad = controller.step(positions, int(1.5 * MS))
+    assert bad.status is Status.BAD_INPUT and bad.command == (0.0, 0.0)
+    assert match in bad.reason
+    assert controller.step(x2, 2 * MS) == expected
+
+
+def test_repeated_stamp_is_refused_without_touching_the_state(model, embedding):
+    r_star = model.equilibrium_radius()
+    controller = Controller(model, embedding)
+    reference = Controller(model, embedding)
+    for c in (controller, reference):
+        c.step(joints(model, 0.0, r_star), 0)
+        c.step(joints(model, 0.001, r_star), MS)
+    out = controller.step(joints(model, 0.5, r_star), MS)
+    assert out.status is Status.BAD_STAMP and out.command == (0.0, 0.0)
+    assert 'not after' in out.reason
+    x = joints(model, 0.002, r_star)
+    assert controller.step(x, 2 * MS) == reference.step(x, 2 * MS)
+
+
+def test_stamp_going_back_restarts_the_filter_there(model, embedding):
+    r_star = model.equilibrium_radius()
+    controller = Controller(model, embedding)
+    controller.step(joints(model, 0.0, r_star), 10 * MS)
+    controller.step(joints(model, 0.001, r_star), 11 * MS)
+    out = controller.step(joints(model, 0.0, r_star), 0)
+    assert out.status is Status.BAD_STAMP and 'jumped back' in out.reason
+    # Seeded at t = 0: the next step is an ordinary one, 1 ms later.
+    following = controller.step(joints(model, 0.0, r_star), MS)
+    assert following.status is Status.OK and following.dt == pytest.approx(1e-3)
+
+
+def test_gap_longer_than_state_timeout_restarts_the_filter(model, embedding):
+    r_star = model.equilibrium_radius()
+    controller = Controller(model, embedding, ControllerGains(state_timeout=0.05))
+    controller.step(joints(model, 0.0, r_star), 0)
+    out = controller.step(joints(model, 0.01, r_star), 51 * MS)
+    assert out.status is Status.STALE and out.command == (0.0, 0.0)
+    assert 'state_timeout' in out.reason
+    # 50 ms exactly is not more than the timeout: an ordinary step.
+    assert controller.step(joints(model, 0.01, r_star), 101 * MS).status is Status.OK
+
+
+@pytest.mark.parametrize('knee_bend', [0.099, 1e-7, 0.0, -0.02])
+def test_near_straight_leg_gives_the_safe_command(model, embedding, knee_bend):
+    # min_knee_bend = 0.1 rad by default: x1 - x2 below it is refused, down to the straight leg
+    # (0) and beyond (bent backwards). The leg moves there from a bend of 0.12 rad and back.
+    def leg(bend):
+        return (0.05 + bend / 2, 0.05 - bend / 2)
+
+    controller = Controller(model, embedding)
+    controller.step(leg(0.12), 0)
+    out = controller.step(leg(knee_bend), MS)
+    assert out.status is Status.SINGULAR and out.command == (0.0, 0.0)
+    assert 'knee bend' in out.reason
+    # The velocity estimate kept running: x1 moved by (knee_bend - 0.12) / 2 in 1 ms.
+    a = high_pass_pole(controller.gains.velocity_cutoff_hz, 1e-3)
+    assert out.x1_dot == pytest.approx((1 - a) * (knee_bend - 0.12) / 2 / 1e-3, rel=1e-12)
+    assert controller.step(leg(0.12), 2 * MS).status is Status.OK
+
+
+def test_embedding_failure_gives_the_safe_command(model):
+    r_star = model.equilibrium_radius()
+    for reference, status in (((math.nan, 0.0), Status.BAD_STATE),
+                              ((0.75, 0.0), Status.SINGULAR)):   # X beyond 2 b = 0.7 m
+        controller = Controller(model, lambda theta, theta_dot, ref=reference: ref)
+        out = two_steps(controller, joints(model, 0.0, r_star), joints(model, 0.0, r_star))
+        assert out.status is status and out.command == (0.0, 0.0), reference
+        assert out.reason
+
+
+def test_command_saturates_at_max_displacement(model, embedding):
+    # 3 cm below the manifold with kp = 400: tau_r ~ m kp 0.03 = 36 N, tau_x ~ b sin(phi/2) 36
+    # ~ 9 N m, delta ~ 0.36 rad > 0.2 rad.
+    controller = Controller(model, embedding, ControllerGains(max_displacement=0.2))
+    x = joints(model, 0.0, model.equilibrium_radius() - 0.03)
+    out = two_steps(controller, x, x)
+    assert out.saturated
+    assert max(abs(out.d1), abs(out.d2)) == 0.2
+    assert abs(out.tau1 / model.params.stiffness) > 0.2
+
+
+def test_new_gains_apply_at_the_next_step(model, embedding):
+    # Changing the gains after step 2 gives, at step 3, exactly what a controller built with
+    # the new gains from the start gives (same samples, the filter state does not depend on the
+    # gains at a constant cutoff).
+    r_star = model.equilibrium_radius()
+    samples = [joints(model, 0.001 * i, r_star - 0.002) for i in range(3)]
+    new_gains = replace(ControllerGains(), kp=800.0, alpha=0.2, regulator='continuous')
+    live = Controller(model, embedding)
+    fresh = Controller(model, embedding, new_gains)
+    for i, x in enumerate(samples[:2]):
+        old = live.step(x, i * MS)
+        fresh.step(x, i * MS)
+    assert old.tau_E in (-1.0, 1.0)
+    live.gains = new_gains
+    out = live.step(samples[2], 2 * MS)
+    assert out == fresh.step(samples[2], 2 * MS)
+    assert out.alpha == 0.2
+    assert out.tau_E == pytest.approx(out.theta_dot * (21.5 - out.energy), rel=1e-12)
+    with pytest.raises(ParameterError, match='ControllerGains'):
+        live.gains = {'kp': 1.0}
+
+
+@pytest.mark.parametrize(('change', 'match'), [
+    ({'energy_lower': 22.0}, 'energy_lower must be < energy_upper'),
+    ({'energy_lower': 23.0}, 'energy_lower must be < energy_upper'),
+    ({'window_lower': 0.0}, 'window_lower must be < 0'),
+    ({'window_upper': 0.0}, 'window_upper must be > 0'),
+    ({'kp': math.nan}, 'kp must be finite'),
+    ({'kd': -1.0}, 'kd must be in'),
+    ({'alpha': math.inf}, 'alpha must be finite'),
+    ({'velocity_cutoff_hz': 0.0}, 'velocity_cutoff_hz must be > 0'),
+    ({'max_displacement': 0.0}, 'max_displacement must be > 0'),
+    ({'state_timeout': -0.1}, 'state_timeout must be in'),
+    ({'regulator': 'adaptive_typo'}, 'regulator must be one of'),
+    ({'kp': '1'}, 'kp must be a number'),
+])
+def test_gains_are_validated(change, match):
+    with pytest.raises(ParameterError, match=match):
+        replace(ControllerGains(), **change)
+
+
+def test_config_file_holds_the_default_gains():
+    # One set of defaults: the node declares ControllerGains() and loads the file on top.
+    params = load_parameters(config_file(), 'softleg_controller')
+    assert ControllerGains.from_parameters(params) == ControllerGains()
+    assert ControllerGains.from_parameters({'kp': 100.0, 'leg.mass': 2.0}).kp == 100.0
+
+
+def test_select_joints_in_any_order_with_extras():
+    names = ['extra', 'joint2', 'joint1']
+    assert select_joints(names, [9.0, -0.3, 0.4], ('joint1', 'joint2')) == (0.4, -0.3)
+    with pytest.raises(StateError, match='missing'):
+        select_joints(['joint1', 'extra'], [0.1, 0.2], ('joint1', 'joint2'))
+    with pytest.raises(StateError, match='more than once'):
+        select_joints(['joint1', 'joint2', 'joint1'], [0.1, 0.2, 0.3], ('joint1', 'joint2'))
+    with pytest.raises(StateError, match='2 joint names but 1 positions'):
+        select_joints(['joint1', 'joint2'], [0.1], ('joint1', 'joint2'))
+
+
+def test_step_joint_state_turns_bad_messages_into_the_safe_command(model, embedding):
+    controller = Controller(model, embedding)
+    x = joints(model, 0.0, model.equilibrium_radius())
+    assert controller.step_joint_state(['joint2', 'joint1'], [x[1], x[0]], 0).status is \
+        Status.FIRST_SAMPLE
+    out = controller.step_joint_state(['joint1'], [x[0]], MS)
+    assert out.status is Status.BAD_INPUT and 'missing' in out.reason
+    assert controller.step_joint_state(['joint2', 'joint1'], [x[1], x[0]], MS).status is \
+        Status.OK
+
+
+# ------------------------------------------------------------------------- closed loop
+
+def rk4_step(model, state, tau, h):
+    f = model.state_derivative
+    k1 = f(state, tau)
+    k2 = f(state + 0.5 * h * k1, tau)
+    k3 = f(state + 0.5 * h * k2, tau)
+    k4 = f(state + h * k3, tau)
+    return state + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def test_closed_loop_bang_bang_reaches_the_band_and_stays_on_the_manifold(model, embedding):
+    """Paper polar model, no dissipation, 1 kHz RK4, zero-order hold of the command.
+
+    The plant receives what the motors do: joint torques ``k * delta`` from the saturated
+    displacements, turned into polar torques by ``J^{-T}``:
+    ``tau_theta = tau1 + tau2``, ``tau_r = (tau2 - tau1) / (2 b sin(phi / 2))``.
+    Start exactly at rest at the equilibrium, no perturbation: there E = 19.76 J < E-, theta = 0
+    is in the window and theta_dot = 0, so eq. 3 takes its "otherwise" branch, tau_E = -1, which
+    starts the swing by itself.
+
+    E(X, Xdot) is evaluated on the plant's true state: the controller's own value (from
+    filtered velocities) lags by ~1 / wc and swings by a few 10 mJ around it.
+    """
+    gains = ControllerGains.from_parameters(load_parameters(config_file(), 'softleg_controller'))
+    assert (gains.regulator, gains.alpha) == ('bang_bang', 0.5)
+    controller = Controller(model, embedding, gains)
+    b, k = model.params.link_length, model.params.stiffness
+    h = 1e-3
+    n = 20_000                           # 20 s
+    state = np.array([0.0, model.equilibrium_radius(), 0.0, 0.0])
+    energy = np.empty(n)
+    radial_error = np.empty(n)
+    estimated_energy = np.empty(n)
+    for i in range(n):
+        theta, r, theta_dot, _ = (float(v) for v in state)
+        x1, x2 = model.polar_to_joint(theta, r)
+        out = controller.step((x1, x2), i * MS)
+        assert out.status is (Status.FIRST_SAMPLE if i == 0 else Status.OK)
+        assert not out.saturated
+        X, X_dot = embedding(theta, theta_dot)
+        energy[i] = model.energy((theta, X), (theta_dot, X_dot))
+        radial_error[i] = r - X
+        estimated_energy[i] = out.energy
+        tau1, tau2 = k * out.d1, k * out.d2
+        tau = (tau1 + tau2, (tau2 - tau1) / (2.0 * b * math.sin(0.5 * (x1 - x2))))
+        state = rk4_step(model, state, tau, h)
+
+    in_band = (energy >= 21.0) & (energy <= 22.0)
+    first = int(np.argmax(in_band))
+    assert in_band[first] and first * h <= 15.0, f'entered the band at {first * h} s'
+    assert in_band[first:].all(), f'left the band: min {energy[first:].min()} J'
+    steady = slice(n - 5000, n)          # the last 5 s
+    assert math.sqrt(np.mean(radial_error[steady] ** 2)) <= 1e-3
+    # The controller's estimate: lag of the 20 Hz filter, ~ m r^2 omega^3 A^2 / (2 wc) ~ 0.03 J
+    # per swing at A = 0.28 rad; bounded by 0.1 J.
+    assert np.all(np.abs(estimated_energy[steady] - energy[steady]) < 0.1)
