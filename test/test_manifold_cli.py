@@ -1,0 +1,112 @@
+"""``softleg-manifold``: report, JSON, files, overrides and errors, in process and as a script."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from softleg_control.eigenmanifold import Embedding, fit_embedding
+from softleg_control.manifold_cli import main
+from softleg_control.model import LegModel, LegParameters
+
+SCRIPT = Path(sys.executable).with_name('softleg-manifold')
+
+
+def _run(capsys, *args):
+    status = main(list(args))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_report_shows_the_leg_the_embedding_and_the_mode_table(capsys):
+    status, out, err = _run(capsys, '--amplitudes', '0.1', '0.3')
+    assert status == 0 and err == ''
+    # CONVENTIONS.md section 3: r* = 0.65272 m, swing 4.9082 rad/s (1.2801 s);
+    # mode of 0.3 rad: 21.155 J, 1.2919 s.
+    assert 'r* = 0.652716 m' in out
+    assert 'swing 4.90822 rad/s (period 1.28013 s)' in out
+    assert 'embedding: order 4' in out and '<= 0.5^2' in out
+    assert 'theta^2 theta_dot^2' in out and 'theta^3 theta_dot' in out
+    rows = [line.split() for line in out.splitlines() if line.startswith('     0.')]
+    assert [row[:3] for row in rows] == [['0.1000', '19.9175', '1.28180'],
+                                         ['0.3000', '21.1549', '1.29189']]
+    # The error columns are mm and mm/s: below 1 mm for the 4th-order fit.
+    assert all(float(row[4]) < 1.0 for row in rows)
+
+
+def test_json_is_the_same_report_machine_readable(capsys):
+    status, out, _ = _run(capsys, '--json', '--order', '2', '--amplitude', '0.4',
+                          '--amplitudes', '0.3')
+    assert status == 0
+    data = json.loads(out)
+    assert set(data) >= {'config', 'leg', 'equilibrium', 'linear_frequencies', 'embedding',
+                         'normal_modes'}
+    assert data['leg'] == LegParameters().__dict__
+    (mode,) = data['normal_modes']
+    assert mode['energy'] == pytest.approx(21.155, abs=5e-4)
+    assert mode['period'] == pytest.approx(1.2919, abs=5e-5)
+    emb = Embedding.from_dict(data['embedding'])
+    assert emb == fit_embedding(LegModel(), order=2, amplitude=0.4)
+    assert mode['r_error'] > 0.0 and mode['r_dot_error'] > 0.0
+
+
+def test_config_file_and_flags_set_the_leg(capsys, tmp_path):
+    config = tmp_path / 'leg.yaml'
+    config.write_text('/**:\n  ros__parameters:\n    leg:\n      mass: 2.5\n'
+                      '      stiffness: 20.0\n'
+                      'softleg_controller:\n  ros__parameters:\n    leg:\n      gravity: 9.8\n')
+    status, out, _ = _run(capsys, '--json', '--config', str(config), '--stiffness', '30.0',
+                          '--amplitudes', '0.2')
+    assert status == 0
+    data = json.loads(out)
+    # mass from /**, gravity from the controller's section, stiffness from the flag.
+    expected = LegParameters(mass=2.5, stiffness=30.0, gravity=9.8)
+    assert data['leg'] == expected.__dict__
+    assert data['config'] == str(config)
+    assert data['equilibrium']['radius'] == LegModel(expected).equilibrium_radius()
+
+
+def test_save_and_plot_write_their_files(capsys, tmp_path):
+    saved = tmp_path / 'out' / 'embedding.json'
+    figure = tmp_path / 'figs' / 'manifold.png'
+    status, out, _ = _run(capsys, '--amplitudes', '0.2', '0.4', '--save', str(saved),
+                          '--plot', str(figure))
+    assert status == 0
+    assert f'embedding written to {saved}' in out and f'plot written to {figure}' in out
+    assert Embedding.load(saved) == fit_embedding(LegModel(), order=4, amplitude=0.5)
+    assert figure.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert figure.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--order', '3'], 'order must be an even integer >= 2, got 3'),
+    (['--mass', '-1.0'], 'leg.mass must be > 0'),
+    (['--amplitude', 'nan'], 'amplitude must be finite'),
+    (['--amplitudes', '0.9'], 'no swing normal mode of amplitude 0.9 rad'),
+    (['--config', '/nonexistent/leg.yaml'], "config file '/nonexistent/leg.yaml' does not exist"),
+    (['--amplitudes', '0.1', '--save', 'embedding.txt'], 'suffix must be'),
+])
+def test_bad_input_is_a_message_and_status_1(capsys, args, message):
+    status, out, err = _run(capsys, *args)
+    assert status == 1 and out == ''
+    assert err.startswith('softleg-manifold: error: ') and message in err
+
+
+def test_malformed_flag_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(['--order', 'four'])
+    assert exit_info.value.code == 2
+    assert "invalid int value: 'four'" in capsys.readouterr().err
+
+
+def test_console_script(tmp_path):
+    ok = subprocess.run([str(SCRIPT), '--json', '--amplitudes', '0.3'], capture_output=True,
+                        text=True, timeout=120, check=False)
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)['normal_modes'][0]['period'] == pytest.approx(1.2919, abs=5e-5)
+    bad = subprocess.run([str(SCRIPT), '--stiffness', '0.0'], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert bad.returncode == 1
+    assert 'leg.stiffness must be > 0' in bad.stderr and 'Traceback' not in bad.stderr
