@@ -35,3 +35,17 @@ softleg_controller:
     embedding_amplitude: 0.5  # swing amplitude [rad] of the fit domain
     joint_state_topic: /joint_states
     command_topic: /motor_displacement_controller/commands
+
+# Recorder node (softleg-record): raw subscriptions, rosbag2 bag with MCAP storage.
+# QoS reliable, volatile, keep last qos_depth. Bag time = header stamp (sim time) for stamped
+# types, else the node clock: keep use_sim_time true in simulation so both are simulated time.
+# The bag directory is per run: -p output:=DIR (default softleg_<UTC date-time>).
+softleg_recorder:
+  ros__parameters:
+    use_sim_time: true
+    topics: [/clock, /joint_states, /motor_displacement_controller/commands,
+             /softleg_controller/state]
+    storage: mcap             # mcap | sqlite3
+    qos_depth: 1000           # subscription history [messages]: 1 s at 1 kHz
+    flush_period: 1.0         # [s] wall clock: a killed run loses at most this much
+    discovery_period: 0.2     # [s] wall clock: search for topics of unknown type

@@ -12,6 +12,7 @@ CORE_MODULES = [
     'softleg_control.estimation',
     'softleg_control.regulators',
     'softleg_control.controller',
+    'softleg_control.recording',
 ]
 
 

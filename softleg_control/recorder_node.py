@@ -1,0 +1,251 @@
+"""ROS 2 node ``softleg_recorder``: record topics as they arrive into a rosbag2 bag (MCAP).
+
+Subscriptions are ``raw=True``: the serialized CDR bytes go to the bag untouched (see
+:mod:`softleg_control.recording` for the bag layout, time stamps and chunking). softleg's own
+topics (:data:`~softleg_control.recording.KNOWN_TOPICS`) are subscribed at start-up, before any
+publisher exists, so nothing published after the recorder is up is missed; any other topic is
+subscribed as soon as the ROS graph shows its type (polled every ``discovery_period``).
+
+QoS: reliable, volatile, keep last ``qos_depth`` (default 1000) — a reliable publisher resends
+lost samples, and 1000 queued messages (1 s at 1 kHz) ride out the time a chunk takes to write.
+
+Stops cleanly on SIGINT and SIGTERM: the bag is closed, its summary and ``metadata.yaml`` are
+written. A run killed harder (SIGKILL) keeps every message up to the last chunk flush
+(``flush_period``); ``softleg-record --recover BAG OUT`` makes a complete bag of it.
+
+Parameters
+----------
+output : str
+    Bag directory to create (refused if it exists). Empty: ``softleg_<UTC date-time>``.
+topics : list of str
+    Topics to record; every softleg topic by default.
+storage : str
+    ``mcap`` (default) or ``sqlite3``.
+qos_depth : int
+    Subscription history depth [messages].
+flush_period : float
+    Wall-clock period [s] at which the pending chunk is written out.
+discovery_period : float
+    Wall-clock period [s] at which the graph is searched for topics not yet subscribed.
+custom_data : list of str
+    ``key=value`` pairs stored in ``metadata.yaml`` (run parameters, read by the analysis).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from datetime import datetime, timezone
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from softleg_control.errors import RecordingError
+from softleg_control.recording import (
+    DEFAULT_TOPICS,
+    KNOWN_TOPICS,
+    STORAGES,
+    BagWriter,
+    TopicWriter,
+    recording_qos,
+)
+
+__all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
+
+NODE_NAME = 'softleg_recorder'
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of a type name such as ``'sensor_msgs/msg/JointState'``.
+
+    Raises
+    ------
+    RecordingError
+        If the name is malformed or its package is not installed.
+    """
+    parts = msgtype.split('/')
+    if len(parts) != 3 or parts[1] != 'msg':
+        raise RecordingError(f'not a ROS 2 message type name: {msgtype!r}')
+    package, _, name = parts
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError) as err:
+        raise RecordingError(f'message type {msgtype!r} is not available: {err}') from err
+
+
+def _parse_custom_data(items: list[str]) -> dict[str, str]:
+    pairs = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            raise RecordingError(f'custom_data item {item!r} is not "key=value"')
+        pairs[key] = value
+    return pairs
+
+
+class Recorder(Node):
+    """The recorder node: one raw subscription per topic, one bag (see the module docstring).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    RecordingError
+        If the output exists or a parameter is invalid (the node is destroyed first).
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        read_only = {'read_only': True}
+        output = self.declare_parameter('output', '', ParameterDescriptor(
+            description='bag directory to create; empty: softleg_<UTC date-time>',
+            **read_only)).value
+        topics = self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+            description='topics to record', **read_only)).value
+        storage = self.declare_parameter('storage', 'mcap', ParameterDescriptor(
+            description=f'storage plugin: {" | ".join(STORAGES)}', **read_only)).value
+        depth = self.declare_parameter('qos_depth', 1000, ParameterDescriptor(
+            description='subscription history depth [messages]',
+            integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)],
+            **read_only)).value
+        flush_period = self.declare_parameter('flush_period', 1.0, ParameterDescriptor(
+            description='wall-clock period at which the pending chunk is written out [s]',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)],
+            **read_only)).value
+        discovery_period = self.declare_parameter('discovery_period', 0.2, ParameterDescriptor(
+            description='wall-clock period of the search for unknown topic types [s]',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)],
+            **read_only)).value
+        custom = self.declare_parameter('custom_data', [''], ParameterDescriptor(
+            description='key=value pairs stored in metadata.yaml', **read_only)).value
+        try:
+            if not topics or any(not t.startswith('/') for t in topics):
+                raise RecordingError(f'topics must be absolute topic names, got {topics!r}')
+            if not output:
+                output = datetime.now(timezone.utc).strftime('softleg_%Y_%m_%d-%H_%M_%S')
+            custom_data = _parse_custom_data([item for item in custom if item])
+            self.bag = BagWriter(output, storage=storage, custom_data=custom_data).open()
+        except RecordingError:
+            self.destroy_node()
+            raise
+        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
+        self._offered = [recording_qos(depth)]
+        self._pending = list(dict.fromkeys(topics))
+        self._raw_subscriptions: dict[str, object] = {}
+        for topic in list(self._pending):
+            if topic in KNOWN_TOPICS:
+                self._subscribe(topic, KNOWN_TOPICS[topic])
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery_timer = self.create_timer(discovery_period, self._discover, clock=wall)
+        self._flush_timer = self.create_timer(flush_period, self.bag.flush, clock=wall)
+        self.get_logger().info(f'recording {len(topics)} topics to {str(self.bag.path)!r}')
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages recorded so far per subscribed topic."""
+        return self.bag.counts
+
+    @property
+    def pending_topics(self) -> list[str]:
+        """Requested topics whose type is not known yet (not subscribed)."""
+        return list(self._pending)
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        writer = self.bag.add_topic(topic, msgtype, self._offered)
+        clock = self.get_clock()
+
+        def on_message(data: bytes, writer: TopicWriter = writer) -> None:
+            writer.write(data, clock.now().nanoseconds)
+
+        self._raw_subscriptions[topic] = self.create_subscription(
+            message_class(msgtype), topic, on_message, self._qos, raw=True)
+        self._pending.remove(topic)
+
+    def _discover(self) -> None:
+        if not self._pending:
+            self._discovery_timer.cancel()
+            return
+        types = dict(self.get_topic_names_and_types())
+        for topic in list(self._pending):
+            if topic not in types:
+                continue
+            if len(types[topic]) != 1:
+                self.get_logger().error(f'topic {topic!r} has several types {types[topic]}; '
+                                        'not recording it')
+                self._pending.remove(topic)
+                continue
+            self._subscribe(topic, types[topic][0])
+            self.get_logger().info(f'recording {topic!r} ({types[topic][0]})')
+
+    def close(self) -> None:
+        """Close the bag (summary, ``metadata.yaml``); further messages are not recorded."""
+        if self.bag.is_open:
+            for subscription in self._raw_subscriptions.values():
+                self.destroy_subscription(subscription)
+            self._raw_subscriptions.clear()
+            self.bag.close()
+            self.get_logger().info(f'closed {str(self.bag.path)!r}: {self.bag.counts}')
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        if hasattr(self, 'bag'):
+            self.close()
+        super().destroy_node()
+
+
+def _recover(argv: list[str]) -> int:
+    from softleg_control.recording import recover
+
+    if len(argv) != 2:
+        print('usage: softleg-record --recover BAG_OR_MCAP OUTPUT_BAG', file=sys.stderr)
+        return 2
+    try:
+        counts = recover(argv[0], argv[1])
+    except RecordingError as err:
+        print(f'softleg-record: {err}', file=sys.stderr)
+        return 1
+    print(f'recovered {sum(counts.values())} messages into {argv[1]!r}: {counts}')
+    return 0
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``softleg-record`` / ROS executable ``recorder``.
+
+    ``softleg-record --ros-args -p output:=run1 [-p topics:=[...]]`` records until SIGINT or
+    SIGTERM; ``softleg-record --recover BAG OUTPUT`` rebuilds a killed run's bag.
+    """
+    argv = sys.argv[1:] if args is None else args
+    if argv and argv[0] == '--recover':
+        return _recover(argv[1:])
+    rclpy.init(args=args)
+    try:
+        node = Recorder()
+    except RecordingError as err:
+        print(f'softleg-record: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

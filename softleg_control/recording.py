@@ -1,0 +1,391 @@
+"""Writing softleg runs to rosbag2 bags (MCAP storage) with rosbags, without ROS.
+
+A bag is a directory holding ``metadata.yaml`` and one storage file (``<name>.mcap``), the
+layout ``ros2 bag record`` writes: ``ros2 bag info`` / ``ros2 bag play`` and Foxglove open it.
+Every connection carries the full message definition (``ros2msg``, from the rosbags Jazzy
+typestore), its RIHS01 type hash and the offered QoS profile; ``metadata.yaml`` carries the
+message counts.
+
+Messages are written as the serialized CDR bytes they arrived in (no decode, no re-encode).
+
+Time stamps
+-----------
+The log time of a message in the bag is
+
+- the time stamp at the start of the message when its type starts with one
+  (``std_msgs/Header`` first, as in ``sensor_msgs/JointState``, or a ``builtin_interfaces/Time``
+  first, as in ``rosgraph_msgs/Clock``): the simulated time of the sample in simulation;
+- otherwise the receive time the caller passes (the recorder node passes its ROS clock, which
+  follows ``/clock`` under ``use_sim_time``).
+
+So bag time is simulated time throughout a simulated run: the analysis and Foxglove's timeline
+agree with the simulator's clock.
+
+Chunks
+------
+rosbags' MCAP writer closes a chunk every 1 MiB; :meth:`BagWriter.flush` closes the pending
+chunk early and flushes the file, so that a killed run leaves an MCAP file whose every message
+up to the last flush can be read back with a streaming reader (``mcap.reader.NonSeekingReader``)
+and :func:`recover` can turn it into a complete bag. The recorder node flushes on a wall-clock
+timer (``flush_period``).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import MappingProxyType
+
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.errors import WriterError
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+
+from softleg_control.errors import RecordingError
+
+__all__ = [
+    'BAG_VERSION',
+    'KNOWN_TOPICS',
+    'DEFAULT_TOPICS',
+    'STORAGES',
+    'BagWriter',
+    'TopicWriter',
+    'jazzy_typestore',
+    'recording_qos',
+    'starts_with_stamp',
+    'leading_stamp',
+    'recover',
+]
+
+BAG_VERSION = 9
+"""rosbag2 metadata version written (the one ROS 2 Jazzy writes)."""
+
+KNOWN_TOPICS: Mapping[str, str] = MappingProxyType({
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/joint_states': 'sensor_msgs/msg/JointState',
+    '/motor_displacement_controller/commands': 'std_msgs/msg/Float64MultiArray',
+    '/softleg_controller/state': 'sensor_msgs/msg/JointState',
+})
+"""Types of softleg's default topics: these are subscribed at once, before any publisher."""
+
+DEFAULT_TOPICS: tuple[str, ...] = tuple(KNOWN_TOPICS)
+"""Topics recorded by default: every softleg topic."""
+
+STORAGES: Mapping[str, StoragePlugin] = MappingProxyType({
+    'mcap': StoragePlugin.MCAP,
+    'sqlite3': StoragePlugin.SQLITE3,
+})
+"""Storage plugins by their rosbag2 name."""
+
+_TIME = 'builtin_interfaces/msg/Time'
+_HEADER = 'std_msgs/msg/Header'
+_STAMP = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
+_UNSPECIFIED = QosTime(0, 0)  # the RMW's "default" duration: no deadline, lifespan, lease
+
+
+def jazzy_typestore() -> Typestore:
+    """The rosbags typestore of ROS 2 Jazzy's standard messages."""
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def recording_qos(depth: int = 1000) -> Qos:
+    """The QoS the recorder subscribes with and stores as every topic's offered profile.
+
+    Reliable, volatile, keep last ``depth``: it matches reliable and best-effort publishers
+    alike, a reliable publisher resends what was lost, and ``depth`` queued messages absorb
+    bursts while a bag chunk is written. ``ros2 bag play`` offers it again on playback, which
+    every subscriber (reliable or best-effort, volatile) accepts.
+
+    Parameters
+    ----------
+    depth : int
+        History depth [messages], >= 1.
+    """
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise RecordingError(f'QoS depth must be an integer >= 1, got {depth!r}')
+    return Qos(
+        history=QosHistory.KEEP_LAST,
+        depth=depth,
+        reliability=QosReliability.RELIABLE,
+        durability=QosDurability.VOLATILE,
+        deadline=_UNSPECIFIED,
+        lifespan=_UNSPECIFIED,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=_UNSPECIFIED,
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+def starts_with_stamp(typestore: Typestore, msgtype: str) -> bool:
+    """Whether the CDR encoding of ``msgtype`` starts with a ``builtin_interfaces/Time``.
+
+    True for a Time itself, for types whose first field is a ``std_msgs/Header`` (whose first
+    field is its stamp) and, recursively, for types whose first field starts with a stamp.
+    """
+    while msgtype != _TIME:
+        if msgtype == _HEADER:
+            return True
+        try:
+            _, fields = typestore.fielddefs[msgtype]
+        except KeyError:
+            raise RecordingError(f'message type {msgtype!r} is not in the typestore') from None
+        if not fields:
+            return False
+        _, (nodetype, desc) = fields[0]
+        if nodetype.name != 'NAME':
+            return False
+        msgtype = desc
+    return True
+
+
+def leading_stamp(data: bytes | memoryview) -> int | None:
+    """The time stamp [ns] at the start of a serialized stamped message, or None.
+
+    ``data`` is a CDR message (4-byte encapsulation header, then ``int32 sec, uint32 nanosec``)
+    of a type for which :func:`starts_with_stamp` holds. None for an encapsulation other than
+    plain CDR (little- or big-endian) or a message too short to hold a stamp.
+    """
+    if len(data) < 12 or data[0] != 0:
+        return None
+    if data[1] == 1:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+    elif data[1] == 0:
+        sec, nanosec = _STAMP_BE.unpack_from(data, 4)
+    else:
+        return None
+    return sec * 1_000_000_000 + nanosec
+
+
+class TopicWriter:
+    """Writes the serialized messages of one topic into its bag (see :meth:`BagWriter.add_topic`).
+
+    Attributes
+    ----------
+    topic : str
+    msgtype : str
+    stamped : bool
+        Whether the bag time is taken from the message's leading time stamp.
+    count : int
+        Messages written so far.
+    """
+
+    __slots__ = ('_bag', '_connection', 'topic', 'msgtype', 'stamped', 'count')
+
+    def __init__(self, bag: BagWriter, connection: Connection, stamped: bool) -> None:
+        self._bag = bag
+        self._connection = connection
+        self.topic = connection.topic
+        self.msgtype = connection.msgtype
+        self.stamped = stamped
+        self.count = 0
+
+    def write(self, data: bytes | memoryview, receive_ns: int) -> int:
+        """Write one serialized message; returns the bag time [ns] it was written with.
+
+        Parameters
+        ----------
+        data : bytes
+            The CDR bytes of the message.
+        receive_ns : int
+            Receive time [ns], used when the message has no leading stamp.
+        """
+        stamp = leading_stamp(data) if self.stamped else None
+        if stamp is None:
+            stamp = receive_ns
+        self.write_at(data, stamp)
+        return stamp
+
+    def write_at(self, data: bytes | memoryview, timestamp: int) -> None:
+        """Write one serialized message at bag time ``timestamp`` [ns]."""
+        self._bag.write_raw(self._connection, timestamp, data)
+        self.count += 1
+
+
+class BagWriter:
+    """A rosbag2 bag being written: open, add topics, write raw messages, close.
+
+    Usable as a context manager (closes the bag on exit, also after an exception).
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag directory to create; it must not exist (a bag is never overwritten).
+    storage : str
+        ``'mcap'`` (default) or ``'sqlite3'``.
+    typestore : Typestore, optional
+        Source of message definitions and hashes; ROS 2 Jazzy's by default.
+    custom_data : mapping of str to str, optional
+        Stored as ``custom_data`` in ``metadata.yaml`` (run parameters, for the analysis).
+
+    Raises
+    ------
+    RecordingError
+        If ``path`` exists, ``storage`` is unknown or a ``custom_data`` value is not a string.
+    """
+
+    def __init__(self, path: str | Path, *, storage: str = 'mcap',
+                 typestore: Typestore | None = None,
+                 custom_data: Mapping[str, str] | None = None) -> None:
+        self.path = Path(path)
+        if storage not in STORAGES:
+            raise RecordingError(f'unknown storage {storage!r}; known: {sorted(STORAGES)}')
+        if self.path.exists():
+            raise RecordingError(f'bag {str(self.path)!r} exists already; not overwriting it '
+                                 f'(choose another output or remove it)')
+        self.storage = storage
+        self.typestore = typestore if typestore is not None else jazzy_typestore()
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=STORAGES[storage])
+        for key, value in (custom_data or {}).items():
+            if not isinstance(value, str):
+                raise RecordingError(f'custom_data[{key!r}] must be a string, got {value!r}')
+            self._writer.set_custom_data(key, value)
+        self._topics: dict[str, TopicWriter] = {}
+        self._open = False
+
+    def open(self) -> BagWriter:
+        """Create the bag directory and its storage file; returns self."""
+        try:
+            self._writer.open()
+        except WriterError as err:
+            raise RecordingError(f'cannot open bag {str(self.path)!r}: {err}') from err
+        self._open = True
+        return self
+
+    def __enter__(self) -> BagWriter:
+        return self.open()
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the bag is open for writing."""
+        return self._open
+
+    @property
+    def topics(self) -> Mapping[str, TopicWriter]:
+        """The topic writers added so far, by topic name."""
+        return MappingProxyType(self._topics)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return {topic: writer.count for topic, writer in self._topics.items()}
+
+    def add_topic(self, topic: str, msgtype: str,
+                  qos: Sequence[Qos] | None = None) -> TopicWriter:
+        """Add a connection for ``topic`` of type ``msgtype``; returns its writer.
+
+        Parameters
+        ----------
+        topic : str
+            Topic name, absolute (``/joint_states``).
+        msgtype : str
+            ROS 2 type name (``'sensor_msgs/msg/JointState'``); it must be in the typestore.
+        qos : sequence of Qos, optional
+            Offered QoS profiles stored with the topic; :func:`recording_qos` by default.
+
+        Raises
+        ------
+        RecordingError
+            If the bag is not open, the topic was added already or the type is unknown.
+        """
+        if not self._open:
+            raise RecordingError(f'bag {str(self.path)!r} is not open')
+        if topic in self._topics:
+            raise RecordingError(f'topic {topic!r} added twice to bag {str(self.path)!r}')
+        stamped = starts_with_stamp(self.typestore, msgtype)
+        profiles = list(qos) if qos is not None else [recording_qos()]
+        connection = self._writer.add_connection(topic, msgtype, typestore=self.typestore,
+                                                 offered_qos_profiles=profiles)
+        writer = TopicWriter(self, connection, stamped)
+        self._topics[topic] = writer
+        return writer
+
+    def write_raw(self, connection: Connection, timestamp: int,
+                  data: bytes | memoryview) -> None:
+        """Write serialized ``data`` at bag time ``timestamp`` [ns] (see :class:`TopicWriter`)."""
+        self._writer.write(connection, timestamp, data)
+
+    def flush(self) -> None:
+        """End the pending chunk (MCAP) or transaction (SQLite) and flush it to the file.
+
+        After a flush every message written so far survives a kill of the process.
+        """
+        if not self._open:
+            return
+        storage = self._writer.storage
+        if self.storage == 'mcap':
+            if storage.chunk.msgs:
+                storage.close_chunk()
+            storage.bio.flush()
+        else:
+            storage.conn.commit()
+
+    def close(self) -> None:
+        """Write the summary and ``metadata.yaml``; a closed bag stays closed."""
+        if self._open:
+            self._open = False
+            self._writer.close()
+
+
+def recover(source: str | Path, output: str | Path) -> dict[str, int]:
+    """Turn the MCAP file of a killed recording into a complete bag at ``output``.
+
+    A killed recorder leaves ``<bag>/<bag>.mcap`` without summary and ``metadata.yaml``. This
+    reads it with the ``mcap`` streaming reader up to the last complete chunk and writes every
+    message, with its schema, channel QoS and log time, into a new bag.
+
+    Parameters
+    ----------
+    source : str or Path
+        The ``.mcap`` file, or the bag directory holding it.
+    output : str or Path
+        Bag directory to create.
+
+    Returns
+    -------
+    dict
+        Messages recovered per topic.
+
+    Raises
+    ------
+    RecordingError
+        If ``source`` holds no MCAP file or ``output`` exists.
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+    from rosbags.rosbag2.metadata import parse_qos
+
+    source = Path(source)
+    if source.is_dir():
+        source = next(iter(sorted(source.glob('*.mcap'))), source)
+    if not source.is_file():
+        raise RecordingError(f'no .mcap file at {str(source)!r}')
+    store = jazzy_typestore()
+    with BagWriter(output, typestore=store) as bag, source.open('rb') as stream:
+        writers: dict[int, TopicWriter] = {}
+        try:
+            for schema, channel, message in NonSeekingReader(stream).iter_messages(
+                    log_time_order=False):
+                writer = writers.get(channel.id)
+                if writer is None:
+                    qos = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
+                    writer = bag.add_topic(channel.topic, schema.name, qos)
+                    writers[channel.id] = writer
+                writer.write_at(message.data, message.log_time)
+        except (McapError, EOFError, struct.error):
+            pass  # the file ends inside a record: everything before it is recovered
+        return bag.counts
+

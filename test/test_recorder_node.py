@@ -1,0 +1,223 @@
+"""The recorder node with real rclpy: no message lost at 1 kHz, clean close on signals, kills."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.exceptions import EndOfFile
+from mcap.reader import NonSeekingReader
+from ros_helpers import spin_until, wait_for_matching
+from rosbags.highlevel import AnyReader
+
+from softleg_control.errors import RecordingError
+from softleg_control.recording import jazzy_typestore, recover
+
+RECORDER = str(Path(sys.executable).parent / 'softleg-record')
+STORE = jazzy_typestore()
+
+
+def joint_state(i: int):
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+    msg.name = ['joint1', 'joint2']
+    msg.position = [0.001 * i, -0.5]
+    msg.velocity = [float(i), 0.0]
+    msg.effort = [0.0, 0.0]
+    return msg
+
+
+def publish_at_1khz(publisher, make, n: int, executor=None) -> None:
+    """Publish ``make(i)`` for i < n at 1 kHz wall time (spinning ``executor`` in between).
+
+    With a recorder in this process, spinning between messages plays the recorder's own
+    process: it must keep up, or its queue of ``qos_depth`` messages overflows.
+    """
+    start = time.monotonic()
+    for i in range(n):
+        publisher.publish(make(i))
+        deadline = start + (i + 1) * 1e-3
+        while (delay := deadline - time.monotonic()) > 0:
+            if executor is None:
+                time.sleep(delay)
+            else:
+                executor.spin_once(timeout_sec=delay)
+
+
+def bag_counts(path: Path) -> tuple[dict[str, int], dict[str, int]]:
+    """(counts in metadata.yaml, counts read back with AnyReader) per topic with messages."""
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    meta = {e['topic_metadata']['name']: e['message_count']
+            for e in info['topics_with_message_count'] if e['message_count']}
+    read: dict[str, int] = {}
+    with AnyReader([path], default_typestore=STORE) as reader:
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            read[connection.topic] = read.get(connection.topic, 0) + 1
+    return meta, read
+
+
+def test_records_every_message_of_a_1khz_run(ros_context, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from softleg_control.recorder_node import Recorder
+
+    path = tmp_path / 'run'
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path))])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        joints = source.create_publisher(JointState, '/joint_states', 1000)
+        clock = source.create_publisher(Clock, '/clock', 1000)
+        wait_for_matching(executor, [joints, clock], timeout=20.0)
+
+        def both(i):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+            clock.publish(msg)
+            return joint_state(i)
+
+        n = 2000  # 2 s at 1 kHz on each of two topics
+        publish_at_1khz(joints, both, n, executor)
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == n
+                          and recorder.counts['/clock'] == n, timeout=30.0), recorder.counts
+        executor.spin_once(timeout_sec=0.2)  # nothing beyond n may arrive
+    finally:
+        executor.remove_node(recorder)
+        recorder.destroy_node()  # closes the bag
+        source.destroy_node()
+    meta, read = bag_counts(path)
+    assert meta == read == {'/joint_states': n, '/clock': n}
+    with AnyReader([path], default_typestore=STORE) as reader:
+        stamps = [t for c, t, _ in reader.messages() if c.topic == '/joint_states']
+    assert stamps == [i * 1_000_000 for i in range(n)]  # in order, none twice: bag time = stamp
+
+
+def test_refuses_an_existing_output(ros_context, tmp_path):
+    from rclpy.parameter import Parameter
+
+    from softleg_control.recorder_node import Recorder
+
+    with pytest.raises(RecordingError, match='exists already'):
+        Recorder(context=ros_context, parameter_overrides=[
+            Parameter('output', value=str(tmp_path))])
+    out = subprocess.run([RECORDER, '--ros-args', '-p', f'output:={tmp_path}'],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1
+    assert 'exists already' in out.stderr
+
+
+def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import String
+
+    from softleg_control.recorder_node import Recorder
+
+    path = tmp_path / 'run'
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('topics', value=['/notes']),
+        Parameter('discovery_period', value=0.05)])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        assert recorder.pending_topics == ['/notes']  # unknown type: not subscribed yet
+        notes = source.create_publisher(String, '/notes', 10)
+        assert spin_until(executor, lambda: not recorder.pending_topics, timeout=20.0)
+        wait_for_matching(executor, [notes], timeout=20.0)
+        for text in ('one', 'two', 'three'):
+            notes.publish(String(data=text))
+        assert spin_until(executor, lambda: recorder.counts['/notes'] == 3, timeout=20.0)
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+    with AnyReader([path], default_typestore=STORE) as reader:
+        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
+        assert reader.topics['/notes'].msgtype == 'std_msgs/msg/String'
+    assert texts == ['one', 'two', 'three']
+
+
+def start_recorder(path: Path, *params: str) -> subprocess.Popen:
+    args = [RECORDER, '--ros-args', '-p', f'output:={path}']
+    for param in params:
+        args += ['-p', param]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def publish_to_subprocess(ros_context, n: int) -> None:
+    """Wait for the recorder subprocess to match, publish n joint states at 1 kHz."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(source)
+    try:
+        joints = source.create_publisher(JointState, '/joint_states', 1000)
+        wait_for_matching(executor, [joints], timeout=30.0)
+        publish_at_1khz(joints, joint_state, n)
+        # let the reliable writer deliver the tail before the test stops the recorder
+        spin_until(executor, lambda: False, timeout=1.5)
+    finally:
+        source.destroy_node()
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_console_script_closes_the_bag_on_a_signal(ros_context, tmp_path, signum):
+    path = tmp_path / 'run'
+    process = start_recorder(path)
+    try:
+        n = 1000
+        publish_to_subprocess(ros_context, n)
+        process.send_signal(signum)
+        output, _ = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 0, output
+    meta, read = bag_counts(path)
+    assert meta == read == {'/joint_states': n}  # published = recorded = in metadata
+
+
+def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path):
+    path = tmp_path / 'run'
+    process = start_recorder(path, 'flush_period:=0.1')
+    try:
+        n = 500
+        publish_to_subprocess(ros_context, n)  # then >= 1.5 s: several flushes have happened
+        process.send_signal(signal.SIGKILL)
+        process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert not (path / 'metadata.yaml').exists()  # no clean close
+    stamps = []
+    with (path / 'run.mcap').open('rb') as stream:
+        with pytest.raises(EndOfFile):
+            for _, channel, message in NonSeekingReader(stream).iter_messages(
+                    log_time_order=False):
+                if channel.topic == '/joint_states':
+                    stamps.append(message.log_time)
+    assert stamps == [i * 1_000_000 for i in range(n)]
+    assert recover(path, tmp_path / 'recovered') == {'/joint_states': n}
+    out = subprocess.run([RECORDER, '--recover', str(path), str(tmp_path / 'again')],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    meta, read = bag_counts(tmp_path / 'again')
+    assert meta == read == {'/joint_states': n}

@@ -1,0 +1,199 @@
+"""Bag writing without ROS: round trip through rosbags' AnyReader, stamps, chunks, recovery."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+from mcap.exceptions import EndOfFile
+from mcap.reader import NonSeekingReader, make_reader
+from rosbags.highlevel import AnyReader
+
+from softleg_control.errors import RecordingError
+from softleg_control.recording import (
+    KNOWN_TOPICS,
+    BagWriter,
+    jazzy_typestore,
+    leading_stamp,
+    recording_qos,
+    recover,
+    starts_with_stamp,
+)
+
+STORE = jazzy_typestore()
+JointState = STORE.types['sensor_msgs/msg/JointState']
+Header = STORE.types['std_msgs/msg/Header']
+Time = STORE.types['builtin_interfaces/msg/Time']
+Clock = STORE.types['rosgraph_msgs/msg/Clock']
+Float64MultiArray = STORE.types['std_msgs/msg/Float64MultiArray']
+MultiArrayLayout = STORE.types['std_msgs/msg/MultiArrayLayout']
+
+
+def stamp(ns: int):
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def joint_state(i: int, little_endian: bool = True) -> bytes:
+    """Sample ``i`` of a 1 kHz stream: stamp ``i`` ms, values that identify ``i``."""
+    msg = JointState(header=Header(stamp=stamp(i * 1_000_000), frame_id=''),
+                     name=['joint1', 'joint2'],
+                     position=np.array([0.001 * i, -0.5]), velocity=np.array([1.0, float(i)]),
+                     effort=np.array([0.25, -0.25]))
+    return bytes(STORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState',
+                                     little_endian=little_endian))
+
+
+def clock(i: int) -> bytes:
+    return bytes(STORE.serialize_cdr(Clock(clock=stamp(i * 1_000_000)),
+                                     'rosgraph_msgs/msg/Clock'))
+
+
+def command(i: int) -> bytes:
+    msg = Float64MultiArray(layout=MultiArrayLayout(dim=[], data_offset=0),
+                            data=np.array([0.01 * i, -0.01 * i]))
+    return bytes(STORE.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray'))
+
+
+def write_run(path, n: int, **kwargs) -> None:
+    with BagWriter(path, **kwargs) as bag:
+        js = bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+        clk = bag.add_topic('/clock', KNOWN_TOPICS['/clock'])
+        cmd = bag.add_topic('/motor_displacement_controller/commands',
+                            KNOWN_TOPICS['/motor_displacement_controller/commands'])
+        for i in range(n):
+            clk.write(clock(i), receive_ns=-1)  # stamped: the receive time is not used
+            js.write(joint_state(i), receive_ns=-1)
+            cmd.write(command(i), receive_ns=i * 1_000_000 + 500)
+
+
+def read_back(path):
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=STORE) as reader:
+        for connection, timestamp, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            out.setdefault(connection.topic, []).append((timestamp, msg))
+    return out
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_round_trip_counts_values_and_bag_times(tmp_path, storage):
+    n = 1500  # > 1 MiB of messages: the MCAP writer closes at least one chunk on its own
+    path = tmp_path / 'run'
+    write_run(path, n, storage=storage, custom_data={'softleg.alpha': '0.3'})
+    read = read_back(path)
+    assert {topic: len(msgs) for topic, msgs in read.items()} == {
+        '/joint_states': n, '/clock': n, '/motor_displacement_controller/commands': n}
+    for i, (timestamp, msg) in enumerate(read['/joint_states']):
+        # bag time of a stamped message = its header stamp, i ms
+        assert timestamp == i * 1_000_000
+        assert msg.name == ['joint1', 'joint2']
+        np.testing.assert_array_equal(msg.position, [0.001 * i, -0.5])
+        np.testing.assert_array_equal(msg.velocity, [1.0, float(i)])
+    assert [t for t, _ in read['/clock']] == [i * 1_000_000 for i in range(n)]
+    for i, (timestamp, msg) in enumerate(read['/motor_displacement_controller/commands']):
+        assert timestamp == i * 1_000_000 + 500  # no stamp in the type: the receive time
+        np.testing.assert_array_equal(msg.data, [0.01 * i, -0.01 * i])
+
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9
+    assert info['storage_identifier'] == storage
+    assert info['message_count'] == 3 * n
+    assert info['custom_data'] == {'softleg.alpha': '0.3'}
+    for entry in info['topics_with_message_count']:
+        assert entry['message_count'] == n
+        meta = entry['topic_metadata']
+        assert meta['type'] == KNOWN_TOPICS[meta['name']]
+        assert meta['type_description_hash'].startswith('RIHS01_')
+        (qos,) = meta['offered_qos_profiles']
+        assert (qos['reliability'], qos['durability'], qos['depth']) == (
+            'reliable', 'volatile', 1000)
+    assert info['starting_time']['nanoseconds_since_epoch'] == 0
+    assert info['duration']['nanoseconds'] == (n - 1) * 1_000_000 + 500
+
+
+def test_mcap_carries_full_message_definitions_and_summary(tmp_path):
+    path = tmp_path / 'run'
+    write_run(path, 10)
+    assert sorted(p.name for p in path.iterdir()) == ['metadata.yaml', 'run.mcap']
+    with (path / 'run.mcap').open('rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == 30
+        schemas = {s.name: s for s in summary.schemas.values()}
+        js = schemas['sensor_msgs/msg/JointState']
+        assert js.encoding == 'ros2msg'
+        # the definition embeds its dependencies, as ros2 bag record writes them
+        assert 'MSG: std_msgs/Header' in js.data.decode()
+        assert 'MSG: builtin_interfaces/Time' in js.data.decode()
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert channels['/joint_states'].message_encoding == 'cdr'
+        assert 'reliable' in channels['/joint_states'].metadata['offered_qos_profiles']
+
+
+def test_refuses_to_overwrite_and_rejects_bad_arguments(tmp_path):
+    path = tmp_path / 'run'
+    path.mkdir()
+    with pytest.raises(RecordingError, match='exists already'):
+        BagWriter(path)
+    with pytest.raises(RecordingError, match="unknown storage 'rosbag1'"):
+        BagWriter(tmp_path / 'other', storage='rosbag1')
+    with pytest.raises(RecordingError, match='must be a string'):
+        BagWriter(tmp_path / 'other', custom_data={'softleg.alpha': 0.3})
+    with pytest.raises(RecordingError, match='depth'):
+        recording_qos(0)
+    with BagWriter(tmp_path / 'ok') as bag:
+        bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+        with pytest.raises(RecordingError, match='added twice'):
+            bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+        with pytest.raises(RecordingError, match='not in the typestore'):
+            bag.add_topic('/x', 'softleg/msg/Nothing')
+
+
+def test_which_types_start_with_a_stamp():
+    assert starts_with_stamp(STORE, 'sensor_msgs/msg/JointState')  # Header first
+    assert starts_with_stamp(STORE, 'rosgraph_msgs/msg/Clock')  # Time first
+    assert starts_with_stamp(STORE, 'geometry_msgs/msg/PoseStamped')
+    assert not starts_with_stamp(STORE, 'std_msgs/msg/Float64MultiArray')
+    assert not starts_with_stamp(STORE, 'std_msgs/msg/Float64')
+
+
+def test_leading_stamp_of_both_byte_orders():
+    # sample 12345 is stamped 12.345 s = 12_345_000_000 ns
+    assert leading_stamp(joint_state(12345)) == 12_345_000_000
+    assert leading_stamp(joint_state(12345, little_endian=False)) == 12_345_000_000
+    assert leading_stamp(b'\x00\x01\x00\x00') is None  # too short
+    assert leading_stamp(b'\x00\x07\x00\x00' + bytes(8)) is None  # not plain CDR
+
+
+def test_flushed_messages_survive_an_unclosed_file(tmp_path):
+    # A killed recorder leaves the file as it was at the last write; copy it mid-run.
+    path = tmp_path / 'run'
+    bag = BagWriter(path).open()
+    js = bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+    for i in range(100):
+        js.write(joint_state(i), 0)
+    bag.flush()
+    for i in range(100, 150):
+        js.write(joint_state(i), 0)  # pending in memory, lost by a kill
+    killed = tmp_path / 'killed'
+    killed.mkdir()
+    shutil.copy(path / 'run.mcap', killed / 'killed.mcap')
+    bag.close()
+
+    recovered = []
+    with (killed / 'killed.mcap').open('rb') as stream:
+        with pytest.raises(EndOfFile):  # no summary, no footer
+            for _, channel, message in NonSeekingReader(stream).iter_messages(
+                    log_time_order=False):
+                recovered.append((channel.topic, message.log_time))
+    assert recovered == [('/joint_states', i * 1_000_000) for i in range(100)]
+
+    counts = recover(killed, tmp_path / 'recovered')
+    assert counts == {'/joint_states': 100}
+    read = read_back(tmp_path / 'recovered')
+    assert [t for t, _ in read['/joint_states']] == [i * 1_000_000 for i in range(100)]
+    np.testing.assert_array_equal(read['/joint_states'][99][1].position, [0.099, -0.5])
+    with pytest.raises(RecordingError, match='no .mcap file'):
+        recover(tmp_path / 'recovered' / 'nothing', tmp_path / 'again')
