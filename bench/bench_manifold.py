@@ -1,0 +1,61 @@
+"""Time the Eigenmanifold: the order-4 Galerkin fit, a 20-orbit exact family, the embedding call.
+
+Targets on the project machine: fit <= 20 ms, family <= 1 s (the controller's embedding call has
+no target here beyond "a few microseconds"). Wall-clock medians with ``time.perf_counter``;
+exit status 1 when a target is missed.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from softleg_control.eigenmanifold import fit_embedding, nnm_family
+from softleg_control.model import LegModel
+
+FIT_TARGET = 0.020      # [s]
+FAMILY_TARGET = 1.0     # [s]
+
+
+def median_time(function, repeats: int) -> float:
+    """Median wall-clock time [s] of ``function()`` over ``repeats`` calls, after one warm-up."""
+    function()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> int:
+    model = LegModel()
+    model.linear_frequencies()          # the equilibrium is cached by the model, as in use
+    amplitudes = np.linspace(0.02, 0.4, 20)
+
+    fit = median_time(lambda: fit_embedding(model, order=4, amplitude=0.5), repeats=50)
+    family = median_time(lambda: nnm_family(model, amplitudes), repeats=5)
+    embedding = fit_embedding(model, order=4, amplitude=0.5)
+    calls = 100_000
+    call = median_time(lambda: [embedding(0.2, 0.5) for _ in range(calls)], repeats=5) / calls
+    theta = np.linspace(-0.5, 0.5, 1000)
+    array_call = median_time(lambda: embedding(theta, 2.0 * theta), repeats=200)
+
+    ok = True
+    for name, value, target in (
+            ('fit_embedding(order=4, amplitude=0.5)', fit, FIT_TARGET),
+            ('nnm_family(20 amplitudes 0.02..0.4 rad)', family, FAMILY_TARGET)):
+        passed = value <= target
+        ok &= passed
+        print(f'{name:42s} {1e3 * value:9.2f} ms   target <= {1e3 * target:g} ms  '
+              f'{"ok" if passed else "MISSED"}')
+    print(f'{"embedding(theta, theta_dot), floats":42s} {1e6 * call:9.2f} us')
+    print(f'{"embedding(theta, theta_dot), 1000 points":42s} {1e6 * array_call:9.2f} us')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
