@@ -36,6 +36,32 @@ softleg_controller:
     joint_state_topic: /joint_states
     command_topic: /motor_displacement_controller/commands
 
+# Simulator node (softleg-simulator): the joint-space plant in place of the hardware.
+# Effects (damping, friction, link masses, motor lag, sensor noise, push) come from
+# config/profile_<profile>.yaml; each is also a parameter `effects.<name>` overriding the preset
+# (e.g. -p effects.damping:=0.1). Read-only (restart to change): leg, joint_names, topics, mode,
+# rate, profile, seed, initial*, max_substep. The rest may change at run time.
+softleg_simulator:
+  ros__parameters:
+    mode: lockstep            # lockstep: step when the command for the last state arrives
+                              # (deterministic); realtime: wall timer at rate, like hardware
+    rate: 1000.0              # control / simulation rate [Hz]; stamps are k * round(1e9 / rate) ns
+    profile: hardware         # effects preset: ideal (the paper's model) | hardware
+    seed: 0                   # seed of the position sensor noise
+    initial:
+      theta: 0.05             # initial swing angle [rad]
+      r: 0.0                  # initial leg length [m]; 0.0 = the equilibrium r*
+      theta_dot: 0.0          # [rad/s]
+      r_dot: 0.0              # [m/s]
+    initial_command: [0.0, 0.0]  # motor displacements [rad] held until the first command
+    duration: 0.0             # simulated time [s] after which the run is complete (0 = forever)
+    lockstep_timeout: 0.5     # [s] wall clock: no command for this long -> hold the last, step
+    displacement_limit: 1.0   # commands with |d_i| beyond this [rad] are rejected
+    fall_angle: 1.2           # [rad]: |theta| beyond this ends the run (the leg fell)
+    max_substep: 0.001        # longest RK4 substep [s] (error ~3e-10 rad over 5 s at 1 ms)
+    joint_state_topic: /joint_states
+    command_topic: /motor_displacement_controller/commands
+
 # Recorder node (softleg-record): raw subscriptions, rosbag2 bag with MCAP storage.
 # QoS reliable, volatile, keep last qos_depth. Bag time = header stamp (sim time) for stamped
 # types, else the node clock: keep use_sim_time true in simulation so both are simulated time.

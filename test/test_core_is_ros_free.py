@@ -13,6 +13,10 @@ CORE_MODULES = [
     'softleg_control.regulators',
     'softleg_control.controller',
     'softleg_control.recording',
+    'softleg_sim.plant',
+    'softleg_sim.profiles',
+    'softleg_sim.simulation',
+    'softleg_sim.rollout_cli',
 ]
 
 

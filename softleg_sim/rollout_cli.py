@@ -1,0 +1,123 @@
+"""``softleg-rollout``: integrate the joint-space plant open loop and write the trajectory as CSV.
+
+Example::
+
+    softleg-rollout --profile ideal --theta 0.3 --r 0.64 --duration 5 --rate 100 --out traj.csv
+
+The initial state is polar (``--theta --r --theta-dot --r-dot``; ``r`` defaults to the
+equilibrium ``r*``) or joint (``--x1 --x2 --x1-dot --x2-dot``); the motor displacements stay at
+``--displacement d1 d2`` [rad] throughout. The leg comes from the ``leg.*`` parameters of
+``--params-file`` (``config/softleg.yaml``), the effects from the profile. One CSV row per
+period ``1 / rate``, from ``t = 0`` to ``duration``, columns
+``t,x1,x2,x1_dot,x2_dot,theta,r,energy`` [s, rad, rad, rad/s, rad/s, rad, m, J] of the true
+(noise-free) state; ``energy`` is the plant's mechanical energy (link masses and motor
+displacements included). A bad initial state exits with status 2, a fall or the singularity
+during the run with status 1 after writing the rows up to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from contextlib import nullcontext
+
+from softleg_control.config import config_file, leg_parameters, load_parameters
+from softleg_control.errors import SoftlegError, StateError
+from softleg_control.model import LegModel
+from softleg_sim.profiles import load_profile
+from softleg_sim.simulation import Simulation, joint_state_from_polar
+
+__all__ = ['COLUMNS', 'main']
+
+COLUMNS = ('t', 'x1', 'x2', 'x1_dot', 'x2_dot', 'theta', 'r', 'energy')
+NODE_NAME = 'softleg_simulator'
+DISPLACEMENT_LIMIT = math.pi
+"""Largest ``|d_i|`` [rad] of ``--displacement``."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='softleg-rollout', description='Integrate the soft leg open loop and write CSV '
+        f'with columns {",".join(COLUMNS)}.')
+    parser.add_argument('--profile', default='ideal',
+                        help='plant effects preset, config/profile_<name>.yaml (default ideal)')
+    parser.add_argument('--params-file', default='softleg.yaml',
+                        help='ROS 2 parameter file with the leg.* parameters '
+                        '(default config/softleg.yaml)')
+    polar = parser.add_argument_group('polar initial state (default: upright at rest at r*)')
+    polar.add_argument('--theta', type=float, help='swing angle [rad] (default 0)')
+    polar.add_argument('--r', type=float, help='leg length [m] (default r*)')
+    polar.add_argument('--theta-dot', type=float, help='[rad/s] (default 0)')
+    polar.add_argument('--r-dot', type=float, help='[m/s] (default 0)')
+    joint = parser.add_argument_group('joint initial state (instead of the polar one)')
+    joint.add_argument('--x1', type=float, help='lower link angle [rad]')
+    joint.add_argument('--x2', type=float, help='upper link angle [rad]')
+    joint.add_argument('--x1-dot', type=float, help='[rad/s] (default 0)')
+    joint.add_argument('--x2-dot', type=float, help='[rad/s] (default 0)')
+    parser.add_argument('--displacement', type=float, nargs=2, default=(0.0, 0.0),
+                        metavar=('D1', 'D2'),
+                        help='constant motor displacements [rad], |d| <= pi (default 0 0)')
+    parser.add_argument('--duration', type=float, default=5.0, help='[s] (default 5)')
+    parser.add_argument('--rate', type=float, default=100.0,
+                        help='output rate [Hz], one row per period (default 100)')
+    parser.add_argument('--max-substep', type=float, default=1e-3,
+                        help='longest RK4 substep [s] (default 0.001)')
+    parser.add_argument('--out', default='-', help='CSV file (default - for stdout)')
+    return parser
+
+
+def _initial_state(args, model: LegModel, parser: argparse.ArgumentParser):
+    joint_given = [v is not None for v in (args.x1, args.x2, args.x1_dot, args.x2_dot)]
+    polar_given = [v is not None for v in (args.theta, args.r, args.theta_dot, args.r_dot)]
+    if any(joint_given):
+        if any(polar_given):
+            parser.error('give the initial state in polar (--theta ...) or joint (--x1 ...) '
+                         'coordinates, not both')
+        if args.x1 is None or args.x2 is None:
+            parser.error('a joint initial state needs both --x1 and --x2')
+        return args.x1, args.x2, args.x1_dot or 0.0, args.x2_dot or 0.0
+    r = model.equilibrium_radius() if args.r is None else args.r
+    return joint_state_from_polar(model, args.theta or 0.0, r, args.theta_dot or 0.0,
+                                  args.r_dot or 0.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the rollout; returns the exit status (0 ok, 1 fell during the run, 2 bad input)."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    for name in ('duration', 'rate', 'max_substep'):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value < 0.0 or (value == 0.0 and name != 'duration'):
+            parser.error(f'--{name.replace("_", "-")} must be a finite number '
+                         f'{">=" if name == "duration" else ">"} 0, got {value!r}')
+    try:
+        leg = leg_parameters(load_parameters(config_file(args.params_file), NODE_NAME))
+        model = LegModel(leg)
+        effects = load_profile(args.profile)
+        initial = _initial_state(args, model, parser)
+        sim = Simulation(leg, effects, args.rate, 0, initial, args.displacement,
+                         displacement_limit=DISPLACEMENT_LIMIT, max_substep=args.max_substep)
+    except SoftlegError as err:
+        parser.error(str(err))
+    steps = round(args.duration * 1e9 / sim.period_ns)
+    out = nullcontext(sys.stdout) if args.out == '-' else open(args.out, 'w', newline='')
+    with out as stream:
+        writer = csv.writer(stream)
+        writer.writerow(COLUMNS)
+        for k in range(steps + 1):
+            if k:
+                try:
+                    sim.step()
+                except StateError as err:
+                    print(f'softleg-rollout: {err}', file=sys.stderr)
+                    return 1
+            x1, x2, x1_dot, x2_dot = sim.state
+            theta, r = model.joint_to_polar(x1, x2)
+            writer.writerow((sim.time, x1, x2, x1_dot, x2_dot, theta, r, sim.energy()))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,500 @@
+"""The simulated leg in discrete time: one control period per step (no ROS).
+
+:class:`Simulation` holds everything that makes one run of the simulator: the plant and its RK4
+integration, the motor command (validated, held between commands), the measurement (seeded
+sensor noise and encoder quantization), the push, and the end of a run by a fall or the
+singularity. The simulator node and the headless experiment runner both drive it, one
+``measure()`` / ``step()`` pair per control period, so that they produce the same joint states
+bit for bit::
+
+    sim = settings_from_parameters(params).simulation()
+    while not sim.reached(duration):
+        measurement = sim.measure()              # state at t_k = k * period_ns
+        sim.step(controller(measurement))        # command held over [t_k, t_k + dt)
+
+Simulated time is kept as an integer number of nanoseconds, ``t_ns = k * period_ns`` with
+``period_ns = round(1e9 / rate)``; the integration uses ``dt = period_ns * 1e-9`` s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from softleg_control.config import leg_parameters
+from softleg_control.errors import (
+    CommandError,
+    FallError,
+    ParameterError,
+    SingularStateError,
+    StateError,
+)
+from softleg_control.model import LegModel, LegParameters
+from softleg_sim.plant import JointPlant, PlantEffects
+from softleg_sim.profiles import load_profile, override_effects
+
+__all__ = ['KNEE_BEND_LIMIT', 'MODES', 'JointMeasurement', 'Simulation', 'SimulatorSettings',
+           'settings_from_parameters', 'joint_state_from_polar']
+
+KNEE_BEND_LIMIT = 0.02
+"""Smallest knee bend ``phi = x1 - x2`` [rad] (and distance of ``phi`` from ``pi``) the
+simulation runs into before it ends the run at the singularity."""
+
+MODES = ('lockstep', 'realtime')
+"""Stepping modes of the simulator node."""
+
+
+@dataclass(frozen=True)
+class JointMeasurement:
+    """What the leg's sensors report at one instant, as on ``/joint_states``.
+
+    Attributes
+    ----------
+    t_ns : int
+        Simulated time [ns].
+    position : tuple of float
+        Measured joint angles ``(x1, x2)`` [rad] (with noise and quantization if enabled).
+    velocity : tuple of float
+        True joint rates [rad/s].
+    effort : tuple of float
+        Spring joint torques ``k (delta - (x - x_rest))`` [N m] at the motor positions.
+    """
+
+    t_ns: int
+    position: tuple[float, float]
+    velocity: tuple[float, float]
+    effort: tuple[float, float]
+
+
+def joint_state_from_polar(model: LegModel, theta: float, r: float, theta_dot: float = 0.0,
+                           r_dot: float = 0.0) -> tuple[float, float, float, float]:
+    """Joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s] of a polar state.
+
+    Inverts ``theta_dot = (x1_dot + x2_dot) / 2``, ``r_dot = b sin(phi/2) (x2_dot - x1_dot)``.
+
+    Parameters
+    ----------
+    model : LegModel
+        The leg.
+    theta, r : float
+        Swing angle [rad] and leg length [m].
+    theta_dot, r_dot : float
+        Their rates [rad/s], [m/s].
+
+    Raises
+    ------
+    StateError
+        If a value is not finite or ``r`` is outside (0, 2 b) (:class:`SingularStateError`).
+    """
+    x1, x2 = model.polar_to_joint(theta, r)
+    for name, value in (('theta_dot', theta_dot), ('r_dot', r_dot)):
+        if not math.isfinite(value):
+            raise StateError(f'initial {name} must be finite, got {value!r}')
+    half_rate = 0.5 * r_dot / (model.params.link_length * math.sin(0.5 * (x1 - x2)))
+    return x1, x2, theta_dot - half_rate, theta_dot + half_rate
+
+
+class Simulation:
+    """One run of the simulated leg, stepped one control period at a time.
+
+    Parameters
+    ----------
+    leg : LegParameters
+        The leg.
+    effects : PlantEffects
+        Plant effects (a profile preset, :func:`softleg_sim.profiles.load_profile`).
+    rate : float
+        Control rate [Hz]; the period is ``period_ns = round(1e9 / rate)`` ns.
+    seed : int
+        Seed of the sensor noise generator (``numpy.random.default_rng(seed)``).
+    initial_state : tuple of float, optional
+        Joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s] at ``t = 0``; the upright
+        equilibrium at rest when omitted.
+    initial_command : tuple of float
+        Motor displacements ``(d1, d2)`` [rad] held until the first command (also the initial
+        motor positions).
+    displacement_limit : float
+        Largest accepted ``|d_i|`` [rad], > 0.
+    fall_angle : float
+        The run ends when ``|theta|`` exceeds this [rad], in (0, pi/2].
+    max_substep : float
+        Longest RK4 substep [s], > 0 (see :mod:`softleg_sim.plant`).
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is out of range.
+    StateError
+        If the initial state is non-finite, singular or beyond the fall angle.
+    CommandError
+        If the initial command is not acceptable.
+    """
+
+    def __init__(self, leg: LegParameters, effects: PlantEffects, rate: float, seed: int = 0,
+                 initial_state: Sequence[float] | None = None,
+                 initial_command: Sequence[float] = (0.0, 0.0), *,
+                 displacement_limit: float = 1.0, fall_angle: float = 1.2,
+                 max_substep: float = 1e-3) -> None:
+        _check_positive('rate', rate, 'Hz')
+        _check_positive('max_substep', max_substep, 's')
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ParameterError(f'seed must be an integer >= 0, got {seed!r}')
+        self.period_ns = round(1e9 / rate)
+        if self.period_ns < 1:
+            raise ParameterError(f'rate = {rate!r} Hz gives a period below 1 ns')
+        self.rate = float(rate)
+        self.dt = self.period_ns * 1e-9
+        """Control period [s] used by the integration."""
+        self.model = LegModel(leg)
+        self.max_substep = float(max_substep)
+        self.displacement_limit = displacement_limit
+        self.fall_angle = fall_angle
+        self._rng = np.random.default_rng(int(seed))
+        self.set_effects(effects)
+        self._command = (0.0, 0.0)
+        self.set_command(initial_command)
+        if initial_state is None:
+            initial_state = joint_state_from_polar(self.model, 0.0,
+                                                   self.model.equilibrium_radius())
+        x1, x2, x1_dot, x2_dot = (float(v) for v in initial_state)
+        for name, value in (('x1', x1), ('x2', x2), ('x1_dot', x1_dot), ('x2_dot', x2_dot)):
+            if not math.isfinite(value):
+                raise StateError(f'initial {name} must be finite, got {value!r}')
+        self._check(x1, x2)
+        self.step_index = 0
+        """Number of steps taken ``k``; the simulated time is ``k * period_ns``."""
+        self.termination: StateError | None = None
+        """The error that ended the run (fall or singularity), None while it runs."""
+        self._state = (x1, x2, x1_dot, x2_dot) + self._command + (0.0,)
+        self._measurement = self._measure()
+
+    # ----------------------------------------------------------------- settings
+
+    @property
+    def displacement_limit(self) -> float:
+        """Largest accepted motor displacement ``|d_i|`` [rad]."""
+        return self._displacement_limit
+
+    @displacement_limit.setter
+    def displacement_limit(self, value: float) -> None:
+        _check_positive('displacement_limit', value, 'rad')
+        self._displacement_limit = float(value)
+
+    @property
+    def fall_angle(self) -> float:
+        """Swing angle ``|theta|`` [rad] beyond which the leg has fallen."""
+        return self._fall_angle
+
+    @fall_angle.setter
+    def fall_angle(self, value: float) -> None:
+        _check_positive('fall_angle', value, 'rad')
+        if value > 0.5 * math.pi:
+            raise ParameterError(f'fall_angle must be <= pi/2 rad, got {value!r}')
+        self._fall_angle = float(value)
+
+    @property
+    def effects(self) -> PlantEffects:
+        """The plant effects in force."""
+        return self.plant.effects
+
+    def set_effects(self, effects: PlantEffects) -> None:
+        """Change the plant effects from the next step on (e.g. schedule a push)."""
+        self.plant = JointPlant(self.model.params, effects)
+        self._substeps = self.plant.substeps(self.dt, self.max_substep)
+
+    @property
+    def substeps(self) -> int:
+        """RK4 substeps per control period."""
+        return self._substeps
+
+    # ----------------------------------------------------------------- state
+
+    @property
+    def t_ns(self) -> int:
+        """Simulated time [ns] of the current state."""
+        return self.step_index * self.period_ns
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] of the current state."""
+        return self.step_index * self.dt
+
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """True joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s]."""
+        return self._state[:4]
+
+    @property
+    def motor(self) -> tuple[float, float]:
+        """Motor positions ``(d1, d2)`` [rad]."""
+        return self._state[4:6]
+
+    @property
+    def command(self) -> tuple[float, float]:
+        """The held motor command ``(d1, d2)`` [rad]."""
+        return self._command
+
+    @property
+    def dissipated_energy(self) -> float:
+        """Work dissipated by damping and friction since ``t = 0`` [J]."""
+        return self._state[6]
+
+    def energy(self) -> float:
+        """Mechanical energy of the plant (links, body, springs at the motor positions) [J]."""
+        return self.plant.energy(*self._state[:6])
+
+    def reached(self, duration: float) -> bool:
+        """Whether ``round(duration / dt)`` steps are done (``duration`` [s]; 0: never)."""
+        return duration > 0.0 and self.step_index >= round(duration * 1e9 / self.period_ns)
+
+    # ----------------------------------------------------------------- stepping
+
+    def measure(self) -> JointMeasurement:
+        """The measurement of the current state (the same object until the next step)."""
+        return self._measurement
+
+    def set_command(self, command: Sequence[float]) -> None:
+        """Validate and hold the motor command ``(d1, d2)`` [rad] from the next step on.
+
+        Raises
+        ------
+        CommandError
+            If the command does not have two finite entries within the displacement limit;
+            the last good command stays in force.
+        """
+        try:
+            values = tuple(float(v) for v in command)
+        except (TypeError, ValueError) as err:
+            raise CommandError(f'motor command must be two numbers, got {command!r}') from err
+        if len(values) != 2:
+            raise CommandError(f'motor command must have 2 entries [rad], got {len(values)}: '
+                               f'{list(values)!r}')
+        if not all(math.isfinite(v) for v in values):
+            raise CommandError(f'motor command must be finite, got {list(values)!r}')
+        if not all(abs(v) <= self._displacement_limit for v in values):
+            raise CommandError(f'motor command {list(values)!r} rad is beyond the displacement '
+                               f'limit {self._displacement_limit!r} rad')
+        self._command = values
+
+    def step(self, command: Sequence[float] | None = None) -> JointMeasurement:
+        """Advance one control period with ``command`` (or the held one) and measure.
+
+        Parameters
+        ----------
+        command : sequence of float, optional
+            Motor displacements ``(d1, d2)`` [rad] to hold over ``[t_k, t_k + dt)``.
+
+        Returns
+        -------
+        JointMeasurement
+            The measurement at ``t_{k+1}``.
+
+        Raises
+        ------
+        CommandError
+            If ``command`` is rejected (nothing is stepped; the held command is kept).
+        FallError, SingularStateError
+            If the leg falls or reaches the singularity during the step: the run ends, the
+            state stays the last good one, and every later ``step`` raises the same error.
+        """
+        if self.termination is not None:
+            raise self.termination
+        if command is not None:
+            self.set_command(command)
+        try:
+            state = self.plant.advance(self.time, self._state, self._command,
+                                       self.dt / self._substeps, self._substeps, self._check)
+        except StateError as err:
+            self.termination = type(err)(f'{self._ended_at()}: {err}')
+            raise self.termination from err
+        except (ArithmeticError, ValueError) as err:
+            # The state blew up inside a substep (a step across the straight leg).
+            self.termination = SingularStateError(
+                f'{self._ended_at()}: the integration blew up ({err}) at the singularity')
+            raise self.termination from err
+        self._state = state
+        self.step_index += 1
+        self._measurement = self._measure()
+        return self._measurement
+
+    def _ended_at(self) -> str:
+        x1, x2, x1_dot, x2_dot = self.state
+        return (f'run ended in the step from t = {self.time:.6f} s (step {self.step_index}, '
+                f'last good state x = ({x1:.6g}, {x2:.6g}) rad, x_dot = ({x1_dot:.6g}, '
+                f'{x2_dot:.6g}) rad/s)')
+
+    def _check(self, x1: float, x2: float) -> None:
+        theta = 0.5 * (x1 + x2)
+        if not abs(theta) <= self._fall_angle:
+            raise FallError(f'the leg fell: theta = {theta!r} rad is beyond the fall angle '
+                            f'{self._fall_angle!r} rad')
+        phi = x1 - x2
+        if not KNEE_BEND_LIMIT <= phi <= math.pi - KNEE_BEND_LIMIT:
+            raise SingularStateError(
+                f'knee bend phi = x1 - x2 = {phi!r} rad reached the singularity (straight leg '
+                f'below {KNEE_BEND_LIMIT} rad, or folded knee above pi - {KNEE_BEND_LIMIT} rad)')
+
+    def _measure(self) -> JointMeasurement:
+        x1, x2, v1, v2, d1, d2, _ = self._state
+        e = self.plant.effects
+        p1, p2 = x1, x2
+        if e.position_noise:
+            n1, n2 = self._rng.standard_normal(2)
+            p1 += e.position_noise * float(n1)
+            p2 += e.position_noise * float(n2)
+        if e.encoder_resolution:
+            q = e.encoder_resolution
+            p1 = q * math.floor(p1 / q + 0.5)
+            p2 = q * math.floor(p2 / q + 0.5)
+        return JointMeasurement(self.t_ns, (p1, p2), (v1, v2),
+                                self.plant.spring_torque(x1, x2, d1, d2))
+
+
+def _check_positive(name: str, value: float, unit: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value <= 0.0:
+        raise ParameterError(f'{name} must be a finite number > 0 {unit}, got {value!r}')
+
+
+@dataclass(frozen=True)
+class SimulatorSettings:
+    """Every setting of a simulator run, validated (from the node's parameters or a YAML file).
+
+    Attributes
+    ----------
+    leg : LegParameters
+        The leg (``leg.*``).
+    profile : str
+        Name of the effects preset (``profile``).
+    effects : PlantEffects
+        The preset with the ``effects.*`` overrides applied.
+    mode : str
+        ``'lockstep'`` or ``'realtime'`` (used by the node only).
+    rate : float
+        Control rate [Hz].
+    seed : int
+        Seed of the sensor noise.
+    initial : tuple of float
+        Initial polar state ``(theta [rad], r [m], theta_dot [rad/s], r_dot [m/s])``;
+        ``r = 0`` stands for the equilibrium leg length ``r*``.
+    initial_command : tuple of float
+        Motor displacements held until the first command [rad].
+    duration : float
+        Simulated time after which the run is complete [s] (0 = forever).
+    lockstep_timeout : float
+        Wall time the lockstep node waits for a command before it holds the last one [s].
+    displacement_limit : float
+        Largest accepted motor displacement [rad].
+    fall_angle : float
+        Swing angle beyond which the leg has fallen [rad].
+    max_substep : float
+        Longest RK4 substep [s].
+    joint_names : tuple of str
+        Joint names on ``/joint_states``.
+    """
+
+    leg: LegParameters
+    profile: str
+    effects: PlantEffects
+    mode: str
+    rate: float
+    seed: int
+    initial: tuple[float, float, float, float]
+    initial_command: tuple[float, float]
+    duration: float
+    lockstep_timeout: float
+    displacement_limit: float
+    fall_angle: float
+    max_substep: float
+    joint_names: tuple[str, str]
+
+    def initial_state(self) -> tuple[float, float, float, float]:
+        """Initial joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s]."""
+        model = LegModel(self.leg)
+        theta, r, theta_dot, r_dot = self.initial
+        if r == 0.0:
+            r = model.equilibrium_radius()
+        return joint_state_from_polar(model, theta, r, theta_dot, r_dot)
+
+    def simulation(self) -> Simulation:
+        """A fresh :class:`Simulation` of these settings at ``t = 0``."""
+        return Simulation(self.leg, self.effects, self.rate, self.seed, self.initial_state(),
+                          self.initial_command, displacement_limit=self.displacement_limit,
+                          fall_angle=self.fall_angle, max_substep=self.max_substep)
+
+
+DEFAULTS: dict[str, Any] = {
+    'profile': 'hardware',
+    'mode': 'lockstep',
+    'rate': 1000.0,
+    'seed': 0,
+    'initial.theta': 0.05,
+    'initial.r': 0.0,
+    'initial.theta_dot': 0.0,
+    'initial.r_dot': 0.0,
+    'initial_command': [0.0, 0.0],
+    'duration': 0.0,
+    'lockstep_timeout': 0.5,
+    'displacement_limit': 1.0,
+    'fall_angle': 1.2,
+    'max_substep': 1e-3,
+    'joint_names': ['joint1', 'joint2'],
+}
+"""Defaults of the simulator settings (the node's parameter defaults; ``config/softleg.yaml``
+repeats them)."""
+
+
+def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
+    """Validated :class:`SimulatorSettings` from flat parameters (missing ones take defaults).
+
+    ``params`` is what :func:`softleg_control.config.load_parameters` returns for the node
+    ``softleg_simulator``, or the node's own parameters: ``leg.*``, ``profile``, ``effects.*``
+    (overriding the profile's preset), and the keys of :data:`DEFAULTS`. Other keys (the
+    ``/**`` ones of other nodes, ``use_sim_time``, ...) are ignored.
+
+    Raises
+    ------
+    ParameterError
+        If a value is out of range or of the wrong type.
+    ConfigError
+        If the profile cannot be loaded.
+    """
+    p = {**DEFAULTS, **params}
+    leg = leg_parameters(p)
+    effects = override_effects(load_profile(p['profile']), p)
+    mode = p['mode']
+    if mode not in MODES:
+        raise ParameterError(f'mode must be one of {MODES}, got {mode!r}')
+    for name in ('duration', 'lockstep_timeout'):
+        value = p[name]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or value < 0.0:
+            raise ParameterError(f'{name} must be a finite number >= 0 s, got {value!r}')
+    if p['lockstep_timeout'] == 0.0:
+        raise ParameterError('lockstep_timeout must be > 0 s, got 0.0')
+    names = tuple(p['joint_names'])
+    if len(names) != 2 or not all(isinstance(n, str) and n for n in names) \
+            or names[0] == names[1]:
+        raise ParameterError(f'joint_names must be two distinct names, got {list(names)!r}')
+    initial = tuple(p[f'initial.{n}'] for n in ('theta', 'r', 'theta_dot', 'r_dot'))
+    for name, value in zip(('theta', 'r', 'theta_dot', 'r_dot'), initial, strict=True):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f'initial.{name} must be a number, got {value!r}')
+    if initial[1] < 0.0:
+        raise ParameterError(f'initial.r must be > 0 m (or 0 for r*), got {initial[1]!r}')
+    settings = SimulatorSettings(
+        leg=leg, profile=p['profile'], effects=effects, mode=mode, rate=p['rate'],
+        seed=p['seed'], initial=tuple(float(v) for v in initial),
+        initial_command=tuple(p['initial_command']), duration=float(p['duration']),
+        lockstep_timeout=float(p['lockstep_timeout']),
+        displacement_limit=p['displacement_limit'], fall_angle=p['fall_angle'],
+        max_substep=p['max_substep'], joint_names=names)
+    try:
+        settings.simulation()
+    except (StateError, CommandError) as err:
+        raise ParameterError(f'bad initial state or command: {err}') from err
+    return settings

@@ -1,0 +1,335 @@
+"""The joint-space plant against the paper's polar model, energy balance, effects, stepping."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from softleg_control.config import config_file, load_parameters
+from softleg_control.errors import (
+    CommandError,
+    ConfigError,
+    FallError,
+    ParameterError,
+    SingularStateError,
+    StateError,
+)
+from softleg_control.model import LegModel, LegParameters
+from softleg_sim.plant import LINK_CENTRE, JointPlant, PlantEffects
+from softleg_sim.profiles import EFFECT_NAMES, load_profile, override_effects
+from softleg_sim.simulation import Simulation, joint_state_from_polar, settings_from_parameters
+
+MODEL = LegModel(LegParameters())
+LEG = MODEL.params
+R_STAR = MODEL.equilibrium_radius()
+HEAVY_LINKS = PlantEffects(lower_link_mass=0.4, lower_link_inertia=0.004, upper_link_mass=0.3,
+                           upper_link_inertia=0.003)
+
+
+def run(sim: Simulation, steps: int, command=None) -> np.ndarray:
+    """Joint states (x1, x2, x1_dot, x2_dot) at t_0 .. t_steps, one row per step."""
+    rows = [sim.state]
+    for _ in range(steps):
+        sim.step(command)
+        rows.append(sim.state)
+    return np.array(rows)
+
+
+def polar_reference(theta, r, theta_dot, r_dot, duration, rate, tau=(0.0, 0.0)):
+    """The paper's polar equations (LegModel.acceleration) integrated by DOP853 at 1e-12."""
+    def rhs(_, y):
+        return MODEL.state_derivative(tuple(y), tau(y) if callable(tau) else tau)
+    t = np.arange(round(duration * rate) + 1) / rate
+    sol = solve_ivp(rhs, (0.0, t[-1]), [theta, r, theta_dot, r_dot], method='DOP853',
+                    t_eval=t, rtol=1e-12, atol=1e-12)
+    assert sol.success
+    return sol.y.T
+
+
+@pytest.mark.parametrize('initial', [(0.3, 0.64, 0.0, 0.0), (-0.1, 0.62, 0.8, -0.3)])
+def test_ideal_plant_matches_the_polar_equations(initial):
+    # Same motion in two coordinate systems: joint-space Lagrangian (RK4, 10 substeps of 1 ms
+    # per 10 ms period) mapped to (theta, r) versus the paper's equations. RK4's global error
+    # here is ~1e-9 (module docstring), far inside the 1e-6 rad / 1e-6 m asked for.
+    sim = Simulation(LEG, PlantEffects(), 100.0, 0, joint_state_from_polar(MODEL, *initial))
+    joint = run(sim, 500)
+    theta, r = MODEL.joint_to_polar(joint[:, 0], joint[:, 1])
+    reference = polar_reference(*initial, 5.0, 100.0)
+    assert np.max(np.abs(theta - reference[:, 0])) < 1e-6
+    assert np.max(np.abs(r - reference[:, 1])) < 1e-6
+    # The motion is not trivial: it swings and breathes.
+    assert np.ptp(theta) > 0.15 and np.ptp(r) > 0.005
+
+
+def test_displacement_acts_as_joint_torque_k_delta():
+    # Constant motor displacements add the joint torque k * delta (CONVENTIONS section 2). In
+    # polar coordinates that is tau_q = J^-T k delta: from tau_x = J^T tau_q with
+    # J = [[1/2, 1/2], [-s, s]], s = b sin(phi/2): tau_theta = tau1 + tau2,
+    # tau_r = (tau2 - tau1) / (2 s).
+    delta = (0.03, -0.02)
+    k, b = LEG.stiffness, LEG.link_length
+
+    def tau(y):
+        r = y[1]
+        s = b * math.sin(math.acos(r / (2.0 * b)))
+        return k * (delta[0] + delta[1]), k * (delta[1] - delta[0]) / (2.0 * s)
+
+    initial = (0.1, R_STAR, 0.0, 0.0)
+    sim = Simulation(LEG, PlantEffects(), 100.0, 0, joint_state_from_polar(MODEL, *initial),
+                     delta)
+    joint = run(sim, 300)
+    theta, r = MODEL.joint_to_polar(joint[:, 0], joint[:, 1])
+    reference = polar_reference(*initial, 3.0, 100.0, tau)
+    assert np.max(np.abs(theta - reference[:, 0])) < 1e-6
+    assert np.max(np.abs(r - reference[:, 1])) < 1e-6
+
+
+@pytest.mark.parametrize('effects', [PlantEffects(), HEAVY_LINKS], ids=['ideal', 'heavy_links'])
+def test_energy_is_conserved_without_dissipation(effects):
+    # RK4 at h = 1 ms drifts ~1e-10 J over 5 s; a wrong Coriolis term would drift by far more
+    # than 1e-8 J (it does work), so this also checks C(x, x_dot) against M(x).
+    sim = Simulation(LEG, effects, 1000.0, 0, joint_state_from_polar(MODEL, 0.3, 0.63, 0.5, 0.2))
+    energies = []
+    for _ in range(5000):
+        sim.step()
+        energies.append(sim.energy())
+    assert np.max(np.abs(np.array(energies) - energies[0])) < 1e-8
+
+
+def test_ideal_energy_equals_the_polar_model_energy():
+    x1, x2, x1_dot, x2_dot = joint_state_from_polar(MODEL, 0.2, 0.63, 0.4, -0.1)
+    plant = JointPlant(LEG)
+    assert plant.energy(x1, x2, x1_dot, x2_dot) == pytest.approx(
+        MODEL.energy((0.2, 0.63), (0.4, -0.1)), abs=1e-12)
+    # At rest at r*: CONVENTIONS section 3 gives 19.763 J.
+    assert plant.energy(*joint_state_from_polar(MODEL, 0.0, R_STAR)) == pytest.approx(
+        19.763, abs=5e-4)
+
+
+def test_kinetic_energy_of_the_links_from_their_geometry():
+    # T from M(x) versus the kinetic energy of body, link centres and link rotations, with the
+    # velocities of the points differentiated numerically (central differences, error ~1e-10).
+    e = HEAVY_LINKS
+    plant = JointPlant(LEG, e)
+    b, c = LEG.link_length, LINK_CENTRE * LEG.link_length
+    x, v = np.array([0.6, -0.2]), np.array([0.7, -1.3])
+
+    def points(x):
+        knee = b * np.array([math.sin(x[0]), math.cos(x[0])])
+        upper = np.array([math.sin(x[1]), math.cos(x[1])])
+        return (knee + b * upper, c / b * knee, knee + c * upper)
+
+    eps = 1e-6
+    velocities = [(p - q) / (2 * eps) for p, q in zip(points(x + eps * v), points(x - eps * v),
+                                                       strict=True)]
+    masses = (LEG.mass, e.lower_link_mass, e.upper_link_mass)
+    expected = sum(0.5 * mass * float(u @ u) for mass, u in zip(masses, velocities, strict=True))
+    expected += 0.5 * e.lower_link_inertia * v[0] ** 2 + 0.5 * e.upper_link_inertia * v[1] ** 2
+    assert plant.kinetic_energy(*x, *v) == pytest.approx(expected, rel=1e-8)
+
+
+def test_energy_lost_equals_the_dissipated_work():
+    # E(0) - E(t) = W(t), the integral of c (x1_dot^2 + x2_dot^2) + F_c x_dot tanh(x_dot / v_s):
+    # both from the same RK4 run (W is an extra state), agreement to 1e-8 J; and W against a
+    # trapezoid quadrature of the sampled power at 1 kHz (error ~ h^2, relative 1e-4).
+    effects = replace(HEAVY_LINKS, damping=0.2, coulomb_friction=0.02)
+    sim = Simulation(LEG, effects, 1000.0, 0, joint_state_from_polar(MODEL, 0.3, 0.63))
+    e0 = sim.energy()
+    power = []
+    for _ in range(3000):
+        x1_dot, x2_dot = sim.state[2:]
+        power.append(sum(effects.damping * v * v + effects.coulomb_friction * v
+                         * math.tanh(v / effects.coulomb_velocity) for v in (x1_dot, x2_dot)))
+        sim.step()
+        assert e0 - sim.energy() == pytest.approx(sim.dissipated_energy, abs=1e-8)
+    assert sim.dissipated_energy > 0.3  # a good part of the 1.4 J of swing energy
+    x1_dot, x2_dot = sim.state[2:]
+    power.append(sum(effects.damping * v * v + effects.coulomb_friction * v
+                     * math.tanh(v / effects.coulomb_velocity) for v in (x1_dot, x2_dot)))
+    quadrature = np.trapezoid(power, dx=1e-3)
+    assert sim.dissipated_energy == pytest.approx(quadrature, rel=1e-4)
+
+
+def test_motor_first_order_lag():
+    # d(t) = d_cmd (1 - exp(-t / tau_m)) for a step command from rest; RK4 with h = 1 ms on
+    # z = h / tau_m = 0.05 errs by z^5 / 120 = 2.6e-9 per step, ~1e-7 of d_cmd after 100.
+    sim = Simulation(LEG, PlantEffects(motor_time_constant=0.02), 1000.0)
+    for k in range(1, 101):
+        sim.step((0.01, -0.02))
+        decay = 1.0 - math.exp(-k * 1e-3 / 0.02)
+        assert sim.motor == pytest.approx((0.01 * decay, -0.02 * decay), abs=4e-9)
+
+
+def test_motor_rate_limit():
+    # Command far away: the lag asks (0.05 - d) / 0.02 >= 2 rad/s > 0.1 rad/s, so the motor
+    # moves at the rate limit: d(t) = 0.1 t (exact for RK4, the rate is constant).
+    sim = Simulation(LEG, PlantEffects(motor_time_constant=0.02, motor_rate_limit=0.1), 1000.0)
+    for k in range(1, 101):
+        sim.step((0.05, -0.05))
+        assert sim.motor == pytest.approx((1e-4 * k, -1e-4 * k), abs=1e-12)
+
+
+def test_spring_effort_follows_the_motor():
+    sim = Simulation(LEG, PlantEffects(), 1000.0)
+    measurement = sim.step((0.02, -0.01))
+    x1, x2 = sim.state[:2]
+    k, rest = LEG.stiffness, 0.5 * LEG.rest_knee_bend
+    assert measurement.effort == pytest.approx(
+        (k * (0.02 - (x1 - rest)), k * (-0.01 - (x2 + rest))), abs=1e-12)
+
+
+def test_position_noise_statistics_and_seed():
+    # At rest at the equilibrium the true state does not move; measured - true ~ N(0, sigma^2).
+    # With n = 2 x 3000 samples the sample std is within 5 % (about 5 standard errors).
+    sigma = 1e-3
+    effects = PlantEffects(position_noise=sigma)
+    sim = Simulation(LEG, effects, 1000.0, seed=7)
+    errors = []
+    for _ in range(3000):
+        m = sim.step()
+        errors.extend(np.subtract(m.position, sim.state[:2]))
+        assert m.velocity == sim.state[2:]
+    errors = np.array(errors)
+    assert np.std(errors) == pytest.approx(sigma, rel=0.05)
+    assert abs(np.mean(errors)) < 4 * sigma / math.sqrt(errors.size)
+
+
+def test_same_seed_same_measurements_different_seed_different():
+    effects = load_profile('hardware')
+    runs = {}
+    for name, seed in (('a', 3), ('b', 3), ('c', 4)):
+        sim = Simulation(LEG, effects, 1000.0, seed, joint_state_from_polar(MODEL, 0.1, R_STAR))
+        runs[name] = [sim.step((0.001 * (k % 7), 0.0)).position for k in range(200)]
+    assert runs['a'] == runs['b']
+    assert runs['a'] != runs['c']
+
+
+def test_encoder_quantization():
+    q = 2 * math.pi / 2 ** 14
+    sim = Simulation(LEG, PlantEffects(encoder_resolution=q), 1000.0, 0,
+                     joint_state_from_polar(MODEL, 0.2, R_STAR))
+    for _ in range(200):
+        m = sim.step()
+        for measured, true in zip(m.position, sim.state[:2], strict=True):
+            assert abs(measured / q - round(measured / q)) < 1e-9
+            assert abs(measured - true) <= 0.5 * q + 1e-15
+
+
+def test_push_gives_the_body_its_impulse():
+    # A forward push F for a short D at rest at r*: theta_dot = F D / (m r*) (the polar
+    # generalized force is tau_theta = F r cos(theta)), 10 N x 10 ms / (3 kg x 0.6527 m)
+    # = 0.05107 rad/s; the springs act on theta ~ 3e-4 rad meanwhile (0.1 % effect), so 1 %.
+    effects = PlantEffects(push_force_x=10.0, push_time=0.5, push_duration=0.01)
+    sim = Simulation(LEG, effects, 1000.0)
+    before = run(sim, 500)
+    assert np.max(np.abs(before[:, 2:])) < 1e-12  # at rest until the push
+    run(sim, 10)
+    theta_dot, _ = MODEL.joint_to_polar_velocity(*sim.state)
+    assert theta_dot == pytest.approx(10.0 * 0.01 / (LEG.mass * R_STAR), rel=0.01)
+
+
+def test_fall_ends_the_run_and_keeps_a_finite_state():
+    # Thrown at 4 rad/s from 0.9 rad (10 J of kinetic energy), the leg swings past 1 rad.
+    sim = Simulation(LEG, PlantEffects(), 1000.0, 0,
+                     joint_state_from_polar(MODEL, 0.9, R_STAR, 4.0), fall_angle=1.0)
+    with pytest.raises(FallError, match='fell'):
+        run(sim, 5000)
+    assert sim.termination is not None
+    assert all(math.isfinite(v) for v in sim.state)
+    assert abs(MODEL.joint_to_polar(*sim.state[:2])[0]) <= 1.0
+    with pytest.raises(FallError):
+        sim.step()
+
+
+def test_singularity_ends_the_run():
+    # Thrown outward at 1 m/s from r = 0.69 m, the leg straightens (r = 2 b = 0.7 m) at once.
+    sim = Simulation(LEG, PlantEffects(), 1000.0, 0,
+                     joint_state_from_polar(MODEL, 0.0, 0.69, 0.0, 1.0))
+    with pytest.raises(SingularStateError, match='singularity'):
+        run(sim, 1000)
+    assert all(math.isfinite(v) for v in sim.state)
+
+
+@pytest.mark.parametrize('state, error', [
+    ((math.nan, -0.3, 0.0, 0.0), StateError),
+    ((0.3, 0.3, 0.0, 0.0), SingularStateError),
+    ((1.6, 1.0, 0.0, 0.0), FallError),
+])
+def test_bad_initial_states_are_refused(state, error):
+    with pytest.raises(error):
+        Simulation(LEG, PlantEffects(), 100.0, 0, state)
+
+
+@pytest.mark.parametrize('command', [(0.1,), (0.1, 0.2, 0.3), (math.nan, 0.0), (0.0, math.inf),
+                                     (1.5, 0.0), 'ab', None])
+def test_bad_commands_are_rejected_and_the_last_good_one_held(command):
+    sim = Simulation(LEG, PlantEffects(), 100.0, displacement_limit=1.0)
+    sim.set_command((0.01, 0.02))
+    with pytest.raises(CommandError):
+        sim.set_command(command)
+    assert sim.command == (0.01, 0.02)
+    with pytest.raises(CommandError):
+        sim.step(command if command is not None else [None, 0.0])
+    assert sim.step_index == 0  # nothing was stepped
+
+
+def test_simulated_time_is_an_integer_number_of_periods():
+    sim = Simulation(LEG, PlantEffects(), 300.0)
+    assert sim.period_ns == 3333333
+    stamps = [sim.measure().t_ns] + [sim.step().t_ns for _ in range(3)]
+    assert stamps == [0, 3333333, 6666666, 9999999]
+    # duration 0.01 s is round(0.01 / 3.333333 ms) = 3 steps.
+    assert sim.reached(0.01) and not Simulation(LEG, PlantEffects(), 300.0).reached(0.01)
+    assert not sim.reached(0.0)
+
+
+def test_substeps_respect_max_substep_and_motor_lag():
+    assert JointPlant(LEG).substeps(0.01, 1e-3) == 10
+    assert JointPlant(LEG).substeps(1e-3, 1e-3) == 1
+    assert JointPlant(LEG, PlantEffects(motor_time_constant=2.5e-4)).substeps(1e-3, 1e-3) == 4
+
+
+def test_profiles_ideal_all_off_hardware_all_on():
+    assert load_profile('ideal') == PlantEffects()
+    hardware = load_profile('hardware')
+    # Every effect of the hardware is on; the push is a disturbance input and stays off.
+    for name in EFFECT_NAMES:
+        if not name.startswith('push_'):
+            assert getattr(hardware, name) > 0.0, name
+    assert hardware.push_duration == 0.0
+
+
+def test_profile_errors(tmp_path, monkeypatch):
+    monkeypatch.setenv('SOFTLEG_CONFIG_DIR', str(tmp_path))
+    (tmp_path / 'profile_typo.yaml').write_text('dampin: 0.1\n')
+    (tmp_path / 'profile_negative.yaml').write_text('damping: -0.1\n')
+    with pytest.raises(ConfigError, match='dampin'):
+        load_profile('typo')
+    with pytest.raises(ParameterError, match='damping'):
+        load_profile('negative')
+    with pytest.raises(ConfigError):
+        load_profile('missing')
+    with pytest.raises(ConfigError):
+        load_profile('../etc')
+
+
+def test_effect_overrides_and_settings():
+    params = load_parameters(config_file(), 'softleg_simulator')
+    settings = settings_from_parameters({**params, 'effects.damping': 0.5})
+    assert settings.effects == replace(load_profile(settings.profile), damping=0.5)
+    assert override_effects(PlantEffects(), {'leg.mass': 2.0}) == PlantEffects()
+    with pytest.raises(ParameterError, match='effects.dampin'):
+        override_effects(PlantEffects(), {'effects.dampin': 0.1})
+    for bad in ({'mode': 'fast'}, {'rate': 0.0}, {'seed': -1}, {'initial.theta': 1.5},
+                {'initial.r': 0.7}, {'lockstep_timeout': 0.0}, {'joint_names': ['a', 'a']},
+                {'effects.motor_rate_limit': 1.0, 'effects.motor_time_constant': 0.0},
+                {'initial_command': [2.0, 0.0]}):
+        with pytest.raises(ParameterError):
+            settings_from_parameters({**params, **bad})
+    # r = 0 stands for the equilibrium leg length.
+    x1, x2, *_ = settings_from_parameters({**params, 'initial.theta': 0.0}).initial_state()
+    assert MODEL.joint_to_polar(x1, x2)[1] == pytest.approx(R_STAR, abs=1e-12)
