@@ -31,7 +31,6 @@ from softleg_control.errors import (
     EmbeddingError,
     NormalModeError,
     ParameterError,
-    SingularStateError,
     StateError,
 )
 from softleg_control.model import LegModel, LegParameters
@@ -56,11 +55,12 @@ EMBEDDING_VERSION = 1
 """Version of the saved-embedding layout this module writes and reads."""
 
 _NEWTON_STEPS = 30
-_NEWTON_TOL = 1e-12          # largest Newton step [m or m/s] on the scaled coefficients
+_NEWTON_TOL = 1e-10          # last Newton step [m or m/s] on the scaled coefficients
 _FD_STEP = 1e-7              # central-difference step [m, m/s] for the Galerkin Jacobian
 _FD_SPAN = 2.0 * _FD_STEP
 _R_OFFSETS = np.array([[0.0], [_FD_STEP], [-_FD_STEP], [0.0], [0.0]])
 _V_OFFSETS = np.array([[0.0], [0.0], [0.0], [_FD_STEP], [-_FD_STEP]])
+_AMPLITUDE_BISECTIONS = 64  # smallest amplitude step: the domain's amplitude over this
 _QUADRATURE_EXTRA = 8        # quadrature points per direction beyond the polynomial order
 _SCALARS = (float, int, np.floating, np.integer)
 
@@ -428,9 +428,12 @@ def fit_embedding(model: LegModel, order: int = 4, amplitude: float = 0.5) -> Em
     ``order + 8`` nodes per direction.
 
     Solution: Newton's method on the scaled coefficients (basis ``(theta / A)^p
-    (theta_dot / (omega A))^q``), seeded from the linear solution ``X = r*``, ``Xdot = 0``. The
-    Jacobian is exact in the embedding and uses central differences (step 1e-7) of the model's
-    accelerations in ``r`` and ``r_dot``.
+    (theta_dot / (omega A))^q``), until the step is below 1e-10. The Jacobian is exact in the
+    embedding and uses central differences (step 1e-7) of the model's accelerations in ``r``
+    and ``r_dot``. Continuation in the order, orders 2, 4, ..., each seeded from the previous,
+    the first from the linear solution ``X = r*``, ``Xdot = 0``; if that fails (Newton diverges
+    or an iterate straightens the leg), continuation in the amplitude as well, bisecting the
+    amplitude step down to ``A / 64``.
 
     Parameters
     ----------
@@ -450,44 +453,40 @@ def fit_embedding(model: LegModel, order: int = 4, amplitude: float = 0.5) -> Em
     ParameterError
         If ``order`` is odd, below 2 or not an integer, or ``amplitude`` is not > 0.
     EmbeddingError
-        If Newton's method does not converge, or drives the leg into a singular state (the
-        domain is too large for this leg).
+        If the continuation cannot reach the amplitude (the domain is too large for this leg:
+        the polynomial straightens the leg, or the manifold folds near an internal resonance);
+        the message says how far it got.
     """
     order = _check_order(order)
     amplitude = _check_positive('embedding amplitude', amplitude)
     omega, _ = model.linear_frequencies()
-    r_star = model.equilibrium_radius()
-    scale_theta, scale_rate = amplitude, omega * amplitude
-
-    u, v, weights = _quarter_disk_quadrature(order + _QUADRATURE_EXTRA)
-    nodes = (scale_theta * u, scale_rate * v, weights)
-    # Continuation in the order: each stage starts from the previous one's polynomial (its
-    # coefficients on the shared monomials), the first from the linear solution X = r*.
-    solution = {(0, 0): r_star}
-    try:
-        for stage in range(2, order + 1, 2):
-            solution, r_kin, r_dyn = _galerkin_newton(
-                model, stage, nodes, (scale_theta, scale_rate), solution)
-    except (SingularStateError, StateError, np.linalg.LinAlgError) as err:
-        raise EmbeddingError(
-            f'cannot fit an order-{order} embedding over amplitude {amplitude!r} rad: {err}'
-        ) from None
-    except EmbeddingError as err:
-        raise EmbeddingError(f'over amplitude {amplitude!r} rad: {err}') from None
-    rms = math.sqrt(float(weights @ (r_dyn ** 2 + (omega * r_kin) ** 2)) / float(weights.sum()))
-
-    def physical(powers):
-        return tuple(solution[pq] / (scale_theta ** pq[0] * scale_rate ** pq[1])
-                     for pq in powers)
-
+    # Continuation: in the order (each stage seeded by the previous one's polynomial on the
+    # shared monomials, the first by the linear solution X = r*), and, when a domain is too
+    # large to reach that way, in the amplitude (bisecting the step, down to A / 64).
+    seed, seed_order, reached, step = {(0, 0): model.equilibrium_radius()}, 0, 0.0, amplitude
+    while reached < amplitude:
+        target = min(amplitude, reached + step)
+        try:
+            trial = seed
+            for stage in range(min(seed_order + 2, order), order + 1, 2):
+                trial, rms = _galerkin_newton(model, stage, target, omega, trial)
+        except (EmbeddingError, StateError, np.linalg.LinAlgError) as err:
+            step *= 0.5
+            if step < amplitude / _AMPLITUDE_BISECTIONS:
+                raise EmbeddingError(
+                    f'cannot fit an order-{order} embedding over amplitude {amplitude!r} rad '
+                    f'(reached {reached:.4g} rad): at {target:.4g} rad {err}') from None
+            continue
+        seed, seed_order, reached = trial, order, target
     return Embedding(order=order, amplitude=amplitude, frequency=omega,
-                     x_coefficients=physical(x_powers(order)),
-                     x_dot_coefficients=physical(x_dot_powers(order)),
+                     x_coefficients=tuple(seed[pq] for pq in x_powers(order)),
+                     x_dot_coefficients=tuple(seed[pq] for pq in x_dot_powers(order)),
                      residual=rms, leg=model.params)
 
 
-def _galerkin_newton(model: LegModel, order: int, nodes, scales, seed: dict):
-    """Newton's method on the Galerkin equations of one order (see :func:`fit_embedding`).
+def _galerkin_newton(model: LegModel, order: int, amplitude: float, omega: float,
+                     seed: dict) -> tuple[dict, float]:
+    """Newton's method on the Galerkin equations of one order and domain (:func:`fit_embedding`).
 
     Parameters
     ----------
@@ -495,23 +494,29 @@ def _galerkin_newton(model: LegModel, order: int, nodes, scales, seed: dict):
         The leg.
     order : int
         Polynomial order of this stage.
-    nodes : tuple of ndarray
-        Quadrature ``(theta [rad], theta_dot [rad/s], weights)``.
-    scales : tuple of float
-        ``(A [rad], omega A [rad/s])``: the basis is ``(theta / A)^p (theta_dot / (omega A))^q``.
+    amplitude, omega : float
+        Domain ``theta^2 + (theta_dot / omega)^2 <= amplitude^2`` [rad], [rad/s].
     seed : dict
-        Starting scaled coefficients by monomial ``(p, q)``; absent monomials start at 0.
+        Starting coefficients by monomial ``(p, q)`` (units of :class:`Embedding`); absent
+        monomials start at 0.
 
     Returns
     -------
     solution : dict
-        Scaled coefficients by monomial.
-    r_kin, r_dyn : ndarray
-        Pointwise residuals [m/s], [m/s^2] of the two invariance conditions at the solution.
+        Coefficients by monomial.
+    residual : float
+        :attr:`Embedding.residual` of the solution [m/s^2].
+
+    Raises
+    ------
+    EmbeddingError
+        If Newton's method does not converge.
+    StateError
+        If an iterate reaches a singular leg state.
     """
-    theta, theta_dot, weights = nodes
-    scale_theta, scale_rate = scales
-    u, v = theta / scale_theta, theta_dot / scale_rate
+    scale_theta, scale_rate = amplitude, omega * amplitude
+    u, v, weights = _quarter_disk_quadrature(order + _QUADRATURE_EXTRA)
+    theta, theta_dot = scale_theta * u, scale_rate * v
     powers_x, powers_xd = x_powers(order), x_dot_powers(order)
     phi, phi_theta, phi_rate = _basis(powers_x, u, v, scale_theta, scale_rate)
     psi, psi_theta, psi_rate = _basis(powers_xd, u, v, scale_theta, scale_rate)
@@ -540,8 +545,10 @@ def _galerkin_newton(model: LegModel, order: int, nodes, scales, seed: dict):
         jacobian = np.block([[psi_w @ kin_x, psi_w @ kin_xd], [phi_w @ dyn_x, phi_w @ dyn_xd]])
         return residual, jacobian, r_kin, r_dyn
 
+    # Unknowns: coefficients of the scaled monomials (theta / A)^p (theta_dot / (omega A))^q.
     powers = powers_x + powers_xd
-    coefficients = np.array([seed.get(pq, 0.0) for pq in powers])
+    scales = np.array([scale_theta ** p * scale_rate ** q for p, q in powers])
+    coefficients = np.array([seed.get(pq, 0.0) for pq in powers]) * scales
     for _ in range(_NEWTON_STEPS):
         residual, jacobian, _, _ = galerkin(coefficients)
         step = np.linalg.solve(jacobian, -residual)
@@ -553,8 +560,8 @@ def _galerkin_newton(model: LegModel, order: int, nodes, scales, seed: dict):
             f'the order-{order} Galerkin equations did not converge in {_NEWTON_STEPS} Newton '
             f'steps (last step {np.max(np.abs(step)):.3g})')
     _, _, r_kin, r_dyn = galerkin(coefficients)
-    return dict(zip(powers, coefficients.tolist(), strict=True)), r_kin, r_dyn
-
+    rms = math.sqrt(float(weights @ (r_dyn ** 2 + (omega * r_kin) ** 2)) / float(weights.sum()))
+    return dict(zip(powers, (coefficients / scales).tolist(), strict=True)), rms
 
 
 # --------------------------------------------------------------------------- exact normal modes
@@ -566,6 +573,7 @@ _SECANT_TOL = 1e-12          # r_turn step [m] at which shooting has converged
 _SECANT_START = 1e-6         # second secant point above the seed [m]
 _CONTINUATION_STEP = 0.1     # largest amplitude step [rad] between solved orbits
 _CONTINUATION_MIN_STEP = 1e-2
+_BRANCH_JUMP = 0.01          # largest predictor-corrector gap in r_turn, in link lengths
 _STRAIGHT_KNEE_BEND = 1e-3   # knee bend [rad] at which an orbit counts as a straightened leg
 _QUARTER_LIMIT = 2.0         # longest quarter period searched, in linear swing periods
 
@@ -761,7 +769,9 @@ def nnm_family(model: LegModel, amplitudes, samples: int = 257) -> list[NormalMo
     periodic orbit exactly when ``r_dot = 0`` there, which a secant iteration on ``r_turn``
     enforces (to 1e-12 m). Continuation runs along the sorted amplitudes from the linear mode
     (``r_turn = r*`` at ``A = 0``), each seed extrapolated in ``A^2`` from the previous orbits,
-    with intermediate amplitudes where the step would exceed 0.1 rad (halved on failure).
+    with intermediate amplitudes where the step would exceed 0.1 rad. A step is halved (down to
+    0.01 rad) when shooting fails or lands more than 0.01 link lengths from the prediction
+    (which would be a jump to another branch of orbits).
 
     Parameters
     ----------
@@ -790,14 +800,22 @@ def nnm_family(model: LegModel, amplitudes, samples: int = 257) -> list[NormalMo
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 5:
         raise ParameterError(f'samples must be an integer >= 5, got {samples!r}')
     solved = [(0.0, model.equilibrium_radius())]
-    r_turn: dict[float, float] = {}
+    jump = _BRANCH_JUMP * model.params.link_length
+    turning: dict[float, float] = {}
     for target in sorted(set(amplitudes)):
         step = _CONTINUATION_STEP
         while solved[-1][0] < target:
-            amplitude = min(target, solved[-1][0] + step)
+            # Snap to the target when within rounding of it (no near-duplicate orbits).
+            last = solved[-1][0]
+            amplitude = target if target - last <= step * (1.0 + 1e-9) else last + step
+            seed = _extrapolate(solved, amplitude)
             try:
-                solved.append((amplitude, _shoot(model, amplitude,
-                                                 _extrapolate(solved, amplitude))))
+                r_turn = _shoot(model, amplitude, seed)
+                if abs(r_turn - seed) > jump:
+                    raise _FamilyEnd(f'shooting lands at r_turn = {r_turn:.6g} m, '
+                                     f'{r_turn - seed:+.3g} m from the prediction: another '
+                                     f'branch')
+                solved.append((amplitude, r_turn))
             except _FamilyEnd as err:
                 step *= 0.5
                 if step < _CONTINUATION_MIN_STEP:
@@ -805,8 +823,8 @@ def nnm_family(model: LegModel, amplitudes, samples: int = 257) -> list[NormalMo
                         f'no swing normal mode of amplitude {target!r} rad: the family ends '
                         f'after {solved[-1][0]:.6g} rad; at {amplitude:.6g} rad {err}'
                     ) from None
-        r_turn[target] = solved[-1][1]
-    orbits = {a: _sample_orbit(model, a, r, int(samples)) for a, r in r_turn.items()}
+        turning[target] = solved[-1][1]
+    orbits = {a: _sample_orbit(model, a, r, int(samples)) for a, r in turning.items()}
     return [orbits[a] for a in amplitudes]
 
 

@@ -306,3 +306,26 @@ def test_fourth_order_embedding_is_within_a_millimetre_and_error_falls_with_orde
     assert worst[4][0] < 1e-3
     assert worst[2][0] > worst[4][0] > worst[6][0]
     assert worst[2][1] > worst[4][1] > worst[6][1]
+
+
+# --------------------------------------------------------------------------- other legs
+
+def test_fit_reaches_large_domains_by_continuation_in_amplitude():
+    # k = 20 N m/rad puts the radial mode near twice the swing frequency (8.94 vs 4.21 rad/s):
+    # Newton from the linear solution straightens the leg over 0.5 rad, continuation in the
+    # amplitude gets there, and the fit still follows the exact orbits (1.3 mm at 0.4 rad).
+    model = LegModel(LegParameters(stiffness=20.0))
+    emb = fit_embedding(model, order=4, amplitude=0.5)
+    (dev,) = embedding_error(emb, nnm_family(model, [0.4]))
+    assert dev.r_error < 2e-3
+
+
+def test_family_does_not_jump_to_another_branch():
+    # The stiff leg's family ends just below 0.49 rad (knee straightening), found with fine
+    # continuation steps; asked in one coarse step, shooting would land on another orbit
+    # family (r_turn 0.658 m at 0.5 rad, 1.5 cm below the prediction) and must refuse.
+    model = LegModel(LegParameters(stiffness=40.0))
+    (orbit,) = nnm_family(model, [0.48])
+    assert orbit.r_turn > 0.68
+    with pytest.raises(NormalModeError, match=r'amplitude 0.5 rad: the family ends after 0.48'):
+        nnm_family(model, [0.4, 0.5])
