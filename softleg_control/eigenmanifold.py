@@ -422,7 +422,9 @@ def fit_embedding(model: LegModel, order: int = 4, amplitude: float = 0.5) -> Em
 
     Domain: the ellipse ``theta^2 + (theta_dot / omega)^2 <= A^2`` with ``omega`` the linear
     swing frequency, the phase portrait of a linear swing of amplitude ``A``. The exact orbit of
-    amplitude ``A`` lies inside it (the swing softens: its peak rate is below ``omega A``).
+    amplitude ``A`` touches it at the turning points and otherwise stays inside it (for the
+    default leg to within 0.02 % of ``A``; the swing softens, its peak rate is 0.95 ``omega A``
+    at 0.5 rad).
     Inner products are area integrals over the ellipse, with the even symmetry of the
     integrands folded onto its first quadrant, by :func:`_quarter_disk_quadrature` with
     ``order + 8`` nodes per direction.
