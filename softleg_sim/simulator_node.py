@@ -1,0 +1,403 @@
+"""ROS 2 node ``softleg_simulator``: the simulated soft leg in place of the hardware.
+
+A thin shell around :class:`softleg_sim.simulation.Simulation`: it turns commands into
+``Simulation.set_command`` calls and measurements into messages, and decides *when* to step.
+All stepping logic (plant, motor, noise, push, command validation and holding, fall and
+singularity) is in the pure core, so the headless experiment runner steps the very same code.
+
+Topics
+------
+``command_topic`` (``/motor_displacement_controller/commands``), subscribed,
+``std_msgs/msg/Float64MultiArray``
+    ``data = [d1, d2]`` motor displacements [rad]. A bad command (not two entries, non-finite,
+    beyond ``displacement_limit``) is rejected with a throttled error; the last good one holds.
+``joint_state_topic`` (``/joint_states``), ``sensor_msgs/msg/JointState``
+    ``name = joint_names``; ``position`` the measured joint angles [rad] (sensor noise and
+    quantization of the profile), ``velocity`` the true joint rates [rad/s], ``effort`` the
+    spring torques ``k (delta - (x - x_rest))`` [N m]; ``header.stamp`` the simulated time
+    ``k * round(1e9 / rate)`` ns.
+``/clock``, ``rosgraph_msgs/msg/Clock``
+    The simulated time, published just before each joint state (other nodes: ``use_sim_time``).
+
+QoS: reliable, volatile, keep last 10 (a lockstep run must not lose a message).
+
+Stepping (``mode``)
+-------------------
+``lockstep``
+    Publish the state at ``t_k``, wait for the command computed from it, hold it over
+    ``[t_k, t_k + dt)``, step, publish ``t_{k+1}``, and so on: deterministic (same ``seed``,
+    same responder: bit-identical joint states) and as fast as the loop allows. The first state
+    is published once ``/joint_states`` has ``wait_for_subscribers`` subscribers and the command
+    topic a publisher (so the controller gets ``t_0`` and its answer arrives). A command
+    rejected as bad still answers the state (the last good command is held and the leg steps).
+    If no command arrives within ``lockstep_timeout`` of wall time, the node warns (throttled),
+    holds the last command and steps anyway; a command that arrives later is then taken for the
+    next state (a timeout breaks determinism, hence the warning).
+``realtime``
+    A wall-clock timer at ``rate`` steps the leg with the latest command (zero-order hold),
+    like the hardware; the first state is published at the first tick.
+
+End of a run: when the simulated time reaches ``duration`` (> 0) the node stops stepping and
+logs that the run is complete; when the leg falls (``|theta| > fall_angle``) or reaches the
+singularity it stops with an error naming the state. Nothing is published after that, so no
+NaN ever reaches the topics. :attr:`SimulatorNode.finished` then holds the outcome and
+``softleg-simulator`` exits (status 0 complete, 1 fall or singularity).
+
+Every parameter is declared with a descriptor (unit, range, ``read_only`` where a change needs
+a restart) and checked as a whole by :func:`settings_from_parameters` in an on-set callback.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock as ClockMessage
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from softleg_control.errors import CommandError, SoftlegError, StateError
+from softleg_control.model import LegParameters
+from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
+from softleg_sim.simulation import DEFAULTS, MODES, settings_from_parameters
+
+__all__ = ['NODE_NAME', 'COMPLETE', 'SimulatorNode', 'main']
+
+NODE_NAME = 'softleg_simulator'
+
+COMPLETE = 'complete'
+"""Result of :attr:`SimulatorNode.finished` when the run reached ``duration``."""
+
+LOG_PERIOD = 1.0
+"""Shortest interval [s, wall clock] between two warnings or errors of the same kind."""
+
+START_POLL = 0.01
+"""Period [s, wall clock] of the check for subscribers before the first lockstep state."""
+
+_LEG_RANGES = {   # leg.<field>: (unit, low, high)
+    'mass': ('kg', 0.0, 1e3),
+    'link_length': ('m', 0.0, 10.0),
+    'stiffness': ('N m/rad', 0.0, 1e5),
+    'rest_knee_angle': ('rad', 0.0, math.pi),
+    'gravity': ('m/s^2', 0.0, 100.0),
+}
+
+_EFFECTS = {   # effects.<field>: (unit, low, high, description)
+    'damping': ('N m s/rad', 0.0, 100.0, 'viscous damping of each joint'),
+    'coulomb_friction': ('N m', 0.0, 100.0, 'Coulomb friction torque of each joint'),
+    'coulomb_velocity': ('rad/s', 0.0, 100.0,
+                         'smoothing speed v_s of the friction F_c tanh(x_dot / v_s) (> 0)'),
+    'lower_link_mass': ('kg', 0.0, 1e3, 'mass of the lower link, at its midpoint'),
+    'lower_link_inertia': ('kg m^2', 0.0, 1e3, 'inertia of the lower link about its centre'),
+    'upper_link_mass': ('kg', 0.0, 1e3, 'mass of the upper link, at its midpoint'),
+    'upper_link_inertia': ('kg m^2', 0.0, 1e3, 'inertia of the upper link about its centre'),
+    'motor_time_constant': ('s', 0.0, 10.0, 'first-order motor lag (0 = ideal motor)'),
+    'motor_rate_limit': ('rad/s', 0.0, 1e4,
+                         'largest motor speed (0 = unlimited; needs motor_time_constant > 0)'),
+    'position_noise': ('rad', 0.0, 1.0, 'standard deviation of the joint angle noise'),
+    'encoder_resolution': ('rad', 0.0, 1.0, 'quantization step of the joint angles (0 = none)'),
+    'push_force_x': ('N', -1e4, 1e4, 'push on the body, forward (positive theta)'),
+    'push_force_y': ('N', -1e4, 1e4, 'push on the body, up'),
+    'push_time': ('s', 0.0, 1e9, 'simulated time at which the push starts'),
+    'push_duration': ('s', 0.0, 1e9, 'duration of the push (0 = no push)'),
+}
+
+_RUNTIME = ('duration', 'lockstep_timeout', 'displacement_limit', 'fall_angle')
+"""Parameters besides ``effects.*`` that may change while the node runs."""
+
+
+def _double(description: str, unit: str, low: float, high: float,
+            read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=f'{description} [{unit}]', read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+
+
+def _text(description: str, constraints: str = '') -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=True,
+                               additional_constraints=constraints)
+
+
+class SimulatorNode(Node):
+    """The ``softleg_simulator`` node (see the module docstring for topics and stepping).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    SoftlegError
+        If a parameter is invalid (including the initial state) or the profile cannot be read.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._declared: list[str] = []
+        self._declare_parameters()
+        self.settings = settings_from_parameters(self._collect())
+        self.sim = self.settings.simulation()
+        """The :class:`Simulation` the node steps."""
+        self.finished = Future()
+        """Done when the run ends: :data:`COMPLETE`, or the message of the fall/singularity."""
+        self.rejected_commands = 0
+        """Number of commands rejected as bad."""
+        self.timeouts = 0
+        """Number of lockstep steps taken without a command (``lockstep_timeout``)."""
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        settings = self.settings
+        self._joint_state = JointState(name=list(settings.joint_names))
+        self._clock_msg = ClockMessage()
+        self._joint_pub = self.create_publisher(JointState, self._value('joint_state_topic'), 10)
+        self._clock_pub = self.create_publisher(ClockMessage, '/clock', 10)
+        self._command_sub = self.create_subscription(
+            Float64MultiArray, self._value('command_topic'), self._on_command, 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._started = False   # the state at t = 0 is out
+        self._waiting = False   # lockstep: a state is out, its command not yet in
+        if settings.mode == 'lockstep':
+            self._timeout = self.create_timer(settings.lockstep_timeout, self._on_timeout,
+                                              clock=steady, autostart=False)
+            self._start_timer = self.create_timer(START_POLL, self._try_start, clock=steady)
+        else:
+            self._tick_timer = self.create_timer(self.sim.dt, self._on_tick, clock=steady)
+        self.get_logger().info(
+            f'{settings.mode} at {settings.rate:g} Hz, profile {settings.profile!r}, seed '
+            f'{settings.seed}, {self.sim.substeps} RK4 substep(s) per period, duration '
+            f'{settings.duration:g} s (0 = forever)')
+
+    # ----------------------------------------------------------------- parameters
+
+    def _declare_parameters(self) -> None:
+        leg_defaults = LegParameters()
+        for name, (unit, low, high) in _LEG_RANGES.items():
+            self._declare(
+                f'leg.{name}', getattr(leg_defaults, name),
+                _double(f'leg {name} (restart to change)', unit, low, high, read_only=True))
+        self._declare('joint_names', DEFAULTS['joint_names'], _text(
+            'names of the joints (x1: lower link, x2: upper link) on the joint states'))
+        self._declare('joint_state_topic', '/joint_states',
+                               _text('joint states published (sensor_msgs/JointState)'))
+        self._declare('command_topic', '/motor_displacement_controller/commands',
+                               _text('motor displacements subscribed (Float64MultiArray) [rad]'))
+        self._declare('mode', DEFAULTS['mode'], _text(
+            'lockstep: step when the command for the last state arrives; realtime: wall timer',
+            constraints=f'one of {list(MODES)}'))
+        self._declare('rate', DEFAULTS['rate'], _double(
+            'control and simulation rate', 'Hz', 1.0, 1e5, read_only=True))
+        self._declare('seed', DEFAULTS['seed'], ParameterDescriptor(
+            description='seed of the position sensor noise', read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
+        profile = self._declare('profile', DEFAULTS['profile'], _text(
+            'effects preset, config/profile_<name>.yaml', constraints='ideal | hardware')).value
+        preset = load_profile(profile)
+        for name in EFFECT_NAMES:
+            unit, low, high, description = _EFFECTS[name]
+            self._declare(
+                EFFECT_PREFIX + name, getattr(preset, name),
+                _double(f'{description}; default from the profile', unit, low, high))
+        for name, unit, low, high in (('theta', 'rad', -1.5, 1.5), ('r', 'm', 0.0, 10.0),
+                                      ('theta_dot', 'rad/s', -100.0, 100.0),
+                                      ('r_dot', 'm/s', -100.0, 100.0)):
+            self._declare(f'initial.{name}', DEFAULTS[f'initial.{name}'], _double(
+                f'initial {name}' + (' (0 = the equilibrium r*)' if name == 'r' else ''), unit,
+                low, high, read_only=True))
+        self._declare('initial_command', DEFAULTS['initial_command'], _text(
+            'motor displacements [d1, d2] held until the first command [rad]'))
+        self._declare('duration', DEFAULTS['duration'], _double(
+            'simulated time after which the run is complete (0 = forever)', 's', 0.0, 1e9))
+        self._declare('lockstep_timeout', DEFAULTS['lockstep_timeout'], _double(
+            'wall time to wait for a command before holding the last one (> 0)', 's', 0.0,
+            3600.0))
+        self._declare('displacement_limit', DEFAULTS['displacement_limit'], _double(
+            'commands with |d_i| beyond this are rejected (> 0)', 'rad', 0.0, math.pi))
+        self._declare('fall_angle', DEFAULTS['fall_angle'], _double(
+            '|theta| beyond this ends the run: the leg fell (> 0)', 'rad', 0.0, 0.5 * math.pi))
+        self._declare('max_substep', DEFAULTS['max_substep'], _double(
+            'longest RK4 substep (> 0)', 's', 0.0, 1.0, read_only=True))
+        self._declare('wait_for_subscribers', 1, ParameterDescriptor(
+            description='lockstep: /joint_states subscribers to wait for before the first state',
+            read_only=True, integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
+
+    def _declare(self, name: str, value, descriptor: ParameterDescriptor):
+        self._declared.append(name)
+        return self.declare_parameter(name, value, descriptor)
+
+    def _value(self, name: str):
+        return self.get_parameter(name).value
+
+    def _collect(self, changes: list[Parameter] = ()) -> dict:
+        """Flat ``{name: value}`` of the declared parameters, with ``changes`` applied."""
+        params = {name: self._value(name) for name in self._declared}
+        params.update({p.name: p.value for p in changes})
+        for name in ('joint_names', 'initial_command'):
+            params[name] = list(params[name])
+        return params
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """On-set callback: the new values must make valid settings together."""
+        try:
+            settings_from_parameters(self._collect(parameters))
+        except SoftlegError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        """Post-set callback: effects and limits take effect from the next step."""
+        self.settings = settings = settings_from_parameters(self._collect())
+        names = {p.name for p in parameters}
+        if any(name.startswith(EFFECT_PREFIX) for name in names):
+            self.sim.set_effects(settings.effects)
+        self.sim.displacement_limit = settings.displacement_limit
+        self.sim.fall_angle = settings.fall_angle
+        if 'lockstep_timeout' in names and settings.mode == 'lockstep':
+            self._timeout.timer_period_ns = round(settings.lockstep_timeout * 1e9)
+        if 'duration' in names and self.sim.reached(settings.duration):
+            self._complete()
+        self.get_logger().info(
+            'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
+
+    # ----------------------------------------------------------------- stepping
+
+    @property
+    def started(self) -> bool:
+        """Whether the state at ``t = 0`` has been published."""
+        return self._started
+
+    def _try_start(self) -> None:
+        """Lockstep: publish ``t_0`` once the controller (and the recorder) can hear it."""
+        listeners = self._joint_pub.get_subscription_count()
+        commanders = self._command_sub.get_publisher_count()
+        if listeners < self._value('wait_for_subscribers') or commanders < 1:
+            self.get_logger().info(
+                f'waiting for {self._value("wait_for_subscribers")} subscriber(s) on '
+                f'{self._joint_pub.topic_name} ({listeners} now) and a publisher on '
+                f'{self._command_sub.topic_name} ({commanders} now)', throttle_duration_sec=5.0)
+            return
+        self._start_timer.cancel()
+        self.get_logger().info('subscribers matched: publishing the state at t = 0')
+        self._publish()
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        if self.finished.done():
+            return
+        try:
+            self.sim.set_command(msg.data)
+        except CommandError as err:
+            self.rejected_commands += 1
+            self.get_logger().error(f'{err}: holding the last good command '
+                                    f'{list(self.sim.command)}', throttle_duration_sec=LOG_PERIOD)
+        if self._waiting:
+            self._advance()
+
+    def _on_timeout(self) -> None:
+        if not self._waiting:
+            return
+        self.timeouts += 1
+        self.get_logger().warning(
+            f'no command within lockstep_timeout = {self.settings.lockstep_timeout} s for the '
+            f'state at t = {self.sim.time:.6f} s: holding {list(self.sim.command)} and stepping '
+            f'({self.timeouts} timeouts so far; the run is no longer deterministic)',
+            throttle_duration_sec=LOG_PERIOD)
+        self._advance()
+
+    def _on_tick(self) -> None:
+        """Realtime: step with the latest command (after the first tick) and publish."""
+        if self._started:
+            self._advance()
+        else:
+            self._publish()
+
+    def _advance(self) -> None:
+        try:
+            self.sim.step()
+        except StateError as err:
+            self._end(str(err))
+            return
+        self._publish()
+
+    def _publish(self) -> None:
+        measurement = self.sim.measure()
+        sec, nanosec = divmod(measurement.t_ns, 1_000_000_000)
+        self._clock_msg.clock.sec = sec
+        self._clock_msg.clock.nanosec = nanosec
+        self._clock_pub.publish(self._clock_msg)
+        msg = self._joint_state
+        msg.header.stamp = self._clock_msg.clock
+        msg.position = measurement.position
+        msg.velocity = measurement.velocity
+        msg.effort = measurement.effort
+        self._started = True
+        if self.settings.mode == 'lockstep':
+            self._waiting = True
+            self._timeout.reset()
+        self._joint_pub.publish(msg)
+        if self.sim.reached(self.settings.duration):
+            self._complete()
+
+    def _complete(self) -> None:
+        self._stop()
+        self.get_logger().info(
+            f'run complete: simulated time {self.sim.time:.6f} s reached duration '
+            f'{self.settings.duration} s after {self.sim.step_index} steps')
+        if not self.finished.done():
+            self.finished.set_result(COMPLETE)
+
+    def _end(self, reason: str) -> None:
+        self._stop()
+        self.get_logger().error(f'simulation stopped: {reason}')
+        if not self.finished.done():
+            self.finished.set_result(reason)
+
+    def _stop(self) -> None:
+        self._waiting = False
+        for name in ('_timeout', '_start_timer', '_tick_timer'):
+            timer = getattr(self, name, None)
+            if timer is not None:
+                timer.cancel()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``softleg-simulator`` / ``ros2 run softleg simulator``.
+
+    Returns 0 when the run completes (or is interrupted), 1 when the leg fell or reached the
+    singularity, or a parameter is bad.
+    """
+    rclpy.init(args=args)
+    try:
+        node = SimulatorNode()
+    except (SoftlegError, ParameterException) as err:
+        print(f'{NODE_NAME}: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    status = 0
+    try:
+        rclpy.spin_until_future_complete(node, node.finished)
+        if node.finished.done() and node.finished.result() != COMPLETE:
+            status = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

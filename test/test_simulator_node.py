@@ -1,0 +1,255 @@
+"""The simulator node, spun for real: stamps, clock, commands, lockstep, rejections, falls."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from ros_helpers import spin_until
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from softleg_control.errors import SoftlegError
+from softleg_control.model import LegModel
+from softleg_sim.profiles import load_profile
+from softleg_sim.simulator_node import COMPLETE, SimulatorNode
+
+COMMAND_TOPIC = '/motor_displacement_controller/commands'
+MODEL = LegModel()
+K = MODEL.params.stiffness
+REST = (0.5 * MODEL.params.rest_knee_bend, -0.5 * MODEL.params.rest_knee_bend)
+
+
+def simulator(context, **params) -> SimulatorNode:
+    overrides = [Parameter(name, value=value) for name, value in params.items()]
+    return SimulatorNode(context=context, parameter_overrides=overrides)
+
+
+class Responder(Node):
+    """Answers each joint state with ``policy(k, msg)`` (None: stays silent); records all."""
+
+    def __init__(self, context, policy=lambda k, msg: (0.0, 0.0)):
+        super().__init__('responder', context=context)
+        self.policy = policy
+        self.states: list[JointState] = []
+        self.clocks: list[int] = []
+        self.publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
+        self.create_subscription(JointState, '/joint_states', self._on_state, 10)
+        self.create_subscription(Clock, '/clock', self._on_clock, 10)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.clocks.append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+
+    def _on_state(self, msg: JointState) -> None:
+        self.states.append(msg)
+        data = self.policy(len(self.states) - 1, msg)
+        if data is not None:
+            self.publisher.publish(Float64MultiArray(data=list(data)))
+
+
+def stamp(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def run(context, nodes, sim_node, timeout=30.0) -> None:
+    """Spin ``nodes`` until the simulator's run ends, then destroy them."""
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        assert spin_until(executor, sim_node.finished.done, timeout), 'run did not end'
+        spin_until(executor, lambda: False, 0.2)  # deliver what is still in flight
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+
+
+def motor_of(msg: JointState) -> tuple[float, float]:
+    """Motor displacement from a noise-free joint state: effort = k (d - (x - x_rest))."""
+    return tuple(msg.effort[i] / K + msg.position[i] - REST[i] for i in range(2))
+
+
+def pd_policy(k, msg):
+    # A deterministic responder: push the lower joint with the swing, a little.
+    theta = 0.5 * (msg.position[0] + msg.position[1])
+    return (0.02 * math.sin(20.0 * theta), -0.01 * theta)
+
+
+def test_lockstep_stamps_clock_commands_and_headless_equivalence(ros_context):
+    sim_node = simulator(ros_context, profile='ideal', rate=200.0, duration=0.1,
+                         lockstep_timeout=5.0)
+    headless = sim_node.settings.simulation()
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(sim_node)
+    executor.spin_once(timeout_sec=0.2)  # nobody listens yet: nothing may be published
+    executor.remove_node(sim_node)
+    assert not sim_node.started
+    responder = Responder(ros_context, lambda k, msg: (0.02, -0.01))
+    run(ros_context, [sim_node, responder], sim_node)
+    assert sim_node.finished.result() == COMPLETE
+    states = responder.states
+    # 0.1 s at 200 Hz: t_0 (the first state was not lost) .. t_20, exactly k * 5 ms.
+    assert [stamp(m) for m in states] == [k * 5_000_000 for k in range(21)]
+    assert responder.clocks == [stamp(m) for m in states]
+    assert all(list(m.name) == ['joint1', 'joint2'] for m in states)
+    # The command computed from state k acts from t_k: the motors hold it from state 1 on.
+    assert motor_of(states[0]) == pytest.approx((0.0, 0.0), abs=1e-12)
+    for msg in states[1:]:
+        assert motor_of(msg) == pytest.approx((0.02, -0.01), abs=1e-12)
+    # The same run without ROS, step for step, gives the very same numbers.
+    for msg in states:
+        measurement = headless.measure()
+        assert measurement.t_ns == stamp(msg)
+        assert (tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)) == (
+            measurement.position, measurement.velocity, measurement.effort)
+        headless.step((0.02, -0.01))
+    assert sim_node.timeouts == 0 and sim_node.rejected_commands == 0
+
+
+def lockstep_run(context, seed):
+    sim_node = simulator(context, profile='hardware', seed=seed, rate=500.0, duration=0.1,
+                         lockstep_timeout=5.0, **{'initial.theta': 0.1})
+    responder = Responder(context, pd_policy)
+    run(context, [sim_node, responder], sim_node)
+    assert sim_node.timeouts == 0
+    return [(stamp(m), tuple(m.position), tuple(m.velocity), tuple(m.effort))
+            for m in responder.states]
+
+
+def test_lockstep_runs_with_the_same_seed_are_bit_identical(ros_context):
+    first = lockstep_run(ros_context, 5)
+    second = lockstep_run(ros_context, 5)
+    other = lockstep_run(ros_context, 6)
+    assert len(first) == 51
+    assert first == second  # exact equality of every float
+    assert [s[1] for s in first] != [s[1] for s in other]  # the noise depends on the seed
+    assert [s[2] for s in first] != [s[2] for s in first[:1] * 51]  # and the leg moves
+
+
+def test_realtime_steps_on_the_wall_clock(ros_context):
+    sim_node = simulator(ros_context, mode='realtime', profile='ideal', rate=50.0,
+                         duration=0.4, **{'initial.theta': 0.1})
+    responder = Responder(ros_context, lambda k, msg: None)
+    start = time.monotonic()
+    run(ros_context, [sim_node, responder], sim_node)
+    wall = time.monotonic() - start
+    stamps = [stamp(m) for m in responder.states]
+    # Whatever was missed at the start (no matching wait in real time), the stamps are
+    # consecutive multiples of 20 ms up to 0.4 s, and the clock says the same.
+    assert stamps and stamps[-1] == 400_000_000
+    assert stamps == list(range(stamps[0], 400_000_001, 20_000_000))
+    assert set(stamps) <= set(responder.clocks)
+    # A wall timer never runs ahead of real time: 20 periods take at least ~0.4 s.
+    assert wall >= 0.35
+
+
+def test_bad_commands_are_rejected_and_the_last_good_one_held(ros_context):
+    commands = {0: [0.01, 0.0], 1: [math.nan, 0.0], 2: [0.1, 0.2, 0.3], 3: [2.0, 0.0],
+                4: [], 5: [0.0, math.inf], 6: [0.03, 0.0]}
+    sim_node = simulator(ros_context, profile='ideal', rate=100.0, duration=0.1,
+                         lockstep_timeout=5.0, displacement_limit=1.0)
+    responder = Responder(ros_context, lambda k, msg: commands.get(k, [0.03, 0.0]))
+    run(ros_context, [sim_node, responder], sim_node)
+    motors = [motor_of(m) for m in responder.states]
+    # States 2..6 come after the bad commands 1..5: the good command of state 0 holds.
+    for k in range(1, 7):
+        assert motors[k] == pytest.approx((0.01, 0.0), abs=1e-12), k
+    assert motors[7] == pytest.approx((0.03, 0.0), abs=1e-12)
+    assert sim_node.rejected_commands == 5
+    assert sim_node.timeouts == 0  # a rejected command still answers its state
+
+
+def test_lockstep_timeout_holds_the_command_and_steps(ros_context):
+    sim_node = simulator(ros_context, profile='ideal', rate=100.0, duration=0.05,
+                         lockstep_timeout=0.02, initial_command=[0.01, -0.01])
+    silent = Responder(ros_context, lambda k, msg: None)
+    run(ros_context, [sim_node, silent], sim_node)
+    assert sim_node.finished.result() == COMPLETE
+    assert [stamp(m) for m in silent.states] == [k * 10_000_000 for k in range(6)]
+    assert sim_node.timeouts == 5
+    for msg in silent.states:
+        assert motor_of(msg) == pytest.approx((0.01, -0.01), abs=1e-12)
+
+
+def test_a_fall_ends_the_run_without_nan(ros_context):
+    # Thrown at 5 rad/s from 1 rad, the leg passes the fall angle 1.2 rad within 0.05 s.
+    sim_node = simulator(ros_context, profile='ideal', rate=1000.0, lockstep_timeout=5.0,
+                         **{'initial.theta': 1.0, 'initial.theta_dot': 5.0})
+    responder = Responder(ros_context)
+    run(ros_context, [sim_node, responder], sim_node)
+    assert 'fell' in sim_node.finished.result()
+    assert 1 < len(responder.states) < 100
+    for msg in responder.states:
+        values = [*msg.position, *msg.velocity, *msg.effort]
+        assert all(math.isfinite(v) for v in values)
+        assert abs(0.5 * (msg.position[0] + msg.position[1])) <= 1.2
+    assert stamp(responder.states[-1]) == sim_node.sim.t_ns  # nothing after the last good state
+
+
+def test_parameters_descriptors_presets_and_on_set_validation(ros_context):
+    sim_node = simulator(ros_context, profile='hardware', **{'effects.damping': 0.1})
+    try:
+        hardware = load_profile('hardware')
+        # Presets are the defaults of effects.*; an override wins.
+        assert sim_node.get_parameter('effects.damping').value == 0.1
+        assert sim_node.sim.effects.damping == 0.1
+        assert sim_node.get_parameter('effects.coulomb_friction').value == \
+            hardware.coulomb_friction
+        assert sim_node.sim.effects.motor_time_constant == hardware.motor_time_constant
+        for name in ('rate', 'mode', 'seed', 'profile', 'leg.mass', 'initial.theta'):
+            assert sim_node.describe_parameter(name).read_only, name
+        rate = sim_node.describe_parameter('rate')
+        assert '[Hz]' in rate.description and rate.floating_point_range
+        assert sim_node.describe_parameter('seed').integer_range
+        for name in sim_node._declared:
+            descriptor = sim_node.describe_parameter(name)
+            assert descriptor.description, name
+            if isinstance(sim_node.get_parameter(name).value, float):
+                assert descriptor.floating_point_range, name
+
+        def set_one(name, value):
+            return sim_node.set_parameters([Parameter(name, value=value)])[0]
+
+        assert set_one('effects.damping', 0.3).successful
+        assert sim_node.sim.effects.damping == 0.3
+        assert set_one('fall_angle', 0.5).successful and sim_node.sim.fall_angle == 0.5
+        assert not set_one('effects.damping', -1.0).successful  # range
+        assert not set_one('mode', 'realtime').successful  # read-only
+        assert not set_one('rate', 10.0).successful
+        refused = set_one('effects.motor_time_constant', 0.0)  # rate limit needs a lag
+        assert not refused.successful and 'motor_time_constant' in refused.reason
+        assert sim_node.sim.effects.motor_time_constant == hardware.motor_time_constant
+        refused = set_one('lockstep_timeout', 0.0)
+        assert not refused.successful and 'lockstep_timeout' in refused.reason
+    finally:
+        sim_node.destroy_node()
+
+
+@pytest.mark.parametrize('params', [{'mode': 'fast'}, {'initial.r': 0.7},
+                                    {'profile': 'nosuch'}, {'joint_names': ['a']}])
+def test_bad_parameters_stop_the_node_at_start(ros_context, params):
+    with pytest.raises(SoftlegError):
+        simulator(ros_context, **params).destroy_node()
+
+
+def test_console_script_exits_when_the_run_is_complete_or_parameters_are_bad():
+    script = shutil.which('softleg-simulator', path=str(Path(sys.executable).parent))
+    assert script is not None
+    done = subprocess.run([script, '--ros-args', '-p', 'mode:=realtime', '-p', 'rate:=100.0',
+                           '-p', 'duration:=0.05', '-p', 'profile:=ideal'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert 'run complete' in done.stderr + done.stdout
+    bad = subprocess.run([script, '--ros-args', '-p', 'mode:=fast'], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 1 and 'mode' in bad.stderr
