@@ -40,7 +40,8 @@ def _installed_config_dir() -> Path | None:
         return None
     try:
         path = Path(get_package_share_directory(PACKAGE)) / 'config'
-    except (PackageNotFoundError, KeyError, ValueError):
+    except (PackageNotFoundError, KeyError, ValueError, OSError):
+        # OSError: AMENT_PREFIX_PATH unset (a venv without the ament environment)
         return None
     return path if path.is_dir() else None
 
