@@ -37,6 +37,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 
+import numpy as np
 from rosbags.interfaces import (
     Connection,
     Qos,
@@ -60,6 +61,7 @@ __all__ = [
     'STORAGES',
     'BagWriter',
     'TopicWriter',
+    'MessageEncoder',
     'jazzy_typestore',
     'recording_qos',
     'starts_with_stamp',
@@ -338,6 +340,49 @@ class BagWriter:
         if self._open:
             self._open = False
             self._writer.close()
+
+
+class MessageEncoder:
+    """CDR bytes of softleg's messages, serialized with the rosbags typestore (no ROS).
+
+    What the nodes publish, for writers that do not go through DDS (the headless experiment,
+    tests): the bytes equal those rclpy puts on the wire for the same content.
+    """
+
+    def __init__(self, typestore: Typestore | None = None) -> None:
+        self.typestore = typestore if typestore is not None else jazzy_typestore()
+        types = self.typestore.types
+        self._time = types[_TIME]
+        self._header = types[_HEADER]
+        self._joint_state = types['sensor_msgs/msg/JointState']
+        self._clock = types['rosgraph_msgs/msg/Clock']
+        self._array = types['std_msgs/msg/Float64MultiArray']
+        self._layout = types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0)
+
+    def _stamp(self, t_ns: int):
+        sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+        return self._time(sec=sec, nanosec=nanosec)
+
+    def joint_state(self, t_ns: int, names: Sequence[str], position: Sequence[float],
+                    velocity: Sequence[float] = (), effort: Sequence[float] = (),
+                    frame_id: str = '') -> bytes:
+        """``sensor_msgs/msg/JointState`` stamped ``t_ns`` [ns] (rad, rad/s, N m)."""
+        msg = self._joint_state(
+            header=self._header(stamp=self._stamp(t_ns), frame_id=frame_id), name=list(names),
+            position=np.asarray(position, dtype=np.float64),
+            velocity=np.asarray(velocity, dtype=np.float64),
+            effort=np.asarray(effort, dtype=np.float64))
+        return bytes(self.typestore.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+
+    def clock(self, t_ns: int) -> bytes:
+        """``rosgraph_msgs/msg/Clock`` at ``t_ns`` [ns]."""
+        return bytes(self.typestore.serialize_cdr(self._clock(clock=self._stamp(t_ns)),
+                                                  'rosgraph_msgs/msg/Clock'))
+
+    def float64_array(self, data: Sequence[float]) -> bytes:
+        """``std_msgs/msg/Float64MultiArray`` with an empty layout (a forward command)."""
+        msg = self._array(layout=self._layout, data=np.asarray(data, dtype=np.float64))
+        return bytes(self.typestore.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray'))
 
 
 def recover(source: str | Path, output: str | Path) -> dict[str, int]:

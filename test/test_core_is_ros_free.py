@@ -13,6 +13,8 @@ CORE_MODULES = [
     'softleg_control.regulators',
     'softleg_control.controller',
     'softleg_control.recording',
+    'softleg_control.analysis',
+    'softleg_control.analyze_cli',
     'softleg_sim.plant',
     'softleg_sim.profiles',
     'softleg_sim.simulation',

@@ -1,0 +1,780 @@
+"""Analysis of recorded softleg runs: bags in, metrics and the paper's figures out (no ROS).
+
+Bags are read with rosbags' ``AnyReader`` and the ROS 2 Jazzy typestore, so this runs where no
+ROS is installed. A run is the arrays of one bag (:class:`Run`, :func:`load_run`); the metrics
+are pure functions of arrays (:func:`zero_crossings`, :func:`half_cycle_peaks`,
+:func:`swing_metrics`, ...) that tests drive with synthetic signals; :func:`analyze` applies
+them to a run, :func:`replay` runs the controller core again on the recorded joint states.
+
+Definitions (``t`` [s] from the first joint state, steady state = the last third of the run):
+
+- swing amplitude: median over the steady state of the half-cycle peaks ``max |theta|``
+  between consecutive zero crossings of ``theta`` [rad];
+- period: median time between crossings of ``theta`` through zero in the same direction [s];
+- transient time: when the peak envelope (linear between peaks) first reaches 90 % of the
+  steady amplitude (110 % if the run starts above it) [s];
+- energy: ``LegModel.energy`` of the measured state (joint angles and the simulator's true joint
+  rates), or the controller's estimate where the joint states carry no rates [J];
+- manifold tracking error: ``r - X(theta, theta_dot)`` [m] in the steady state, with ``X`` as the
+  controller computed it (its state topic), else from an embedding fitted to the leg;
+- energy injected by ``tau_E``: ``sum theta_dot tau_theta dt`` over the run [J], the work of the
+  energy action ``tau_theta = alpha tau_E`` (from the controller's state topic).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from softleg_control.errors import RecordingError
+from softleg_control.model import LegModel, LegParameters
+from softleg_control.recording import jazzy_typestore
+
+__all__ = [
+    'JOINT_STATES', 'COMMANDS', 'CONTROLLER_STATE', 'CUSTOM_KEYS',
+    'Run', 'RunMetrics', 'SwingMetrics', 'PolarSeries', 'ReplayResult',
+    'load_run', 'run_parameters', 'run_model', 'controller_parameters', 'run_embedding',
+    'run_label', 'polar_series', 'energy_series',
+    'zero_crossings', 'half_cycle_peaks', 'swing_metrics', 'steady_mask', 'tracking_error',
+    'injected_energy', 'analyze', 'replay', 'write_figures',
+]
+
+JOINT_STATES = '/joint_states'
+COMMANDS = '/motor_displacement_controller/commands'
+CONTROLLER_STATE = '/softleg_controller/state'
+
+CUSTOM_KEYS = {'leg': 'softleg.leg', 'controller': 'softleg.controller',
+               'simulator': 'softleg.simulator', 'run': 'softleg.run'}
+"""``custom_data`` keys of a bag's ``metadata.yaml``: JSON objects of the run's parameters
+(``leg`` by :class:`LegParameters` field, ``controller`` / ``simulator`` by node parameter,
+``run`` for the experiment's own: ``alpha``, ``profile``, ``duration``, ``seed``, ``backend``)."""
+
+STEADY_FRACTION = 1.0 / 3.0
+"""Steady state: the last third of the run."""
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """The recorded arrays of one run, time-ordered.
+
+    Attributes
+    ----------
+    name : str
+        The bag directory's name.
+    t_ns : ndarray, shape (n,)
+        Joint state stamps [ns].
+    position, velocity : ndarray, shape (n, 2)
+        Joint angles ``(x1, x2)`` [rad] and rates [rad/s] (velocity empty if not recorded).
+    command_t_ns : ndarray, shape (m,)
+        Bag times of the motor commands [ns].
+    command : ndarray, shape (m, 2)
+        Motor displacements ``(d1, d2)`` [rad].
+    state_t_ns : ndarray, shape (s,)
+        Stamps of the controller state messages [ns].
+    state : dict of str to ndarray
+        Controller state quantities by name (``theta``, ``r``, ``X``, ``energy``, ...).
+    joint_names : tuple of str
+        Names of the joints in the order of ``position`` columns.
+    parameters : dict
+        The run's parameters from ``custom_data`` (see :data:`CUSTOM_KEYS`), by group.
+    """
+
+    name: str
+    t_ns: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    command_t_ns: np.ndarray
+    command: np.ndarray
+    state_t_ns: np.ndarray
+    state: dict[str, np.ndarray]
+    joint_names: tuple[str, ...]
+    parameters: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Joint state times [s] from the first one."""
+        return (self.t_ns - self.t_ns[0]) * 1e-9
+
+
+def run_parameters(custom_data: Mapping[str, str] | None) -> dict[str, dict[str, Any]]:
+    """The parameter groups of :data:`CUSTOM_KEYS` found in a bag's ``custom_data``.
+
+    Raises
+    ------
+    RecordingError
+        If a softleg entry is not a JSON object.
+    """
+    groups: dict[str, dict[str, Any]] = {}
+    for group, key in CUSTOM_KEYS.items():
+        if custom_data and key in custom_data:
+            try:
+                value = json.loads(custom_data[key])
+            except json.JSONDecodeError as err:
+                raise RecordingError(f'custom_data {key!r} is not JSON: {err}') from err
+            if not isinstance(value, dict):
+                raise RecordingError(f'custom_data {key!r} is not a JSON object: {value!r}')
+            groups[group] = value
+    return groups
+
+
+def load_run(path: str | Path, joint_names: Sequence[str] = ('joint1', 'joint2'),
+             joint_topic: str = JOINT_STATES, command_topic: str = COMMANDS,
+             state_topic: str = CONTROLLER_STATE) -> Run:
+    """Read one bag into a :class:`Run`.
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag directory (``metadata.yaml`` and its storage file).
+    joint_names : sequence of str
+        Joints ``(x1, x2)`` to pick from the joint states, by name.
+
+    Raises
+    ------
+    RecordingError
+        If the bag cannot be read, has no joint states or a joint is missing.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2.errors import ReaderError
+
+    path = Path(path)
+    store = jazzy_typestore()
+    t_ns, positions, velocities = [], [], []
+    command_t, commands = [], []
+    state_t, state_rows = [], []
+    state_names: list[str] | None = None
+    columns: list[int] | None = None
+    try:
+        with AnyReader([path], default_typestore=store) as reader:
+            wanted = [c for c in reader.connections
+                      if c.topic in (joint_topic, command_topic, state_topic)]
+            for connection, timestamp, raw in reader.messages(connections=wanted):
+                msg = reader.deserialize(raw, connection.msgtype)
+                if connection.topic == joint_topic:
+                    if columns is None:
+                        columns = _columns(list(msg.name), joint_names, path)
+                    t_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                    positions.append(msg.position[columns])
+                    if len(msg.velocity) == len(msg.name):
+                        velocities.append(msg.velocity[columns])
+                elif connection.topic == command_topic:
+                    command_t.append(timestamp)
+                    commands.append(msg.data[:2])
+                else:
+                    if state_names is None:
+                        state_names = list(msg.name)
+                    state_t.append(msg.header.stamp.sec * 1_000_000_000
+                                   + msg.header.stamp.nanosec)
+                    state_rows.append(msg.position)
+        info = yaml.safe_load((path / 'metadata.yaml').read_text())
+        custom = info['rosbag2_bagfile_information'].get('custom_data') or {}
+    except (ReaderError, OSError, yaml.YAMLError, KeyError, TypeError) as err:
+        raise RecordingError(f'cannot read bag {str(path)!r}: {err}') from err
+    if not t_ns:
+        raise RecordingError(f'bag {str(path)!r} has no messages on {joint_topic!r}')
+    state_array = np.array(state_rows, dtype=float).reshape(len(state_rows),
+                                                            len(state_names or ()))
+    return Run(
+        name=path.name,
+        t_ns=np.array(t_ns, dtype=np.int64),
+        position=np.array(positions, dtype=float),
+        velocity=(np.array(velocities, dtype=float) if len(velocities) == len(t_ns)
+                  else np.empty((0, 2))),
+        command_t_ns=np.array(command_t, dtype=np.int64),
+        command=np.array(commands, dtype=float).reshape(-1, 2),
+        state_t_ns=np.array(state_t, dtype=np.int64),
+        state={name: state_array[:, i] for i, name in enumerate(state_names or [])},
+        joint_names=tuple(joint_names),
+        parameters=run_parameters(custom),
+    )
+
+
+def _columns(names: list[str], joint_names: Sequence[str], path: Path) -> list[int]:
+    missing = [name for name in joint_names if name not in names]
+    if missing:
+        raise RecordingError(f'bag {str(path)!r}: joints {missing} not in the joint states '
+                             f'{names}')
+    return [names.index(name) for name in joint_names]
+
+
+# ----------------------------------------------------------------- metrics on arrays
+
+
+def zero_crossings(t: np.ndarray, x: np.ndarray,
+                   hysteresis: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Times at which ``x`` crosses zero, and the direction of each crossing.
+
+    A crossing counts only once ``x`` has gone beyond ``hysteresis`` on the other side since the
+    previous one (a Schmitt trigger: noise around zero makes no extra crossings). Its time is the
+    linear interpolation of the last sign change of ``x`` before that.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Times [s], increasing.
+    x : ndarray, shape (n,)
+        Signal.
+    hysteresis : float
+        Half-width of the dead band around zero, >= 0 (units of ``x``).
+
+    Returns
+    -------
+    times : ndarray
+        Crossing times [s].
+    directions : ndarray of int
+        +1 for an upward crossing, -1 for a downward one.
+    """
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    level = np.where(x > hysteresis, 1, np.where(x < -hysteresis, -1, 0))
+    beyond = np.flatnonzero(level)
+    flips = beyond[1:][level[beyond[1:]] != level[beyond[:-1]]]
+    if flips.size == 0:
+        return np.empty(0), np.empty(0, dtype=int)
+    positive = x >= 0.0
+    changes = np.flatnonzero(positive[1:] != positive[:-1])  # sign change between k and k+1
+    k = changes[np.searchsorted(changes, flips, side='left') - 1]
+    x0, x1 = x[k], x[k + 1]
+    times = t[k] + (t[k + 1] - t[k]) * x0 / (x0 - x1)
+    return times, level[flips]
+
+
+def half_cycle_peaks(t: np.ndarray, x: np.ndarray,
+                     hysteresis: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Time and value of ``max |x|`` in each half cycle between consecutive zero crossings.
+
+    Parameters are those of :func:`zero_crossings`; the partial half cycles before the first and
+    after the last crossing are left out.
+
+    Returns
+    -------
+    times : ndarray
+        Times [s] of the peaks.
+    peaks : ndarray
+        Peak values of ``|x|``.
+    """
+    t = np.asarray(t, dtype=float)
+    magnitude = np.abs(np.asarray(x, dtype=float))
+    crossings, _ = zero_crossings(t, x, hysteresis)
+    bounds = np.searchsorted(t, crossings)
+    times, peaks = [], []
+    for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
+        if stop > start:
+            k = start + int(np.argmax(magnitude[start:stop]))
+            times.append(t[k])
+            peaks.append(magnitude[k])
+    return np.array(times), np.array(peaks)
+
+
+def steady_mask(t: np.ndarray, fraction: float = STEADY_FRACTION) -> np.ndarray:
+    """Boolean mask of the samples in the last ``fraction`` of the time span of ``t``."""
+    t = np.asarray(t, dtype=float)
+    if t.size == 0:
+        return np.zeros(0, dtype=bool)
+    return t >= t[-1] - fraction * (t[-1] - t[0])
+
+
+@dataclass(frozen=True)
+class SwingMetrics:
+    """Swing of one run (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    amplitude : float
+        Steady-state swing amplitude [rad]; the largest ``|theta|`` of the steady state when it
+        holds no full half cycle.
+    period : float
+        Steady-state oscillation period [s] (NaN with fewer than two same-direction crossings).
+    transient_time : float
+        Time [s] from the start at which the peak envelope reaches 90 % of ``amplitude``
+        (110 % when the first half-cycle peak is above ``amplitude``); NaN if it never does.
+    half_cycles : int
+        Half cycles in the steady state.
+    """
+
+    amplitude: float
+    period: float
+    transient_time: float
+    half_cycles: int
+
+
+def swing_metrics(t: np.ndarray, theta: np.ndarray,
+                  fraction: float = STEADY_FRACTION) -> SwingMetrics:
+    """Amplitude, period and transient time of the swing ``theta(t)``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Times [s], increasing.
+    theta : ndarray, shape (n,)
+        Swing angle [rad].
+    fraction : float
+        Steady state: the last ``fraction`` of the run.
+
+    Notes
+    -----
+    Crossings use a dead band of 5 % of the largest ``|theta|``, so that sensor noise near the
+    upright makes no extra half cycles.
+    """
+    t = np.asarray(t, dtype=float)
+    theta = np.asarray(theta, dtype=float)
+    hysteresis = 0.05 * float(np.max(np.abs(theta))) if theta.size else 0.0
+    steady = steady_mask(t, fraction)
+    t_steady = t[steady][0] if steady.any() else math.inf
+    peak_t, peaks = half_cycle_peaks(t, theta, hysteresis)
+    in_steady = peak_t >= t_steady
+    if in_steady.any():
+        amplitude = float(np.median(peaks[in_steady]))
+    else:
+        amplitude = float(np.max(np.abs(theta[steady]))) if steady.any() else math.nan
+    crossings, directions = zero_crossings(t, theta, hysteresis)
+    cycles = [np.diff(crossings[(directions == d) & (crossings >= t_steady)]) for d in (1, -1)]
+    cycles = np.concatenate(cycles)
+    period = float(np.median(cycles)) if cycles.size else math.nan
+    if peaks.size and peaks[0] < amplitude:  # growing: the envelope starts at |theta(0)|
+        peak_t = np.concatenate([[t[0]], peak_t])
+        peaks = np.concatenate([[abs(theta[0])], peaks])
+    transient = _envelope_reaches(peak_t, peaks, amplitude) - t[0]
+    return SwingMetrics(amplitude, period, float(transient), int(np.count_nonzero(in_steady)))
+
+
+def _envelope_reaches(times: np.ndarray, envelope: np.ndarray, final: float) -> float:
+    """First time the piecewise-linear ``envelope`` reaches 90 % (or 110 %) of ``final``."""
+    if envelope.size == 0 or not math.isfinite(final) or final <= 0.0:
+        return math.nan
+    rising = envelope[0] < final
+    target = (0.9 if rising else 1.1) * final
+    reached = envelope >= target if rising else envelope <= target
+    k = int(np.argmax(reached))
+    if not reached[k]:
+        return math.nan
+    if k == 0:
+        return float(times[0])
+    e0, e1 = envelope[k - 1], envelope[k]
+    return float(times[k - 1] + (times[k] - times[k - 1]) * (target - e0) / (e1 - e0))
+
+
+def tracking_error(r: np.ndarray, X: np.ndarray) -> tuple[float, float]:
+    """RMS and largest magnitude of ``r - X`` [m] over the samples where both are finite."""
+    error = np.asarray(r, dtype=float) - np.asarray(X, dtype=float)
+    error = error[np.isfinite(error)]
+    if error.size == 0:
+        return math.nan, math.nan
+    return float(np.sqrt(np.mean(error ** 2))), float(np.max(np.abs(error)))
+
+
+def injected_energy(t: np.ndarray, theta_dot: np.ndarray, tau_theta: np.ndarray) -> float:
+    """Work of the energy action, ``sum_k theta_dot_k tau_theta_k (t_{k+1} - t_k)`` [J].
+
+    The torque of step ``k`` is held until ``t_{k+1}`` (zero-order hold, as the simulator applies
+    commands); steps without a torque (NaN: safe command) contribute nothing.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Controller step times [s].
+    theta_dot : ndarray, shape (n,)
+        Swing rate [rad/s].
+    tau_theta : ndarray, shape (n,)
+        Swing torque [N m].
+    """
+    power = np.asarray(theta_dot, dtype=float) * np.asarray(tau_theta, dtype=float)
+    power = np.where(np.isfinite(power), power, 0.0)
+    return float(np.sum(power[:-1] * np.diff(np.asarray(t, dtype=float))))
+
+
+# ----------------------------------------------------------------- runs
+
+
+def _config_parameters(node_name: str) -> dict[str, Any]:
+    from softleg_control.config import config_file, load_parameters
+    from softleg_control.errors import ConfigError
+
+    try:
+        return load_parameters(config_file(), node_name)
+    except ConfigError:
+        return {}
+
+
+def run_model(run: Run) -> LegModel:
+    """The leg of a run: ``custom_data`` if the bag has it, else the config's ``leg.*``."""
+    from softleg_control.config import leg_parameters
+
+    if 'leg' in run.parameters:
+        return LegModel(LegParameters(**run.parameters['leg']))
+    return LegModel(leg_parameters(_config_parameters('softleg_controller')))
+
+
+def controller_parameters(run: Run) -> dict[str, Any]:
+    """The controller's parameters of a run: ``custom_data`` if there, else the config's."""
+    if 'controller' in run.parameters:
+        return dict(run.parameters['controller'])
+    return _config_parameters('softleg_controller')
+
+
+def run_embedding(run: Run, model: LegModel):
+    """The Eigenmanifold embedding the run's controller used (its file, or fitted again)."""
+    from softleg_control.eigenmanifold import Embedding, fit_embedding
+
+    params = controller_parameters(run)
+    if params.get('embedding_file'):
+        return Embedding.load(params['embedding_file'])
+    return fit_embedding(model, int(params.get('embedding_order', 4)),
+                         float(params.get('embedding_amplitude', 0.5)))
+
+
+def run_label(run: Run) -> str:
+    """``alpha = ... N m`` when the run's alpha is known, else the bag name."""
+    alpha = run.parameters.get('run', {}).get('alpha',
+                                              run.parameters.get('controller', {}).get('alpha'))
+    return f'alpha = {alpha} N m' if alpha is not None else run.name
+
+
+@dataclass(frozen=True)
+class PolarSeries:
+    """Polar state of the measured joint states: ``theta, r`` [rad, m], rates (NaN if none)."""
+
+    theta: np.ndarray
+    r: np.ndarray
+    theta_dot: np.ndarray
+    r_dot: np.ndarray
+
+
+def polar_series(run: Run, model: LegModel) -> PolarSeries:
+    """The run's joint states in polar coordinates (rates from the recorded joint rates)."""
+    x1, x2 = run.position[:, 0], run.position[:, 1]
+    theta, r = model.joint_to_polar(x1, x2)
+    if run.velocity.size:
+        theta_dot, r_dot = model.joint_to_polar_velocity(x1, x2, run.velocity[:, 0],
+                                                         run.velocity[:, 1])
+    else:
+        theta_dot = r_dot = np.full_like(theta, np.nan)
+    return PolarSeries(np.asarray(theta), np.asarray(r), np.asarray(theta_dot),
+                       np.asarray(r_dot))
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Everything :func:`analyze` reports on one run (NaN: not available in the bag).
+
+    Attributes
+    ----------
+    name, label : str
+        Bag name; ``alpha = ...`` label.
+    alpha : float
+        The run's energy gain [N m] (NaN if unknown).
+    samples : int
+        Joint states.
+    duration : float
+        Time from the first to the last joint state [s].
+    amplitude, period, transient_time : float
+        :class:`SwingMetrics` [rad], [s], [s].
+    energy_mean, energy_min, energy_max : float
+        Energy over the steady state [J].
+    energy_source : str
+        ``joint_states`` (measured state) or ``controller`` (its estimate).
+    tracking_rms, tracking_max : float
+        ``r - X`` over the steady state [m].
+    tracking_source : str
+        ``controller`` (its X) or ``refit`` (an embedding fitted again to the leg).
+    energy_injected : float
+        Work of ``tau_theta = alpha tau_E`` over the run [J].
+    """
+
+    name: str
+    label: str
+    alpha: float
+    samples: int
+    duration: float
+    amplitude: float
+    period: float
+    transient_time: float
+    energy_mean: float
+    energy_min: float
+    energy_max: float
+    energy_source: str
+    tracking_rms: float
+    tracking_max: float
+    tracking_source: str
+    energy_injected: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (NaN becomes None)."""
+        return {key: (None if isinstance(value, float) and not math.isfinite(value) else value)
+                for key, value in asdict(self).items()}
+
+
+def energy_series(run: Run, model: LegModel) -> tuple[np.ndarray, np.ndarray, str]:
+    """Energy over time: ``(t [s], E [J], source)`` (see :class:`RunMetrics`)."""
+    polar = polar_series(run, model)
+    if run.velocity.size:
+        energy = model.energy((polar.theta, polar.r), (polar.theta_dot, polar.r_dot))
+        return run.t, np.asarray(energy), 'joint_states'
+    if 'energy' in run.state:
+        return (run.state_t_ns - run.t_ns[0]) * 1e-9, run.state['energy'], 'controller'
+    return run.t, np.full(run.t.shape, np.nan), 'none'
+
+
+def analyze(run: Run, model: LegModel | None = None, embedding=None) -> RunMetrics:
+    """Metrics of one run (definitions in the module docstring).
+
+    Parameters
+    ----------
+    run : Run
+    model : LegModel, optional
+        The leg; :func:`run_model` by default.
+    embedding : callable, optional
+        ``X, Xdot = embedding(theta, theta_dot)`` for the tracking error when the bag holds no
+        controller state; :func:`run_embedding` by default.
+    """
+    model = model if model is not None else run_model(run)
+    polar = polar_series(run, model)
+    t = run.t
+    swing = swing_metrics(t, polar.theta)
+    te, energy, energy_source = energy_series(run, model)
+    steady_energy = energy[steady_mask(te)]
+    steady_energy = steady_energy[np.isfinite(steady_energy)]
+    if 'X' in run.state and 'r' in run.state:
+        ts = (run.state_t_ns - run.t_ns[0]) * 1e-9
+        steady = steady_mask(ts)
+        rms, worst = tracking_error(run.state['r'][steady], run.state['X'][steady])
+        tracking_source = 'controller'
+    elif run.velocity.size:
+        embedding = embedding if embedding is not None else run_embedding(run, model)
+        steady = steady_mask(t)
+        X, _ = embedding(polar.theta[steady], polar.theta_dot[steady])
+        rms, worst = tracking_error(polar.r[steady], X)
+        tracking_source = 'refit'
+    else:
+        rms = worst = math.nan
+        tracking_source = 'none'
+    if {'theta_dot', 'tau_theta'} <= run.state.keys():
+        injected = injected_energy(run.state_t_ns * 1e-9, run.state['theta_dot'],
+                                   run.state['tau_theta'])
+    else:
+        injected = math.nan
+    alpha = run.parameters.get('run', {}).get('alpha',
+                                              run.parameters.get('controller', {}).get('alpha'))
+    stats = ((float(np.mean(steady_energy)), float(np.min(steady_energy)),
+              float(np.max(steady_energy))) if steady_energy.size else (math.nan,) * 3)
+    return RunMetrics(
+        name=run.name, label=run_label(run),
+        alpha=float(alpha) if alpha is not None else math.nan,
+        samples=int(t.size), duration=float(t[-1]),
+        amplitude=swing.amplitude, period=swing.period, transient_time=swing.transient_time,
+        energy_mean=stats[0], energy_min=stats[1], energy_max=stats[2],
+        energy_source=energy_source, tracking_rms=rms, tracking_max=worst,
+        tracking_source=tracking_source, energy_injected=injected)
+
+
+# ----------------------------------------------------------------- replay
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Outcome of :func:`replay`.
+
+    Attributes
+    ----------
+    steps : int
+        Joint states replayed.
+    compared : int
+        Commands compared.
+    reference : str
+        What the replayed commands were compared with: ``commands`` (the command topic, one per
+        joint state, in order) or ``state`` (``d1, d2`` of the controller state, by stamp).
+    max_abs_difference : float
+        Largest ``|d_replayed - d_recorded|`` [rad].
+    reproduced : bool
+        Whether every command was reproduced to ``tolerance``.
+    tolerance : float
+        [rad].
+    """
+
+    steps: int
+    compared: int
+    reference: str
+    max_abs_difference: float
+    reproduced: bool
+    tolerance: float
+
+
+def replay(run: Run, controller_factory: Callable[[], Any] | None = None,
+           tolerance: float = 1e-12) -> ReplayResult:
+    """Run the controller core again on the recorded joint states and compare the commands.
+
+    The replayed controller gets the joint angles and stamps exactly as recorded, so a node that
+    ran the same core on every joint state, in order, is reproduced to rounding (here: exactly).
+
+    Parameters
+    ----------
+    run : Run
+    controller_factory : callable, optional
+        Returns a fresh :class:`~softleg_control.controller.Controller`; by default one built
+        from the run's leg, controller parameters and embedding.
+    tolerance : float
+        Largest accepted difference [rad].
+
+    Raises
+    ------
+    RecordingError
+        If the bag has neither one command per joint state nor the controller state.
+    """
+    if controller_factory is None:
+        controller = _run_controller(run)
+    else:
+        controller = controller_factory()
+    replayed = np.empty((run.t_ns.size, 2))
+    for k, (t_ns, position) in enumerate(zip(run.t_ns.tolist(), run.position.tolist(),
+                                             strict=True)):
+        out = controller.step(position, t_ns)
+        replayed[k] = out.d1, out.d2
+    if run.command.shape[0] == run.t_ns.size:
+        reference, recorded = 'commands', run.command
+    elif {'d1', 'd2'} <= run.state.keys():
+        index = np.searchsorted(run.t_ns, run.state_t_ns)
+        if np.any(index >= run.t_ns.size) or np.any(run.t_ns[np.minimum(
+                index, run.t_ns.size - 1)] != run.state_t_ns):
+            raise RecordingError(f'{run.name}: controller state stamps do not match joint states')
+        reference = 'state'
+        replayed = replayed[index]
+        recorded = np.column_stack([run.state['d1'], run.state['d2']])
+    else:
+        raise RecordingError(
+            f'{run.name}: {run.command.shape[0]} commands for {run.t_ns.size} joint states and '
+            'no controller state: nothing to compare the replay with')
+    difference = float(np.max(np.abs(replayed - recorded))) if recorded.size else math.nan
+    return ReplayResult(int(run.t_ns.size), int(recorded.shape[0]), reference, difference,
+                        bool(recorded.size) and difference <= tolerance, tolerance)
+
+
+def _run_controller(run: Run):
+    from softleg_control.controller import Controller, ControllerGains
+
+    model = run_model(run)
+    params = controller_parameters(run)
+    return Controller(model, run_embedding(run, model), ControllerGains.from_parameters(params),
+                      joint_names=tuple(params.get('joint_names', run.joint_names)))
+
+
+# ----------------------------------------------------------------- figures
+
+
+def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
+    """The paper's figures for ``runs`` as PNG files in ``directory`` (created if missing).
+
+    - ``fig4_<run>.png``: ``theta`` and ``r`` over time, with the manifold reference ``X``
+      (the paper's Fig. 4), one per run;
+    - ``fig5a_cartesian.png``: the body's path in the sagittal plane, every run (Fig. 5a);
+    - ``fig5b_manifold.png``: the steady-state trajectories ``(theta, theta_dot, r)`` on the
+      surface ``r = X(theta, theta_dot)`` (Fig. 5b);
+    - ``energy.png``: energy over time with the band ``[E-, E+]``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    if not runs:
+        return []
+    written = []
+    model = run_model(runs[0])
+    embedding = run_embedding(runs[0], model)
+    series = [polar_series(run, model) for run in runs]
+
+    for run, polar in zip(runs, series, strict=True):
+        fig, (ax_theta, ax_r) = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+        ax_theta.plot(run.t, polar.theta, lw=0.8)
+        ax_theta.set_ylabel('theta [rad]')
+        ax_r.plot(run.t, polar.r, lw=0.8, label='r')
+        if 'X' in run.state:
+            ax_r.plot((run.state_t_ns - run.t_ns[0]) * 1e-9, run.state['X'], '--', lw=0.8,
+                      label='X(theta, theta_dot)')
+        elif run.velocity.size:
+            ax_r.plot(run.t, embedding(polar.theta, polar.theta_dot)[0], '--', lw=0.8,
+                      label='X(theta, theta_dot), refit')
+        ax_r.set_ylabel('r [m]')
+        ax_r.set_xlabel('t [s]')
+        ax_r.legend(loc='upper right')
+        ax_theta.set_title(f'{run_label(run)}: swing and leg length on the manifold')
+        written.append(_save(fig, directory / f'fig4_{run.name}.png'))
+
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for run, polar in zip(runs, series, strict=True):
+        steady = steady_mask(run.t)
+        px, py = model.body_position(polar.theta[steady], polar.r[steady])
+        ax.plot(px, py, lw=0.8, label=run_label(run))
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_title('body path (steady state)')
+    ax.legend(fontsize='small')
+    written.append(_save(fig, directory / 'fig5a_cartesian.png'))
+
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection='3d')
+    amplitude = embedding.amplitude
+    radius, angle = np.meshgrid(np.linspace(0.0, 1.0, 25), np.linspace(0.0, 2 * np.pi, 49))
+    grid_theta = amplitude * radius * np.cos(angle)
+    grid_rate = embedding.frequency * amplitude * radius * np.sin(angle)
+    ax.plot_surface(grid_theta, grid_rate, embedding(grid_theta, grid_rate)[0], alpha=0.35,
+                    color='tab:gray', linewidth=0)
+    for run, polar in zip(runs, series, strict=True):
+        steady = steady_mask(run.t)
+        rate = polar.theta_dot if run.velocity.size else _state_on(run, 'theta_dot')
+        ax.plot(polar.theta[steady], rate[steady], polar.r[steady], lw=0.8,
+                label=run_label(run))
+    ax.set_xlabel('theta [rad]')
+    ax.set_ylabel('theta_dot [rad/s]')
+    ax.set_zlabel('r [m]')
+    ax.set_title('trajectories on the Eigenmanifold')
+    ax.legend(fontsize='small')
+    written.append(_save(fig, directory / 'fig5b_manifold.png'))
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for run in runs:
+        te, energy, _ = energy_series(run, model)
+        ax.plot(te, energy, lw=0.8, label=run_label(run))
+    params = controller_parameters(runs[0])
+    for key in ('energy_lower', 'energy_upper'):
+        if key in params:
+            ax.axhline(float(params[key]), color='k', ls=':', lw=1.0)
+    ax.set_xlabel('t [s]')
+    ax.set_ylabel('energy [J]')
+    ax.set_title('energy and the band [E-, E+]')
+    ax.legend(fontsize='small')
+    written.append(_save(fig, directory / 'energy.png'))
+    return written
+
+
+def _state_on(run: Run, name: str) -> np.ndarray:
+    """Controller state ``name`` at the joint state stamps (NaN where there is none)."""
+    out = np.full(run.t_ns.shape, np.nan)
+    if name in run.state:
+        index = np.searchsorted(run.t_ns, run.state_t_ns)
+        ok = index < run.t_ns.size
+        out[index[ok]] = run.state[name][ok]
+    return out
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

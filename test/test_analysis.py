@@ -1,0 +1,255 @@
+"""Analysis: metrics on synthetic signals with known values, bags written here, replay, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from softleg_control.analysis import (
+    CUSTOM_KEYS,
+    analyze,
+    half_cycle_peaks,
+    injected_energy,
+    load_run,
+    replay,
+    run_parameters,
+    swing_metrics,
+    tracking_error,
+    write_figures,
+    zero_crossings,
+)
+from softleg_control.analyze_cli import main as analyze_main
+from softleg_control.controller import Controller, ControllerGains
+from softleg_control.eigenmanifold import fit_embedding
+from softleg_control.errors import RecordingError
+from softleg_control.model import LegModel, LegParameters
+from softleg_control.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+
+MODEL = LegModel(LegParameters())
+RATE = 1000.0  # [Hz]
+NAMES = ('joint1', 'joint2')
+STATE_NAMES = ('theta', 'r', 'theta_dot', 'r_dot', 'X', 'X_dot', 'energy', 'tau_E', 'alpha',
+               'tau_theta', 'tau_r', 'd1', 'd2', 'status')
+
+
+def growing_swing(t, amplitude=0.3, period=1.3, tau=2.0):
+    """Swing theta = A (1 - exp(-t / tau)) sin(2 pi t / T); 90 % of A at t = tau ln 10."""
+    return amplitude * (1.0 - np.exp(-t / tau)) * np.sin(2 * np.pi * t / period)
+
+
+def test_zero_crossings_of_a_sine_are_at_multiples_of_half_the_period():
+    t = np.arange(0.0, 10.0, 1e-3)
+    times, directions = zero_crossings(t, np.sin(2 * np.pi * (t - 0.1) / 2.0))
+    # crossings at 0.1 + k (upward for even k); the first sample (t = 0) is below zero
+    np.testing.assert_allclose(times, 0.1 + np.arange(10), atol=1e-9)
+    assert list(directions) == [1, -1] * 5
+
+
+def test_hysteresis_ignores_noise_around_zero():
+    rng = np.random.default_rng(1)
+    t = np.arange(0.0, 10.0, 1e-3)
+    x = np.sin(2 * np.pi * t / 2.0) + rng.normal(0.0, 0.01, t.size)
+    assert zero_crossings(t, x)[0].size > 20  # noise makes many raw crossings
+    times, _ = zero_crossings(t, x, hysteresis=0.05)
+    assert times.size == 9  # 1, 2, ..., 9 s (t = 0 is the start, not a crossing)
+    np.testing.assert_allclose(times, np.arange(1, 10), atol=0.02)
+
+
+def test_half_cycle_peaks_of_a_sine():
+    t = np.arange(0.0, 10.0, 1e-3)
+    times, peaks = half_cycle_peaks(t, 0.3 * np.sin(2 * np.pi * (t - 0.1) / 2.0))
+    np.testing.assert_allclose(peaks, 0.3, atol=1e-7)  # 1 ms samples: 0.3 (1 - cos(pi 1e-3))
+    np.testing.assert_allclose(times, 0.6 + np.arange(9), atol=1e-3)
+
+
+def test_swing_metrics_of_a_growing_swing():
+    t = np.arange(0.0, 30.0, 1e-3)
+    metrics = swing_metrics(t, growing_swing(t))
+    # steady state t >= 20 s: envelope 0.3 (1 - exp(-10)) = 0.29999
+    assert metrics.amplitude == pytest.approx(0.3, abs=1e-4)
+    assert metrics.period == pytest.approx(1.3, abs=1e-4)
+    # the envelope is sampled at the peaks, every T/2 = 0.65 s: within a quarter period
+    assert metrics.transient_time == pytest.approx(2.0 * math.log(10.0), abs=0.33)
+    assert metrics.half_cycles == 15  # 10 s / 0.65 s
+
+
+def test_swing_metrics_with_sensor_noise():
+    rng = np.random.default_rng(2)
+    t = np.arange(0.0, 30.0, 1e-3)
+    metrics = swing_metrics(t, growing_swing(t) + rng.normal(0.0, 1e-3, t.size))
+    # the peak of a noisy half cycle is biased up by about 3 sigma
+    assert metrics.amplitude == pytest.approx(0.3, abs=5e-3)
+    assert metrics.period == pytest.approx(1.3, abs=2e-3)
+    assert metrics.transient_time == pytest.approx(2.0 * math.log(10.0), abs=0.33)
+
+
+def test_swing_metrics_of_a_decaying_swing_and_of_no_swing():
+    t = np.arange(0.0, 30.0, 1e-3)
+    decaying = (0.1 + 0.4 * np.exp(-t / 2.0)) * np.sin(2 * np.pi * t / 1.3)
+    metrics = swing_metrics(t, decaying)
+    assert metrics.amplitude == pytest.approx(0.1, abs=1e-4)
+    # 0.1 + 0.4 exp(-t/2) = 0.11 at t = 2 ln 40 = 7.38 s
+    assert metrics.transient_time == pytest.approx(2.0 * math.log(40.0), abs=0.33)
+    still = swing_metrics(t, np.full(t.size, 0.01))
+    assert math.isnan(still.period) and still.half_cycles == 0
+    assert still.amplitude == pytest.approx(0.01)
+
+
+def test_tracking_error_and_injected_energy():
+    t = np.arange(0.0, 2 * np.pi, 1e-3)
+    rms, worst = tracking_error(0.65 + 1e-3 * np.sin(t), np.full(t.size, 0.65))
+    assert rms == pytest.approx(1e-3 / math.sqrt(2), rel=1e-3)  # RMS of a sine
+    assert worst == pytest.approx(1e-3, rel=1e-6)
+    # int_0^2pi cos^2 = pi; the rectangle rule errs by O(dt)
+    assert injected_energy(t, np.cos(t), np.cos(t)) == pytest.approx(math.pi, abs=1e-2)
+    with_gaps = np.where(t < np.pi, np.cos(t), np.nan)  # no torque after pi
+    assert injected_energy(t, np.cos(t), with_gaps) == pytest.approx(math.pi / 2, abs=1e-2)
+
+
+def write_synthetic_bag(path, duration=15.0, tracking=1e-3, custom_data=None):
+    """A bag of a swing theta = growing_swing(t) at the equilibrium leg length, 1 kHz.
+
+    With r constant the knee bend is constant, so x1_dot = x2_dot = theta_dot exactly; the
+    controller state's X is r - tracking sin(2 pi t) (RMS tracking / sqrt 2, max tracking).
+    """
+    encoder = MessageEncoder()
+    n = int(duration * RATE)
+    t = np.arange(n) / RATE
+    theta = growing_swing(t)
+    theta_dot = np.gradient(theta, t)
+    r = np.full(n, MODEL.equilibrium_radius())
+    x1, x2 = MODEL.polar_to_joint(theta, r)
+    with BagWriter(path, custom_data=custom_data) as bag:
+        js = bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+        state = bag.add_topic('/softleg_controller/state', KNOWN_TOPICS['/joint_states'])
+        for k in range(n):
+            t_ns = k * 1_000_000
+            js.write(encoder.joint_state(t_ns, NAMES, (x1[k], x2[k]),
+                                         (theta_dot[k], theta_dot[k]), (0.0, 0.0)), t_ns)
+            values = dict.fromkeys(STATE_NAMES, 0.0)
+            values.update(theta=theta[k], r=r[k], theta_dot=theta_dot[k],
+                          X=r[k] - tracking * math.sin(2 * math.pi * t[k]), tau_theta=0.5)
+            state.write(encoder.joint_state(t_ns, STATE_NAMES, list(values.values())), t_ns)
+    return t, theta, theta_dot
+
+
+def test_analyze_a_bag_of_known_swing(tmp_path):
+    path = tmp_path / 'alpha_0.5'
+    custom = {CUSTOM_KEYS['run']: json.dumps({'alpha': 0.5})}
+    t, theta, theta_dot = write_synthetic_bag(path, custom_data=custom)
+    run = load_run(path)
+    assert run.t_ns.size == t.size and run.position.shape == (t.size, 2)
+    metrics = analyze(run, MODEL)
+    assert metrics.label == 'alpha = 0.5 N m' and metrics.alpha == 0.5
+    assert metrics.samples == 15000
+    assert metrics.amplitude == pytest.approx(0.3 * (1 - math.exp(-5.0)), abs=2e-3)
+    assert metrics.period == pytest.approx(1.3, abs=1e-3)
+    assert metrics.transient_time == pytest.approx(2.0 * math.log(10.0), abs=0.33)
+    # the steady state [10, 15] s holds 5 periods of the 1 s tracking sine
+    assert metrics.tracking_rms == pytest.approx(1e-3 / math.sqrt(2), rel=1e-2)
+    assert metrics.tracking_max == pytest.approx(1e-3, rel=1e-3)
+    assert metrics.tracking_source == 'controller'
+    # work of tau_theta = 0.5: 0.5 (theta(15) - theta(0)) by the rectangle rule
+    assert metrics.energy_injected == pytest.approx(0.5 * theta[-1], abs=1e-3)
+    # energy of the measured state at r = r*: E(r*) + swing energy, within the steady band
+    expected = MODEL.energy((theta, np.full(t.size, MODEL.equilibrium_radius())),
+                            (theta_dot, np.zeros(t.size)))[t >= 10.0]
+    assert metrics.energy_source == 'joint_states'
+    assert metrics.energy_min == pytest.approx(expected.min(), rel=1e-9)
+    assert metrics.energy_max == pytest.approx(expected.max(), rel=1e-9)
+
+
+def test_bag_without_joint_states_or_with_other_joints_is_refused(tmp_path):
+    with BagWriter(tmp_path / 'empty') as bag:
+        bag.add_topic('/clock', KNOWN_TOPICS['/clock'])
+    with pytest.raises(RecordingError, match="no messages on '/joint_states'"):
+        load_run(tmp_path / 'empty')
+    write_synthetic_bag(tmp_path / 'run', duration=0.1)
+    with pytest.raises(RecordingError, match=r"joints \['knee'\] not in"):
+        load_run(tmp_path / 'run', joint_names=('joint1', 'knee'))
+    with pytest.raises(RecordingError, match='cannot read bag'):
+        load_run(tmp_path / 'nothing')
+    with pytest.raises(RecordingError, match='not a JSON object'):
+        run_parameters({CUSTOM_KEYS['run']: '[1, 2]'})
+
+
+def closed_loop_bag(path, steps=3000, perturb=0.0):
+    """Joint states of the polar model under the controller, with the commands it sent.
+
+    The plant is the paper's polar model integrated by explicit Euler at 1 kHz with the joint
+    torques k * d mapped back to polar torques; good enough to excite every branch of the
+    controller. ``perturb`` is added to the last recorded command.
+    """
+    encoder = MessageEncoder()
+    controller = Controller(MODEL, fit_embedding(MODEL), ControllerGains())
+    theta, r, theta_dot, r_dot = 0.05, MODEL.equilibrium_radius(), 0.0, 0.0
+    dt = 1.0 / RATE
+    k_spring = MODEL.params.stiffness
+    with BagWriter(path) as bag:
+        js = bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+        cmd = bag.add_topic('/motor_displacement_controller/commands',
+                            KNOWN_TOPICS['/motor_displacement_controller/commands'])
+        for k in range(steps):
+            t_ns = k * 1_000_000
+            x1, x2 = MODEL.polar_to_joint(theta, r)
+            js.write(encoder.joint_state(t_ns, NAMES, (x1, x2)), t_ns)
+            out = controller.step((x1, x2), t_ns)
+            d = (out.d1, out.d2 + (perturb if k == steps - 1 else 0.0))
+            cmd.write(encoder.float64_array(d), t_ns)
+            # polar generalized torques of the joint torques k d: (J^T)^-1 (k d)
+            jac = np.asarray(MODEL.jacobian(x1, x2), dtype=float)
+            tau_theta, tau_r = np.linalg.solve(jac.T, k_spring * np.asarray(d))
+            acc = MODEL.acceleration((theta, r), (theta_dot, r_dot), (tau_theta, tau_r))
+            theta_dot += dt * float(acc[0])
+            r_dot += dt * float(acc[1])
+            theta += dt * theta_dot
+            r += dt * r_dot
+
+
+def test_replay_reproduces_the_commands_and_detects_a_difference(tmp_path):
+    closed_loop_bag(tmp_path / 'run')
+    result = replay(load_run(tmp_path / 'run'))
+    assert result.reference == 'commands'
+    assert result.steps == result.compared == 3000
+    assert result.max_abs_difference == 0.0  # the same core on the same inputs: bit for bit
+    assert result.reproduced
+
+    closed_loop_bag(tmp_path / 'changed', perturb=1e-6)
+    result = replay(load_run(tmp_path / 'changed'))
+    assert result.max_abs_difference == pytest.approx(1e-6, rel=1e-6)
+    assert not result.reproduced
+
+
+def test_figures_are_written(tmp_path):
+    write_synthetic_bag(tmp_path / 'a', duration=3.0)
+    write_synthetic_bag(tmp_path / 'b', duration=3.0, tracking=2e-3)
+    runs = [load_run(tmp_path / 'a'), load_run(tmp_path / 'b')]
+    written = write_figures(runs, tmp_path / 'figures')
+    assert sorted(p.name for p in written) == [
+        'energy.png', 'fig4_a.png', 'fig4_b.png', 'fig5a_cartesian.png', 'fig5b_manifold.png']
+    for path in written:
+        assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10_000
+
+
+def test_cli_table_json_and_replay(tmp_path, capsys):
+    write_synthetic_bag(tmp_path / 'swing', duration=6.0)
+    closed_loop_bag(tmp_path / 'loop', steps=500)
+    assert analyze_main([str(tmp_path / 'swing'), '--json', str(tmp_path / 'm.json')]) == 0
+    out = capsys.readouterr().out
+    assert 'amp [rad]' in out and 'swing' in out
+    (item,) = json.loads((tmp_path / 'm.json').read_text())
+    assert item['name'] == 'swing' and item['period'] == pytest.approx(1.3, abs=1e-3)
+    assert item['alpha'] is None  # not in the bag: NaN in Python, null in JSON
+
+    assert analyze_main([str(tmp_path / 'loop'), '--replay', '--json', '-']) == 0
+    (item,) = json.loads(capsys.readouterr().out)
+    assert item['replay']['reproduced'] and item['replay']['compared'] == 500
+
+    # the synthetic bag's controller state holds d = 0, which no controller computed
+    assert analyze_main([str(tmp_path / 'swing'), '--replay']) == 3
+    assert capsys.readouterr().out.split()[-1] == 'NO'
+    assert analyze_main([str(tmp_path / 'missing')]) == 1
+    assert 'cannot read bag' in capsys.readouterr().err
