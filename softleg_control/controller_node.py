@@ -1,0 +1,268 @@
+"""ROS 2 node ``softleg_controller``: joint states in, motor displacement commands out.
+
+A thin shell around :class:`softleg_control.controller.Controller`: every joint state received
+is handed, with its header stamp in integer nanoseconds, to :meth:`Controller.step_joint_state`
+in the subscription callback, which then publishes the command and the controller state. All
+per-step logic (validation, ``dt``, estimation, laws, safe command, saturation) is in the pure
+core, so the headless runner and the bag replay compute the same commands.
+
+Topics
+------
+``joint_state_topic`` (``/joint_states``), subscribed, ``sensor_msgs/msg/JointState``
+    ``name``/``position`` of the joints ``joint_names`` [rad], any order, extra joints ignored;
+    ``header.stamp`` is the time of the sample (sim time under ``use_sim_time``).
+``command_topic`` (``/motor_displacement_controller/commands``), ``std_msgs/msg/Float64MultiArray``
+    ``data = [d1, d2]`` [rad], one per joint state received; ``[0.0, 0.0]`` is the safe command.
+``~/state`` (``/softleg_controller/state``), ``sensor_msgs/msg/JointState``
+    One per joint state, after the command, stamped with the joint state's stamp: ``name`` lists
+    :data:`STATE_FIELDS`, ``position`` their values (NaN where a safe command skipped them);
+    ``velocity`` and ``effort`` are empty.
+
+QoS: reliable, volatile, keep last 10 on all three (a lockstep simulator must not lose a sample).
+
+Watchdog: a timer of period ``state_timeout`` restarted by every joint state; when it expires
+(no joint state for ``state_timeout``) the node publishes the safe command once and logs an
+error; the next joint state re-arms it. It is not armed before the first joint state (nothing
+has been commanded yet, and a lockstep simulator that has not started must not receive a
+command it would take for its first step). The timer runs on the node's clock: wall time
+normally, ``/clock`` under ``use_sim_time``. So a paused lockstep simulator pauses the watchdog
+too — deliberately: the plant is paused with it, and a safe command sent into a paused lockstep
+simulator would be taken as the command of its next step and break the lockstep. A simulator
+that dies stops ``/clock`` as well; it is then no longer a plant to protect.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import fields, replace
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from softleg_control.config import leg_parameters
+from softleg_control.controller import Controller, ControllerGains, Status
+from softleg_control.eigenmanifold import Embedding, fit_embedding
+from softleg_control.errors import ConfigError, ParameterError, SoftlegError
+from softleg_control.model import LegModel, LegParameters
+from softleg_control.regulators import REGULATORS
+
+__all__ = ['NODE_NAME', 'STATE_FIELDS', 'SAFE_COMMAND', 'ControllerNode', 'main']
+
+NODE_NAME = 'softleg_controller'
+
+STATE_FIELDS = ('theta', 'r', 'theta_dot', 'r_dot', 'X', 'X_dot', 'energy', 'tau_E', 'alpha',
+                'tau_theta', 'tau_r', 'd1', 'd2', 'status')
+"""Names in the state message, attributes of :class:`ControllerOutput` (``status`` as its code)."""
+
+SAFE_COMMAND = (0.0, 0.0)
+"""The safe command [rad]: zero motor displacement, the springs alone act."""
+
+LOG_PERIOD = 1.0
+"""Shortest interval [s, wall clock] between two error logs of the same kind."""
+
+_LEG_RANGES = {   # leg.<field>: (unit, low, high)
+    'mass': ('kg', 0.0, 1e3),
+    'link_length': ('m', 0.0, 10.0),
+    'stiffness': ('N m/rad', 0.0, 1e5),
+    'rest_knee_angle': ('rad', 0.0, math.pi),
+    'gravity': ('m/s^2', 0.0, 100.0),
+}
+_GAIN_NAMES = tuple(spec.name for spec in fields(ControllerGains))
+
+
+def _double(description: str, unit: str, low: float, high: float,
+            read_only: bool = False) -> ParameterDescriptor:
+    return ParameterDescriptor(
+        description=f'{description} [{unit}]' if unit else description, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+
+
+def _text(description: str, read_only: bool = True, constraints: str = '') -> ParameterDescriptor:
+    return ParameterDescriptor(description=description, read_only=read_only,
+                               additional_constraints=constraints)
+
+
+class ControllerNode(Node):
+    """The ``softleg_controller`` node (see the module docstring for topics and watchdog).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Raises
+    ------
+    SoftlegError
+        If a parameter is invalid or the embedding cannot be loaded or does not fit the leg.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self._declare_parameters()
+        value = self._value
+        leg = leg_parameters({f'leg.{name}': value(f'leg.{name}') for name in _LEG_RANGES})
+        model = LegModel(leg)
+        embedding = self._embedding(model)
+        gains = ControllerGains.from_parameters({name: value(name) for name in _GAIN_NAMES})
+        self.controller = Controller(model, embedding, gains, value('joint_names'))
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        self._command = Float64MultiArray()
+        self._state = JointState(name=list(STATE_FIELDS))
+        self._command_pub = self.create_publisher(Float64MultiArray, value('command_topic'), 10)
+        self._state_pub = self.create_publisher(JointState, '~/state', 10)
+        self._subscription = self.create_subscription(
+            JointState, value('joint_state_topic'), self._on_joint_state, 10)
+        self._watchdog = self.create_timer(gains.state_timeout, self._on_timeout, autostart=False)
+        self._last_log: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+        self._last_status = Status.OK
+        self.get_logger().info(
+            f'controlling {list(self.controller.joint_names)} with the {gains.regulator} '
+            f'regulator; embedding order {embedding.order}, residual '
+            f'{embedding.residual:.3g} m/s^2')
+
+    # ----------------------------------------------------------------- parameters
+
+    def _declare_parameters(self) -> None:
+        leg_defaults = LegParameters()
+        for name, (unit, low, high) in _LEG_RANGES.items():
+            self.declare_parameter(
+                f'leg.{name}', getattr(leg_defaults, name),
+                _double(f'leg {name} (restart to change)', unit, low, high, read_only=True))
+        self.declare_parameter('joint_names', ['joint1', 'joint2'], _text(
+            'names of the joints (x1: lower link, x2: upper link) in the joint states'))
+        defaults = ControllerGains()
+        for spec in fields(ControllerGains):
+            meta = spec.metadata
+            if spec.name == 'regulator':
+                descriptor = _text(meta['description'], read_only=False,
+                                   constraints=f'one of {sorted(REGULATORS)}')
+            else:
+                descriptor = _double(meta['description'], meta['unit'], *meta['range'])
+            self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
+        self.declare_parameter('embedding_file', '', _text(
+            'Eigenmanifold file (YAML/JSON from softleg-manifold); empty: fit at start-up'))
+        self.declare_parameter('embedding_order', 4, ParameterDescriptor(
+            description='polynomial order of the embedding fitted at start-up', read_only=True,
+            integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
+        self.declare_parameter('embedding_amplitude', 0.5, _double(
+            'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
+            0.0, 1.5, read_only=True))
+        self.declare_parameter('joint_state_topic', '/joint_states',
+                               _text('joint states subscribed (sensor_msgs/JointState)'))
+        self.declare_parameter('command_topic', '/motor_displacement_controller/commands',
+                               _text('motor displacements published (Float64MultiArray) [rad]'))
+
+    def _value(self, name: str):
+        return self.get_parameter(name).value
+
+    def _embedding(self, model: LegModel) -> Embedding:
+        path = self._value('embedding_file')
+        if not path:
+            return fit_embedding(model, self._value('embedding_order'),
+                                 self._value('embedding_amplitude'))
+        embedding = Embedding.load(path)
+        if embedding.leg != model.params:
+            raise ConfigError(f'embedding file {path!r} was fitted for {embedding.leg!r}, '
+                              f'not for the leg of this node {model.params!r}')
+        return embedding
+
+    def _candidate_gains(self, parameters: list[Parameter]) -> ControllerGains:
+        changes = {p.name: p.value for p in parameters if p.name in _GAIN_NAMES}
+        return replace(self.controller.gains, **changes)
+
+    def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """On-set callback: the new values must make valid :class:`ControllerGains` together."""
+        try:
+            self._candidate_gains(parameters)
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, parameters: list[Parameter]) -> None:
+        """Post-set callback: the controller uses the new gains from its next step."""
+        gains = self._candidate_gains(parameters)
+        self.controller.gains = gains
+        self._watchdog.timer_period_ns = int(gains.state_timeout * 1e9)
+        self.get_logger().info(
+            'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
+
+    # ----------------------------------------------------------------- callbacks
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        self._watchdog.reset()
+        stamp = msg.header.stamp
+        out = self.controller.step_joint_state(
+            msg.name, msg.position, stamp.sec * 1_000_000_000 + stamp.nanosec)
+        self._publish_command(out.d1, out.d2)
+        state = self._state
+        state.header.stamp = stamp
+        state.position = [getattr(out, name) for name in STATE_FIELDS[:-1]] + [float(out.status)]
+        self._state_pub.publish(state)
+        if out.status is not Status.OK and out.status is not Status.FIRST_SAMPLE:
+            self._log_error(out.status.name, f'{out.status.name}: {out.reason}; publishing the '
+                                             f'safe command {list(SAFE_COMMAND)}')
+        elif self._last_status not in (Status.OK, Status.FIRST_SAMPLE):
+            self.get_logger().info('good joint states again: control resumed')
+        self._last_status = out.status
+
+    def _on_timeout(self) -> None:
+        self._watchdog.cancel()
+        self._publish_command(*SAFE_COMMAND)
+        self._log_error('WATCHDOG', f'no joint state for state_timeout = '
+                                    f'{self.controller.gains.state_timeout} s: published the safe '
+                                    f'command {list(SAFE_COMMAND)}')
+
+    def _publish_command(self, d1: float, d2: float) -> None:
+        self._command.data = [d1, d2]
+        self._command_pub.publish(self._command)
+
+    def _log_error(self, kind: str, text: str) -> None:
+        """Error log, at most one per ``kind`` each :data:`LOG_PERIOD` (count of the rest)."""
+        now = time.monotonic()
+        if now - self._last_log.get(kind, -math.inf) < LOG_PERIOD:
+            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
+            return
+        suppressed = self._suppressed.pop(kind, 0)
+        if suppressed:
+            text += f' ({suppressed} more since the last report)'
+        self._last_log[kind] = now
+        self.get_logger().error(text)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``softleg-controller`` / ``ros2 run softleg controller``."""
+    rclpy.init(args=args)
+    try:
+        node = ControllerNode()
+    except (SoftlegError, ParameterException) as err:
+        print(f'softleg_controller: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,363 @@
+"""The real controller node spun with rclpy: commands equal the pure core's, bad input, watchdog.
+
+Also live parameters, start-up checks, and the console script as a subprocess.
+"""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from rcl_interfaces.msg import Log
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import spin_until, wait_for_matching
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from softleg_control.config import config_file, leg_parameters, load_parameters
+from softleg_control.controller import Controller, ControllerGains, Status
+from softleg_control.controller_node import NODE_NAME, STATE_FIELDS, ControllerNode
+from softleg_control.eigenmanifold import fit_embedding
+from softleg_control.errors import ConfigError, ParameterError
+from softleg_control.model import LegModel, LegParameters
+
+MS = 1_000_000                 # [ns]
+COMMANDS = '/motor_displacement_controller/commands'
+TIMEOUT = 20.0                 # [s] generous: the machine is shared
+
+
+def swing(model, n, start_ns=0):
+    """Joint angles and stamps of a small swing around the equilibrium, 1 ms apart."""
+    r_star = model.equilibrium_radius()
+    samples = []
+    for i in range(n):
+        t = i * 1e-3
+        theta = 0.05 * math.sin(4.9 * t) + 0.01
+        r = r_star - 0.002 * math.cos(9.8 * t)
+        samples.append((model.polar_to_joint(theta, r), start_ns + i * MS))
+    return samples
+
+
+def joint_state(names, positions, t_ns):
+    msg = JointState(name=list(names), position=[float(p) for p in positions])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    return msg
+
+
+class Harness:
+    """The controller node and a peer node (publisher + subscribers) in one executor."""
+
+    def __init__(self, context, overrides=(), node=True):
+        self.executor = SingleThreadedExecutor(context=context)
+        self.node = None
+        if node:
+            self.node = ControllerNode(context=context, parameter_overrides=list(overrides))
+            self.executor.add_node(self.node)
+        import rclpy
+        self.peer = rclpy.create_node('controller_test_peer', context=context)
+        self.executor.add_node(self.peer)
+        self.publisher = self.peer.create_publisher(JointState, '/joint_states', 10)
+        self.commands = []
+        self.command_times = []
+        self.states = []
+        self.logs = []
+        self.command_sub = self.peer.create_subscription(
+            Float64MultiArray, COMMANDS, self._on_command, 10)
+        self.state_sub = self.peer.create_subscription(
+            JointState, f'/{NODE_NAME}/state', self.states.append, 10)
+        rosout_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.peer.create_subscription(
+            Log, '/rosout', lambda m: self.logs.append(m) if m.name == NODE_NAME else None,
+            rosout_qos)
+        wait_for_matching(self.executor, [self.publisher, self.command_sub, self.state_sub],
+                          timeout=TIMEOUT)
+
+    def _on_command(self, msg):
+        self.commands.append(tuple(msg.data))
+        self.command_times.append(time.monotonic())
+
+    def send(self, names, positions, t_ns):
+        """Publish one joint state and wait for its command (and state, if the node is here)."""
+        count, states = len(self.commands), len(self.states)
+        self.publisher.publish(joint_state(names, positions, t_ns))
+        ok = spin_until(self.executor, lambda: len(self.commands) > count
+                        and (self.node is None or len(self.states) > states), TIMEOUT)
+        assert ok, f'no command for the joint state at {t_ns} ns'
+        return self.commands[-1]
+
+    def send_until_answered(self, names, positions, t_ns, period=0.5):
+        """Publish the same joint state until a command comes back, then drain late replies.
+
+        Across processes, discovery is asymmetric: our reader may match the node's command
+        writer before that writer matches our reader, and a command sent in between is lost.
+        A repeated stamp leaves the controller's state unchanged, so repeating is harmless.
+        """
+        deadline = time.monotonic() + TIMEOUT
+        while not self.commands and time.monotonic() < deadline:
+            self.publisher.publish(joint_state(names, positions, t_ns))
+            spin_until(self.executor, lambda: bool(self.commands), period)
+        assert self.commands, f'no command for the joint state at {t_ns} ns'
+        self.spin(period)
+        first = self.commands[0]
+        self.commands.clear()
+        return first
+
+    def spin(self, seconds):
+        spin_until(self.executor, lambda: False, seconds)
+
+    def close(self):
+        for node in (self.node, self.peer):
+            if node is not None:
+                self.executor.remove_node(node)
+                node.destroy_node()
+        self.executor.shutdown()
+
+
+@pytest.fixture
+def harness_factory(ros_context):
+    made = []
+
+    def make(overrides=(), node=True):
+        made.append(Harness(ros_context, overrides, node))
+        return made[-1]
+
+    yield make
+    for harness in made:
+        harness.close()
+
+
+@pytest.fixture(scope='module')
+def model():
+    return LegModel()
+
+
+@pytest.fixture(scope='module')
+def embedding(model):
+    return fit_embedding(model, 4, 0.5)
+
+
+def state_values(msg):
+    return dict(zip(msg.name, msg.position, strict=True))
+
+
+def same(a, b):
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
+def test_commands_and_state_equal_the_pure_core(harness_factory, model, embedding):
+    h = harness_factory()
+    core = Controller(model, embedding, ControllerGains())
+    for (x1, x2), t_ns in swing(model, 40, start_ns=5 * 10**9 + 7):
+        # Joints in another order, plus one the controller must ignore.
+        command = h.send(['wheel', 'joint2', 'joint1'], [3.0, x2, x1], t_ns)
+        expected = core.step((x1, x2), t_ns)
+        assert command == expected.command         # bit for bit: the node is a shell
+        state = h.states[-1]
+        assert state.header.stamp.sec * 10**9 + state.header.stamp.nanosec == t_ns
+        assert tuple(state.name) == STATE_FIELDS
+        values = state_values(state)
+        for name in STATE_FIELDS[:-1]:
+            assert same(values[name], getattr(expected, name)), name
+        assert values['status'] == float(expected.status)
+    assert expected.status is Status.OK and expected.command != (0.0, 0.0)
+
+
+BAD_INPUTS = {
+    'non-finite position': (['joint1', 'joint2'], [math.nan, -0.3], 'finite'),
+    'infinite position': (['joint1', 'joint2'], [0.4, math.inf], 'finite'),
+    'missing joint': (['joint1', 'wheel'], [0.4, -0.3], 'missing'),
+    'duplicated joint': (['joint1', 'joint2', 'joint1'], [0.4, -0.3, 0.4], 'more than once'),
+    'short positions': (['joint1', 'joint2'], [0.4], '2 joint names but 1 positions'),
+    'long positions': (['joint1', 'joint2'], [0.4, -0.3, 0.1], '2 joint names but 3'),
+    'straight leg': (['joint1', 'joint2'], [0.02, 0.02], 'knee bend'),
+    'repeated stamp': (None, None, 'not after the previous'),
+}
+
+
+@pytest.mark.parametrize('case', list(BAD_INPUTS))
+def test_bad_input_gives_the_safe_command_an_error_log_and_control_resumes(
+        harness_factory, model, embedding, case):
+    names, positions, reason = BAD_INPUTS[case]
+    h = harness_factory()
+    core = Controller(model, embedding)
+    samples = swing(model, 6)
+    for (x1, x2), t_ns in samples[:3]:
+        assert h.send(['joint1', 'joint2'], [x1, x2], t_ns) == core.step((x1, x2), t_ns).command
+    bad_t = samples[2][1] + MS // 2
+    if names is None:                               # same stamp as the previous message
+        names, positions, bad_t = ['joint1', 'joint2'], list(samples[3][0]), samples[2][1]
+    expected = core.step_joint_state(names, positions, bad_t)
+    assert expected.status is not Status.OK
+    assert h.send(names, positions, bad_t) == (0.0, 0.0)
+    assert state_values(h.states[-1])['status'] == float(expected.status)
+    assert spin_until(h.executor, lambda: any(reason in log.msg for log in h.logs), TIMEOUT), \
+        [log.msg for log in h.logs]
+    error = next(log for log in h.logs if reason in log.msg)
+    assert error.level == Log.ERROR and 'safe command' in error.msg
+    for (x1, x2), t_ns in samples[3:]:
+        command = h.send(['joint1', 'joint2'], [x1, x2], t_ns)
+        assert command == core.step((x1, x2), t_ns).command
+    assert command != (0.0, 0.0)
+
+
+def test_error_log_is_throttled(harness_factory, model):
+    h = harness_factory()
+    x = model.polar_to_joint(0.0, model.equilibrium_radius())
+    h.send(['joint1', 'joint2'], x, 0)
+    for i in range(20):                            # 20 bad messages well within LOG_PERIOD
+        assert h.send(['joint1'], [x[0]], (i + 1) * MS) == (0.0, 0.0)
+    h.spin(0.3)
+    errors = [log for log in h.logs if 'missing' in log.msg]
+    assert len(errors) == 1, [log.msg for log in errors]
+
+
+def test_watchdog_publishes_the_safe_command_once_when_joint_states_stop(harness_factory,
+                                                                         model):
+    timeout = 0.3   # [s]
+    h = harness_factory([Parameter('state_timeout', value=timeout)])
+    # No joint state yet: the watchdog is not armed.
+    h.spin(2 * timeout)
+    assert h.commands == []
+    for (x1, x2), t_ns in swing(model, 3):
+        h.send(['joint1', 'joint2'], [x1, x2], t_ns)
+    last = h.command_times[-1]
+    assert h.commands[-1] != (0.0, 0.0)
+    assert spin_until(h.executor, lambda: len(h.commands) == 4, TIMEOUT)
+    assert h.commands[-1] == (0.0, 0.0)
+    assert h.command_times[-1] - last >= 0.9 * timeout    # not before state_timeout
+    h.spin(3 * timeout)
+    assert len(h.commands) == 4                            # once per outage
+    assert any('no joint state' in log.msg and log.level == Log.ERROR for log in h.logs)
+    # Joint states return: control resumes and the watchdog is armed again.
+    (x1, x2), _ = swing(model, 1)[0]
+    h.send(['joint1', 'joint2'], [x1, x2], 10 * MS)
+    assert spin_until(h.executor, lambda: len(h.commands) == 6, TIMEOUT)
+    assert h.commands[-1] == (0.0, 0.0)
+
+
+def test_live_parameters_take_effect_at_the_next_step(harness_factory, model, embedding):
+    h = harness_factory()
+    core = Controller(model, embedding)
+    samples = swing(model, 6)
+    for (x1, x2), t_ns in samples[:3]:
+        h.send(['joint1', 'joint2'], [x1, x2], t_ns)
+        core.step((x1, x2), t_ns)
+    results = h.node.set_parameters([Parameter('kp', value=150.0), Parameter('alpha', value=0.9),
+                                     Parameter('regulator', value='continuous')])
+    assert all(result.successful for result in results)
+    core.gains = replace(core.gains, kp=150.0, alpha=0.9, regulator='continuous')
+    for (x1, x2), t_ns in samples[3:]:
+        command = h.send(['joint1', 'joint2'], [x1, x2], t_ns)
+        expected = core.step((x1, x2), t_ns)
+        assert command == expected.command
+        assert state_values(h.states[-1])['alpha'] == 0.9
+
+
+REJECTED = [
+    ('energy_lower', 22.5, 'energy_lower must be < energy_upper'),
+    ('energy_upper', 20.0, 'energy_lower must be < energy_upper'),
+    ('window_lower', 0.0, 'window_lower must be < 0'),
+    ('window_lower', 0.05, 'out of range'),
+    ('window_upper', 0.0, 'window_upper must be > 0'),
+    ('kp', math.nan, 'out of range'),
+    ('kd', math.inf, 'out of range'),
+    ('alpha', -0.5, 'out of range'),
+    ('velocity_cutoff_hz', 0.0, 'velocity_cutoff_hz must be > 0'),
+    ('regulator', 'adaptive_typo', 'regulator must be one of'),
+    ('kp', 'high', 'Wrong parameter type'),
+    ('leg.mass', 4.0, 'read-only'),
+    ('embedding_order', 6, 'read-only'),
+]
+
+
+@pytest.mark.parametrize(('name', 'value', 'reason'), REJECTED)
+def test_bad_parameter_is_rejected_with_a_reason(harness_factory, name, value, reason):
+    h = harness_factory()
+    before = h.node.controller.gains
+    [result] = h.node.set_parameters([Parameter(name, value=value)])
+    assert not result.successful
+    assert reason in result.reason
+    assert h.node.controller.gains == before
+
+
+def test_set_parameters_service_accepts_and_rejects(harness_factory):
+    h = harness_factory()
+    client = h.peer.create_client(SetParameters, f'/{NODE_NAME}/set_parameters')
+    assert spin_until(h.executor, lambda: client.service_is_ready(), TIMEOUT)
+
+    def call(*parameters):
+        future = client.call_async(SetParameters.Request(
+            parameters=[p.to_parameter_msg() for p in parameters]))
+        assert spin_until(h.executor, future.done, TIMEOUT)
+        return future.result().results
+
+    [accepted, rejected] = call(Parameter('window_upper', value=0.2),
+                                Parameter('energy_lower', value=30.0))
+    assert accepted.successful and h.node.controller.gains.window_upper == 0.2
+    assert not rejected.successful and 'energy_lower must be < energy_upper' in rejected.reason
+    assert h.node.controller.gains.energy_lower == 21.0
+
+
+def test_band_moves_atomically(harness_factory):
+    # Raising the whole band past the old E+ needs both ends at once.
+    h = harness_factory()
+    result = h.node.set_parameters_atomically([Parameter('energy_lower', value=25.0),
+                                               Parameter('energy_upper', value=26.0)])
+    assert result.successful
+    assert (h.node.controller.gains.energy_lower, h.node.controller.gains.energy_upper) == (
+        25.0, 26.0)
+
+
+def test_start_up_refuses_inconsistent_parameters(ros_context):
+    with pytest.raises(ParameterError, match='energy_lower must be < energy_upper'):
+        ControllerNode(context=ros_context,
+                       parameter_overrides=[Parameter('energy_lower', value=23.0)])
+
+
+def test_embedding_from_file_must_fit_the_leg(ros_context, tmp_path, model, embedding):
+    path = embedding.save(tmp_path / 'manifold.yaml')
+    node = ControllerNode(context=ros_context,
+                          parameter_overrides=[Parameter('embedding_file', value=str(path))])
+    assert node.controller.embedding == embedding
+    node.destroy_node()
+    other = fit_embedding(LegModel(LegParameters(stiffness=27.0)), 4, 0.5)
+    path = other.save(tmp_path / 'other.json')
+    with pytest.raises(ConfigError, match='fitted for'):
+        ControllerNode(context=ros_context,
+                       parameter_overrides=[Parameter('embedding_file', value=str(path))])
+
+
+def test_console_script_with_the_params_file(harness_factory):
+    params_path = config_file()
+    script = Path(sys.executable).with_name('softleg-controller')
+    process = subprocess.Popen(
+        [str(script), '--ros-args', '--params-file', str(params_path)],
+        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        h = harness_factory(node=False)
+        params = load_parameters(params_path, NODE_NAME)
+        model = LegModel(leg_parameters(params))
+        core = Controller(model, fit_embedding(model, params['embedding_order'],
+                                               params['embedding_amplitude']),
+                          ControllerGains.from_parameters(params))
+        samples = swing(model, 20)
+        (x1, x2), t_ns = samples[0]
+        assert h.send_until_answered(['joint1', 'joint2'], [x1, x2], t_ns) == core.step(
+            (x1, x2), t_ns).command
+        for (x1, x2), t_ns in samples[1:]:
+            assert h.send(['joint1', 'joint2'], [x1, x2], t_ns) == core.step((x1, x2),
+                                                                               t_ns).command
+    finally:
+        process.send_signal(signal.SIGINT)
+        output, _ = process.communicate(timeout=TIMEOUT)
+    assert process.returncode == 0, output
+    assert 'bang_bang regulator' in output
