@@ -32,6 +32,11 @@ from softleg_control.model import LegModel, LegParameters
 MS = 1_000_000                 # [ns]
 COMMANDS = '/motor_displacement_controller/commands'
 TIMEOUT = 20.0                 # [s] generous: the machine is shared
+# Tests other than the watchdog's keep it out of the way: on a loaded machine a pause of 0.1 s
+# between two test messages would otherwise slip a watchdog command in. The core replica gets
+# the same value (it also sets the gap that restarts the velocity filter).
+GAINS = ControllerGains(state_timeout=30.0)
+OVERRIDES = [Parameter('state_timeout', value=GAINS.state_timeout)]
 
 
 def swing(model, n, start_ns=0):
@@ -126,7 +131,7 @@ class Harness:
 def harness_factory(ros_context):
     made = []
 
-    def make(overrides=(), node=True):
+    def make(overrides=OVERRIDES, node=True):
         made.append(Harness(ros_context, overrides, node))
         return made[-1]
 
@@ -155,7 +160,7 @@ def same(a, b):
 
 def test_commands_and_state_equal_the_pure_core(harness_factory, model, embedding):
     h = harness_factory()
-    core = Controller(model, embedding, ControllerGains())
+    core = Controller(model, embedding, GAINS)
     for (x1, x2), t_ns in swing(model, 40, start_ns=5 * 10**9 + 7):
         # Joints in another order, plus one the controller must ignore.
         command = h.send(['wheel', 'joint2', 'joint1'], [3.0, x2, x1], t_ns)
@@ -188,7 +193,7 @@ def test_bad_input_gives_the_safe_command_an_error_log_and_control_resumes(
         harness_factory, model, embedding, case):
     names, positions, reason = BAD_INPUTS[case]
     h = harness_factory()
-    core = Controller(model, embedding)
+    core = Controller(model, embedding, GAINS)
     samples = swing(model, 6)
     for (x1, x2), t_ns in samples[:3]:
         assert h.send(['joint1', 'joint2'], [x1, x2], t_ns) == core.step((x1, x2), t_ns).command
@@ -222,7 +227,7 @@ def test_error_log_is_throttled(harness_factory, model):
 
 def test_watchdog_publishes_the_safe_command_once_when_joint_states_stop(harness_factory,
                                                                          model):
-    timeout = 0.3   # [s]
+    timeout = 0.5   # [s]
     h = harness_factory([Parameter('state_timeout', value=timeout)])
     # No joint state yet: the watchdog is not armed.
     h.spin(2 * timeout)
@@ -246,7 +251,7 @@ def test_watchdog_publishes_the_safe_command_once_when_joint_states_stop(harness
 
 def test_live_parameters_take_effect_at_the_next_step(harness_factory, model, embedding):
     h = harness_factory()
-    core = Controller(model, embedding)
+    core = Controller(model, embedding, GAINS)
     samples = swing(model, 6)
     for (x1, x2), t_ns in samples[:3]:
         h.send(['joint1', 'joint2'], [x1, x2], t_ns)
@@ -336,15 +341,21 @@ def test_embedding_from_file_must_fit_the_leg(ros_context, tmp_path, model, embe
                        parameter_overrides=[Parameter('embedding_file', value=str(path))])
 
 
-def test_console_script_with_the_params_file(harness_factory):
+def test_console_script_with_the_params_file(harness_factory, tmp_path):
+    # The project's file, then one that only lengthens the watchdog (later files override).
     params_path = config_file()
+    slow_watchdog = tmp_path / 'watchdog.yaml'
+    slow_watchdog.write_text(f'{NODE_NAME}:\n  ros__parameters:\n'
+                             f'    state_timeout: {GAINS.state_timeout}\n')
     script = Path(sys.executable).with_name('softleg-controller')
     process = subprocess.Popen(
-        [str(script), '--ros-args', '--params-file', str(params_path)],
+        [str(script), '--ros-args', '--params-file', str(params_path),
+         '--params-file', str(slow_watchdog)],
         env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         h = harness_factory(node=False)
         params = load_parameters(params_path, NODE_NAME)
+        params.update(load_parameters(slow_watchdog, NODE_NAME))
         model = LegModel(leg_parameters(params))
         core = Controller(model, fit_embedding(model, params['embedding_order'],
                                                params['embedding_amplitude']),
@@ -361,3 +372,4 @@ def test_console_script_with_the_params_file(harness_factory):
         output, _ = process.communicate(timeout=TIMEOUT)
     assert process.returncode == 0, output
     assert 'bang_bang regulator' in output
+    assert 'ERROR' not in output
