@@ -62,6 +62,9 @@ __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 
 NODE_NAME = 'softleg_recorder'
 
+DRAIN_LIMIT = 1000
+"""Most queued messages one callback takes from its subscription before yielding."""
+
 
 def message_class(msgtype: str):
     """The rclpy message class of a type name such as ``'sensor_msgs/msg/JointState'``.
@@ -166,12 +169,23 @@ class Recorder(Node):
     def _subscribe(self, topic: str, msgtype: str) -> None:
         writer = self.bag.add_topic(topic, msgtype, self._offered)
         clock = self.get_clock()
+        cls = message_class(msgtype)
+        subscription = None
 
         def on_message(data: bytes, writer: TopicWriter = writer) -> None:
             writer.write(data, clock.now().nanoseconds)
+            # Take what else is queued on this subscription now: one executor wake-up per
+            # batch instead of per message (the executor's overhead dominates at 1 kHz).
+            handle = subscription.handle
+            with handle:
+                for _ in range(DRAIN_LIMIT):
+                    taken = handle.take_message(cls, True)
+                    if taken is None:
+                        break
+                    writer.write(taken[0], clock.now().nanoseconds)
 
-        self._raw_subscriptions[topic] = self.create_subscription(
-            message_class(msgtype), topic, on_message, self._qos, raw=True)
+        subscription = self.create_subscription(cls, topic, on_message, self._qos, raw=True)
+        self._raw_subscriptions[topic] = subscription
         self._pending.remove(topic)
 
     def _discover(self) -> None:

@@ -1,0 +1,96 @@
+"""Time the recorder: JointState messages per second written to an MCAP bag (target >= 20 000).
+
+1. ``BagWriter`` alone: ``TopicWriter.write`` of pre-serialized 1 kHz joint states (header
+   stamp read from the CDR bytes, MCAP chunking), 200 000 messages, median of 3 runs, including
+   the close (summary, ``metadata.yaml``).
+2. The ``softleg_recorder`` node in this process: a publisher and the recorder in one
+   ``SingleThreadedExecutor``, 20 000 joint states published in bursts of 500 with the executor
+   drained in between; messages recorded per second of wall time (rclpy delivery + write).
+
+Exit status 1 when the writer misses the target.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from softleg_control.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+
+TARGET = 20_000  # [messages/s]
+NAMES = ('joint1', 'joint2')
+
+
+def writer_rate(directory: Path, n: int = 200_000, repeats: int = 3) -> float:
+    encoder = MessageEncoder()
+    messages = [encoder.joint_state(k * 1_000_000, NAMES, (0.3 + 1e-6 * k, -0.9),
+                                    (0.1, 0.2), (1.0, -1.0)) for k in range(1000)]
+    rates = []
+    for repeat in range(repeats):
+        start = time.perf_counter()
+        with BagWriter(directory / f'writer_{repeat}') as bag:
+            write = bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states']).write
+            for k in range(n):
+                write(messages[k % 1000], k)
+        rates.append(n / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
+def node_rate(directory: Path, n: int = 20_000, burst: int = 500) -> float:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from softleg_control.recorder_node import Recorder
+
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 200))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    recorder = Recorder(context=context, parameter_overrides=[
+        Parameter('output', value=str(directory / 'node'))])
+    source = rclpy.create_node('bench_source', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        publisher = source.create_publisher(JointState, '/joint_states', 1000)
+        deadline = time.monotonic() + 20.0
+        while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        msg = JointState(name=list(NAMES), position=[0.3, -0.9], velocity=[0.1, 0.2],
+                         effort=[1.0, -1.0])
+        start = time.perf_counter()
+        for k in range(n):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+            publisher.publish(msg)
+            if (k + 1) % burst == 0:
+                while (recorder.counts['/joint_states'] < k + 1
+                       and time.monotonic() < deadline + 60):
+                    executor.spin_once(timeout_sec=0.1)
+        elapsed = time.perf_counter() - start
+        recorded = recorder.counts['/joint_states']
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+        rclpy.try_shutdown(context=context)
+    if recorded != n:
+        print(f'  node: recorded {recorded} of {n} messages')
+    return recorded / elapsed
+
+
+def main() -> int:
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = writer_rate(Path(tmp))
+        print(f'BagWriter, JointState to MCAP: {writer:,.0f} messages/s (target >= {TARGET:,})')
+        node = node_rate(Path(tmp))
+        print(f'recorder node, in-process publisher: {node:,.0f} messages/s')
+    return 0 if writer >= TARGET else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
