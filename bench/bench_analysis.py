@@ -2,7 +2,7 @@
 
 A bag shaped like one experiment run, 15 s at 1 kHz: ``/clock``, ``/joint_states``, the
 commands and the controller state (60 000 messages, written with ``BagWriter``). Timed, median
-of 3: ``load_run`` (rosbags ``AnyReader``, every message deserialized, three of the four topics
+of 5: ``load_run`` (rosbags ``AnyReader``, every message deserialized, three of the four topics
 kept, ``/clock`` skipped by connection) in messages per second of the bag's total; then
 ``analyze`` (metrics) alone.
 
@@ -56,7 +56,7 @@ def main() -> int:
         path = Path(tmp) / 'run'
         total = write_run(path)
         reads, analyses = [], []
-        for _ in range(3):
+        for _ in range(5):
             start = time.perf_counter()
             run = load_run(path)
             reads.append(time.perf_counter() - start)

@@ -10,7 +10,9 @@ import pytest
 
 from softleg_control.analysis import (
     CUSTOM_KEYS,
+    JointStateDecoder,
     analyze,
+    decode_float64_array,
     half_cycle_peaks,
     injected_energy,
     load_run,
@@ -26,7 +28,7 @@ from softleg_control.controller import Controller, ControllerGains
 from softleg_control.eigenmanifold import fit_embedding
 from softleg_control.errors import RecordingError
 from softleg_control.model import LegModel, LegParameters
-from softleg_control.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+from softleg_control.recording import KNOWN_TOPICS, BagWriter, MessageEncoder, jazzy_typestore
 
 MODEL = LegModel(LegParameters())
 RATE = 1000.0  # [Hz]
@@ -253,3 +255,32 @@ def test_cli_table_json_and_replay(tmp_path, capsys):
     assert capsys.readouterr().out.split()[-1] == 'NO'
     assert analyze_main([str(tmp_path / 'missing')]) == 1
     assert 'cannot read bag' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('little_endian', [True, False])
+def test_fast_decoders_agree_with_rosbags(little_endian):
+    store = jazzy_typestore()
+    types = store.types
+    rng = np.random.default_rng(3)
+    decode = JointStateDecoder(store)
+    for names in (['joint1', 'joint2'], ['a', 'bb', 'ccc'], ['a', 'bb', 'ccc'], [], ['x']):
+        n = len(names)
+        msg = types['sensor_msgs/msg/JointState'](
+            header=types['std_msgs/msg/Header'](
+                stamp=types['builtin_interfaces/msg/Time'](sec=12, nanosec=345), frame_id='f'),
+            name=names, position=rng.normal(size=n), velocity=rng.normal(size=n),
+            effort=rng.normal(size=n) if n != 1 else np.empty(0))
+        raw = store.serialize_cdr(msg, 'sensor_msgs/msg/JointState',
+                                  little_endian=little_endian)
+        stamp, got_names, position, velocity, effort = decode(raw)
+        assert stamp == 12_000_000_345 and list(got_names) == names
+        assert list(position) == list(msg.position) and list(velocity) == list(msg.velocity)
+        assert list(effort) == list(msg.effort)
+    dim = types['std_msgs/msg/MultiArrayDimension'](label='joints', size=2, stride=2)
+    for dims in ([], [dim]):
+        msg = types['std_msgs/msg/Float64MultiArray'](
+            layout=types['std_msgs/msg/MultiArrayLayout'](dim=dims, data_offset=0),
+            data=np.array([0.125, -3.5]))
+        raw = store.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray',
+                                  little_endian=little_endian)
+        assert decode_float64_array(raw, store) == (0.125, -3.5)
