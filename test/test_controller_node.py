@@ -373,3 +373,31 @@ def test_console_script_with_the_params_file(harness_factory, tmp_path):
     assert process.returncode == 0, output
     assert 'bang_bang regulator' in output
     assert 'ERROR' not in output
+
+
+def test_watchdog_follows_the_sim_clock(harness_factory, model):
+    # Under use_sim_time the watchdog runs on /clock: a paused simulator (clock stopped) gets no
+    # safe command however long the wall-clock pause; when /clock moves past state_timeout
+    # without a joint state, the safe command comes.
+    from rosgraph_msgs.msg import Clock
+    timeout = 0.5   # [s] of sim time
+    h = harness_factory([Parameter('state_timeout', value=timeout),
+                         Parameter('use_sim_time', value=True)])
+    clock_pub = h.peer.create_publisher(Clock, '/clock', 10)
+    wait_for_matching(h.executor, [clock_pub], timeout=TIMEOUT)
+
+    def set_clock(t_ns):
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        clock_pub.publish(msg)
+        assert spin_until(h.executor, lambda: h.node.get_clock().now().nanoseconds == t_ns,
+                          TIMEOUT)
+
+    set_clock(10**9)
+    for (x1, x2), t_ns in swing(model, 3, start_ns=10**9):
+        h.send(['joint1', 'joint2'], [x1, x2], t_ns)
+    h.spin(3 * timeout)                       # wall time passes, sim time does not
+    assert len(h.commands) == 3
+    set_clock(10**9 + 2 * int(timeout * 1e9))
+    assert spin_until(h.executor, lambda: len(h.commands) == 4, TIMEOUT)
+    assert h.commands[-1] == (0.0, 0.0)
