@@ -42,12 +42,25 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from softleg_control.errors import ParameterError, SingularStateError, StateError
+from softleg_control.config import leg_parameters
+from softleg_control.eigenmanifold import Embedding, fit_embedding
+from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.estimation import VelocityEstimator
 from softleg_control.model import LegModel
 from softleg_control.regulators import REGULATORS, saturate
 
-__all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints']
+__all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
+           'controller_from_parameters', 'DEFAULT_JOINT_NAMES', 'DEFAULT_EMBEDDING_ORDER',
+           'DEFAULT_EMBEDDING_AMPLITUDE']
+
+DEFAULT_JOINT_NAMES = ('joint1', 'joint2')
+"""Names of the joints ``(x1, x2)`` in the joint states (``CONVENTIONS.md`` section 5)."""
+
+DEFAULT_EMBEDDING_ORDER = 4
+"""Polynomial order of the embedding fitted at start-up (the paper's)."""
+
+DEFAULT_EMBEDDING_AMPLITUDE = 0.5
+"""Swing amplitude [rad] of the fit domain of the embedding fitted at start-up."""
 
 NAN = math.nan
 
@@ -258,7 +271,7 @@ class Controller:
     def __init__(self, model: LegModel,
                  embedding: Callable[[float, float], tuple[float, float]],
                  gains: ControllerGains | None = None,
-                 joint_names: Sequence[str] = ('joint1', 'joint2')) -> None:
+                 joint_names: Sequence[str] = DEFAULT_JOINT_NAMES) -> None:
         if len(joint_names) != 2 or len(set(joint_names)) != 2:
             raise ParameterError(f'joint_names must be two distinct names, got {joint_names!r}')
         self.model = model
@@ -368,3 +381,35 @@ class Controller:
             t_ns, Status.OK, '', d1, d2, dt, x1_dot, x2_dot, theta, r, theta_dot, r_dot, X,
             X_dot, energy, tau_E, alpha, tau_theta, tau_r, tau1, tau2,
             d1 != delta1 or d2 != delta2)
+
+
+def controller_from_parameters(params: Mapping[str, Any]) -> Controller:
+    """The controller the node builds, from flat parameters of the ``softleg_controller`` node.
+
+    ``params`` as :func:`softleg_control.config.load_parameters` (path, ``'softleg_controller'``)
+    returns them: ``leg.*``, ``joint_names``, the :class:`ControllerGains` fields and
+    ``embedding_file`` (loaded if not empty) or ``embedding_order`` / ``embedding_amplitude``
+    (fitted); missing keys take the defaults. The headless runner and the replay use this to
+    get the node's controller without ROS.
+
+    Raises
+    ------
+    ParameterError
+        If a leg parameter or gain is invalid.
+    ConfigError
+        If the embedding file was fitted for another leg.
+    EmbeddingError
+        If the embedding file cannot be read or the fit fails.
+    """
+    model = LegModel(leg_parameters(params))
+    path = params.get('embedding_file', '')
+    if path:
+        embedding = Embedding.load(path)
+        if embedding.leg != model.params:
+            raise ConfigError(f'embedding file {path!r} was fitted for {embedding.leg!r}, '
+                              f'not for the leg {model.params!r}')
+    else:
+        embedding = fit_embedding(model, params.get('embedding_order', DEFAULT_EMBEDDING_ORDER),
+                                  params.get('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE))
+    return Controller(model, embedding, ControllerGains.from_parameters(params),
+                      params.get('joint_names', DEFAULT_JOINT_NAMES))

@@ -52,11 +52,16 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.config import leg_parameters
-from softleg_control.controller import Controller, ControllerGains, Status
-from softleg_control.eigenmanifold import Embedding, fit_embedding
-from softleg_control.errors import ConfigError, ParameterError, SoftlegError
-from softleg_control.model import LegModel, LegParameters
+from softleg_control.controller import (
+    DEFAULT_EMBEDDING_AMPLITUDE,
+    DEFAULT_EMBEDDING_ORDER,
+    DEFAULT_JOINT_NAMES,
+    ControllerGains,
+    Status,
+    controller_from_parameters,
+)
+from softleg_control.errors import ParameterError, SoftlegError
+from softleg_control.model import LegParameters
 from softleg_control.regulators import REGULATORS
 
 __all__ = ['NODE_NAME', 'STATE_FIELDS', 'SAFE_COMMAND', 'ControllerNode', 'main']
@@ -112,21 +117,19 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._declare_parameters()
-        value = self._value
-        leg = leg_parameters({f'leg.{name}': value(f'leg.{name}') for name in _LEG_RANGES})
-        model = LegModel(leg)
-        embedding = self._embedding(model)
-        gains = ControllerGains.from_parameters({name: value(name) for name in _GAIN_NAMES})
-        self.controller = Controller(model, embedding, gains, value('joint_names'))
+        values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
+        self.controller = controller_from_parameters(values)
+        gains = self.controller.gains
+        embedding = self.controller.embedding
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
         self._command = Float64MultiArray()
         self._state = JointState(name=list(STATE_FIELDS))
-        self._command_pub = self.create_publisher(Float64MultiArray, value('command_topic'), 10)
+        self._command_pub = self.create_publisher(Float64MultiArray, values['command_topic'], 10)
         self._state_pub = self.create_publisher(JointState, '~/state', 10)
         self._subscription = self.create_subscription(
-            JointState, value('joint_state_topic'), self._on_joint_state, 10)
+            JointState, values['joint_state_topic'], self._on_joint_state, 10)
         self._watchdog = self.create_timer(gains.state_timeout, self._on_timeout, autostart=False)
         self._last_log: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
@@ -144,7 +147,7 @@ class ControllerNode(Node):
             self.declare_parameter(
                 f'leg.{name}', getattr(leg_defaults, name),
                 _double(f'leg {name} (restart to change)', unit, low, high, read_only=True))
-        self.declare_parameter('joint_names', ['joint1', 'joint2'], _text(
+        self.declare_parameter('joint_names', list(DEFAULT_JOINT_NAMES), _text(
             'names of the joints (x1: lower link, x2: upper link) in the joint states'))
         defaults = ControllerGains()
         for spec in fields(ControllerGains):
@@ -157,30 +160,16 @@ class ControllerNode(Node):
             self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
         self.declare_parameter('embedding_file', '', _text(
             'Eigenmanifold file (YAML/JSON from softleg-manifold); empty: fit at start-up'))
-        self.declare_parameter('embedding_order', 4, ParameterDescriptor(
+        self.declare_parameter('embedding_order', DEFAULT_EMBEDDING_ORDER, ParameterDescriptor(
             description='polynomial order of the embedding fitted at start-up', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
-        self.declare_parameter('embedding_amplitude', 0.5, _double(
+        self.declare_parameter('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, _double(
             'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
             0.0, 1.5, read_only=True))
         self.declare_parameter('joint_state_topic', '/joint_states',
                                _text('joint states subscribed (sensor_msgs/JointState)'))
         self.declare_parameter('command_topic', '/motor_displacement_controller/commands',
                                _text('motor displacements published (Float64MultiArray) [rad]'))
-
-    def _value(self, name: str):
-        return self.get_parameter(name).value
-
-    def _embedding(self, model: LegModel) -> Embedding:
-        path = self._value('embedding_file')
-        if not path:
-            return fit_embedding(model, self._value('embedding_order'),
-                                 self._value('embedding_amplitude'))
-        embedding = Embedding.load(path)
-        if embedding.leg != model.params:
-            raise ConfigError(f'embedding file {path!r} was fitted for {embedding.leg!r}, '
-                              f'not for the leg of this node {model.params!r}')
-        return embedding
 
     def _candidate_gains(self, parameters: list[Parameter]) -> ControllerGains:
         changes = {p.name: p.value for p in parameters if p.name in _GAIN_NAMES}

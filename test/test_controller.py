@@ -11,10 +11,11 @@ from softleg_control.controller import (
     Controller,
     ControllerGains,
     Status,
+    controller_from_parameters,
     select_joints,
 )
 from softleg_control.eigenmanifold import fit_embedding
-from softleg_control.errors import ParameterError, StateError
+from softleg_control.errors import ConfigError, ParameterError, StateError
 from softleg_control.estimation import high_pass_pole
 from softleg_control.model import LegModel
 
@@ -234,6 +235,20 @@ def test_config_file_holds_the_default_gains():
     params = load_parameters(config_file(), 'softleg_controller')
     assert ControllerGains.from_parameters(params) == ControllerGains()
     assert ControllerGains.from_parameters({'kp': 100.0, 'leg.mass': 2.0}).kp == 100.0
+
+
+def test_controller_from_parameters_is_the_nodes_controller(model, embedding, tmp_path):
+    params = load_parameters(config_file(), 'softleg_controller')
+    controller = controller_from_parameters(params)
+    assert controller.gains == ControllerGains()
+    assert controller.model.params == model.params
+    assert controller.joint_names == ('joint1', 'joint2')
+    assert controller.embedding == embedding             # fitted: order 4 over 0.5 rad
+    path = embedding.save(tmp_path / 'manifold.json')
+    assert controller_from_parameters({**params, 'embedding_file': str(path)}).embedding == \
+        embedding
+    with pytest.raises(ConfigError, match='fitted for'):
+        controller_from_parameters({**params, 'embedding_file': str(path), 'leg.mass': 3.1})
 
 
 def test_select_joints_in_any_order_with_extras():
