@@ -51,7 +51,7 @@ from softleg_control.regulators import REGULATORS, saturate
 
 __all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
            'controller_from_parameters', 'DEFAULT_JOINT_NAMES', 'DEFAULT_EMBEDDING_ORDER',
-           'DEFAULT_EMBEDDING_AMPLITUDE']
+           'DEFAULT_EMBEDDING_AMPLITUDE', 'STATE_FIELDS']
 
 DEFAULT_JOINT_NAMES = ('joint1', 'joint2')
 """Names of the joints ``(x1, x2)`` in the joint states (``CONVENTIONS.md`` section 5)."""
@@ -63,6 +63,11 @@ DEFAULT_EMBEDDING_AMPLITUDE = 0.5
 """Swing amplitude [rad] of the fit domain of the embedding fitted at start-up."""
 
 NAN = math.nan
+
+STATE_FIELDS = ('theta', 'r', 'theta_dot', 'r_dot', 'X', 'X_dot', 'energy', 'tau_E', 'alpha',
+                'tau_theta', 'tau_r', 'd1', 'd2', 'status')
+"""Names of the controller state message (``/softleg_controller/state``): attributes of
+:class:`ControllerOutput`, ``status`` as its integer code."""
 
 
 def _spec(default, unit: str, low: float, high: float, description: str):

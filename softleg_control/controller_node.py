@@ -56,6 +56,7 @@ from softleg_control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
     DEFAULT_JOINT_NAMES,
+    STATE_FIELDS,
     ControllerGains,
     Status,
     controller_from_parameters,
@@ -67,10 +68,6 @@ from softleg_control.regulators import REGULATORS
 __all__ = ['NODE_NAME', 'STATE_FIELDS', 'SAFE_COMMAND', 'ControllerNode', 'main']
 
 NODE_NAME = 'softleg_controller'
-
-STATE_FIELDS = ('theta', 'r', 'theta_dot', 'r_dot', 'X', 'X_dot', 'energy', 'tau_E', 'alpha',
-                'tau_theta', 'tau_r', 'd1', 'd2', 'status')
-"""Names in the state message, attributes of :class:`ControllerOutput` (``status`` as its code)."""
 
 SAFE_COMMAND = (0.0, 0.0)
 """The safe command [rad]: zero motor displacement, the springs alone act."""
