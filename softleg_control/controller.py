@@ -83,6 +83,28 @@ class ControllerGains:
     turns it into its parameter descriptor); stricter and cross-field rules are checked in
     ``__post_init__``: ``energy_lower < energy_upper``, ``window_lower < 0 < window_upper``,
     ``velocity_cutoff_hz``, ``max_displacement``, ``state_timeout`` and ``min_knee_bend`` > 0.
+
+    Attributes
+    ----------
+    kp, kd : float
+        PD gains onto the manifold [1/s^2], [1/s].
+    alpha : float
+        Energy action gain [N m]: ``tau_theta = alpha * tau_E``.
+    energy_lower, energy_upper : float
+        Energy band ``[E-, E+]`` [J].
+    window_lower, window_upper : float
+        Gate on theta [rad] (paper eq. 3), ``window_lower < 0 < window_upper``.
+    velocity_cutoff_hz : float
+        Cutoff of the high-pass velocity filter [Hz].
+    max_displacement : float
+        Clip of each motor displacement [rad].
+    state_timeout : float
+        A gap between stamps longer than this [s] restarts the velocity filter (the node's
+        watchdog uses it too).
+    min_knee_bend : float
+        Smallest knee bend ``x1 - x2`` [rad] that gets a command; below it, the safe command.
+    regulator : str
+        Name in :data:`softleg_control.regulators.REGULATORS`.
     """
 
     kp: float = _spec(400.0, '1/s^2', 0.0, 1e5, 'PD stiffness gain on r - X')
