@@ -184,7 +184,8 @@ BAD_INPUTS = {
     'short positions': (['joint1', 'joint2'], [0.4], '2 joint names but 1 positions'),
     'long positions': (['joint1', 'joint2'], [0.4, -0.3, 0.1], '2 joint names but 3'),
     'straight leg': (['joint1', 'joint2'], [0.02, 0.02], 'knee bend'),
-    'repeated stamp': (None, None, 'not after the previous'),
+    'repeated stamp': (None, 2, 'not after the previous'),
+    'earlier stamp': (None, 0, 'clock jumped back'),
 }
 
 
@@ -198,8 +199,8 @@ def test_bad_input_gives_the_safe_command_an_error_log_and_control_resumes(
     for (x1, x2), t_ns in samples[:3]:
         assert h.send(['joint1', 'joint2'], [x1, x2], t_ns) == core.step((x1, x2), t_ns).command
     bad_t = samples[2][1] + MS // 2
-    if names is None:                               # same stamp as the previous message
-        names, positions, bad_t = ['joint1', 'joint2'], list(samples[3][0]), samples[2][1]
+    if names is None:      # good positions, the stamp of sample `positions` (0 or 2, not after 2)
+        names, positions, bad_t = ['joint1', 'joint2'], list(samples[3][0]), samples[positions][1]
     expected = core.step_joint_state(names, positions, bad_t)
     assert expected.status is not Status.OK
     assert h.send(names, positions, bad_t) == (0.0, 0.0)
