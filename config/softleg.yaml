@@ -14,6 +14,8 @@
 # Controller node (softleg-controller). Defaults calibrated in simulation (test/test_controller.py,
 # closed loop on the paper's polar model at 1 kHz): from rest at the equilibrium, bang_bang with
 # alpha = 0.5 N m brings E(X, Xdot) into [21, 22] J after ~9 s, r within 0.2 mm RMS of X.
+# Same model: alpha 0.9 -> 5.3 s, alpha 0.2 -> 23 s; window +-0.05 rad -> 16 s; kp 200, kd 28 or
+# a 50 Hz cutoff also pass (a 50 Hz cutoff halves the manifold error: less velocity lag).
 # Changeable at run time (next step): every parameter but the leg, joint_names, topics, embedding_*.
 softleg_controller:
   ros__parameters:
