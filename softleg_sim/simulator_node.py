@@ -62,6 +62,7 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -387,8 +388,15 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 1
     status = 0
+    # The events executor (C++) costs a fraction of the SingleThreadedExecutor's wait-set
+    # rebuild per callback: several times the lockstep real-time factor (BENCHMARKS.md). Its
+    # spin_until_future_complete without a timeout does not return when the future is done
+    # (rclpy 7.1), hence the loop with a timeout.
+    executor = EventsExecutor()
     try:
-        rclpy.spin_until_future_complete(node, node.finished)
+        executor.add_node(node)
+        while not node.finished.done() and rclpy.ok():
+            executor.spin_until_future_complete(node.finished, timeout_sec=1.0)
         if node.finished.done() and node.finished.result() != COMPLETE:
             status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
