@@ -296,10 +296,10 @@ def test_closed_loop_bang_bang_reaches_the_band_and_stays_on_the_manifold(model,
 
     E(X, Xdot) is evaluated on the plant's true state: the controller's own value (from
     filtered velocities) lags by ~1 / wc and swings by a few 10 mJ around it. Staying in the
-    band is structural, not luck: without dissipation the energy changes by the pump (and the
-    small work of the PD term) only,
-    which injects (never removes) while the estimate is below E-; so the minimum after entry is
-    the entry itself (21.0003 J here; 21.0002-21.0007 J for orders 2-6 and amplitudes 0.4-0.6).
+    band is structural, not luck: without dissipation the energy changes by the pump only (and
+    the small work of the PD term), which injects, never removes, while the estimate is below
+    E-; so the minimum after entry is the entry itself (21.0003 J here; 21.0002-21.0007 J for
+    orders 2-6 and amplitudes 0.4-0.6).
     """
     gains = ControllerGains.from_parameters(load_parameters(config_file(), 'softleg_controller'))
     assert (gains.regulator, gains.alpha) == ('bang_bang', 0.5)
