@@ -510,15 +510,9 @@ def controller_parameters(run: Run) -> dict[str, Any]:
     return _config_parameters('softleg_controller')
 
 
-def run_embedding(run: Run, model: LegModel):
+def run_embedding(run: Run):
     """The Eigenmanifold embedding the run's controller used (its file, or fitted again)."""
-    from softleg_control.eigenmanifold import Embedding, fit_embedding
-
-    params = controller_parameters(run)
-    if params.get('embedding_file'):
-        return Embedding.load(params['embedding_file'])
-    return fit_embedding(model, int(params.get('embedding_order', 4)),
-                         float(params.get('embedding_amplitude', 0.5)))
+    return _run_controller(run).embedding
 
 
 def run_label(run: Run) -> str:
@@ -638,7 +632,7 @@ def analyze(run: Run, model: LegModel | None = None, embedding=None) -> RunMetri
         rms, worst = tracking_error(run.state['r'][steady], run.state['X'][steady])
         tracking_source = 'controller'
     elif run.velocity.size:
-        embedding = embedding if embedding is not None else run_embedding(run, model)
+        embedding = embedding if embedding is not None else run_embedding(run)
         steady = steady_mask(t)
         X, _ = embedding(polar.theta[steady], polar.theta_dot[steady])
         rms, worst = tracking_error(polar.r[steady], X)
@@ -747,12 +741,14 @@ def replay(run: Run, controller_factory: Callable[[], Any] | None = None,
 
 
 def _run_controller(run: Run):
-    from softleg_control.controller import Controller, ControllerGains
+    """The run's controller as its node built it (leg and parameters of the run)."""
+    from softleg_control.controller import controller_from_parameters
 
-    model = run_model(run)
     params = controller_parameters(run)
-    return Controller(model, run_embedding(run, model), ControllerGains.from_parameters(params),
-                      joint_names=tuple(params.get('joint_names', run.joint_names)))
+    params.setdefault('joint_names', list(run.joint_names))
+    if 'leg' in run.parameters:
+        params.update({f'leg.{name}': value for name, value in run.parameters['leg'].items()})
+    return controller_from_parameters(params)
 
 
 # ----------------------------------------------------------------- figures
@@ -784,7 +780,7 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
         return []
     written = []
     model = run_model(runs[0])
-    embedding = run_embedding(runs[0], model)
+    embedding = run_embedding(runs[0])
     series = [polar_series(run, model) for run in runs]
 
     for run, polar in zip(runs, series, strict=True):

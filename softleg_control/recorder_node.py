@@ -166,6 +166,11 @@ class Recorder(Node):
         """Requested topics whose type is not known yet (not subscribed)."""
         return list(self._pending)
 
+    def publisher_count(self, topic: str) -> int:
+        """Publishers matched with the recorder's subscription to ``topic`` (0 if none yet)."""
+        subscription = self._raw_subscriptions.get(topic)
+        return subscription.get_publisher_count() if subscription is not None else 0
+
     def _subscribe(self, topic: str, msgtype: str) -> None:
         writer = self.bag.add_topic(topic, msgtype, self._offered)
         clock = self.get_clock()

@@ -1,0 +1,422 @@
+"""``softleg-experiment``: the paper's alpha sweep, every run recorded to MCAP and analysed.
+
+Each run (one per ``--alpha``) simulates the leg from the same initial state for ``--duration``
+seconds under the Eigenmanifold controller and writes the bag ``OUT/alpha_<alpha>``; then the
+runs are analysed (:mod:`softleg_control.analysis`): a table on screen, ``OUT/summary.json``
+and the figures in ``OUT/figures``.
+
+Backends
+--------
+``ros`` (default)
+    The three ROS 2 nodes — :class:`~softleg_sim.simulator_node.SimulatorNode`,
+    :class:`~softleg_control.controller_node.ControllerNode` and the recorder
+    (:class:`~softleg_control.recorder_node.Recorder`) — in this process, one
+    ``SingleThreadedExecutor``, talking over DDS as separate processes would. Order: recorder,
+    then controller (its command and state publishers matched with the recorder), then the
+    simulator (it publishes ``t = 0`` once the controller and the recorder subscribe to
+    ``/joint_states``). Lockstep by default; ``--realtime`` paces the simulator by the wall
+    clock. The run ends when the simulator reports the end and the recorder holds a command and
+    a controller state for every joint state.
+``headless``
+    The same cores (:class:`~softleg_sim.simulation.Simulation`,
+    :class:`~softleg_control.controller.Controller`) in one Python loop, in the order the
+    lockstep nodes run them, writing the same four topics with the same stamps to the same kind
+    of bag (messages serialized with the rosbags typestore). For fast sweeps; for the same seed
+    its joint states equal the ROS lockstep run's.
+
+Parameters come from ``config/softleg.yaml`` (``--config``); ``--alpha``, ``--duration``,
+``--profile``, ``--seed`` override them, and ``--set controller.kp=300`` /
+``--set simulator.initial.theta=0.1`` any other (values in YAML syntax).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from softleg_control.analysis import CUSTOM_KEYS, analyze, load_run, write_figures
+from softleg_control.config import config_file, leg_parameters, load_parameters
+from softleg_control.controller import STATE_FIELDS, ControllerGains, controller_from_parameters
+from softleg_control.errors import CommandError, ConfigError, SoftlegError, StateError
+from softleg_control.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+from softleg_sim.simulation import settings_from_parameters
+
+__all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'run_headless', 'run_ros', 'main']
+
+DEFAULT_ALPHAS = (0.2, 0.3, 0.5, 0.7, 0.9)
+"""The paper's alpha values [N m]."""
+
+CLOCK = '/clock'
+JOINT_STATES = '/joint_states'
+COMMANDS = '/motor_displacement_controller/commands'
+CONTROLLER_STATE = '/softleg_controller/state'
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the sweep: its bag name and the flat parameters of both nodes.
+
+    Attributes
+    ----------
+    name : str
+        Bag directory name (``alpha_0.5``).
+    alpha : float
+        Energy gain [N m].
+    simulator, controller : dict
+        Flat parameters (``leg.*`` included) of ``softleg_simulator`` / ``softleg_controller``.
+    backend : str
+        ``ros`` or ``headless``.
+    """
+
+    name: str
+    alpha: float
+    simulator: dict[str, Any]
+    controller: dict[str, Any]
+    backend: str
+
+    @property
+    def duration(self) -> float:
+        """Simulated time of the run [s]."""
+        return float(self.simulator['duration'])
+
+    def custom_data(self) -> dict[str, str]:
+        """The run's parameters for the bag's ``metadata.yaml`` (read back by the analysis)."""
+        leg = leg_parameters(self.simulator)
+        run = {'alpha': self.alpha, 'duration': self.duration, 'backend': self.backend,
+               'profile': self.simulator.get('profile'), 'seed': self.simulator.get('seed'),
+               'mode': self.simulator.get('mode')}
+        return {CUSTOM_KEYS['leg']: json.dumps({f: getattr(leg, f)
+                                                for f in leg.__dataclass_fields__}),
+                CUSTOM_KEYS['controller']: json.dumps(self.controller),
+                CUSTOM_KEYS['simulator']: json.dumps(self.simulator),
+                CUSTOM_KEYS['run']: json.dumps(run)}
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run ended.
+
+    Attributes
+    ----------
+    steps : int
+        Joint states recorded.
+    wall_time : float
+        Wall time of the run [s] (start of the nodes or loop to the closed bag).
+    status : str
+        ``complete``, or why the simulation stopped (fall, singularity).
+    """
+
+    steps: int
+    wall_time: float
+    status: str
+
+
+def _set_value(text: str) -> tuple[str, str, Any]:
+    key, sep, value = text.partition('=')
+    group, dot, name = key.partition('.')
+    if not sep or not dot or group not in ('controller', 'simulator') or not name:
+        raise ConfigError(f'--set {text!r}: expected controller.NAME=VALUE or '
+                          'simulator.NAME=VALUE')
+    return group, name, yaml.safe_load(value)
+
+
+def build_specs(args: argparse.Namespace) -> list[RunSpec]:
+    """The runs of the sweep from the config file and the command line.
+
+    Raises
+    ------
+    ConfigError
+        If the config cannot be read or a ``--set`` is malformed.
+    SoftlegError
+        If the resulting simulator or controller parameters are invalid.
+    """
+    path = config_file(args.config)
+    simulator = load_parameters(path, 'softleg_simulator')
+    controller = load_parameters(path, 'softleg_controller')
+    simulator.update(duration=float(args.duration), mode='realtime' if args.realtime
+                     else 'lockstep')
+    if args.profile is not None:
+        simulator['profile'] = args.profile
+    if args.seed is not None:
+        simulator['seed'] = args.seed
+    for text in args.set:
+        group, name, value = _set_value(text)
+        (controller if group == 'controller' else simulator)[name] = value
+    settings_from_parameters(simulator)  # validate once, before any run starts
+    specs = []
+    for alpha in args.alpha:
+        params = dict(controller, alpha=float(alpha))
+        ControllerGains.from_parameters(params)  # validate before any run starts
+        specs.append(RunSpec(f'alpha_{alpha:g}', float(alpha), dict(simulator), params,
+                             args.backend))
+    return specs
+
+
+# ----------------------------------------------------------------- headless
+
+
+def run_headless(spec: RunSpec, path: Path,
+                 progress: Callable[[float], None] = lambda t: None) -> RunOutcome:
+    """Simulate and record one run without ROS (see the module docstring).
+
+    The order is the lockstep nodes': publish ``/clock`` and the joint state at ``t_k``, the
+    controller steps on it and publishes its command and state (bag time ``t_k``, the time the
+    recorder's sim clock shows), the simulator holds the command and steps to ``t_{k+1}``. The
+    state at the end time is published and answered, as by the nodes.
+    """
+    start = time.perf_counter()
+    settings = settings_from_parameters(spec.simulator)
+    sim = settings.simulation()
+    controller = controller_from_parameters(spec.controller)
+    encoder = MessageEncoder()
+    names = list(settings.joint_names)
+    fields = STATE_FIELDS[:-1]
+    status = 'complete'
+    steps = 0
+    with BagWriter(path, custom_data=spec.custom_data()) as bag:
+        topics = {name: bag.add_topic(name, KNOWN_TOPICS[name]) for name in
+                  (CLOCK, JOINT_STATES, COMMANDS, CONTROLLER_STATE)}
+        clock, joints = topics[CLOCK].write_at, topics[JOINT_STATES].write_at
+        commands, states = topics[COMMANDS].write_at, topics[CONTROLLER_STATE].write_at
+        while True:
+            m = sim.measure()
+            t_ns = m.t_ns
+            clock(encoder.clock(t_ns), t_ns)
+            joints(encoder.joint_state(t_ns, names, m.position, m.velocity, m.effort), t_ns)
+            steps += 1
+            out = controller.step_joint_state(names, m.position, t_ns)
+            commands(encoder.float64_array((out.d1, out.d2)), t_ns)
+            values = [getattr(out, name) for name in fields] + [float(out.status)]
+            states(encoder.joint_state(t_ns, STATE_FIELDS, values), t_ns)
+            if sim.reached(settings.duration):
+                break
+            try:
+                sim.set_command((out.d1, out.d2))
+            except CommandError:
+                pass  # the simulator node holds the last good command too
+            try:
+                sim.step()
+            except StateError as err:
+                status = str(err)
+                break
+            if steps % 1000 == 0:
+                progress(t_ns * 1e-9)
+    return RunOutcome(steps, time.perf_counter() - start, status)
+
+
+# ----------------------------------------------------------------- ROS
+
+
+def _overrides(flat: dict[str, Any]):
+    from rclpy.parameter import Parameter
+
+    return [Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+            for name, value in flat.items()]
+
+
+def run_ros(spec: RunSpec, path: Path, context=None,
+            progress: Callable[[float], None] = lambda t: None,
+            timeout: float = 60.0) -> RunOutcome:
+    """Simulate and record one run with the three ROS nodes (see the module docstring).
+
+    Parameters
+    ----------
+    spec : RunSpec
+    path : Path
+        Bag directory to create.
+    context : rclpy.Context, optional
+        An initialized context for the nodes (the default context otherwise).
+    timeout : float
+        Wall time [s] allowed for the nodes to match and, after that, between two joint states.
+
+    Raises
+    ------
+    SoftlegError
+        If the nodes do not match, the run stalls or the recorder misses messages.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from softleg_control.controller_node import ControllerNode
+    from softleg_control.recorder_node import Recorder
+    from softleg_sim.simulator_node import COMPLETE, SimulatorNode
+
+    start = time.perf_counter()
+    custom = [f'{key}={value}' for key, value in spec.custom_data().items()]
+    nodes = [Recorder(context=context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('custom_data', value=custom),
+        Parameter('use_sim_time', value=True)])]
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        recorder = nodes[0]
+        # the watchdog of the controller runs in simulated time: no spurious safe command
+        nodes.append(ControllerNode(context=context, parameter_overrides=_overrides(
+            dict(spec.controller, use_sim_time=True))))
+        _spin_until(executor, nodes, lambda: all(recorder.publisher_count(t) > 0
+                                                 for t in (COMMANDS, CONTROLLER_STATE)),
+                    timeout, 'the controller and the recorder did not match')
+        # it publishes t = 0 once the controller and the recorder subscribe to its states
+        simulator = SimulatorNode(context=context, parameter_overrides=_overrides(
+            dict(spec.simulator, wait_for_subscribers=2)))
+        nodes.append(simulator)
+        for node in nodes:
+            executor.add_node(node)
+        rate = float(spec.simulator.get('rate', 1000.0))
+        last, last_change = -1, time.monotonic()
+        while not simulator.finished.done():
+            executor.spin_once(timeout_sec=0.05)
+            count = recorder.counts[JOINT_STATES]
+            if count != last:
+                if count // 1000 != last // 1000:
+                    progress(count / rate)
+                last, last_change = count, time.monotonic()
+            elif time.monotonic() - last_change > timeout:
+                raise SoftlegError(f'{spec.name}: no joint state for {timeout} s')
+        result = simulator.finished.result()
+        status = 'complete' if result == COMPLETE else str(result)
+
+        def answered() -> bool:
+            counts = recorder.counts
+            return counts[JOINT_STATES] == counts[COMMANDS] == counts[CONTROLLER_STATE]
+
+        _spin_until(executor, nodes, answered, 10.0, 'the recorder misses commands or states')
+        _spin_quiet(executor, recorder, 0.2)
+    finally:
+        for node in reversed(nodes):
+            executor.remove_node(node)
+            node.destroy_node()  # the recorder closes its bag
+    return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status)
+
+
+def _spin_until(executor, nodes, predicate, timeout: float, what: str) -> None:
+    for node in nodes:
+        if node not in executor.get_nodes():
+            executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise SoftlegError(f'{what} within {timeout} s')
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _spin_quiet(executor, recorder, quiet: float) -> None:
+    """Spin until no message arrived for ``quiet`` [s] (nothing left in flight)."""
+    total = sum(recorder.counts.values())
+    deadline = time.monotonic() + quiet
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        now = sum(recorder.counts.values())
+        if now != total:
+            total, deadline = now, time.monotonic() + quiet
+
+
+# ----------------------------------------------------------------- command line
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='softleg-experiment',
+        description='Run the alpha sweep in simulation, record each run, analyse the bags.')
+    parser.add_argument('--alpha', type=float, nargs='+', default=list(DEFAULT_ALPHAS),
+                        help='energy gains [N m], one run each (default: the paper\'s)')
+    parser.add_argument('--duration', type=float, default=15.0,
+                        help='simulated time per run [s] (default 15)')
+    parser.add_argument('--profile', choices=('hardware', 'ideal'), default='hardware',
+                        help='plant effects preset (default hardware)')
+    parser.add_argument('--seed', type=int, default=None, help='sensor noise seed')
+    parser.add_argument('--backend', choices=('ros', 'headless'), default='ros',
+                        help='ROS nodes (default) or one Python loop without DDS')
+    parser.add_argument('--realtime', action='store_true',
+                        help='ROS backend: pace the simulator by the wall clock')
+    parser.add_argument('--out', type=Path, default=Path('runs/experiment'),
+                        help='output directory (default runs/experiment)')
+    parser.add_argument('--config', default='softleg.yaml', help='parameter file')
+    parser.add_argument('--set', action='append', default=[], metavar='GROUP.NAME=VALUE',
+                        help='override a parameter: controller.kp=300, simulator.seed=3')
+    parser.add_argument('--no-figures', action='store_true', help='skip the figures')
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``softleg-experiment``; 0 when every run completes, 1 otherwise."""
+    from softleg_control.analyze_cli import format_table
+
+    args = _parser().parse_args(argv)
+    if args.realtime and args.backend == 'headless':
+        print('softleg-experiment: --realtime needs the ros backend', file=sys.stderr)
+        return 2
+    try:
+        specs = build_specs(args)
+    except SoftlegError as err:
+        print(f'softleg-experiment: {err}', file=sys.stderr)
+        return 2
+    out = args.out
+    taken = [str(out / s.name) for s in specs if (out / s.name).exists()]
+    if taken:
+        print(f'softleg-experiment: bags exist already: {taken}; choose another --out',
+              file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    context = None
+    if args.backend == 'ros':
+        import rclpy
+
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        context = rclpy.Context()
+        rclpy.init(context=context)
+    outcomes = []
+    sweep_start = time.perf_counter()
+    try:
+        for i, spec in enumerate(specs):
+            def progress(t: float, spec: RunSpec = spec, i: int = i) -> None:
+                print(f'\r[{i + 1}/{len(specs)}] {spec.name}: t = {t:5.1f} / '
+                      f'{spec.duration:g} s', end='', flush=True)
+
+            progress(0.0)
+            if args.backend == 'ros':
+                outcome = run_ros(spec, out / spec.name, context, progress)
+            else:
+                outcome = run_headless(spec, out / spec.name, progress)
+            outcomes.append(outcome)
+            print(f'\r[{i + 1}/{len(specs)}] {spec.name}: {outcome.status}, {outcome.steps} '
+                  f'steps in {outcome.wall_time:.1f} s wall '
+                  f'({spec.duration / outcome.wall_time:.1f}x real time)', flush=True)
+    except SoftlegError as err:
+        print(f'\nsoftleg-experiment: {err}', file=sys.stderr)
+        return 1
+    finally:
+        if context is not None:
+            import rclpy
+
+            rclpy.try_shutdown(context=context)
+    sweep_wall = time.perf_counter() - sweep_start
+    runs = [load_run(out / spec.name) for spec in specs]
+    metrics = [analyze(run) for run in runs]
+    print(format_table(metrics))
+    summary = {
+        'backend': args.backend, 'mode': specs[0].simulator['mode'],
+        'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
+        'sweep_wall_time': sweep_wall,
+        'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
+                      wall_time=o.wall_time)
+                 for m, s, o in zip(metrics, specs, outcomes, strict=True)],
+    }
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    print(f'wrote {out / "summary.json"} (sweep: {sweep_wall:.1f} s wall)')
+    if not args.no_figures:
+        for path in write_figures(runs, out / 'figures'):
+            print(f'wrote {path}')
+    return 0 if all(o.status == 'complete' for o in outcomes) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

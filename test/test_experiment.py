@@ -1,0 +1,82 @@
+"""softleg-experiment: headless = ROS lockstep, end to end on short runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from softleg_control.analysis import load_run, replay
+from softleg_sim.experiment_cli import main
+
+
+def bag_counts(path):
+    info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return {e['topic_metadata']['name']: e['message_count']
+            for e in info['topics_with_message_count']}
+
+
+def test_headless_and_ros_lockstep_record_the_same_run(tmp_path):
+    # 0.5 s at 1 kHz: states t_0 .. t_500, each answered by one command and one state
+    common = ['--duration', '0.5', '--alpha', '0.7', '--seed', '7', '--no-figures']
+    assert main(common + ['--backend', 'headless', '--out', str(tmp_path / 'headless')]) == 0
+    assert main(common + ['--backend', 'ros', '--out', str(tmp_path / 'ros')]) == 0
+    headless = load_run(tmp_path / 'headless' / 'alpha_0.7')
+    ros = load_run(tmp_path / 'ros' / 'alpha_0.7')
+    expected = {'/clock': 501, '/joint_states': 501,
+                '/motor_displacement_controller/commands': 501,
+                '/softleg_controller/state': 501}
+    assert bag_counts(tmp_path / 'headless' / 'alpha_0.7') == expected
+    assert bag_counts(tmp_path / 'ros' / 'alpha_0.7') == expected
+    # nothing dropped, duplicated or reordered by the ROS wiring: the same stamps and states
+    np.testing.assert_array_equal(ros.t_ns, np.arange(501) * 1_000_000)
+    np.testing.assert_array_equal(headless.t_ns, ros.t_ns)
+    np.testing.assert_allclose(ros.position, headless.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.velocity, headless.velocity, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.command, headless.command, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(ros.command_t_ns, headless.command_t_ns)
+    assert np.abs(ros.command).max() > 0.0  # the controller acted
+    # the bag replays: the controller core on the recorded states gives the recorded commands
+    result = replay(ros)
+    assert result.reproduced and result.compared == 501
+
+
+def test_cli_end_to_end_headless(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    assert main(['--backend', 'headless', '--duration', '3', '--alpha', '0.3', '0.9',
+                 '--out', str(out), '--set', 'simulator.initial.theta=0.1']) == 0
+    text = capsys.readouterr().out
+    assert '[2/2] alpha_0.9: complete, 3001 steps' in text
+    assert 'alpha = 0.3 N m' in text and 'alpha = 0.9 N m' in text
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['backend'] == 'headless' and summary['profile'] == 'hardware'
+    assert [r['name'] for r in summary['runs']] == ['alpha_0.3', 'alpha_0.9']
+    assert [r['alpha'] for r in summary['runs']] == [0.3, 0.9]
+    for run in summary['runs']:
+        assert run['status'] == 'complete' and run['steps'] == 3001 and run['samples'] == 3001
+        # started at theta = 0.1 rad (the --set): it swings, about the linear period 1.28 s
+        assert 0.05 < run['amplitude'] < 0.5
+    assert sorted(p.name for p in (out / 'figures').iterdir()) == [
+        'energy.png', 'fig4_alpha_0.3.png', 'fig4_alpha_0.9.png', 'fig5a_cartesian.png',
+        'fig5b_manifold.png']
+    # the run parameters travel in the bag
+    run = load_run(out / 'alpha_0.9')
+    assert run.parameters['run']['alpha'] == 0.9
+    assert run.parameters['simulator']['initial.theta'] == 0.1
+    assert run.parameters['controller']['alpha'] == 0.9
+
+
+def test_cli_refuses_existing_bags_and_bad_settings(tmp_path, capsys):
+    (tmp_path / 'alpha_0.5').mkdir()
+    assert main(['--backend', 'headless', '--alpha', '0.5', '--out', str(tmp_path)]) == 2
+    assert 'exist already' in capsys.readouterr().err
+    assert main(['--backend', 'headless', '--out', str(tmp_path / 'x'),
+                 '--set', 'kp=3']) == 2
+    assert 'controller.NAME=VALUE' in capsys.readouterr().err
+    assert main(['--backend', 'headless', '--out', str(tmp_path / 'x'),
+                 '--set', 'controller.energy_lower=30.0']) == 2  # above energy_upper
+    assert 'energy' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(['--profile', 'moon'])
