@@ -342,11 +342,28 @@ class BagWriter:
             self._writer.close()
 
 
+_CDR_LE = b'\x00\x01\x00\x00'  # encapsulation header: plain CDR, little-endian
+
+
+def _pad(pos: int, size: int) -> int:
+    """Padding bytes that align payload offset ``pos`` to ``size``."""
+    return -pos % size
+
+
+def _pad_format(pos: int, size: int) -> str:
+    """``struct`` pad bytes that align payload offset ``pos`` to ``size``."""
+    pad = _pad(pos, size)
+    return f'{pad}x' if pad else ''
+
+
 class MessageEncoder:
-    """CDR bytes of softleg's messages, serialized with the rosbags typestore (no ROS).
+    """CDR bytes of softleg's messages (no ROS), equal to rosbags' ``serialize_cdr``.
 
     What the nodes publish, for writers that do not go through DDS (the headless experiment,
-    tests): the bytes equal those rclpy puts on the wire for the same content.
+    tests). Each message shape (names, array lengths) gets a ``struct`` layout, built once and
+    checked against the typestore's ``serialize_cdr`` of the same content before use; a shape
+    whose layout disagrees is serialized by the typestore. The bytes equal what rclpy puts on
+    the wire up to padding bytes (rclpy leaves them uninitialized, rosbags writes zeros).
     """
 
     def __init__(self, typestore: Typestore | None = None) -> None:
@@ -358,15 +375,15 @@ class MessageEncoder:
         self._clock = types['rosgraph_msgs/msg/Clock']
         self._array = types['std_msgs/msg/Float64MultiArray']
         self._layout = types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0)
+        self._joint_layouts: dict[tuple, tuple[struct.Struct, bytes] | None] = {}
+        self._array_layouts: dict[int, struct.Struct | None] = {}
+        self._clock_struct = struct.Struct('<iI')
 
     def _stamp(self, t_ns: int):
         sec, nanosec = divmod(int(t_ns), 1_000_000_000)
         return self._time(sec=sec, nanosec=nanosec)
 
-    def joint_state(self, t_ns: int, names: Sequence[str], position: Sequence[float],
-                    velocity: Sequence[float] = (), effort: Sequence[float] = (),
-                    frame_id: str = '') -> bytes:
-        """``sensor_msgs/msg/JointState`` stamped ``t_ns`` [ns] (rad, rad/s, N m)."""
+    def _typestore_joint_state(self, t_ns, names, position, velocity, effort, frame_id):
         msg = self._joint_state(
             header=self._header(stamp=self._stamp(t_ns), frame_id=frame_id), name=list(names),
             position=np.asarray(position, dtype=np.float64),
@@ -374,15 +391,89 @@ class MessageEncoder:
             effort=np.asarray(effort, dtype=np.float64))
         return bytes(self.typestore.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
 
+    def _joint_layout(self, key: tuple) -> tuple[struct.Struct, bytes] | None:
+        frame_id, names, lengths = key
+        middle = bytearray()
+        pos = 8  # payload offset after the stamp
+        encoded = frame_id.encode() + b'\x00'
+        middle += struct.pack('<I', len(encoded)) + encoded
+        pos += 4 + len(encoded)
+        middle += bytes(_pad(pos, 4))
+        pos += _pad(pos, 4)
+        middle += struct.pack('<I', len(names))
+        pos += 4
+        for name in names:
+            encoded = name.encode() + b'\x00'
+            middle += struct.pack('<I', len(encoded)) + encoded
+            pos += 4 + len(encoded)
+            middle += bytes(_pad(pos, 4))
+            pos += _pad(pos, 4)
+        fmt = f'<iI{len(middle)}s'
+        for count in lengths:
+            fmt += _pad_format(pos, 4) + 'I'
+            pos += _pad(pos, 4) + 4
+            if count:
+                fmt += _pad_format(pos, 8) + f'{count}d'
+                pos += _pad(pos, 8) + 8 * count
+        layout = struct.Struct(fmt)
+        sample = [[0.5 + i + 10 * j for i in range(n)] for j, n in enumerate(lengths)]
+        fast = _CDR_LE + layout.pack(1, 2, bytes(middle), *_flat_arrays(sample))
+        if fast != self._typestore_joint_state(1_000_000_002, names, *sample, frame_id):
+            return None
+        return layout, bytes(middle)
+
+    def joint_state(self, t_ns: int, names: Sequence[str], position: Sequence[float],
+                    velocity: Sequence[float] = (), effort: Sequence[float] = (),
+                    frame_id: str = '') -> bytes:
+        """``sensor_msgs/msg/JointState`` stamped ``t_ns`` [ns] (rad, rad/s, N m)."""
+        key = (frame_id, tuple(names), (len(position), len(velocity), len(effort)))
+        try:
+            entry = self._joint_layouts[key]
+        except KeyError:
+            entry = self._joint_layouts[key] = self._joint_layout(key)
+        if entry is None:
+            return self._typestore_joint_state(t_ns, names, position, velocity, effort,
+                                               frame_id)
+        layout, middle = entry
+        sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+        return _CDR_LE + layout.pack(sec, nanosec, middle, len(position), *position,
+                                     len(velocity), *velocity, len(effort), *effort)
+
     def clock(self, t_ns: int) -> bytes:
         """``rosgraph_msgs/msg/Clock`` at ``t_ns`` [ns]."""
-        return bytes(self.typestore.serialize_cdr(self._clock(clock=self._stamp(t_ns)),
-                                                  'rosgraph_msgs/msg/Clock'))
+        sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+        return _CDR_LE + self._clock_struct.pack(sec, nanosec)
+
+    def _typestore_array(self, data) -> bytes:
+        msg = self._array(layout=self._layout, data=np.asarray(data, dtype=np.float64))
+        return bytes(self.typestore.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray'))
+
+    def _array_layout(self, count: int) -> struct.Struct | None:
+        # dim sequence (empty), data_offset, data count at payload offset 8, doubles at 16
+        layout = struct.Struct(f'<III4x{count}d' if count else '<III')
+        sample = [0.25 + i for i in range(count)]
+        if _CDR_LE + layout.pack(0, 0, count, *sample) != self._typestore_array(sample):
+            return None
+        return layout
 
     def float64_array(self, data: Sequence[float]) -> bytes:
         """``std_msgs/msg/Float64MultiArray`` with an empty layout (a forward command)."""
-        msg = self._array(layout=self._layout, data=np.asarray(data, dtype=np.float64))
-        return bytes(self.typestore.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray'))
+        count = len(data)
+        try:
+            layout = self._array_layouts[count]
+        except KeyError:
+            layout = self._array_layouts[count] = self._array_layout(count)
+        if layout is None:
+            return self._typestore_array(data)
+        return _CDR_LE + layout.pack(0, 0, count, *data)
+
+
+def _flat_arrays(arrays) -> list:
+    flat = []
+    for values in arrays:
+        flat.append(len(values))
+        flat.extend(values)
+    return flat
 
 
 def recover(source: str | Path, output: str | Path) -> dict[str, int]:

@@ -15,6 +15,7 @@ CORE_MODULES = [
     'softleg_control.recording',
     'softleg_control.analysis',
     'softleg_control.analyze_cli',
+    'softleg_sim.experiment_cli',
     'softleg_sim.plant',
     'softleg_sim.profiles',
     'softleg_sim.simulation',

@@ -197,3 +197,24 @@ def test_flushed_messages_survive_an_unclosed_file(tmp_path):
     np.testing.assert_array_equal(read['/joint_states'][99][1].position, [0.099, -0.5])
     with pytest.raises(RecordingError, match='no .mcap file'):
         recover(tmp_path / 'recovered' / 'nothing', tmp_path / 'again')
+
+
+@pytest.mark.parametrize('names, lengths', [
+    (('joint1', 'joint2'), (2, 2, 2)), (('joint1', 'joint2'), (2, 0, 0)), ((), (0, 0, 0)),
+    (('a',), (1, 1, 0)), (('theta', 'r', 'theta_dot', 'X_dot', 'status'), (5, 0, 0))])
+@pytest.mark.parametrize('frame_id', ['', 'base_link'])
+def test_message_encoder_layouts_equal_rosbags_serialization(names, lengths, frame_id):
+    from softleg_control.recording import MessageEncoder
+
+    encoder = MessageEncoder()
+    arrays = [[0.1 * (i + 1) + j for i in range(n)] for j, n in enumerate(lengths)]
+    msg = JointState(header=Header(stamp=stamp(987_654_321_012), frame_id=frame_id),
+                     name=list(names), position=np.array(arrays[0], dtype=float),
+                     velocity=np.array(arrays[1], dtype=float),
+                     effort=np.array(arrays[2], dtype=float))
+    expected = bytes(STORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+    assert encoder.joint_state(987_654_321_012, names, *arrays, frame_id=frame_id) == expected
+    assert encoder._joint_layouts  # the struct layout was built, checked and used
+    assert all(layout is not None for layout in encoder._joint_layouts.values())
+    assert encoder.clock(987_654 * 1_000_000) == clock(987_654)
+    assert encoder.float64_array([0.01, -0.01]) == command(1)
