@@ -6,6 +6,10 @@
 2. The ``softleg_recorder`` node in this process: a publisher and the recorder in one
    ``SingleThreadedExecutor``, 20 000 joint states published in bursts of 500 with the executor
    drained in between; messages recorded per second of wall time (rclpy delivery + write).
+3. ``softleg-experiment``: the headless real-time factor of one 15 s run (alpha 0.5, hardware
+   profile; simulated time / wall time of the loop with its bag, median of 3; target >= 50),
+   and the wall time of the full five-alpha sweep (15 s each, analysis and figures included)
+   with each backend (``--skip-sweep`` leaves the ROS sweep out: it takes minutes).
 
 Exit status 1 when the writer misses the target.
 """
@@ -83,14 +87,52 @@ def node_rate(directory: Path, n: int = 20_000, burst: int = 500) -> float:
     return recorded / elapsed
 
 
-def main() -> int:
+def headless_rtf(directory: Path, repeats: int = 3) -> float:
+    import argparse
+
+    from softleg_sim.experiment_cli import build_specs, run_headless
+
+    args = argparse.Namespace(config='softleg.yaml', duration=15.0, realtime=False,
+                              profile='hardware', seed=None, set=[], alpha=[0.5],
+                              backend='headless')
+    (spec,) = build_specs(args)
+    factors = []
+    for repeat in range(repeats):
+        outcome = run_headless(spec, directory / f'headless_{repeat}')
+        factors.append(spec.duration / outcome.wall_time)
+    return statistics.median(factors)
+
+
+def sweep_wall_time(directory: Path, backend: str) -> float:
+    import contextlib
+    import io
+
+    from softleg_sim.experiment_cli import main as experiment
+
+    start = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        status = experiment(['--backend', backend, '--out', str(directory / f'sweep_{backend}')])
+    elapsed = time.perf_counter() - start
+    if status != 0:
+        print(f'  {backend} sweep: exit status {status}')
+    return elapsed
+
+
+def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         writer = writer_rate(Path(tmp))
         print(f'BagWriter, JointState to MCAP: {writer:,.0f} messages/s (target >= {TARGET:,})')
         node = node_rate(Path(tmp))
         print(f'recorder node, in-process publisher: {node:,.0f} messages/s')
+        rtf = headless_rtf(Path(tmp))
+        print(f'headless experiment, one 15 s run: {rtf:.1f}x real time (target >= 50)')
+        for backend in ('headless', 'ros'):
+            if backend == 'ros' and '--skip-sweep' in argv:
+                continue
+            wall = sweep_wall_time(Path(tmp), backend)
+            print(f'five-alpha sweep, 5 x 15 s, {backend}: {wall:.1f} s wall')
     return 0 if writer >= TARGET else 1
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
