@@ -12,7 +12,8 @@
      threaded) splits the time into the maths (plant,
      controller), message conversion in the node callbacks, and rclpy/DDS;
    - two processes: ``softleg-simulator`` (events executor) and ``softleg-controller``
-     (``rclpy.spin``, single threaded) as subprocesses; the
+     (``rclpy.spin``, single threaded) as subprocesses, then with the controller node spun
+     by an events executor too (what its ``main`` would give with one); the
      wall time is read from the simulator's log stamps (first state published .. run
      complete).
 
@@ -136,12 +137,27 @@ def breakdown(profiler: cProfile.Profile) -> dict[str, float]:
 STAMP = re.compile(r'\[(\d+\.\d+)\] \[softleg_simulator\]: (.*)')
 
 
-def across_processes(duration: float) -> float:
+EVENTS_CONTROLLER = '''
+import rclpy
+from rclpy.experimental import EventsExecutor
+from softleg_control.controller_node import ControllerNode
+rclpy.init()
+executor = EventsExecutor()
+executor.add_node(ControllerNode())
+while rclpy.ok():
+    executor.spin_once(timeout_sec=1.0)
+'''
+"""The controller node spun by an events executor instead of ``rclpy.spin``."""
+
+
+def across_processes(duration: float, events_controller: bool = False) -> float:
     env = dict(os.environ, ROS_DOMAIN_ID=str(100 + os.getpid() % 100),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     bin_dir = os.path.dirname(sys.executable)
+    command = ([sys.executable, '-c', EVENTS_CONTROLLER] if events_controller
+               else [os.path.join(bin_dir, 'softleg-controller')])
     controller = subprocess.Popen(
-        [os.path.join(bin_dir, 'softleg-controller'), '--ros-args', '-p', 'use_sim_time:=true'],
+        command + ['--ros-args', '-p', 'use_sim_time:=true'],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         sim = subprocess.run(
@@ -188,6 +204,8 @@ def main() -> int:
     report('closed loop, lockstep nodes, one process, EventsExecutor', rtf, 'x RT', RTF_TARGET)
     report('closed loop, lockstep nodes, two processes', across_processes(RUN), 'x RT',
            RTF_TARGET)
+    report('  the same, controller spun by an EventsExecutor', across_processes(RUN, True),
+           'x RT')
     _, profiler = in_process(2.0, profile=True)
     print('one process, where the time goes (cProfile, own time; profiling slows it ~2x):')
     for name, share in breakdown(profiler).items():

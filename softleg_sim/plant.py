@@ -162,6 +162,7 @@ class JointPlant:
         half_bend = 0.5 * leg.rest_knee_bend
         self.rest = (half_bend, -half_bend)
         """Joint angles ``x_rest = (phi0/2, -phi0/2)`` [rad] at which the springs are at rest."""
+        self._rates = self._make_rates()
 
     def __repr__(self) -> str:
         return f'JointPlant({self.leg!r}, {self.effects!r})'
@@ -228,40 +229,56 @@ class JointPlant:
             ``(x1_ddot, x2_ddot)`` [rad/s^2], motor speeds ``(d1_dot, d2_dot)`` [rad/s] and the
             dissipated power [W].
         """
+        return self._rates(pushed, x1, x2, v1, v2, d1, d2, c1, c2)
+
+    def _make_rates(self):
+        """:meth:`rates` as a closure over the constants (no attribute lookups per call)."""
         e = self.effects
         k = self.leg.stiffness
-        s1 = math.sin(x1)
-        s2 = math.sin(x2)
-        phi = x1 - x2
-        h_cos = self._h * math.cos(phi)
-        h_sin = self._h * math.sin(phi)
-        tau1 = k * (d1 - x1 + self.rest[0]) - e.damping * v1
-        tau2 = k * (d2 - x2 + self.rest[1]) - e.damping * v2
-        power = e.damping * (v1 * v1 + v2 * v2)
-        if e.coulomb_friction:
-            f1 = e.coulomb_friction * math.tanh(v1 / e.coulomb_velocity)
-            f2 = e.coulomb_friction * math.tanh(v2 / e.coulomb_velocity)
-            tau1 -= f1
-            tau2 -= f2
-            power += f1 * v1 + f2 * v2
-        if pushed:
-            b = self.leg.link_length
-            tau1 += b * (e.push_force_x * math.cos(x1) - e.push_force_y * s1)
-            tau2 += b * (e.push_force_x * math.cos(x2) - e.push_force_y * s2)
-        q1 = self._gravity_1 * s1 - h_sin * v2 * v2 + tau1
-        q2 = self._gravity_2 * s2 + h_sin * v1 * v1 + tau2
-        det = self._m11 * self._m22 - h_cos * h_cos
-        a1 = (self._m22 * q1 - h_cos * q2) / det
-        a2 = (self._m11 * q2 - h_cos * q1) / det
-        if e.motor_time_constant:
-            w1 = (c1 - d1) / e.motor_time_constant
-            w2 = (c2 - d2) / e.motor_time_constant
-            if e.motor_rate_limit:
-                limit = e.motor_rate_limit
-                w1 = -limit if w1 < -limit else limit if w1 > limit else w1
-                w2 = -limit if w2 < -limit else limit if w2 > limit else w2
-            return a1, a2, w1, w2, power
-        return a1, a2, 0.0, 0.0, power
+        b = self.leg.link_length
+        rest1, rest2 = self.rest
+        h, m11, m22 = self._h, self._m11, self._m22
+        gravity_1, gravity_2 = self._gravity_1, self._gravity_2
+        damping = e.damping
+        friction, friction_speed = e.coulomb_friction, e.coulomb_velocity
+        push_x, push_y = b * e.push_force_x, b * e.push_force_y
+        lag = e.motor_time_constant
+        limit = e.motor_rate_limit
+        sin, cos, tanh = math.sin, math.cos, math.tanh
+
+        def rates(pushed, x1, x2, v1, v2, d1, d2, c1, c2):
+            s1 = sin(x1)
+            s2 = sin(x2)
+            phi = x1 - x2
+            h_cos = h * cos(phi)
+            h_sin = h * sin(phi)
+            tau1 = k * (d1 - x1 + rest1) - damping * v1
+            tau2 = k * (d2 - x2 + rest2) - damping * v2
+            power = damping * (v1 * v1 + v2 * v2)
+            if friction:
+                f1 = friction * tanh(v1 / friction_speed)
+                f2 = friction * tanh(v2 / friction_speed)
+                tau1 -= f1
+                tau2 -= f2
+                power += f1 * v1 + f2 * v2
+            if pushed:
+                tau1 += push_x * cos(x1) - push_y * s1
+                tau2 += push_x * cos(x2) - push_y * s2
+            q1 = gravity_1 * s1 - h_sin * v2 * v2 + tau1
+            q2 = gravity_2 * s2 + h_sin * v1 * v1 + tau2
+            det = m11 * m22 - h_cos * h_cos
+            a1 = (m22 * q1 - h_cos * q2) / det
+            a2 = (m11 * q2 - h_cos * q1) / det
+            if lag:
+                w1 = (c1 - d1) / lag
+                w2 = (c2 - d2) / lag
+                if limit:
+                    w1 = -limit if w1 < -limit else limit if w1 > limit else w1
+                    w2 = -limit if w2 < -limit else limit if w2 > limit else w2
+                return a1, a2, w1, w2, power
+            return a1, a2, 0.0, 0.0, power
+
+        return rates
 
     def substeps(self, period: float, max_substep: float) -> int:
         """Number of equal RK4 substeps per control period [s] (see the module docstring)."""
@@ -297,7 +314,7 @@ class JointPlant:
         tuple of float
             The state at ``t + n h``, same layout.
         """
-        rates = self.rates
+        rates = self._rates
         c1, c2 = command
         x1, x2, v1, v2, d1, d2, w = state
         if not self.effects.motor_time_constant:
