@@ -376,10 +376,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     outcomes = []
     sweep_start = time.perf_counter()
     try:
+        interactive = sys.stdout.isatty()  # a live line on a terminal, none in a log
         for i, spec in enumerate(specs):
             def progress(t: float, spec: RunSpec = spec, i: int = i) -> None:
-                print(f'\r[{i + 1}/{len(specs)}] {spec.name}: t = {t:5.1f} / '
-                      f'{spec.duration:g} s', end='', flush=True)
+                if interactive:
+                    print(f'\r[{i + 1}/{len(specs)}] {spec.name}: t = {t:5.1f} / '
+                          f'{spec.duration:g} s', end='', flush=True)
 
             progress(0.0)
             if args.backend == 'ros':
