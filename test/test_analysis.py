@@ -284,3 +284,19 @@ def test_fast_decoders_agree_with_rosbags(little_endian):
         raw = store.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray',
                                   little_endian=little_endian)
         assert decode_float64_array(raw, store) == (0.125, -3.5)
+
+
+def test_replay_compares_with_the_controller_state_or_refuses(tmp_path):
+    # no command topic: the replay is compared with d1, d2 of the controller state by stamp;
+    # the synthetic state holds d = 0 where the controller commands d != 0 after its first step
+    write_synthetic_bag(tmp_path / 'state_only', duration=0.5)
+    result = replay(load_run(tmp_path / 'state_only'))
+    assert result.reference == 'state' and result.compared == 500
+    assert result.max_abs_difference > 1e-6 and not result.reproduced
+    encoder = MessageEncoder()
+    with BagWriter(tmp_path / 'joints_only') as bag:
+        js = bag.add_topic('/joint_states', KNOWN_TOPICS['/joint_states'])
+        for k in range(10):
+            js.write(encoder.joint_state(k * 1_000_000, NAMES, (0.7, -0.7)), 0)
+    with pytest.raises(RecordingError, match='nothing to compare the replay with'):
+        replay(load_run(tmp_path / 'joints_only'))
