@@ -284,11 +284,18 @@ def run_ros(spec: RunSpec, path: Path, context=None,
         result = simulator.finished.result()
         status = 'complete' if result == COMPLETE else str(result)
 
+        # a complete run published the states t_0 .. t_N, each with its /clock
+        published = simulator.sim.step_index + 1 if status == 'complete' else None
+
         def answered() -> bool:
             counts = recorder.counts
-            return counts[JOINT_STATES] == counts[COMMANDS] == counts[CONTROLLER_STATE]
+            if not counts[JOINT_STATES] == counts[COMMANDS] == counts[CONTROLLER_STATE]:
+                return False
+            return published is None or counts[JOINT_STATES] == counts[CLOCK] == published
 
-        _spin_until(executor, nodes, answered, 10.0, 'the recorder misses commands or states')
+        _spin_until(executor, nodes, answered, 10.0,
+                    f'{spec.name}: the recorder holds {recorder.counts} of {published} '
+                    'published states')
         _spin_quiet(executor, recorder, 0.2)
     finally:
         for node in reversed(nodes):
