@@ -26,6 +26,7 @@ import cProfile
 import os
 import pstats
 import re
+import signal
 import statistics
 import subprocess
 import sys
@@ -165,8 +166,12 @@ def across_processes(duration: float, events_controller: bool = False) -> float:
              f'duration:={duration}', '-p', f'rate:={RATE}', '-p', 'profile:=hardware'],
             env=env, capture_output=True, text=True, timeout=10 * duration + 60)
     finally:
-        controller.terminate()
-        controller.wait(timeout=10)
+        controller.send_signal(signal.SIGINT)
+        try:
+            controller.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            controller.kill()
+            controller.wait()
     times = {}
     for line in sim.stderr.splitlines():
         match = STAMP.search(line)
