@@ -55,6 +55,12 @@ __all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'run_headless', 'run_ros', 'm
 DEFAULT_ALPHAS = (0.2, 0.3, 0.5, 0.7, 0.9)
 """The paper's alpha values [N m]."""
 
+LOCKSTEP_TIMEOUT = 30.0
+"""Shortest ``lockstep_timeout`` [s] of the experiment's simulator. Past it the simulator steps
+without the command, which breaks determinism; with every node in one process the command only
+comes late when the machine stalls, so the experiment waits rather than diverge (its own stall
+detection, ``run_ros(timeout=...)``, still ends a dead run)."""
+
 CLOCK = '/clock'
 JOINT_STATES = '/joint_states'
 COMMANDS = '/motor_displacement_controller/commands'
@@ -113,11 +119,14 @@ class RunOutcome:
         Wall time of the run [s] (start of the nodes or loop to the closed bag).
     status : str
         ``complete``, or why the simulation stopped (fall, singularity).
+    lockstep_timeouts : int
+        Steps the lockstep simulator took without the command (0: deterministic).
     """
 
     steps: int
     wall_time: float
     status: str
+    lockstep_timeouts: int = 0
 
 
 def _set_value(text: str) -> tuple[str, str, Any]:
@@ -265,8 +274,10 @@ def run_ros(spec: RunSpec, path: Path, context=None,
                                                  for t in (COMMANDS, CONTROLLER_STATE)),
                     timeout, 'the controller and the recorder did not match')
         # it publishes t = 0 once the controller and the recorder subscribe to its states
+        lockstep_timeout = max(float(spec.simulator.get('lockstep_timeout', 0.0)),
+                               LOCKSTEP_TIMEOUT)
         simulator = SimulatorNode(context=context, parameter_overrides=_overrides(
-            dict(spec.simulator, wait_for_subscribers=2)))
+            dict(spec.simulator, wait_for_subscribers=2, lockstep_timeout=lockstep_timeout)))
         nodes.append(simulator)
         for node in nodes:
             executor.add_node(node)
@@ -301,7 +312,8 @@ def run_ros(spec: RunSpec, path: Path, context=None,
         for node in reversed(nodes):
             executor.remove_node(node)
             node.destroy_node()  # the recorder closes its bag
-    return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status)
+    return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status,
+                      simulator.timeouts)
 
 
 def _spin_until(executor, nodes, predicate, timeout: float, what: str) -> None:
@@ -399,6 +411,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'\r[{i + 1}/{len(specs)}] {spec.name}: {outcome.status}, {outcome.steps} '
                   f'steps in {outcome.wall_time:.1f} s wall '
                   f'({spec.duration / outcome.wall_time:.1f}x real time)', flush=True)
+            if outcome.lockstep_timeouts:
+                print(f'warning: {outcome.lockstep_timeouts} lockstep timeouts: the run is not '
+                      'deterministic', file=sys.stderr)
     except SoftlegError as err:
         print(f'\nsoftleg-experiment: {err}', file=sys.stderr)
         return 1
@@ -416,7 +431,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
         'sweep_wall_time': sweep_wall,
         'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
-                      wall_time=o.wall_time)
+                      wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts)
                  for m, s, o in zip(metrics, specs, outcomes, strict=True)],
     }
     (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')

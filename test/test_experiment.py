@@ -23,6 +23,8 @@ def test_headless_and_ros_lockstep_record_the_same_run(tmp_path):
     common = ['--duration', '0.5', '--alpha', '0.7', '--seed', '7', '--no-figures']
     assert main(common + ['--backend', 'headless', '--out', str(tmp_path / 'headless')]) == 0
     assert main(common + ['--backend', 'ros', '--out', str(tmp_path / 'ros')]) == 0
+    summary = json.loads((tmp_path / 'ros' / 'summary.json').read_text())
+    assert summary['runs'][0]['lockstep_timeouts'] == 0  # every step waited for its command
     headless = load_run(tmp_path / 'headless' / 'alpha_0.7')
     ros = load_run(tmp_path / 'ros' / 'alpha_0.7')
     expected = {'/clock': 501, '/joint_states': 501,
