@@ -333,3 +333,33 @@ def test_effect_overrides_and_settings():
     # r = 0 stands for the equilibrium leg length.
     x1, x2, *_ = settings_from_parameters({**params, 'initial.theta': 0.0}).initial_state()
     assert MODEL.joint_to_polar(x1, x2)[1] == pytest.approx(R_STAR, abs=1e-12)
+
+
+@pytest.mark.parametrize('alpha', [0.2, 0.9])
+def test_hardware_profile_keeps_the_paper_alphas_below_the_band(alpha):
+    # The paper's experiment: with alpha in 0.2 .. 0.9 N m and E- = 21 J the energy never reached
+    # 21 J; injection balanced dissipation on a steady swing growing with alpha. The shipped
+    # controller config, closed on the hardware plant at 1 kHz from theta = 0.05 rad for 30 s:
+    # in the last 10 s the regulator's energy E(X, Xdot) stays below 21 J (README calibration
+    # table: max 20.00 J at 0.2, 20.83 J at 0.9), and the swing amplitude of the last 5 s equals
+    # that of the 5 s before to 2 % (steady; amplitudes 0.11 and 0.24 rad, above the 0.1 rad
+    # window edge at 0.2 and below the 0.28 rad of 21 J at 0.9).
+    from softleg_control.controller import controller_from_parameters
+
+    controller = controller_from_parameters(
+        {**load_parameters(config_file(), 'softleg_controller'), 'alpha': alpha})
+    settings = settings_from_parameters(load_parameters(config_file(), 'softleg_simulator'))
+    assert settings.profile == 'hardware'
+    sim = settings.simulation()
+    energies, thetas = [], []
+    while not sim.reached(30.0):
+        m = sim.measure()
+        out = controller.step(m.position, m.t_ns)
+        energies.append(out.energy)
+        thetas.append(0.5 * (sim.state[0] + sim.state[1]))
+        sim.step(out.command)
+    energies, thetas = np.array(energies[-10000:]), np.array(thetas)
+    assert np.max(energies) < 20.95
+    earlier, last = np.ptp(thetas[-10000:-5000]), np.ptp(thetas[-5000:])
+    assert last == pytest.approx(earlier, rel=0.02)
+    assert 0.2 < last < 0.56  # a swing beyond the gate (+-0.1 rad), short of 21 J's +-0.28 rad
