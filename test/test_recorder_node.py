@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from mcap.exceptions import EndOfFile
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader
 from ros_helpers import spin_until, wait_for_matching
 from rosbags.highlevel import AnyReader
@@ -161,6 +161,29 @@ def start_recorder(path: Path, *params: str) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
+def flushed_stamps(mcap: Path) -> list[int]:
+    """Log times of the joint states on disk in a recorder's .mcap (open or killed)."""
+    stamps = []
+    if not mcap.exists():
+        return stamps
+    with mcap.open('rb') as stream:
+        try:
+            for _, channel, message in NonSeekingReader(stream).iter_messages(
+                    log_time_order=False):
+                if channel.topic == '/joint_states':
+                    stamps.append(message.log_time)
+        except McapError:
+            pass  # no summary yet: the file ends after the last flushed chunk (or inside one)
+    return stamps
+
+
+def wait_until_flushed(mcap: Path, n: int, timeout: float = 30.0) -> None:
+    """Wait until the subprocess has written n joint states to disk (a loaded machine lags)."""
+    deadline = time.monotonic() + timeout
+    while len(flushed_stamps(mcap)) < n and time.monotonic() < deadline:
+        time.sleep(0.1)
+
+
 def publish_to_subprocess(ros_context, n: int) -> None:
     """Wait for the recorder subprocess to match, publish n joint states at 1 kHz."""
     from rclpy.executors import SingleThreadedExecutor
@@ -174,8 +197,7 @@ def publish_to_subprocess(ros_context, n: int) -> None:
         joints = source.create_publisher(JointState, '/joint_states', 1000)
         wait_for_matching(executor, [joints], timeout=30.0)
         publish_at_1khz(joints, joint_state, n)
-        # let the reliable writer deliver the tail before the test stops the recorder
-        spin_until(executor, lambda: False, timeout=1.5)
+        spin_until(executor, lambda: False, timeout=0.2)  # the reliable writer resends if need be
     finally:
         source.destroy_node()
 
@@ -183,10 +205,11 @@ def publish_to_subprocess(ros_context, n: int) -> None:
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
 def test_console_script_closes_the_bag_on_a_signal(ros_context, tmp_path, signum):
     path = tmp_path / 'run'
-    process = start_recorder(path)
+    process = start_recorder(path, 'flush_period:=0.1')
     try:
         n = 1000
         publish_to_subprocess(ros_context, n)
+        wait_until_flushed(path / 'run.mcap', n)  # all received: what the signal must keep
         process.send_signal(signum)
         output, _ = process.communicate(timeout=30)
     finally:
@@ -201,20 +224,17 @@ def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path):
     process = start_recorder(path, 'flush_period:=0.1')
     try:
         n = 500
-        publish_to_subprocess(ros_context, n)  # then >= 1.5 s: several flushes have happened
+        publish_to_subprocess(ros_context, n)
+        wait_until_flushed(path / 'run.mcap', n)  # a flush after the last message
         process.send_signal(signal.SIGKILL)
         process.communicate(timeout=30)
     finally:
         process.kill()
     assert not (path / 'metadata.yaml').exists()  # no clean close
-    stamps = []
-    with (path / 'run.mcap').open('rb') as stream:
-        with pytest.raises(EndOfFile):
-            for _, channel, message in NonSeekingReader(stream).iter_messages(
-                    log_time_order=False):
-                if channel.topic == '/joint_states':
-                    stamps.append(message.log_time)
-    assert stamps == [i * 1_000_000 for i in range(n)]
+    with (path / 'run.mcap').open('rb') as stream, pytest.raises(EndOfFile):
+        for _ in NonSeekingReader(stream).iter_messages(log_time_order=False):
+            pass  # the killed file has no summary and no footer
+    assert flushed_stamps(path / 'run.mcap') == [i * 1_000_000 for i in range(n)]
     assert recover(path, tmp_path / 'recovered') == {'/joint_states': n}
     out = subprocess.run([RECORDER, '--recover', str(path), str(tmp_path / 'again')],
                          capture_output=True, text=True, timeout=60)
