@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -362,6 +363,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--set', action='append', default=[], metavar='GROUP.NAME=VALUE',
                         help='override a parameter: controller.kp=300, simulator.seed=3')
     parser.add_argument('--no-figures', action='store_true', help='skip the figures')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace bags of the same runs left in OUT by an earlier sweep')
     return parser
 
 
@@ -379,10 +382,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'softleg-experiment: {err}', file=sys.stderr)
         return 2
     out = args.out
-    taken = [str(out / s.name) for s in specs if (out / s.name).exists()]
+    taken = [out / s.name for s in specs if (out / s.name).exists()]
+    if taken and args.overwrite:
+        not_bags = [str(p) for p in taken if not (p / 'metadata.yaml').exists()
+                    and not any(p.glob('*.mcap'))]
+        if not_bags:
+            print(f'softleg-experiment: not bags, left alone: {not_bags}', file=sys.stderr)
+            return 2
+        for path in taken:
+            shutil.rmtree(path)
+        taken = []
     if taken:
-        print(f'softleg-experiment: bags exist already: {taken}; choose another --out',
-              file=sys.stderr)
+        print(f'softleg-experiment: bags exist already: {[str(p) for p in taken]}; choose '
+              'another --out or --overwrite', file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
     context = None

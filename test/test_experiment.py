@@ -74,6 +74,15 @@ def test_cli_refuses_existing_bags_and_bad_settings(tmp_path, capsys):
     (tmp_path / 'alpha_0.5').mkdir()
     assert main(['--backend', 'headless', '--alpha', '0.5', '--out', str(tmp_path)]) == 2
     assert 'exist already' in capsys.readouterr().err
+    assert main(['--backend', 'headless', '--alpha', '0.5', '--out', str(tmp_path),
+                 '--overwrite']) == 2  # an empty directory is no bag: not removed
+    assert 'not bags, left alone' in capsys.readouterr().err
+    (tmp_path / 'alpha_0.5').rmdir()
+    args = ['--backend', 'headless', '--alpha', '0.5', '--duration', '0.2', '--no-figures',
+            '--out', str(tmp_path)]
+    assert main(args) == 0
+    assert main(args + ['--overwrite']) == 0  # the earlier sweep's bag is replaced
+    assert load_run(tmp_path / 'alpha_0.5').t_ns.size == 201
     assert main(['--backend', 'headless', '--out', str(tmp_path / 'x'),
                  '--set', 'kp=3']) == 2
     assert 'controller.NAME=VALUE' in capsys.readouterr().err
