@@ -20,7 +20,12 @@
 softleg_controller:
   ros__parameters:
     regulator: bang_bang      # energy law: bang_bang (paper eq. 3) | continuous (theta_dot (E* - E))
+                              # | adaptive (PI on E* - E, softleg_control/regulators.py)
     alpha: 0.5                # energy action gain [N m]: tau_theta = alpha tau_E (paper: 0.2 .. 0.9)
+    alpha_max: 10.0           # adaptive: bound of |alpha| [N m] (also k max_displacement = 12.5)
+    adaptation_kp: 2.0        # adaptive: PI gains on E* - E, [N m/J] and [N m/(J s)]; the loop
+    adaptation_ki: 1.5        # s^2 + (D' + c kp) s + c ki is stable for any positive gains
+    amplitude_target: 0.0     # adaptive: swing amplitude [rad] via the exact normal mode; 0 = band
     energy_lower: 21.0        # band E- [J] (paper)
     energy_upper: 22.0        # band E+ [J] (paper); continuous law targets the centre 21.5 J
     window_lower: -0.1        # gate on theta [rad], < 0: energy is injected only near theta = 0

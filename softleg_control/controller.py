@@ -47,7 +47,7 @@ from softleg_control.eigenmanifold import Embedding, fit_embedding
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.estimation import VelocityEstimator
 from softleg_control.model import LegModel
-from softleg_control.regulators import REGULATORS, saturate
+from softleg_control.regulators import REGULATORS, energy_target, saturate
 
 __all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
            'controller_from_parameters', 'DEFAULT_JOINT_NAMES', 'DEFAULT_EMBEDDING_ORDER',
@@ -63,6 +63,17 @@ DEFAULT_EMBEDDING_AMPLITUDE = 0.5
 """Swing amplitude [rad] of the fit domain of the embedding fitted at start-up."""
 
 NAN = math.nan
+
+ALPHA_MAX = 10.0
+"""Default bound of the adaptive gain [N m]: 1.3x the largest gain the adaptive law uses with
+the ``hardware`` damping scaled by 4 (``REPORT.md``, "Beyond the paper"); below the
+displacement limit ``k max_displacement = 12.5 N m`` of the default leg."""
+
+ADAPTATION_KP = 2.0
+"""Default proportional gain of the adaptive law [N m/J]."""
+
+ADAPTATION_KI = 1.5
+"""Default integral gain of the adaptive law [N m/(J s)]."""
 
 STATE_FIELDS = ('theta', 'r', 'theta_dot', 'r_dot', 'X', 'X_dot', 'energy', 'tau_E', 'alpha',
                 'tau_theta', 'tau_r', 'd1', 'd2', 'status')
@@ -89,7 +100,15 @@ class ControllerGains:
     kp, kd : float
         PD gains onto the manifold [1/s^2], [1/s].
     alpha : float
-        Energy action gain [N m]: ``tau_theta = alpha * tau_E``.
+        Energy action gain [N m]: ``tau_theta = alpha * tau_E`` (fixed-gain regulators).
+    alpha_max : float
+        Bound of the adaptive gain [N m] (with the displacement limit, see
+        :func:`softleg_control.regulators.adaptive_limit`).
+    adaptation_kp, adaptation_ki : float
+        PI gains of the adaptive law on the energy error, [N m/J] and [N m/(J s)].
+    amplitude_target : float
+        Swing amplitude [rad] the adaptive law targets through the exact normal mode's energy;
+        0 targets the centre of the energy band.
     energy_lower, energy_upper : float
         Energy band ``[E-, E+]`` [J].
     window_lower, window_upper : float
@@ -110,6 +129,15 @@ class ControllerGains:
     kp: float = _spec(400.0, '1/s^2', 0.0, 1e5, 'PD stiffness gain on r - X')
     kd: float = _spec(40.0, '1/s', 0.0, 1e4, 'PD damping gain on r_dot - X_dot')
     alpha: float = _spec(0.5, 'N m', 0.0, 10.0, 'energy action gain: tau_theta = alpha tau_E')
+    alpha_max: float = _spec(ALPHA_MAX, 'N m', 0.0, 50.0,
+                             'adaptive regulator: bound of |alpha| (also k max_displacement)')
+    adaptation_kp: float = _spec(ADAPTATION_KP, 'N m/J', 0.0, 1e3,
+                                 'adaptive regulator: proportional gain on E* - E')
+    adaptation_ki: float = _spec(ADAPTATION_KI, 'N m/(J s)', 0.0, 1e3,
+                                 'adaptive regulator: integral gain on E* - E')
+    amplitude_target: float = _spec(0.0, 'rad', 0.0, 1.5,
+                                    'adaptive regulator: swing amplitude to reach '
+                                    '(0 = centre of the energy band)')
     energy_lower: float = _spec(21.0, 'J', 0.0, 1e4, 'lower end E- of the energy band')
     energy_upper: float = _spec(22.0, 'J', 0.0, 1e4, 'upper end E+ of the energy band')
     window_lower: float = _spec(-0.1, 'rad', -math.pi, 0.0,
@@ -306,7 +334,8 @@ class Controller:
         self.joint_names = tuple(joint_names)
         self._estimator = VelocityEstimator(2)
         self._gains = gains if gains is not None else ControllerGains()
-        self._regulator = REGULATORS[self._gains.regulator]()
+        self.check_gains(self._gains)
+        self._regulator = REGULATORS[self._gains.regulator](model=model)
         self._t_ns: int | None = None
 
     @property
@@ -318,14 +347,29 @@ class Controller:
     def gains(self, gains: ControllerGains) -> None:
         if not isinstance(gains, ControllerGains):
             raise ParameterError(f'gains must be ControllerGains, got {gains!r}')
+        self.check_gains(gains)
         if gains.regulator != self._gains.regulator:
-            self._regulator = REGULATORS[gains.regulator]()
+            self._regulator = REGULATORS[gains.regulator](model=self.model)
         self._gains = gains
+
+    def check_gains(self, gains: ControllerGains) -> None:
+        """Check what ``gains`` need of the leg.
+
+        A non-zero ``amplitude_target`` must have a normal mode (its energy is computed here
+        once and cached).
+
+        Raises
+        ------
+        ParameterError
+            If the amplitude target is beyond the family of normal modes (reason in the message).
+        """
+        if gains.amplitude_target != 0.0:
+            energy_target(gains, self.model.params)
 
     def reset(self) -> None:
         """Forget every previous sample (the next step is a first sample) and regulator state."""
         self._estimator.reset()
-        self._regulator = REGULATORS[self._gains.regulator]()
+        self._regulator = REGULATORS[self._gains.regulator](model=self.model)
         self._t_ns = None
 
     def step_joint_state(self, names: Sequence[str], positions: Sequence[float],

@@ -173,9 +173,12 @@ class ControllerNode(Node):
         return replace(self.controller.gains, **changes)
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        """On-set callback: the new values must make valid :class:`ControllerGains` together."""
+        """On-set callback: the new values must make valid :class:`ControllerGains` together.
+
+        An ``amplitude_target`` must also be one the leg has a normal mode of.
+        """
         try:
-            self._candidate_gains(parameters)
+            self.controller.check_gains(self._candidate_gains(parameters))
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)

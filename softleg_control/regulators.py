@@ -5,6 +5,7 @@ Each discontinuity is its own small pure function of floats:
 - :func:`in_window`: the gate ``theta in [window_lower, window_upper]`` of paper eq. 3;
 - :func:`bang_bang`: paper eq. 3, ``tau_E`` in {-1, 0, 1};
 - :func:`continuous`: the smooth law ``tau_E = theta_dot (E_target - E)``;
+- :func:`adaptive_step`: one step of the adaptive law (below);
 - :func:`saturate`: the symmetric clip of a motor displacement.
 
 The controller applies ``tau_theta = alpha * tau_E`` [N m] on the modal coordinate ``theta``, so
@@ -12,21 +13,65 @@ the energy rate the regulator causes is ``theta_dot * alpha * tau_E`` [W].
 
 Selecting a regulator by name goes through :data:`REGULATORS`, a registry of *factories*: each
 returns a fresh callable ``law(energy, theta, theta_dot, dt, gains) -> (tau_E, alpha)``. A factory
-(rather than the bare function) lets a law keep state of its own (e.g. an adaptive ``alpha``),
+(rather than the bare function) lets a law keep state of its own (the adaptive ``alpha``),
 created anew when the controller is reset or the selection changes; returning ``alpha`` lets such
-a law report the gain it used. Adding a regulator is one law and one registry entry here; the
-node's ``regulator`` parameter accepts every registered name.
+a law report the gain it used. A factory takes the leg's :class:`~softleg_control.model.LegModel`
+as the keyword ``model`` (the controller passes it; laws that need no leg ignore it). Adding a
+regulator is one law and one registry entry here; the node's ``regulator`` parameter accepts every
+registered name.
+
+Adaptive regulator (``adaptive``)
+---------------------------------
+The paper's fixed ``alpha`` settles where the injected power equals the dissipated one, below
+``E-`` on the real leg. The adaptive law adjusts the injection amplitude ``u`` [N m] online by a PI
+law on the energy error ``e = E* - E`` [J], with ``E*`` the band centre ``(E- + E+) / 2`` or, when
+``amplitude_target > 0``, the energy of the exact swing normal mode of that amplitude
+(:func:`normal_mode_energy`, computed once per amplitude)::
+
+    u     = clip(u_I + k_P e, -u_max, u_max)
+    u_I  += k_I e dt    unless u is clipped and e pushes it further (conditional integration)
+    tau_E = sign(theta_dot) inside the window [window_lower, window_upper], 0 outside
+    alpha = u           (signed: u < 0 removes energy)
+
+and ``tau_theta = alpha tau_E = u sign(theta_dot)``, the paper's push (eq. 3) with a signed,
+varying gain. The bound is ``u_max = min(alpha_max, k max_displacement)``
+(:func:`adaptive_limit`): ``tau_theta`` reaches the joints as ``tau_i = tau_theta / 2`` each
+(``J^T``, ``theta = (x1 + x2) / 2``), a displacement ``u / (2 k)``, so the energy term takes at
+most half of each motor's range ``max_displacement`` and leaves the other half to the PD term. The
+law needs no knowledge of the dissipation.
+
+Why it converges. Averaged over a swing, the energy obeys ``dE/dt = c u - D(E)``: the push
+gives ``theta_dot u sign(theta_dot) = u |theta_dot|`` inside the window, so
+``c = <|theta_dot| 1_window> > 0`` [rad/s] (the mean of ``|theta_dot|`` over the window times the
+fraction of the time spent in it), and ``D(E) >= 0`` is the dissipated power, increasing with the
+swing. About an equilibrium ``(E0, u0)``, ``c u0 = D(E0)``, with ``d = D'(E0) >= 0``,
+``dE' = c (k_P e + u_I') - d dE``, ``e = -dE`` and ``u_I' = k_I e``, so
+``s^2 + (d + c k_P) s + c k_I = 0``. A second-order polynomial with positive coefficients is
+Hurwitz: the loop is stable for every ``k_P, k_I > 0``, with or without dissipation (``d = 0``).
+At an equilibrium ``u_I`` is constant, hence ``e = 0``: ``E = E*`` whatever ``D`` is (the fixed
+law's steady error is gone), provided ``D(E*) <= c u_max`` (otherwise ``u`` stays at the bound and
+``E`` settles below ``E*``, as close as the motors allow). The conditional integration keeps
+``u_I`` from winding up while ``u`` is clipped, and ``u_I`` itself stays in ``[-u_max, u_max]``, so
+``|alpha| <= u_max`` at every step (``test/test_adaptive.py``).
 """
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
+
+from softleg_control.eigenmanifold import nnm_family
+from softleg_control.errors import NormalModeError, ParameterError
+from softleg_control.model import LegModel, LegParameters
 
 if TYPE_CHECKING:
     from softleg_control.controller import ControllerGains
 
-__all__ = ['in_window', 'bang_bang', 'continuous', 'saturate', 'RegulatorLaw', 'REGULATORS']
+__all__ = ['in_window', 'bang_bang', 'continuous', 'saturate', 'adaptive_limit',
+           'adaptive_step', 'normal_mode_energy', 'energy_target', 'AdaptiveLaw',
+           'RegulatorLaw', 'REGULATORS']
 
 RegulatorLaw = Callable[[float, float, float, float, 'ControllerGains'], tuple[float, float]]
 """``law(energy [J], theta [rad], theta_dot [rad/s], dt [s], gains) -> (tau_E, alpha [N m])``."""
@@ -103,8 +148,143 @@ def _continuous_law(energy: float, theta: float, theta_dot: float, dt: float,
     return continuous(energy, theta_dot, target), gains.alpha
 
 
-REGULATORS: dict[str, Callable[[], RegulatorLaw]] = {
-    'bang_bang': lambda: _bang_bang_law,
-    'continuous': lambda: _continuous_law,
+def adaptive_limit(alpha_max: float, max_displacement: float, stiffness: float) -> float:
+    """Bound ``u_max = min(alpha_max, k max_displacement)`` [N m] of the adaptive gain.
+
+    ``|u| <= k max_displacement`` keeps the energy term's share of each motor displacement,
+    ``|u| / (2 k)``, within half of ``max_displacement`` [rad] (module docstring); ``stiffness``
+    ``k`` [N m/rad].
+    """
+    return min(alpha_max, stiffness * max_displacement)
+
+
+def adaptive_step(energy: float, theta: float, theta_dot: float, dt: float, integral: float,
+                  target: float, limit: float, kp: float, ki: float, window_lower: float,
+                  window_upper: float) -> tuple[float, float, float]:
+    """One step of the adaptive PI law (module docstring).
+
+    Parameters
+    ----------
+    energy : float
+        Energy ``E(X, Xdot)`` on the manifold [J].
+    theta, theta_dot : float
+        Modal coordinate [rad] and its rate [rad/s].
+    dt : float
+        Time since the previous step [s], >= 0.
+    integral : float
+        Integral term ``u_I`` [N m] before the step.
+    target : float
+        Target energy ``E*`` [J].
+    limit : float
+        Bound ``u_max`` [N m], >= 0 (:func:`adaptive_limit`).
+    kp, ki : float
+        Gains ``k_P`` [N m/J], ``k_I`` [N m/(J s)], >= 0.
+    window_lower, window_upper : float
+        Gate on theta [rad].
+
+    Returns
+    -------
+    tau_E : float
+        ``sign(theta_dot)`` inside the window, 0 outside (and at ``theta_dot = 0``).
+    u : float
+        The gain used, ``clip(u_I + k_P e, -limit, limit)`` [N m] (signed).
+    integral : float
+        ``u_I`` after the step: ``u_I + k_I e dt``, or ``u_I`` unchanged when ``u`` is clipped
+        and ``e`` has the sign that pushes it further (anti-windup); then clipped to
+        ``[-limit, limit]`` (a limit lowered live bounds it at once).
+    """
+    error = target - energy
+    raw = integral + kp * error
+    u = saturate(raw, limit)
+    if not (u != raw and error * raw > 0.0):
+        integral += ki * error * dt
+    integral = saturate(integral, limit)
+    tau_e = math.copysign(1.0, theta_dot) if theta_dot != 0.0 and in_window(
+        theta, window_lower, window_upper) else 0.0
+    return tau_e, u, integral
+
+
+@functools.lru_cache(maxsize=64)
+def normal_mode_energy(leg: LegParameters, amplitude: float) -> float:
+    """Energy [J] of the exact swing normal mode of ``amplitude`` [rad] of the leg ``leg``.
+
+    By :func:`softleg_control.eigenmanifold.nnm_family`; cached per leg and amplitude.
+
+    Raises
+    ------
+    ParameterError
+        If the family of normal modes ends below ``amplitude`` (the reason in the message).
+    """
+    try:
+        return nnm_family(LegModel(leg), [amplitude], samples=5)[0].energy
+    except NormalModeError as err:
+        raise ParameterError(f'amplitude_target = {amplitude!r} rad is unreachable: {err}'
+                             ) from None
+
+
+def energy_target(gains: ControllerGains, leg: LegParameters | None) -> float:
+    """Target energy ``E*`` [J] of the adaptive law.
+
+    The band centre ``(E- + E+) / 2`` when ``gains.amplitude_target`` is 0, else the energy of
+    the normal mode of that amplitude (:func:`normal_mode_energy`) of ``leg``.
+
+    Raises
+    ------
+    ParameterError
+        If the amplitude target is unreachable, or set without a leg.
+    """
+    if gains.amplitude_target == 0.0:
+        return 0.5 * (gains.energy_lower + gains.energy_upper)
+    if leg is None:
+        raise ParameterError(f'amplitude_target = {gains.amplitude_target!r} rad needs the leg '
+                             'model to convert it to an energy')
+    return normal_mode_energy(leg, gains.amplitude_target)
+
+
+class AdaptiveLaw:
+    """The ``adaptive`` regulator: :func:`adaptive_step` with its integral and cached target.
+
+    The target energy and the bound are recomputed only when the gains object changes (the
+    controller replaces it on a parameter change), not per step.
+
+    Parameters
+    ----------
+    model : LegModel, optional
+        The leg (for ``amplitude_target`` and the stiffness in the bound); without it the bound
+        is ``alpha_max`` alone and only the energy band can be targeted.
+    """
+
+    def __init__(self, model: LegModel | None = None) -> None:
+        self.model = model
+        self.integral = 0.0
+        """Integral term ``u_I`` [N m]."""
+        self._gains: ControllerGains | None = None
+        self._target = math.nan
+        self._limit = math.nan
+
+    def target(self, gains: ControllerGains) -> tuple[float, float]:
+        """``(E* [J], u_max [N m])`` for ``gains`` (cached while the gains object is the same)."""
+        if gains is not self._gains:
+            leg = self.model.params if self.model is not None else None
+            self._target = energy_target(gains, leg)
+            self._limit = gains.alpha_max if leg is None else adaptive_limit(
+                gains.alpha_max, gains.max_displacement, leg.stiffness)
+            self._gains = gains
+        return self._target, self._limit
+
+    def __call__(self, energy: float, theta: float, theta_dot: float, dt: float,
+                 gains: ControllerGains) -> tuple[float, float]:
+        """``(tau_E, alpha)`` of one step (:data:`RegulatorLaw`)."""
+        target, limit = self.target(gains)
+        tau_e, u, self.integral = adaptive_step(
+            energy, theta, theta_dot, dt, self.integral, target, limit, gains.adaptation_kp,
+            gains.adaptation_ki, gains.window_lower, gains.window_upper)
+        return tau_e, u
+
+
+REGULATORS: dict[str, Callable[..., RegulatorLaw]] = {
+    'bang_bang': lambda model=None: _bang_bang_law,
+    'continuous': lambda model=None: _continuous_law,
+    'adaptive': AdaptiveLaw,
 }
 """Regulator name -> factory of a fresh law (see the module docstring)."""

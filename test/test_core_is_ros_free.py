@@ -20,6 +20,7 @@ CORE_MODULES = [
     'softleg_sim.profiles',
     'softleg_sim.simulation',
     'softleg_sim.rollout_cli',
+    'softleg_sim.studies',
 ]
 
 
