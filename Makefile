@@ -27,8 +27,17 @@ $(STAMP): requirements/base.txt requirements/dev.txt requirements/ros-pypi.txt s
 
 venv: $(STAMP)
 
+# The main job: the paper's alpha sweep on the simulated hardware, three ROS nodes in lockstep,
+# one MCAP bag per alpha, a summary table, summary.json and the paper's figures in $(OUT).
 demo: $(STAMP)
-	$(BIN)/softleg-manifold --plot $(OUT)/manifold.png
+	$(BIN)/softleg-experiment --out $(OUT) --overwrite
+
+# REPORT.md and docs/figures: the sweep above, an ideal (no dissipation) run, the findings.
+report: demo
+	$(BIN)/softleg-experiment --profile ideal --alpha 0.5 --duration 20 --out $(OUT)-ideal \
+	    --overwrite --no-figures
+	$(BIN)/python -m softleg_sim.paper_report --hardware $(OUT) --ideal $(OUT)-ideal \
+	    --report REPORT.md --figures docs/figures/paper
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

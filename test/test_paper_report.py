@@ -1,0 +1,48 @@
+"""The paper section of REPORT.md: verdicts computed from the data, other sections kept."""
+
+from pathlib import Path
+
+from softleg_sim.paper_report import BEGIN, END, paper_section, replace_section
+
+
+def _sweep(energies, amplitudes, transient=2.5, duration=15.0):
+    alphas = (0.2, 0.5, 0.9)[:len(energies)]
+    runs = [dict(name=f'alpha_{a}', alpha=a, amplitude=amp, period=1.3, transient_time=transient,
+                 energy_mean=e, energy_min=e - 0.05, energy_max=e + 0.05, tracking_rms=1e-3)
+            for a, e, amp in zip(alphas, energies, amplitudes, strict=True)]
+    return dict(runs=runs, duration=duration, backend='ros', mode='lockstep')
+
+
+def _spreads(sweep, value=0.05):
+    return {run['name']: value for run in sweep['runs']}
+
+
+IDEAL = _sweep([21.5], [0.3])
+
+
+def test_findings_reproduced_when_the_data_show_them():
+    hardware = _sweep([20.0, 20.3, 20.6], [0.1, 0.18, 0.24])
+    text = paper_section(hardware, IDEAL, _spreads(hardware), Path('fig'), (21.0, 22.0))
+    assert text.count('| reproduced |') == 3          # findings 1, 2 and 4
+    assert 'reproduced, slower' in text               # 2.5 s transient vs the paper's 2 s
+    assert '**not reproduced**' not in text
+
+
+def test_findings_not_reproduced_when_the_data_contradict_them():
+    # Energy above E- (finding 1), amplitude not increasing (2), ideal run out of the band (4).
+    hardware = _sweep([20.0, 21.3, 20.6], [0.1, 0.28, 0.24])
+    ideal = _sweep([22.5], [0.3])
+    text = paper_section(hardware, ideal, _spreads(hardware), Path('fig'), (21.0, 22.0))
+    assert text.count('**not reproduced**') == 3
+
+
+def test_replace_section_keeps_the_rest_of_the_report():
+    original = f'# softleg report\n\nintro\n\n{BEGIN}\nold\n{END}\n\n## Beyond the paper\nkept\n'
+    updated = replace_section(original, 'new\n')
+    assert 'old' not in updated
+    assert f'{BEGIN}\nnew\n{END}' in updated
+    assert updated.startswith('# softleg report\n\nintro\n')
+    assert updated.endswith('## Beyond the paper\nkept\n')
+    # Idempotent, and appended to a report without the markers.
+    assert replace_section(updated, 'new\n') == updated
+    assert replace_section('## other\n', 'x\n') == f'## other\n{BEGIN}\nx\n{END}\n'
