@@ -38,15 +38,12 @@ import sys
 import time
 from dataclasses import fields, replace
 
-import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -61,8 +58,9 @@ from softleg_control.controller import (
     Status,
     controller_from_parameters,
 )
-from softleg_control.errors import ParameterError, SoftlegError
+from softleg_control.errors import ParameterError
 from softleg_control.model import LegParameters
+from softleg_control.node_main import run_node
 from softleg_control.regulators import REGULATORS
 
 __all__ = ['NODE_NAME', 'STATE_FIELDS', 'SAFE_COMMAND', 'ControllerNode', 'main']
@@ -236,21 +234,7 @@ class ControllerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``softleg-controller`` / ``ros2 run softleg controller``."""
-    rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except (SoftlegError, ParameterException) as err:
-        print(f'softleg_controller: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(NODE_NAME, ControllerNode, args)
 
 
 if __name__ == '__main__':

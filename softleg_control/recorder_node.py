@@ -37,18 +37,17 @@ import importlib
 import sys
 from datetime import datetime, timezone
 
-import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from softleg_control.errors import RecordingError
+from softleg_control.node_main import run_node
 from softleg_control.recording import (
     DEFAULT_TOPICS,
     KNOWN_TOPICS,
@@ -249,21 +248,7 @@ def main(args: list[str] | None = None) -> int:
     argv = sys.argv[1:] if args is None else args
     if argv and argv[0] == '--recover':
         return _recover(argv[1:])
-    rclpy.init(args=args)
-    try:
-        node = Recorder()
-    except RecordingError as err:
-        print(f'softleg-record: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node('softleg-record', Recorder, args)
 
 
 if __name__ == '__main__':

@@ -60,8 +60,6 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -72,6 +70,7 @@ from std_msgs.msg import Float64MultiArray
 
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.model import LegParameters
+from softleg_control.node_main import run_node
 from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
 from softleg_sim.simulation import DEFAULTS, MODES, settings_from_parameters
 
@@ -380,31 +379,20 @@ def main(args: list[str] | None = None) -> int:
     Returns 0 when the run completes (or is interrupted), 1 when the leg fell or reached the
     singularity, or a parameter is bad.
     """
-    rclpy.init(args=args)
-    try:
-        node = SimulatorNode()
-    except (SoftlegError, ParameterException) as err:
-        print(f'{NODE_NAME}: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    status = 0
+    return run_node(NODE_NAME, SimulatorNode, args, spin=_spin_until_finished)
+
+
+def _spin_until_finished(node: SimulatorNode) -> int:
+    """Spin until the run ends: 0 when complete, 1 when the leg fell or went singular."""
     # The events executor (C++) costs a fraction of the SingleThreadedExecutor's wait-set
     # rebuild per callback: several times the lockstep real-time factor (BENCHMARKS.md). Its
     # spin_until_future_complete without a timeout does not return when the future is done
     # (rclpy 7.1), hence the loop with a timeout.
     executor = EventsExecutor()
-    try:
-        executor.add_node(node)
-        while not node.finished.done() and rclpy.ok():
-            executor.spin_until_future_complete(node.finished, timeout_sec=1.0)
-        if node.finished.done() and node.finished.result() != COMPLETE:
-            status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    executor.add_node(node)
+    while not node.finished.done() and rclpy.ok():
+        executor.spin_until_future_complete(node.finished, timeout_sec=1.0)
+    return 1 if node.finished.done() and node.finished.result() != COMPLETE else 0
 
 
 if __name__ == '__main__':

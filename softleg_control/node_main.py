@@ -1,0 +1,63 @@
+"""The one ``main`` of every softleg node: init, build, spin until shutdown, clean up.
+
+rclpy's default signal handlers turn SIGINT and SIGTERM into a shutdown of the context; a
+callback already running at that moment may then fail to publish (``RCLError``: the context is
+invalid). That is the expected end of a run, not an error, so it is swallowed here once the
+context is down; any other failure propagates. The node is always destroyed (the recorder closes
+its bag there) before the context shuts down.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from softleg_control.errors import SoftlegError
+
+__all__ = ['run_node']
+
+
+def run_node(name: str, make_node: Callable[[], Node], args: list[str] | None = None,
+             spin: Callable[[Node], int] | None = None) -> int:
+    """Run a node until shutdown; returns the process exit status.
+
+    Parameters
+    ----------
+    name : str
+        Name used in error messages (the node or tool name).
+    make_node : callable
+        Builds the node; a :class:`SoftlegError` or ``ParameterException`` it raises (a bad
+        parameter, an unusable file) is printed on stderr and gives status 1.
+    args : list of str, optional
+        Command-line arguments for ``rclpy.init`` (``sys.argv`` when omitted).
+    spin : callable, optional
+        Spins the node and returns the exit status; ``rclpy.spin`` and status 0 by default.
+    """
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except (SoftlegError, ParameterException) as err:
+        print(f'{name}: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 1
+    status = 0
+    try:
+        if spin is None:
+            rclpy.spin(node)
+        else:
+            status = spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return status
