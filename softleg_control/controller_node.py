@@ -39,7 +39,6 @@ import time
 from dataclasses import fields, replace
 
 from rcl_interfaces.msg import (
-    FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
@@ -59,9 +58,13 @@ from softleg_control.controller import (
     controller_from_parameters,
 )
 from softleg_control.errors import ParameterError
-from softleg_control.model import LegParameters
 from softleg_control.node_main import run_node
 from softleg_control.regulators import REGULATORS
+from softleg_control.ros_parameters import (
+    declare_leg_parameters,
+    double_descriptor,
+    text_descriptor,
+)
 
 __all__ = ['NODE_NAME', 'STATE_FIELDS', 'SAFE_COMMAND', 'ControllerNode', 'main']
 
@@ -73,26 +76,7 @@ SAFE_COMMAND = (0.0, 0.0)
 LOG_PERIOD = 1.0
 """Shortest interval [s, wall clock] between two error logs of the same kind."""
 
-_LEG_RANGES = {   # leg.<field>: (unit, low, high)
-    'mass': ('kg', 0.0, 1e3),
-    'link_length': ('m', 0.0, 10.0),
-    'stiffness': ('N m/rad', 0.0, 1e5),
-    'rest_knee_angle': ('rad', 0.0, math.pi),
-    'gravity': ('m/s^2', 0.0, 100.0),
-}
 _GAIN_NAMES = tuple(spec.name for spec in fields(ControllerGains))
-
-
-def _double(description: str, unit: str, low: float, high: float,
-            read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=f'{description} [{unit}]' if unit else description, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
-
-
-def _text(description: str, read_only: bool = True, constraints: str = '') -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=read_only,
-                               additional_constraints=constraints)
 
 
 class ControllerNode(Node):
@@ -137,34 +121,33 @@ class ControllerNode(Node):
     # ----------------------------------------------------------------- parameters
 
     def _declare_parameters(self) -> None:
-        leg_defaults = LegParameters()
-        for name, (unit, low, high) in _LEG_RANGES.items():
-            self.declare_parameter(
-                f'leg.{name}', getattr(leg_defaults, name),
-                _double(f'leg {name} (restart to change)', unit, low, high, read_only=True))
-        self.declare_parameter('joint_names', list(DEFAULT_JOINT_NAMES), _text(
+        declare_leg_parameters(self.declare_parameter)
+        self.declare_parameter('joint_names', list(DEFAULT_JOINT_NAMES), text_descriptor(
             'names of the joints (x1: lower link, x2: upper link) in the joint states'))
         defaults = ControllerGains()
         for spec in fields(ControllerGains):
             meta = spec.metadata
             if spec.name == 'regulator':
-                descriptor = _text(meta['description'], read_only=False,
+                descriptor = text_descriptor(meta['description'], read_only=False,
                                    constraints=f'one of {sorted(REGULATORS)}')
             else:
-                descriptor = _double(meta['description'], meta['unit'], *meta['range'])
+                descriptor = double_descriptor(meta['description'], meta['unit'], *meta['range'])
             self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
-        self.declare_parameter('embedding_file', '', _text(
+        self.declare_parameter('embedding_file', '', text_descriptor(
             'Eigenmanifold file (YAML/JSON from softleg-manifold); empty: fit at start-up'))
         self.declare_parameter('embedding_order', DEFAULT_EMBEDDING_ORDER, ParameterDescriptor(
             description='polynomial order of the embedding fitted at start-up', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
-        self.declare_parameter('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, _double(
-            'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
-            0.0, 1.5, read_only=True))
-        self.declare_parameter('joint_state_topic', '/joint_states',
-                               _text('joint states subscribed (sensor_msgs/JointState)'))
-        self.declare_parameter('command_topic', '/motor_displacement_controller/commands',
-                               _text('motor displacements published (Float64MultiArray) [rad]'))
+        self.declare_parameter(
+            'embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, double_descriptor(
+                'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
+                0.0, 1.5, read_only=True))
+        self.declare_parameter(
+            'joint_state_topic', '/joint_states',
+            text_descriptor('joint states subscribed (sensor_msgs/JointState)'))
+        self.declare_parameter(
+            'command_topic', '/motor_displacement_controller/commands',
+            text_descriptor('motor displacements published (Float64MultiArray) [rad]'))
 
     def _candidate_gains(self, parameters: list[Parameter]) -> ControllerGains:
         changes = {p.name: p.value for p in parameters if p.name in _GAIN_NAMES}

@@ -54,7 +54,6 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import (
-    FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
@@ -69,8 +68,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from softleg_control.errors import CommandError, SoftlegError, StateError
-from softleg_control.model import LegParameters
 from softleg_control.node_main import run_node
+from softleg_control.ros_parameters import (
+    declare_leg_parameters,
+    double_descriptor,
+    text_descriptor,
+)
 from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
 from softleg_sim.simulation import DEFAULTS, MODES, settings_from_parameters
 
@@ -87,13 +90,6 @@ LOG_PERIOD = 1.0
 START_POLL = 0.01
 """Period [s, wall clock] of the check for subscribers before the first lockstep state."""
 
-_LEG_RANGES = {   # leg.<field>: (unit, low, high)
-    'mass': ('kg', 0.0, 1e3),
-    'link_length': ('m', 0.0, 10.0),
-    'stiffness': ('N m/rad', 0.0, 1e5),
-    'rest_knee_angle': ('rad', 0.0, math.pi),
-    'gravity': ('m/s^2', 0.0, 100.0),
-}
 
 _EFFECTS = {   # effects.<field>: (unit, low, high, description)
     'damping': ('N m s/rad', 0.0, 100.0, 'viscous damping of each joint'),
@@ -117,18 +113,6 @@ _EFFECTS = {   # effects.<field>: (unit, low, high, description)
 
 _RUNTIME = ('duration', 'lockstep_timeout', 'displacement_limit', 'fall_angle')
 """Parameters besides ``effects.*`` that may change while the node runs."""
-
-
-def _double(description: str, unit: str, low: float, high: float,
-            read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=f'{description} [{unit}]', read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high, step=0.0)])
-
-
-def _text(description: str, constraints: str = '') -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, read_only=True,
-                               additional_constraints=constraints)
 
 
 class SimulatorNode(Node):
@@ -185,51 +169,47 @@ class SimulatorNode(Node):
     # ----------------------------------------------------------------- parameters
 
     def _declare_parameters(self) -> None:
-        leg_defaults = LegParameters()
-        for name, (unit, low, high) in _LEG_RANGES.items():
-            self._declare(
-                f'leg.{name}', getattr(leg_defaults, name),
-                _double(f'leg {name} (restart to change)', unit, low, high, read_only=True))
-        self._declare('joint_names', DEFAULTS['joint_names'], _text(
+        declare_leg_parameters(self._declare)
+        self._declare('joint_names', DEFAULTS['joint_names'], text_descriptor(
             'names of the joints (x1: lower link, x2: upper link) on the joint states'))
         self._declare('joint_state_topic', '/joint_states',
-                               _text('joint states published (sensor_msgs/JointState)'))
+                      text_descriptor('joint states published (sensor_msgs/JointState)'))
         self._declare('command_topic', '/motor_displacement_controller/commands',
-                               _text('motor displacements subscribed (Float64MultiArray) [rad]'))
-        self._declare('mode', DEFAULTS['mode'], _text(
+                      text_descriptor('motor displacements subscribed (Float64MultiArray) [rad]'))
+        self._declare('mode', DEFAULTS['mode'], text_descriptor(
             'lockstep: step when the command for the last state arrives; realtime: wall timer',
             constraints=f'one of {list(MODES)}'))
-        self._declare('rate', DEFAULTS['rate'], _double(
+        self._declare('rate', DEFAULTS['rate'], double_descriptor(
             'control and simulation rate', 'Hz', 1.0, 1e5, read_only=True))
         self._declare('seed', DEFAULTS['seed'], ParameterDescriptor(
             description='seed of the position sensor noise', read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
-        profile = self._declare('profile', DEFAULTS['profile'], _text(
+        profile = self._declare('profile', DEFAULTS['profile'], text_descriptor(
             'effects preset, config/profile_<name>.yaml', constraints='ideal | hardware')).value
         preset = load_profile(profile)
         for name in EFFECT_NAMES:
             unit, low, high, description = _EFFECTS[name]
             self._declare(
                 EFFECT_PREFIX + name, getattr(preset, name),
-                _double(f'{description}; default from the profile', unit, low, high))
+                double_descriptor(f'{description}; default from the profile', unit, low, high))
         for name, unit, low, high in (('theta', 'rad', -1.5, 1.5), ('r', 'm', 0.0, 10.0),
                                       ('theta_dot', 'rad/s', -100.0, 100.0),
                                       ('r_dot', 'm/s', -100.0, 100.0)):
-            self._declare(f'initial.{name}', DEFAULTS[f'initial.{name}'], _double(
+            self._declare(f'initial.{name}', DEFAULTS[f'initial.{name}'], double_descriptor(
                 f'initial {name}' + (' (0 = the equilibrium r*)' if name == 'r' else ''), unit,
                 low, high, read_only=True))
-        self._declare('initial_command', DEFAULTS['initial_command'], _text(
+        self._declare('initial_command', DEFAULTS['initial_command'], text_descriptor(
             'motor displacements [d1, d2] held until the first command [rad]'))
-        self._declare('duration', DEFAULTS['duration'], _double(
+        self._declare('duration', DEFAULTS['duration'], double_descriptor(
             'simulated time after which the run is complete (0 = forever)', 's', 0.0, 1e9))
-        self._declare('lockstep_timeout', DEFAULTS['lockstep_timeout'], _double(
+        self._declare('lockstep_timeout', DEFAULTS['lockstep_timeout'], double_descriptor(
             'wall time to wait for a command before holding the last one (> 0)', 's', 0.0,
             3600.0))
-        self._declare('displacement_limit', DEFAULTS['displacement_limit'], _double(
+        self._declare('displacement_limit', DEFAULTS['displacement_limit'], double_descriptor(
             'commands with |d_i| beyond this are rejected (> 0)', 'rad', 0.0, math.pi))
-        self._declare('fall_angle', DEFAULTS['fall_angle'], _double(
+        self._declare('fall_angle', DEFAULTS['fall_angle'], double_descriptor(
             '|theta| beyond this ends the run: the leg fell (> 0)', 'rad', 0.0, 0.5 * math.pi))
-        self._declare('max_substep', DEFAULTS['max_substep'], _double(
+        self._declare('max_substep', DEFAULTS['max_substep'], double_descriptor(
             'longest RK4 substep (> 0)', 's', 0.0, 1.0, read_only=True))
         self._declare('wait_for_subscribers', 1, ParameterDescriptor(
             description='lockstep: /joint_states subscribers to wait for before the first state',
