@@ -27,6 +27,10 @@ Backends
 Parameters come from ``config/softleg.yaml`` (``--config``); ``--alpha``, ``--duration``,
 ``--profile``, ``--seed`` override them, and ``--set controller.kp=300`` /
 ``--set simulator.initial.theta=0.1`` any other (values in YAML syntax).
+
+``--study all|dissipation|amplitude|push`` runs the studies beyond the paper instead
+(:mod:`softleg_sim.studies`: headless, no bags), ``--report`` / ``--figure-dir`` placing their
+section and figures.
 """
 
 from __future__ import annotations
@@ -365,6 +369,13 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--no-figures', action='store_true', help='skip the figures')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace bags of the same runs left in OUT by an earlier sweep')
+    parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
+                        help='instead of the sweep: the studies beyond the paper, headless '
+                             '(softleg_sim/studies.py); results in OUT/studies.json')
+    parser.add_argument('--report', type=Path, default=None,
+                        help='--study: Markdown file to write the "Beyond the paper" section to')
+    parser.add_argument('--figure-dir', type=Path, default=None,
+                        help='--study: directory of the figures (default OUT/figures)')
     return parser
 
 
@@ -373,6 +384,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     from softleg_control.analyze_cli import format_table
 
     args = _parser().parse_args(argv)
+    if args.study:
+        from softleg_sim.studies import STUDIES, run_studies
+
+        names = STUDIES if 'all' in args.study else tuple(args.study)
+        return run_studies(names, args.out, args.report, args.figure_dir, args.config)
     if args.realtime and args.backend == 'headless':
         print('softleg-experiment: --realtime needs the ros backend', file=sys.stderr)
         return 2

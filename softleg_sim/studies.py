@@ -39,10 +39,11 @@ Definitions
   ``int theta_dot tau_theta dt`` (:func:`softleg_control.analysis.injected_energy`);
 - amplitude: :func:`softleg_control.analysis.swing_metrics` of the true ``theta`` (median of the
   half-cycle peaks over the last third of the run);
-- recovery time: from the start of the push to the first half-cycle peak of ``|theta|`` from
-  which every later peak is within 5 % of the pre-push amplitude (median of the peaks of the
-  :data:`PRE_PUSH_WINDOW` s before the push); NaN if the last peak is not; a push is survived
-  when the run completes (no fall beyond ``fall_angle``, no straightened knee).
+- recovery time: from the start of the push to the first swing (half the peak-to-peak of two
+  consecutive half cycles, :func:`cycle_amplitudes`) from which every later one is within 5 %
+  of the pre-push amplitude (median of the swings of the :data:`PRE_PUSH_WINDOW` s before the
+  push); NaN if the last one is not; a push is survived when the run completes (no fall beyond
+  ``fall_angle``, no straightened knee).
 """
 
 from __future__ import annotations
@@ -70,7 +71,8 @@ from softleg_control.errors import CommandError, StateError
 from softleg_sim.simulation import Simulation, settings_from_parameters
 
 __all__ = ['Trace', 'closed_loop', 'swing_energy', 'band_entry_time', 'sample_entry_time',
-           'recovery_time', 'dissipation_study', 'amplitude_study', 'push_study', 'STUDIES',
+           'cycle_amplitudes', 'recovery_time', 'dissipation_study', 'amplitude_study',
+           'push_study', 'STUDIES', 'PUSH_REGULATORS',
            'run_studies', 'report_section', 'write_report', 'SWEEP_SCALES', 'SWEEP_REGULATORS',
            'AMPLITUDES', 'PUSH_FORCES']
 
@@ -81,6 +83,16 @@ SWEEP_REGULATORS = (('bang_bang', {'regulator': 'bang_bang', 'alpha': 0.5}),
                     ('continuous', {'regulator': 'continuous', 'alpha': 0.5}),
                     ('adaptive', {'regulator': 'adaptive'}))
 """Label and controller parameters of each regulator compared."""
+
+PUSH_REGULATORS = SWEEP_REGULATORS + (
+    ('adaptive, 0.18 rad', {'regulator': 'adaptive', 'amplitude_target': 0.18}),)
+"""Regulators pushed: those of the sweep and the adaptive law asked for about the fixed law's
+swing (0.18 rad), which compares the two at the same swing."""
+
+SWEEP_EXTRA = ((4.0, 'adaptive, window 0.15',
+                {'regulator': 'adaptive', 'window_lower': -0.15, 'window_upper': 0.15}),)
+"""Extra runs of the sweep ``(scale, label, controller parameters)``: a wider window spreads the
+injection over more of the swing, so less energy is lost between two pushes (smaller ripple)."""
 
 SWEEP_DURATION = 40.0
 """Simulated time of each run of the dissipation and amplitude studies [s]."""
@@ -94,8 +106,8 @@ AMPLITUDES = (0.15, 0.25, 0.35)
 AMPLITUDE_TOLERANCE = 0.05
 """Relative tolerance of a reached amplitude (and of the recovery after a push)."""
 
-PUSH_TIME = 20.0
-"""Oscillation before the push [s]."""
+PUSH_TIME = 40.0
+"""Oscillation before the push [s] (the ``continuous`` law needs most of it to settle)."""
 
 PRE_PUSH_WINDOW = 8.0
 """Span before the push over which the pre-push amplitude is measured [s]."""
@@ -103,10 +115,10 @@ PRE_PUSH_WINDOW = 8.0
 PUSH_DURATION = 0.1
 """Duration of each push [s]."""
 
-PUSH_FORCES = (5.0, 10.0, 20.0, 40.0, 80.0)
+PUSH_FORCES = (5.0, 10.0, 20.0, 40.0, 80.0, 160.0)
 """Forward push forces [N] on the body (3 kg, weight 29.4 N); impulse = F * 0.1 s."""
 
-PUSH_AFTER = 20.0
+PUSH_AFTER = 30.0
 """Simulated time after the push [s]."""
 
 BISECTION_STEPS = 5
@@ -282,18 +294,30 @@ def sample_entry_time(t: np.ndarray, energy: np.ndarray, lower: float, upper: fl
     return band_entry_time(t[ok], energy[ok], lower, upper)
 
 
+def cycle_amplitudes(t: np.ndarray, theta: np.ndarray,
+                     hysteresis: float) -> tuple[np.ndarray, np.ndarray]:
+    """Half the peak-to-peak swing of each pair of consecutive half cycles.
+
+    The mean of two consecutive half-cycle peaks of ``|theta|`` [rad] (one forward, one
+    backward), at the time of the second: a swing that is not symmetric about ``theta = 0``
+    gives a steady value.
+    """
+    peak_t, peaks = half_cycle_peaks(t, theta, hysteresis)
+    return peak_t[1:], 0.5 * (peaks[1:] + peaks[:-1])
+
+
 def recovery_time(t: np.ndarray, theta: np.ndarray, push_time: float, reference: float,
                   tolerance: float = AMPLITUDE_TOLERANCE) -> float:
     """Time [s] from ``push_time`` until the swing is back near ``reference`` [rad].
 
-    That is, until the half-cycle peaks stay within ``tolerance`` of it (module docstring); NaN
-    if the last peak is not.
+    That is, until the amplitudes of :func:`cycle_amplitudes` after the push stay within
+    ``tolerance`` of it (module docstring); NaN if the last one is not.
     """
     after = t >= push_time
-    peak_t, peaks = half_cycle_peaks(t[after], theta[after], 0.05 * reference)
-    if peaks.size == 0:
+    times, amplitudes = cycle_amplitudes(t[after], theta[after], 0.05 * reference)
+    if amplitudes.size == 0:
         return math.nan
-    entry = band_entry_time(peak_t, peaks, (1.0 - tolerance) * reference,
+    entry = band_entry_time(times, amplitudes, (1.0 - tolerance) * reference,
                             (1.0 + tolerance) * reference)
     return entry - push_time
 
@@ -309,6 +333,8 @@ def dissipation_study(config: str = 'softleg.yaml') -> tuple[list[dict[str, Any]
                                                              dict[tuple[float, str], Trace]]:
     """Every regulator of :data:`SWEEP_REGULATORS` at every scale of :data:`SWEEP_SCALES`.
 
+    And the runs of :data:`SWEEP_EXTRA`.
+
     Returns
     -------
     rows : list of dict
@@ -319,28 +345,29 @@ def dissipation_study(config: str = 'softleg.yaml') -> tuple[list[dict[str, Any]
     _, ctrl = _parameters(config)
     lower, upper = float(ctrl['energy_lower']), float(ctrl['energy_upper'])
     rows, traces = [], {}
-    for scale in SWEEP_SCALES:
-        for label, params in SWEEP_REGULATORS:
-            trace = closed_loop(params, scale, SWEEP_DURATION, config=config)
-            traces[scale, label] = trace
-            ends, means = swing_energy(trace.t, trace.theta, trace.energy)
-            steady = _steady(trace)
-            alpha = np.abs(trace.alpha[steady])
-            ok = np.isfinite(trace.tau_theta)
-            rows.append({
-                'scale': scale, 'regulator': label, 'status': trace.status,
-                'band_entry_swing': band_entry_time(ends, means, lower, upper),
-                'band_entry_sample': sample_entry_time(trace.t, trace.energy, lower, upper),
-                'steady_energy': float(np.mean(trace.energy[steady])),
-                'steady_energy_min': float(np.min(trace.energy[steady])),
-                'steady_energy_max': float(np.max(trace.energy[steady])),
-                'alpha_mean': float(np.mean(alpha)), 'alpha_max': float(np.max(alpha)),
-                'alpha_peak_run': float(np.nanmax(np.abs(trace.alpha))),
-                'amplitude': swing_metrics(trace.t, trace.theta).amplitude,
-                'motor_work': trace.motor_work, 'dissipated': trace.dissipated,
-                'action_work': injected_energy(trace.t[ok], trace.theta_dot[ok],
-                                               trace.tau_theta[ok]),
-            })
+    runs = [(scale, label, params) for scale in SWEEP_SCALES
+            for label, params in SWEEP_REGULATORS] + list(SWEEP_EXTRA)
+    for scale, label, params in runs:
+        trace = closed_loop(params, scale, SWEEP_DURATION, config=config)
+        traces[scale, label] = trace
+        ends, means = swing_energy(trace.t, trace.theta, trace.energy)
+        steady = _steady(trace)
+        alpha = np.abs(trace.alpha[steady])
+        ok = np.isfinite(trace.tau_theta)
+        rows.append({
+            'scale': scale, 'regulator': label, 'status': trace.status,
+            'band_entry_swing': band_entry_time(ends, means, lower, upper),
+            'band_entry_sample': sample_entry_time(trace.t, trace.energy, lower, upper),
+            'steady_energy': float(np.mean(trace.energy[steady])),
+            'steady_energy_min': float(np.min(trace.energy[steady])),
+            'steady_energy_max': float(np.max(trace.energy[steady])),
+            'alpha_mean': float(np.mean(alpha)), 'alpha_max': float(np.max(alpha)),
+            'alpha_peak_run': float(np.nanmax(np.abs(trace.alpha))),
+            'amplitude': swing_metrics(trace.t, trace.theta).amplitude,
+            'motor_work': trace.motor_work, 'dissipated': trace.dissipated,
+            'action_work': injected_energy(trace.t[ok], trace.theta_dot[ok],
+                                           trace.tau_theta[ok]),
+        })
     return rows, traces
 
 
@@ -379,7 +406,7 @@ def _push(loop: _Recorder, force: float, push_time: float) -> Trace:
 
 def push_study(config: str = 'softleg.yaml') -> tuple[list[dict[str, Any]],
                                                       dict[str, Any]]:
-    """Pushes of :data:`PUSH_FORCES` on each regulator in steady oscillation (hardware damping).
+    """Pushes of :data:`PUSH_FORCES` on each of :data:`PUSH_REGULATORS` (hardware damping).
 
     Returns
     -------
@@ -387,20 +414,20 @@ def push_study(config: str = 'softleg.yaml') -> tuple[list[dict[str, Any]],
         One per regulator and force: survived, recovery time, peak swing after the push.
     extra : dict
         ``'largest'``: regulator -> largest force survived [N] (bisection);
-        ``'pre_push'``: regulator -> pre-push amplitude [rad]; ``'traces'``:
-        ``(label, force) -> Trace``.
+        ``'pre_push'``: regulator -> pre-push amplitude [rad]; ``'push_times'``: regulator ->
+        start of its push [s]; ``'traces'``: ``(label, force) -> Trace``.
     """
-    rows, traces, largest, pre_push = [], {}, {}, {}
-    for label, params in SWEEP_REGULATORS:
+    rows, traces, largest, pre_push, push_times = [], {}, {}, {}, {}
+    for label, params in PUSH_REGULATORS:
         loop = _Recorder(*_setup(params, 1.0, None, config))
         loop.advance(PUSH_TIME)
         loop.advance(PUSH_TIME + 10.0, _upward_crossing)
-        push_time = loop.sim.time
+        push_time = push_times[label] = loop.sim.time
         before = loop.trace()
         window = before.t >= push_time - PRE_PUSH_WINDOW
-        _, peaks = half_cycle_peaks(before.t[window], before.theta[window],
-                                    0.05 * float(np.max(np.abs(before.theta))))
-        reference = float(np.median(peaks))
+        _, amplitudes = cycle_amplitudes(before.t[window], before.theta[window],
+                                         0.05 * float(np.max(np.abs(before.theta))))
+        reference = float(np.median(amplitudes))
         pre_push[label] = reference
         survived, fatal = 0.0, math.inf
         for force in PUSH_FORCES:
@@ -427,9 +454,8 @@ def push_study(config: str = 'softleg.yaml') -> tuple[list[dict[str, Any]],
             largest[label] = low
         else:
             largest[label] = math.inf
-    return rows, {'largest': largest, 'pre_push': pre_push, 'traces': traces,
-                  'push_time_note': 'first upward zero crossing of theta after '
-                                    f'{PUSH_TIME:g} s'}
+    return rows, {'largest': largest, 'pre_push': pre_push, 'push_times': push_times,
+                  'traces': traces}
 
 
 # ----------------------------------------------------------------- figures and report
@@ -490,12 +516,14 @@ def _figure_amplitude(traces: dict[float, Trace], path: Path) -> Path:
     return _save(fig, path)
 
 
-def _figure_push(traces: dict[tuple[str, float], Trace], force: float, path: Path) -> Path:
+def _figure_push(traces: dict[tuple[str, float], Trace], push_times: Mapping[str, float],
+                 force: float, path: Path) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(len(SWEEP_REGULATORS), 1, sharex=True, figsize=(8, 7))
-    for ax, (label, _) in zip(axes, SWEEP_REGULATORS, strict=True):
+    fig, axes = plt.subplots(len(PUSH_REGULATORS), 1, sharex=True, figsize=(8, 8))
+    for ax, (label, _) in zip(axes, PUSH_REGULATORS, strict=True):
         trace = traces[label, force]
         window = trace.t >= PUSH_TIME - 5.0
+        ax.axvline(push_times[label], color='k', ls=':', lw=0.8)
         ax.plot(trace.t[window], trace.theta[window], lw=0.6)
         ax.set_ylabel('theta [rad]')
         ax.set_title(f'{label}: push {force:g} N for {PUSH_DURATION:g} s', fontsize='small')
@@ -548,7 +576,7 @@ def report_section(results: Mapping[str, Any], figures: Mapping[str, str],
                   'work of the motors on the springs over the run (energy balance); action '
                   'work: int theta_dot tau_theta dt.', '',
                   '| damping | regulator | entry [s] | entry, samples [s] | steady E [J] '
-                  '| E min..max [J] | amplitude [rad] | |alpha| mean / max [N m] '
+                  '| E min..max [J] | amplitude [rad] | abs(alpha) mean / max [N m] '
                   '| motor work [J] | action work [J] | dissipated [J] |',
                   '|---|---|---|---|---|---|---|---|---|---|---|']
         for row in results['dissipation']:
@@ -567,7 +595,7 @@ def report_section(results: Mapping[str, Any], figures: Mapping[str, str],
                   'exact normal mode; hardware damping; amplitude = median half-cycle peak of '
                   'the last third of the run.', '',
                   '| target [rad] | reached [rad] | error | within 5 % | steady E [J] '
-                  '| |alpha| mean [N m] |', '|---|---|---|---|---|---|']
+                  '| abs(alpha) mean [N m] |', '|---|---|---|---|---|---|']
         for row in results['amplitude']:
             lines.append(
                 f"| {row['target']:g} | {_fmt(row['amplitude'], 4)} | {row['error']:+.1%} "
@@ -579,17 +607,18 @@ def report_section(results: Mapping[str, Any], figures: Mapping[str, str],
         lines += ['### Pushes', '',
                   f'Forward push on the body for {PUSH_DURATION:g} s at the first upward zero '
                   f'crossing of theta after {PUSH_TIME:g} s of oscillation (hardware damping). '
-                  'Recovery: from the push until every half-cycle peak stays within 5 % of the '
-                  'pre-push amplitude.', '',
+                  'Recovery: from the push until the swing (half the peak-to-peak of each cycle) '
+                  'stays within 5 % of the pre-push swing.', '',
                   '| regulator | pre-push amplitude [rad] | '
                   + ' | '.join(f'{f:g} N' for f in PUSH_FORCES) + ' | largest survived [N] |',
                   '|---|---|' + '---|' * len(PUSH_FORCES) + '---|']
-        for label, _ in SWEEP_REGULATORS:
+        for label, _ in PUSH_REGULATORS:
             cells = []
             for row in push['rows']:
                 if row['regulator'] == label:
-                    cells.append(f"{_fmt(row['recovery_time'], 1)} s" if row['survived']
-                                 else 'falls')
+                    recovery = row['recovery_time']
+                    cells.append('falls' if not row['survived'] else 'never'
+                                 if math.isnan(recovery) else f'{recovery:.1f} s')
             lines.append(f"| {label} | {_fmt(push['pre_push'][label], 3)} | "
                          + ' | '.join(cells) + f" | {_fmt(push['largest'][label], 1)} |")
         lines += ['', 'Cells: recovery time ("never": not back within 5 % in '
@@ -667,10 +696,11 @@ def run_studies(names: Sequence[str], out: Path, report: Path | None = None,
         print(f'amplitude requests done ({time.perf_counter() - start:.0f} s)', flush=True)
     if 'push' in names:
         rows, extra = push_study(config)
-        results['push'] = {'rows': rows, 'largest': extra['largest'],
-                           'pre_push': extra['pre_push']}
+        results['push'] = {key: extra[key] for key in ('largest', 'pre_push', 'push_times')}
+        results['push']['rows'] = rows
         shown = PUSH_FORCES[len(PUSH_FORCES) // 2]
-        written['push'] = _figure_push(extra['traces'], shown, figure_dir / 'push_recovery.png')
+        written['push'] = _figure_push(extra['traces'], extra['push_times'], shown,
+                                       figure_dir / 'push_recovery.png')
         print(f'pushes done ({time.perf_counter() - start:.0f} s)', flush=True)
     results['wall_time'] = time.perf_counter() - start
     (out / 'studies.json').write_text(json.dumps(results, indent=2, default=str) + '\n')
