@@ -638,7 +638,7 @@ def write_report(path: Path, section: str) -> None:
     if REPORT_BEGIN in text and REPORT_END in text:
         head, rest = text.split(REPORT_BEGIN, 1)
         tail = rest.split(REPORT_END, 1)[1].lstrip('\n')
-        text = head + section + tail
+        text = head + section + ('\n' + tail if tail else '')
     else:
         text = text.rstrip('\n') + '\n\n' + section
     path.write_text(text)
@@ -708,7 +708,9 @@ def run_studies(names: Sequence[str], out: Path, report: Path | None = None,
     if report is not None:
         report = Path(report)
         relative = {k: _relative(p, report.parent) for k, p in written.items()}
-        command = 'softleg-experiment --study ' + ' '.join(names)
+        command = f'softleg-experiment --study {" ".join(names)} --out {out} --report {report}'
+        if figures is not None:
+            command += f' --figure-dir {figures}'
         write_report(report, report_section(results, relative, command))
         print(f'wrote the "Beyond the paper" section of {report}')
     return 0 if ok else 1
