@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
+from softleg_control.analysis import swing_metrics
 from softleg_control.controller import Controller, ControllerGains
 from softleg_control.controller_node import ControllerNode
 from softleg_control.eigenmanifold import fit_embedding, nnm_family
@@ -122,19 +123,23 @@ def test_limit_is_the_smaller_of_alpha_max_and_the_displacement_share():
 
 
 def test_gain_never_exceeds_the_limit_for_random_inputs():
-    # Property over 20000 random steps per gain set: energies far from and near the target,
-    # any angle and rate, jittered dt, huge gains; the limit changes now and then.
+    # Property over 20 random gain sets x 20000 steps: energies far from and near the target,
+    # any angle and rate, jittered dt, gains up to 1000; the limit changes every 5000 steps.
     rng = np.random.default_rng(7)
+    n = 20000
     for _ in range(20):
         kp, ki = 10.0 ** rng.uniform(-2, 3, size=2)
-        integral, limit = 0.0, rng.uniform(0.0, 12.5)
-        for k in range(20000):
-            if k % 5000 == 0:
-                limit = rng.uniform(0.0, 12.5)
-            energy = rng.choice([rng.uniform(0.0, 40.0), rng.normal(21.5, 0.3)])
-            tau_e, u, integral = adaptive_step(
-                energy, rng.uniform(-1, 1), rng.normal(0.0, 2.0), rng.uniform(0.0, 0.1),
-                integral, 21.5, limit, kp, ki, *WINDOW)
+        energies = np.where(rng.random(n) < 0.5, rng.uniform(0.0, 40.0, n),
+                            rng.normal(21.5, 0.3, n))
+        thetas, rates = rng.uniform(-1.0, 1.0, n), rng.normal(0.0, 2.0, n)
+        dts = rng.uniform(0.0, 0.1, n)
+        limits = np.repeat(rng.uniform(0.0, 12.5, n // 5000), 5000)
+        integral = 0.0
+        for energy, theta, rate, dt, limit in zip(energies.tolist(), thetas.tolist(),
+                                                  rates.tolist(), dts.tolist(), limits.tolist(),
+                                                  strict=True):
+            tau_e, u, integral = adaptive_step(energy, theta, rate, dt, integral, 21.5, limit,
+                                               kp, ki, *WINDOW)
             assert abs(u) <= limit and abs(integral) <= limit
             assert tau_e in (-1.0, 0.0, 1.0)
 
@@ -224,6 +229,15 @@ def test_adaptive_law_reaches_the_band_where_the_fixed_law_cannot():
     late = adaptive.t >= 20.0
     assert 21.0 <= np.min(adaptive.energy[late]) and np.max(adaptive.energy[late]) <= 22.0
     assert np.nanmax(np.abs(adaptive.alpha)) <= 10.0
+
+
+def test_amplitude_request_is_reached_within_five_percent():
+    # Hardware profile, 25 s: the swing settles in ~5 s (REPORT.md); the amplitude is the median
+    # half-cycle peak of the last third. The target energy is the model's (massless links), the
+    # plant's links weigh 0.15 kg each: 0.7 % low at 0.25 rad in the 40 s study.
+    trace = closed_loop({'regulator': 'adaptive', 'amplitude_target': 0.25}, duration=25.0)
+    assert trace.status == 'complete'
+    assert swing_metrics(trace.t, trace.theta).amplitude == pytest.approx(0.25, rel=0.05)
 
 
 # ----------------------------------------------------------------- the node
