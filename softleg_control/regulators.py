@@ -29,7 +29,8 @@ law on the energy error ``e = E* - E`` [J], with ``E*`` the band centre ``(E- + 
 (:func:`normal_mode_energy`, computed once per amplitude)::
 
     u     = clip(u_I + k_P e, -u_max, u_max)
-    u_I  += k_I e dt    unless u is clipped and e pushes it further (conditional integration)
+    u_I  += k_I e dt    unless u is clipped and e pushes it further (conditional integration),
+                        then u_I clipped to [0, u_max]
     tau_E = sign(theta_dot) inside the window [window_lower, window_upper], 0 outside
     alpha = u           (signed: u < 0 removes energy)
 
@@ -39,6 +40,12 @@ varying gain. The bound is ``u_max = min(alpha_max, k max_displacement)``
 (``J^T``, ``theta = (x1 + x2) / 2``), a displacement ``u / (2 k)``, so the energy term takes at
 most half of each motor's range ``max_displacement`` and leaves the other half to the PD term. The
 law needs no knowledge of the dissipation.
+
+The integral term learns the steady injection that balances the dissipation, which is >= 0 for
+a passive leg; hence ``u_I >= 0``: energy above the target is removed by the proportional term
+(``u = k_P e < 0`` when ``u_I = 0``). Without that floor a large push winds ``u_I`` far negative
+while the energy is high, and the swing is braked to rest before the integral unwinds (seen in
+the push study: 14.9 s instead of 8.3 s to recover from 40 N at 0.18 rad).
 
 Why it converges. Averaged over a swing, the energy obeys ``dE/dt = c u - D(E)``: the push
 gives ``theta_dot u sign(theta_dot) = u |theta_dot|`` inside the window, so
@@ -50,9 +57,12 @@ swing. About an equilibrium ``(E0, u0)``, ``c u0 = D(E0)``, with ``d = D'(E0) >=
 Hurwitz: the loop is stable for every ``k_P, k_I > 0``, with or without dissipation (``d = 0``).
 At an equilibrium ``u_I`` is constant, hence ``e = 0``: ``E = E*`` whatever ``D`` is (the fixed
 law's steady error is gone), provided ``D(E*) <= c u_max`` (otherwise ``u`` stays at the bound and
-``E`` settles below ``E*``, as close as the motors allow). The conditional integration keeps
-``u_I`` from winding up while ``u`` is clipped, and ``u_I`` itself stays in ``[-u_max, u_max]``, so
-``|alpha| <= u_max`` at every step (``test/test_adaptive.py``).
+``E`` settles below ``E*``, as close as the motors allow). For ``D >= 0`` the equilibrium has
+``u_I = D(E*) / c >= 0``, inside the floor of ``u_I``; at the floor the loop is proportional
+(``dE/dt = c k_P e - D``, ``E`` falls to below ``E*``, where ``e > 0`` lifts ``u_I`` off it again).
+The conditional integration keeps ``u_I`` from winding up while ``u`` is clipped, and ``u_I``
+itself stays in ``[0, u_max]``, so ``|alpha| <= u_max`` at every step
+(``test/test_adaptive.py``).
 """
 
 from __future__ import annotations
@@ -191,14 +201,14 @@ def adaptive_step(energy: float, theta: float, theta_dot: float, dt: float, inte
     integral : float
         ``u_I`` after the step: ``u_I + k_I e dt``, or ``u_I`` unchanged when ``u`` is clipped
         and ``e`` has the sign that pushes it further (anti-windup); then clipped to
-        ``[-limit, limit]`` (a limit lowered live bounds it at once).
+        ``[0, limit]`` (the floor: module docstring; a limit lowered live bounds it at once).
     """
     error = target - energy
     raw = integral + kp * error
     u = saturate(raw, limit)
     if not (u != raw and error * raw > 0.0):
         integral += ki * error * dt
-    integral = saturate(integral, limit)
+    integral = min(max(integral, 0.0), limit)
     tau_e = math.copysign(1.0, theta_dot) if theta_dot != 0.0 and in_window(
         theta, window_lower, window_upper) else 0.0
     return tau_e, u, integral

@@ -51,9 +51,13 @@ def test_unsaturated_step_is_pi_on_the_energy_error():
 
 
 def test_energy_above_the_target_gives_a_negative_gain():
-    # e = 21.5 - 23 = -1.5 J, u_I = 0: u = -3 N m (removes energy: theta_dot u tau_E < 0).
+    # e = 21.5 - 23 = -1.5 J, u_I = 0: u = -3 N m (removes energy: theta_dot u tau_E < 0); the
+    # integral stays at its floor 0 (it learns the injection against dissipation, >= 0).
     tau_e, u, integral = step(energy=23.0)
-    assert u == pytest.approx(-3.0) and tau_e == 1.0 and integral < 0.0
+    assert u == pytest.approx(-3.0) and tau_e == 1.0 and integral == 0.0
+    # Above the floor it integrates down: u_I = 1 - 1.5 * 1.5 * 0.1 = 0.775 N m.
+    _, u, integral = step(energy=23.0, integral=1.0, dt=0.1)
+    assert u == pytest.approx(-2.0) and integral == pytest.approx(0.775)
 
 
 @pytest.mark.parametrize(('energy', 'integral', 'expected_u'), [
@@ -68,14 +72,15 @@ def test_gain_saturates_at_the_limit(energy, integral, expected_u):
 @pytest.mark.parametrize(('energy', 'integral', 'limit', 'expected'), [
     # raw = u_I + kp e, kp = 2; frozen iff |raw| > limit and e raw > 0 (e pushes further).
     (10.0, 4.0, 5.0, 4.0),       # e = 11.5 J, raw = 27 > 5: frozen
-    (33.0, -4.0, 5.0, -4.0),     # e = -11.5 J, raw = -27 < -5: frozen
+    (33.0, 1.0, 5.0, 1.0),       # e = -11.5 J, raw = -22 < -5: frozen
     (21.0, 4.9, 5.0, 4.9),       # e = 0.5 J, raw = 5.9 > 5: frozen
-    (10.0, -4.0, 5.0, -4.0),     # e = 11.5 J, raw = 19 > 5 although u_I < 0: frozen
     # clipped, but e pulls back (u_I above a limit lowered live): integrates, then clipped
     (22.0, 8.0, 5.0, 5.0),       # e = -0.5 J, raw = 7 > 5, e raw < 0: 8 - 0.0075 -> 5
     # not clipped: integrates u_I + ki e dt = u_I + 1.5 e 0.01
     (21.6, 4.5, 5.0, 4.5 - 0.0015),     # e = -0.1 J, raw = 4.3
-    (21.4, -4.5, 5.0, -4.5 + 0.0015),   # e = 0.1 J, raw = -4.3
+    (21.4, 0.0, 5.0, 0.0015),           # e = 0.1 J, raw = 0.2
+    # the floor: integrating down from 0.001 by 0.0015 ends at 0, not below
+    (21.6, 0.001, 5.0, 0.0),            # e = -0.1 J, raw = -0.199
 ])
 def test_conditional_integration_freezes_only_against_the_bound(energy, integral, limit,
                                                                  expected):
@@ -140,7 +145,7 @@ def test_gain_never_exceeds_the_limit_for_random_inputs():
                                                   strict=True):
             tau_e, u, integral = adaptive_step(energy, theta, rate, dt, integral, 21.5, limit,
                                                kp, ki, *WINDOW)
-            assert abs(u) <= limit and abs(integral) <= limit
+            assert abs(u) <= limit and 0.0 <= integral <= limit
             assert tau_e in (-1.0, 0.0, 1.0)
 
 
