@@ -80,12 +80,16 @@ class LegParameters:
         return math.pi - self.rest_knee_angle
 
 
+_SCALAR_TYPES = (float, int, np.floating, np.integer)
+
+
 def _backend(*values):
     """``math`` for Python/numpy scalars (fast path of the control loop), ``numpy`` otherwise."""
-    if all(isinstance(v, (float, int, np.floating, np.integer)) and not isinstance(v, bool)
-           for v in values):
-        return math
-    return np
+    for v in values:
+        # Plain floats (the control loop) decide on the first test; bools are not numbers here.
+        if type(v) is not float and (not isinstance(v, _SCALAR_TYPES) or isinstance(v, bool)):
+            return np
+    return math
 
 
 def _finite(name: str, value, xp=np):
