@@ -51,10 +51,15 @@ Why it converges. Averaged over a swing, the energy obeys ``dE/dt = c u - D(E)``
 gives ``theta_dot u sign(theta_dot) = u |theta_dot|`` inside the window, so
 ``c = <|theta_dot| 1_window> > 0`` [rad/s] (the mean of ``|theta_dot|`` over the window times the
 fraction of the time spent in it), and ``D(E) >= 0`` is the dissipated power, increasing with the
-swing. About an equilibrium ``(E0, u0)``, ``c u0 = D(E0)``, with ``d = D'(E0) >= 0``,
-``dE' = c (k_P e + u_I') - d dE``, ``e = -dE`` and ``u_I' = k_I e``, so
-``s^2 + (d + c k_P) s + c k_I = 0``. A second-order polynomial with positive coefficients is
+swing. About an equilibrium ``(E0, u0)``, ``c u0 = D(E0)``, with ``d = D'(E0) >= 0`` and the
+deviations ``dE``, ``du_I``: ``dE' = c (k_P e + du_I) - d dE``, ``e = -dE``, ``du_I' = k_I e``;
+differentiating, ``dE'' + (d + c k_P) dE' + c k_I dE = 0``, characteristic polynomial
+``s^2 + (d + c k_P) s + c k_I``. A second-order polynomial with positive coefficients is
 Hurwitz: the loop is stable for every ``k_P, k_I > 0``, with or without dissipation (``d = 0``).
+The averaging needs the loop slower than the swing: on the hardware profile the balance
+``u ~ 1.5 N m`` against ``D ~ 0.5 W`` gives ``c ~ 0.33 rad/s``, so with the defaults
+``k_P = 2``, ``k_I = 1.5`` the loop's natural frequency ``sqrt(c k_I) ~ 0.7 rad/s`` is well
+below the swing's 4.9 rad/s.
 At an equilibrium ``u_I`` is constant, hence ``e = 0``: ``E = E*`` whatever ``D`` is (the fixed
 law's steady error is gone), provided ``D(E*) <= c u_max`` (otherwise ``u`` stays at the bound and
 ``E`` settles below ``E*``, as close as the motors allow). For ``D >= 0`` the equilibrium has
