@@ -32,12 +32,15 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/softleg-experiment --out $(OUT) --overwrite
 
-# REPORT.md and docs/figures: the sweep above, an ideal (no dissipation) run, the findings.
+# REPORT.md and docs/figures: the sweep above, an ideal (no dissipation) run, the paper's
+# findings checked on them, then the adaptive-regulator studies (dissipation, amplitude, pushes).
 report: demo
 	$(BIN)/softleg-experiment --profile ideal --alpha 0.5 --duration 20 --out $(OUT)-ideal \
 	    --overwrite --no-figures
 	$(BIN)/python -m softleg_sim.paper_report --hardware $(OUT) --ideal $(OUT)-ideal \
 	    --report REPORT.md --figures docs/figures/paper
+	$(BIN)/softleg-experiment --study all --out $(OUT)-studies --overwrite --report REPORT.md \
+	    --figure-dir docs/figures
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
