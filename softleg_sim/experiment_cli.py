@@ -11,8 +11,10 @@ Backends
     The three ROS 2 nodes — :class:`~softleg_sim.simulator_node.SimulatorNode`,
     :class:`~softleg_control.controller_node.ControllerNode` and the recorder
     (:class:`~softleg_control.recorder_node.Recorder`) — in this process, one
-    ``SingleThreadedExecutor``, talking over DDS as separate processes would. Order: recorder,
-    then controller (its command and state publishers matched with the recorder), then the
+    ``rclpy.experimental.EventsExecutor`` (about 3x the lockstep rate of the
+    ``SingleThreadedExecutor``, BENCHMARKS.md), talking over DDS as separate processes would.
+    Order: recorder, then controller (its command and state publishers matched with the
+    recorder), then the
     simulator (it publishes ``t = 0`` once the controller and the recorder subscribe to
     ``/joint_states``). Lockstep by default; ``--realtime`` paces the simulator by the wall
     clock. The run ends when the simulator reports the end and the recorder holds a command and
@@ -257,7 +259,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     SoftlegError
         If the nodes do not match, the run stalls or the recorder misses messages.
     """
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
     from softleg_control.controller_node import ControllerNode
@@ -269,7 +271,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     nodes = [Recorder(context=context, parameter_overrides=[
         Parameter('output', value=str(path)), Parameter('custom_data', value=custom),
         Parameter('use_sim_time', value=True)])]
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context)
     try:
         recorder = nodes[0]
         # the watchdog of the controller runs in simulated time: no spurious safe command
@@ -289,7 +291,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
         rate = float(spec.simulator.get('rate', 1000.0))
         last, last_change = -1, time.monotonic()
         while not simulator.finished.done():
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_until_future_complete(simulator.finished, timeout_sec=0.05)
             count = recorder.counts[JOINT_STATES]
             if count != last:
                 if count // 1000 != last // 1000:
