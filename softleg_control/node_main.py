@@ -16,11 +16,28 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 from softleg_control.errors import SoftlegError
 
-__all__ = ['run_node']
+__all__ = ['run_node', 'spin_events']
+
+
+def spin_events(node: Node, until: Future | None = None) -> None:
+    """Spin ``node`` on an ``rclpy.experimental.EventsExecutor`` until shutdown or ``until``.
+
+    The events executor dispatches in C++ instead of rebuilding a wait set in Python per
+    callback: several times the message rate of ``rclpy.spin`` (BENCHMARKS.md). Its
+    ``spin_until_future_complete`` without a timeout does not return when the future is done
+    (rclpy 7.1), hence the loop with a timeout.
+    """
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    future = until if until is not None else Future()
+    while not future.done() and node.context.ok():
+        executor.spin_until_future_complete(future, timeout_sec=1.0)
 
 
 def run_node(name: str, make_node: Callable[[], Node], args: list[str] | None = None,

@@ -52,14 +52,12 @@ from __future__ import annotations
 import math
 import sys
 
-import rclpy
 from rcl_interfaces.msg import (
     IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -68,7 +66,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from softleg_control.errors import CommandError, SoftlegError, StateError
-from softleg_control.node_main import run_node
+from softleg_control.node_main import run_node, spin_events
 from softleg_control.ros_parameters import (
     declare_leg_parameters,
     double_descriptor,
@@ -364,14 +362,7 @@ def main(args: list[str] | None = None) -> int:
 
 def _spin_until_finished(node: SimulatorNode) -> int:
     """Spin until the run ends: 0 when complete, 1 when the leg fell or went singular."""
-    # The events executor (C++) costs a fraction of the SingleThreadedExecutor's wait-set
-    # rebuild per callback: several times the lockstep real-time factor (BENCHMARKS.md). Its
-    # spin_until_future_complete without a timeout does not return when the future is done
-    # (rclpy 7.1), hence the loop with a timeout.
-    executor = EventsExecutor()
-    executor.add_node(node)
-    while not node.finished.done() and rclpy.ok():
-        executor.spin_until_future_complete(node.finished, timeout_sec=1.0)
+    spin_events(node, until=node.finished)
     return 1 if node.finished.done() and node.finished.result() != COMPLETE else 0
 
 
