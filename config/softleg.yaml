@@ -19,6 +19,7 @@
 # Changeable at run time (next step): every parameter but the leg, joint_names, topics, embedding_*.
 softleg_controller:
   ros__parameters:
+    use_sim_time: true        # the simulator's /clock drives the watchdog; false on hardware
     regulator: bang_bang      # energy law: bang_bang (paper eq. 3) | continuous (theta_dot (E* - E))
                               # | adaptive (PI on E* - E, softleg_control/regulators.py)
     alpha: 0.5                # energy action gain [N m]: tau_theta = alpha tau_E (paper: 0.2 .. 0.9)
