@@ -1,9 +1,10 @@
 """The one ``main`` of every softleg node: init, build, spin until shutdown, clean up.
 
 rclpy's default signal handlers turn SIGINT and SIGTERM into a shutdown of the context; a
-callback already running at that moment may then fail to publish (``RCLError``: the context is
-invalid). That is the expected end of a run, not an error, so it is swallowed here once the
-context is down; any other failure propagates. The node is always destroyed (the recorder closes
+callback or a take already running at that moment may then fail on the dead handles
+(``RCLError`` on publish, ``RuntimeError`` on take). That is the expected end of a run, not an
+error, so an exception raised once the context is down is swallowed here; while the context is
+up, every failure propagates. The node is always destroyed (the recorder closes
 its bag there) before the context shuts down.
 """
 
@@ -13,7 +14,6 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -71,8 +71,10 @@ def run_node(name: str, make_node: Callable[[], Node], args: list[str] | None = 
             status = spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
-        if rclpy.ok():
+    except Exception:
+        # A callback running when SIGINT/SIGTERM shut the context down fails on its dead
+        # handles (RCLError on publish, RuntimeError on take): the expected end of a run.
+        if node.context.ok():
             raise
     finally:
         node.destroy_node()
