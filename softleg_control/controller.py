@@ -48,6 +48,7 @@ from softleg_control.errors import ConfigError, ParameterError, SingularStateErr
 from softleg_control.estimation import VelocityEstimator
 from softleg_control.model import LegModel
 from softleg_control.regulators import REGULATORS, energy_target, saturate
+from softleg_control.validation import finite_parameter
 
 __all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
            'controller_from_parameters', 'DEFAULT_JOINT_NAMES', 'DEFAULT_EMBEDDING_ORDER',
@@ -162,16 +163,13 @@ class ControllerGains:
                     raise ParameterError(
                         f'regulator must be one of {sorted(REGULATORS)}, got {value!r}')
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f'{spec.name} must be a number, got {value!r}')
-            if not math.isfinite(value):
-                raise ParameterError(f'{spec.name} must be finite, got {value!r}')
+            value = finite_parameter(spec.name, value)
             low, high = spec.metadata['range']
             if not low <= value <= high:
                 raise ParameterError(
                     f'{spec.name} must be in [{low}, {high}] {spec.metadata["unit"]}, '
                     f'got {value!r}')
-            object.__setattr__(self, spec.name, float(value))
+            object.__setattr__(self, spec.name, value)
         for name in ('velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend'):
             if getattr(self, name) <= 0.0:
                 raise ParameterError(f'{name} must be > 0, got {getattr(self, name)!r}')

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
+from softleg_control.validation import finite_parameter
 
 __all__ = ['LegParameters', 'LegModel', 'MIN_KNEE_BEND']
 
@@ -55,12 +56,8 @@ class LegParameters:
 
     def __post_init__(self) -> None:
         for field in fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f'leg.{field.name} must be a number, got {value!r}')
-            if not math.isfinite(value):
-                raise ParameterError(f'leg.{field.name} must be finite, got {value!r}')
-            object.__setattr__(self, field.name, float(value))
+            value = finite_parameter(f'leg.{field.name}', getattr(self, field.name))
+            object.__setattr__(self, field.name, value)
         for name in ('mass', 'link_length', 'stiffness', 'gravity'):
             value = getattr(self, name)
             if value <= 0.0:

@@ -56,6 +56,7 @@ from dataclasses import dataclass, fields
 
 from softleg_control.errors import ParameterError
 from softleg_control.model import LegParameters
+from softleg_control.validation import finite_parameter
 
 __all__ = ['PlantEffects', 'JointPlant', 'LINK_CENTRE']
 
@@ -114,12 +115,8 @@ class PlantEffects:
 
     def __post_init__(self) -> None:
         for field in fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f'effect {field.name} must be a number, got {value!r}')
-            if not math.isfinite(value):
-                raise ParameterError(f'effect {field.name} must be finite, got {value!r}')
-            object.__setattr__(self, field.name, float(value))
+            value = finite_parameter(f'effect {field.name}', getattr(self, field.name))
+            object.__setattr__(self, field.name, value)
             if field.name not in ('push_force_x', 'push_force_y') and value < 0.0:
                 raise ParameterError(f'effect {field.name} must be >= 0, got {value!r}')
         if self.coulomb_velocity <= 0.0:

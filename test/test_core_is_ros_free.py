@@ -8,6 +8,7 @@ import pytest
 CORE_MODULES = [
     'softleg_control.model',
     'softleg_control.config',
+    'softleg_control.validation',
     'softleg_control.eigenmanifold',
     'softleg_control.estimation',
     'softleg_control.regulators',
