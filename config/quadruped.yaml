@@ -3,8 +3,8 @@
 # Doubles are written with a decimal point (YAML `25` is an integer and is refused for a double).
 
 # The body (quadruped.body_mass 12 kg, quadruped.pitch_inertia 0.4 kg m^2, quadruped.hip_offset
-# 0.3 m) takes its defaults: the controller node does not declare quadruped.* (yet), so a body
-# set here would reach the simulator only.
+# 0.3 m) takes its defaults; set it here under /** (the controller and the simulator declare
+# quadruped.*, read-only: the model and its embedding are built at start-up).
 /**:
   ros__parameters:
     joint_names: [front_left_joint1, front_left_joint2, front_right_joint1, front_right_joint2,

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from rcl_interfaces.msg import Log
 from rcl_interfaces.srv import SetParameters
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -27,6 +28,7 @@ from softleg_control.control.controller import Controller, ControllerGains, Stat
 from softleg_control.errors import ConfigError, ParameterError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel, LegParameters
+from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
 from softleg_control.ros.controller_node import NODE_NAME, ControllerNode
 
 MS = 1_000_000                 # [ns]
@@ -282,8 +284,9 @@ REJECTED = [
     ('alpha', -0.5, 'out of range'),
     ('velocity_cutoff_hz', 0.0, 'velocity_cutoff_hz must be > 0'),
     ('regulator', 'adaptive_typo', 'regulator must be one of'),
-    ('kp', 'high', 'Wrong parameter type'),
+    ('kp', 'high', "parameter 'kp' of softleg_controller must be a double, got the string"),
     ('leg.mass', 4.0, 'read-only'),
+    ('quadruped.body_mass', 10.0, 'read-only'),
     ('embedding_order', 6, 'read-only'),
 ]
 
@@ -330,6 +333,44 @@ def test_start_up_refuses_inconsistent_parameters(ros_context):
     with pytest.raises(ParameterError, match='energy_lower must be < energy_upper'):
         ControllerNode(context=ros_context,
                        parameter_overrides=[Parameter('energy_lower', value=23.0)])
+
+
+QUADRUPED = [Parameter('robot', value='quadruped'), Parameter('mode', value='heave'),
+             Parameter('regulator', value='adaptive'), Parameter('amplitude_target', value=0.01),
+             Parameter('embedding_amplitude', value=0.02)]
+
+
+def test_quadruped_body_parameters_make_the_controllers_model(ros_context):
+    # A lighter, shorter body than the default (12 kg, 0.4 kg m^2, 0.3 m): the node's model and
+    # the embedding it fits at start-up are those of this body, and its heave is another one.
+    body = QuadrupedParameters(body_mass=10.0, pitch_inertia=0.5, hip_offset=0.25)
+    node = ControllerNode(context=ros_context, parameter_overrides=QUADRUPED + [
+        Parameter('quadruped.body_mass', value=10.0),
+        Parameter('quadruped.pitch_inertia', value=0.5),
+        Parameter('quadruped.hip_offset', value=0.25)])
+    try:
+        model = node.controller.model
+        assert isinstance(model, QuadrupedModel) and model.params == body
+        assert node.controller.embedding.fitted_for(model)
+        assert node.controller.joint_names == QuadrupedModel.joints
+        assert model.linear_frequency('heave') != QuadrupedModel().linear_frequency('heave')
+        [result] = node.set_parameters([Parameter('quadruped.hip_offset', value=0.3)])
+        assert not result.successful and 'read-only' in result.reason
+        assert node.get_parameter('quadruped.hip_offset').value == 0.25
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize(('name', 'value', 'error', 'reason'), [
+    ('quadruped.body_mass', 0.0, ParameterError, r'quadruped\.body_mass must be > 0, got 0\.0'),
+    ('quadruped.hip_offset', -0.1, InvalidParameterValueException,
+     r'quadruped\.hip_offset out of range Min: 0\.0, Max: 10\.0'),
+    ('quadruped.body_mass', 15.0, ParameterError, 'quadruped: the equilibrium is unstable'),
+])
+def test_bad_quadruped_body_refused_at_start_up(ros_context, name, value, error, reason):
+    with pytest.raises(error, match=reason):
+        ControllerNode(context=ros_context,
+                       parameter_overrides=QUADRUPED + [Parameter(name, value=value)])
 
 
 def test_embedding_from_file_must_fit_the_leg(ros_context, tmp_path, model, embedding):

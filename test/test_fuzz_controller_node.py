@@ -350,15 +350,14 @@ def test_random_parameter_sets_valid_applied_invalid_refused_naming_the_paramete
     h.send_ns(JOINTS, x, 0 if h.last_ns is None else h.last_ns + MS)
 
 
-@pytest.mark.xfail(strict=True, reason="rclpy's type check refuses a wrong-typed parameter with "
-                   "\"Wrong parameter type, expected 'Type.DOUBLE' got 'Type.STRING'\": the "
-                   'reason does not name the parameter')
 def test_wrong_typed_parameter_is_refused_naming_it(live):
     before = live.node.controller.gains
     unnamed = []
-    for name, value in [('kp', 'high'), ('alpha', 1), ('regulator', 2.5)]:
+    for name, value, expected in [('kp', 'high', 'double'), ('alpha', 1, 'double'),
+                                  ('regulator', 2.5, 'string'),
+                                  ('joint_names', 'joint1', 'string array')]:
         [result] = live.node.set_parameters([Parameter(name, value=value)])
         assert not result.successful and live.node.controller.gains == before
-        if name not in result.reason:
+        if f'{name!r} of softleg_controller must be a {expected}, got' not in result.reason:
             unnamed.append((name, value, result.reason))
     assert not unnamed, unnamed

@@ -77,6 +77,7 @@ from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
     declare_leg_parameters,
+    declare_quadruped_parameters,
     double_descriptor,
     text_descriptor,
 )
@@ -151,6 +152,7 @@ class ControllerNode(CheckedParameters, Node):
 
     def _declare_parameters(self) -> None:
         declare_leg_parameters(self.declare_parameter)
+        declare_quadruped_parameters(self.declare_parameter)
         robot = self.declare_parameter('robot', 'leg', text_descriptor(
             'the model controlled', constraints=f'one of {sorted(MODELS)}')).value
         model = MODELS.get(robot, MODELS['leg'])

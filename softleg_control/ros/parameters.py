@@ -16,9 +16,11 @@ from rclpy.parameter import Parameter
 from softleg_control.config import did_you_mean
 from softleg_control.errors import ParameterError
 from softleg_control.models.leg import LegParameters
+from softleg_control.models.quadruped import PREFIX as QUADRUPED_PREFIX
+from softleg_control.models.quadruped import QuadrupedParameters
 
-__all__ = ['LEG_RANGES', 'CheckedParameters', 'double_descriptor', 'text_descriptor',
-           'declare_leg_parameters']
+__all__ = ['LEG_RANGES', 'QUADRUPED_RANGES', 'CheckedParameters', 'double_descriptor',
+           'text_descriptor', 'declare_leg_parameters', 'declare_quadruped_parameters']
 
 LEG_RANGES = {   # leg.<field>: (unit, low, high); LegParameters checks the open bounds
     # (link_mass, link_inertia >= 0: 0 is the paper's massless links)
@@ -29,6 +31,12 @@ LEG_RANGES = {   # leg.<field>: (unit, low, high); LegParameters checks the open
     'gravity': ('m/s^2', 0.0, 100.0),
     'link_mass': ('kg', 0.0, 1e3),
     'link_inertia': ('kg m^2', 0.0, 1e3),
+}
+
+QUADRUPED_RANGES = {   # quadruped.<field>: (unit, low, high); QuadrupedParameters checks > 0
+    'body_mass': ('kg', 0.0, 1e3),
+    'pitch_inertia': ('kg m^2', 0.0, 1e3),
+    'hip_offset': ('m', 0.0, 10.0),
 }
 
 
@@ -59,6 +67,19 @@ def declare_leg_parameters(declare: Callable[[str, Any, ParameterDescriptor], An
                                   read_only=True))
 
 
+def declare_quadruped_parameters(declare: Callable[[str, Any, ParameterDescriptor], Any]) -> None:
+    """Declare ``quadruped.*`` (read-only, defaults of :class:`QuadrupedParameters`).
+
+    The body of ``robot: quadruped`` (its legs are the ``leg.*``); ``declare`` as for
+    :func:`declare_leg_parameters`.
+    """
+    defaults = QuadrupedParameters()
+    for name, (unit, low, high) in QUADRUPED_RANGES.items():
+        declare(f'{QUADRUPED_PREFIX}{name}', getattr(defaults, name),
+                double_descriptor(f'quadruped (robot: quadruped) {name.replace("_", " ")} '
+                                  f'(restart to change)', unit, low, high, read_only=True))
+
+
 class CheckedParameters:
     """Mixin of the softleg nodes (before :class:`rclpy.node.Node` in the bases).
 
@@ -67,7 +88,9 @@ class CheckedParameters:
     - :meth:`refuse_undeclared`, called once everything is declared, refuses the overrides the
       node does not declare (``kpp``, ``alpah``) with the closest declared name.
     - A live change of an undeclared parameter (``ros2 param set /softleg_controller kpp 1.0``,
-      both parameter services) is refused naming it, with the closest declared name.
+      both parameter services) is refused naming it, with the closest declared name; a live
+      value of the wrong type (``kp:='high'``, ``alpha:=1``) is refused naming the parameter
+      and its type (rclpy's own reason names neither).
     """
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
@@ -96,15 +119,32 @@ class CheckedParameters:
             raise ParameterError(f'unknown parameter {name!r} of {self.get_name()}'
                                  f'{did_you_mean(name, declared)}')
 
+    def set_parameters(self, parameter_list):
+        """:meth:`Node.set_parameters`, each through :meth:`set_parameters_atomically`."""
+        return [self.set_parameters_atomically([parameter]) for parameter in parameter_list]
+
     def set_parameters_atomically(self, parameter_list):
-        """:meth:`rclpy.node.Node.set_parameters_atomically`; an undeclared name is refused.
+        """:meth:`rclpy.node.Node.set_parameters_atomically`; undeclared or wrong-typed refused.
 
         Returns the failed ``SetParametersResult`` naming the first undeclared parameter
-        (rclpy's own reason names none).
+        (``unknown parameter 'kpp' of softleg_controller (did you mean 'kp'?)``) or the first
+        of the wrong type (``parameter 'kp' of softleg_controller must be a double, got the
+        string 'high'``); rclpy's own reasons name neither.
         """
         for parameter in parameter_list:
             if not self.has_parameter(parameter.name):
                 return SetParametersResult(
                     successful=False, reason=f'unknown parameter {parameter.name!r} of '
                     f'{self.get_name()}{did_you_mean(parameter.name, self._parameters)}')
+            expected = Parameter.Type(self.describe_parameter(parameter.name).type)
+            if parameter.type_ not in (expected, Parameter.Type.NOT_SET):
+                return SetParametersResult(
+                    successful=False, reason=f'parameter {parameter.name!r} of '
+                    f'{self.get_name()} must be a {_type_name(expected)}, got the '
+                    f'{_type_name(parameter.type_)} {parameter.value!r}')
         return super().set_parameters_atomically(parameter_list)
+
+
+def _type_name(kind: Parameter.Type) -> str:
+    """``Parameter.Type.STRING_ARRAY`` -> ``'string array'``."""
+    return kind.name.lower().replace('_', ' ')
