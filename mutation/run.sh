@@ -5,6 +5,8 @@
 # committed tree (git archive HEAD) in $MUTATION_DIR, never on the working tree. Sessions
 # resume: a module's session file is kept and `cosmic-ray exec` runs only its pending mutants
 # (on a new copy of HEAD, tests included); MUTATION_FRESH=1 starts them anew. Reports land in $MUTATION_DIR/<module>.txt.
+# MUTATION_SAMPLE=1: a new session runs only the seeded random sample of its TOML's
+# [cosmic-ray.filters.sample] (mutation/sample.py), the other mutants skipped.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 bin=${BIN:-$repo/.venv/bin}
@@ -27,6 +29,9 @@ for m in "${modules[@]}"; do
         rm -f "$session"
         cosmic-ray init "$config" "$session"
         cr-filter-operators "$session" "$config"
+        if [ "${MUTATION_SAMPLE:-0}" = 1 ]; then
+            python "$repo/mutation/sample.py" "$session" "$config"
+        fi
         cosmic-ray --verbosity ERROR baseline "$config"
     fi
     start=$(date +%s)

@@ -2,6 +2,9 @@
 
     python mutation/survivors.py SESSION.sqlite [--diff] [--recheck CONFIG.toml]
 
+The kill rate comes with its exact (Clopper-Pearson) binomial 95 % confidence interval: the
+rate of a sample (``mutation/sample.py``) estimates the rate of all the module's mutants.
+
 ``--recheck`` applies each survivor again in the current directory (a copy of the tree, as
 mutation/run.sh makes: never the working tree), runs the config's test command on it (the tests
 as they are now) and restores the module: "killed now" or "survives".
@@ -15,6 +18,8 @@ from collections import Counter
 from pathlib import Path
 
 import tomllib
+from sample import SKIPPED_OUTPUT
+from scipy.stats import binomtest
 
 
 def recheck(config: str, mutation: dict) -> str:
@@ -46,7 +51,9 @@ def main(argv: list[str]) -> int:
             outcomes['pending'] += 1
             continue
         if result['worker_outcome'] == 'skipped':
-            continue  # an excluded operator (the TOML's operators-filter)
+            if result['output'] == SKIPPED_OUTPUT:
+                outcomes['not sampled'] += 1
+            continue  # otherwise an excluded operator (the TOML's operators-filter)
         outcome = result['test_outcome'] if result['worker_outcome'] == 'normal' else \
             result['worker_outcome']
         outcomes[outcome] += 1
@@ -56,8 +63,10 @@ def main(argv: list[str]) -> int:
         outcomes['timeout'] + outcomes['exception']
     killed = run - outcomes['survived']
     rate = 100.0 * killed / run if run else float('nan')
-    print(f'{session}: {run} run, {killed} killed ({rate:.1f} %), '
-          f'{outcomes["survived"]} survived, {outcomes["pending"]} pending; {dict(outcomes)}')
+    low, high = binomtest(killed, run).proportion_ci(0.95, 'exact') if run else (rate, rate)
+    print(f'{session}: {run} run, {killed} killed ({rate:.1f} %, 95 % CI '
+          f'{100.0 * low:.1f}-{100.0 * high:.1f} %), {outcomes["survived"]} survived, '
+          f'{outcomes["pending"]} pending; {dict(outcomes)}')
     for item, result in survivors:
         (mutation,) = item['mutations']
         verdict = f': {recheck(config, mutation)}' if config else ''
