@@ -67,23 +67,34 @@ def spin_events(node: Node, until: Future | None = None) -> None:
     ``spin_until_future_complete`` without a timeout does not return when the future is done
     (rclpy 7.1), hence the loop with a timeout.
     """
-    _spin(EventsExecutor(context=node.context), node, until)
+    executor = EventsExecutor(context=node.context)
+    _spin(executor, node, until,
+          lambda wake: executor.spin_until_future_complete(wake, timeout_sec=1.0))
 
 
 def spin_single(node: Node, until: Future | None = None) -> None:
-    """:func:`spin_events` with an ``rclpy.executors.SingleThreadedExecutor``."""
-    _spin(SingleThreadedExecutor(context=node.context), node, until)
+    """:func:`spin_events` with an ``rclpy.executors.SingleThreadedExecutor``.
+
+    One ``spin_once`` per callback: this executor's ``spin_until_future_complete`` adds a done
+    callback to the future at every callback it runs (rclpy 7.1), which a future living as
+    long as the run piles up: the recorder grew by 220 MB in 10 minutes at 1 kHz, and the
+    garbage collector's passes over the pile stalled it into losing messages (issue 13).
+    """
+    executor = SingleThreadedExecutor(context=node.context)
+    _spin(executor, node, until, lambda _: executor.spin_once(timeout_sec=1.0))
 
 
-def _spin(executor, node: Node, until: Future | None) -> None:
+def _spin(executor, node: Node, until: Future | None, spin_once: Callable[[Future], None]) -> None:
+    """Spin ``executor`` with ``spin_once(wake)`` until ``wake``, ``until`` or a signal."""
     executor.add_node(node)
     wake = Future()
+    wake.add_done_callback(lambda _: executor.wake())
     if until is not None:
         until.add_done_callback(lambda _: wake.done() or wake.set_result(None))
     _stop_requests.append(wake)
     try:
         while not wake.done() and not _stopped.is_set() and node.context.ok():
-            executor.spin_until_future_complete(wake, timeout_sec=1.0)
+            spin_once(wake)
     finally:
         _stop_requests.remove(wake)
         executor.remove_node(node)
