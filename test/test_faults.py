@@ -213,6 +213,137 @@ def test_simulator_restarted_mid_run(tmp_path):
     _check_simulator_restart(r, 10.0, 10.0)
 
 
+# ------------------------------------------------------------------ simulator stalled
+
+
+def _logged_time(log: str, text: str) -> float:
+    """Simulated time [s] of the first log line holding ``text`` (its ``at t = ... s``)."""
+    line = next(x for x in log.splitlines() if text in x)
+    return float(line.split(' at t = ')[1].split(' s')[0])
+
+
+def _motors(bag) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps [ns] and motor displacements [rad] of the bag's joint states (ideal profile).
+
+    The effort is the spring torque ``k (d - (x - x_rest))`` of the command ``d`` held over
+    the period before the state (no noise on the ideal profile): ``d = effort / k + x - x_rest``.
+    """
+    from rosbags.highlevel import AnyReader
+
+    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.models.leg import LegModel
+
+    leg = LegModel().params
+    rest = np.array([0.5 * leg.rest_knee_bend, -0.5 * leg.rest_knee_bend])
+    store = jazzy_typestore()
+    stamps, motors = [], []
+    with AnyReader([bag], default_typestore=store) as reader:
+        connections = [c for c in reader.connections if c.topic == '/joint_states']
+        for connection, _, raw in reader.messages(connections=connections):
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            motors.append(np.asarray(msg.effort) / leg.stiffness + msg.position - rest)
+    return np.array(stamps), np.array(motors)
+
+
+def simulator_stall(work, stop_at: float, stall: float, after: float) -> dict:
+    """SIGSTOP the simulator ``stop_at`` s after its first state, SIGCONT ``stall`` s later.
+
+    The loop's three processes; the run lasts ``stop_at + stall + after`` s of simulated time
+    (the simulator catches up with the wall clock after the stall). Returns the logs' instants
+    [s, simulated time] (behind: the first tick after the stall; safe: the watchdog; resumed:
+    the first command acted on), the bag's motors and controller states.
+    """
+    import signal
+
+    bag = work / 'bag'
+    with Processes(work) as p:
+        p.start('recorder', 'softleg-record', '-p', f'softleg_recorder:output:={bag}',
+                fifo=RECORDER)
+        p.start('controller', 'softleg-controller', fifo=LOOP)
+        p.start('simulator', 'softleg-simulator',
+                *realtime_simulator(stop_at + stall + after), *IDEAL, *IN_BAND, fifo=PLANT)
+        assert wait_for_line(p, 'simulator', STARTED, 60), p.log('simulator')
+        t0 = time.monotonic()
+        _sleep_until(t0, stop_at)
+        p['simulator'].send_signal(signal.SIGSTOP)
+        time.sleep(stall)
+        p['simulator'].send_signal(signal.SIGCONT)
+        code = p['simulator'].wait(timeout=10 * (stop_at + stall + after) + 60)
+        time.sleep(0.5)   # the last messages reach the recorder
+        for name in ('controller', 'recorder'):
+            assert p.interrupt(name) == 0, p.log(name)
+        simulator, controller = p.log('simulator'), p.log('controller')
+    assert code == 0, simulator   # complete: the leg never fell nor went singular
+    run = load_run(bag)
+    t_ns, motors = _motors(bag)
+    return {'run': run, 'simulator': simulator, 'controller': controller,
+            't_ns': t_ns, 'motors': motors,
+            't_behind': _logged_time(simulator, 'periods behind the wall clock'),
+            't_safe': _logged_time(simulator, 'no command for command_timeout'),
+            't_resumed': _logged_time(simulator, RESUMED),
+            'command_timeouts': int(simulator.split(' command timeouts')[0].split('; ')[-1])}
+
+
+def _check_simulator_stall(r: dict, stall: float) -> None:
+    sim, run = r['simulator'], r['run']
+    t_behind, t_safe, t_resumed = r['t_behind'], r['t_safe'], r['t_resumed']
+    t = run.state_t_ns * 1e-9
+    status, energy = run.state['status'], run.state['energy']
+    after = np.flatnonzero(t > t_behind)[0]   # the controller's first state after the stall
+    band = band_entry(t[after:], energy[after:])
+    print(f'\nsimulator SIGSTOPped at t = {t_behind:.3f} s for {stall:g} s: the motors held '
+          f'the last command {t_safe - t_behind:.3f} s, then the safe command to t = '
+          f'{t_resumed:.3f} s (the catch-up ended {t_resumed - t_behind - stall:.3f} s of '
+          f'simulated time after the SIGCONT); the controller\'s first state after it t = '
+          f'{t[after]:.3f} s, {int((status[after:] == STALE).sum())} STALE, energy '
+          f'{np.nanmin(energy[after:]):.3f} .. {np.nanmax(energy[after:]):.3f} J after it, in the '
+          f'band from t = {band:.3f} s to the end; '
+          f'{sim.count("command dropped")} stale-command warning(s), simulator '
+          f'{r["command_timeouts"]} command timeout')
+    # one watchdog timeout, one resumption, in this order
+    assert r['command_timeouts'] == 1 == sim.count(RESUMED), sim
+    assert t_behind < t_safe < t_resumed
+    # the motors held the last command for command_timeout = 0.1 s from its arrival: the
+    # answer to a state at most a few ms before the last one out (a controller late by up to
+    # 20 ms under load: generous), at the latest the SIGSTOP, which may come up to a period (+
+    # a tick's lateness, 1 ms here) after the next state was due; the watchdog's line names the
+    # state before the first safe period
+    assert 0.08 <= round(t_safe - t_behind, 6) <= 0.1 + 0.002, (t_behind, t_safe)
+    # the stall lasted `stall` of wall time, so of simulated time: the safe command reaches
+    # past it (the catch-up steps it), and the first command acted on comes after it
+    assert t_resumed >= t_behind + stall
+    # what the bag holds of it (a burst of 100 states at a time may overrun the recorder's
+    # reliable history of 10): the held command, then exactly zero displacements
+    stamps, motors = r['t_ns'] * 1e-9, r['motors']
+    held = (stamps > t_behind + 0.0005) & (stamps <= t_safe + 0.0005)
+    safe = (stamps > t_safe + 0.0005) & (stamps <= t_resumed + 0.0005)
+    # (the period after the last state out may still step with the command before the newest)
+    held[np.flatnonzero(held)[:1]] = False
+    assert held.any() and safe.sum() >= 10, (held.sum(), safe.sum())
+    assert np.abs(motors[held] - motors[held][-1]).max() < 1e-9
+    assert np.abs(motors[safe]).max() < 1e-9
+    # control resumed: the controller saw some of the catch-up's states (a gap of more than
+    # state_timeout between two of them restarts its filter: STALE), then controlled
+    assert set(status[after:]) <= {OK, STALE} and (status[after:] == OK).mean() > 0.99
+    assert r['controller'].count('WATCHDOG') == 0   # /clock stopped with the plant: no timeout
+    # no fall, the band held to the end (the ideal profile: the passive leg keeps its energy)
+    assert band - t_resumed <= 1.0 and BAND[0] <= np.nanmin(energy[after:]), band
+    assert np.nanmax(energy[after:]) <= BAND[1]
+    assert np.isfinite(run.command).all() and np.abs(run.command).max() <= MAX_DISPLACEMENT
+
+
+def test_a_stalled_simulator_catches_up_as_the_motors_lived_it(tmp_path):
+    r = simulator_stall(tmp_path, stop_at=1.5, stall=1.0, after=2.5)
+    _check_simulator_stall(r, 1.0)
+
+
+@LONG
+def test_simulator_stalled_3_s(tmp_path):
+    r = simulator_stall(tmp_path, stop_at=3.0, stall=3.0, after=5.0)
+    _check_simulator_stall(r, 3.0)
+
+
 # ------------------------------------------------------------------ recorder killed
 
 

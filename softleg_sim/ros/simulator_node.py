@@ -49,11 +49,21 @@ Stepping (``mode``)
     A wall-clock timer at ``rate`` steps the leg with the latest command (zero-order hold),
     like the hardware. The first state is published once the same subscribers and publisher
     as in lockstep are matched (``wait_for_subscribers``; 0 starts at once); from then on the
-    simulated time follows the wall clock: a tick that comes late steps as many periods as
-    are due (at most :data:`MAX_CATCH_UP`), publishing each state. Command watchdog, as a
-    hardware interface has: no command for ``command_timeout`` of wall time (counted from the
-    first state) applies the safe command (zero displacements) and logs an error once; the
-    next command resumes control.
+    simulated time follows the wall clock: the period ``[t_k, t_k+1)`` is the wall interval
+    ``[w_k, w_k+1)``, ``w_k = w_0 + t_k``, and a tick that comes late steps as many periods as
+    are due (at most :data:`MAX_CATCH_UP` per tick), publishing each state. The motors see
+    the commands as the hardware's would, judged per stepped period: a period steps with the
+    newest command received by its end ``w_k+1`` (a command acts from its arrival on, never
+    on a period that ended before it came). Command watchdog, as a hardware interface has: a
+    period that ends more than ``command_timeout`` after the newest command's arrival (the
+    first state's, before any) steps with the safe command (zero displacements); an error is
+    logged once and the next command resumes control. So after a stall of the simulator
+    itself (SIGSTOP, a starved process) the catch-up steps the periods the controller never
+    saw as the leg lived them: the last command held for ``command_timeout``, then the safe
+    command. A command that arrives when the newest state out is already more than
+    ``command_timeout`` overdue (``w_k`` of that state) answers a state the leg has long
+    left: it is dropped with a warning (:attr:`SimulatorNode.stale_commands`). A command
+    before the first state is held from it.
 
 Diagnostics: ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, 1 Hz, wall clock,
 stamped with the simulated time) holds one status ``softleg_simulator`` whose key-values are
@@ -81,6 +91,7 @@ import copy
 import math
 import sys
 import time
+from collections import deque
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -111,7 +122,14 @@ from softleg_control.ros.parameters import (
 from softleg_control.topics import BODY_ODOMETRY, CLOCK, COMMANDS, FOOT_CONTACTS, JOINT_STATES
 from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
 from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
-from softleg_sim.simulation import DEFAULTS, ENGINES, MODES, ROBOTS, settings_from_parameters
+from softleg_sim.simulation import (
+    DEFAULTS,
+    ENGINES,
+    MODES,
+    ROBOTS,
+    checked_command,
+    settings_from_parameters,
+)
 
 __all__ = ['NODE_NAME', 'COMPLETE', 'SimulatorNode', 'main']
 
@@ -200,6 +218,8 @@ class SimulatorNode(CheckedParameters, Node):
         """Number of commands rejected as bad."""
         self.timeouts = 0
         """Number of lockstep steps taken without a command (``lockstep_timeout``)."""
+        self.stale_commands = 0
+        """Number of realtime commands dropped as stale (module docstring)."""
         self.deadlines = LoopStatistics(self.sim.period_ns)
         """The deadline counters published on ``/diagnostics``."""
         _warm_up(self.sim)
@@ -227,7 +247,8 @@ class SimulatorNode(CheckedParameters, Node):
         self._waiting = False   # lockstep: a state is out, its command not yet in
         self._start_ns = 0      # wall time of the state at t = 0 [ns, monotonic]
         self._matched_ns: int | None = None   # since when the subscribers are matched
-        self._last_command_ns = 0
+        self._command_ns = 0    # realtime: arrival of the command in force [ns, monotonic]
+        self._pending: deque[tuple[int, tuple[float, ...]]] = deque()   # (arrival, command)
         self._commandless = False   # realtime: the watchdog holds the safe command
         if settings.mode == 'lockstep':
             self._timeout = self.create_timer(settings.lockstep_timeout, self._on_timeout,
@@ -374,7 +395,7 @@ class SimulatorNode(CheckedParameters, Node):
             return
         self._start_timer.cancel()
         self.get_logger().info('subscribers matched: publishing the state at t = 0')
-        self._start_ns = self._last_command_ns = time.monotonic_ns()
+        self._start_ns = self._command_ns = time.monotonic_ns()
         self._publish()
         if self.settings.mode == 'realtime':
             self._tick_timer.reset()
@@ -382,21 +403,76 @@ class SimulatorNode(CheckedParameters, Node):
     def _on_command(self, msg: Float64MultiArray) -> None:
         if self.finished.done():
             return
-        self._last_command_ns = now = time.monotonic_ns()
+        now = time.monotonic_ns()
         self.deadlines.command_received(now)
-        if self._commandless:
-            self._commandless = False
-            self.get_logger().info('command received: control resumed')
         try:
-            self.sim.set_command(msg.data)
+            if self.settings.mode == 'realtime' and self._started:
+                self._receive(msg.data, now)
+            else:
+                self.sim.set_command(msg.data)
         except CommandError as err:
-            self.rejected_commands += 1
-            reason = str(err)   # a 10^5-entry command made a 500 kB line
-            reason = reason if len(reason) <= MAX_REASON else reason[:MAX_REASON] + ' ...'
-            self.get_logger().error(f'{reason}: holding the last good command '
-                                    f'{list(self.sim.command)}', throttle_duration_sec=LOG_PERIOD)
+            self._reject(err)
         if self._waiting:
             self._advance()
+
+    def _reject(self, err: CommandError) -> None:
+        self.rejected_commands += 1
+        reason = str(err)   # a 10^5-entry command made a 500 kB line
+        reason = reason if len(reason) <= MAX_REASON else reason[:MAX_REASON] + ' ...'
+        self.get_logger().error(f'{reason}: holding the last good command '
+                                f'{list(self.sim.command)}', throttle_duration_sec=LOG_PERIOD)
+
+    def _wall_ns(self, step_index: int) -> int:
+        """Realtime: the wall time [ns, monotonic] the state ``step_index`` is due at."""
+        return self._start_ns + step_index * self.sim.period_ns
+
+    def _receive(self, data, now: int) -> None:
+        """Realtime: queue a good command, arrived at ``now`` [ns], for the periods it acts on.
+
+        Raises
+        ------
+        CommandError
+            If the command is bad (not queued).
+        """
+        command = checked_command(data, len(self.sim.command), self.sim.displacement_limit)
+        overdue = now - self._wall_ns(self.sim.step_index)
+        if overdue > round(self.settings.command_timeout * 1e9):
+            self.stale_commands += 1
+            self.get_logger().warning(
+                f'command dropped: it arrived {overdue * 1e-6:.1f} ms after the newest state '
+                f'(t = {self.sim.time:.6f} s) was due, more than command_timeout = '
+                f'{self.settings.command_timeout} s: it answers a state the leg has left (the '
+                f'simulator is catching up; {self.stale_commands} dropped so far)',
+                throttle_duration_sec=LOG_PERIOD)
+            return
+        self._pending.append((now, command))
+
+    def _hold_command(self) -> None:
+        """Realtime: the command the motors hold over the next period, as at its end."""
+        end_ns = self._wall_ns(self.sim.step_index + 1)
+        pending = self._pending
+        arrived = False
+        while pending and pending[0][0] <= end_ns:
+            self._command_ns, command = pending.popleft()
+            try:
+                self.sim.set_command(command)   # checked again: the limit may have changed
+                arrived = True
+            except CommandError as err:
+                self._reject(err)
+        if arrived and self._commandless:
+            self._commandless = False
+            self.get_logger().info(f'command received: control resumed at t = '
+                                   f'{self.sim.time:.6f} s')
+        timeout_ns = round(self.settings.command_timeout * 1e9)
+        if not self._commandless and end_ns - self._command_ns > timeout_ns:
+            self._commandless = True
+            self.deadlines.command_timeout()
+            safe = [0.0] * len(self.sim.command)
+            self.sim.set_command(safe)
+            self.get_logger().error(
+                f'no command for command_timeout = {self.settings.command_timeout} s at t = '
+                f'{self.sim.time:.6f} s: applying the safe command {safe} until the next one '
+                f'({self.deadlines.command_timeouts} timeouts so far)')
 
     def _on_timeout(self) -> None:
         if not self._waiting:
@@ -410,23 +486,19 @@ class SimulatorNode(CheckedParameters, Node):
         self._advance()
 
     def _on_tick(self) -> None:
-        """Realtime: step with the latest command up to the wall clock, publishing each state."""
+        """Realtime: step up to the wall clock, publishing each state (module docstring)."""
         now = time.monotonic_ns()
-        timeout_ns = round(self.settings.command_timeout * 1e9)
-        if not self._commandless and now - self._last_command_ns > timeout_ns:
-            self._commandless = True
-            self.deadlines.command_timeout()
-            safe = [0.0] * len(self.sim.command)
-            self.sim.set_command(safe)
-            self.get_logger().error(
-                f'no command for command_timeout = {self.settings.command_timeout} s at t = '
-                f'{self.sim.time:.6f} s: applying the safe command {safe} until the next one '
-                f'({self.deadlines.command_timeouts} timeouts so far)')
         period = self.sim.period_ns
         due = (now - self._start_ns + period // 4) // period - self.sim.step_index
+        if due * period > round(self.settings.command_timeout * 1e9):
+            self.get_logger().warning(
+                f'{due} periods behind the wall clock at t = {self.sim.time:.6f} s: catching up '
+                f'(at most {MAX_CATCH_UP} per tick) with the commands the motors held',
+                throttle_duration_sec=LOG_PERIOD)
         for _ in range(min(due, MAX_CATCH_UP)):
             if self.finished.done():
                 return
+            self._hold_command()
             self._advance()
 
     def _advance(self) -> None:
