@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 
 import numpy as np
@@ -279,3 +280,79 @@ def test_batched_mcap_writes_are_rosbags_writes_byte_for_byte(tmp_path):
     assert bag.counts == {t: c for t, c in zip(topics, (n, n, n - 1000), strict=True)}
     assert sum(1 for _ in make_reader((tmp_path / 'batched' / 'run' / 'run.mcap').open('rb'))
                .iter_messages()) == 3 * n - 1000
+
+
+@pytest.mark.parametrize('storage', ['mcap', 'sqlite3'])
+def test_block_writes_are_message_writes_byte_for_byte(tmp_path, storage):
+    # write_block merges the topics' blocks by bag time, equal times in the order of the
+    # blocks: three topics with equal and interleaved stamps, a message written one by one
+    # before (pending in the batch), a chunk crossed (> 1 MiB per call: index entries and
+    # channel order of the new chunk), the counts; against write_at of each message in the
+    # merged order. SQLite (and a tap) go message by message through write_at.
+    from softleg_control.bags.blocks import FixedLayout
+    from softleg_control.bags.recording import MessageEncoder
+
+    encoder = MessageEncoder()
+    names = [f'q{i}' for i in range(40)]
+    states = FixedLayout(lambda t, v: encoder.joint_state(t, names, v), len(names))
+    clocks = FixedLayout(lambda t, v: encoder.clock(t), 0)
+    commands = FixedLayout(lambda t, v: encoder.float64_array(v), 2, stamped=False)
+    rng = np.random.default_rng(5)
+    n = 3000   # 3000 x 400 bytes of states: a chunk boundary inside every block
+    t_states = np.arange(n, dtype=np.int64) * 1_000_000 + SUB_MS_NS
+    t_clocks = t_states[::3]
+    t_commands = t_states + (np.arange(n) % 2)   # every other one after its state
+    values, command_values = rng.standard_normal((n, len(names))), rng.standard_normal((n, 2))
+
+    def blocks(s):
+        return [(s[0], t_commands, commands.encode(t_commands, command_values)),
+                (s[1], t_states, states.encode(t_states, values)),
+                (s[2], t_clocks, clocks.encode(t_clocks))]
+
+    order = sorted([(t, 0, i) for i, t in enumerate(t_commands.tolist())]
+                   + [(t, 1, i) for i, t in enumerate(t_states.tolist())]
+                   + [(t, 2, i) for i, t in enumerate(t_clocks.tolist())])
+    topics = ['/motor_displacement_controller/commands', '/softleg_controller/state', '/clock']
+    for name in ('single', 'blocks'):
+        with BagWriter(tmp_path / name, storage=storage) as bag:
+            writers = [bag.add_topic(t, KNOWN_TOPICS[t]) for t in topics]
+            writers[2].write_at(clock(0), 0)
+            if name == 'blocks':
+                bag.write_block(blocks(writers))
+                bag.write_block(blocks(writers)[:1])   # again: the same stamps, one topic
+                bag.write_block([(writers[1], t_states[:0], np.zeros((0, 8), np.uint8))])
+                continue
+            data = [block[2] for block in blocks(writers)]
+            for t, k, i in order + [(t, 0, i) for i, t in enumerate(t_commands.tolist())]:
+                writers[k].write_at(data[k][i].tobytes(), t)
+        assert bag.counts == dict(zip(topics, (2 * n, n, n // 3 + 1), strict=True))
+    suffix = '.mcap' if storage == 'mcap' else '.db3'
+    single = (tmp_path / 'single' / f'single{suffix}').read_bytes()
+    blocked = (tmp_path / 'blocks' / f'blocks{suffix}').read_bytes()
+    if storage == 'mcap':
+        assert len(blocked) > 2 * 2**20 and blocked == single.replace(b'single', b'blocks')
+    else:   # SQLite pages differ by file; compare the messages read back
+        with AnyReader([tmp_path / 'single']) as a, AnyReader([tmp_path / 'blocks']) as b:
+            assert [(c.topic, t, d) for c, t, d in a.messages()] == \
+                [(c.topic, t, d) for c, t, d in b.messages()]
+
+
+def test_fixed_layouts_equal_their_encoders_and_refuse_shapes_they_cannot_hold():
+    from softleg_control.bags.blocks import FixedLayout
+    from softleg_control.bags.recording import MessageEncoder
+
+    encoder = MessageEncoder()
+    layout = FixedLayout(lambda t, v: encoder.joint_state(t, ['a', 'b'], v[:2], v[2:], ()), 4)
+    t = np.array([0, 1, 2_000_000_001, 987_654_321_012], dtype=np.int64)
+    values = np.array([[0.0, -0.0, math.nan, math.inf], [1e-300, -2.5, 3.0, 4.0],
+                       [-math.inf, 1.0, 2.0, 3.0], [5.0, 6.0, 7.0, 8.0]])
+    rows = layout.encode(t, values)
+    assert [r.tobytes() for r in rows] == [
+        encoder.joint_state(int(s), ['a', 'b'], v[:2].tolist(), v[2:].tolist())
+        for s, v in zip(t, values, strict=True)]
+    with pytest.raises(RecordingError, match='double 0 is not at one place'):
+        FixedLayout(lambda t, v: encoder.float64_array([v[0], v[0]]), 2, stamped=False)
+    with pytest.raises(RecordingError, match='stamp is not in the message'):
+        FixedLayout(lambda t, v: encoder.clock(0), 0)
+    with pytest.raises(RecordingError, match='does not reproduce'):
+        FixedLayout(lambda t, v: encoder.float64_array([v[0], abs(v[1])]), 2, stamped=False)

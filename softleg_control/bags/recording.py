@@ -121,6 +121,10 @@ _MESSAGE_RECORD = struct.Struct('<BQHIQQ')
 """MCAP Message record up to its data: opcode 0x05, record length, channel id, sequence (0),
 log time and publish time [ns] (both the bag time), as rosbags writes it."""
 
+_RECORD_HEADER = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'),
+                           ('sequence', '<u4'), ('log', '<u8'), ('publish', '<u8')])
+""":data:`_MESSAGE_RECORD` as a numpy record (31 bytes, packed): :meth:`BagWriter.write_block`."""
+
 _TIME = 'builtin_interfaces/msg/Time'
 _HEADER = 'std_msgs/msg/Header'
 _STAMP = struct.Struct('<iI')
@@ -421,6 +425,95 @@ class BagWriter:
         for cid, _, _ in pending:
             stats[cid] += 1
             counts[cid] += 1
+
+    def write_block(self, blocks: Sequence[tuple[TopicWriter, np.ndarray, np.ndarray]]) -> None:
+        """Write the messages of several topics at once, in bag time order.
+
+        ``blocks`` holds ``(writer, timestamps, data)``: a topic's bag times [ns] (n,) in
+        order and its messages as rows of one size, (n, size) bytes
+        (:meth:`softleg_control.bags.blocks.FixedLayout.encode`). The messages go into the bag
+        ordered by bag time, equal times in the order of ``blocks``: the same file, byte for
+        byte, as :meth:`TopicWriter.write_at` of each message in that order.
+        """
+        blocks = [(w, np.asarray(t, dtype=np.int64), d) for w, t, d in blocks if len(t)]
+        if not blocks:
+            return
+        times = np.concatenate([t for _, t, _ in blocks])
+        rank = np.concatenate([np.full(len(t), i) for i, (_, t, _) in enumerate(blocks)])
+        order = np.lexsort((rank, times))
+        if self._pending is None or self._tap is not None:   # SQLite, the live view
+            rows = np.concatenate([np.arange(len(t)) for _, t, _ in blocks])
+            for i in order.tolist():
+                writer, t, data = blocks[rank[i]]
+                writer.write_at(data[rows[i]].tobytes(), int(t[rows[i]]))
+            return
+        self._drain()
+        sizes = np.concatenate([np.full(len(t), 31 + d.shape[1]) for _, t, d in blocks])
+        start = 0
+        while start < len(order):
+            storage = self._writer.storage
+            chunk = storage.chunk
+            ends = chunk.bio.tell() + np.cumsum(sizes[order[start:]])
+            over = np.flatnonzero(ends > _CHUNK_SIZE)
+            stop = start + (int(over[0]) + 1 if over.size else len(ends))
+            self._write_chunk(blocks, order[start:stop], ends[:stop - start] - sizes[
+                order[start:stop]], rank, times)
+            start = stop
+            if over.size:
+                storage.close_chunk()
+        counts, stats = self._writer.counts, self._writer.storage.channel_stats
+        for writer, t, _ in blocks:
+            cid = writer._connection.id
+            counts[cid] += len(t)
+            stats[cid] += len(t)
+            writer.count += len(t)
+
+    def _write_chunk(self, blocks, order: np.ndarray, positions: np.ndarray, rank: np.ndarray,
+                     times: np.ndarray) -> None:
+        """The messages ``order`` of :meth:`write_block` into the pending chunk at ``positions``.
+
+        Each a Message record (:data:`_MESSAGE_RECORD`, then the data) with its index entry,
+        as :meth:`_drain` writes them.
+        """
+        writer = self._writer
+        chunk = writer.storage.chunk
+        base = chunk.bio.tell()
+        out = np.empty(int(positions[-1] - base) + 31 + blocks[rank[order[-1]]][2].shape[1],
+                       dtype=np.uint8)
+        ranks = rank[order]
+        _, firsts = np.unique(ranks, return_index=True)
+        for i in ranks[np.sort(firsts)].tolist():   # the index's channels in order of appearance
+            chunk.msgs.setdefault(blocks[i][0]._connection.id, [])
+        first = 0
+        for i, (topic, t, data) in enumerate(blocks):
+            mine = ranks == i
+            index = order[mine] - first   # rows of this topic, in order
+            first += len(t)
+            if not index.size:
+                continue
+            at = positions[mine]
+            record = np.empty(index.size, dtype=_RECORD_HEADER)
+            record['op'] = 5
+            record['length'] = 22 + data.shape[1]
+            record['channel'] = topic._connection.id
+            record['sequence'] = 0
+            record['log'] = t[index]
+            record['publish'] = t[index]
+            rows = np.concatenate([record.view(np.uint8).reshape(index.size, 31), data[index]],
+                                  axis=1)
+            out[(at - base)[:, None] + np.arange(rows.shape[1])] = rows
+            chunk.msgs[topic._connection.id].extend(zip(t[index].tolist(), at.tolist(),
+                                                        strict=True))
+        chunk.bio.write(out.tobytes())
+        chosen = times[order]
+        low, high = int(chosen.min()), int(chosen.max())
+        chunk.message_start_time = min(low, chunk.message_start_time)
+        chunk.message_end_time = max(high, chunk.message_end_time)
+        storage = writer.storage
+        storage.message_start_time = min(low, storage.message_start_time)
+        storage.message_end_time = max(high, storage.message_end_time)
+        writer.min_timestamp = min(low, writer.min_timestamp)
+        writer.max_timestamp = max(high, writer.max_timestamp)
 
     def flush(self) -> None:
         """End the pending chunk (MCAP) or transaction (SQLite) and flush it to the file.
