@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import yaml
+from mcap.reader import make_reader
 
 from softleg_control.bags.analysis import CUSTOM_KEYS, load_run, replay
 from softleg_control.errors import FallError
@@ -237,3 +238,93 @@ def test_lockstep_yields_the_last_step_before_a_fall():
     steps = list(lockstep(sim, Scripted([(0.0, 0.0)] * 1000), ('joint1', 'joint2'), 1.0))
     assert isinstance(sim.termination, FallError)
     assert 1 < len(steps) < 100 and steps[-1].measurement.t_ns == sim.t_ns
+
+
+def per_message_bag(spec, path):
+    """The headless run written one message at a time, as the lockstep nodes publish them.
+
+    The reference of :func:`run_headless`'s block recording: ``/clock``, the quadruped's body
+    topics, ``/joint_states``, the visual topics, the command and the controller state at each
+    step, each message encoded on its own (``MessageEncoder``, ``BagVisuals.joint_state``).
+    """
+    from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+    from softleg_control.bags.visuals import run_visuals
+    from softleg_control.control.controller import controller_from_parameters
+    from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
+    from softleg_sim.simulation import settings_from_parameters
+
+    settings = settings_from_parameters(spec.simulator)
+    sim = settings.simulation()
+    controller = controller_from_parameters(spec.controller)
+    encoder = MessageEncoder()
+    names = list(settings.joint_names)
+    with BagWriter(path, custom_data=spec.custom_data()) as bag:
+        topic = {t: bag.add_topic(t, KNOWN_TOPICS[t]).write_at for t in
+                 ('/clock', '/joint_states', '/motor_displacement_controller/commands',
+                  '/softleg_controller/state')}
+        visuals = run_visuals(bag, spec.simulator, spec.controller, with_body=True)
+        quadruped = settings.robot != 'leg'
+        if quadruped:
+            topic.update({t: bag.add_topic(t, KNOWN_TOPICS[t]).write_at
+                          for t in ('/body/odometry', '/feet/contacts')})
+        for step in lockstep(sim, controller, names, settings.duration):
+            m, out, t = step.measurement, step.output, step.measurement.t_ns
+            topic['/clock'](encoder.clock(t), t)
+            if quadruped:
+                orientation, linear = body_odometry(m.body, m.body_rate)
+                topic['/body/odometry'](encoder.odometry(
+                    t, (m.body[0], 0.0, m.body[1]), orientation, linear,
+                    (0.0, -m.body_rate[2], 0.0)), t)
+                topic['/feet/contacts'](encoder.joint_state(t, FOOT_FIELDS, foot_values(m)), t)
+            topic['/joint_states'](encoder.joint_state(t, names, m.position, m.velocity,
+                                                       m.effort), t)
+            visuals.joint_state(t, m.position, m.velocity, m.body if quadruped else None)
+            topic['/motor_displacement_controller/commands'](
+                encoder.float64_array(out.command), t)
+            topic['/softleg_controller/state'](encoder.joint_state(
+                t, controller.state_fields, controller.state_values(out)), t)
+
+
+class Tap:
+    """A live view's stand-in that keeps what the bag streams to it (test of the tap only)."""
+
+    def __init__(self):
+        self.topics, self.messages = [], []
+
+    def add_topic(self, topic, msgtype, typestore):
+        self.topics.append(topic)
+
+    def write(self, topic, timestamp, data):
+        self.messages.append((topic, timestamp, bytes(data)))
+
+    def pace(self, t_ns):
+        pass
+
+
+@pytest.mark.parametrize('robot, duration', [('leg', 2.2), ('quadruped', 0.02)])
+def test_headless_blocks_write_the_bytes_of_one_message_at_a_time(tmp_path, robot, duration,
+                                                                  monkeypatch):
+    # The leg: 2201 steps, hardware profile (noise, NaN state values at the first sample), in
+    # blocks of 1000 (and the 201 left) across the 1 MiB chunks (three of them); the quadruped
+    # with its body topics. The block path's MCAP file and metadata equal the per-message ones.
+    from softleg_sim.tools import experiment_cli
+
+    args = ['--duration', str(duration), '--backend', 'headless']
+    args += ['--robot', 'quadruped'] if robot == 'quadruped' else ['--alpha', '0.5']
+    (spec,) = build_specs(_parser().parse_args(args))
+    experiment_cli.run_headless(spec, tmp_path / 'blocks')
+    per_message_bag(spec, tmp_path / 'single')
+    for name in ('blocks.mcap', 'metadata.yaml'):
+        reference = (tmp_path / 'single' / name.replace('blocks', 'single')).read_bytes()
+        assert (tmp_path / 'blocks' / name).read_bytes() == reference.replace(
+            b'single', b'blocks'), name
+    if robot == 'leg':   # the live view's blocks, message by message to the tap: the same bag
+        monkeypatch.setattr(experiment_cli, 'LIVE_BLOCK_STEPS', 7)
+        tap = Tap()
+        experiment_cli.run_headless(spec, tmp_path / 'stream', live=tap)
+        assert (tmp_path / 'stream' / 'stream.mcap').read_bytes() == (
+            tmp_path / 'blocks' / 'blocks.mcap').read_bytes().replace(b'blocks', b'stream')
+        with open(tmp_path / 'stream' / 'stream.mcap', 'rb') as stream:
+            assert tap.messages == [(channel.topic, message.log_time, message.data)
+                                    for _, channel, message in make_reader(stream).iter_messages(
+                                        log_time_order=False)]

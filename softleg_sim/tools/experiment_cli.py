@@ -64,9 +64,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from softleg_control.bags.analysis import CUSTOM_KEYS, analyze, load_run, write_figures
+from softleg_control.bags.blocks import FixedLayout
 from softleg_control.bags.live import DEFAULT_PORT
 from softleg_control.bags.recording import (
     DEFAULT_TOPICS,
@@ -318,6 +320,13 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
 # ----------------------------------------------------------------- headless
 
 
+BLOCK_STEPS = 1000
+"""Steps :func:`run_headless` collects before it encodes and writes them (1 s simulated)."""
+
+LIVE_BLOCK_STEPS = 10
+"""The block with ``--live``: the viewer gets each message at most 10 ms of wall time late."""
+
+
 def run_headless(spec: RunSpec, path: Path,
                  progress: Callable[[float], None] = lambda t: None,
                  live=None) -> RunOutcome:
@@ -328,45 +337,38 @@ def run_headless(spec: RunSpec, path: Path,
     the recorder's sim clock shows), the command held while the simulator steps to
     ``t_{k+1}``. The state at the end time is published and answered, as by the nodes. The
     visual topics (:func:`softleg_control.bags.visuals.run_visuals`) follow each joint state.
-    ``live`` (a :class:`softleg_control.bags.live.LiveView`) streams every message and paces
-    the loop by the wall clock.
+    The steps are recorded a block at a time (:class:`_BlockRecorder`; the bag's bytes equal
+    those of writing each message as it comes, ``test/test_experiment.py``). ``live`` (a
+    :class:`softleg_control.bags.live.LiveView`) streams every message and paces the loop by
+    the wall clock.
     """
     start = time.perf_counter()
     settings = settings_from_parameters(spec.simulator)
     sim = settings.simulation()
     controller = controller_from_parameters(spec.controller)
-    encoder = MessageEncoder()
     names = list(settings.joint_names)
-    state_fields = controller.state_fields
-    state_values = controller.state_values
+    block = BLOCK_STEPS if live is None else LIVE_BLOCK_STEPS
     steps = 0
     try:
         with BagWriter(path, custom_data=spec.custom_data(), tap=live) as bag:
-            topics = {name: bag.add_topic(name, KNOWN_TOPICS[name]) for name in
-                      (CLOCK, JOINT_STATES, COMMANDS, CONTROLLER_STATE)}
-            clock, joints = topics[CLOCK].write_at, topics[JOINT_STATES].write_at
-            commands, states = topics[COMMANDS].write_at, topics[CONTROLLER_STATE].write_at
-            visuals = run_visuals(bag, spec.simulator, spec.controller, with_body=True)
-            body = None if settings.robot == 'leg' else _body_writer(bag, encoder)
-            for step in lockstep(sim, controller, names, settings.duration):
-                m, out = step.measurement, step.output
-                t_ns = m.t_ns
-                if STOP.is_set():
-                    raise Interrupted(spec.name, t_ns * 1e-9)
-                if live is not None:
-                    live.pace(t_ns)
-                clock(encoder.clock(t_ns), t_ns)
-                if body is not None:
-                    body(t_ns, m)
-                joints(encoder.joint_state(t_ns, names, m.position, m.velocity, m.effort), t_ns)
-                if visuals is not None:
-                    visuals.joint_state(t_ns, m.position, m.velocity,
-                                        None if body is None else m.body)
-                commands(encoder.float64_array(out.command), t_ns)
-                states(encoder.joint_state(t_ns, state_fields, state_values(out)), t_ns)
-                steps += 1
-                if steps % 1000 == 0:
-                    progress(t_ns * 1e-9)
+            recorder = _BlockRecorder(bag, spec, names, controller, settings.robot != 'leg')
+            add = recorder.add
+            try:
+                for step in lockstep(sim, controller, names, settings.duration):
+                    m = step.measurement
+                    t_ns = m.t_ns
+                    if STOP.is_set():
+                        raise Interrupted(spec.name, t_ns * 1e-9)
+                    if live is not None:
+                        live.pace(t_ns)
+                    add(m, step.output)
+                    steps += 1
+                    if steps % block == 0:
+                        recorder.write()
+                        if steps % 1000 == 0:
+                            progress(t_ns * 1e-9)
+            finally:
+                recorder.write()   # the steps so far, also of a run stopped or failed
     except BaseException:
         if not steps:
             shutil.rmtree(path, ignore_errors=True)   # a run stopped at once leaves no empty bag
@@ -375,20 +377,111 @@ def run_headless(spec: RunSpec, path: Path,
     return RunOutcome(steps, time.perf_counter() - start, status)
 
 
-def _body_writer(bag: BagWriter, encoder: MessageEncoder) -> Callable[[int, Any], None]:
-    """Writer of the quadruped's ``/body/odometry`` and ``/feet/contacts`` (as the node's)."""
-    from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
+class _BlockRecorder:
+    """The headless run's topics: each step's values into lists, encoded and written per block.
 
-    odometry = bag.add_topic(BODY_ODOMETRY, KNOWN_TOPICS[BODY_ODOMETRY]).write_at
-    feet = bag.add_topic(FOOT_CONTACTS, KNOWN_TOPICS[FOOT_CONTACTS]).write_at
+    :meth:`add` keeps a step's measurement and controller output; :meth:`write` encodes the
+    steps kept (:class:`~softleg_control.bags.blocks.FixedLayout`, the visual topics by
+    :meth:`~softleg_control.bags.visuals.BagVisuals.block`) and writes them
+    (:meth:`~softleg_control.bags.recording.BagWriter.write_block`) in the order the lockstep
+    nodes publish them at each step: ``/clock``, the quadruped's ``/body/odometry`` and
+    ``/feet/contacts``, ``/joint_states``, the visual topics, the command, the controller
+    state.
+    """
 
-    def write(t_ns: int, m) -> None:
-        orientation, linear = body_odometry(m.body, m.body_rate)
-        odometry(encoder.odometry(t_ns, (m.body[0], 0.0, m.body[1]), orientation, linear,
-                                  (0.0, -m.body_rate[2], 0.0)), t_ns)
-        feet(encoder.joint_state(t_ns, FOOT_FIELDS, foot_values(m)), t_ns)
+    def __init__(self, bag: BagWriter, spec: RunSpec, names: list[str], controller,
+                 body: bool) -> None:
+        self._bag = bag
+        self._names = names
+        self._encoder = MessageEncoder(bag.typestore)
+        self._fields = controller.state_fields
+        self._state_values = controller.state_values
+        self._topics = {name: bag.add_topic(name, KNOWN_TOPICS[name]) for name in
+                        (CLOCK, JOINT_STATES, COMMANDS, CONTROLLER_STATE)}
+        self._visuals = run_visuals(bag, spec.simulator, spec.controller, with_body=True)
+        self._body = None
+        if body:
+            self._topics.update({name: bag.add_topic(name, KNOWN_TOPICS[name])
+                                 for name in (BODY_ODOMETRY, FOOT_CONTACTS)})
+            from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
 
-    return write
+            self._foot_fields = FOOT_FIELDS
+            self._body = (body_odometry, foot_values)
+        self._layouts: dict[str, FixedLayout] = {}
+        self._shape: tuple[int, int, int] | None = None   # position, velocity, effort lengths
+        self._clear()
+
+    def _clear(self) -> None:
+        self._t: list[int] = []
+        self._joints: list[tuple[float, ...]] = []
+        self._commands: list[tuple[float, ...]] = []
+        self._states: list[list[float]] = []
+        self._bodies: list[tuple[float, ...]] = []
+
+    def add(self, m, out) -> None:
+        """Keep one step: its measurement ``m`` and the controller's output ``out``."""
+        if self._shape is None:
+            self._shape = (len(m.position), len(m.velocity), len(m.effort))
+        self._t.append(m.t_ns)
+        self._joints.append(m.position + m.velocity + m.effort)
+        self._commands.append(out.command)
+        self._states.append(self._state_values(out))
+        if self._body is not None:
+            odometry, feet = self._body
+            orientation, linear = odometry(m.body, m.body_rate)
+            self._bodies.append((m.body[0], 0.0, m.body[1], *orientation, *linear, 0.0,
+                                 -m.body_rate[2], 0.0, *feet(m), *m.body))
+
+    def _layout(self, topic: str, joints: tuple[int, int, int], commands: int,
+                states: int) -> FixedLayout:
+        layout = self._layouts.get(topic)
+        if layout is not None:
+            return layout
+        encoder, names = self._encoder, self._names
+        a, b, _ = joints
+        make = {
+            CLOCK: lambda: FixedLayout(lambda t, v: encoder.clock(t), 0),
+            JOINT_STATES: lambda: FixedLayout(lambda t, v: encoder.joint_state(
+                t, names, v[:a], v[a:a + b], v[a + b:]), sum(joints)),
+            COMMANDS: lambda: FixedLayout(lambda t, v: encoder.float64_array(v), commands,
+                                          stamped=False),
+            CONTROLLER_STATE: lambda: FixedLayout(lambda t, v: encoder.joint_state(
+                t, self._fields, v), states),
+            BODY_ODOMETRY: lambda: FixedLayout(lambda t, v: encoder.odometry(
+                t, v[0:3], v[3:7], v[7:10], v[10:13]), 13),
+            FOOT_CONTACTS: lambda: FixedLayout(lambda t, v: encoder.joint_state(
+                t, self._foot_fields, v), len(self._foot_fields)),
+        }
+        layout = self._layouts[topic] = make[topic]()
+        return layout
+
+    def write(self) -> None:
+        """Encode and write the steps kept since the last :meth:`write`."""
+        if not self._t:
+            return
+        t = np.array(self._t, dtype=np.int64)
+        joints, commands = np.array(self._joints), np.array(self._commands)
+        states = np.array(self._states)
+        bodies = np.array(self._bodies) if self._body is not None else None
+        shape = self._shape
+        n, rates = shape[0], shape[0] + shape[1]
+        self._clear()
+
+        def block(topic: str, values=None):
+            layout = self._layout(topic, shape, commands.shape[1], states.shape[1])
+            return self._topics[topic], t, layout.encode(t, values)
+
+        blocks = [block(CLOCK)]
+        if bodies is not None:
+            feet = len(self._foot_fields)
+            blocks += [block(BODY_ODOMETRY, bodies[:, :13]),
+                       block(FOOT_CONTACTS, bodies[:, 13:13 + feet])]
+        blocks.append(block(JOINT_STATES, joints))
+        if self._visuals is not None:
+            blocks += self._visuals.block(t, joints[:, :n], joints[:, n:rates],
+                                          None if bodies is None else bodies[:, -3:])
+        blocks += [block(COMMANDS, commands), block(CONTROLLER_STATE, states)]
+        self._bag.write_block(blocks)
 
 
 # ----------------------------------------------------------------- ROS
