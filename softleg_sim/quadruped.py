@@ -223,13 +223,7 @@ class QuadrupedSimulation(SteppingCore):
         self.plant = MujocoQuadruped(self.model.params, effects)
         self._substeps = max(1, math.ceil(self.dt / self.max_substep - 1e-9))
         if previous is not None:
-            data, old = self.plant.data, previous.data
-            data.qpos[:], data.qvel[:], data.time = old.qpos, old.qvel, old.time
-            if old.act.size and data.act.size:
-                data.act[:] = old.act
-            elif data.act.size:
-                data.act[:] = old.ctrl
-            data.ctrl[:] = self._command
+            self.plant.take_state(previous)
 
     @property
     def substeps(self) -> int:

@@ -2,12 +2,14 @@
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 
+from softleg_control.errors import ParameterError
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
-from softleg_sim.engines.mujoco import MujocoLeg, MujocoQuadruped
+from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING, MujocoLeg, MujocoQuadruped
 from softleg_sim.engines.native import JointPlant, PlantEffects
 from softleg_sim.simulation import joint_state_from_polar
 
@@ -93,11 +95,11 @@ def light():
 
 def test_quadruped_stands_at_the_model_equilibrium(light):
     # Started at the pinned model's q* with the feet where the model pins them. The contact
-    # is soft: a foot of mass m_f = 0.01 kg loaded by F = 29.4 N sinks
-    # r = a_u (1 - d) timeconst^2, a_u = F / m_f (1 + mu^2) (the pyramid edges carry the
-    # normal and the tangential inverse mass) = 5.9e3 m/s^2, d = 0.9999, timeconst = 2 ms:
-    # r = 2.4e-6 m, and the undamped heave rings about the sunk pose with the same amplitude,
-    # so |z - z*| <= 2 r + preload (1e-7 m) < 1e-5 m.
+    # is soft: a foot loaded by F = 29.5 N sinks r = F R / k (the soft constraint at rest),
+    # k = 1 / timeconst^2 = 2.5e5 1/s^2, R = (1 - d) / d A with d = 0.9999 and A = 286 1/kg
+    # the foot's inverse mass along the normal (0.01 kg foot, the 1 g links' rotation): r =
+    # 3.4e-6 m (MuJoCo's efc_R, efc_KBIP), and the undamped heave rings about the sunk pose
+    # with the same amplitude, so |z - z*| <= 2 r + preload (1e-7 m) < 1e-5 m.
     q = light.equilibrium()
     y, _ = light.to_joints(q, np.zeros(3))
     sim = MujocoQuadruped(LIGHT)
@@ -144,3 +146,63 @@ def test_quadruped_sways_near_the_model_frequency(light):
     assert omega == pytest.approx(modes.frequency('sway'), rel=0.01)
     # Still swaying at the end: the amplitude of the last half period is within 5 % of 0.01 m.
     assert np.max(np.abs(x[i[-2]:i[-1]])) == pytest.approx(0.01, rel=0.05)
+
+
+def _on_linear_mode(model, mode, amplitude):
+    """The state at rest ``amplitude`` along ``mode``'s linear shape (modal coordinate)."""
+    modes = model.linear_modes()
+    i = model.modes[mode]
+    q = model.equilibrium() + amplitude * modes.shapes[:, i] / modes.shapes[i, i]
+    y, _ = model.to_joints(q, np.zeros(3))
+    return y, q
+
+
+def test_quadruped_foot_creep_is_the_velocity_product_over_the_friction_damping(light):
+    # MuJoCo's friction rows set the contact point's tangential acceleration J qacc = -b v_t
+    # and leave out the velocity-product term J_dot q_dot, so the stuck foot's contact point
+    # moves at v_t = (J_dot q_dot)_t / b on average. The pitch mode at 0.02 rad (30.9 rad/s,
+    # the links swing +-0.023 rad: |x_dot|^2 b sin x1 ~ 0.06 m/s^2 does not average out)
+    # makes it largest. Independent truth: MuJoCo's J_dot (mj_jacDot) at the contact point
+    # over two seconds (62 periods) after a one-second transient; measured 0.8 % apart. With
+    # solref's own b = 2 / timeconst = 1000 1/s the creep was 2.5 times this (59 um/s in the
+    # closed loop), below 3e-5 m/s now.
+    y, q = _on_linear_mode(light, 'pitch', 0.02)
+    sim = MujocoQuadruped(LIGHT)
+    sim.reset(y, q)
+    model, data = sim.model, sim.data
+    lower = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, 'front_left_lower')
+    jac, jac_dot = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    rows = []
+    for k in range(3000):
+        sim.advance(np.zeros(8), DT, 1)
+        if k >= 1000:
+            point = data.contact.pos[0]
+            mujoco.mj_jac(model, data, jac, None, point, lower)
+            mujoco.mj_jacDot(model, data, jac_dot, None, point, lower)
+            rows.append(((jac @ data.qvel)[0], (jac_dot @ data.qvel)[0]))
+    velocity, velocity_product = np.mean(rows, axis=0)
+    assert velocity == pytest.approx(velocity_product / CONTACT_FRICTION_DAMPING, rel=0.03)
+    assert 1e-5 < abs(velocity) < 3e-5
+
+
+@pytest.mark.parametrize('mode, amplitude, loss', [
+    ('heave', 0.01, 3e-4), ('pitch', 0.02, 5e-4), ('sway', 0.02, 5e-4)])
+def test_passive_quadruped_loses_little_energy_to_its_contacts(light, mode, amplitude, loss):
+    # The free, undamped quadruped from rest along each linear mode (0.107, 0.078, 0.0078 J
+    # above the equilibrium at these amplitudes) over 2 s: only the contacts dissipate (the
+    # critically damped normal rows ringing, the friction rows' creep F_t v_t). Measured
+    # 2.55e-4 J (heave), 3.65e-4 J (pitch; 8.14e-4 J with solref's friction damping of
+    # 1000 1/s), 3.82e-4 J (sway; 3.89e-4 J before).
+    y, q = _on_linear_mode(light, mode, amplitude)
+    sim = MujocoQuadruped(LIGHT)
+    sim.reset(y, q)
+    start = sim.energy()
+    for _ in range(2000):
+        sim.advance(np.zeros(8), DT, 1)
+    assert 0.0 < start - sim.energy() < loss
+
+
+def test_quadruped_step_is_refused_beyond_the_friction_stability_limit(light):
+    sim = MujocoQuadruped(LIGHT)
+    with pytest.raises(ParameterError, match='quadruped step'):
+        sim.advance(np.zeros(8), 2e-3, 1)

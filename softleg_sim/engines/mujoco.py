@@ -41,6 +41,17 @@ loaded by ``F`` sinks ``r = (F / m_f + g) (1 - d) timeconst^2`` with impedance
 ``d = CONTACT_IMPEDANCE`` and time constant ``CONTACT_TIMECONST``: a few micrometres for the
 default quadruped). A spherical foot rolls with its link (its centre moves ``rho dx1``), hence
 the small radius.
+
+Foot slip. Each foot meets the floor through an explicit contact pair with an elliptic friction
+cone. MuJoCo's friction dimensions have no position term: the solver sets the contact point's
+tangential acceleration ``J qacc = -b v_t`` and leaves out the velocity-product term ``J_dot
+q_dot`` (the legs' rotation, ``|x_dot|^2 b sin x1``, which does not average to zero), so a foot
+creeps at ``v_t = (J_dot q_dot)_t / b``. With ``solref``'s ``b = 2 / timeconst = 1000 1/s`` the
+pitch mode (30.9 rad/s, links swinging +-0.023 rad) crept 59 um/s; the NoSlip solver,
+``impratio`` and the cone type do not change it (they act on the regularization, not on this
+term; measured). The pair's ``solreffriction`` gives the friction dimensions their own damping
+:data:`CONTACT_FRICTION_DAMPING` (2.5 times faster), which cuts the creep by 3.1 (measured), the
+most an RK4 step of :data:`MAX_TIMESTEP` keeps stable (``b h < 2.785``).
 """
 
 from __future__ import annotations
@@ -58,8 +69,8 @@ from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, QuadrupedPara
 from softleg_sim.engines.native import PlantEffects
 
 __all__ = ['MIN_LINK_MASS', 'MIN_LINK_INERTIA', 'FOOT_RADIUS', 'CONTACT_TIMECONST',
-           'CONTACT_IMPEDANCE', 'FLOOR_PRELOAD', 'leg_mjcf', 'quadruped_mjcf', 'MujocoLeg',
-           'MujocoQuadruped', 'QuadrupedState']
+           'CONTACT_IMPEDANCE', 'CONTACT_FRICTION_DAMPING', 'MAX_TIMESTEP', 'FLOOR_PRELOAD',
+           'leg_mjcf', 'quadruped_mjcf', 'MujocoLeg', 'MujocoQuadruped', 'QuadrupedState']
 
 MIN_LINK_MASS = 1e-10
 """Mass [kg] given to a massless link (MuJoCo needs mass on every moving body)."""
@@ -76,11 +87,24 @@ CONTACT_TIMECONST = 0.002
 CONTACT_IMPEDANCE = 0.9999
 """Constant impedance ``d`` of the foot contacts (MuJoCo's largest; ``solimp[0:2]``)."""
 
+CONTACT_FRICTION_DAMPING = 2500.0
+"""Damping ``b`` [1/s] of the foot contacts' friction dimensions (``solreffriction="-1 -b"``).
+
+The tangential velocity of a contact point decays as ``exp(-b t)``; the creep is inversely
+proportional to it (module docstring)."""
+
+MAX_TIMESTEP = 1e-3
+"""Longest quadruped step [s]: RK4 on the friction's ``exp(-b t)`` needs ``b h < 2.785``."""
+
 FLOOR_PRELOAD = 1e-7
 """Height [m] of the floor above the model's ground: feet placed at height 0 start in contact.
 
 Without it a foot at exactly zero distance is (by rounding) sometimes not in contact in the first
 step, and the spring-loaded light foot is flung into the floor."""
+
+
+_CONTACT_AXES = np.arange(3)
+"""Offsets of an elliptic contact's normal and two tangential rows in ``efc_force``."""
 
 
 def _number(value: float) -> str:
@@ -350,7 +374,7 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
                       leg.link_inertia + effects.upper_link_inertia, -c)
     solref = f'{_number(CONTACT_TIMECONST)} 1'
     solimp = f'{_number(CONTACT_IMPEDANCE)} {_number(CONTACT_IMPEDANCE)} 0.001 0.5 2'
-    legs, tendons = [], []
+    legs, tendons, pairs = [], [], []
     for name, side in zip(LEG_NAMES, LEG_SIDES, strict=True):
         lateral = 0.1 if name.endswith('left') else -0.1
         legs.append(
@@ -359,9 +383,11 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
             + upper + f'<body name="{name}_lower" pos="0 0 {_number(-b)}">'
             f'<joint name="{name}_knee" type="hinge" axis="0 1 0"/>' + lower
             + f'<geom name="{name}_foot" type="sphere" size="{_number(FOOT_RADIUS)}" '
-            f'pos="0 0 {_number(-b)}" mass="{_number(foot_mass)}" '
-            f'friction="{_number(friction)} 0.005 0.0001" condim="3" '
-            f'solref="{solref}" solimp="{solimp}"/></body></body>')
+            f'pos="0 0 {_number(-b)}" mass="{_number(foot_mass)}"/></body></body>')
+        pairs.append(f'<pair geom1="floor" geom2="{name}_foot" condim="3" '
+                     f'friction="{_number(friction)} {_number(friction)} 0.005 0.0001 0.0001" '
+                     f'solref="{solref}" solimp="{solimp}" '
+                     f'solreffriction="-1 {_number(-CONTACT_FRICTION_DAMPING)}"/>')
         tendons.append(_spring_tendon(f'{name}_spring1', [f'{name}_hip', f'{name}_knee'], leg,
                                       half, effects))
         tendons.append(_spring_tendon(f'{name}_spring2', [f'{name}_hip'], leg, -half,
@@ -370,13 +396,11 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
     return (
         '<mujoco model="softleg_quadruped"><compiler angle="radian"/>'
         f'<option timestep="{_number(timestep)}" gravity="0 0 {_number(-leg.gravity)}" '
-        'integrator="RK4"><flag energy="enable"/></option>'
+        'integrator="RK4" cone="elliptic"><flag energy="enable"/></option>'
         '<default><geom contype="0" conaffinity="0"/></default>'
         '<worldbody>'
         f'<geom name="floor" type="plane" size="0 0 1" '
-        f'pos="0 0 {_number(FLOOR_PRELOAD - FOOT_RADIUS)}" '
-        f'contype="1" conaffinity="1" friction="{_number(friction)} 0.005 0.0001" '
-        f'solref="{solref}" solimp="{solimp}"/>'
+        f'pos="0 0 {_number(FLOOR_PRELOAD - FOOT_RADIUS)}"/>'
         '<body name="body">'
         '<joint name="x" type="slide" axis="1 0 0"/>'
         '<joint name="z" type="slide" axis="0 0 1"/>'
@@ -384,8 +408,8 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
         f'<inertial pos="0 0 0" mass="{_number(params.body_mass)}" '
         f'diaginertia="{_number(params.pitch_inertia)} {_number(params.pitch_inertia)} '
         f'{_number(params.pitch_inertia)}"/>'
-        + ''.join(legs).replace('type="sphere"', 'type="sphere" contype="1" conaffinity="1"')
-        + '</body></worldbody><tendon>' + ''.join(tendons) + '</tendon><actuator>'
+        + ''.join(legs) + '</body></worldbody><contact>' + ''.join(pairs) + '</contact>'
+        '<tendon>' + ''.join(tendons) + '</tendon><actuator>'
         + _motor_actuators(names, leg.stiffness, effects) + '</actuator></mujoco>')
 
 
@@ -458,8 +482,12 @@ class MujocoQuadruped:
         """Spring angles [rad] at which the springs are at rest, shape (8,)."""
         self._lag = self.effects.motor_time_constant
         self._body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, 'body')
-        self._feet = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f'{n}_foot')
-                      for n in LEG_NAMES]
+        self._feet = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM,
+                                                 f'{n}_foot') for n in LEG_NAMES])
+        self._foot_of = np.full(self.model.ngeom, -1)
+        """Leg index of each geom that is a foot (-1 for the floor)."""
+        self._foot_of[self._feet] = np.arange(4)
+        self._stiffness = params.leg.stiffness
         self._command = np.zeros(8)
 
     def __repr__(self) -> str:
@@ -511,51 +539,74 @@ class MujocoQuadruped:
         """Integrate ``n`` RK4 steps of length ``h`` [s] with the displacements held [rad] (8,).
 
         The push of the effects acts on the body over the substeps whose midpoint lies in its
-        window.
+        window. Each step is ``mj_step``'s RK4 without its checks: the inputs' share of the
+        forward dynamics (``mj_forwardSkip`` from the velocity stage: actuation, acceleration,
+        constraints), ``mj_RungeKutta``, then ``mj_forward`` of the new state, which
+        :meth:`state` reads (no second forward).
+
+        Raises
+        ------
+        ParameterError
+            If ``h`` is not in ``(0, MAX_TIMESTEP]``.
         """
+        if not 0.0 < h <= MAX_TIMESTEP:
+            raise ParameterError(f'quadruped step must be in (0, {MAX_TIMESTEP!r}] s (the '
+                                 f'friction damping of the contacts), got {h!r}')
         model, data = self.model, self.data
         self._command = np.asarray(command, dtype=float)
         model.opt.timestep = h
         e = self.effects
         limit = e.motor_rate_limit * self._lag
+        push = data.xfrc_applied[self._body]
         for _ in range(n):
             tm = data.time + 0.5 * h
             pushed = e.push_time <= tm < e.push_end
-            data.xfrc_applied[self._body, 0] = e.push_force_x if pushed else 0.0
-            data.xfrc_applied[self._body, 2] = e.push_force_y if pushed else 0.0
+            push[0] = e.push_force_x if pushed else 0.0
+            push[2] = e.push_force_y if pushed else 0.0
             if limit:
                 data.ctrl[:] = data.act + np.clip(self._command - data.act, -limit, limit)
             else:
                 data.ctrl[:] = self._command
-            mujoco.mj_step(model, data)
+            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 1)
+            mujoco.mj_RungeKutta(model, data, 4)
+            mujoco.mj_forward(model, data)
+
+    def take_state(self, other: MujocoQuadruped) -> None:
+        """Continue from ``other``'s state: time, joints, motor positions (its command held)."""
+        data, old = self.data, other.data
+        data.qpos[:], data.qvel[:], data.time = old.qpos, old.qvel, old.time
+        self._command = other._command.copy()
+        data.ctrl[:] = self._command
+        if data.act.size:
+            data.act[:] = old.act if old.act.size else old.ctrl
+        mujoco.mj_forward(self.model, data)
 
     def state(self) -> QuadrupedState:
-        """The current :class:`QuadrupedState` (after ``mj_forward`` of the current state)."""
-        model, data = self.model, self.data
-        mujoco.mj_forward(model, data)
-        hip, knee = data.qpos[3::2], data.qpos[4::2]
-        hip_dot, knee_dot = data.qvel[3::2], data.qvel[4::2]
+        """The current :class:`QuadrupedState` (from the forward dynamics of the last step).
+
+        The foot forces are the contacts' constraint forces: with elliptic cones
+        ``efc_force[efc_address:+3]`` is the force in the contact frame (normal, tangent 1,
+        tangent 2, as ``mj_contactForce`` returns it), on ``geom2`` (the foot) from ``geom1``
+        (the floor); the frame's rows are those axes in the world.
+        """
+        data = self.data
+        qpos, qvel = data.qpos, data.qvel
+        hip, knee = qpos[3::2], qpos[4::2]
+        hip_dot, knee_dot = qvel[3::2], qvel[4::2]
         y = np.empty(8)
         y_dot = np.empty(8)
         y[0::2], y[1::2] = hip + knee, hip
         y_dot[0::2], y_dot[1::2] = hip_dot + knee_dot, hip_dot
-        effort = self.params.leg.stiffness * (self.motor - (y - self.rest))
+        effort = self._stiffness * (self.motor - (y - self.rest))
         forces = np.zeros((4, 2))
-        wrench = np.zeros(6)
-        for i in range(data.ncon):
-            contact = data.contact[i]
-            if contact.geom1 in self._feet or contact.geom2 in self._feet:
-                foot = self._feet.index(contact.geom1 if contact.geom1 in self._feet
-                                        else contact.geom2)
-                mujoco.mj_contactForce(model, data, i, wrench)
-                # Contact frame: rows of frame are normal, tangent 1, tangent 2 (world); the
-                # force acts on geom2 from geom1 along +normal.
-                world = contact.frame.reshape(3, 3).T @ wrench[:3]
-                sign = 1.0 if contact.geom2 == self._feet[foot] else -1.0
-                forces[foot] += sign * world[[0, 2]]
-        positions = np.array([data.geom_xpos[g][[0, 2]] for g in self._feet])
-        return QuadrupedState(float(data.time), np.array(data.qpos[:3]),
-                              np.array(data.qvel[:3]), y, y_dot, effort, forces, positions)
+        if data.ncon:
+            contact = data.contact
+            feet = self._foot_of[contact.geom2]
+            local = data.efc_force[contact.efc_address[:, None] + _CONTACT_AXES]
+            world = np.einsum('kji,kj->ki', contact.frame.reshape(-1, 3, 3), local)
+            forces[feet] = world[:, ::2]
+        return QuadrupedState(float(data.time), qpos[:3].copy(), qvel[:3].copy(), y, y_dot,
+                              effort, forces, data.geom_xpos[self._feet][:, ::2])
 
     def energy(self) -> float:
         """Mechanical energy [J]: body, links, feet, gravity, springs at the motor positions.
