@@ -42,8 +42,9 @@ legs (the eight angles over-determine the three body coordinates).
 Every function takes floats or numpy arrays (broadcast together, coordinate axis first) and is
 evaluated with numpy; sequences of plain floats (the control loop) take a ``math`` fast path for
 :meth:`~QuadrupedModel.from_joints`, :meth:`~QuadrupedModel.joint_torques`,
-:meth:`~QuadrupedModel.potential`, :meth:`~QuadrupedModel.kinetic_energy` and, for massless
-links, :meth:`~QuadrupedModel.mass_matrix` (tuples out; tested equal to the numpy path). States
+:meth:`~QuadrupedModel.potential`, :meth:`~QuadrupedModel.kinetic_energy`,
+:meth:`~QuadrupedModel.margin` and, for massless links, :meth:`~QuadrupedModel.mass_matrix`
+(tuples out; tested equal to the numpy path). States
 at or beyond a leg's straight-leg singularity, with a fully folded knee or non-finite raise
 :class:`~softleg_control.errors.StateError`.
 """
@@ -201,6 +202,11 @@ class QuadrupedModel(MechanicalModel):
         self._rest = (half_bend, -half_bend)
         self._sides = np.array(LEG_SIDES)
         self._feet = np.array(LEG_SIDES) * p.hip_offset
+        self._hip_offsets = tuple(side * p.hip_offset for side in LEG_SIDES)
+        """``s a`` of each leg [m] (the float path)."""
+        self._mean_foot = sum(self._hip_offsets) / len(LEG_SIDES)
+        self._feet_centred = tuple((f, f - self._mean_foot) for f in self._hip_offsets)
+        """Per leg the pinned foot ``s a`` [m] and its offset from the feet's mean."""
         self._massless = leg.link_mass == 0.0 and leg.link_inertia == 0.0
         self._r_max = 2.0 * leg.link_length * math.cos(MIN_KNEE_BEND / 2.0)
         self._body_mass = np.diag([p.body_mass, p.body_mass, p.pitch_inertia])
@@ -239,112 +245,117 @@ class QuadrupedModel(MechanicalModel):
 
     # ----------------------------------------------------------------- float fast path
 
-    def _scalar_legs(self, q):
-        """Per leg ``(x1, x2, Jx)`` of a float state: ``Jx = dx/dq`` as two 3-tuples.
+    def _scalar_hips(self, q):
+        """Per leg ``(px, pz, r)`` [m] of a float state: the hip over its foot, checked.
 
-        The scalar form of :meth:`_legs` (the same checks and errors).
+        The scalar form of :meth:`_hip_vectors` (the same checks and errors), with the pitch's
+        ``(cos psi, sin psi)``.
         """
-        x, z, psi = (float(v) for v in q)
-        if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(psi)):
+        x, z, psi = q
+        if not math.isfinite(x + z + psi):
             self._coordinates((x, z, psi))   # raises naming the coordinate
-        b = self._b
         cos, sin = math.cos(psi), math.sin(psi)
-        legs = []
-        for side in LEG_SIDES:
-            sa = side * self.params.hip_offset
+        r_max, hips = self._r_max, []
+        for sa in self._hip_offsets:
             px, pz = x + sa * cos - sa, z + sa * sin
             r = math.hypot(px, pz)
-            if not 0.0 < r < self._r_max:
+            if not 0.0 < r < r_max:
                 self._hip_vectors(*self._coordinates((x, z, psi)))   # raises naming the leg
-            theta, half = math.atan2(px, pz), math.acos(r / (2.0 * b))
-            x1, x2 = theta + half, theta - half
-            bs = b * math.sin(x1 - x2)
-            s1, c1, s2, c2 = math.sin(x1), math.cos(x1), math.sin(x2), math.cos(x2)
-            hx, hz = -sa * sin, sa * cos   # d hip / d psi
-            legs.append((x1, x2, (-s2 / bs, -c2 / bs, (-s2 * hx - c2 * hz) / bs),
-                         (s1 / bs, c1 / bs, (s1 * hx + c1 * hz) / bs)))
-        return psi, legs
+            hips.append((px, pz, r))
+        return cos, sin, hips
 
     def _scalar_check(self, q) -> None:
-        """:meth:`check` of a float state without the legs' angles (the hip distances only)."""
-        x, z, psi = (float(v) for v in q)
-        a = self.params.hip_offset
-        dx, dz = a * math.cos(psi) - a, a * math.sin(psi)
-        r_front, r_hind = math.hypot(x + dx, z + dz), math.hypot(x - dx, z - dz)
-        if not (0.0 < r_front < self._r_max and 0.0 < r_hind < self._r_max):
-            self._hip_vectors(*self._coordinates((x, z, psi)))   # raises naming the leg
-
-    def _scalar_joint_jacobian(self, q):
-        """``A = dy/dq`` as eight 3-tuples, and the joint angles ``y``."""
-        psi, legs = self._scalar_legs(q)
-        rows, y = [], []
-        for x1, x2, j1, j2 in legs:
-            rows += [(j1[0], j1[1], j1[2] + 1.0), (j2[0], j2[1], j2[2] + 1.0)]
-            y += [x1 + psi, x2 + psi]
-        return rows, y
-
-    @staticmethod
-    def _solve3(a, rhs):
-        """``a^-1 rhs`` of a 3 x 3 matrix (rows) by Cramer's rule."""
-        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
-        c0 = a11 * a22 - a12 * a21
-        c1 = a12 * a20 - a10 * a22
-        c2 = a10 * a21 - a11 * a20
-        det = a00 * c0 + a01 * c1 + a02 * c2
-        r0, r1, r2 = rhs
-        return ((r0 * c0 + r1 * (a02 * a21 - a01 * a22) + r2 * (a01 * a12 - a02 * a11)) / det,
-                (r0 * c1 + r1 * (a00 * a22 - a02 * a20) + r2 * (a02 * a10 - a00 * a12)) / det,
-                (r0 * c2 + r1 * (a01 * a20 - a00 * a21) + r2 * (a00 * a11 - a01 * a10)) / det)
-
-    @staticmethod
-    def _normal(rows):
-        """``A^T A`` of a list of 3-tuples, as rows."""
-        return tuple(tuple(sum(r[i] * r[j] for r in rows) for j in range(3)) for i in range(3))
-
-    def _scalar_potential(self, q) -> float:
-        psi, legs = self._scalar_legs(q)
-        k, (rest1, rest2) = self._k, self._rest
-        v = self.params.body_mass * self._g * float(q[1])
-        spring = sum((x1 + psi - rest1) ** 2 + (x2 + psi - rest2) ** 2 for x1, x2, _, _ in legs)
-        v += 0.5 * k * spring
-        leg = self.params.leg
-        if leg.link_mass:
-            b, c = self._b, self._c
-            v += leg.link_mass * self._g * sum((c + b) * math.cos(x1) + c * math.cos(x2)
-                                               for x1, x2, _, _ in legs)
-        return v
-
-    def _scalar_from_joints(self, y, y_dot):
-        """:meth:`from_joints` of eight floats each (same formulas, ``math``)."""
-        b = self._b
-        feet = [side * self.params.hip_offset for side in LEG_SIDES]
-        fx = [f - b * (math.sin(y[2 * i]) + math.sin(y[2 * i + 1])) for i, f in enumerate(feet)]
-        fz = [-b * (math.cos(y[2 * i]) + math.cos(y[2 * i + 1])) for i in range(4)]
-        mx, mz = sum(fx) / 4.0, sum(fz) / 4.0
-        mean_foot = sum(feet) / 4.0
-        qx = [f - mean_foot for f in feet]
-        psi = math.atan2(sum(-(fz[i] - mz) * qx[i] for i in range(4)),
-                         sum((fx[i] - mx) * qx[i] for i in range(4)))
-        cos, sin = math.cos(psi), math.sin(psi)
-        x = mean_foot - (cos * mx - sin * mz)
-        z = -(sin * mx + cos * mz)
-        rows, rhs = [], []
-        for i in range(4):
-            y1, y2, v1, v2 = y[2 * i], y[2 * i + 1], y_dot[2 * i], y_dot[2 * i + 1]
-            rows += [(1.0, 0.0, -fz[i]), (0.0, 1.0, fx[i])]
-            rhs += [b * (math.cos(y1) * v1 + math.cos(y2) * v2),
-                    -b * (math.sin(y1) * v1 + math.sin(y2) * v2)]
-        wx, wz, psi_dot = self._solve3(self._normal(rows), tuple(
-            sum(r[i] * v for r, v in zip(rows, rhs, strict=True)) for i in range(3)))
-        return (x, z, psi), (cos * wx - sin * wz, sin * wx + cos * wz, psi_dot)
+        """:meth:`check` of a float state."""
+        self._scalar_hips(q)
 
     def _scalar_joint_torques(self, q, tau_q):
-        rows, _ = self._scalar_joint_jacobian(q)
-        tau = tuple(float(t) for t in tau_q)
-        if not all(math.isfinite(t) for t in tau):
+        """:meth:`joint_torques` of a float state: ``A`` row by row, ``A^T A`` by Cramer.
+
+        Per leg, with ``theta`` the hip's direction over the foot and ``h`` half the knee bend
+        (``cos h = r / 2b``): ``sin x1 = sin(theta + h)`` ... by the sum formulas, ``b sin(x1 -
+        x2) = 2 b sin h cos h``, and the rows ``dy1/dq = (-c2, s2, ...)`` of :meth:`_legs`
+        without a trigonometric call beyond the hip's ``hypot`` and one ``sqrt``.
+        """
+        t0, t1, t2 = tau_q
+        if not math.isfinite(t0 + t1 + t2):
             raise StateError(f'generalized forces must be finite, got {tau_q!r}')
-        w0, w1, w2 = self._solve3(self._normal(rows), tau)
-        return tuple(r[0] * w0 + r[1] * w1 + r[2] * w2 for r in rows)
+        cos, sin, hips = self._scalar_hips(q)
+        two_b, rows = 2.0 * self._b, []
+        n00 = n01 = n02 = n11 = n12 = n22 = 0.0
+        for (px, pz, r), sa in zip(hips, self._hip_offsets, strict=True):
+            ch = r / two_b
+            sh = math.sqrt(1.0 - ch * ch)
+            st, ct = px / r, pz / r
+            s1, c1 = st * ch + ct * sh, ct * ch - st * sh
+            s2, c2 = st * ch - ct * sh, ct * ch + st * sh
+            bs = two_b * sh * ch
+            hx, hz = -sa * sin, sa * cos   # d hip / d psi
+            a0, a1, a2 = -s2 / bs, -c2 / bs, (-s2 * hx - c2 * hz) / bs + 1.0
+            b0, b1, b2 = s1 / bs, c1 / bs, (s1 * hx + c1 * hz) / bs + 1.0
+            rows += [(a0, a1, a2), (b0, b1, b2)]
+            n00 += a0 * a0 + b0 * b0
+            n01 += a0 * a1 + b0 * b1
+            n02 += a0 * a2 + b0 * b2
+            n11 += a1 * a1 + b1 * b1
+            n12 += a1 * a2 + b1 * b2
+            n22 += a2 * a2 + b2 * b2
+        c00 = n11 * n22 - n12 * n12
+        c01 = n02 * n12 - n01 * n22
+        c02 = n01 * n12 - n02 * n11
+        det = n00 * c00 + n01 * c01 + n02 * c02
+        w0 = (t0 * c00 + t1 * c01 + t2 * c02) / det
+        w1 = (t0 * c01 + t1 * (n00 * n22 - n02 * n02) + t2 * (n01 * n02 - n00 * n12)) / det
+        w2 = (t0 * c02 + t1 * (n01 * n02 - n00 * n12) + t2 * (n00 * n11 - n01 * n01)) / det
+        return tuple(r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in rows)
+
+    def _scalar_potential(self, q) -> float:
+        _, _, hips = self._scalar_hips(q)
+        psi, two_b = q[2], 2.0 * self._b
+        rest1, rest2 = self._rest
+        spring = heights = 0.0
+        for px, pz, r in hips:
+            theta, half = math.atan2(px, pz), math.acos(r / two_b)
+            e1, e2 = theta + half + psi - rest1, theta - half + psi - rest2
+            spring += e1 * e1 + e2 * e2
+            heights += (self._c + self._b) * math.cos(theta + half) + self._c * math.cos(
+                theta - half)
+        v = self.params.body_mass * self._g * q[1] + 0.5 * self._k * spring
+        link_mass = self.params.leg.link_mass
+        return v + link_mass * self._g * heights if link_mass else v
+
+    def _scalar_from_joints(self, y, y_dot):
+        """:meth:`from_joints` of eight floats each (same formulas, ``math``).
+
+        The Procrustes angle over the centred feet ``atan2(-sum fz qx, sum fx qx)`` (``sum qx =
+        0``), and the rates' normal equations ``[[n, 0, -Sz], [0, n, Sx], [-Sz, Sx, S2]] (wx,
+        wz, psi_dot) = (R0, R1, R2)`` (``Sx = sum fx``, ``S2 = sum |f|^2``) solved in closed
+        form: ``psi_dot = (R2 + (Sz R0 - Sx R1) / n) / (S2 - (Sx^2 + Sz^2) / n)``, the
+        denominator the feet's spread ``sum |f - f_mean|^2 > 0``.
+        """
+        b = self._b
+        sx = sz = s2 = sqx = sqz = r0 = r1 = r2 = 0.0
+        for i, (foot, centred) in enumerate(self._feet_centred):
+            y1, y2, v1, v2 = y[2 * i], y[2 * i + 1], y_dot[2 * i], y_dot[2 * i + 1]
+            s1, c1, s2_, c2 = math.sin(y1), math.cos(y1), math.sin(y2), math.cos(y2)
+            fx, fz = foot - b * (s1 + s2_), -b * (c1 + c2)
+            pdx, pdz = b * (c1 * v1 + c2 * v2), -b * (s1 * v1 + s2_ * v2)
+            sx += fx
+            sz += fz
+            s2 += fx * fx + fz * fz
+            sqx += fx * centred
+            sqz += fz * centred
+            r0 += pdx
+            r1 += pdz
+            r2 += fx * pdz - fz * pdx
+        n = float(len(self._feet_centred))
+        psi = math.atan2(-sqz, sqx)
+        cos, sin = math.cos(psi), math.sin(psi)
+        mx, mz = sx / n, sz / n
+        x = self._mean_foot - (cos * mx - sin * mz)
+        z = -(sin * mx + cos * mz)
+        psi_dot = (r2 + (sz * r0 - sx * r1) / n) / (s2 - (sx * sx + sz * sz) / n)
+        wx, wz = (r0 + sz * psi_dot) / n, (r1 - sx * psi_dot) / n
+        return (x, z, psi), (cos * wx - sin * wz, sin * wx + cos * wz, psi_dot)
 
     @staticmethod
     def _floats(*vectors) -> bool:
@@ -391,6 +402,8 @@ class QuadrupedModel(MechanicalModel):
 
     def margin(self, y) -> float:
         """Smallest knee bend ``y1 - y2 = x1 - x2`` [rad] of the four legs (0: a straight leg)."""
+        if self._floats(y) and len(y) == 8:
+            return min(y[0] - y[1], y[2] - y[3], y[4] - y[5], y[6] - y[7])
         y = np.asarray(y, dtype=float)
         return float(np.min(y[0::2] - y[1::2]))
 
@@ -460,8 +473,8 @@ class QuadrupedModel(MechanicalModel):
         StateError
             If an entry is not finite or there are not eight joints.
         """
-        if self._floats(y, y_dot) and len(y) == len(y_dot) == 8 and all(
-                math.isfinite(v) for v in (*y, *y_dot)):
+        if self._floats(y, y_dot) and len(y) == len(y_dot) == 8 and math.isfinite(
+                sum(y) + sum(y_dot)):   # a non-finite entry makes the sum non-finite
             return self._scalar_from_joints(y, y_dot)
         y = np.moveaxis(np.asarray(y, dtype=float), 0, -1)
         y_dot = np.moveaxis(np.asarray(y_dot, dtype=float), 0, -1)
