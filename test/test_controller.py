@@ -436,3 +436,26 @@ def test_knowing_the_links_follows_the_true_manifold_at_a_fraction_of_the_actuat
     assert known[1] <= 0.5 * unknown[1]
     # Both hold the simulated leg at the same true energy (same swing) within 0.1 J.
     assert known[2] == pytest.approx(unknown[2], abs=0.1)
+
+
+@pytest.mark.parametrize('mode', ['swing', 'radial'])
+def test_state_values_are_the_named_values_of_every_kind_of_step(model, mode):
+    # state_values reads one flat tuple by index; each entry must be out.value(name): on the
+    # first sample (all NaN but status and the zero command), a near-straight leg (SINGULAR,
+    # dt and rates known), a repeated stamp, and OK steps of either mode (the modal coordinate
+    # changes which X_c are named).
+    embedding = fit_embedding(model, order=2, amplitude=0.2 if mode == 'swing' else 0.01,
+                              mode=mode)
+    controller = Controller(model, embedding)
+    r_star = model.equilibrium_radius()
+    outputs = [controller.step(joints(model, 0.0, r_star), 0)]
+    outputs += [controller.step(joints(model, 0.001 * k, r_star - 1e-4 * k), k * MS)
+                for k in range(1, 4)]
+    outputs.append(controller.step(joints(model, 0.0, r_star), 3 * MS))
+    outputs.append(controller.step((0.02, 0.0), 4 * MS))
+    assert [o.status for o in outputs] == [Status.FIRST_SAMPLE] + [Status.OK] * 3 + [
+        Status.BAD_STAMP, Status.SINGULAR]
+    for out in outputs:
+        expected = [out.value(name) for name in controller.state_fields]
+        assert np.array_equal(controller.state_values(out), expected, equal_nan=True)
+        assert len(expected) == len(set(controller.state_fields)) == 14

@@ -310,6 +310,23 @@ def _entry(vector: tuple[float, ...], index: int) -> float:
     return vector[index] if vector else NAN
 
 
+def _state_index(coordinates: Sequence[str], names: Sequence[str], joints: int) -> list[int]:
+    """Where each of ``names`` (:func:`state_fields`) sits in a flat output.
+
+    The flat tuple of :meth:`Controller.state_values`: ``q + q_dot + X + X_dot + tau_q +
+    command + (energy, tau_E, alpha, status)``.
+    """
+    n = len(coordinates)
+    slots = {c: i for i, c in enumerate(coordinates)}
+    for k, c in enumerate(coordinates):
+        slots.update({f'{c}_dot': n + k, f'X_{c}': 2 * n + k, f'X_dot_{c}': 3 * n + k,
+                      f'tau_{c}': 4 * n + k})
+    slots.update({f'd{j + 1}': 5 * n + j for j in range(joints)})
+    scalars = 5 * n + joints
+    slots.update(energy=scalars, tau_E=scalars + 1, alpha=scalars + 2, status=scalars + 3)
+    return [slots[name] for name in names]
+
+
 def select_joints(names: Sequence[str], positions: Sequence[float],
                   joint_names: Sequence[str]) -> tuple[float, ...]:
     """Positions of ``joint_names``, in that order, from a joint state's parallel arrays.
@@ -379,6 +396,8 @@ class Controller:
         self._safe = (0.0,) * m
         self.state_fields = state_fields(model, self.modal)
         """Names of the controller state message, ``status`` last (:meth:`state_values`)."""
+        self._nan = (NAN,) * self._n
+        self._state_index = _state_index(model.coordinates, self.state_fields, m)
         self._estimator = VelocityEstimator(m)
         self._gains = gains if gains is not None else ControllerGains()
         self.check_gains(self._gains)
@@ -386,8 +405,16 @@ class Controller:
         self._t_ns: int | None = None
 
     def state_values(self, out: ControllerOutput) -> list[float]:
-        """Values of :attr:`state_fields` in ``out`` (NaN where not reached; status as code)."""
-        return [out.value(name) for name in self.state_fields]
+        """Values of :attr:`state_fields` in ``out`` (NaN where not reached; status as code).
+
+        ``[out.value(name) for name in state_fields]``, read through one flat tuple
+        (:func:`_state_index`; ``test/test_controller.py`` checks both agree).
+        """
+        nan = self._nan
+        flat = ((out.q or nan) + (out.q_dot or nan) + (out.X or nan) + (out.X_dot or nan)
+                + (out.tau_q or nan) + out.command
+                + (out.energy, out.tau_E, out.alpha, float(out.status)))
+        return [flat[i] for i in self._state_index]
 
     @property
     def gains(self) -> ControllerGains:
