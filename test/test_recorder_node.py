@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import io
+import math
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from mcap.exceptions import EndOfFile, McapError
@@ -16,6 +19,7 @@ from ros_helpers import spin_until, wait_for_matching
 from rosbags.highlevel import AnyReader
 
 from softleg_control.bags.recording import jazzy_typestore, recover
+from softleg_control.description.urdf import Transform
 from softleg_control.errors import RecordingError
 
 RECORDER = str(Path(sys.executable).parent / 'softleg-record')
@@ -125,6 +129,136 @@ def test_records_every_message_of_a_1khz_run(ros_context, tmp_path):
         stamps = [t for c, t, _ in reader.messages() if c.topic == '/joint_states']
     # in order, none twice: bag time = stamp, to the nanosecond
     assert stamps == [stamp_ns(i) for i in range(n)]
+
+
+def quadruped_pose(i: int) -> tuple[tuple[float, float, float], list[float]]:
+    """Body pose ``(x, z, psi)`` [m, m, rad] and spring angles ``y`` [rad] of sample i.
+
+    Each leg's links at absolute angles ``x1 = 0.4 + 0.02 k``, ``x2 = -0.4 - 0.01 k`` (leg
+    ``k``, knee bent by ``x1 - x2 > 0``) swaying by 0.05 rad; ``y = x + psi``.
+    """
+    q = (0.002 * i, 0.55 + 0.01 * math.sin(0.07 * i), 0.05 * math.sin(2 * math.pi * i / 100))
+    wobble = 0.05 * math.sin(0.03 * i)
+    y = []
+    for k in range(4):
+        y += [0.4 + 0.02 * k + wobble + q[2], -0.4 - 0.01 * k + wobble + q[2]]
+    return q, y
+
+
+def test_writes_the_quadruped_description_and_tf_from_odometry(ros_context, tmp_path):
+    # a quadruped run's recorder: /tf pairs each joint state with the /body/odometry of its
+    # stamp, whichever arrives first; every frame is where the URDF's forward kinematics
+    # (yourdfpy) and the model's geometry put it
+    import yourdfpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from softleg_control.description.quadruped import (
+        JOINT_NAMES,
+        quadruped_joint_angles,
+        quadruped_urdf,
+    )
+    from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, QuadrupedParameters
+    from softleg_control.ros.recorder_node import Recorder
+
+    path = tmp_path / 'run'
+    topics = ['/joint_states', '/body/odometry']
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('robot', value='quadruped'),
+        Parameter('topics', value=topics)])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    n = 500
+    try:
+        joints = source.create_publisher(JointState, '/joint_states', 1000)
+        odometry = source.create_publisher(Odometry, '/body/odometry', 1000)
+        wait_for_matching(executor, [joints, odometry], timeout=20.0)
+
+        def both(i):
+            q, y = quadruped_pose(i)
+            js = JointState(name=list(JOINT_NAMES), position=y)
+            odo = Odometry()
+            for msg in (js, odo):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns(i),
+                                                                        1_000_000_000)
+            odo.header.frame_id, odo.child_frame_id = 'odom', 'base_link'
+            odo.pose.pose.position.x, odo.pose.pose.position.z = q[0], q[1]
+            odo.pose.pose.orientation.y = -math.sin(q[2] / 2)
+            odo.pose.pose.orientation.w = math.cos(q[2] / 2)
+            first, second = (odo, js) if i % 2 else (js, odo)
+            (odometry if first is odo else joints).publish(first)
+            return second
+
+        class Either:   # publish_at_1khz's publisher: the second message of sample i
+            @staticmethod
+            def publish(msg):
+                (odometry if isinstance(msg, Odometry) else joints).publish(msg)
+
+        publish_at_1khz(Either, both, n, executor)
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == n
+                          and recorder.counts['/body/odometry'] == n, timeout=30.0), \
+            recorder.counts
+    finally:
+        executor.remove_node(recorder)
+        recorder.destroy_node()
+        source.destroy_node()
+    meta, read = bag_counts(path)
+    assert meta == read == {'/joint_states': n, '/body/odometry': n} | visual_counts(n)
+    with AnyReader([path], default_typestore=STORE) as reader:
+        messages = [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                    for c, t, raw in reader.messages()]
+    body = QuadrupedParameters()
+    (urdf,) = [m.data for topic, _, m in messages if topic == '/robot_description']
+    assert urdf == quadruped_urdf(body)
+    robot = yourdfpy.URDF.load(io.StringIO(urdf))
+    tfs = [(t, m) for topic, t, m in messages if topic == '/tf']
+    assert [t for t, _ in tfs] == [stamp_ns(i) for i in range(0, n, 10)]
+    b, a = body.leg.link_length, body.hip_offset
+    for t, msg in tfs:
+        q, y = quadruped_pose((t - SUB_MS_NS) // 1_000_000)
+        chain = {'odom': np.eye(4)}
+        for stamped in msg.transforms:
+            assert stamped.header.stamp.sec * 1_000_000_000 + stamped.header.stamp.nanosec == t
+            tr, r = stamped.transform.translation, stamped.transform.rotation
+            parent, child = stamped.header.frame_id, stamped.child_frame_id
+            chain[child] = chain[parent] @ Transform(parent, child, (tr.x, tr.y, tr.z),
+                                                     (r.x, r.y, r.z, r.w)).matrix()
+        assert set(chain) == set(robot.link_map)   # every link moved by /tf
+        robot.update_cfg(quadruped_joint_angles(q, y))
+        for link, pose in chain.items():
+            np.testing.assert_allclose(pose, robot.get_transform(link, 'odom'), rtol=0,
+                                       atol=1e-9, err_msg=link)
+        # the model's geometry (docs/MODEL.md sec. 9): base_link at (x, 0, z) pitched by psi
+        # (R_y(-psi)); hip k at s_k a along the body axis; the foot b (sin x1 + sin x2, 0,
+        # cos x1 + cos x2) below it, x = y - psi the links' absolute angles
+        x, z, psi = q
+        np.testing.assert_allclose(chain['base_link'][:3, 3], [x, 0.0, z], rtol=0, atol=1e-12)
+        for k, leg in enumerate(LEG_NAMES):
+            hip = np.array([x + LEG_SIDES[k] * a * math.cos(psi), 0.0,
+                            z + LEG_SIDES[k] * a * math.sin(psi)])
+            x1, x2 = y[2 * k] - psi, y[2 * k + 1] - psi
+            foot = hip - b * np.array([math.sin(x1) + math.sin(x2), 0.0,
+                                       math.cos(x1) + math.cos(x2)])
+            got = chain[f'{leg}_foot'][:3, 3]
+            np.testing.assert_allclose(got[[0, 2]], foot[[0, 2]], rtol=0, atol=1e-9,
+                                       err_msg=leg)
+
+
+def test_a_quadruped_recorder_without_odometry_is_refused(ros_context, tmp_path):
+    from rclpy.parameter import Parameter
+
+    from softleg_control.ros.recorder_node import Recorder
+
+    with pytest.raises(RecordingError, match='needs its body pose: add /body/odometry to topics'):
+        Recorder(context=ros_context, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'run')),
+            Parameter('robot', value='quadruped')])
+    assert not (tmp_path / 'run').exists()  # refused before the bag is created
 
 
 def test_refuses_an_existing_output(ros_context, tmp_path):

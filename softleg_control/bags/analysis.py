@@ -62,7 +62,7 @@ __all__ = [
     'true_energy',
     'zero_crossings', 'half_cycle_peaks', 'swing_metrics', 'steady_mask', 'tracking_error',
     'injected_energy', 'analyze', 'replay', 'write_figures', 'load_diagnostics',
-    'BodySeries', 'load_body',
+    'BodySeries', 'load_body', 'odometry_pose',
 ]
 
 
@@ -293,6 +293,16 @@ class BodySeries:
         return float(np.max(np.abs(self.foot_position[:, :, 0] - self.foot_position[0, :, 0])))
 
 
+def odometry_pose(pose) -> tuple[float, float, float]:
+    """Body pose ``(x [m], z [m], psi [rad])`` of a ``geometry_msgs/Pose`` on ``/body/odometry``.
+
+    REP 103's ``odom -> base_link``: the position ``(x, 0, z)``, the rotation by ``-psi`` about
+    +y, quaternion ``(0, -sin(psi/2), 0, cos(psi/2))``, so ``psi = -2 atan2(q_y, q_w)``.
+    """
+    return (pose.position.x, pose.position.z,
+            -2.0 * math.atan2(pose.orientation.y, pose.orientation.w))
+
+
 def load_body(path: str | Path, odometry_topic: str = BODY_ODOMETRY,
               feet_topic: str = FOOT_CONTACTS) -> BodySeries:
     """Read the quadruped's ``/body/odometry`` and ``/feet/contacts`` from a bag.
@@ -316,12 +326,11 @@ def load_body(path: str | Path, odometry_topic: str = BODY_ODOMETRY,
             for connection, _, raw in (reader.messages(connections=wanted) if wanted else ()):
                 if connection.topic == odometry_topic:
                     m = store.deserialize_cdr(raw, connection.msgtype)
-                    stamp, pose, twist = m.header.stamp, m.pose.pose, m.twist.twist
-                    psi = -2.0 * math.atan2(pose.orientation.y, pose.orientation.w)
+                    stamp, twist = m.header.stamp, m.twist.twist
+                    x, z, psi = odometry_pose(m.pose.pose)
                     cos, sin = math.cos(psi), math.sin(psi)
                     vx, vz = twist.linear.x, twist.linear.z   # base_link: rotate back
-                    odometry.append((stamp.sec * 1_000_000_000 + stamp.nanosec,
-                                     pose.position.x, pose.position.z, psi,
+                    odometry.append((stamp.sec * 1_000_000_000 + stamp.nanosec, x, z, psi,
                                      cos * vx - sin * vz, sin * vx + cos * vz,
                                      -twist.angular.y))
                 else:

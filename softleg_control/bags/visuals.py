@@ -8,9 +8,10 @@ guessed:
 
 ``/robot_description``
     The leg's URDF (:func:`softleg_control.description.urdf.leg_urdf`; the quadruped's,
-    :mod:`softleg_control.description.quadruped`, in the headless experiment's bags, whose
-    ``/tf`` then runs ``odom -> base_link -> legs -> feet`` from the joint states and the body
-    pose), once, at the first joint state's stamp, with a transient-local offered QoS
+    :mod:`softleg_control.description.quadruped`, in a quadruped run's bags, whose ``/tf``
+    then runs ``odom -> base_link -> legs -> feet`` from the joint states and the body pose:
+    the experiment's ``(x, z, psi)``, the recorder's ``/body/odometry`` of the joint state's
+    stamp), once, at the first joint state's stamp, with a transient-local offered QoS
     (``ros2 bag play`` then latches it, as ``robot_state_publisher`` does).
 ``/tf``
     ``foot -> lower_link -> upper_link -> body``
@@ -48,7 +49,12 @@ from rosbags.interfaces import QosDurability
 from rosbags.typesys.store import Typestore
 
 from softleg_control.bags.blocks import FixedLayout
-from softleg_control.bags.recording import BagWriter, MessageEncoder, recording_qos
+from softleg_control.bags.recording import (
+    BagWriter,
+    MessageEncoder,
+    leading_stamp,
+    recording_qos,
+)
 from softleg_control.description.urdf import Transform, leg_urdf, transforms
 from softleg_control.errors import RecordingError
 from softleg_control.models.leg import LegParameters
@@ -61,6 +67,7 @@ __all__ = [
     'VISUAL_TOPICS',
     'ENERGY_FIELDS',
     'TF_PERIOD_NS',
+    'PAIRING_LIMIT',
     'EnergyOverlay',
     'VisualEncoder',
     'BagVisuals',
@@ -80,6 +87,10 @@ ENERGY_FIELDS = ('true_energy', 'energy_lower', 'energy_upper')
 
 TF_PERIOD_NS = 10_000_000
 """Shortest interval between two ``/tf`` (and ``/softleg/energy``) messages [ns] (100 Hz)."""
+
+PAIRING_LIMIT = 2000
+"""Most joint states (and body poses) :class:`BagVisuals` keeps waiting for their partner: two
+subscription queues' worth at the recorder's default ``qos_depth`` (1000)."""
 
 JOINT_NAMES = ('joint1', 'joint2')
 """Joint state names of the leg's absolute link angles ``x1``, ``x2``."""
@@ -179,12 +190,15 @@ class BagVisuals:
         Shortest interval between two ``/tf`` messages [ns], >= 0 (0: every joint state).
     joint_names : sequence of str
         Names of the positions :meth:`joint_state_cdr` takes, in ``chain``'s order.
+    body : bool
+        Whether ``chain`` needs the body pose: :meth:`joint_state_cdr` then pairs each joint
+        state with the pose of its stamp (:meth:`odometry_cdr`).
     """
 
     def __init__(self, bag: BagWriter, urdf: str,
                  chain: Callable[[Sequence[float], Sequence[float] | None], list[Transform]], *,
                  energy: EnergyOverlay | None = None, tf_period_ns: int = TF_PERIOD_NS,
-                 joint_names: Sequence[str] = JOINT_NAMES) -> None:
+                 joint_names: Sequence[str] = JOINT_NAMES, body: bool = False) -> None:
         if isinstance(tf_period_ns, bool) or not isinstance(tf_period_ns, int) \
                 or tf_period_ns < 0:
             raise RecordingError(f'tf_period_ns must be an integer >= 0, got {tf_period_ns!r}')
@@ -198,6 +212,10 @@ class BagVisuals:
         self._overlay = energy
         self._period = tf_period_ns
         self._next_ns: int | None = None
+        self.body = body
+        self._waiting: tuple[dict[int, tuple], dict[int, tuple]] = ({}, {})
+        """Joint states ``{stamp: (position, rates)}`` and body poses ``{stamp: (x, z, psi)}``
+        due for ``/tf`` whose partner of the same stamp has not arrived yet (``body``)."""
         self._joint_names = tuple(joint_names)
         self._columns: tuple[tuple[str, ...], tuple[int, ...]] | None = None
         self._decode = None
@@ -278,11 +296,16 @@ class BagVisuals:
     def joint_state_cdr(self, data: bytes | memoryview) -> None:
         """Take one serialized ``sensor_msgs/JointState`` (the recorder's ``/joint_states``).
 
+        A message stamped before the next ``/tf`` is not decoded. With ``body`` the joint state
+        waits for the body pose of its stamp (:meth:`odometry_cdr`), or the pose for it.
+
         Raises
         ------
         RecordingError
             If the message lacks a joint of ``joint_names``.
         """
+        if self._not_due(leading_stamp(data)):
+            return
         if self._decode is None:
             from softleg_control.bags.analysis import JointStateDecoder
 
@@ -295,7 +318,54 @@ class BagVisuals:
             self._columns = (names, tuple(names.index(n) for n in self._joint_names))
         columns = self._columns[1]
         rates = [velocity[i] for i in columns] if len(velocity) == len(names) else ()
-        self.joint_state(stamp, [position[i] for i in columns], rates)
+        joint = ([position[i] for i in columns], rates)
+        if self.body:
+            self._pair(stamp, joint=joint)
+        else:
+            self.joint_state(stamp, *joint)
+
+    def odometry_cdr(self, data: bytes | memoryview) -> None:
+        """Take one serialized ``nav_msgs/Odometry`` (``/body/odometry``): a body pose (``body``).
+
+        The pose (:func:`~softleg_control.bags.analysis.odometry_pose`) goes with the joint
+        state of its stamp (:meth:`joint_state_cdr`); one stamped before the next ``/tf`` is not
+        decoded.
+        """
+        if self._not_due(leading_stamp(data)):
+            return
+        from softleg_control.bags.analysis import odometry_pose
+
+        msg = self.encoder.typestore.deserialize_cdr(bytes(data), 'nav_msgs/msg/Odometry')
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._pair(stamp, body=odometry_pose(msg.pose.pose))
+
+    def _not_due(self, stamp: int | None) -> bool:
+        """Whether a message of ``stamp`` [ns] (None: unknown) comes before the next ``/tf``."""
+        return stamp is not None and self._next_ns is not None and stamp < self._next_ns
+
+    def _pair(self, stamp: int, joint: tuple | None = None,
+              body: tuple[float, float, float] | None = None) -> None:
+        """Take the joint state ``(position, rates)`` or the body pose of ``stamp`` [ns].
+
+        The first of the two waits (at most :data:`PAIRING_LIMIT` of each, the oldest dropped
+        beyond); the second writes them (:meth:`joint_state`). Each topic arrives in order, so
+        then whatever waits stamped before the next ``/tf`` will never be written: dropped.
+        """
+        joints, bodies = self._waiting
+        if joint is None:
+            joint = joints.pop(stamp, None)
+        else:
+            body = bodies.pop(stamp, None)
+        if joint is None or body is None:
+            waiting, value = (bodies, body) if joint is None else (joints, joint)
+            waiting[stamp] = value
+            if len(waiting) > PAIRING_LIMIT:
+                del waiting[next(iter(waiting))]
+            return
+        self.joint_state(stamp, *joint, body)
+        for waiting in self._waiting:
+            for t in [t for t in waiting if t < self._next_ns]:
+                del waiting[t]
 
 
 def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
@@ -308,7 +378,8 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
     quadruped (``robot: quadruped``, ``quadruped.*``): its URDF and
     :func:`~softleg_control.description.quadruped.quadruped_transforms`, which need the body
     pose next to the joint states: only ``with_body`` (the caller passes ``body`` to
-    :meth:`BagVisuals.joint_state`), else None. ``kwargs`` go to :class:`BagVisuals`.
+    :meth:`BagVisuals.joint_state`, or feeds :meth:`BagVisuals.odometry_cdr` next to
+    :meth:`BagVisuals.joint_state_cdr`), else None. ``kwargs`` go to :class:`BagVisuals`.
     """
     from softleg_control.config import leg_parameters
 
@@ -326,7 +397,7 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
         body = quadruped_parameters(dict(simulator))
         return BagVisuals(bag, quadruped_urdf(body),
                           lambda y, q: quadruped_transforms(body, q, y),
-                          joint_names=QUADRUPED_JOINTS, **kwargs)
+                          joint_names=QUADRUPED_JOINTS, body=True, **kwargs)
     if robot != 'leg':
         return None
     from softleg_control.bags.analysis import true_energy

@@ -34,10 +34,17 @@ visuals : bool
     Write what a viewer needs into the bag, computed from ``/joint_states``
     (:mod:`softleg_control.bags.visuals`): ``/robot_description`` once, ``/tf`` at 100 Hz, and
     ``/softleg/energy`` when ``custom_data`` holds the run's simulator and controller parameters
-    (``softleg-experiment`` passes them). The leg is the run's simulated one, else ``leg.*``.
-    ``/tf`` cannot be subscribed without ``tf2_msgs`` installed, so it is computed, not recorded.
-leg.* : float
-    The leg of the description when ``custom_data`` has no run parameters (the ``/**`` section).
+    (``softleg-experiment`` passes them). The robot is the run's simulated one, else ``robot``
+    with ``leg.*`` (and ``quadruped.*``). The quadruped's ``/tf`` (``odom -> base_link`` and
+    the legs) pairs each joint state with the ``/body/odometry`` of its stamp, which must then
+    be among ``topics``. ``/tf`` cannot be subscribed without ``tf2_msgs`` installed, so it is
+    computed, not recorded.
+robot : str
+    ``leg`` (default) or ``quadruped``: the robot of the visuals when ``custom_data`` has no run
+    parameters (``config/quadruped.yaml`` sets it).
+leg.*, quadruped.* : float
+    The robot of the description when ``custom_data`` has no run parameters (the ``/**``
+    section).
 """
 
 from __future__ import annotations
@@ -68,7 +75,13 @@ from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
 from softleg_control.models import MODELS
 from softleg_control.ros.node_main import run_node, spin_single
-from softleg_control.ros.parameters import CheckedParameters, declare_leg_parameters
+from softleg_control.ros.parameters import (
+    CheckedParameters,
+    declare_leg_parameters,
+    declare_quadruped_parameters,
+    text_descriptor,
+)
+from softleg_control.topics import BODY_ODOMETRY
 
 __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 
@@ -149,18 +162,24 @@ class Recorder(CheckedParameters, Node):
         visuals = self.declare_parameter('visuals', True, ParameterDescriptor(
             description='write /robot_description, /tf (and /softleg/energy) computed from '
                         '/joint_states', **read_only)).value
+        self.declare_parameter('robot', 'leg', text_descriptor(
+            'the robot of the visuals without run parameters in custom_data',
+            constraints=f'one of {sorted(MODELS)}'))
         declare_leg_parameters(self.declare_parameter)
+        declare_quadruped_parameters(self.declare_parameter)
         # the /** section's model and joint names are the other nodes'
         self.refuse_undeclared(lambda name: name == 'joint_names'
                                or name.partition('.')[0] in MODELS)
+        self._raw_subscriptions: dict[str, object] = {}
         try:
             if not topics or any(not t.startswith('/') for t in topics):
                 raise RecordingError(f'topics must be absolute topic names, got {topics!r}')
             if not output:
                 output = datetime.now(timezone.utc).strftime('softleg_%Y_%m_%d-%H_%M_%S')
             custom_data = _parse_custom_data([item for item in custom if item])
+            run = self._run(custom_data, topics) if visuals else None
             self.bag = BagWriter(output, storage=storage, custom_data=custom_data).open()
-            self._follow = self._visuals(custom_data) if visuals else {}
+            self._follow = self._visuals(*run) if run else {}
         except RecordingError:
             self.destroy_node()
             raise
@@ -169,7 +188,6 @@ class Recorder(CheckedParameters, Node):
                                durability=DurabilityPolicy.VOLATILE)
         self._offered = [recording_qos(depth)]
         self._pending = list(dict.fromkeys(topics))
-        self._raw_subscriptions: dict[str, object] = {}
         for topic in list(self._pending):
             if topic in KNOWN_TOPICS:
                 self._subscribe(topic, KNOWN_TOPICS[topic])
@@ -193,14 +211,33 @@ class Recorder(CheckedParameters, Node):
         subscription = self._raw_subscriptions.get(topic)
         return subscription.get_publisher_count() if subscription is not None else 0
 
-    def _visuals(self, custom_data: dict[str, str]) -> dict:
-        """``{topic: callback of its raw messages}`` writing the visual topics (``visuals``)."""
+    def _run(self, custom_data: dict[str, str], topics: list[str]) -> tuple[dict, dict | None]:
+        """The simulator and controller parameters of the visuals, checked before the bag opens.
+
+        The run's (``custom_data``), else ``robot`` and the ``/**`` section's robot.
+        """
+        robot = self.get_parameter('robot').value
+        if robot not in MODELS:
+            raise RecordingError(f'robot must be one of {sorted(MODELS)}, got {robot!r}')
         groups = run_parameters(custom_data)
         simulator = groups.get('simulator') or {
-            f'leg.{name}': parameter.value
-            for name, parameter in self.get_parameters_by_prefix('leg').items()}
-        visuals = run_visuals(self.bag, simulator, groups.get('controller'))
-        return {} if visuals is None else {JOINT_STATES: visuals.joint_state_cdr}
+            f'{prefix}.{name}': parameter.value for prefix in ('leg', 'quadruped')
+            for name, parameter in self.get_parameters_by_prefix(prefix).items()} | {
+            'robot': robot}
+        if simulator.get('robot') == 'quadruped' and BODY_ODOMETRY not in topics:
+            raise RecordingError(f'the quadruped\'s /tf needs its body pose: add {BODY_ODOMETRY} '
+                                 f'to topics (or set visuals false)')
+        return simulator, groups.get('controller')
+
+    def _visuals(self, simulator: dict, controller: dict | None) -> dict:
+        """``{topic: callback of its raw messages}`` writing the visual topics (``visuals``)."""
+        visuals = run_visuals(self.bag, simulator, controller, with_body=True)
+        if visuals is None:
+            return {}
+        follow = {JOINT_STATES: visuals.joint_state_cdr}
+        if visuals.body:
+            follow[BODY_ODOMETRY] = visuals.odometry_cdr
+        return follow
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
         writer = self.bag.add_topic(topic, msgtype, self._offered)
