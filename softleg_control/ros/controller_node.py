@@ -33,6 +33,15 @@ Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) ho
 ``safe_commands``, ``watchdog_timeouts``, ...); level WARN once a state was dropped or a safe
 command sent. The totals are logged when the node ends.
 
+Late states: a joint state older than ``max_state_age`` [s] by the node clock (under
+``use_sim_time`` the newest ``/clock``, straight from the simulator: its age is the time the
+state spent on the way, a lossy, late network's delay included) is answered with the safe
+command, status ``STALE`` (a command computed from it would act too late to control the leg:
+with 10 ms each way the PD on ``r`` drove the leg singular), and not handed to the core (its
+next sample may then restart the velocity filter). ``0`` (the node's default; the config sets
+it) judges no age. A command carries no stamp, so a delay on the command path alone is not
+seen here: the simulator's watchdog catches its silence, not its lateness.
+
 Watchdog: a timer of period ``state_timeout`` restarted by every joint state; when it expires
 (no joint state for ``state_timeout``) the node publishes the safe command once and logs an
 error; the next joint state re-arms it. It is not armed before the first joint state (nothing
@@ -65,6 +74,7 @@ from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
     ControllerGains,
+    ControllerOutput,
     Status,
     controller_from_parameters,
 )
@@ -137,6 +147,7 @@ class ControllerNode(CheckedParameters, Node):
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
                                                  lambda: self.get_clock().now().to_msg())
         self._watchdog = self.create_timer(gains.state_timeout, self._on_timeout, autostart=False)
+        self._max_age_ns = round(values['max_state_age'] * 1e9)
         self._last_log: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
@@ -179,6 +190,9 @@ class ControllerNode(CheckedParameters, Node):
             'embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, double_descriptor(
                 'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
                 0.0, 1.5, read_only=True))
+        self.declare_parameter('max_state_age', 0.0, double_descriptor(
+            'a joint state older than this by the node clock gets the safe command (0: no check)',
+            's', 0.0, 60.0))
         self.declare_parameter(
             'joint_state_topic', JOINT_STATES,
             text_descriptor('joint states subscribed (sensor_msgs/JointState)'))
@@ -206,6 +220,7 @@ class ControllerNode(CheckedParameters, Node):
         gains = self._candidate_gains(parameters)
         self.controller.gains = gains
         self._watchdog.timer_period_ns = int(gains.state_timeout * 1e9)
+        self._max_age_ns = round(self.get_parameter('max_state_age').value * 1e9)
         self.get_logger().info(
             'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
 
@@ -216,10 +231,17 @@ class ControllerNode(CheckedParameters, Node):
         self._watchdog.reset()
         stamp = msg.header.stamp
         stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-        out = self.controller.step_joint_state(msg.name, msg.position, stamp_ns)
+        now_ns = self.get_clock().now().nanoseconds
+        if self._max_age_ns and now_ns - stamp_ns > self._max_age_ns:
+            out = ControllerOutput(
+                stamp_ns, Status.STALE, f'state {(now_ns - stamp_ns) * 1e-6:.3f} ms old by the '
+                f'node clock, beyond max_state_age {self._max_age_ns * 1e-9:g} s: too late to '
+                f'act on', tuple(self._safe), self.controller.model.coordinates)
+        else:
+            out = self.controller.step_joint_state(msg.name, msg.position, stamp_ns)
         self._publish_command(out.command)
         self.statistics.handled(
-            stamp_ns, self.get_clock().now().nanoseconds, time.perf_counter_ns() - start,
+            stamp_ns, now_ns, time.perf_counter_ns() - start,
             safe=out.status is not Status.OK and out.status is not Status.FIRST_SAMPLE)
         state = self._state
         state.header.stamp = stamp
