@@ -39,6 +39,8 @@ softleg_controller:
     max_displacement: 0.5     # motor displacement saturation [rad] (12.5 N m of joint torque)
     state_timeout: 0.1        # [s] watchdog: no joint state for this long -> safe command; a gap
                               # this long between stamps restarts the velocity filter
+    max_state_age: 0.007      # [s] a joint state older than this by the clock (/clock) -> safe
+                              # command: too late to act on (0 = no check; the node's default)
     min_knee_bend: 0.1        # [rad] x1 - x2 below this (near the straight leg) -> safe command
     max_joint_angle: 6.283185307179586  # [rad] |joint position| beyond this -> bad input
     embedding_file: ''        # Eigenmanifold file (softleg-manifold); '' = fit at start-up

@@ -501,6 +501,20 @@ RELAYED = ('-p', 'softleg_controller:joint_state_topic:=/relay/joint_states',
            '-p', 'softleg_controller:command_topic:=/relay/commands')
 
 
+def _leg_energy(run) -> np.ndarray:
+    """The leg's own energy ``T + V(x, 0)`` [J] at the bag's joint states (ideal profile).
+
+    The plant's energy at zero displacements, from the true joint rates and the noiseless angles:
+    the controller's ``energy`` is ``E(X, X_dot)`` on the manifold, and NaN where it answered
+    with the safe command.
+    """
+    from softleg_control.models.leg import LegModel
+
+    body = LegModel().body
+    (x1, x2), (v1, v2) = run.position.T, run.velocity.T
+    return body.kinetic_energy(x1, x2, v1, v2, xp=np) + body.potential(x1, x2, xp=np)
+
+
 def lossy_loop(work, drop: float, delay: float, duration: float) -> dict:
     """The loop through ``relay.py`` (``drop`` probability, ``delay`` [s] each way)."""
     bag = work / 'bag'
@@ -522,10 +536,14 @@ def lossy_loop(work, drop: float, delay: float, duration: float) -> dict:
     t = run.state_t_ns * 1e-9
     energy = run.state['energy']
     settled = t >= t[0] + 0.5    # the filter settled (8 ms time constant; generous)
+    controlled = settled & np.isfinite(energy)
+    leg = _leg_energy(run)[run.t_ns * 1e-9 >= t[0] + 0.5]
     return {'fell': code != 0, 'relay': relay, 'simulator': simulator, 'run': run,
-            't_band': band_entry(t, energy), 't_first': t[0],
-            'energy': ((np.nanmin(energy[settled]), np.nanmax(energy[settled]))
-                       if np.isfinite(energy[settled]).any() else (np.nan, np.nan)),
+            't_first': t[0],
+            'energy': ((energy[controlled].min(), energy[controlled].max())
+                       if controlled.any() else (np.nan, np.nan)),
+            'safe_share': 1.0 - controlled.sum() / settled.sum(),
+            'leg_energy': (leg.min(), leg.max()),
             'finite': bool(np.isfinite(run.command).all()),
             'max_command': float(np.abs(run.command).max()),
             'deadlines': next(x for x in simulator.splitlines() if 'deadlines:' in x)}
@@ -533,18 +551,27 @@ def lossy_loop(work, drop: float, delay: float, duration: float) -> dict:
 
 def _print_lossy(drop, delay, r) -> None:
     print(f'\ndrop {100 * drop:g} %, delay {1e3 * delay:g} ms each way: fell {r["fell"]}, '
-          f'energy after 0.5 s {r["energy"][0]:.3f} .. {r["energy"][1]:.3f} J, band held from '
-          f'{r["t_band"] - r["t_first"]:.3f} s after the first state, commands finite '
+          f'after 0.5 s: {100 * r["safe_share"]:.2f} % of the states answered with the safe '
+          f'command, energy where controlled {r["energy"][0]:.3f} .. {r["energy"][1]:.3f} J, '
+          f'the leg\'s {r["leg_energy"][0]:.3f} .. {r["leg_energy"][1]:.3f} J; commands finite '
           f'{r["finite"]}, max |d| {r["max_command"]:.3f} rad; {r["relay"]}; simulator '
           + r['deadlines'].split('deadlines: ')[1].split('; tick')[0])
 
 
-def _check_band_held(r) -> None:
+def _check_no_fall(r) -> None:
     assert not r['fell'], r['simulator']
     assert r['finite'] and r['max_command'] <= MAX_DISPLACEMENT
-    # in the band after the filter settled, to the end
-    assert r['t_band'] - r['t_first'] <= 0.5 and BAND[0] <= r['energy'][0], r['energy']
-    assert r['energy'][1] <= BAND[1]
+    # the leg's energy in the band after the filter settled, to the end
+    assert BAND[0] <= r['leg_energy'][0] and r['leg_energy'][1] <= BAND[1], r['leg_energy']
+
+
+def _check_band_held(r) -> None:
+    _check_no_fall(r)
+    # controlled: the states older than max_state_age = 7 ms (a relay thread or a controller
+    # late under load) answered with the safe command stay few (0.3 % at a load of 9: 2 % is
+    # generous), and the energy of every other state in the band
+    assert r['safe_share'] <= 0.02, r['safe_share']
+    assert BAND[0] <= r['energy'][0] and r['energy'][1] <= BAND[1], r['energy']
 
 
 def test_the_band_holds_through_5_percent_loss_and_2_ms_delay(tmp_path):
@@ -555,11 +582,25 @@ def test_the_band_holds_through_5_percent_loss_and_2_ms_delay(tmp_path):
     assert 0.03 < drops[2] / drops[0] < 0.07   # the relay dropped what it was told (binomial)
 
 
-GRID = [(0.05, 0.002), (0.1, 0.002), (0.2, 0.002), (0.05, 0.005), (0.1, 0.005), (0.2, 0.005),
-        (0.05, 0.01), (0.2, 0.01), (0.3, 0.02), (0.5, 0.02), (0.5, 0.05), (0.8, 0.05)]
-"""(drop, delay [s]) of the long scenario: the issue's floor, then past it. Measured at a load
-of about 20: held up to 20 % at 2 ms and 5 % at 5 ms each way; from 10 % at 5 ms the leg goes
-singular (a 10 ms round trip is too late for the PD on r)."""
+def test_past_the_tolerated_delay_the_leg_is_left_passive_and_does_not_fall(tmp_path):
+    # 10 ms each way drove the controlled leg singular; every state is now older than
+    # max_state_age (7 ms): the safe command, and the passive leg keeps its energy (the ideal
+    # profile has no dissipation)
+    r = lossy_loop(tmp_path, drop=0.0, delay=0.01, duration=6.0)
+    _print_lossy(0.0, 0.01, r)
+    _check_no_fall(r)
+    assert r['safe_share'] > 0.9, r['safe_share']
+
+
+GRID = [(0.05, 0.002), (0.1, 0.002), (0.2, 0.002), (0.5, 0.002), (0.05, 0.005), (0.2, 0.005),
+        (0.0, 0.007), (0.0, 0.008), (0.05, 0.01), (0.2, 0.01), (0.3, 0.02), (0.5, 0.05),
+        (0.8, 0.05)]
+"""(drop, delay [s]) of the long scenario: the issue's floor, then past it. Before
+``max_state_age``, at a load of about 20: held up to 20 % at 2 ms and 5 % at 5 ms each way; from
+10 % at 5 ms, and at 10 ms without loss, the leg went singular (a 10 to 20 ms round trip is too
+late for the PD on r)."""
+CONTROLLED = {(0.05, 0.002), (0.1, 0.002), (0.2, 0.002), (0.05, 0.005)}
+"""The grid's points where the controller controls (few states older than ``max_state_age``)."""
 
 
 @LONG
@@ -567,7 +608,8 @@ singular (a 10 ms round trip is too late for the PD on r)."""
 def test_loss_and_delay_grid(tmp_path, drop, delay):
     r = lossy_loop(tmp_path, drop=drop, delay=delay, duration=12.0)
     _print_lossy(drop, delay, r)
-    # past the tolerated loss and delay the band may go; never a non-finite or unbounded command
-    assert r['finite'] and r['max_command'] <= MAX_DISPLACEMENT
-    if (drop, delay) == GRID[0]:
+    # past the tolerated loss and delay the states come too late and get the safe command: the
+    # leg never falls, keeps its energy, never a non-finite or unbounded command
+    _check_no_fall(r)
+    if (drop, delay) in CONTROLLED:
         _check_band_held(r)
