@@ -363,3 +363,38 @@ def test_rigid_body_energy_is_the_sum_over_every_mass():
     kinetic = 0.5 * (m * body_speed + m1 * c1_speed + m2 * c2_speed + i1 * v1 ** 2
                      + i2 * v2 ** 2)
     np.testing.assert_allclose(body.kinetic_energy(x1, x2, v1, v2, xp=np), kinetic, rtol=1e-13)
+
+
+def test_knee_angle_and_its_derivative_at_known_bends(model):
+    # docs/MODEL.md: r = 2 b cos(phi / 2), Upsilon = pi - phi, so dUpsilon/dr = -dphi/dr
+    # = 1 / (b sin(phi / 2)). phi = pi/2: r = sqrt(2) b, Upsilon = pi/2, dUpsilon/dr = sqrt(2)/b;
+    # phi = pi/3: r = sqrt(3) b, Upsilon = 2 pi/3, dUpsilon/dr = 2/b. Rounding only: 1e-14.
+    b = model.params.link_length
+    for r, upsilon, slope in ((math.sqrt(2.0) * b, math.pi / 2, math.sqrt(2.0) / b),
+                              (math.sqrt(3.0) * b, 2.0 * math.pi / 3, 2.0 / b)):
+        assert model.knee_angle(r) == pytest.approx(upsilon, rel=1e-14)
+        assert model.knee_angle_derivative(r) == pytest.approx(slope, rel=1e-14)
+
+
+def test_a_negative_leg_length_is_a_fully_folded_knee(model):
+    with pytest.raises(SingularStateError, match=r'r = -0\.1 m: the knee is fully folded'):
+        model.knee_angle(-0.1)
+
+
+def test_numpy_scalars_take_the_scalar_path(model):
+    # "math for Python/numpy scalars" (leg._backend): numpy and int scalars give Python floats,
+    # as plain floats do, not numpy scalars
+    for theta, r in ((0.1, 0.6), (np.float64(0.1), np.float64(0.6)), (np.int64(0), 0.6)):
+        px, py = model.body_position(theta, r)
+        assert type(px) is float and type(py) is float
+
+
+def test_massless_leg_modes_are_mass_orthonormal_axes(model):
+    # M_q = m diag(r*^2, 1): the shapes are the axes scaled to unit modal mass,
+    # (1 / (sqrt(m) r*), 0) and (0, 1 / sqrt(m)); S^T M S = I to rounding
+    m, r = model.params.mass, model.equilibrium_radius()
+    shapes = model.linear_modes().shapes
+    np.testing.assert_allclose(shapes, np.diag([1.0 / (math.sqrt(m) * r), 1.0 / math.sqrt(m)]),
+                               rtol=1e-15, atol=0.0)
+    mass = np.asarray(model.mass_matrix((0.0, r)), dtype=float)
+    np.testing.assert_allclose(shapes.T @ mass @ shapes, np.eye(2), rtol=0.0, atol=1e-15)
