@@ -271,7 +271,7 @@ class QuadrupedSimulation(SteppingCore):
         if command is not None:
             self.set_command(command)
         self.plant.advance(self._command, self.dt / self._substeps, self._substeps)
-        measurement = self._measure()
+        measurement = self._measure(self.t_ns + self.period_ns)
         try:
             self._check(measurement)
         except StateError as err:
@@ -280,30 +280,36 @@ class QuadrupedSimulation(SteppingCore):
                 f'body {list(self._measurement.body)}): {err}')
             raise self.termination from err
         self.step_index += 1
-        self._measurement = replace(measurement, t_ns=self.t_ns)
-        return self._measurement
+        self._measurement = measurement
+        return measurement
 
     def _check(self, m: QuadrupedMeasurement) -> None:
-        values = m.body + m.body_rate + m.velocity
-        if not all(math.isfinite(v) for v in values):
+        # A non-finite entry makes the sum non-finite.
+        if not math.isfinite(sum(m.body) + sum(m.body_rate) + sum(m.velocity)):
             raise SingularStateError('the integration blew up (non-finite state)')
         if not abs(m.body[2]) <= self._fall_angle:
             raise FallError(f'the quadruped fell: psi = {m.body[2]!r} rad is beyond the fall '
                             f'angle {self._fall_angle!r} rad')
-        bends = (self._true_y[0::2] - self._true_y[1::2]).tolist()
-        if not all(KNEE_BEND_LIMIT <= b <= math.pi - KNEE_BEND_LIMIT for b in bends):
+        y = self._true_y
+        bends = [y[0] - y[1], y[2] - y[3], y[4] - y[5], y[6] - y[7]]
+        if not KNEE_BEND_LIMIT <= min(bends) <= max(bends) <= math.pi - KNEE_BEND_LIMIT:
             raise SingularStateError(f'knee bends {bends!r} rad reached the singularity')
 
-    def _measure(self) -> QuadrupedMeasurement:
+    def _measure(self, t_ns: int | None = None) -> QuadrupedMeasurement:
+        """The measurement of the plant's state, stamped ``t_ns`` [ns] (default the current)."""
         s = self.plant.state()
-        self._true_y = s.y
-        y = s.y.copy()
+        true_y = s.y.tolist()
+        self._true_y = true_y
         e = self.plant.effects
-        if e.position_noise:
-            y += e.position_noise * self._rng.standard_normal(8)
-        if e.encoder_resolution:
-            y = e.encoder_resolution * np.floor(y / e.encoder_resolution + 0.5)
+        if e.position_noise or e.encoder_resolution:
+            y = s.y + e.position_noise * self._rng.standard_normal(8) if e.position_noise \
+                else s.y
+            if e.encoder_resolution:
+                y = e.encoder_resolution * np.floor(y / e.encoder_resolution + 0.5)
+            position = tuple(y.tolist())
+        else:
+            position = tuple(true_y)
         return QuadrupedMeasurement(
-            self.t_ns, tuple(y.tolist()), tuple(s.y_dot.tolist()), tuple(s.effort.tolist()),
-            tuple(s.q.tolist()), tuple(s.q_dot.tolist()), tuple(s.foot_force.ravel().tolist()),
-            tuple(s.foot_position.ravel().tolist()))
+            self.t_ns if t_ns is None else t_ns, position, tuple(s.y_dot.tolist()),
+            tuple(s.effort.tolist()), tuple(s.q.tolist()), tuple(s.q_dot.tolist()),
+            tuple(s.foot_force.ravel().tolist()), tuple(s.foot_position.ravel().tolist()))

@@ -302,6 +302,9 @@ def test_float_fast_path_equals_the_numpy_path(which, request):
         assert model.potential(fq) == pytest.approx(float(model.potential(q[:, k])), abs=1e-10)
         assert model.kinetic_energy(fq, fqd) == pytest.approx(
             float(model.kinetic_energy(q[:, k], q_dot[:, k])), abs=1e-12)
+        assert model.energy(fq, fqd) == pytest.approx(
+            float(model.energy(q[:, k], q_dot[:, k])), abs=1e-10)
+        assert model.margin(tuple(map(float, y))) == pytest.approx(model.margin(y), abs=1e-15)
         np.testing.assert_allclose(np.array(model.mass_matrix(fq)), model.mass_matrix(q[:, k]),
                                    atol=1e-12)
     with pytest.raises(SingularStateError):

@@ -360,7 +360,10 @@ class QuadrupedModel(MechanicalModel):
     @staticmethod
     def _floats(*vectors) -> bool:
         """Whether every vector is a sequence of plain floats (the control loop's input)."""
-        return all(isinstance(v, (tuple, list)) and _backend(*v) is math for v in vectors)
+        for v in vectors:
+            if not isinstance(v, (tuple, list)) or _backend(*v) is not math:
+                return False
+        return True
 
     # ----------------------------------------------------------------- validation
 
@@ -537,15 +540,25 @@ class QuadrupedModel(MechanicalModel):
 
     # ----------------------------------------------------------------- energy and dynamics
 
+    def _body_kinetic_energy(self, q_dot) -> float:
+        """``1/2 (M |(x_dot, z_dot)|^2 + I psi_dot^2)`` [J] of float rates (massless links)."""
+        x_dot, z_dot, psi_dot = q_dot
+        p = self.params
+        return 0.5 * (p.body_mass * (x_dot * x_dot + z_dot * z_dot)
+                      + p.pitch_inertia * psi_dot * psi_dot)
+
     def kinetic_energy(self, q, q_dot):
         """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (float fast path for massless links)."""
         if self._massless and self._floats(q, q_dot):
             self._scalar_check(q)
-            x_dot, z_dot, psi_dot = (float(v) for v in q_dot)
-            p = self.params
-            return 0.5 * (p.body_mass * (x_dot * x_dot + z_dot * z_dot)
-                          + p.pitch_inertia * psi_dot * psi_dot)
+            return self._body_kinetic_energy(q_dot)
         return super().kinetic_energy(q, q_dot)
+
+    def energy(self, q, q_dot):
+        """Total energy ``T + V`` [J] (float fast path for massless links: one state check)."""
+        if self._massless and self._floats(q, q_dot):
+            return self._body_kinetic_energy(q_dot) + self._scalar_potential(q)
+        return super().energy(q, q_dot)
 
     def _link_terms(self, legs: _Legs, psi=None, w=None):
         """Link-centre Jacobians and velocity-product accelerations.

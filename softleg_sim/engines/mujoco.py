@@ -488,6 +488,11 @@ class MujocoQuadruped:
         """Leg index of each geom that is a foot (-1 for the floor)."""
         self._foot_of[self._feet] = np.arange(4)
         self._stiffness = params.leg.stiffness
+        self._spring_of_joint = np.zeros((8, 8))
+        """``y = S (q_hip, q_knee) per leg``: ``y1 = q_hip + q_knee``, ``y2 = q_hip``."""
+        for leg in range(4):
+            self._spring_of_joint[2 * leg, 2 * leg:2 * leg + 2] = 1.0
+            self._spring_of_joint[2 * leg + 1, 2 * leg] = 1.0
         self._command = np.zeros(8)
 
     def __repr__(self) -> str:
@@ -591,22 +596,17 @@ class MujocoQuadruped:
         """
         data = self.data
         qpos, qvel = data.qpos, data.qvel
-        hip, knee = qpos[3::2], qpos[4::2]
-        hip_dot, knee_dot = qvel[3::2], qvel[4::2]
-        y = np.empty(8)
-        y_dot = np.empty(8)
-        y[0::2], y[1::2] = hip + knee, hip
-        y_dot[0::2], y_dot[1::2] = hip_dot + knee_dot, hip_dot
-        effort = self._stiffness * (self.motor - (y - self.rest))
+        y, y_dot = self._spring_of_joint @ qpos[3:], self._spring_of_joint @ qvel[3:]
+        motor = data.act if self._lag else data.ctrl
         forces = np.zeros((4, 2))
         if data.ncon:
             contact = data.contact
-            feet = self._foot_of[contact.geom2]
             local = data.efc_force[contact.efc_address[:, None] + _CONTACT_AXES]
-            world = np.einsum('kji,kj->ki', contact.frame.reshape(-1, 3, 3), local)
-            forces[feet] = world[:, ::2]
+            world = (local[:, None, :] @ contact.frame.reshape(-1, 3, 3))[:, 0]
+            forces[self._foot_of[contact.geom2]] = world[:, ::2]
         return QuadrupedState(float(data.time), qpos[:3].copy(), qvel[:3].copy(), y, y_dot,
-                              effort, forces, data.geom_xpos[self._feet][:, ::2])
+                              self._stiffness * (motor + self.rest - y), forces,
+                              data.geom_xpos[self._feet][:, ::2])
 
     def energy(self) -> float:
         """Mechanical energy [J]: body, links, feet, gravity, springs at the motor positions.
