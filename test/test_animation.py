@@ -102,3 +102,65 @@ def test_the_cli_writes_the_animation(bag, tmp_path, capsys):
     assert 'cli.gif: 3 frames at 5 fps (x1)' in capsys.readouterr().err
     assert analyze([str(bag), str(bag), '--animate', str(target)]) == 1
     assert '--animate draws one bag, got 2' in capsys.readouterr().err
+
+
+@pytest.fixture(scope='module')
+def quadruped_bag(tmp_path_factory):
+    out = tmp_path_factory.mktemp('anim_quadruped')
+    assert experiment(['--backend', 'headless', '--robot', 'quadruped', '--duration', '0.1',
+                       '--no-figures', '--out', str(out)]) == 0
+    (bag,) = [p for p in out.iterdir() if (p / 'metadata.yaml').exists()]
+    return bag
+
+
+def test_a_quadruped_frame_draws_the_body_pose_and_the_legs(quadruped_bag):
+    # The drawn feet against MuJoCo's own foot centres (/feet/contacts: geom_xpos, its forward
+    # kinematics of the same state, independent of the drawing's geometry): 2e-16 m measured;
+    # the hips at the odometry pose and the links of length b to 1e-12 m.
+    from softleg_control.bags.analysis import load_body
+    from softleg_control.bags.animation import QuadrupedScene
+    from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES
+
+    run, body = load_run(quadruped_bag), load_body(quadruped_bag)
+    scene = QuadrupedScene(run, body)
+    try:
+        a, b = scene.params.hip_offset, scene.params.leg.link_length
+        for t in (0.0, 0.05, 0.1):
+            scene.draw(t)
+            i = int(np.flatnonzero(run.t <= t + 1e-12)[-1])
+            assert body.t_ns[i] == body.feet_t_ns[i] == run.t_ns[i]
+            x, z, psi = body.q[:, i]
+            points = scene.leg_points(t)
+            for k, leg in enumerate(LEG_NAMES):
+                hip, knee, foot = points[leg]
+                np.testing.assert_allclose(hip, [x + LEG_SIDES[k] * a * math.cos(psi),
+                                                 z + LEG_SIDES[k] * a * math.sin(psi)],
+                                           rtol=0, atol=1e-12)
+                assert np.hypot(*(knee - hip)) == pytest.approx(b, abs=1e-12)
+                assert np.hypot(*(foot - knee)) == pytest.approx(b, abs=1e-12)
+                np.testing.assert_allclose(foot, body.foot_position[i, k], rtol=0, atol=1e-12)
+                np.testing.assert_allclose(np.column_stack(scene.legs[leg].get_data()),
+                                           points[leg], rtol=0, atol=0)
+            bar = np.column_stack(scene._bar.get_data())
+            np.testing.assert_allclose(bar, [points['hind_left'][0], points['front_left'][0]],
+                                       rtol=0, atol=0)
+            assert scene._clock.get_text().startswith(f't = {t:5.2f} s')
+    finally:
+        scene.close()
+
+
+def test_the_cli_animates_a_quadruped_bag(quadruped_bag, tmp_path, capsys):
+    from softleg_control.bags.analysis import load_body
+
+    target = tmp_path / 'quadruped.gif'
+    assert analyze([str(quadruped_bag), '--animate', str(target), '--fps', '20']) == 0
+    assert 'quadruped.gif: 3 frames at 20 fps (x1)' in capsys.readouterr().err
+    with Image.open(target) as image:
+        assert image.n_frames == 3 and image.info['duration'] == 50
+    run = load_run(quadruped_bag)
+    with pytest.raises(RecordingError, match='drawn at its /body/odometry pose'):
+        animate(run, tmp_path / 'no_body.gif')
+    strip = still_strip(run, tmp_path / 'strip.png', [0.0, 0.1], dpi=DPI,
+                        body=load_body(quadruped_bag))
+    with Image.open(strip) as image:
+        assert image.size == (2 * round(4.8 * DPI), round(3.6 * DPI))

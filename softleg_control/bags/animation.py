@@ -1,6 +1,7 @@
-"""Animations of a recorded run: the leg drawn from its bag (matplotlib), written by Pillow.
+"""Animations of a recorded run: the robot drawn from its bag (matplotlib), written by Pillow.
 
-Each frame shows, in the sagittal plane (forward to the right, up):
+Each frame of the leg (:class:`LegScene`) shows, in the sagittal plane (forward to the right,
+up):
 
 - the two segments from the recorded joint angles ``x1, x2`` (``/joint_states``), the foot
   pinned at the origin, the knee and the body (a disc at the hip);
@@ -14,10 +15,21 @@ Each frame shows, in the sagittal plane (forward to the right, up):
   band ``[E-, E+]`` (shaded), the true energy as a tick;
 - the simulated time and the playback speed.
 
+Each frame of the quadruped (:class:`QuadrupedScene`) shows, side on:
+
+- the body, a bar from the hind hips to the front hips, at its true pose ``(x, z, psi)``
+  (``/body/odometry``, :func:`~softleg_control.bags.analysis.load_body`), and each leg's two
+  links from the recorded spring angles ``y`` (``/joint_states``) at the absolute angles
+  ``x = y - psi`` (``docs/MODEL.md`` sec. 9: the knee ``b (sin x2, cos x2)`` below the hip,
+  the foot ``b (sin x1, cos x1)`` below the knee); left legs solid, right legs (which move
+  alike in the planar model) pale behind them; the floor at ``z = 0``;
+- the manifold reference as a ghost body: the controller state's ``X_<c>`` for each
+  coordinate ``c`` it prescribes, its estimate of ``c`` for the mode's own;
+- the simulated time, the playback speed and the controller's model energy.
+
 Frame ``k`` shows simulated time ``start + k speed / fps``: ``speed = 1`` is real time. Files:
 ``.gif`` through matplotlib's ``PillowWriter`` (Pillow), ``.mp4`` through its ``FFMpegWriter``
-where an ``ffmpeg`` executable is on ``PATH`` (else a :class:`RecordingError` says so). The
-drawing is the leg's; the quadruped's bags are refused.
+where an ``ffmpeg`` executable is on ``PATH`` (else a :class:`RecordingError` says so).
 """
 
 from __future__ import annotations
@@ -30,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from softleg_control.bags.analysis import (
+    BodySeries,
     Run,
     controller_parameters,
     run_label,
@@ -38,7 +51,8 @@ from softleg_control.bags.analysis import (
 )
 from softleg_control.errors import RecordingError
 
-__all__ = ['AnimationResult', 'LegScene', 'animate', 'frame_times', 'still_strip']
+__all__ = ['AnimationResult', 'LegScene', 'QuadrupedScene', 'animate', 'frame_times',
+           'still_strip']
 
 FORMATS = ('.gif', '.mp4')
 """File types :func:`animate` writes."""
@@ -251,9 +265,145 @@ class LegScene:
         plt.close(self.figure)
 
 
+class QuadrupedScene:
+    """The quadruped's figure and its artists (module docstring); :meth:`draw` shows time ``t``.
+
+    Parameters
+    ----------
+    run : Run
+        A run of the quadruped (``robot: quadruped``) with the controller state.
+    body : BodySeries
+        The run's ``/body/odometry`` (:func:`~softleg_control.bags.analysis.load_body`).
+    size : tuple of float
+        Figure size [inch].
+    speed : float
+        Shown next to the time.
+
+    Raises
+    ------
+    RecordingError
+        If the run is not the quadruped's, lacks a joint or the controller state.
+    """
+
+    def __init__(self, run: Run, body: BodySeries, size: tuple[float, float] = (4.8, 3.6),
+                 speed: float = 1.0) -> None:
+        import matplotlib.pyplot as plt
+
+        from softleg_control.description.quadruped import JOINT_NAMES
+        from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, quadruped_parameters
+
+        simulator = run.parameters.get('simulator', {})
+        if simulator.get('robot') != 'quadruped':
+            raise RecordingError(f'{run.name!r}: the quadruped scene draws the quadruped, this '
+                                 f'bag is of robot {simulator.get("robot", "leg")!r}')
+        missing = [n for n in JOINT_NAMES if n not in run.joint_names]
+        missing += [n for n in ('x', 'z', 'psi', 'energy') if n not in run.state]
+        if missing:
+            raise RecordingError(f'{run.name!r}: no joint state or controller state {missing}')
+        self.run = run
+        self.body = body
+        self.params = params = quadruped_parameters(simulator)
+        self._columns = [run.joint_names.index(n) for n in JOINT_NAMES]
+        self._sides = LEG_SIDES
+        self._body_t = (body.t_ns - run.t_ns[0]) * 1e-9
+        self._state_t = (run.state_t_ns - run.t_ns[0]) * 1e-9
+        self.speed = speed
+        b, a = params.leg.link_length, params.hip_offset
+        x = body.q[0]
+        left, right = float(x.min()) - a - 1.6 * b, float(x.max()) + a + 1.6 * b
+        top = float(body.q[1].max()) + a + 0.3 * b
+
+        self.figure = fig = plt.figure(figsize=size, dpi=100)
+        ax = fig.add_axes((0.02, 0.02, 0.96, 0.96))
+        ax.set_aspect('equal')
+        ax.set_xlim(left, right)
+        ax.set_ylim(-0.3 * b, top)
+        ax.axis('off')
+        ax.axhline(0.0, color='#444444', lw=1.5)
+        ax.add_patch(plt.Rectangle((left, -0.3 * b), right - left, 0.3 * b,
+                                   color='#dddddd', lw=0))
+        self._ghost, = ax.plot([], [], '-', color=_GHOST, lw=10, alpha=0.5,
+                               solid_capstyle='round', label='manifold body')
+        self.legs = {}
+        for i, leg in enumerate(LEG_NAMES):
+            behind = leg.endswith('right')
+            self.legs[leg], = ax.plot([], [], 'o-', color=_LINK, lw=2.5 if behind else 4,
+                                      ms=4, alpha=0.35 if behind else 1.0,
+                                      solid_capstyle='round', zorder=3 if behind else 4,
+                                      label=None if behind or i else 'legs (right pale)')
+        self._bar, = ax.plot([], [], '-', color=_BODY, lw=8, solid_capstyle='round', zorder=5,
+                             label='body')
+        self._clock = ax.text(left + 0.05 * b, top - 0.05 * b, '', fontsize=8, va='top',
+                              family='monospace')
+        ax.text(right - 0.05 * b, top - 0.05 * b, run_label(run), fontsize=7, va='top',
+                ha='right')
+        ax.legend(loc='lower center', fontsize=7, frameon=False, ncol=3,
+                  bbox_to_anchor=(0.5, -0.02))
+
+    def _hips(self, x: float, z: float, psi: float) -> np.ndarray:
+        """Hips ``(4, 2)`` [m] of the body at ``(x, z, psi)``: ``s a`` along its axis."""
+        a = self.params.hip_offset
+        return np.array([(x + s * a * math.cos(psi), z + s * a * math.sin(psi))
+                         for s in self._sides])
+
+    def leg_points(self, t: float) -> dict[str, np.ndarray]:
+        """Hip, knee and foot ``(3, 2)`` [m] of each leg at time ``t`` [s] (as drawn)."""
+        run = self.run
+        i = int(_nearest(run.t, np.array([t]))[0])
+        x, z, psi = self.body.q[:, int(_nearest(self._body_t, np.array([t]))[0])]
+        y = run.position[i, self._columns]
+        b = self.params.leg.link_length
+        points = {}
+        for k, (leg, hip) in enumerate(zip(self.legs, self._hips(x, z, psi), strict=True)):
+            x1, x2 = y[2 * k] - psi, y[2 * k + 1] - psi
+            knee = hip - b * np.array([math.sin(x2), math.cos(x2)])
+            points[leg] = np.array([hip, knee, knee - b * np.array([math.sin(x1),
+                                                                    math.cos(x1)])])
+        return points
+
+    def draw(self, t: float) -> None:
+        """Update the artists to simulated time ``t`` [s] (the samples at or before it)."""
+        points = self.leg_points(t)
+        for leg, line in self.legs.items():
+            line.set_data(points[leg][:, 0], points[leg][:, 1])
+        front, hind = points['front_left'][0], points['hind_left'][0]
+        self._bar.set_data([hind[0], front[0]], [hind[1], front[1]])
+        state = self.run.state
+        j = int(_nearest(self._state_t, np.array([t]))[0])
+        pose = [state.get(f'X_{c}', state[c])[j] for c in ('x', 'z', 'psi')]
+        if all(math.isfinite(v) for v in pose):
+            hips = self._hips(*pose)
+            self._ghost.set_data([hips[2, 0], hips[0, 0]], [hips[2, 1], hips[0, 1]])
+        self._clock.set_text(f't = {t:5.2f} s (x{self.speed:g})\n'
+                             f'E = {state["energy"][j]:.3f} J')
+
+    def image(self, t: float) -> np.ndarray:
+        """The frame at ``t`` [s] as an RGB array ``(h, w, 3)``."""
+        self.draw(t)
+        self.figure.canvas.draw()
+        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        """Release the figure."""
+        import matplotlib.pyplot as plt
+
+        plt.close(self.figure)
+
+
+def _scene(run: Run, body: BodySeries | None, size: tuple[float, float], speed: float = 1.0):
+    """The scene of ``run``'s robot: :class:`QuadrupedScene` (with ``body``), else the leg's."""
+    if run.parameters.get('simulator', {}).get('robot', 'leg') != 'quadruped':
+        return LegScene(run, size, speed)
+    if body is None:
+        raise RecordingError(f'{run.name!r}: the quadruped is drawn at its /body/odometry pose; '
+                             'pass body (load_body of the bag)')
+    return QuadrupedScene(run, body, size, speed)
+
+
 def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0,
             start: float = 0.0, duration: float | None = None, dpi: float = 80.0,
-            size: tuple[float, float] = (4.8, 3.6)) -> AnimationResult:
+            size: tuple[float, float] = (4.8, 3.6),
+            body: BodySeries | None = None) -> AnimationResult:
     """Write the animation of ``run`` to ``path`` (``.gif`` or ``.mp4``; module docstring).
 
     Parameters
@@ -266,12 +416,14 @@ def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0
         The simulated time span shown [s] (default: all of the run).
     dpi : float
         Pixels per inch of ``size`` [inch].
+    body : BodySeries, optional
+        The body pose of a quadruped run (:func:`~softleg_control.bags.analysis.load_body`).
 
     Raises
     ------
     RecordingError
         On an unknown suffix, a missing ``ffmpeg`` for ``.mp4``, bad ``fps``/``speed``, or a
-        run :class:`LegScene` cannot draw.
+        run the scenes cannot draw (a quadruped without ``body``).
     """
     from matplotlib import animation
 
@@ -288,7 +440,7 @@ def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0
         writer = animation.PillowWriter(fps=fps)
     times = frame_times(run, fps, speed, start, duration)
     begin = time.perf_counter()
-    scene = LegScene(run, size, speed)
+    scene = _scene(run, body, size, speed)
     try:
         movie = animation.FuncAnimation(scene.figure, scene.draw, frames=times,
                                         cache_frame_data=False)
@@ -301,11 +453,14 @@ def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0
 
 
 def still_strip(run: Run, path: str | Path, times, *, dpi: float = 80.0,
-                size: tuple[float, float] = (4.8, 3.6)) -> Path:
-    """Write the frames at simulated ``times`` [s] side by side as one PNG (Pillow)."""
+                size: tuple[float, float] = (4.8, 3.6), body: BodySeries | None = None) -> Path:
+    """Write the frames at simulated ``times`` [s] side by side as one PNG (Pillow).
+
+    ``body``: as for :func:`animate`.
+    """
     from PIL import Image
 
-    scene = LegScene(run, size)
+    scene = _scene(run, body, size)
     try:
         scene.figure.set_dpi(dpi)
         images = [scene.image(float(t)) for t in times]

@@ -23,6 +23,7 @@ from pathlib import Path
 from softleg_control.bags.analysis import (
     RunMetrics,
     analyze,
+    load_body,
     load_diagnostics,
     load_run,
     replay,
@@ -164,7 +165,7 @@ def _parser() -> argparse.ArgumentParser:
                              "every joint of the joint states, in theirs)")
     animation = parser.add_argument_group(
         'animation (softleg_control/bags/animation.py: the leg, springs, manifold ghost, '
-        'energy bar)')
+        'energy bar; the quadruped at its /body/odometry pose, legs, manifold body)')
     animation.add_argument('--animate', metavar='FILE', type=Path,
                            help='draw the one BAG into FILE: .gif (Pillow) or .mp4 (needs '
                                 'ffmpeg on PATH)')
@@ -183,7 +184,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-analyze``."""
     args = _parser().parse_args(argv)
     try:
-        runs = [load_run(path, joint_names=args.joint_names) for path in bag_paths(args.bags)]
+        paths = bag_paths(args.bags)
+        runs = [load_run(path, joint_names=args.joint_names) for path in paths]
         metrics = [analyze(run) for run in runs]
         replays = [replay(run, _controller_factory(args.params_file, run))
                    for run in runs] if args.replay else []
@@ -194,8 +196,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             if len(runs) != 1:
                 raise RecordingError(f'--animate draws one bag, got {len(runs)}')
+            quadruped = runs[0].parameters.get('simulator', {}).get('robot') == 'quadruped'
             movie = animate(runs[0], output_file(args.animate), speed=args.speed,
-                            fps=args.fps, start=args.start, duration=args.length)
+                            fps=args.fps, start=args.start, duration=args.length,
+                            body=load_body(paths[0]) if quadruped else None)
             print(f'wrote {movie.path}: {movie.frames} frames at {movie.fps:g} fps '
                   f'(x{movie.speed:g}), {movie.size / 1024:.0f} KiB in '
                   f'{movie.render_time:.1f} s', file=sys.stderr)
