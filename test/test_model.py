@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
 from softleg_control.models.base import MechanicalModel
-from softleg_control.models.leg import LegModel, LegParameters
+from softleg_control.models.leg import LegModel, LegParameters, leg_parameters
 
 
 @pytest.fixture(scope='module')
@@ -398,3 +398,12 @@ def test_massless_leg_modes_are_mass_orthonormal_axes(model):
                                rtol=1e-15, atol=0.0)
     mass = np.asarray(model.mass_matrix((0.0, r)), dtype=float)
     np.testing.assert_allclose(shapes.T @ mass @ shapes, np.eye(2), rtol=0.0, atol=1e-15)
+
+
+def test_flat_leg_parameters_take_the_leg_keys_and_refuse_unknown_ones():
+    # the node's flat parameters: 'leg.*' keys set their field, other prefixes are not the leg's
+    params = {'leg.mass': 4.0, 'leg.stiffness': 30.0, 'controller.alpha': 0.5}
+    assert leg_parameters(params) == LegParameters(mass=4.0, stiffness=30.0)
+    assert LegModel.from_parameters(params).params == LegParameters(mass=4.0, stiffness=30.0)
+    with pytest.raises(ParameterError, match=r"unknown leg parameter 'leg\.masse'; known: \["):
+        leg_parameters({'leg.masse': 4.0})
