@@ -407,3 +407,13 @@ def test_flat_leg_parameters_take_the_leg_keys_and_refuse_unknown_ones():
     assert LegModel.from_parameters(params).params == LegParameters(mass=4.0, stiffness=30.0)
     with pytest.raises(ParameterError, match=r"unknown leg parameter 'leg\.masse'; known: \["):
         leg_parameters({'leg.masse': 4.0})
+
+
+def test_polar_mass_matrix_of_arrays_stacks_the_points_first(link_leg):
+    # shape (..., 2, 2): entry [i] is the matrix of point i, as the scalar call gives it
+    theta, r = np.array([-0.2, 0.1, 0.3]), np.array([0.45, 0.6, 0.68])
+    matrices = link_leg.mass_matrix((theta, r))
+    assert matrices.shape == (3, 2, 2)
+    for i in range(3):
+        np.testing.assert_allclose(matrices[i], link_leg.mass_matrix((float(theta[i]),
+                                                                      float(r[i]))), rtol=1e-15)
