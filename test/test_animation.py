@@ -164,3 +164,22 @@ def test_the_cli_animates_a_quadruped_bag(quadruped_bag, tmp_path, capsys):
                         body=load_body(quadruped_bag))
     with Image.open(strip) as image:
         assert image.size == (2 * round(4.8 * DPI), round(3.6 * DPI))
+
+
+def test_the_report_section_shows_the_leg_and_the_quadruped(quadruped_bag, tmp_path):
+    from softleg_sim.tools.animation_report import main as animation_report
+
+    assert experiment(['--backend', 'headless', '--duration', '6.0', '--alpha', '0.5',
+                       '--no-figures', '--out', str(tmp_path / 'leg')]) == 0
+    report = tmp_path / 'REPORT.md'
+    report.write_text('# Report\n\n<!-- animation:begin -->\n<!-- animation:end -->\n')
+    assert animation_report(['--bag', str(tmp_path / 'leg' / 'alpha_0.5'), '--report',
+                             str(report), '--figures', 'fig', '--start', '0', '--length', '0.1',
+                             '--fps', '20', '--quadruped-bag', str(quadruped_bag)]) == 0
+    text = report.read_text()
+    movie = f'fig/quadruped_{quadruped_bag.name}.gif'
+    assert '## Seeing the robot' in text and '(fig/alpha_0.5.gif)' in text
+    assert f'**[The soft quadruped]({movie})**, the sway mode' in text
+    assert '0.1 s from t = 0 s, 3 frames at 20 fps' in text
+    with Image.open(tmp_path / movie) as image:
+        assert image.n_frames == 3

@@ -2,13 +2,14 @@
 
 Draws the demo sweep's alpha 0.5 bag (:mod:`softleg_control.bags.animation`): a GIF of a few
 seconds of the steady swing at a reduced frame rate (small enough for a repository: a few hundred
-KB), and a strip of frames over one swing period, side by side. The section reports the frames,
-the file size and the time it took to render, measured.
+KB), and a strip of frames over one swing period, side by side; with ``--quadruped-bag`` also a
+GIF of a quadruped run (its body at the ``/body/odometry`` pose). The section reports the
+frames, the file size and the time it took to render, measured.
 
 Usage::
 
     python -m softleg_sim.tools.animation_report --bag runs/demo/alpha_0.5 --report REPORT.md \
-        --figures docs/figures/animation
+        --figures docs/figures/animation [--quadruped-bag runs/demo-quadruped/sway/sway_0.05]
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from softleg_control.bags.analysis import analyze, load_run, run_label
+from softleg_control.bags.analysis import analyze, load_body, load_run, run_label
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.errors import SoftlegError
 from softleg_sim.tools.paper_report import replace_between
 
-__all__ = ['BEGIN', 'END', 'animation_section', 'main']
+__all__ = ['BEGIN', 'END', 'animation_section', 'quadruped_paragraph', 'main']
 
 BEGIN = '<!-- animation:begin -->'
 END = '<!-- animation:end -->'
@@ -68,6 +69,22 @@ and a Foxglove WebSocket connection to `ws://localhost:8765` (README, "Seeing th
 """
 
 
+def quadruped_paragraph(mode: str, result: AnimationResult, start: float, length: float,
+                        report_dir: Path) -> str:
+    """The Markdown of the quadruped's animation (paths relative to the report's folder)."""
+    movie = Path(os.path.relpath(result.path, report_dir)).as_posix()
+    return f"""**[The soft quadruped]({movie})**, the {mode} mode of the quadruped section's run:
+{length:g} s from t = {start:g} s, {result.frames} frames at {result.fps:g} fps, real time
+(x{result.speed:g}), {result.size / 1024:.0f} KiB, rendered in {result.render_time:.1f} s by the
+same command. Side on: the body (orange bar between the hips) at its true pose from
+`/body/odometry`, each leg's two links (blue) at the recorded spring angles less the body pitch,
+the right legs pale behind the left ones (the planar model moves them alike), the floor; the
+Eigenmanifold's body as a grey ghost (the controller state's reference for the coordinates the
+mode prescribes, its estimate of the mode's own); the time and the model energy.
+
+"""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the animation, the strip and the section; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.animation_report',
@@ -79,6 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--start', type=float, default=10.0, help='first frame [s]')
     parser.add_argument('--length', type=float, default=4.0, help='simulated time shown [s]')
     parser.add_argument('--fps', type=float, default=12.5, help='frames per second')
+    parser.add_argument('--quadruped-bag', type=Path, default=None,
+                        help='also animate this quadruped bag (same start, length, fps)')
     args = parser.parse_args(argv)
     try:
         run = load_run(args.bag)
@@ -91,10 +110,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                          duration=args.length)
         times = args.start + period * np.arange(STRIP_FRAMES) / STRIP_FRAMES
         strip = still_strip(run, figures / f'{stem}_strip.png', times)
+        section = animation_section(run_label(run), result, strip, times, period, args.start,
+                                    args.length, args.report.parent)
+        if args.quadruped_bag is not None:
+            quadruped = load_run(args.quadruped_bag)
+            walk = animate(quadruped, figures / f'quadruped_{args.quadruped_bag.name}.gif',
+                           fps=args.fps, start=args.start, duration=args.length,
+                           body=load_body(args.quadruped_bag))
+            section += quadruped_paragraph(quadruped.parameters['controller'].get('mode', ''),
+                                           walk, args.start, args.length, args.report.parent)
+            print(f'wrote {walk.path} ({walk.frames} frames, {walk.size / 1024:.0f} KiB, '
+                  f'{walk.render_time:.1f} s)')
         text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_between(text, BEGIN, END, animation_section(
-            run_label(run), result, strip, times, period, args.start, args.length,
-            args.report.parent)))
+        args.report.write_text(replace_between(text, BEGIN, END, section))
     except (SoftlegError, OSError) as err:
         print(f'animation_report: error: {err}', file=sys.stderr)
         return 1
