@@ -47,7 +47,7 @@ report: demo
 	$(BIN)/python -m softleg_sim.tools.quadruped_report --out $(OUT)-quadruped --report REPORT.md \
 	    --figures docs/figures/quadruped
 	$(BIN)/python -m softleg_sim.tools.animation_report --bag $(OUT)/alpha_0.5 --report REPORT.md \
-	    --figures docs/figures/animation
+	    --figures docs/figures/animation --quadruped-bag $(OUT)-quadruped/sway/sway_0.05
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
