@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import enum
 import math
+import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any
@@ -473,7 +474,7 @@ class Controller:
         gains = self._gains
         m = len(self._safe)
         try:
-            y = tuple(float(x) for x in positions)
+            y = tuple(map(float, positions))
         except (TypeError, ValueError) as err:
             return self._safe_output(t_ns, Status.BAD_INPUT,
                                      f'expected {m} joint positions [rad], got {positions!r}: '
@@ -481,10 +482,10 @@ class Controller:
         if len(y) != m:
             return self._safe_output(t_ns, Status.BAD_INPUT,
                                      f'expected {m} joint positions [rad], got {len(y)}')
-        if not all(math.isfinite(x) for x in y):
-            return self._safe_output(t_ns, Status.BAD_INPUT,
-                                     f'joint positions must be finite, got {list(y)!r}')
-        if not all(abs(x) <= gains.max_joint_angle for x in y):
+        if not all(map(float(gains.max_joint_angle).__ge__, map(abs, y))):   # NaN fails too
+            if not all(map(math.isfinite, y)):
+                return self._safe_output(t_ns, Status.BAD_INPUT,
+                                         f'joint positions must be finite, got {list(y)!r}')
             return self._safe_output(
                 t_ns, Status.BAD_INPUT, f'joint positions {list(y)!r} rad are beyond '
                 f'max_joint_angle {gains.max_joint_angle!r} rad: not a joint state of this robot')
@@ -526,25 +527,25 @@ class Controller:
 
     def _control(self, y, y_dot, dt: float, t_ns: int,
                  gains: ControllerGains) -> ControllerOutput:
-        model, modal, n = self.model, self.modal, self._n
+        model, modal = self.model, self.modal
         q, q_dot = model.from_joints(y, y_dot)
         X, X_dot = self.embedding.reference(q[modal], q_dot[modal])
         energy = model.energy(X, X_dot)
         tau_E, alpha = self._regulator(energy, q[modal] - self._modal_equilibrium, q_dot[modal],
                                        dt, gains)
         kp, kd = gains.kp, gains.kd
-        mass = model.mass_matrix(q)
-        accel = [kp * (X[i] - q[i]) + kd * (X_dot[i] - q_dot[i]) for i in range(n)]
-        tau_q = [sum(row[j] * accel[j] for j in range(n)) for row in mass]
+        accel = [kp * (x_ref - x) + kd * (v_ref - v)
+                 for x_ref, x, v_ref, v in zip(X, q, X_dot, q_dot, strict=True)]
+        tau_q = [sum(map(operator.mul, row, accel)) for row in model.mass_matrix(q)]
         tau_q[modal] += alpha * tau_E
         tau_joints = tuple(model.joint_torques(q, tau_q))
         limit = gains.max_displacement
-        raw = [t / k for t, k in zip(tau_joints, self._stiffness, strict=True)]
-        command = tuple(saturate(d, limit) for d in raw)
+        raw = tuple(map(operator.truediv, tau_joints, self._stiffness))
+        command = tuple([saturate(d, limit) for d in raw])
         return ControllerOutput(
             t_ns, Status.OK, '', command, model.coordinates, dt, tuple(y_dot), tuple(q),
             tuple(q_dot), tuple(X), tuple(X_dot), energy, tau_E, alpha, tuple(tau_q),
-            tau_joints, command != tuple(raw))
+            tau_joints, command != raw)
 
 
 def model_from_parameters(params: Mapping[str, Any]) -> MechanicalModel:

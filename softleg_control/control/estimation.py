@@ -110,22 +110,22 @@ class VelocityEstimator:
         if len(positions) != self.channels:
             raise StateError(
                 f'expected {self.channels} positions, got {len(positions)}: {positions!r}')
-        new = tuple(float(x) for x in positions)
-        for i, x in enumerate(new):
-            if not math.isfinite(x):
-                raise StateError(f'position {i} must be finite, got {x!r}')
+        new = tuple(map(float, positions))
+        if not all(map(math.isfinite, new)):
+            i = next(i for i, x in enumerate(new) if not math.isfinite(x))
+            raise StateError(f'position {i} must be finite, got {new[i]!r}')
         previous = self._positions
         if previous is None:
             self._positions = new
             return self._velocities
-        if not math.isfinite(dt) or dt <= 0.0:
+        if not 0.0 < dt < math.inf:
             raise StateError(f'sample interval dt must be finite and > 0 s, got {dt!r}')
-        if not math.isfinite(cutoff_hz) or cutoff_hz <= 0.0:
+        if not 0.0 < cutoff_hz < math.inf:
             raise ParameterError(f'cutoff_hz must be finite and > 0 Hz, got {cutoff_hz!r}')
         a = high_pass_pole(cutoff_hz, dt)
         gain = (1.0 - a) / dt
-        self._velocities = tuple(a * v + gain * (x - x_old)
-                                 for v, x, x_old in zip(self._velocities, new, previous,
-                                                         strict=True))
+        self._velocities = tuple([a * v + gain * (x - x_old)
+                                  for v, x, x_old in zip(self._velocities, new, previous,
+                                                          strict=True)])
         self._positions = new
         return self._velocities

@@ -301,6 +301,8 @@ class LegModel(MechanicalModel):
             If the knee bend implied by ``r`` is below :data:`MIN_KNEE_BEND` (straight leg) or
             the knee is fully folded (``r <= 0``).
         """
+        if type(r) is float and xp is not np and 0.0 < r < self._r_max:
+            return r   # fast path of the control loop's floats (a NaN takes the checks below)
         xp = xp or _backend(r)
         r = _finite('leg length r', r, xp)
         if _all(xp, r < self._r_max):
@@ -324,6 +326,8 @@ class LegModel(MechanicalModel):
         return x1 - x2
 
     def _check_knee_bend(self, phi, xp):
+        if xp is math and MIN_KNEE_BEND <= phi < math.pi:
+            return   # fast path of the control loop's floats
         if not _all(xp, phi >= MIN_KNEE_BEND):
             raise SingularStateError(
                 f'knee bend phi = x1 - x2 = {_extreme(xp, phi, np.min)!r} rad: the leg is '
