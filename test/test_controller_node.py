@@ -220,6 +220,27 @@ def test_bad_input_gives_the_safe_command_an_error_log_and_control_resumes(
     assert command != (0.0, 0.0)
 
 
+def test_undecodable_joint_state_gets_the_safe_command_and_control_resumes(harness_factory,
+                                                                           model):
+    # A raw publisher can put any bytes on the topic: a CDR header, then a name count of 2^32-1
+    # with nothing behind it (the decoder runs off the end), then a good state.
+    h = harness_factory()
+    samples = swing(model, 3)
+    for (x1, x2), t_ns in samples[:2]:
+        h.send(['joint1', 'joint2'], [x1, x2], t_ns)
+    count = len(h.commands)
+    h.publisher.publish(b'\x00\x01\x00\x00' + bytes(8) + b'\x01\x00\x00\x00\x00\x00\x00\x00'
+                        + b'\xff\xff\xff\xff')
+    assert spin_until(h.executor, lambda: len(h.commands) > count, TIMEOUT)
+    assert h.commands[-1] == (0.0, 0.0)
+    assert spin_until(h.executor, lambda: any(
+        'undecodable joint state (24 bytes' in log.msg and log.level == Log.ERROR
+        for log in h.logs), TIMEOUT)
+    assert h.node.statistics.safe_commands == 1
+    (x1, x2), t_ns = samples[2]
+    assert h.send(['joint1', 'joint2'], [x1, x2], t_ns) != (0.0, 0.0)
+
+
 def test_error_log_is_throttled(harness_factory, model):
     h = harness_factory()
     x = model.polar_to_joint(0.0, model.equilibrium_radius())

@@ -720,9 +720,9 @@ class JointStateDecoder:
             (length,) = _UNPACK_U32(raw, pos)
             pos = _align(pos + 4 + length, 4)
         block = raw[start:pos]
-        if block != self._block:
-            self._block = bytes(block)
+        if block != self._block:   # names first: a block that fails to decode is not kept
             self._names = _decode_names(raw, start, count)
+            self._block = bytes(block)
         arrays = []
         for _ in range(3):
             pos = _align(pos, 4)

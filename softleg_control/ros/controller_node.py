@@ -27,6 +27,12 @@ QoS: reliable, volatile; the joint state subscription keeps the last 1, so after
 controller answers the newest state instead of a backlog of stale ones (lossless in lockstep,
 where one state is in flight at a time); the publishers keep the last :data:`PUBLISHER_DEPTH`.
 
+Serialized messages: the joint states are taken as CDR bytes and decoded by
+:class:`~softleg_control.bags.recording.JointStateDecoder`, the command and the state published
+as the bytes of :class:`~softleg_control.bags.recording.MessageEncoder` (no rclpy message is
+built per state; the state's names are encoded once). A joint state that does not decode (a
+raw publisher's garbage) is answered with the safe command and an error log.
+
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
 ``states``, ``dropped_states``, ``latency_p50_ms``, ``latency_p99_ms``, ``state_age_p99_ms``,
@@ -56,6 +62,7 @@ that dies stops ``/clock`` as well; it is then no longer a plant to protect.
 from __future__ import annotations
 
 import math
+import struct
 import sys
 import time
 from dataclasses import fields, replace
@@ -70,6 +77,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from softleg_control.bags.recording import JointStateDecoder, MessageEncoder
 from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
@@ -134,14 +142,18 @@ class ControllerNode(CheckedParameters, Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self._command = Float64MultiArray()
         self._safe = [0.0] * len(self.controller.joint_names)
-        self._state = JointState(name=list(self.controller.state_fields))
+        self._encode = MessageEncoder()
+        self._decode = JointStateDecoder(self._encode.typestore)
+        # the encoder builds (and checks) a message shape's layout at its first use: 40 ms
+        self._encode.float64_array(self._safe)
+        self._encode.joint_state(0, self.controller.state_fields,
+                                 [math.nan] * len(self.controller.state_fields))
         self._command_pub = self.create_publisher(Float64MultiArray, values['command_topic'],
                                                   PUBLISHER_DEPTH)
         self._state_pub = self.create_publisher(JointState, '~/state', PUBLISHER_DEPTH)
         self._subscription = self.create_subscription(
-            JointState, values['joint_state_topic'], self._on_joint_state, 1)
+            JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
         self.statistics = StateStatistics()
         """The per-state counters published on ``/diagnostics``."""
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
@@ -226,11 +238,18 @@ class ControllerNode(CheckedParameters, Node):
 
     # ----------------------------------------------------------------- callbacks
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, raw: bytes) -> None:
+        """One serialized joint state (CDR, decoded here: no rclpy message built)."""
         start = time.perf_counter_ns()
         self._watchdog.reset()
-        stamp = msg.header.stamp
-        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        try:
+            stamp_ns, names, position, _, _ = self._decode(raw)
+        except (struct.error, IndexError, UnicodeDecodeError, ValueError) as err:
+            self._publish_command(self._safe)
+            self.statistics.safe_commands += 1
+            self._log_error('BAD_MESSAGE', f'undecodable joint state ({len(raw)} bytes: '
+                                           f'{err}); publishing the safe command {self._safe}')
+            return
         now_ns = self.get_clock().now().nanoseconds
         if self._max_age_ns and now_ns - stamp_ns > self._max_age_ns:
             out = ControllerOutput(
@@ -238,15 +257,13 @@ class ControllerNode(CheckedParameters, Node):
                 f'node clock, beyond max_state_age {self._max_age_ns * 1e-9:g} s: too late to '
                 f'act on', tuple(self._safe), self.controller.model.coordinates)
         else:
-            out = self.controller.step_joint_state(msg.name, msg.position, stamp_ns)
+            out = self.controller.step_joint_state(names, position, stamp_ns)
         self._publish_command(out.command)
         self.statistics.handled(
             stamp_ns, now_ns, time.perf_counter_ns() - start,
             safe=out.status is not Status.OK and out.status is not Status.FIRST_SAMPLE)
-        state = self._state
-        state.header.stamp = stamp
-        state.position = self.controller.state_values(out)
-        self._state_pub.publish(state)
+        self._state_pub.publish(self._encode.joint_state(
+            stamp_ns, self.controller.state_fields, self.controller.state_values(out)))
         if out.status is not Status.OK and out.status is not Status.FIRST_SAMPLE:
             self._log_error(out.status.name, f'{out.status.name}: {out.reason}; publishing the '
                                              f'safe command {self._safe}')
@@ -276,8 +293,7 @@ class ControllerNode(CheckedParameters, Node):
         super().destroy_node()
 
     def _publish_command(self, command) -> None:
-        self._command.data = list(command)
-        self._command_pub.publish(self._command)
+        self._command_pub.publish(self._encode.float64_array(command))
 
     def _log_error(self, kind: str, text: str) -> None:
         """Error log, at most one per ``kind`` each :data:`LOG_PERIOD` (count of the rest)."""
