@@ -335,7 +335,9 @@ class QuadrupedScene:
                              label='body')
         self._clock = ax.text(left + 0.05 * b, top - 0.05 * b, '', fontsize=8, va='top',
                               family='monospace')
-        ax.text(right - 0.05 * b, top - 0.05 * b, run_label(run), fontsize=7, va='top',
+        controller = run.parameters.get('controller', {})
+        ax.text(right - 0.05 * b, top - 0.05 * b, f'{controller.get("mode", "")} mode, target '
+                f'{controller.get("amplitude_target", math.nan):g}', fontsize=7, va='top',
                 ha='right')
         ax.legend(loc='lower center', fontsize=7, frameon=False, ncol=3,
                   bbox_to_anchor=(0.5, -0.02))
