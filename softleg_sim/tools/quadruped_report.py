@@ -54,6 +54,7 @@ from softleg_control.bags.analysis import (
 )
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.normal_modes import nnm_family
+from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING
 from softleg_sim.tools.paper_report import replace_between
 
 BEGIN = '<!-- quadruped:begin -->'
@@ -374,6 +375,14 @@ def section(results: Sequence[ModeResult], figures: Path, report: Path, duration
     failed = [r.mode for r in results if not r.verdict]
     lines += ['', ('Every mode passes every check.' if not failed else
                    f'Not every check passes: {", ".join(failed)} (the table says which).')]
+    creep = ', '.join(f'{r.mode} {1e6 * r.slip / r.duration:.0f} um/s' for r in results)
+    lines.append(
+        'The feet creep: MuJoCo\'s friction rows damp the contact point\'s tangential velocity '
+        f'(`solreffriction`, b = {CONTACT_FRICTION_DAMPING:g} 1/s, elliptic cones) and leave out '
+        'the legs\' velocity-product term `J_dot q_dot`, so a stuck foot moves at `(J_dot '
+        f'q_dot)_t / b` (tested to 3 %; `softleg_sim/engines/mujoco.py`). The largest foot '
+        f'drift of each run over its length: {creep} (with solref\'s own b = 1000 1/s the '
+        'pitch run\'s feet drifted 2.07 mm, 59 um/s).')
     for r in results:
         if r.min_normal_force > 0.0 and r.slip >= SLIP_LIMIT:
             lines.append(
