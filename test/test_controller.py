@@ -319,6 +319,16 @@ def test_step_joint_state_turns_bad_messages_into_the_safe_command(model, embedd
     assert out.status is Status.BAD_INPUT and 'missing' in out.reason
     assert controller.step_joint_state(['joint2', 'joint1'], [x[1], x[0]], MS).status is \
         Status.OK
+    # in joint order (the fast path) as through select_joints; a length mismatch still refused
+    out = controller.step_joint_state(['joint1', 'joint2'], [x[0], x[1], 0.3], 2 * MS)
+    assert out.status is Status.BAD_INPUT and '2 joint names but 3 positions' in out.reason
+    for names in (['joint1', 'joint2'], ('joint1', 'joint2')):
+        ordered, swapped = Controller(model, embedding), Controller(model, embedding)
+        outputs = [(ordered.step_joint_state(names, [x[0] + 1e-3 * k, x[1]], k * MS),
+                    swapped.step_joint_state(['joint2', 'joint1'], [x[1], x[0] + 1e-3 * k],
+                                             k * MS)) for k in range(2)]
+        assert [a == b for a, b in outputs] == [True, True]
+        assert outputs[-1][0].status is Status.OK
 
 
 # ------------------------------------------------------------------------- closed loop

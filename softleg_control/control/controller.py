@@ -460,6 +460,8 @@ class Controller:
     def step_joint_state(self, names: Sequence[str], positions: Sequence[float],
                          t_ns: int) -> ControllerOutput:
         """:meth:`step` on a joint state's ``name`` / ``position`` arrays (any order, extras)."""
+        if len(positions) == len(names) and tuple(names) == self.joint_names:
+            return self.step(positions, t_ns)   # already in joint order, no extras
         try:
             selected = select_joints(names, positions, self.joint_names)
         except StateError as err:
