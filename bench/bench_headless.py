@@ -3,12 +3,14 @@
 1. The real-time factor of one run, :func:`softleg_sim.tools.experiment_cli.run_headless`
    (alpha 0.5, hardware profile, :data:`DURATION` s simulated / wall time, bag and visual
    topics included), median of :data:`REPEATS`.
-2. Per 1 ms step, in this one process (ratios are what to compare on a shared machine): the
+2. Per 1 ms step, in this one process, CPU time of the process (``time.process_time``: on a
+   shared machine less disturbed than the wall clock; ratios are what to compare): the
    lockstep loop (:func:`softleg_sim.loop.lockstep`) with the compiled plant and with the
    Python closure (``plant.jit = False``), the simulator's ``step`` and the controller's
-   ``step_joint_state`` alone, encoding the four messages (``MessageEncoder``), writing them
-   (``BagWriter``'s batches against rosbags' per-message ``Writer.write``), and the visual
-   topics (``run_visuals``: ``/tf``, ``/softleg/energy``).
+   ``step_joint_state`` and ``state_values`` alone; the recording as ``run_headless`` does it
+   (``_BlockRecorder``: keeping each step, then encoding and writing the blocks, visual topics
+   included) and, for comparison, one message at a time (``MessageEncoder``, ``BagWriter``'s
+   batches against rosbags' per-message ``Writer.write``, ``BagVisuals.joint_state``).
 
 Exit status 1 when the real-time factor misses the target.
 """
@@ -16,6 +18,7 @@ Exit status 1 when the real-time factor misses the target.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -36,7 +39,12 @@ from softleg_control.bags.visuals import run_visuals
 from softleg_control.control.controller import controller_from_parameters
 from softleg_sim.loop import lockstep
 from softleg_sim.simulation import settings_from_parameters
-from softleg_sim.tools.experiment_cli import build_specs, run_headless
+from softleg_sim.tools.experiment_cli import (
+    BLOCK_STEPS,
+    _BlockRecorder,
+    build_specs,
+    run_headless,
+)
 
 DURATION = 15.0  # [s] simulated
 REPEATS = 3
@@ -55,10 +63,10 @@ def _spec():
 
 
 def _per_step(function, steps: int) -> float:
-    """Wall time [us] per step of ``function()`` (which runs ``steps`` steps)."""
-    start = time.perf_counter()
+    """CPU time [us] per step of ``function()`` (which runs ``steps`` steps)."""
+    start = time.process_time()
     function()
-    return (time.perf_counter() - start) / steps * 1e6
+    return (time.process_time() - start) / steps * 1e6
 
 
 def parts(directory: Path) -> dict[str, float]:
@@ -85,6 +93,27 @@ def parts(directory: Path) -> dict[str, float]:
     inputs = [(s.measurement.position, s.measurement.t_ns) for s in steps]
     result['Controller.step_joint_state alone'] = _per_step(
         lambda: [fresh.step_joint_state(names, p, t) for p, t in inputs], PART_STEPS)
+    outputs = [s.output for s in steps]
+    result['Controller.state_values alone'] = _per_step(
+        lambda: [controller.state_values(out) for out in outputs], PART_STEPS)
+    with BagWriter(directory / 'blocks') as bag:
+        recorder = _BlockRecorder(bag, spec, names, controller, False)
+        result['blocks: keep each step'] = _per_step(
+            lambda: [recorder.add(s.measurement, s.output) for s in steps], PART_STEPS)
+
+        def blocks():
+            recorder._clear()
+            for k, s in enumerate(steps, 1):
+                recorder.add(s.measurement, s.output)
+                if k % BLOCK_STEPS == 0:
+                    recorder.write()
+            recorder.write()
+
+        recorder.add(steps[0].measurement, steps[0].output)
+        recorder.write()   # the layouts are built once per run: not per step
+        keep = result['blocks: keep each step']
+        result['blocks: encode and write (4 topics + visuals)'] = _per_step(
+            blocks, PART_STEPS) - keep
     encoder = MessageEncoder()
     fields, values = controller.state_fields, controller.state_values
     messages = []
@@ -98,7 +127,7 @@ def parts(directory: Path) -> dict[str, float]:
                              encoder.float64_array(out.command),
                              encoder.joint_state(t, fields, values(out))))
 
-    result['encode 4 messages'] = _per_step(encode, PART_STEPS)
+    result['per message: encode 4 messages'] = _per_step(encode, PART_STEPS)
 
     def batched():
         with BagWriter(directory / 'batched') as bag:
@@ -120,8 +149,9 @@ def parts(directory: Path) -> dict[str, float]:
                 writer.write(connection, t, data)
         writer.close()
 
-    result['write 4 messages, BagWriter batches'] = _per_step(batched, PART_STEPS)
-    result['write 4 messages, rosbags per message'] = _per_step(per_message, PART_STEPS)
+    result['per message: write them, BagWriter batches'] = _per_step(batched, PART_STEPS)
+    result['per message: write them, rosbags Writer.write'] = _per_step(per_message,
+                                                                         PART_STEPS)
 
     def visuals():
         with BagWriter(directory / 'visuals') as bag:
@@ -130,7 +160,7 @@ def parts(directory: Path) -> dict[str, float]:
                 view.joint_state(s.measurement.t_ns, s.measurement.position,
                                  s.measurement.velocity)
 
-    result['visual topics'] = _per_step(visuals, PART_STEPS)
+    result['per message: visual topics'] = _per_step(visuals, PART_STEPS)
     return result
 
 
@@ -147,7 +177,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         rtf = real_time_factor(Path(tmp))
         print(f'headless experiment, one {DURATION:g} s run with its bag: {rtf:.1f}x real time '
-              f'(target >= {TARGET:g}; {1e3 / rtf:.1f} us per 1 ms step)')
+              f'(target >= {TARGET:g}; {1e3 / rtf:.1f} us per 1 ms step; load average '
+              f'{os.getloadavg()[0]:.1f})')
         for name, us in parts(Path(tmp)).items():
             print(f'  {name}: {us:.1f} us per step')
     return 0 if rtf >= TARGET else 1
