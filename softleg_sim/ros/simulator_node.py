@@ -108,6 +108,7 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from softleg_control.bags.recording import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.models.quadruped import QuadrupedParameters
@@ -227,7 +228,10 @@ class SimulatorNode(CheckedParameters, Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
 
         settings = self.settings
-        self._joint_state = JointState(name=list(settings.joint_names))
+        self._joint_names = tuple(settings.joint_names)
+        self._encode = MessageEncoder()   # CDR bytes published: no rclpy message per state
+        zeros = [0.0] * len(self._joint_names)   # position, velocity, effort per joint
+        self._encode.joint_state(0, self._joint_names, zeros, zeros, zeros)   # layout built now
         self._clock_msg = ClockMessage()
         self._joint_pub = self.create_publisher(JointState, self._value('joint_state_topic'),
                                                 PUBLISHER_DEPTH)
@@ -515,19 +519,16 @@ class SimulatorNode(CheckedParameters, Node):
         sec, nanosec = divmod(measurement.t_ns, 1_000_000_000)
         self._clock_msg.clock.sec = sec
         self._clock_msg.clock.nanosec = nanosec
-        self._clock_pub.publish(self._clock_msg)
-        msg = self._joint_state
-        msg.header.stamp = self._clock_msg.clock
-        msg.position = measurement.position
-        msg.velocity = measurement.velocity
-        msg.effort = measurement.effort
+        self._clock_pub.publish(self._encode.clock(measurement.t_ns))
         if self.settings.robot == 'quadruped':
             self._publish_body(measurement)
         self._started = True
         if self.settings.mode == 'lockstep':
             self._waiting = True
             self._timeout.reset()
-        self._joint_pub.publish(msg)
+        self._joint_pub.publish(self._encode.joint_state(
+            measurement.t_ns, self._joint_names, measurement.position, measurement.velocity,
+            measurement.effort))
         if self.sim.reached(self.settings.duration):
             self._complete()
 
