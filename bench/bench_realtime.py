@@ -1,9 +1,10 @@
 """The realtime loop of the three processes at 1 kHz: deadlines, wall time, start and exit.
 
 ``python bench/bench_realtime.py [--duration 10] [--runs 1] [--fifo] [--env KEY=VALUE]
-[--tree DIR]``. Starts the README's three by-hand commands (simulator with ``mode: realtime``,
-controller, recorder; ``config/softleg.yaml``) as processes in a private DDS domain, waits for
-the run to complete, ends the controller and the recorder with SIGINT and reads the bag.
+[--tree DIR] [--domain ID]``. Starts the README's three by-hand commands (simulator with
+``mode: realtime``, controller, recorder; ``config/softleg.yaml``) as processes in a private
+DDS domain, waits for the run to complete, ends the controller and the recorder with SIGINT and
+reads the bag.
 
 Reported per run, from the bag and the simulator's log, so that a tree without
 ``/diagnostics`` (``--tree``: the nodes' modules imported from another checkout, e.g. an
@@ -224,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--env', action='append', default=[], metavar='KEY=VALUE')
     parser.add_argument('--param', action='append', default=[],
                         metavar='PROCESS:NAME:=VALUE')
+    parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: from the pid)')
     parser.add_argument('--order', default='simulator,controller,recorder',
                         help='start order of the three processes')
     args = parser.parse_args(argv)
@@ -236,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     for i in range(args.runs):
         print(f'run {i + 1}:')
         result = run_once(args.duration, tree=args.tree, fifo=args.fifo, env_extra=env,
-                          order=tuple(args.order.split(',')), params=tuple(args.param))
+                          order=tuple(args.order.split(',')), domain=args.domain,
+                          params=tuple(args.param))
         ok &= report(result, args.duration)
     return 0 if ok else 1
 
