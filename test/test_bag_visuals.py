@@ -137,3 +137,27 @@ def test_a_quadruped_bag_carries_its_description_and_the_body_pose(tmp_path):
         p, o = pose.position, pose.orientation
         expected = Transform('odom', 'base_link', (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
         np.testing.assert_allclose(chain['base_link'], expected.matrix(), rtol=0, atol=1e-9)
+
+
+def test_the_ros_backend_quadruped_bag_has_the_headless_tf(tmp_path):
+    # The ROS backend's recorder computes the quadruped's /tf from /joint_states and
+    # /body/odometry paired by stamp; the headless backend from the loop's own pose. Lockstep
+    # runs measure the same states (1e-12 rad, test_quadruped_sim), so the two bags carry the
+    # same description and, at the same stamps, the same transforms: 1e-12 (the pose's psi
+    # goes through the odometry's quaternion and back).
+    common = ['--robot', 'quadruped', '--mode', 'pitch', '--duration', '0.05', '--no-figures']
+    for backend in ('headless', 'ros'):
+        assert main(common + ['--backend', backend, '--out', str(tmp_path / backend)]) == 0
+    bags = {b: read(next(p for p in (tmp_path / b).iterdir() if p.is_dir()))[0]
+            for b in ('headless', 'ros')}
+    headless, ros = bags['headless'], bags['ros']
+    assert ros['/robot_description'][0][1].data == headless['/robot_description'][0][1].data
+    assert [t for t, _ in ros['/tf']] == [t for t, _ in headless['/tf']] \
+        == list(range(0, 51 * 1_000_000, TF_PERIOD_NS))
+    for (_, a), (_, b) in zip(ros['/tf'], headless['/tf'], strict=True):
+        assert [(s.header.frame_id, s.child_frame_id) for s in a.transforms] \
+            == [(s.header.frame_id, s.child_frame_id) for s in b.transforms]
+        values = [[[v.x, v.y, v.z] + [q.x, q.y, q.z, q.w] for v, q in
+                   ((s.transform.translation, s.transform.rotation) for s in m.transforms)]
+                  for m in (a, b)]
+        np.testing.assert_allclose(values[0], values[1], rtol=0, atol=1e-12)
