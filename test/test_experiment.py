@@ -328,3 +328,29 @@ def test_headless_blocks_write_the_bytes_of_one_message_at_a_time(tmp_path, robo
             assert tap.messages == [(channel.topic, message.log_time, message.data)
                                     for _, channel, message in make_reader(stream).iter_messages(
                                         log_time_order=False)]
+
+
+def test_a_stopped_headless_run_writes_the_steps_of_its_last_block(tmp_path, monkeypatch):
+    # STOP at the step of t = 1.5 s (the 1501st): the 1000 of the first block and the 500 kept
+    # since are in the closed bag, every topic up to t = 1.499 s, and Interrupted says where.
+    import signal
+
+    from softleg_sim.tools import experiment_cli
+
+    def stopping(sim, *args, **kwargs):
+        for step in lockstep(sim, *args, **kwargs):
+            if step.measurement.t_ns == 1_500_000_000:
+                experiment_cli.STOP.signal = signal.SIGINT
+            yield step
+
+    monkeypatch.setattr(experiment_cli, 'lockstep', stopping)
+    monkeypatch.setattr(experiment_cli.STOP, 'signal', 0)
+    (spec,) = build_specs(_parser().parse_args(['--duration', '3', '--backend', 'headless',
+                                                '--alpha', '0.5']))
+    with pytest.raises(experiment_cli.Interrupted, match='interrupted at t = 1.5 s'):
+        experiment_cli.run_headless(spec, tmp_path / 'stopped')
+    counts = bag_counts(tmp_path / 'stopped')
+    assert {counts[t] for t in ('/clock', '/joint_states', '/softleg_controller/state',
+                                '/motor_displacement_controller/commands')} == {1500}
+    assert counts['/tf'] == 150 and counts['/robot_description'] == 1
+    assert load_run(tmp_path / 'stopped').t_ns[-1] == 1_499_000_000
