@@ -161,3 +161,73 @@ def test_the_ros_backend_quadruped_bag_has_the_headless_tf(tmp_path):
                    ((s.transform.translation, s.transform.rotation) for s in m.transforms)]
                   for m in (a, b)]
         np.testing.assert_allclose(values[0], values[1], rtol=0, atol=1e-12)
+
+
+def test_the_odometry_pairing_takes_either_order_and_stays_bounded(tmp_path):
+    # BagVisuals fed as the recorder feeds it, two topics from two queues: the joint states
+    # of 0.1 s all ahead of their odometry, then the odometry ahead; /tf the same bytes as
+    # the experiment's direct joint_state(..., body) of the same samples. Joint states whose
+    # odometry never comes wait at most PAIRING_LIMIT.
+    import math
+
+    from softleg_control.bags.recording import BagWriter, MessageEncoder
+    from softleg_control.bags.visuals import PAIRING_LIMIT, run_visuals
+    from softleg_control.description.quadruped import JOINT_NAMES
+
+    encoder = MessageEncoder()
+    samples = []
+    for i in range(300):
+        psi = 0.01 * math.sin(0.05 * i)
+        body = (0.001 * i, 0.6, psi)
+        y = [0.4 + psi if k % 2 == 0 else -0.4 + psi for k in range(8)]
+        samples.append((i * 1_000_000, body, y))
+    simulator = {'robot': 'quadruped'}
+
+    def tf_of(feed, name):
+        with BagWriter(tmp_path / name) as bag:
+            visuals = run_visuals(bag, simulator, with_body=True)
+            feed(visuals)
+        messages, _ = read(tmp_path / name)
+        return [(t, m.transforms) for t, m in messages.get('/tf', [])], visuals
+
+    def joint_cdr(t, y):
+        return encoder.joint_state(t, JOINT_NAMES, y)
+
+    def odometry_cdr(t, body):
+        x, z, psi = body
+        return encoder.odometry(t, (x, 0.0, z), (0.0, -math.sin(psi / 2), 0.0,
+                                                 math.cos(psi / 2)), (0, 0, 0), (0, 0, 0))
+
+    def direct(visuals):
+        for t, body, y in samples:
+            visuals.joint_state(t, y, (), body)
+
+    def queued(visuals):   # blocks of 100 samples: odometry first, joints first, odometry
+        topics = [(joint_cdr, visuals.joint_state_cdr, 2), (odometry_cdr, visuals.odometry_cdr, 1)]
+        for start in range(0, 300, 100):
+            for make, take, column in (topics if start == 100 else topics[::-1]):
+                for sample in samples[start:start + 100]:
+                    take(make(sample[0], sample[column]))
+
+    expected, _ = tf_of(direct, 'direct')
+    got, visuals = tf_of(queued, 'queued')
+    assert [t for t, _ in got] == [t for t, _ in expected] == list(range(0, 300_000_000,
+                                                                         TF_PERIOD_NS))
+    for (_, a), (_, b) in zip(got, expected, strict=True):
+        for s, r in zip(a, b, strict=True):
+            assert (s.header.frame_id, s.child_frame_id) == (r.header.frame_id, r.child_frame_id)
+            np.testing.assert_allclose(
+                [getattr(s.transform.translation, c) for c in 'xyz']
+                + [getattr(s.transform.rotation, c) for c in 'xyzw'],
+                [getattr(r.transform.translation, c) for c in 'xyz']
+                + [getattr(r.transform.rotation, c) for c in 'xyzw'], rtol=0, atol=1e-15)
+    assert visuals._waiting == ({}, {})   # everything paired or past
+
+    def joints_only(visuals):
+        for i in range(PAIRING_LIMIT + 500):
+            visuals.joint_state_cdr(joint_cdr(i * 1_000_000, samples[0][2]))
+
+    nothing, visuals = tf_of(joints_only, 'joints_only')
+    assert nothing == []
+    assert len(visuals._waiting[0]) == PAIRING_LIMIT
+    assert min(visuals._waiting[0]) == 500 * 1_000_000   # the oldest dropped
