@@ -1,7 +1,8 @@
 """Time the quadruped on MuJoCo: step rate, the headless closed loop, the ROS lockstep loop.
 
 1. ``MujocoQuadruped.advance`` (four frictional contacts, RK4, 1 ms steps) in steps per
-   second, and with :meth:`MujocoQuadruped.state` (contact forces, foot positions) each step.
+   second, and with :meth:`MujocoQuadruped.state` (contact forces and foot positions from the
+   step's own forward dynamics) each step.
 2. ``QuadrupedSimulation`` + ``Controller`` (heave mode, adaptive law) in the shared lockstep
    loop (:func:`softleg_sim.loop.lockstep`), the maths alone, as a real-time factor (simulated
    time / wall time, target >= 10), beside the leg's loop (native, ideal) in the same run; and
