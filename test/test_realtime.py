@@ -180,8 +180,15 @@ def test_the_readme_commands_lose_nothing_in_any_start_order(order, tmp_path):
         assert 'still running' not in outputs[name], outputs[name]
     run = load_run(bag)
     steps = round(duration * rate)
-    # every state the simulator published is in the bag, from t = 0 without a gap (the
-    # recorder's match with the controller is DDS discovery between those two: BENCHMARKS.md)
+    # every state the simulator published is in the bag, from t = 0 without a gap
     assert list(run.t_ns) == [k * 1_000_000 for k in range(steps + 1)]
+    # and the controller's side from its first answer on (the simulator waited for the
+    # recorder's subscription to the commands): one ~/state and one command for every state it
+    # handled, as its closing line counts them (it may skip states under load: keep last 1),
+    # plus one safe command per watchdog timeout (a controller starved for 0.1 s under load)
+    line = next(x for x in outputs['controller'].splitlines() if 'deadlines: ' in x)
+    handled = int(line.split('deadlines: ')[1].split(' states')[0])
+    watchdog = int(line.split(' watchdog timeouts')[0].split(', ')[-1])
+    assert len(run.state_t_ns) == handled > 0 and len(run.command) == handled + watchdog, line
     simulator = load_diagnostics(bag)['softleg_simulator'][-1][1]
     assert int(simulator['ticks']) == steps + 1

@@ -38,9 +38,13 @@ Stepping (``mode``)
     Publish the state at ``t_k``, wait for the command computed from it, hold it over
     ``[t_k, t_k + dt)``, step, publish ``t_{k+1}``, and so on: deterministic (same ``seed``,
     same responder: bit-identical joint states) and as fast as the loop allows. The first state
-    is published once ``/joint_states`` has ``wait_for_subscribers`` subscribers and the command
-    topic a publisher, both for :data:`START_SETTLE` (so the controller gets ``t_0``, its answer
-    arrives and the recorder hears both). A command
+    is published once ``/joint_states`` has ``wait_for_subscribers`` subscribers, the command
+    topic a publisher and, besides this node, ``wait_for_subscribers - 1`` subscribers (the
+    listeners other than the controller are recorders: they hear the commands too), all for
+    :data:`START_SETTLE` (so the controller gets ``t_0``, its answer arrives and the recorder
+    hears both: a recorder's subscription to the commands appears once it has discovered the
+    controller's publisher; without this wait, 3 of about 12 bags of the start order simulator,
+    recorder, controller held no command of a 0.5 s run). A command
     rejected as bad still answers the state (the last good command is held and the leg steps).
     If no command arrives within ``lockstep_timeout`` of wall time, the node warns (throttled),
     holds the last command and steps anyway; a command that arrives later is then taken for the
@@ -328,8 +332,9 @@ class SimulatorNode(CheckedParameters, Node):
         self._declare('max_substep', DEFAULTS['max_substep'], double_descriptor(
             'longest RK4 substep (> 0)', 's', 0.0, 1.0, read_only=True))
         self._declare('wait_for_subscribers', 1, ParameterDescriptor(
-            description='/joint_states subscribers (and a command publisher) to wait for before '
-                        'the first state; 0: start at once',
+            description='/joint_states subscribers (and a command publisher, and that many less '
+                        'one other subscribers of the commands) to wait for before the first '
+                        'state; 0: start at once',
             read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
         self._declare('command_timeout', DEFAULTS['command_timeout'], double_descriptor(
             'realtime: wall time without a command after which the safe command (zero '
@@ -385,11 +390,13 @@ class SimulatorNode(CheckedParameters, Node):
         listeners = self._joint_pub.get_subscription_count()
         commanders = self._command_sub.get_publisher_count()
         wanted = self._value('wait_for_subscribers')
-        if listeners < wanted or commanders < min(wanted, 1):
+        hearers = self.count_subscribers(self._command_sub.topic_name) - 1   # but this node
+        if listeners < wanted or commanders < min(wanted, 1) or hearers < wanted - 1:
             self.get_logger().info(
-                f'waiting for {self._value("wait_for_subscribers")} subscriber(s) on '
-                f'{self._joint_pub.topic_name} ({listeners} now) and a publisher on '
-                f'{self._command_sub.topic_name} ({commanders} now)', throttle_duration_sec=5.0)
+                f'waiting for {wanted} subscriber(s) on {self._joint_pub.topic_name} '
+                f'({listeners} now), a publisher on {self._command_sub.topic_name} ({commanders} '
+                f'now) and {max(wanted - 1, 0)} other subscriber(s) of it ({hearers} now)',
+                throttle_duration_sec=5.0)
             self._matched_ns = None
             return
         now = time.monotonic_ns()
