@@ -235,7 +235,8 @@ class BagVisuals:
         if t_ns < self._next_ns:
             return
         self._next_ns = t_ns + self._period
-        self._tf.write_at(self.encoder.tf_of(t_ns, self._chain(position, body)), t_ns)
+        [tf] = self._tf_messages(np.array([t_ns]), [self._chain(position, body)])
+        self._tf.write_at(tf.tobytes(), t_ns)
         if self._energy_topic is not None:
             lower, upper = self._overlay.band
             x1, x2 = position[0], position[1]
@@ -269,6 +270,25 @@ class BagVisuals:
         stamps = t_ns[picked]
         chains = [self._chain(position[i].tolist(), None if body is None else body[i].tolist())
                   for i in picked]
+        blocks.append((self._tf, stamps, self._tf_messages(stamps, chains)))
+        if self._energy_topic is not None:
+            if self._energy_layout is None:
+                self._energy_layout = FixedLayout(self.encoder.energy, len(ENERGY_FIELDS))
+            lower, upper = self._overlay.band
+            energy = self._overlay.energy
+            rows = [(energy(*position[i, :2].tolist(), *velocity[i, :2].tolist())
+                     if velocity.shape[1] >= 2 else math.nan, lower, upper) for i in picked]
+            blocks.append((self._energy_topic, stamps,
+                           self._energy_layout.encode(stamps, np.array(rows, dtype=float))))
+        return blocks
+
+    def _tf_messages(self, stamps: np.ndarray, chains: Sequence[list[Transform]]) -> np.ndarray:
+        """The ``/tf`` messages of ``chains`` stamped ``stamps`` [ns]: (n, size) CDR bytes.
+
+        Every chain has the frames of the first one seen (the robot's); the layout is
+        :meth:`VisualEncoder.tf_of`'s, built once (the typestore's serializer per message took
+        3.6 ms, at load 16, of the recorder's loop at every ``/tf``).
+        """
         if self._tf_layout is None:
             shape = chains[0]
 
@@ -281,17 +301,7 @@ class BagVisuals:
             self._tf_layout = FixedLayout(tf, 7 * len(shape))
         values = [[x for tr in chain for x in (*tr.translation, *tr.rotation)]
                   for chain in chains]
-        blocks.append((self._tf, stamps, self._tf_layout.encode(stamps, np.array(values))))
-        if self._energy_topic is not None:
-            if self._energy_layout is None:
-                self._energy_layout = FixedLayout(self.encoder.energy, len(ENERGY_FIELDS))
-            lower, upper = self._overlay.band
-            energy = self._overlay.energy
-            rows = [(energy(*position[i, :2].tolist(), *velocity[i, :2].tolist())
-                     if velocity.shape[1] >= 2 else math.nan, lower, upper) for i in picked]
-            blocks.append((self._energy_topic, stamps,
-                           self._energy_layout.encode(stamps, np.array(rows, dtype=float))))
-        return blocks
+        return self._tf_layout.encode(stamps, np.array(values))
 
     def joint_state_cdr(self, data: bytes | memoryview) -> None:
         """Take one serialized ``sensor_msgs/JointState`` (the recorder's ``/joint_states``).
