@@ -153,8 +153,16 @@ def _print_controller_restart(r: dict) -> None:
           f'{sim["tick_lateness_p99_ms"]} ms')
 
 
-# Timing-sensitive on a loaded 2-core machine (a new controller once in seven never got a joint
-# state; the watchdog's instant follows the harness's kill late under load): `make faults` only.
+# `make faults` only: the watchdog's instant follows the harness's kill late under load, and a
+# new controller sometimes never gets a joint state (5 of 70 runs, load 9-16): the simulator
+# matches its subscription and its command publisher within 1 s (count and graph), and delivers
+# nothing. Fast DDS 2.14's shared-memory transport (which rmw_fastrtps adds under
+# ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, whatever the XML profile or FASTDDS_BUILTIN_TRANSPORTS
+# say): the new process takes the dead one's participant id, so its SHM port; it clears the
+# dead port's segment as a zombie and opens a new one, while the simulator keeps writing into
+# the old (eProsima/Fast-DDS#5053, #5469; the fix proposed in #4728). Recovery when it works:
+# the first state 1.6 to 3.9 s after the new controller's start (its start-up and discovery),
+# the band 0.012 to 0.175 s after that (6 runs, load 11).
 @LONG
 def test_a_killed_controller_is_replaced_and_the_swing_is_back_in_its_band(tmp_path):
     r = controller_restart(tmp_path, kill_at=1.5, restart_at=2.5, hold=2.0)
