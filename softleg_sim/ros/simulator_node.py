@@ -115,12 +115,12 @@ from std_msgs.msg import Float64MultiArray
 from softleg_control.bags.recording import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
-from softleg_control.models.quadruped import QuadrupedParameters
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.node_main import run_node, spin_events
 from softleg_control.ros.parameters import (
     CheckedParameters,
     declare_leg_parameters,
+    declare_quadruped_parameters,
     double_descriptor,
     text_descriptor,
 )
@@ -284,12 +284,7 @@ class SimulatorNode(CheckedParameters, Node):
         self._declare('engine', DEFAULTS['engine'], text_descriptor(
             'physics engine', constraints=f'one of {ENGINES}', read_only=True))
         declare_leg_parameters(self._declare)
-        body = QuadrupedParameters()
-        for name, unit in (('body_mass', 'kg'), ('pitch_inertia', 'kg m^2'),
-                           ('hip_offset', 'm')):
-            self._declare(f'quadruped.{name}', getattr(body, name), double_descriptor(
-                f'quadruped (robot: quadruped): {name.replace("_", " ")}', unit, 0.0, 1e3,
-                read_only=True))
+        declare_quadruped_parameters(self._declare)
         self._declare('joint_names', DEFAULTS['joint_names'], text_descriptor(
             'names of the joints (x1: lower link, x2: upper link) on the joint states'))
         self._declare('joint_state_topic', JOINT_STATES,
