@@ -1,6 +1,7 @@
 """Parameter descriptors and checks shared by the softleg nodes.
 
-The leg parameters they all declare, and the checks every node runs on the parameters it is
+The leg parameters they all declare, the quadruped body's the controller and the simulator
+declare, and the checks every node runs on the parameters it is
 given (:class:`CheckedParameters`).
 """
 
