@@ -496,3 +496,16 @@ def test_compiled_substeps_equal_the_python_closure_to_the_last_bit(leg, effects
     for plant in (JointPlant(LEG), JointPlant(LEG, jit=False)):
         with pytest.raises(ArithmeticError):
             plant.advance(0.0, (0.3, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0), 1e-3, 1)
+
+
+def test_potential_defaults_to_zero_motor_displacement():
+    # docs/MODEL.md section 2 with delta = 0 (massless links):
+    # V(x) = m g b (cos x1 + cos x2) + k/2 (x1 - phi0/2)^2 + k/2 (x2 + phi0/2)^2
+    plant = JointPlant(LEG)
+    m, g, b, k = LEG.mass, LEG.gravity, LEG.link_length, LEG.stiffness
+    half = 0.5 * LEG.rest_knee_bend
+    for x1, x2 in ((0.9, -0.4), (0.3, -1.1)):
+        expected = m * g * b * (math.cos(x1) + math.cos(x2)) + 0.5 * k * (
+            (x1 - half) ** 2 + (x2 + half) ** 2)
+        assert plant.potential(x1, x2) == pytest.approx(expected, rel=1e-14)
+        assert plant.potential(x1, x2) == plant.potential(x1, x2, 0.0, 0.0)
