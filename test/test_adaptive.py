@@ -317,7 +317,9 @@ def test_node_takes_the_adaptive_regulator_live_and_rejects_bad_values(ros_conte
             ('adaptive', 4.0, 0.25)
         for name, value, reason in [('alpha_max', -1.0, 'out of range'),
                                     ('adaptation_ki', math.nan, 'out of range'),
-                                    ('adaptation_kp', 'fast', 'Wrong parameter type'),
+                                    ('adaptation_kp', 'fast',
+                                     "parameter 'adaptation_kp' of softleg_controller "
+                                     "must be a double, got the string 'fast'"),
                                     ('amplitude_target', 0.9, 'unreachable')]:
             [result] = node.set_parameters([Parameter(name, value=value)])
             assert not result.successful and reason in result.reason, (name, result.reason)
