@@ -509,3 +509,25 @@ def test_potential_defaults_to_zero_motor_displacement():
             (x1 - half) ** 2 + (x2 + half) ** 2)
         assert plant.potential(x1, x2) == pytest.approx(expected, rel=1e-14)
         assert plant.potential(x1, x2) == plant.potential(x1, x2, 0.0, 0.0)
+
+
+def test_motor_rate_limit_both_ways():
+    # as test_motor_rate_limit with the command mirrored: each motor is clipped on the other
+    # side, d(t) = -/+ 0.1 t
+    sim = Simulation(LEG, PlantEffects(motor_time_constant=0.02, motor_rate_limit=0.1), 1000.0)
+    for k in range(1, 101):
+        sim.step((-0.05, 0.05))
+        assert sim.motor == pytest.approx((-1e-4 * k, 1e-4 * k), abs=1e-12)
+
+
+def test_mass_matrix_gives_the_bodys_kinetic_energy():
+    # M(x) = [[M11, h cos(phi)], [h cos(phi), M22]]: T = 1/2 x_dot^T M(x) x_dot is the body's
+    plant = JointPlant(LINKED, HEAVY_LINKS)
+    for x1, x2, v1, v2 in ((0.9, -0.4, 1.3, -0.7), (0.2, -1.2, -0.5, 2.0)):
+        mass = np.array(plant.mass_matrix(x1, x2))
+        body = plant.body
+        np.testing.assert_allclose(mass, [[body.m11, body.h * math.cos(x1 - x2)],
+                                          [body.h * math.cos(x1 - x2), body.m22]], rtol=1e-15)
+        v = np.array([v1, v2])
+        assert 0.5 * v @ mass @ v == pytest.approx(plant.kinetic_energy(x1, x2, v1, v2),
+                                                   rel=1e-14)
