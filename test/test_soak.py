@@ -1,19 +1,13 @@
 """The 60 s soak (``test/soak.py``): three processes in realtime, memory, loss, diagnostics, time.
 
-Run by ``make faults`` (``SOFTLEG_FAULTS=1``): 60 s of realtime plus start-up and the bag's
-reading are more than the suite's share; ``make soak`` runs the same for 10 minutes. One soak
-for the module.
+Part of ``make test`` (about 80 s: 60 s of realtime, start-up and the bag's reading) and of
+``make faults``; ``make soak`` runs the same for 10 minutes. One soak for the module.
 """
 
 from __future__ import annotations
 
-import os
-
 import pytest
 from soak import report, soak
-
-pytestmark = pytest.mark.skipif(os.environ.get('SOFTLEG_FAULTS') != '1',
-                                reason='60 s soak: make faults (SOFTLEG_FAULTS=1)')
 
 
 @pytest.fixture(scope='module')
