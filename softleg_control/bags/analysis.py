@@ -63,6 +63,8 @@ __all__ = [
     'zero_crossings', 'half_cycle_peaks', 'swing_metrics', 'steady_mask', 'tracking_error',
     'injected_energy', 'analyze', 'replay', 'write_figures', 'load_diagnostics',
     'BodySeries', 'load_body', 'odometry_pose',
+    'turning_points', 'upward_period', 'mode_contamination', 'manifold_deviation',
+    'is_quadruped', 'QuadrupedMetrics', 'analyze_quadruped', 'analyze_bag',
 ]
 
 
@@ -291,6 +293,21 @@ class BodySeries:
         if not self.feet_t_ns.size:
             return math.nan
         return float(np.max(np.abs(self.foot_position[:, :, 0] - self.foot_position[0, :, 0])))
+
+    @property
+    def friction_ratio(self) -> float:
+        """Largest ``|F_x| / F_z`` of any foot over the run.
+
+        Below the friction coefficient: no foot slides.
+        """
+        if not self.feet_t_ns.size:
+            return math.nan
+        return float(np.max(np.abs(self.foot_force[:, :, 0]) / self.foot_force[:, :, 1]))
+
+    @property
+    def t(self) -> np.ndarray:
+        """Odometry times [s] from the first one."""
+        return (self.t_ns - self.t_ns[0]) * 1e-9
 
 
 def odometry_pose(pose) -> tuple[float, float, float]:
@@ -542,6 +559,59 @@ def injected_energy(t: np.ndarray, theta_dot: np.ndarray, tau_theta: np.ndarray)
     power = np.asarray(theta_dot, dtype=float) * np.asarray(tau_theta, dtype=float)
     power = np.where(np.isfinite(power), power, 0.0)
     return float(np.sum(power[:-1] * np.diff(np.asarray(t, dtype=float))))
+
+
+def turning_points(t: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] and values of the positive turning points of ``u(t)`` (a signal about zero).
+
+    The half-cycle peaks (:func:`half_cycle_peaks`, dead band 5 % of the largest ``|u|``) of
+    the half cycles where ``u > 0``: for a body coordinate minus its equilibrium value, the
+    amplitude the controller's target names (units of ``u``).
+    """
+    t = np.asarray(t, dtype=float)
+    u = np.asarray(u, dtype=float)
+    if not u.size:
+        return np.empty(0), np.empty(0)
+    times, peaks = half_cycle_peaks(t, u, 0.05 * float(np.max(np.abs(u))))
+    positive = np.interp(times, t, u) > 0.0
+    return times[positive], peaks[positive]
+
+
+def upward_period(t: np.ndarray, u: np.ndarray, hysteresis: float) -> float:
+    """Median time [s] between upward zero crossings of ``u(t)`` (NaN with fewer than two).
+
+    ``hysteresis`` is the dead band of :func:`zero_crossings` (units of ``u``).
+    """
+    crossings, directions = zero_crossings(t, u, hysteresis)
+    cycles = np.diff(crossings[directions == 1])
+    return float(np.median(cycles)) if cycles.size else math.nan
+
+
+def mode_contamination(model: MechanicalModel, q: np.ndarray,
+                       q_dot: np.ndarray) -> dict[str, float]:
+    """Each linear mode's share of the oscillation energy along ``(q, q_dot)`` (sums to 1).
+
+    With the model's ``M``-orthonormal linear mode shapes ``Phi`` at the equilibrium ``q*``
+    (:meth:`~softleg_control.models.base.MechanicalModel.linear_modes`), the modal coordinates
+    are ``eta = Phi^T M(q*) (q - q*)``, ``eta_dot = Phi^T M(q*) q_dot``, and mode ``j`` holds
+    ``E_j = (eta_dot_j^2 + omega_j^2 eta_j^2) / 2`` [J]; its share is ``sum_t E_j / sum_t
+    sum_i E_i`` over the samples. A pure linear mode gives 1 to its own and 0 to the others:
+    the other modes' shares are the run's contamination (NaN without samples or motion).
+
+    Parameters
+    ----------
+    q, q_dot : ndarray, shape (n, k)
+        Coordinates and rates (units of the model's coordinates, per second).
+    """
+    modes = model.linear_modes()
+    q0 = model.equilibrium()
+    projection = modes.shapes.T @ np.asarray(model.mass_matrix(tuple(q0)), dtype=float)
+    eta = projection @ (np.asarray(q, dtype=float) - q0[:, None])
+    eta_dot = projection @ np.asarray(q_dot, dtype=float)
+    energy = 0.5 * np.sum(eta_dot ** 2 + (modes.frequencies[:, None] * eta) ** 2, axis=1)
+    total = float(np.sum(energy))
+    return {name or f'mode {j}': (float(energy[j] / total) if total > 0.0 else math.nan)
+            for j, name in enumerate(modes.names)}
 
 
 # ----------------------------------------------------------------- runs
@@ -819,6 +889,177 @@ def analyze(run: Run, model: MechanicalModel | None = None, embedding=None) -> R
         true_energy_max=true_stats[2], tracking_rms=rms, tracking_max=worst,
         tracking_coordinate=tracked, tracking_unit=model.units[names.index(tracked)],
         tracking_source=tracking_source, energy_injected=injected)
+
+
+# ----------------------------------------------------------------- quadruped
+
+
+def is_quadruped(run: Run) -> bool:
+    """Whether the run's controller drove the quadruped (its ``robot`` parameter)."""
+    return controller_parameters(run).get('robot', 'leg') == 'quadruped'
+
+
+def manifold_deviation(model: MechanicalModel, embedding, q: np.ndarray, q_dot: np.ndarray,
+                       modal: int) -> dict[str, float]:
+    """Largest ``|q_k - X_k(q_m, q_m_dot)|`` of each non-modal coordinate ``k`` (its unit).
+
+    The distance of the samples ``(q, q_dot)`` (shape ``(n, s)``) from the Eigenmanifold of the
+    ``embedding`` with modal coordinate ``modal``, by coordinate name; NaN without samples.
+    """
+    names = model.coordinates
+    q = np.asarray(q, dtype=float)
+    if not q.shape[1]:
+        return {name: math.nan for k, name in enumerate(names) if k != modal}
+    X, _ = embedding.reference(q[modal], np.asarray(q_dot, dtype=float)[modal])
+    return {name: float(np.max(np.abs(q[k] - X[k]))) for k, name in enumerate(names)
+            if k != modal}
+
+
+@dataclass(frozen=True)
+class QuadrupedMetrics:
+    """What :func:`analyze_quadruped` reports on one quadruped run (NaN: not available).
+
+    On the ground truth (``/body/odometry``, ``/feet/contacts``); "steady state" as for the
+    leg, the last third of the run.
+
+    Attributes
+    ----------
+    name, label : str
+        Bag name; ``mode coordinate target unit`` (``heave z 0.01 m``).
+    mode, coordinate, unit : str
+        The controller's mode, its dominant body coordinate and that one's unit (``m`` or
+        ``rad``).
+    target : float
+        The controller's amplitude target (``unit``).
+    samples : int
+        Odometry messages.
+    duration : float
+        Time from the first to the last odometry message [s].
+    amplitude : float
+        Median of the positive turning points of ``q_m - q*_m`` over the steady state
+        (``unit``): the amplitude about the equilibrium, what ``target`` names.
+    period : float
+        Median time between upward crossings of ``q_m`` through ``q*_m`` over the steady
+        state [s].
+    exact_period : float
+        Period of the exact normal mode of amplitude ``target`` [s]
+        (:func:`~softleg_control.manifold.normal_modes.nnm_family`).
+    model_energy_mean, model_energy_min, model_energy_max : float
+        The controller's model energy ``E(X, Xdot)`` over the steady state [J].
+    true_energy_mean, true_energy_min, true_energy_max : float
+        The feet-pinned model's energy ``E(q, q_dot)`` of the ground-truth body state over the
+        steady state [J] (the legs' state follows from the pinned feet).
+    units : dict of str to str
+        Each body coordinate's unit, by name.
+    deviations : dict of str to float
+        Distance to the mode's manifold: each other body coordinate's largest deviation from the
+        run's embedding ``X_k(q_m, q_m_dot)`` over the steady state (its unit).
+    contamination : dict of str to float
+        The other linear modes' share of the oscillation energy over the steady state
+        (:func:`mode_contamination`), by mode name.
+    min_normal_force : float
+        Smallest normal force of any foot over the run [N].
+    slip : float
+        Largest horizontal drift of a foot centre over the run [m].
+    friction_ratio : float
+        Largest ``|F_x| / F_z`` of any foot over the run.
+    """
+
+    name: str
+    label: str
+    mode: str
+    coordinate: str
+    unit: str
+    target: float
+    samples: int
+    duration: float
+    amplitude: float
+    period: float
+    exact_period: float
+    model_energy_mean: float
+    model_energy_min: float
+    model_energy_max: float
+    true_energy_mean: float
+    true_energy_min: float
+    true_energy_max: float
+    units: dict[str, str]
+    deviations: dict[str, float]
+    contamination: dict[str, float]
+    min_normal_force: float
+    slip: float
+    friction_ratio: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (NaN becomes None), with ``robot: quadruped``."""
+        def clean(value):
+            if isinstance(value, dict):
+                return {key: clean(item) for key, item in value.items()}
+            return None if isinstance(value, float) and not math.isfinite(value) else value
+
+        return dict(robot='quadruped', **clean(asdict(self)))
+
+
+def analyze_quadruped(run: Run, body: BodySeries, model: MechanicalModel | None = None,
+                      embedding=None) -> QuadrupedMetrics:
+    """Metrics of one quadruped run (:class:`QuadrupedMetrics`) from its bag's arrays.
+
+    Parameters
+    ----------
+    run : Run
+        The bag's joint and controller states (:func:`load_run`).
+    body : BodySeries
+        Its ground truth (:func:`load_body`).
+    model, embedding : optional
+        The controller's model and embedding; :func:`run_model`, :func:`run_embedding` by
+        default.
+    """
+    from softleg_control.manifold.normal_modes import nnm_family
+
+    model = model if model is not None else run_model(run)
+    params = controller_parameters(run)
+    mode = params['mode']
+    target = float(params['amplitude_target'])
+    m = model.modal_index(mode)
+    q0 = model.equilibrium()
+    t = body.t
+    steady = steady_mask(t)
+    u = body.q[m] - q0[m]
+    times, peaks = turning_points(t, u)
+    held = peaks[times >= t[steady][0]] if steady.any() else np.empty(0)
+    amplitude = float(np.median(held)) if held.size else math.nan
+    period = upward_period(t[steady], u[steady], 0.05 * float(np.max(np.abs(u[steady]))))
+    (orbit,) = nnm_family(model, [target], mode=mode)
+    embedding = embedding if embedding is not None else run_embedding(run)
+    q, q_dot = body.q[:, steady], body.q_dot[:, steady]
+    te, model_energy, _ = model_energy_series(run, model)
+    model_stats = _steady_stats(te, model_energy)
+    true_stats = _steady_stats(t, model.energy(body.q, body.q_dot))
+    contamination = mode_contamination(model, q, q_dot)
+    contamination.pop(mode, None)
+    coordinate, unit = model.coordinates[m], model.units[m]
+    return QuadrupedMetrics(
+        name=run.name, label=f'{mode} {coordinate} {target:g} {unit}', mode=mode,
+        coordinate=coordinate, unit=unit, target=target, samples=int(t.size),
+        duration=float(t[-1]), amplitude=amplitude, period=period,
+        exact_period=float(orbit.period), model_energy_mean=model_stats[0],
+        model_energy_min=model_stats[1], model_energy_max=model_stats[2],
+        true_energy_mean=true_stats[0], true_energy_min=true_stats[1],
+        true_energy_max=true_stats[2],
+        units=dict(zip(model.coordinates, model.units, strict=True)),
+        deviations=manifold_deviation(model, embedding, q, q_dot, m),
+        contamination=contamination, min_normal_force=body.min_normal_force, slip=body.slip,
+        friction_ratio=body.friction_ratio)
+
+
+def analyze_bag(path: str | Path, run: Run | None = None) -> RunMetrics | QuadrupedMetrics:
+    """The metrics of one bag: :func:`analyze_quadruped` of a quadruped's, else :func:`analyze`.
+
+    ``run`` is the bag's :func:`load_run` if already read.
+    """
+    run = run if run is not None else load_run(path)
+    if is_quadruped(run):
+        return analyze_quadruped(run, load_body(path))
+    return analyze(run)
 
 
 # ----------------------------------------------------------------- replay

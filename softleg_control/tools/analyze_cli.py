@@ -7,6 +7,15 @@ Examples::
     softleg-analyze runs/demo/alpha_0.5 --replay
     softleg-analyze runs/realtime --diagnostics     # the nodes' deadline totals (/diagnostics)
     softleg-analyze runs/demo/alpha_0.5 --animate leg.gif --speed 0.5 --start 10 --length 4
+    softleg-analyze runs/quadruped/heave/heave_0.01   # the quadruped's table (below)
+
+A quadruped bag (its controller's ``robot: quadruped``) gets the quadruped's table,
+:func:`~softleg_control.bags.analysis.analyze_quadruped` on its ``/body/odometry`` and
+``/feet/contacts``: the amplitude of the mode's dominant coordinate about the equilibrium (m or
+rad), the period and the exact normal mode's, the model energy ``E(X)``, the true one (the model
+at the ground-truth body state), the largest deviation of each other body coordinate from the
+manifold, the other linear modes' share of the energy, the smallest foot normal force and the
+slip; its JSON entry holds the same (``robot: quadruped``).
 
 Exit status: 0; 1 if a bag cannot be read; 3 if ``--replay`` finds a command not reproduced.
 """
@@ -17,12 +26,13 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from softleg_control.bags.analysis import (
+    QuadrupedMetrics,
     RunMetrics,
-    analyze,
+    analyze_bag,
     load_body,
     load_diagnostics,
     load_run,
@@ -59,15 +69,52 @@ def _cell(value, scale, fmt: str) -> str:
     return fmt.format(value)
 
 
-def format_table(metrics: Sequence[RunMetrics], extra: Sequence[Sequence[str]] = (),
+def _milli(value: float, unit: str) -> str:
+    """``value`` [m or rad] in mm or mrad, with its unit."""
+    return f'{1e3 * value:.3f} m{unit}' if math.isfinite(value) else '-'
+
+
+def _per_name(values: dict[str, float], cell: Callable[[str, float], str]) -> str:
+    return ', '.join(f'{name} {cell(name, value)}' for name, value in values.items())
+
+
+_QUADRUPED_COLUMNS: tuple[tuple[str, Callable[[QuadrupedMetrics], str]], ...] = (
+    ('run', lambda m: m.label),
+    ('amp', lambda m: f'{_cell(m.amplitude, 1.0, "{:.5f}")} {m.unit}'),
+    ('period [s]', lambda m: _cell(m.period, 1.0, '{:.4f}')),
+    ('exact [s]', lambda m: _cell(m.exact_period, 1.0, '{:.4f}')),
+    ('E(X) mean [J]', lambda m: _cell(m.model_energy_mean, 1.0, '{:.3f}')),
+    ('E(X) min [J]', lambda m: _cell(m.model_energy_min, 1.0, '{:.3f}')),
+    ('E(X) max [J]', lambda m: _cell(m.model_energy_max, 1.0, '{:.3f}')),
+    ('E true [J]', lambda m: _cell(m.true_energy_mean, 1.0, '{:.3f}')),
+    ('off manifold (max)', lambda m: _per_name(
+        m.deviations, lambda name, value: _milli(value, m.units[name]))),
+    ('other modes [%]', lambda m: _per_name(
+        m.contamination, lambda name, value: _cell(value, 100.0, '{:.2g}'))),
+    ('min F_n [N]', lambda m: _cell(m.min_normal_force, 1.0, '{:.2f}')),
+    ('slip [mm]', lambda m: _cell(m.slip, 1e3, '{:.3f}')),
+)
+"""The quadruped's table (:class:`QuadrupedMetrics`): header, cell of a run."""
+
+
+def format_table(metrics: Sequence[RunMetrics] | Sequence[QuadrupedMetrics],
+                 extra: Sequence[Sequence[str]] = (),
                  extra_header: Sequence[str] = ()) -> str:
-    """A plain-text table of ``metrics``, one row per run (``-``: not available)."""
+    """A plain-text table of ``metrics``, one row per run (``-``: not available).
+
+    The leg's columns for :class:`RunMetrics`, the quadruped's for :class:`QuadrupedMetrics`
+    (one kind per table).
+    """
     first = metrics[0] if metrics else None
-    tracked = {'c': first.tracking_coordinate, 'u': first.tracking_unit} if first else {
-        'c': 'q', 'u': ''}
-    header = [c[0].format(**tracked) for c in _COLUMNS] + list(extra_header)
-    rows = [[_cell(getattr(m, attr), scale, fmt) for _, attr, scale, fmt in _COLUMNS]
-            for m in metrics]
+    if isinstance(first, QuadrupedMetrics):
+        header = [name for name, _ in _QUADRUPED_COLUMNS] + list(extra_header)
+        rows = [[cell(m) for _, cell in _QUADRUPED_COLUMNS] for m in metrics]
+    else:
+        tracked = {'c': first.tracking_coordinate, 'u': first.tracking_unit} if first else {
+            'c': 'q', 'u': ''}
+        header = [c[0].format(**tracked) for c in _COLUMNS] + list(extra_header)
+        rows = [[_cell(getattr(m, attr), scale, fmt) for _, attr, scale, fmt in _COLUMNS]
+                for m in metrics]
     if extra:
         rows = [row + list(more) for row, more in zip(rows, extra, strict=True)]
     widths = [max(len(str(x)) for x in column) for column in zip(header, *rows, strict=True)]
@@ -186,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         paths = bag_paths(args.bags)
         runs = [load_run(path, joint_names=args.joint_names) for path in paths]
-        metrics = [analyze(run) for run in runs]
+        metrics = [analyze_bag(path, run) for path, run in zip(paths, runs, strict=True)]
         replays = [replay(run, _controller_factory(args.params_file, run))
                    for run in runs] if args.replay else []
         statuses = [load_diagnostics(path) for path in args.bags] if args.diagnostics else []
@@ -220,7 +267,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for item, runs in zip(report, statuses, strict=False):
         item['diagnostics'] = {name: samples[-1][1] for name, samples in runs.items()}
     if args.json != '-':
-        print(format_table(metrics, extra, extra_header))
+        kinds = [[i for i, m in enumerate(metrics) if isinstance(m, kind)]
+                 for kind in (RunMetrics, QuadrupedMetrics)]
+        print('\n\n'.join(format_table([metrics[i] for i in rows],
+                                        [extra[i] for i in rows] if extra else (), extra_header)
+                           for rows in kinds if rows))
         if statuses:
             print()
             print(format_diagnostics([m.label for m in metrics], statuses))

@@ -39,7 +39,10 @@ section 9; parameters from ``config/quadruped.yaml`` unless ``--config``): one r
 MuJoCo from rest at the equilibrium, the adaptive law targeting the energy of the mode's exact
 normal mode of amplitude ``A`` (x [m] for sway, z [m] for heave, psi [rad] for pitch; defaults
 :data:`QUADRUPED_AMPLITUDES`; ``--amplitude 0`` the config's energy band), the embedding fitted
-over twice ``A``. Its bag also holds ``/body/odometry`` and ``/feet/contacts``.
+over twice ``A``. Its bag also holds ``/body/odometry`` and ``/feet/contacts``, from which its
+table and ``summary.json`` entry come (:func:`~softleg_control.bags.analysis.analyze_quadruped`:
+amplitude about the equilibrium, period and the exact one, energies, distance to the manifold,
+the other modes' share, foot normal force, slip) with one line on the amplitude against ``A``.
 
 ``--study all|dissipation|amplitude|push`` runs the studies beyond the paper instead
 (:mod:`softleg_sim.tools.studies`: headless, no bags), ``--report`` / ``--figure-dir`` placing
@@ -67,7 +70,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from softleg_control.bags.analysis import CUSTOM_KEYS, analyze, load_run, write_figures
+from softleg_control.bags.analysis import (
+    CUSTOM_KEYS,
+    QuadrupedMetrics,
+    analyze_bag,
+    load_run,
+    write_figures,
+)
 from softleg_control.bags.blocks import FixedLayout
 from softleg_control.bags.live import DEFAULT_PORT
 from softleg_control.bags.recording import (
@@ -815,10 +824,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     sweep_wall = time.perf_counter() - sweep_start
     finished = specs[:len(outcomes)]
     runs = [load_run(out / spec.name) for spec in finished]
-    metrics = [analyze(run) for run in runs]
+    metrics = [analyze_bag(out / spec.name, run)
+               for spec, run in zip(finished, runs, strict=True)]
     if metrics:
         print(format_table(metrics))
-        print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
+        if isinstance(metrics[0], QuadrupedMetrics):
+            print('\n'.join(target_line(m) for m in metrics))
+        else:
+            print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
     summary = {
         'backend': args.backend, 'mode': specs[0].simulator['mode'],
         'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
@@ -852,6 +865,15 @@ def band_line(metrics: Sequence[Any], lower: float) -> str:
                 "paper's finding (1), with dissipation no alpha reaches the band")
     reached = [m.label for m in metrics if m.model_energy_max >= lower]
     return f'E(X) reaches E- = {lower:g} J in {", ".join(reached)} of {len(metrics)} runs'
+
+
+def target_line(metrics: QuadrupedMetrics) -> str:
+    """One line on a quadruped run: amplitude against the target, period against the exact one."""
+    return (f'{metrics.mode}: {metrics.coordinate} amplitude {metrics.amplitude:.5f} '
+            f'{metrics.unit} against the target {metrics.target:g} {metrics.unit} '
+            f'({100 * (metrics.amplitude / metrics.target - 1):+.1f} %), period '
+            f'{metrics.period:.4f} s against the exact normal mode\'s '
+            f'{metrics.exact_period:.4f} s')
 
 
 def _stop(number: int, frame) -> None:

@@ -45,12 +45,13 @@ import numpy as np
 
 from softleg_control.bags.analysis import (
     controller_parameters,
-    half_cycle_peaks,
     load_body,
     load_run,
+    manifold_deviation,
     run_embedding,
     run_model,
-    zero_crossings,
+    turning_points,
+    upward_period,
 )
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.normal_modes import nnm_family
@@ -179,11 +180,9 @@ def evaluate(bag: Path):
     target = float(controller_parameters(run)['amplitude_target'])
     m = model.modal_index(mode)
     q0 = model.equilibrium()
-    t = (body.t_ns - body.t_ns[0]) * 1e-9
+    t = body.t
     u = body.q[m] - q0[m]
-    times, peaks = half_cycle_peaks(t, u, 0.05 * float(np.max(np.abs(u))))
-    signs = np.sign(np.interp(times, t, u))
-    up_t, up = times[signs > 0], peaks[signs > 0]
+    up_t, up = turning_points(t, u)
     inside = np.abs(up / target - 1.0) <= TOLERANCE
     reached_at = float(up_t[np.argmax(inside)]) if inside.any() else math.nan
     window = (t >= reached_at) & (t <= reached_at + HOLD) if inside.any() else t < 0
@@ -191,27 +190,19 @@ def evaluate(bag: Path):
         else np.empty(0)
     held = bool(inside.any() and t[-1] >= reached_at + HOLD and held_peaks.size
                 and np.all(np.abs(held_peaks / target - 1.0) <= TOLERANCE))
-    crossings, directions = zero_crossings(t[window], u[window], 0.05 * target)
-    cycles = np.diff(crossings[directions == 1])
-    period = float(np.median(cycles)) if cycles.size else math.nan
+    period = upward_period(t[window], u[window], 0.05 * target)
     (orbit,) = nnm_family(model, [target], mode=mode)
-    embedding = run_embedding(run)
-    X, _ = embedding.reference(body.q[m][window], body.q_dot[m][window])
     deviations = {}
-    for k, name in enumerate(model.coordinates):
-        if k == m:
-            continue
+    for name, deviation in manifold_deviation(model, run_embedding(run), body.q[:, window],
+                                              body.q_dot[:, window], m).items():
+        k = model.coordinates.index(name)
         excursion = float(np.max(np.abs(orbit.q[k] - q0[k])))
-        limit = max(MANIFOLD_FRACTION * excursion, MANIFOLD_FLOOR)
-        deviation = float(np.max(np.abs(body.q[k][window] - X[k]))) if window.any() \
-            else math.nan
-        deviations[name] = (deviation, limit)
+        deviations[name] = (deviation, max(MANIFOLD_FRACTION * excursion, MANIFOLD_FLOOR))
     result = ModeResult(mode, model.coordinates[m], model.units[m], target, reached_at,
                         float(held_peaks.min()) if held_peaks.size else math.nan,
                         float(held_peaks.max()) if held_peaks.size else math.nan, held,
                         period, orbit.period, deviations, body.min_normal_force, body.slip,
-                        float(np.max(np.abs(body.foot_force[:, :, 0]) / body.foot_force[:, :, 1])),
-                        float(t[-1]))
+                        body.friction_ratio, float(t[-1]))
     return result, dict(t=t, q=body.q, q_dot=body.q_dot, window=window, orbit=orbit, q0=q0,
                         model=model, modal=m)
 
@@ -236,11 +227,7 @@ class PushResult:
 def _turning_points(body, model, mode: str):
     """Times [s] and values of the positive turning points of ``q_m - q*_m``."""
     m = model.modal_index(mode)
-    t = (body.t_ns - body.t_ns[0]) * 1e-9
-    u = body.q[m] - model.equilibrium()[m]
-    times, peaks = half_cycle_peaks(t, u, 0.05 * float(np.max(np.abs(u))))
-    positive = np.interp(times, t, u) > 0.0
-    return t, times[positive], peaks[positive]
+    return (body.t, *turning_points(body.t, body.q[m] - model.equilibrium()[m]))
 
 
 def evaluate_push(bag: Path) -> PushResult:
