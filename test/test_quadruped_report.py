@@ -5,12 +5,17 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import pytest
+
+from softleg_control.bags.analysis import analyze_bag
 from softleg_sim.tools.paper_report import replace_between
 from softleg_sim.tools.quadruped_report import (
     BEGIN,
     END,
     ModeResult,
     PushResult,
+    evaluate,
+    run_mode,
     section,
 )
 
@@ -52,3 +57,17 @@ def test_section_names_the_failure_and_replaces_only_its_block(tmp_path):
     updated = replace_between(report, BEGIN, END, text)
     assert updated.startswith('intro\n') and updated.rstrip().endswith('outro')
     assert 'PLACEHOLDER' not in updated and updated.count(BEGIN) == 1
+
+
+def test_evaluate_uses_the_analysis_figures(tmp_path):
+    # The report's figures of a run come from softleg_control.bags.analysis, as softleg-analyze's
+    # do: the same feet and exact-period values; the 3 s heave run is the report's 35 s one up to
+    # 3 s (same start at rest, deterministic), so it reaches the band at the report's 2.22 s.
+    result, _ = evaluate(run_mode('heave', tmp_path, 3.0, 'headless'))
+    metrics = analyze_bag(tmp_path / 'heave' / 'heave_0.01')
+    assert result.exact_period == metrics.exact_period
+    assert (result.min_normal_force, result.slip, result.friction_ratio) == (
+        metrics.min_normal_force, metrics.slip, metrics.friction_ratio)
+    assert result.reached_at == pytest.approx(2.22, abs=5e-3)
+    assert not result.held                 # 3 s cannot hold for 20 s
+    assert set(result.deviations) == set(metrics.deviations) == {'x', 'psi'}

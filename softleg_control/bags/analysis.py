@@ -28,6 +28,24 @@ Definitions (``t`` [s] from the first joint state, steady state = the last third
 
 The model is the run's controller's (``robot`` and its parameters): the swing metrics are of its
 modal coordinate (``theta`` for the leg), so a new robot needs a model and no change here.
+
+A quadruped run (:func:`analyze_quadruped`, :class:`QuadrupedMetrics`; :func:`analyze_bag`
+picks it by the controller's ``robot``) is measured on its ground truth, ``/body/odometry`` and
+``/feet/contacts`` (:func:`load_body`), over the same steady state:
+
+- amplitude: median of the positive turning points (:func:`turning_points`) of the mode's
+  dominant coordinate about the equilibrium, ``q_m - q*_m`` [m or rad], what the controller's
+  ``amplitude_target`` names; period: median time between its upward crossings of ``q*_m``
+  (:func:`upward_period`) [s], beside the exact normal mode's at the target;
+- model energy as for the leg; true energy: the feet-pinned model's ``E(q, q_dot)`` at the
+  ground-truth body state [J];
+- distance to the manifold: each other body coordinate's largest ``|q_k - X_k(q_m, q_m_dot)|``
+  (:func:`manifold_deviation`); contamination: the other linear modes' share of the
+  oscillation energy (:func:`mode_contamination`);
+- feet, over the whole run: the smallest normal force [N], the largest horizontal drift of a
+  foot centre (slip) [m], the largest ``|F_x| / F_z``.
+
+``softleg_sim/tools/quadruped_report.py`` applies the same functions over its hold window.
 """
 
 from __future__ import annotations
