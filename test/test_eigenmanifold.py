@@ -1,5 +1,6 @@
 """The Eigenmanifold: Galerkin embedding, its files, and the exact swing normal modes."""
 
+import dataclasses
 import json
 import math
 
@@ -481,3 +482,12 @@ def test_link_mass_embedding_is_within_a_millimetre_of_the_exact_orbits(link_leg
              for order, emb in link_embeddings.items()}
     assert worst[4] <= 1e-3
     assert worst[2] > 2.0 * worst[4] > 4.0 * worst[6] > 0.0
+
+
+def test_an_embedding_is_immutable_and_refuses_a_negative_residual(embeddings):
+    # a fitted embedding is shared by the controller and its JSON file: it cannot be changed,
+    # and a copy with a residual below zero (a squared norm) is refused
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        embeddings[4].order = 6
+    with pytest.raises(EmbeddingError, match=r'residual must be >= 0, got -1\.0'):
+        dataclasses.replace(embeddings[4], residual=-1.0)
