@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,6 +18,8 @@ from test_analysis import write_synthetic_bag
 
 from softleg_control.bags.analysis import (
     analyze_bag,
+    analyze_quadruped,
+    load_body,
     load_run,
     manifold_deviation,
     mode_contamination,
@@ -27,6 +30,7 @@ from softleg_control.bags.recording import jazzy_typestore
 from softleg_control.models.quadruped import LEG_NAMES
 from softleg_control.tools.analyze_cli import main as analyze_main
 from softleg_sim.tools.experiment_cli import main as experiment_main
+from softleg_sim.tools.experiment_cli import target_line
 
 DURATION = 3.0
 """Seconds of the heave run: six periods of 0.4956 s, the last third (1 s) two of them."""
@@ -182,3 +186,15 @@ def test_a_leg_and_a_quadruped_bag_get_a_table_each(heave, tmp_path, capsys):
     leg_table, quadruped_table = capsys.readouterr().out.split('\n\n')
     assert 'amp [rad]' in leg_table.splitlines()[0] and 'swing' in leg_table
     assert 'slip [mm]' in quadruped_table.splitlines()[0] and 'heave z' in quadruped_table
+
+
+def test_a_run_without_a_target(heave):
+    # A controller on the energy band (amplitude_target 0): no exact period, the run measured.
+    run = load_run(heave[1])
+    controller = dict(run.parameters['controller'], amplitude_target=0.0)
+    banded = analyze_quadruped(replace(run, parameters=dict(run.parameters,
+                                                            controller=controller)),
+                               load_body(heave[1]))
+    assert banded.label == 'heave energy band' and math.isnan(banded.exact_period)
+    assert banded.amplitude == analyze_bag(heave[1]).amplitude      # measured all the same
+    assert 'no target' in target_line(banded)

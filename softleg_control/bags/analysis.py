@@ -943,12 +943,13 @@ class QuadrupedMetrics:
     Attributes
     ----------
     name, label : str
-        Bag name; ``mode coordinate target unit`` (``heave z 0.01 m``).
+        Bag name; ``mode coordinate target unit`` (``heave z 0.01 m``; ``heave energy band``
+        for a run without a target).
     mode, coordinate, unit : str
         The controller's mode, its dominant body coordinate and that one's unit (``m`` or
         ``rad``).
     target : float
-        The controller's amplitude target (``unit``).
+        The controller's amplitude target (``unit``); 0 when it regulated the energy band.
     samples : int
         Odometry messages.
     duration : float
@@ -961,7 +962,7 @@ class QuadrupedMetrics:
         state [s].
     exact_period : float
         Period of the exact normal mode of amplitude ``target`` [s]
-        (:func:`~softleg_control.manifold.normal_modes.nnm_family`).
+        (:func:`~softleg_control.manifold.normal_modes.nnm_family`); NaN without a target.
     model_energy_mean, model_energy_min, model_energy_max : float
         The controller's model energy ``E(X, Xdot)`` over the steady state [J].
     true_energy_mean, true_energy_min, true_energy_max : float
@@ -1036,17 +1037,18 @@ def analyze_quadruped(run: Run, body: BodySeries, model: MechanicalModel | None 
     model = model if model is not None else run_model(run)
     params = controller_parameters(run)
     mode = params['mode']
-    target = float(params['amplitude_target'])
+    target = float(params.get('amplitude_target', 0.0))
     m = model.modal_index(mode)
     q0 = model.equilibrium()
     t = body.t
     steady = steady_mask(t)
     u = body.q[m] - q0[m]
     times, peaks = turning_points(t, u)
-    held = peaks[times >= t[steady][0]] if steady.any() else np.empty(0)
-    amplitude = float(np.median(held)) if held.size else math.nan
+    steady_peaks = peaks[times >= t[steady][0]]
+    amplitude = float(np.median(steady_peaks)) if steady_peaks.size else math.nan
     period = upward_period(t[steady], u[steady], 0.05 * float(np.max(np.abs(u[steady]))))
-    (orbit,) = nnm_family(model, [target], mode=mode)
+    exact_period = float(nnm_family(model, [target], mode=mode)[0].period) if target > 0.0 \
+        else math.nan
     embedding = embedding if embedding is not None else run_embedding(run)
     q, q_dot = body.q[:, steady], body.q_dot[:, steady]
     te, model_energy, _ = model_energy_series(run, model)
@@ -1056,10 +1058,11 @@ def analyze_quadruped(run: Run, body: BodySeries, model: MechanicalModel | None 
     contamination.pop(mode, None)
     coordinate, unit = model.coordinates[m], model.units[m]
     return QuadrupedMetrics(
-        name=run.name, label=f'{mode} {coordinate} {target:g} {unit}', mode=mode,
+        name=run.name, label=(f'{mode} {coordinate} {target:g} {unit}' if target > 0.0
+                              else f'{mode} energy band'), mode=mode,
         coordinate=coordinate, unit=unit, target=target, samples=int(t.size),
         duration=float(t[-1]), amplitude=amplitude, period=period,
-        exact_period=float(orbit.period), model_energy_mean=model_stats[0],
+        exact_period=exact_period, model_energy_mean=model_stats[0],
         model_energy_min=model_stats[1], model_energy_max=model_stats[2],
         true_energy_mean=true_stats[0], true_energy_min=true_stats[1],
         true_energy_max=true_stats[2],

@@ -869,6 +869,9 @@ def band_line(metrics: Sequence[Any], lower: float) -> str:
 
 def target_line(metrics: QuadrupedMetrics) -> str:
     """One line on a quadruped run: amplitude against the target, period against the exact one."""
+    if not metrics.target > 0.0:
+        return (f'{metrics.mode}: {metrics.coordinate} amplitude {metrics.amplitude:.5f} '
+                f'{metrics.unit}, period {metrics.period:.4f} s (the energy band, no target)')
     return (f'{metrics.mode}: {metrics.coordinate} amplitude {metrics.amplitude:.5f} '
             f'{metrics.unit} against the target {metrics.target:g} {metrics.unit} '
             f'({100 * (metrics.amplitude / metrics.target - 1):+.1f} %), period '
