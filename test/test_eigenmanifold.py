@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from softleg_control.errors import EmbeddingError, NormalModeError, ParameterError, StateError
 from softleg_control.manifold.embedding import (
     Embedding,
+    _quarter_disk_quadrature,
     fit_embedding,
     x_dot_powers,
     x_powers,
@@ -491,3 +492,12 @@ def test_an_embedding_is_immutable_and_refuses_a_negative_residual(embeddings):
         embeddings[4].order = 6
     with pytest.raises(EmbeddingError, match=r'residual must be >= 0, got -1\.0'):
         dataclasses.replace(embeddings[4], residual=-1.0)
+
+
+def test_quarter_disk_quadrature_integrates_area_and_second_moment():
+    # over u, v > 0, u^2 + v^2 <= 1: area pi/4; int u^2 = int_0^{pi/2} cos^2 int_0^1 rho^3
+    # = (pi/4)(1/4) = pi/16 (rho^3 cos^2: inside the rule's exact degrees for n = 4)
+    u, v, weights = _quarter_disk_quadrature(4)
+    assert np.all((u > 0) & (v > 0) & (u * u + v * v <= 1.0))
+    assert weights.sum() == pytest.approx(math.pi / 4, rel=1e-15)
+    assert weights @ (u * u) == pytest.approx(math.pi / 16, rel=1e-14)
