@@ -175,6 +175,7 @@ def _saved(emb, tmp_path, edit, suffix='.yaml'):
     (lambda d: d['x_dot_coefficients']['r'].__setitem__(1, math.nan), 'finite'),
     (lambda d: d['x_coefficients']['r'].__setitem__(0, 'a'), 'finite'),
     (lambda d: d['x_coefficients'].update(z=[0.0] * 6), 'must map each of'),
+    (lambda d: d['x_coefficients'].pop('r'), 'must map each of'),   # a coordinate missing
     (lambda d: d.update(model='tripod'), 'model must be one of'),
     (lambda d: d.update(mode='heave'), 'mode must be one of'),
     (lambda d: d.update(coordinates=['r', 'theta']), 'the modal one first'),
