@@ -159,6 +159,13 @@ def test_cli_refuses_existing_bags_and_bad_settings(tmp_path, capsys):
     assert 'energy' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(['--profile', 'moon'])
+    for amplitude in ('0', '-0.02'):   # a target must be a swing; 0 once ran pitch at sway's 0.05
+        with pytest.raises(SystemExit) as exit_:
+            main(['--robot', 'quadruped', '--mode', 'pitch', '--amplitude', amplitude,
+                  '--out', str(tmp_path / 'q')])
+        assert exit_.value.code == 2
+        assert '--amplitude must be > 0' in capsys.readouterr().err
+    assert not (tmp_path / 'q').exists()
 
 
 def spec_of(*sets):

@@ -38,11 +38,13 @@ controller).
 section 9; parameters from ``config/quadruped.yaml`` unless ``--config``): one run ``M_A`` on
 MuJoCo from rest at the equilibrium, the adaptive law targeting the energy of the mode's exact
 normal mode of amplitude ``A`` (x [m] for sway, z [m] for heave, psi [rad] for pitch; defaults
-:data:`QUADRUPED_AMPLITUDES`; ``--amplitude 0`` the config's energy band), the embedding fitted
-over twice ``A``. Its bag also holds ``/body/odometry`` and ``/feet/contacts``, from which its
-table and ``summary.json`` entry come (:func:`~softleg_control.bags.analysis.analyze_quadruped`:
-amplitude about the equilibrium, period and the exact one, energies, distance to the manifold,
-the other modes' share, foot normal force, slip) with one line on the amplitude against ``A``.
+:data:`QUADRUPED_AMPLITUDES`; ``A > 0``: for an energy band instead, ``--set
+controller.amplitude_target=0.0`` with the band and the fit domain by ``--set``), the
+embedding fitted over twice ``A``. Its bag also holds ``/body/odometry`` and
+``/feet/contacts``, from which its table and ``summary.json`` entry come
+(:func:`~softleg_control.bags.analysis.analyze_quadruped`: amplitude about the equilibrium,
+period and the exact one, energies, distance to the manifold, the other modes' share, foot
+normal force, slip) with one line on the amplitude against ``A``.
 
 ``--study all|dissipation|amplitude|push`` runs the studies beyond the paper instead
 (:mod:`softleg_sim.tools.studies`: headless, no bags), ``--report`` / ``--figure-dir`` placing
@@ -296,9 +298,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
         amplitude = QUADRUPED_AMPLITUDES.get(mode) if args.amplitude is None else args.amplitude
         simulator.update(robot=robot, engine='mujoco')
         controller.update(robot=robot, mode=mode)
-        if amplitude:   # 0: the config's energy band
-            controller.update(regulator='adaptive', amplitude_target=float(amplitude),
-                              embedding_amplitude=2.0 * float(amplitude))
+        controller.update(regulator='adaptive', amplitude_target=float(amplitude),
+                          embedding_amplitude=2.0 * float(amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
         nodes, name, value = _set_value(text)
@@ -654,8 +655,8 @@ def _parser() -> argparse.ArgumentParser:
                              'sway)')
     parser.add_argument('--amplitude', type=float, default=None,
                         help='--robot quadruped: amplitude target of the dominant coordinate '
-                             '[m, rad for pitch] (default sway 0.05, heave 0.01, pitch 0.02; 0: '
-                             'the energy band)')
+                             '[m, rad for pitch], > 0 (default sway 0.05, heave 0.01, pitch '
+                             '0.02)')
     parser.add_argument('--seed', type=int, default=None, help='sensor noise seed')
     parser.add_argument('--backend', choices=('ros', 'headless'), default='ros',
                         help='ROS nodes (default) or one Python loop without DDS')
@@ -717,6 +718,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                                client)
     if args.robot != 'quadruped' and (args.mode is not None or args.amplitude is not None):
         parser.error('--mode and --amplitude: only with --robot quadruped')
+    if args.amplitude is not None and not args.amplitude > 0.0:
+        parser.error(f'--amplitude must be > 0, got {args.amplitude:g} (the target of the '
+                     "mode's dominant coordinate; for an energy band: --set "
+                     'controller.amplitude_target=0.0 and the band by --set)')
     if args.realtime and args.backend == 'headless':
         print('softleg-experiment: --realtime needs the ros backend', file=sys.stderr)
         return 2
