@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -127,7 +128,29 @@ def _zigzag(centre, radius: float, a0: float, a1: float, teeth: int = 7) -> np.n
                             centre[1] + radii * np.cos(angles)])
 
 
-class LegScene:
+class _Scene(ABC):
+    """What every robot's scene shares: its matplotlib ``figure``, the frame, the release."""
+
+    figure: object
+
+    @abstractmethod
+    def draw(self, t: float) -> None:
+        """Set the artists to time ``t`` [s] of the run."""
+
+    def image(self, t: float) -> np.ndarray:
+        """The frame at ``t`` [s] as an RGB array ``(h, w, 3)``."""
+        self.draw(t)
+        self.figure.canvas.draw()
+        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        """Release the figure."""
+        import matplotlib.pyplot as plt
+
+        plt.close(self.figure)
+
+
+class LegScene(_Scene):
     """The figure of one run and its artists; :meth:`draw` shows simulated time ``t`` [s].
 
     Parameters
@@ -252,20 +275,8 @@ class LegScene:
         self._true_tick.set_ydata([self._true[i]] * 2)
         self._clock.set_text(f't = {t:5.2f} s\n(x{self.speed:g})')
 
-    def image(self, t: float) -> np.ndarray:
-        """The frame at ``t`` [s] as an RGB array ``(h, w, 3)``."""
-        self.draw(t)
-        self.figure.canvas.draw()
-        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
 
-    def close(self) -> None:
-        """Release the figure."""
-        import matplotlib.pyplot as plt
-
-        plt.close(self.figure)
-
-
-class QuadrupedScene:
+class QuadrupedScene(_Scene):
     """The quadruped's figure and its artists (module docstring); :meth:`draw` shows time ``t``.
 
     Parameters
@@ -378,18 +389,6 @@ class QuadrupedScene:
             self._ghost.set_data([hips[2, 0], hips[0, 0]], [hips[2, 1], hips[0, 1]])
         self._clock.set_text(f't = {t:5.2f} s (x{self.speed:g})\n'
                              f'E = {state["energy"][j]:.3f} J')
-
-    def image(self, t: float) -> np.ndarray:
-        """The frame at ``t`` [s] as an RGB array ``(h, w, 3)``."""
-        self.draw(t)
-        self.figure.canvas.draw()
-        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
-
-    def close(self) -> None:
-        """Release the figure."""
-        import matplotlib.pyplot as plt
-
-        plt.close(self.figure)
 
 
 def _scene(run: Run, body: BodySeries | None, size: tuple[float, float], speed: float = 1.0):
