@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from softleg_control.manifold.embedding import (
 )
 from softleg_control.manifold.normal_modes import embedding_error, nnm_family
 from softleg_control.models.leg import LegModel, LegParameters
+from softleg_control.models.quadruped import QuadrupedModel
 
 
 @pytest.fixture(scope='module')
@@ -36,6 +38,8 @@ def embeddings(model):
 def test_basis_has_the_symmetric_monomials_up_to_the_order():
     assert x_powers(4) == ((0, 0), (2, 0), (0, 2), (4, 0), (2, 2), (0, 4))
     assert x_dot_powers(4) == ((1, 1), (3, 1), (1, 3))
+    # Parity 1 (an X odd in u): odd i plus the constant, which the mirror maps onto itself.
+    assert x_powers(4, 1) == ((0, 0), (1, 0), (3, 0), (1, 2))
     # Even/even monomials of total degree <= n: (n/2 + 1)(n/2 + 2)/2; odd/odd: (n/2)(n/2 + 1)/2.
     for order in (2, 6, 10):
         h = order // 2
@@ -145,8 +149,14 @@ def test_bad_amplitude_is_a_parameter_error(model, amplitude):
 
 def test_domain_too_large_for_the_leg_is_an_embedding_error(model):
     # At 1.5 rad the polynomial is driven through the straight leg.
-    with pytest.raises(EmbeddingError, match='amplitude 1.5 rad'):
+    with pytest.raises(EmbeddingError, match='amplitude 1.5 rad') as error:
         fit_embedding(model, order=4, amplitude=1.5)
+    # The amplitude step is bisected down to A / 64 before giving up: the last step tried,
+    # from the amplitude reached to the target that failed, is 1.5 / 64 = 0.0234 rad (both
+    # printed to 4 digits: 0.8672 -> 0.8906 rad, so to within 1e-4 rad).
+    reached, target = (float(v) for v in re.search(
+        r'reached ([0-9.]+) rad\): at ([0-9.]+) rad', str(error.value)).groups())
+    assert target - reached == pytest.approx(1.5 / 64, abs=1e-4)
 
 
 # --------------------------------------------------------------------------- files
@@ -188,6 +198,8 @@ def _saved(emb, tmp_path, edit, suffix='.yaml'):
     (lambda d: d['parameters'].update(mass=-3.0), 'leg.mass'),
     (lambda d: d['parameters'].update(colour=1.0), 'embedding parameters'),
     (lambda d: d.update(x_powers=[[0, 0]] * 6), 'distinct monomials'),
+    (lambda d: d['x_powers'].__setitem__(5, [2, 4]), 'not allowed'),     # i + j = 6 > order 4
+    (lambda d: d['x_dot_powers'].__setitem__(0, [1, -1]), 'not allowed'),   # j < 0, j odd
 ])
 def test_bad_files_are_rejected_naming_the_problem(embeddings, tmp_path, edit, match):
     path = _saved(embeddings[4], tmp_path, edit)
@@ -502,3 +514,65 @@ def test_quarter_disk_quadrature_integrates_area_and_second_moment():
     assert np.all((u > 0) & (v > 0) & (u * u + v * v <= 1.0))
     assert weights.sum() == pytest.approx(math.pi / 4, rel=1e-15)
     assert weights @ (u * u) == pytest.approx(math.pi / 16, rel=1e-14)
+
+
+def _newton_steps(monkeypatch):
+    """Record the largest entry of every Newton step of the fits that follow (a list)."""
+    solve, steps = np.linalg.solve, []
+
+    def recording(a, b):
+        step = solve(a, b)
+        if np.ndim(a) == 2 and np.ndim(b) == 1:   # the Galerkin system, not a batched solve
+            steps.append(float(np.max(np.abs(step))))
+        return step
+
+    monkeypatch.setattr(np.linalg, 'solve', recording)
+    return steps
+
+
+def _assert_quadratic(steps):
+    # Newton's method with the exact Jacobian converges quadratically: in each stage of the
+    # continuation (a stage ends at its first step <= 1e-10) the last step is within a factor
+    # 10 of the square of the one before (measured 0.04-4), or at round-off (below 1e-14 on
+    # coefficients of order 1). A wrong Jacobian term converges linearly, to the same root:
+    # then the last step is far above that square (measured 8e5 times it for a wrong sign of
+    # one rate term).
+    ends = [i for i, s in enumerate(steps) if s <= 1e-10]
+    assert ends and ends[-1] == len(steps) - 1
+    for i in ends:
+        assert steps[i] <= max(10.0 * steps[i - 1] ** 2, 1e-14)
+
+
+def test_newton_converges_quadratically_for_the_leg(model, monkeypatch):
+    # The leg's accelerations depend on the rates (Coriolis terms), so every velocity term of
+    # the Jacobian is exercised: orders 2 then 4, 7 + 4 steps.
+    steps = _newton_steps(monkeypatch)
+    fit_embedding(model, order=4, amplitude=0.5)
+    _assert_quadratic(steps)
+
+
+def test_quadruped_sway_has_two_coordinates_with_the_mirror_parities(monkeypatch):
+    # Two non-modal coordinates (z, psi): the Jacobian's blocks and the finite-difference rows
+    # of each, and the partition of the unknowns, are used beyond the leg's one coordinate.
+    # The mirror (x, z, psi) -> (-x, z, -psi) flips the modal x: Z is even in u, Psi odd (plus
+    # its constant), Zdot odd, Psidot even in u (docs/MODEL.md section 9).
+    quadruped = QuadrupedModel()
+    steps = _newton_steps(monkeypatch)
+    emb = fit_embedding(quadruped, order=4, amplitude=0.1, mode='sway')
+    _assert_quadratic(steps)
+    assert emb.coordinates == ('x', 'z', 'psi')
+    for powers, table, z_parity in ((emb.x_powers, emb.x_coefficients, 0),
+                                    (emb.x_dot_powers, emb.x_dot_coefficients, 1)):
+        for (i, j), c_z, c_psi in zip(powers, table['z'], table['psi'], strict=True):
+            if i % 2 != z_parity:
+                assert c_z == 0.0
+            if i % 2 == z_parity and (i, j) != (0, 0):
+                assert c_psi == 0.0
+    # The linear mode shape: psi / x = -0.8235 rad/m (section 9); the order-4 polynomial's
+    # u coefficient at A = 0.1 m carries a 0.2 % nonlinear correction (measured -0.8249).
+    assert emb.x_coefficients['psi'][emb.x_powers.index((1, 0))] == pytest.approx(
+        -0.8235, rel=0.005)
+    assert emb.fitted_for(quadruped)
+    # The fit is nearly invariant: its residual is that of the order-4 polynomial (measured
+    # 0.0124), far below the order-2 one (0.476).
+    assert emb.residual < 0.02
