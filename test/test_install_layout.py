@@ -7,6 +7,7 @@ import pytest
 
 from softleg_control.config import config_dir, config_file, leg_parameters, load_parameters
 from softleg_control.models.leg import LegParameters
+from softleg_control.ros.node_main import DISCOVERY_PROFILE, use_discovery_profile
 
 EXECUTABLES = ('controller', 'simulator', 'recorder')
 
@@ -34,6 +35,18 @@ def test_installed_layout_when_built_with_colcon():
     if prefix is None:
         pytest.skip('softleg is not installed in an ament prefix (run by make colcon-test)')
     assert config_dir().resolve() == (prefix / 'share' / 'softleg' / 'config').resolve()
+    assert (config_dir() / DISCOVERY_PROFILE).is_file()   # the nodes' Fast DDS profile
     assert (prefix / 'share' / 'softleg' / 'package.xml').is_file()
     for exe in EXECUTABLES:
         assert os.access(prefix / 'lib' / 'softleg' / exe, os.X_OK), exe
+
+
+def test_the_nodes_load_their_fast_dds_profile_unless_one_is_set(monkeypatch):
+    monkeypatch.delenv('FASTRTPS_DEFAULT_PROFILES_FILE', raising=False)
+    use_discovery_profile()
+    profile = Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'])
+    assert profile == config_dir() / DISCOVERY_PROFILE and profile.is_file()
+    assert '<nanosec>100000000</nanosec>' in profile.read_text()   # announce every 0.1 s
+    monkeypatch.setenv('FASTRTPS_DEFAULT_PROFILES_FILE', '/users/own.xml')
+    use_discovery_profile()
+    assert os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] == '/users/own.xml'

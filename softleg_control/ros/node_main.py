@@ -44,7 +44,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from softleg_control.config import read_parameter_file
+from softleg_control.config import config_dir, read_parameter_file
 from softleg_control.errors import SoftlegError
 
 __all__ = ['declared_parameters', 'run_node', 'spin_events', 'spin_single', 'usage']
@@ -190,6 +190,21 @@ def _check_command_line(argv: list[str]) -> None:
             read_parameter_file(value)
 
 
+DISCOVERY_PROFILE = 'fastdds_discovery.xml'
+"""Fast DDS profile of the softleg nodes (in the config directory; its comment says why)."""
+
+
+def use_discovery_profile() -> None:
+    """Make Fast DDS load :data:`DISCOVERY_PROFILE` unless a profile file is set already.
+
+    With it participants announce themselves every 0.1 s, so two late peers meet within that
+    instead of Fast DDS's 3 s. ``FASTRTPS_DEFAULT_PROFILES_FILE`` set by the user wins. Call
+    before ``rclpy.init`` (the participant reads it then).
+    """
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(config_dir() / DISCOVERY_PROFILE)
+
+
 def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None = None,
              spin: Callable[[Node], int] | None = None, creates: str = '') -> int:
     """Run a node until shutdown; returns the process exit status.
@@ -218,6 +233,7 @@ def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None =
         _check_command_line(argv)
         if threading.current_thread() is threading.main_thread():
             _handle_signals()
+        use_discovery_profile()
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (SoftlegError, RuntimeError) as err:   # RuntimeError: rcl's RCLError on bad args
         print(f'{name}: error: {" ".join(str(err).split())}', file=sys.stderr)
