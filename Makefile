@@ -85,7 +85,7 @@ bench: $(STAMP)
 
 # Faults across processes (controller SIGKILLed at 3 s, simulator restarted, recorder SIGKILLed
 # at 20 random instants, the loss / delay grid through test/relay.py) and the 60 s soak: the long
-# versions of test/test_faults.py, test/test_soak.py (short ones run in `make test`). Figures
+# versions of test/test_faults.py (short ones and the soak run in `make test`). Figures
 # printed. Realtime, three processes under SCHED_FIFO where allowed: a few minutes.
 faults: $(STAMP)
 	SOFTLEG_FAULTS=1 $(BIN)/python -m pytest -q -s -rs test/test_faults.py test/test_soak.py
