@@ -1,6 +1,7 @@
 """Test tools, not part of the product: the three console scripts as processes, and their bags.
 
-Used by ``test_faults.py``, ``test_soak.py`` and ``soak.py``. Every process is started in the
+Used by ``test_faults.py``, ``test_soak.py``, ``soak.py``, ``test_realtime.py``,
+``test_clean_exit.py`` and ``test_node_shutdown.py``. Every process is started in the
 caller's DDS domain (``ROS_DOMAIN_ID`` of the environment given, discovery on this host) with
 ``config/softleg.yaml`` and its output in a log file; :class:`Processes` kills whatever is still
 running when its ``with`` block ends.
@@ -30,6 +31,37 @@ computer cannot starve), of the loop's other processes (controller, relay), and 
 ms every flush_period)."""
 BAND = (21.0, 22.0)
 """The config's energy band [E-, E+] [J]."""
+STARTED = 'publishing the state at t = 0'
+"""What the simulator logs when it publishes its first state."""
+
+
+def start_script(executable: str, *ros_args: str, env=None) -> subprocess.Popen:
+    """Start the console script ``executable`` of this environment on the config's parameters.
+
+    ``config/softleg.yaml`` then ``ros_args``; stdout and stderr together on one text pipe.
+    """
+    path = Path(sys.executable).with_name(executable)
+    assert path.is_file(), f'{executable} is not installed beside {sys.executable}'
+    return subprocess.Popen(
+        [str(path), '--ros-args', '--params-file', str(CONFIG), *ros_args],
+        env=env or os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True)
+
+
+def wait_started(simulator: subprocess.Popen, timeout: float) -> bool:
+    """Read the piped output of ``simulator`` until :data:`STARTED` (at most ``timeout`` [s]).
+
+    A simulator that never logs a line blocks the read: ``timeout`` bounds the lines' arrival,
+    not a silent process.
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = simulator.stdout.readline()
+        if STARTED in line:
+            return True
+        if not line and simulator.poll() is not None:
+            return False
+    return False
 
 
 def realtime_simulator(duration: float, *extra: str, wait: int = 2) -> list[str]:

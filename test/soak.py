@@ -38,6 +38,7 @@ from fault_tools import (  # noqa: E402
     LOOP,
     PLANT,
     RECORDER,
+    STARTED,
     Processes,
     realtime_simulator,
     rss_bytes,
@@ -65,7 +66,7 @@ def soak(duration: float, warm_up: float = 30.0, fifo: bool = True,
         p.start('simulator', 'softleg-simulator', *realtime_simulator(duration),
                 '-p', 'softleg_simulator:profile:=ideal',
                 '-p', 'softleg_simulator:initial.theta:=0.335', fifo=PLANT if fifo else None)
-        assert wait_for_line(p, 'simulator', 'publishing the state at t = 0', 120), \
+        assert wait_for_line(p, 'simulator', STARTED, 120), \
             p.log('simulator')
         t0 = time.monotonic()
         while p['simulator'].poll() is None and time.monotonic() - t0 < 10 * duration + 60:

@@ -11,11 +11,10 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
+from fault_tools import start_script, wait_started
 
-from softleg_control.config import config_file
 from softleg_control.ros.node_main import EXIT_GRACE
 
 COMMANDS = {
@@ -26,13 +25,6 @@ COMMANDS = {
 }
 
 
-def _start(executable, *ros_args):
-    path = Path(sys.executable).with_name(executable)
-    return subprocess.Popen(
-        [str(path), '--ros-args', '--params-file', str(config_file()), *ros_args],
-        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_the_busy_realtime_processes_exit_on_their_own(sig, tmp_path):
     processes = {}
@@ -40,17 +32,8 @@ def test_the_busy_realtime_processes_exit_on_their_own(sig, tmp_path):
         for name, command in COMMANDS.items():
             extra = ('-p', f'softleg_recorder:output:={tmp_path / "bag"}') if (
                 name == 'recorder') else ()
-            processes[name] = _start(*command, *extra)
-        simulator = processes['simulator']
-        lines = []
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            line = simulator.stdout.readline()
-            lines.append(line)
-            if 'publishing the state at t = 0' in line:
-                break
-        else:
-            pytest.fail(f'the simulator never started: {lines}')
+            processes[name] = start_script(*command, *extra)
+        assert wait_started(processes['simulator'], 60.0), 'the simulator never started'
         time.sleep(1.5)   # the loop runs at 1 kHz, /diagnostics publishes, the bag flushes
         for process in processes.values():
             process.send_signal(sig)

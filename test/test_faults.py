@@ -29,6 +29,7 @@ from fault_tools import (
     LOOP,
     PLANT,
     RECORDER,
+    STARTED,
     Processes,
     band_entry,
     realtime_simulator,
@@ -43,7 +44,6 @@ LONG = pytest.mark.skipif(os.environ.get('SOFTLEG_FAULTS') != '1',
                           reason='long fault scenario: make faults (SOFTLEG_FAULTS=1)')
 IDEAL = ('-p', 'softleg_simulator:profile:=ideal')
 IN_BAND = ('-p', 'softleg_simulator:initial.theta:=0.335')   # 21.5 J at rest: the band's centre
-STARTED = 'publishing the state at t = 0'
 CONTROLLING = 'controlling the'
 RESUMED = 'command received: control resumed'
 FIRST_SAMPLE, OK, STALE = 1.0, 0.0, 2.0

@@ -6,41 +6,20 @@ must exit with status 0 and print no traceback (a publish racing the signal's co
 used to escape as ``RCLError``).
 """
 
-import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
-
-from softleg_control.config import config_file
-
-
-def _start(executable, *ros_args):
-    path = Path(sys.executable).with_name(executable)  # the console script of this environment
-    assert path.is_file(), f'{executable} is not installed beside {sys.executable}'
-    return subprocess.Popen(
-        [str(path), '--ros-args', '--params-file', str(config_file()), *ros_args],
-        env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+from fault_tools import start_script, wait_started
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_busy_nodes_exit_cleanly_on_a_signal(sig):
-    simulator = _start('softleg-simulator')
-    controller = _start('softleg-controller')
+    simulator = start_script('softleg-simulator')
+    controller = start_script('softleg-controller')
     try:
         # Wait until the loop runs: the simulator logs once both ends are matched.
-        deadline = time.monotonic() + 30.0
-        lines = []
-        while time.monotonic() < deadline:
-            line = simulator.stdout.readline()
-            lines.append(line)
-            if 'publishing the state at t = 0' in line:
-                break
-        else:
-            pytest.fail(f'the simulator never started stepping: {lines}')
+        assert wait_started(simulator, 30.0), 'the simulator never started stepping'
         time.sleep(1.0)  # about a thousand lockstep steps in flight
         for process in (controller, simulator):
             process.send_signal(sig)

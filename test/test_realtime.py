@@ -10,13 +10,11 @@ from __future__ import annotations
 import itertools
 import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from fault_tools import start_script
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -25,7 +23,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from softleg_control.bags.analysis import load_diagnostics, load_run
-from softleg_control.config import config_file
 from softleg_control.models.leg import LegModel
 from softleg_control.topics import COMMANDS, DIAGNOSTICS, JOINT_STATES
 from softleg_sim.ros.simulator_node import SimulatorNode
@@ -96,21 +93,13 @@ def test_a_controller_skipping_every_tenth_state_gives_ten_percent_missing(ros_c
     assert last[0].level == b'\x01'   # WARN: 10 % missing is above 1 %
 
 
-def _start(executable: str, *ros_args: str, env=None) -> subprocess.Popen:
-    path = Path(sys.executable).with_name(executable)
-    return subprocess.Popen(
-        [str(path), '--ros-args', '--params-file', str(config_file()), *ros_args],
-        env=env or os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        text=True)
-
-
 def test_the_command_watchdog_applies_the_safe_command_once_and_control_resumes(ros_context):
     # 50 Hz: states 0..9 answered with 0.05 rad, 10..29 (400 ms) unanswered, then 0.02 rad
     def policy(k):
         return (0.05, 0.0) if k < 10 else None if k < 30 else (0.02, 0.0)
 
     responder = Responder(ros_context, policy)
-    simulator = _start('softleg-simulator', '-p', 'softleg_simulator:mode:=realtime',
+    simulator = start_script('softleg-simulator', '-p', 'softleg_simulator:mode:=realtime',
                        '-p', 'softleg_simulator:rate:=50.0',
                        '-p', 'softleg_simulator:duration:=1.0',
                        '-p', 'softleg_simulator:profile:=ideal',
@@ -163,7 +152,7 @@ def test_the_readme_commands_lose_nothing_in_any_start_order(order, tmp_path):
     processes = {}
     try:
         for name in order:
-            processes[name] = _start(*commands[name], env=env)
+            processes[name] = start_script(*commands[name], env=env)
             time.sleep(0.6)   # the earlier ones are up before the next one starts
         processes['simulator'].wait(timeout=60)
         time.sleep(0.5)
