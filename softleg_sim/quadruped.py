@@ -298,18 +298,14 @@ class QuadrupedSimulation(SteppingCore):
     def _measure(self, t_ns: int | None = None) -> QuadrupedMeasurement:
         """The measurement of the plant's state, stamped ``t_ns`` [ns] (default the current)."""
         s = self.plant.state()
-        true_y = s.y.tolist()
-        self._true_y = true_y
+        self._true_y = position = s.y
         e = self.plant.effects
         if e.position_noise or e.encoder_resolution:
-            y = s.y + e.position_noise * self._rng.standard_normal(8) if e.position_noise \
-                else s.y
+            y = np.array(position)
+            if e.position_noise:
+                y = y + e.position_noise * self._rng.standard_normal(8)
             if e.encoder_resolution:
                 y = e.encoder_resolution * np.floor(y / e.encoder_resolution + 0.5)
             position = tuple(y.tolist())
-        else:
-            position = tuple(true_y)
-        return QuadrupedMeasurement(
-            self.t_ns if t_ns is None else t_ns, position, tuple(s.y_dot.tolist()),
-            tuple(s.effort.tolist()), tuple(s.q.tolist()), tuple(s.q_dot.tolist()),
-            tuple(s.foot_force.ravel().tolist()), tuple(s.foot_position.ravel().tolist()))
+        return QuadrupedMeasurement(self.t_ns if t_ns is None else t_ns, position, s.y_dot,
+                                    s.effort, s.q, s.q_dot, s.foot_force, s.foot_position)

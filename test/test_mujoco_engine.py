@@ -8,7 +8,7 @@ import pytest
 
 from softleg_control.errors import ParameterError
 from softleg_control.models.leg import LegModel, LegParameters
-from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
+from softleg_control.models.quadruped import LEG_NAMES, QuadrupedModel, QuadrupedParameters
 from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING, MujocoLeg, MujocoQuadruped
 from softleg_sim.engines.native import JointPlant, PlantEffects
 from softleg_sim.simulation import joint_state_from_polar
@@ -115,7 +115,7 @@ def test_quadruped_stands_at_the_model_equilibrium(light):
     # Each foot carries a quarter of the robot: (M + 8 ml) g / 4 + m_f g (pinned feet, no
     # lean at this link mass to 1e-4 N), and stays put.
     load = (LIGHT.body_mass + 8 * 0.001) * 9.81 / 4 + 0.01 * 9.81
-    np.testing.assert_allclose(end.foot_force[:, 1], load, rtol=0.02)
+    np.testing.assert_allclose(end.foot_force[1::2], load, rtol=0.02)
     np.testing.assert_allclose(end.foot_position, start.foot_position, atol=1e-5)
     # The spring angles report the model's pose.
     np.testing.assert_allclose(end.y, y, atol=1e-4)
@@ -206,3 +206,30 @@ def test_quadruped_step_is_refused_beyond_the_friction_stability_limit(light):
     sim = MujocoQuadruped(LIGHT)
     with pytest.raises(ParameterError, match='quadruped step'):
         sim.advance(np.zeros(8), 2e-3, 1)
+
+
+def test_quadruped_state_reads_the_joints_and_the_contact_forces(light):
+    # Mid-pitch (0.02 rad along the linear mode, 50 steps on): the spring angles are
+    # y1 = q_hip + q_knee, y2 = q_hip, and each foot's force is MuJoCo's own contact force
+    # (mj_contactForce, in the contact frame) rotated to the world, frame^T f, the foot's
+    # (F_x, F_z): one sum of three products in both, equal to rounding.
+    y, q = _on_linear_mode(light, 'pitch', 0.02)
+    sim = MujocoQuadruped(LIGHT)
+    sim.reset(y, q)
+    for _ in range(50):
+        sim.advance(np.full(8, 0.01), DT, 1)
+    s, model, data = sim.state(), sim.model, sim.data
+    hip, knee = data.qpos[3::2], data.qpos[4::2]
+    np.testing.assert_array_equal(s.y, np.stack([hip + knee, hip], -1).ravel())
+    np.testing.assert_array_equal(s.q, data.qpos[:3])
+    assert data.ncon == 4
+    local = np.zeros(6)
+    for i, geom in enumerate(data.contact.geom2):
+        leg = [model.geom(f'{name}_foot').id for name in LEG_NAMES].index(geom)
+        mujoco.mj_contactForce(model, data, i, local)
+        world = data.contact.frame[i].reshape(3, 3).T @ local[:3]
+        np.testing.assert_allclose(s.foot_force[2 * leg:2 * leg + 2], world[::2], rtol=0,
+                                   atol=1e-12)
+        np.testing.assert_array_equal(s.foot_position[2 * leg:2 * leg + 2],
+                                      data.geom_xpos[geom, ::2])
+    assert min(s.foot_force[1::2]) > 0.0

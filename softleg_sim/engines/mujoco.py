@@ -103,8 +103,8 @@ Without it a foot at exactly zero distance is (by rounding) sometimes not in con
 step, and the spring-loaded light foot is flung into the floor."""
 
 
-_CONTACT_AXES = np.arange(3)
-"""Offsets of an elliptic contact's normal and two tangential rows in ``efc_force``."""
+_VELOCITY_STAGE = mujoco.mjtStage.mjSTAGE_VEL
+"""Where :meth:`MujocoQuadruped.advance` resumes the forward dynamics of a new command."""
 
 
 def _number(value: float) -> str:
@@ -413,35 +413,35 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
         + _motor_actuators(names, leg.stiffness, effects) + '</actuator></mujoco>')
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class QuadrupedState:
-    """What the simulated quadruped reports at one instant.
+    """What the simulated quadruped reports at one instant, in plain floats.
 
     Attributes
     ----------
     time : float
         Simulated time [s].
-    q, q_dot : ndarray
-        Body pose ``(x [m], z [m], psi [rad])`` and its rates, shape (3,).
-    y, y_dot : ndarray
-        Spring angles [rad] and rates [rad/s] of the eight joints, shape (8,).
-    effort : ndarray
-        Spring joint torques ``k (d - (y - y_rest))`` [N m], shape (8,).
-    foot_force : ndarray
-        Floor force on each foot ``(tangential forward [N], normal up [N])``, shape (4, 2);
-        zero for a foot in the air.
-    foot_position : ndarray
-        Foot centres ``(x, z)`` [m], shape (4, 2).
+    q, q_dot : tuple of float
+        Body pose ``(x [m], z [m], psi [rad])`` and its rates [m/s, m/s, rad/s].
+    y, y_dot : tuple of float
+        Spring angles [rad] and rates [rad/s] of the eight joints.
+    effort : tuple of float
+        Spring joint torques ``k (d - (y - y_rest))`` [N m], (8,).
+    foot_force : tuple of float
+        Floor force on each foot ``(tangential forward [N], normal up [N])`` per leg in
+        ``LEG_NAMES`` order, flat (8,); zero for a foot in the air.
+    foot_position : tuple of float
+        Foot centres ``(x, z)`` [m] per leg, flat (8,).
     """
 
     time: float
-    q: np.ndarray
-    q_dot: np.ndarray
-    y: np.ndarray
-    y_dot: np.ndarray
-    effort: np.ndarray
-    foot_force: np.ndarray
-    foot_position: np.ndarray
+    q: tuple[float, float, float]
+    q_dot: tuple[float, float, float]
+    y: tuple[float, ...]
+    y_dot: tuple[float, ...]
+    effort: tuple[float, ...]
+    foot_force: tuple[float, ...]
+    foot_position: tuple[float, ...]
 
 
 class MujocoQuadruped:
@@ -480,19 +480,21 @@ class MujocoQuadruped:
         half = 0.5 * params.leg.rest_knee_bend
         self.rest = np.tile([half, -half], 4)
         """Spring angles [rad] at which the springs are at rest, shape (8,)."""
-        self._lag = self.effects.motor_time_constant
+        self._rest = self.rest.tolist()
+        e = self.effects
+        self._lag = e.motor_time_constant
+        self._rate_step = e.motor_rate_limit * self._lag
+        """Largest motor move per substep [rad] (0: no rate limit)."""
+        self._pushes = e.push_duration > 0.0 and bool(e.push_force_x or e.push_force_y)
+        self._timestep = self.model.opt.timestep
         self._body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, 'body')
-        self._feet = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM,
-                                                 f'{n}_foot') for n in LEG_NAMES])
-        self._foot_of = np.full(self.model.ngeom, -1)
-        """Leg index of each geom that is a foot (-1 for the floor)."""
-        self._foot_of[self._feet] = np.arange(4)
+        self._feet = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f'{n}_foot')
+                      for n in LEG_NAMES]
+        self._slot_of = [-1] * self.model.ngeom
+        """Per geom, where a foot's ``F_x`` sits in the flat foot forces (-1: the floor)."""
+        for leg, geom in enumerate(self._feet):
+            self._slot_of[geom] = 2 * leg
         self._stiffness = params.leg.stiffness
-        self._spring_of_joint = np.zeros((8, 8))
-        """``y = S (q_hip, q_knee) per leg``: ``y1 = q_hip + q_knee``, ``y2 = q_hip``."""
-        for leg in range(4):
-            self._spring_of_joint[2 * leg, 2 * leg:2 * leg + 2] = 1.0
-            self._spring_of_joint[2 * leg + 1, 2 * leg] = 1.0
         self._command = np.zeros(8)
 
     def __repr__(self) -> str:
@@ -558,23 +560,30 @@ class MujocoQuadruped:
             raise ParameterError(f'quadruped step must be in (0, {MAX_TIMESTEP!r}] s (the '
                                  f'friction damping of the contacts), got {h!r}')
         model, data = self.model, self.data
-        self._command = np.asarray(command, dtype=float)
-        model.opt.timestep = h
-        e = self.effects
-        limit = e.motor_rate_limit * self._lag
-        push = data.xfrc_applied[self._body]
+        self._command = command = np.asarray(command, dtype=float)
+        if h != self._timestep:
+            model.opt.timestep = self._timestep = h
+        limit = self._rate_step
+        forward_skip, runge_kutta, forward = (mujoco.mj_forwardSkip, mujoco.mj_RungeKutta,
+                                              mujoco.mj_forward)
         for _ in range(n):
-            tm = data.time + 0.5 * h
-            pushed = e.push_time <= tm < e.push_end
-            push[0] = e.push_force_x if pushed else 0.0
-            push[2] = e.push_force_y if pushed else 0.0
+            if self._pushes:
+                self._push(data.time + 0.5 * h)
             if limit:
-                data.ctrl[:] = data.act + np.clip(self._command - data.act, -limit, limit)
+                data.ctrl[:] = data.act + np.clip(command - data.act, -limit, limit)
             else:
-                data.ctrl[:] = self._command
-            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_VEL, 1)
-            mujoco.mj_RungeKutta(model, data, 4)
-            mujoco.mj_forward(model, data)
+                data.ctrl[:] = command
+            forward_skip(model, data, _VELOCITY_STAGE, 1)
+            runge_kutta(model, data, 4)
+            forward(model, data)
+
+    def _push(self, tm: float) -> None:
+        """The push on the body for a substep of midpoint ``tm`` [s] (its force or zero)."""
+        e = self.effects
+        pushed = e.push_time <= tm < e.push_end
+        push = self.data.xfrc_applied[self._body]
+        push[0] = e.push_force_x if pushed else 0.0
+        push[2] = e.push_force_y if pushed else 0.0
 
     def take_state(self, other: MujocoQuadruped) -> None:
         """Continue from ``other``'s state: time, joints, motor positions (its command held)."""
@@ -589,24 +598,39 @@ class MujocoQuadruped:
     def state(self) -> QuadrupedState:
         """The current :class:`QuadrupedState` (from the forward dynamics of the last step).
 
-        The foot forces are the contacts' constraint forces: with elliptic cones
-        ``efc_force[efc_address:+3]`` is the force in the contact frame (normal, tangent 1,
-        tangent 2, as ``mj_contactForce`` returns it), on ``geom2`` (the foot) from ``geom1``
-        (the floor); the frame's rows are those axes in the world.
+        The spring angles are ``y1 = q_hip + q_knee``, ``y2 = q_hip`` per leg. The foot forces
+        are the contacts' constraint forces: with elliptic cones ``efc_force[efc_address:+3]``
+        is the force in the contact frame (normal, tangent 1, tangent 2, as
+        ``mj_contactForce`` returns it), on ``geom2`` (the foot) from ``geom1`` (the floor);
+        the frame's rows are those axes in the world, so the world force is ``sum_i f_i
+        frame_i``.
         """
         data = self.data
-        qpos, qvel = data.qpos, data.qvel
-        y, y_dot = self._spring_of_joint @ qpos[3:], self._spring_of_joint @ qvel[3:]
-        motor = data.act if self._lag else data.ctrl
-        forces = np.zeros((4, 2))
+        qpos, qvel = data.qpos.tolist(), data.qvel.tolist()
+        motor = (data.act if self._lag else data.ctrl).tolist()
+        y, y_dot = [], []
+        for i in range(3, 11, 2):
+            y += (qpos[i] + qpos[i + 1], qpos[i])
+            y_dot += (qvel[i] + qvel[i + 1], qvel[i])
+        k, rest = self._stiffness, self._rest
+        forces = [0.0] * 8
         if data.ncon:
-            contact = data.contact
-            local = data.efc_force[contact.efc_address[:, None] + _CONTACT_AXES]
-            world = (local[:, None, :] @ contact.frame.reshape(-1, 3, 3))[:, 0]
-            forces[self._foot_of[contact.geom2]] = world[:, ::2]
-        return QuadrupedState(float(data.time), qpos[:3].copy(), qvel[:3].copy(), y, y_dot,
-                              self._stiffness * (motor + self.rest - y), forces,
-                              data.geom_xpos[self._feet][:, ::2])
+            contact, slot_of = data.contact, self._slot_of
+            efc = data.efc_force.tolist()
+            for a, f, g in zip(contact.efc_address.tolist(), contact.frame.tolist(),
+                               contact.geom2.tolist(), strict=True):
+                normal, t1, t2 = efc[a], efc[a + 1], efc[a + 2]
+                i = slot_of[g]
+                forces[i] = normal * f[0] + t1 * f[3] + t2 * f[6]
+                forces[i + 1] = normal * f[2] + t1 * f[5] + t2 * f[8]
+        xpos = data.geom_xpos.tolist()
+        feet = []
+        for g in self._feet:
+            feet += (xpos[g][0], xpos[g][2])
+        return QuadrupedState(
+            data.time, tuple(qpos[:3]), tuple(qvel[:3]), tuple(y), tuple(y_dot),
+            tuple([k * (d + r - v) for d, r, v in zip(motor, rest, y, strict=True)]),
+            tuple(forces), tuple(feet))
 
     def energy(self) -> float:
         """Mechanical energy [J]: body, links, feet, gravity, springs at the motor positions.
@@ -614,7 +638,7 @@ class MujocoQuadruped:
         MuJoCo's ``mjData.energy`` (springs at ``d = 0``) plus ``sum k (d^2/2 - d (y -
         y_rest))``; the contacts' deformation energy is not counted.
         """
-        s = self.state()
+        y = np.array(self.state().y)
         d = self.motor
-        shift = self.params.leg.stiffness * np.sum(0.5 * d * d - d * (s.y - self.rest))
+        shift = self.params.leg.stiffness * np.sum(0.5 * d * d - d * (y - self.rest))
         return float(self.data.energy[0] + self.data.energy[1] + shift)
