@@ -311,3 +311,18 @@ def test_float_fast_path_equals_the_numpy_path(which, request):
         model.potential((0.0, 0.71, 0.0))
     with pytest.raises(StateError):
         model.from_joints((math.nan,) * 8, (0.0,) * 8)
+
+
+def test_float_path_reuses_the_hips_of_the_same_tuple_only(model):
+    # The hips of the last float tuple are kept (the controller's mass matrix and joint
+    # torques at one q): the same tuple gives the fresh model's torques to the last bit, and a
+    # list changed in place between two calls is not taken for the state it was.
+    q, tau = (0.01, 0.64, 0.02), (1.0, -2.0, 0.5)
+    fresh = QuadrupedModel(model.params)
+    model.mass_matrix(q)
+    assert model.joint_torques(q, tau) == fresh.joint_torques(q, tau)
+    moving = list(q)
+    model.potential(moving)
+    moving[2] = -0.02
+    assert model.joint_torques(moving, tau) == fresh.joint_torques(tuple(moving), tau)
+    assert model.joint_torques(moving, tau) != fresh.joint_torques(q, tau)

@@ -210,6 +210,8 @@ class QuadrupedModel(MechanicalModel):
         self._massless = leg.link_mass == 0.0 and leg.link_inertia == 0.0
         self._r_max = 2.0 * leg.link_length * math.cos(MIN_KNEE_BEND / 2.0)
         self._body_mass = np.diag([p.body_mass, p.body_mass, p.pitch_inertia])
+        self._last_hips = (None, None)
+        """``(q, _scalar_hips(q))`` of the last float tuple ``q``."""
 
     def __repr__(self) -> str:
         return f'QuadrupedModel({self.params!r})'
@@ -249,8 +251,12 @@ class QuadrupedModel(MechanicalModel):
         """Per leg ``(px, pz, r)`` [m] of a float state: the hip over its foot, checked.
 
         The scalar form of :meth:`_hip_vectors` (the same checks and errors), with the pitch's
-        ``(cos psi, sin psi)``.
+        ``(cos psi, sin psi)``. The last tuple's result is kept: the controller asks for the
+        mass matrix and the joint torques at the same ``q``.
         """
+        last_q, last = self._last_hips
+        if q is last_q:
+            return last
         x, z, psi = q
         if not math.isfinite(x + z + psi):
             self._coordinates((x, z, psi))   # raises naming the coordinate
@@ -262,7 +268,10 @@ class QuadrupedModel(MechanicalModel):
             if not 0.0 < r < r_max:
                 self._hip_vectors(*self._coordinates((x, z, psi)))   # raises naming the leg
             hips.append((px, pz, r))
-        return cos, sin, hips
+        result = cos, sin, tuple(hips)
+        if type(q) is tuple:   # immutable, and held here: the same object is the same state
+            self._last_hips = (q, result)
+        return result
 
     def _scalar_check(self, q) -> None:
         """:meth:`check` of a float state."""
