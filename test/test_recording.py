@@ -356,3 +356,96 @@ def test_fixed_layouts_equal_their_encoders_and_refuse_shapes_they_cannot_hold()
         FixedLayout(lambda t, v: encoder.clock(0), 0)
     with pytest.raises(RecordingError, match='does not reproduce'):
         FixedLayout(lambda t, v: encoder.float64_array([v[0], abs(v[1])]), 2, stamped=False)
+
+
+# Strings of every kind ruamel treats apart: plain, ones it must quote (numbers, bools, null,
+# dates, indicators, ': ', ' #', edge spaces), ones it double-quotes (a quote that cannot stay
+# plain, a tab, a line break, non-ASCII), long ones folded at 80 columns (single spaces and runs
+# of them, a word longer than the line), a key past ruamel's 128-character simple key.
+ODD_STRINGS = {
+    'plain': 'abc', 'empty': '', 'number': '123', 'bool': 'true', 'null': 'null', 'yes': 'yes',
+    'float': '1.5e3', 'date': '2001-12-14', 'hex': '0x1F', 'tilde': '~', 'colon': 'a: b',
+    'end colon': 'a:', 'hash': 'a #b', 'inner': "it's", 'quote': "'x' y", 'dq': 'say "hi"',
+    'lead': ' x', 'trail': 'x ', 'dash': '- x', 'ques': '? x', 'star': '*x', 'doc': '--- x',
+    'dots': '...x', 'tab': 'a\tb', 'newline': 'a\nb', 'unicode': 'caf\u00e9',
+    'long': ' '.join(f'w{i}' for i in range(60)), 'runs': 'a  b ' * 40, 'word': 'x' * 130,
+    'json': '{"a": [1, 2], "b": "' + 'c d ' * 30 + '"}', 'k' * 130: 'long key',
+}
+
+
+def _ruamel_text(data) -> str:
+    from io import StringIO
+
+    from ruamel.yaml import YAML
+
+    dumper = YAML(typ='safe')
+    dumper.default_flow_style = False
+    stream = StringIO()
+    dumper.dump(data, stream)
+    return stream.getvalue()
+
+
+def _random_document(rng, depth=0):
+    kind = rng.integers(6) if depth < 4 else 0
+    if kind <= 2:
+        words = rng.choice(['ab', 'x: y', '#', '"q"', '{1}', '12', 'null', '', ' ', '-', 'k' * 9],
+                           size=rng.integers(1, 40))
+        return ' '.join(words.tolist()) if kind else int(rng.integers(-10**9, 10**9))
+    if kind == 3:
+        return [_random_document(rng, depth + 1) for _ in range(rng.integers(0, 4))]
+    keys = rng.choice(['a', 'name', 'b c', 'x_y.z', '1', 'true', 'k' * 40],
+                      size=rng.integers(0, 5))
+    return {str(k): _random_document(rng, depth + 1) for k in keys}
+
+
+def test_metadata_yaml_is_ruamels_text(monkeypatch):
+    # dump_yaml writes what rosbags' ruamel dump writes, or leaves the document to ruamel: most
+    # random documents without it (no key past 80 columns, no empty or nested sequence item)
+    from softleg_control.bags import metadata
+
+    left = []
+    monkeypatch.setattr(metadata, '_ruamel', lambda data: left.append(data) or _ruamel_text(data))
+    documents = [ODD_STRINGS, {'top': {'odd': ODD_STRINGS, 'items': list(ODD_STRINGS.values())}},
+                 [ODD_STRINGS, {'a': [], 'b': {}, 'c': None, 'd': False, 'e': [1, 'x']}],
+                 [], {}, {'deep': [{'x': {'y': [{'z': 'v ' * 50}]}}]}]
+    rng = np.random.default_rng(11)
+    documents += [{'root': _random_document(rng)} for _ in range(400)]
+    for document in documents:
+        assert metadata.dump_yaml(document) == _ruamel_text(document)
+    assert len(left) < len(documents) / 2
+    without_odd = dict(ODD_STRINGS)
+    for key in ('inner', 'quote', 'tab', 'newline', 'unicode', 'k' * 130):   # ruamel's
+        del without_odd[key]
+    metadata.dump_yaml(without_odd)
+    assert left[-1] is not without_odd
+
+
+def test_metadata_and_qos_profiles_are_rosbags_byte_for_byte(tmp_path):
+    # BagWriter writes the connections and metadata.yaml itself: against rosbags' Writer with
+    # the same custom data, several QoS profiles per topic, none, and an unused topic
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from softleg_control.bags.recording import BAG_VERSION
+
+    profiles = {'/joint_states': [recording_qos()], '/clock': [recording_qos(5), recording_qos(7)],
+                '/softleg_controller/state': []}
+    (tmp_path / 'reference').mkdir()
+    reference = Writer(tmp_path / 'reference' / 'run', version=BAG_VERSION,
+                       storage_plugin=StoragePlugin.MCAP)
+    for key, value in ODD_STRINGS.items():
+        reference.set_custom_data(key, value)
+    reference.open()
+    (tmp_path / 'ours').mkdir()
+    with BagWriter(tmp_path / 'ours' / 'run', custom_data=ODD_STRINGS) as bag:
+        for topic, qos in profiles.items():
+            connection = reference.add_connection(topic, KNOWN_TOPICS[topic], typestore=STORE,
+                                                  offered_qos_profiles=qos)
+            writer = bag.add_topic(topic, KNOWN_TOPICS[topic], qos)
+            if topic == '/joint_states':
+                for i in range(5):
+                    reference.write(connection, stamp_ns(i), joint_state(i))
+                    writer.write_at(joint_state(i), stamp_ns(i))
+    reference.close()
+    for name in ('metadata.yaml', 'run.mcap'):
+        assert (tmp_path / 'ours' / 'run' / name).read_bytes() == \
+            (tmp_path / 'reference' / 'run' / name).read_bytes()

@@ -36,7 +36,9 @@ timer (``flush_period``).
 
 from __future__ import annotations
 
+import functools
 import struct
+import weakref
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
@@ -44,6 +46,9 @@ from types import MappingProxyType
 import numpy as np
 from rosbags.interfaces import (
     Connection,
+    ConnectionExtRosbag2,
+    MessageDefinition,
+    MessageDefinitionFormat,
     Qos,
     QosDurability,
     QosHistory,
@@ -53,9 +58,11 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import WriterError
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from softleg_control.bags.metadata import dump_yaml
 from softleg_control.errors import RecordingError
 from softleg_control.topics import (
     BODY_ODOMETRY,
@@ -132,9 +139,33 @@ _STAMP_BE = struct.Struct('>iI')
 _UNSPECIFIED = QosTime(0, 0)  # the RMW's "default" duration: no deadline, lifespan, lease
 
 
+@functools.cache
 def jazzy_typestore() -> Typestore:
-    """The rosbags typestore of ROS 2 Jazzy's standard messages."""
+    """The rosbags typestore of ROS 2 Jazzy's standard messages, one shared by the process.
+
+    The typestore compiles a type's serializer at its first use (about 30 ms for a run's types)
+    and keeps it: shared, a process compiles each type once, not once per bag. Types are not
+    registered into it (a caller with types of its own makes its own ``get_typestore``).
+    """
     return get_typestore(Stores.ROS2_JAZZY)
+
+
+_DEFINITIONS: weakref.WeakKeyDictionary[Typestore, dict[str, tuple[MessageDefinition, str]]] = \
+    weakref.WeakKeyDictionary()
+"""Per typestore, each type's full message definition and RIHS01 hash (as rosbags makes them)."""
+
+
+def _definition(typestore: Typestore, msgtype: str) -> tuple[MessageDefinition, str]:
+    """The message definition and RIHS01 hash of ``msgtype`` rosbags stores in a connection."""
+    known = _DEFINITIONS.setdefault(typestore, {})
+    entry = known.get(msgtype)
+    if entry is None:
+        text, _ = typestore.generate_msgdef(msgtype, ros_version=2)
+        idl = text.startswith('=' * 80 + '\nIDL: ')
+        entry = known[msgtype] = (
+            MessageDefinition(MessageDefinitionFormat.IDL if idl else MessageDefinitionFormat.MSG,
+                              text), typestore.hash_rihs01(msgtype))
+    return entry
 
 
 def recording_qos(depth: int = 1000) -> Qos:
@@ -353,14 +384,34 @@ class BagWriter:
             raise RecordingError(f'topic {topic!r} added twice to bag {str(self.path)!r}')
         stamped = starts_with_stamp(self.typestore, msgtype)
         profiles = list(qos) if qos is not None else [recording_qos()]
-        self._drain()  # rosbags writes the schema and channel records into the chunk too
-        connection = self._writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                                 offered_qos_profiles=profiles)
+        self._drain()  # the schema and channel records go into the chunk too
+        connection = self._add_connection(topic, msgtype, profiles)
         writer = TopicWriter(self, connection, stamped)
         self._topics[topic] = writer
         if self._tap is not None:
             self._tap.add_topic(topic, msgtype, self.typestore)
         return writer
+
+    def _add_connection(self, topic: str, msgtype: str, profiles: list[Qos]) -> Connection:
+        """The connection, schema and channel records of rosbags' ``Writer.add_connection``.
+
+        The message definition comes from :func:`_definition` (once per type and typestore),
+        the QoS text from :func:`~softleg_control.bags.metadata.dump_yaml`.
+        """
+        writer = self._writer
+        msgdef, digest = _definition(self.typestore, msgtype)
+        connection = Connection(
+            id=len(writer.connections) + 1, topic=topic, msgtype=msgtype, msgdef=msgdef,
+            digest=digest, msgcount=0,
+            ext=ConnectionExtRosbag2(serialization_format='cdr', offered_qos_profiles=profiles),
+            owner=writer)
+        if msgtype not in writer.added_types:
+            writer.storage.add_msgtype(connection)
+            writer.added_types.add(msgtype)
+        writer.storage.add_connection(connection, dump_yaml(dump_qos_v9(profiles)).strip())
+        writer.connections.append(connection)
+        writer.counts[connection.id] = 0
+        return connection
 
     def write_raw(self, connection: Connection, timestamp: int,
                   data: bytes | memoryview) -> None:
@@ -536,7 +587,46 @@ class BagWriter:
         if self._open:
             self._open = False
             self._drain()
-            self._writer.close()
+            self._close_writer()
+
+    def _close_writer(self) -> None:
+        """The summary and metadata of rosbags' ``Writer.close`` of an uncompressed bag.
+
+        The metadata (``metadata.yaml``, and in the storage file without its outer key) as
+        rosbags builds it, its text by :func:`~softleg_control.bags.metadata.dump_yaml`.
+        """
+        writer = self._writer
+        storage = writer.storage
+        duration = max(0, writer.max_timestamp - writer.min_timestamp)
+        start, count, name = writer.min_timestamp, sum(writer.counts.values()), storage.path.name
+        information = {
+            'version': writer.version,
+            'storage_identifier': writer.storage_plugin.name.lower(),
+            'relative_file_paths': [name],
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {
+                    'name': c.topic, 'type': c.msgtype,
+                    'serialization_format': c.ext.serialization_format,
+                    'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                    'type_description_hash': c.digest},
+                 'message_count': writer.counts[c.id]}
+                for c in writer.connections],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                       'duration': {'nanoseconds': duration}, 'message_count': count}],
+            'custom_data': writer.custom_data or None,
+            'ros_distro': 'rosbags',
+        }
+        text = dump_yaml({'rosbag2_bagfile_information': information})
+        storage.close(writer.version, dump_yaml(information).strip())
+        writer.storage = None
+        partial = writer.metapath.with_suffix('.yaml.tmp')
+        partial.write_text(text, 'utf8')
+        partial.replace(writer.metapath)
 
 
 _CDR_LE = b'\x00\x01\x00\x00'  # encapsulation header: plain CDR, little-endian
