@@ -7,21 +7,37 @@ in force, as on the node. No ROS, no bags: :func:`lockstep` yields each step's m
 controller output, and the callers record what they need (the headless experiment its bag
 messages, the studies their rows). Its run ends at the duration, or at a fall or the
 singularity (``sim.termination``).
+
+:func:`lockstep_blocks` runs the same loop and hands its steps over as arrays, a block at a time
+(the headless experiment records them so). On the native leg with a compiled controller
+(:attr:`Controller.compiled <softleg_control.control.controller.Controller.compiled>`) it runs
+the steps in one compiled call (:func:`_leg_block`: the plant's RK4 substep
+:func:`~softleg_sim.engines.native.rk4_substep`, the measurement, the leg's control step
+:func:`~softleg_control.models.leg_kernels.control_step`), and every step that call declines
+(the first sample, a rejected command, a fall, the end) by :func:`lockstep` itself: the same
+steps, bit for bit (``test/test_loop.py``).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+from numba import njit
+
+from softleg_control.control.kernels import DONE
 from softleg_control.errors import CommandError, StateError
-from softleg_sim.simulation import JointMeasurement, Simulation
+from softleg_control.models.leg_kernels import control_step
+from softleg_sim.engines.native import JointPlant, rk4_substep
+from softleg_sim.simulation import KNEE_BEND_LIMIT, JointMeasurement, Simulation
 
 if TYPE_CHECKING:
     from softleg_control.control.controller import Controller, ControllerOutput
 
-__all__ = ['LoopStep', 'lockstep']
+__all__ = ['LoopStep', 'LoopBlock', 'lockstep', 'lockstep_blocks']
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,3 +107,203 @@ def lockstep(sim: Simulation, controller: Controller, joint_names: Sequence[str]
         yield LoopStep(m, out, state)
         if end:
             return
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBlock:
+    """Consecutive control periods of the loop as arrays, one row per step.
+
+    Attributes
+    ----------
+    t_ns : ndarray
+        Stamps ``t_k`` [ns], int64, shape (k,).
+    joints : ndarray
+        The measurements: positions [rad], rates [rad/s], efforts [N m] (joint order each),
+        shape (k, 3 m).
+    values : ndarray
+        The controller outputs as :meth:`Controller.flat_values
+        <softleg_control.control.controller.Controller.flat_values>`, shape (k, 5 n + m + 4):
+        ``q, q_dot, X, X_dot, tau_q`` (NaN where not reached), the command, ``energy, tau_E,
+        alpha, status``.
+    state : ndarray
+        The true joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s], shape (k, 4).
+    """
+
+    t_ns: np.ndarray
+    joints: np.ndarray
+    values: np.ndarray
+    state: np.ndarray
+
+
+class _Rows:
+    """A block being filled: the arrays of a :class:`LoopBlock` and the next free row."""
+
+    def __init__(self, size: int, joints: int, width: int, values: int) -> None:
+        self.count = 0
+        self.t_ns = np.zeros(size, dtype=np.int64)
+        self.joints = np.zeros((size, 3 * joints))
+        self.out = np.zeros((size, width))
+        self.values = values
+        self.state = np.zeros((size, 4))
+
+    def add(self, step: LoopStep, controller: Controller) -> None:
+        i = self.count
+        m = step.measurement
+        self.t_ns[i] = m.t_ns
+        self.joints[i] = m.position + m.velocity + m.effort
+        self.out[i, :self.values] = controller.flat_values(step.output)
+        self.state[i] = step.state
+        self.count += 1
+
+    def block(self) -> LoopBlock:
+        k = self.count
+        return LoopBlock(self.t_ns[:k], self.joints[:k], self.out[:k, :self.values],
+                         self.state[:k])
+
+
+def lockstep_blocks(sim: Simulation, controller: Controller, joint_names: Sequence[str],
+                    duration: float, block: int, *,
+                    answer_end: bool = True) -> Iterator[LoopBlock]:
+    """:func:`lockstep`'s steps, ``block`` at a time (the last block may be shorter).
+
+    Parameters as :func:`lockstep`; ``block`` >= 1 steps per :class:`LoopBlock`. Each block is
+    yielded with the plant at the period after its last step.
+    """
+    end = round(duration * 1e9 / sim.period_ns) if duration > 0.0 else None
+    n, m = len(controller.model.coordinates), len(controller.joint_names)
+    compiled = (isinstance(sim, Simulation) and isinstance(sim.plant, JointPlant)
+                and sim.plant.jit and controller.kernel is not None
+                and controller.kernel[0] is control_step and list(joint_names) == list(
+                    controller.joint_names))
+    while True:
+        rows = _Rows(block, m, controller.out.shape[0], 5 * n + m + 4)
+        while rows.count < block:
+            if compiled and controller.compiled and sim.termination is None:
+                todo = block - rows.count
+                if end is not None:
+                    todo = min(todo, end - sim.step_index)
+                if todo > 0 and _compiled_steps(sim, controller, rows, todo):
+                    continue
+            before = sim.step_index
+            step = next(lockstep(sim, controller, joint_names, duration,
+                                 answer_end=answer_end), None)
+            if step is None:
+                break
+            rows.add(step, controller)
+            if sim.step_index == before or sim.termination is not None:
+                yield rows.block()
+                return
+        if rows.count:
+            yield rows.block()
+        if rows.count < block:
+            return
+
+
+def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count: int) -> int:
+    """Up to ``count`` steps in :func:`_leg_block`, into ``rows``; the Python objects updated."""
+    effects = sim.plant.effects
+    noisy = bool(effects.position_noise)
+    if noisy:
+        sim.noise_ahead(count)
+    m = sim.measure()
+    measured = np.array(m.position + m.velocity + m.effort)
+    state = np.array(sim._state)
+    command = np.array(sim.command)
+    step, constants = controller.kernel
+    at = rows.count
+    done, noise_at = _leg_block(
+        count, sim.step_index, sim.period_ns, sim.dt, sim.substeps, effects.push_time,
+        effects.push_end, sim.plant.constants, sim.fall_angle, sim.displacement_limit,
+        effects.position_noise, effects.encoder_resolution, sim.noise, sim.noise_at, state,
+        command, measured, constants, controller.tables, controller.gains_array,
+        controller.modal, controller.embedding.modal_equilibrium, controller.clock,
+        controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:])
+    if done:
+        rows.count += done
+        sim.step_index += done
+        sim.noise_at = noise_at
+        sim._state = tuple(state.tolist())
+        sim._command = tuple(command.tolist())
+        p1, p2, v1, v2, e1, e2 = measured.tolist()
+        sim._measurement = JointMeasurement(sim.t_ns, (p1, p2), (v1, v2), (e1, e2))
+    return done
+
+
+@njit(cache=True)
+def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fall_angle,
+               displacement_limit, noise_sigma, resolution, noise, noise_at, state, command,
+               measured, constants, tables, gains, modal, modal_equilibrium, clock, memory,
+               t_out, joints_out, values_out, state_out):
+    """Up to ``count`` lockstep periods of the native leg, from step ``k``; the number done.
+
+    ``Simulation.step`` and ``Controller.step`` of :func:`lockstep`, compiled: for each period
+    the control step on the measurement ``measured`` (``[p1, p2, v1, v2, e1, e2]``), the
+    command's check (finite, within ``displacement_limit``), the plant's RK4 substeps with
+    the fall and singularity checks, the next measurement (noise row ``noise_at`` on, the
+    encoder's quantization, the spring torques). A period any of these declines or refuses is
+    not done (``state``, ``command``, ``measured``, ``clock``, ``memory`` stay those before it)
+    and ends the call; the caller takes it by :func:`lockstep`. Returns ``(done, noise_at)``.
+    """
+    clock_new = clock.copy()
+    memory_new = memory.copy()
+    h = dt / substeps
+    y = np.empty(2)
+    done = 0
+    while done < count:
+        t_ns = k * period_ns
+        y[0] = measured[0]
+        y[1] = measured[1]
+        clock_new[:] = clock
+        memory_new[:] = memory
+        out = values_out[done]
+        if control_step(constants, tables, gains, modal, modal_equilibrium, y, t_ns, clock_new,
+                        memory_new, out) != DONE:
+            break
+        c1 = out[10]
+        c2 = out[11]
+        if not (math.isfinite(c1) and math.isfinite(c2) and abs(c1) <= displacement_limit
+                and abs(c2) <= displacement_limit):
+            break
+        x1, x2, v1, v2, d1, d2, w = (state[0], state[1], state[2], state[3], state[4],
+                                     state[5], state[6])
+        if not plant[13]:
+            d1, d2 = c1, c2
+        t = k * dt
+        ok = True
+        for i in range(substeps):
+            tm = t + (i + 0.5) * h
+            x1, x2, v1, v2, d1, d2, w = rk4_substep(plant, push_time <= tm < push_end, h, x1,
+                                                    x2, v1, v2, d1, d2, w, c1, c2)
+            theta = 0.5 * (x1 + x2)
+            phi = x1 - x2
+            if not (math.isfinite(x1 + x2 + v1 + v2 + d1 + d2 + w)
+                    and abs(theta) <= fall_angle
+                    and KNEE_BEND_LIMIT <= phi <= math.pi - KNEE_BEND_LIMIT):
+                ok = False
+                break
+        if not ok:
+            break
+        clock[:] = clock_new
+        memory[:] = memory_new
+        t_out[done] = t_ns
+        joints_out[done, :] = measured
+        state_out[done, :] = state[:4]
+        state[0], state[1], state[2], state[3] = x1, x2, v1, v2
+        state[4], state[5], state[6] = d1, d2, w
+        command[0] = c1
+        command[1] = c2
+        k += 1
+        done += 1
+        p1, p2 = x1, x2
+        if noise_sigma:
+            p1 += noise_sigma * noise[noise_at, 0]
+            p2 += noise_sigma * noise[noise_at, 1]
+            noise_at += 1
+        if resolution:
+            p1 = resolution * math.floor(p1 / resolution + 0.5)
+            p2 = resolution * math.floor(p2 / resolution + 0.5)
+        stiffness, rest1, rest2 = plant[0], plant[1], plant[2]
+        measured[0], measured[1], measured[2], measured[3] = p1, p2, v1, v2
+        measured[4] = stiffness * (d1 - (x1 - rest1))
+        measured[5] = stiffness * (d2 - (x2 - rest2))
+    return done, noise_at

@@ -56,6 +56,9 @@ KNEE_BEND_LIMIT = 0.02
 """Smallest knee bend ``phi = x1 - x2`` [rad] (and distance of ``phi`` from ``pi``) the
 simulation runs into before it ends the run at the singularity."""
 
+NOISE_ROWS = 1000
+"""Rows of sensor noise drawn at a time (:meth:`Simulation.noise_ahead`)."""
+
 MODES = ('lockstep', 'realtime')
 """Stepping modes of the simulator node."""
 
@@ -261,6 +264,10 @@ class Simulation(SteppingCore):
         self.termination: StateError | None = None
         """The error that ended the run (fall or singularity), None while it runs."""
         self._state = (x1, x2, x1_dot, x2_dot) + self._command + (0.0,)
+        self.noise = np.empty((0, 2))
+        """Standard normals drawn ahead from the seeded generator, one row per noisy
+        measurement, used from :attr:`noise_at` on (:meth:`noise_ahead`)."""
+        self.noise_at = 0
         self._measurement = self._measure()
 
     # ----------------------------------------------------------------- settings
@@ -373,14 +380,28 @@ class Simulation(SteppingCore):
                 f'knee bend phi = x1 - x2 = {phi!r} rad reached the singularity (straight leg '
                 f'below {KNEE_BEND_LIMIT} rad, or folded knee above pi - {KNEE_BEND_LIMIT} rad)')
 
+    def noise_ahead(self, rows: int) -> None:
+        """Draw so that at least ``rows`` rows of :attr:`noise` lie ahead of :attr:`noise_at`.
+
+        The generator's stream is the same whether drawn a row or a block at a time, so the
+        measurements do not depend on how far ahead it was drawn.
+        """
+        left = len(self.noise) - self.noise_at
+        if left < rows:
+            self.noise = np.concatenate([self.noise[self.noise_at:], self._rng.standard_normal(
+                (max(rows - left, NOISE_ROWS), 2))])
+            self.noise_at = 0
+
     def _measure(self) -> JointMeasurement:
         x1, x2, v1, v2, d1, d2, _ = self._state
         e = self.plant.effects
         p1, p2 = x1, x2
         if e.position_noise:
-            n1, n2 = self._rng.standard_normal(2)
-            p1 += e.position_noise * float(n1)
-            p2 += e.position_noise * float(n2)
+            self.noise_ahead(1)
+            n1, n2 = self.noise[self.noise_at].tolist()
+            self.noise_at += 1
+            p1 += e.position_noise * n1
+            p2 += e.position_noise * n2
         if e.encoder_resolution:
             q = e.encoder_resolution
             p1 = q * math.floor(p1 / q + 0.5)

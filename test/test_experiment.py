@@ -15,7 +15,7 @@ from softleg_control.bags.analysis import CUSTOM_KEYS, load_run, replay
 from softleg_control.errors import FallError
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_sim.engines.native import PlantEffects
-from softleg_sim.loop import lockstep
+from softleg_sim.loop import lockstep, lockstep_blocks
 from softleg_sim.simulation import Simulation, joint_state_from_polar
 from softleg_sim.tools.experiment_cli import _parser, build_specs, main
 
@@ -338,26 +338,27 @@ def test_headless_blocks_write_the_bytes_of_one_message_at_a_time(tmp_path, robo
 
 
 def test_a_stopped_headless_run_writes_the_steps_of_its_last_block(tmp_path, monkeypatch):
-    # STOP at the step of t = 1.5 s (the 1501st): the 1000 of the first block and the 500 kept
-    # since are in the closed bag, every topic up to t = 1.499 s, and Interrupted says where.
+    # STOP during the block that holds t = 1.5 s (steps 1000..1999 of the leg's blocks of
+    # BLOCK_STEPS = 1000): the run ends after that block, both blocks are in the closed bag,
+    # every topic up to t = 1.999 s, and Interrupted says where it stopped (t = 2.0 s).
     import signal
 
     from softleg_sim.tools import experiment_cli
 
-    def stopping(sim, *args, **kwargs):
-        for step in lockstep(sim, *args, **kwargs):
-            if step.measurement.t_ns == 1_500_000_000:
+    def stopping(*args, **kwargs):
+        for rows in lockstep_blocks(*args, **kwargs):
+            if 1_500_000_000 in rows.t_ns:
                 experiment_cli.STOP.signal = signal.SIGINT
-            yield step
+            yield rows
 
-    monkeypatch.setattr(experiment_cli, 'lockstep', stopping)
+    monkeypatch.setattr(experiment_cli, 'lockstep_blocks', stopping)
     monkeypatch.setattr(experiment_cli.STOP, 'signal', 0)
     (spec,) = build_specs(_parser().parse_args(['--duration', '3', '--backend', 'headless',
                                                 '--alpha', '0.5']))
-    with pytest.raises(experiment_cli.Interrupted, match='interrupted at t = 1.5 s'):
+    with pytest.raises(experiment_cli.Interrupted, match='interrupted at t = 2.0 s'):
         experiment_cli.run_headless(spec, tmp_path / 'stopped')
     counts = bag_counts(tmp_path / 'stopped')
     assert {counts[t] for t in ('/clock', '/joint_states', '/softleg_controller/state',
-                                '/motor_displacement_controller/commands')} == {1500}
-    assert counts['/tf'] == 150 and counts['/robot_description'] == 1
-    assert load_run(tmp_path / 'stopped').t_ns[-1] == 1_499_000_000
+                                '/motor_displacement_controller/commands')} == {2000}
+    assert counts['/tf'] == 200 and counts['/robot_description'] == 1
+    assert load_run(tmp_path / 'stopped').t_ns[-1] == 1_999_000_000

@@ -332,6 +332,29 @@ def test_any_joint_state_stream_gives_bounded_finite_commands_and_the_expected_s
 
 @settings(FUZZ, max_examples=250)
 @given(gains=stream_gains(), start_ns=start_stamps, stream=events)
+def test_the_compiled_step_is_the_python_step_bit_for_bit(leg, gains, start_ns, stream):
+    # The compiled step (softleg_control.control.kernels, the leg's in models/leg_kernels.py)
+    # does the Python step's operations in its order and declines every sample it cannot
+    # control normally to the Python code: on any stream every output equals that of the
+    # Python-only controller, every field (the repr of a float round-trips it exactly, -0.0
+    # and NaN included): so is the filter state each keeps, which every later output reads.
+    model, embedding = leg
+    sut = controller(model, embedding, gains)
+    if sut is None:
+        return
+    python = Controller(model, embedding, gains, compiled=False)
+    assert sut.compiled is (gains.regulator == 'bang_bang') and not python.compiled
+    CASES['compiled = Python, bit for bit' + (' (compiled)' if sut.compiled else '')] += 1
+    s = Stream(model, gains, start_ns)
+    for event in stream:
+        names, positions, t_ns = s.message(event)
+        s.expect(names, positions, t_ns)
+        out = sut.step_joint_state(names, positions, t_ns)
+        assert repr(out) == repr(python.step_joint_state(names, positions, t_ns))
+
+
+@settings(FUZZ, max_examples=250)
+@given(gains=stream_gains(), start_ns=start_stamps, stream=events)
 def test_dropped_messages_leave_the_state_unchanged(leg, gains, start_ns, stream):
     # BAD_INPUT and a repeated stamp leave the state unchanged: a controller that never saw
     # those messages gives the same output, every field, for every other message.

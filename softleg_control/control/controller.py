@@ -41,6 +41,13 @@ displacement on every joint (the springs alone act), with a :class:`Status` and 
   outside the leg's reach).
 
 Live parameter changes replace :attr:`Controller.gains` between steps.
+
+Compiled path: when the model has a compiled control step (:meth:`MechanicalModel.control_kernel
+<softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's) and the regulator is
+``bang_bang``, :meth:`Controller.step` runs it (:mod:`softleg_control.control.kernels`: the same
+operations, bit for bit) and this module's Python code only for the samples it declines (every
+status but ``OK``, and the models or laws without a kernel). ``Controller(..., compiled=False)``
+runs the Python code alone, the reference ``test/test_kernels.py`` holds the kernel to.
 """
 
 from __future__ import annotations
@@ -52,6 +59,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any
 
+import numpy as np
+
+from softleg_control.control import kernels
 from softleg_control.control.estimation import VelocityEstimator
 from softleg_control.control.regulators import REGULATORS, energy_target, saturate
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
@@ -368,6 +378,9 @@ class Controller:
     joint_names : sequence of str
         Names of the model's joints, in its joint order, for :meth:`step_joint_state`; the
         model's defaults when omitted.
+    compiled : bool
+        Whether to run the model's compiled control step where it has one (module docstring);
+        False: the Python code alone.
 
     Raises
     ------
@@ -378,7 +391,7 @@ class Controller:
 
     def __init__(self, model: MechanicalModel, embedding: Embedding,
                  gains: ControllerGains | None = None,
-                 joint_names: Sequence[str] | None = None) -> None:
+                 joint_names: Sequence[str] | None = None, compiled: bool = True) -> None:
         joint_names = tuple(model.joints if joint_names is None else joint_names)
         m = len(model.joints)
         if len(joint_names) != m or len(set(joint_names)) != m:
@@ -398,24 +411,49 @@ class Controller:
         self.state_fields = state_fields(model, self.modal)
         """Names of the controller state message, ``status`` last (:meth:`state_values`)."""
         self._nan = (NAN,) * self._n
-        self._state_index = _state_index(model.coordinates, self.state_fields, m)
+        self.state_index = _state_index(model.coordinates, self.state_fields, m)
+        """Where each of :attr:`state_fields` sits in :meth:`flat_values`."""
         self._estimator = VelocityEstimator(m)
         self._gains = gains if gains is not None else ControllerGains()
         self.check_gains(self._gains)
         self._regulator = REGULATORS[self._gains.regulator](model=model, mode=embedding.mode)
         self._t_ns: int | None = None
+        polynomial = isinstance(embedding, Embedding)
+        self.kernel = model.control_kernel() if compiled and polynomial else None
+        """``(step, constants)`` of the model's compiled step, or None (:meth:`step`; an
+        embedding that is not a polynomial :class:`Embedding` runs in Python)."""
+        self.tables = embedding.horner_tables() if polynomial else None
+        """The embedding's tables the kernel reads."""
+        self.gains_array = kernels.gains_array(self._gains)
+        """The kernel's view of :attr:`gains` (:data:`~softleg_control.control.kernels.GAINS`)."""
+        self.clock = np.zeros(2, dtype=np.int64)
+        """The kernel's ``[t_prev_ns, seeded]``: with a kernel, the filter's state lives in
+        :attr:`clock` and :attr:`memory` (``[positions, velocities]``)."""
+        self.memory = np.zeros(2 * m)
+        self.out = np.zeros(kernels.output_size(self._n, m))
+        """The kernel's output of the last step it did."""
+        self._y = np.zeros(m)
+        self._slices = kernels.output_slices(self._n, m)
+
+    def flat_values(self, out: ControllerOutput) -> tuple[float, ...]:
+        """``q + q_dot + X + X_dot + tau_q + command + (energy, tau_E, alpha, status)`` of ``out``.
+
+        NaN where the step did not reach a value, the status as its code: the head of the
+        kernel's output (:data:`~softleg_control.control.kernels.OUTPUT`).
+        """
+        nan = self._nan
+        return ((out.q or nan) + (out.q_dot or nan) + (out.X or nan) + (out.X_dot or nan)
+                + (out.tau_q or nan) + out.command
+                + (out.energy, out.tau_E, out.alpha, float(out.status)))
 
     def state_values(self, out: ControllerOutput) -> list[float]:
         """Values of :attr:`state_fields` in ``out`` (NaN where not reached; status as code).
 
-        ``[out.value(name) for name in state_fields]``, read through one flat tuple
-        (:func:`_state_index`; ``test/test_controller.py`` checks both agree).
+        ``[out.value(name) for name in state_fields]``, read through :meth:`flat_values` by
+        :attr:`state_index` (``test/test_controller.py`` checks both agree).
         """
-        nan = self._nan
-        flat = ((out.q or nan) + (out.q_dot or nan) + (out.X or nan) + (out.X_dot or nan)
-                + (out.tau_q or nan) + out.command
-                + (out.energy, out.tau_E, out.alpha, float(out.status)))
-        return [flat[i] for i in self._state_index]
+        flat = self.flat_values(out)
+        return [flat[i] for i in self.state_index]
 
     @property
     def gains(self) -> ControllerGains:
@@ -431,6 +469,12 @@ class Controller:
             self._regulator = REGULATORS[gains.regulator](model=self.model,
                                                           mode=self.embedding.mode)
         self._gains = gains
+        self.gains_array = kernels.gains_array(gains)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the next normal step runs the compiled kernel (model and law have one)."""
+        return self.kernel is not None and self._gains.regulator == 'bang_bang'
 
     def check_gains(self, gains: ControllerGains) -> None:
         """Check what ``gains`` need of the model.
@@ -452,6 +496,8 @@ class Controller:
         self._regulator = REGULATORS[self._gains.regulator](model=self.model,
                                                             mode=self.embedding.mode)
         self._t_ns = None
+        self.clock[:] = 0
+        self.memory[:] = 0.0
 
     def _safe_output(self, t_ns: int, status: Status, reason: str, **values) -> ControllerOutput:
         return ControllerOutput(t_ns, status, reason, self._safe, self.model.coordinates,
@@ -473,6 +519,62 @@ class Controller:
 
         Never raises on bad input: see the module docstring for the safe command.
         """
+        if self.kernel is None:
+            return self._step(positions, t_ns)
+        if self.compiled and type(t_ns) is int and -2**63 <= t_ns < 2**63:
+            y = self._y
+            try:
+                if len(positions) == len(y):
+                    y[:] = positions
+                    step, constants = self.kernel
+                    if step(constants, self.tables, self.gains_array, self.modal,
+                            self._modal_equilibrium, y, t_ns, self.clock, self.memory,
+                            self.out) == kernels.DONE:
+                        return self.kernel_output(t_ns)
+            except (TypeError, ValueError):
+                pass   # not numbers: the Python step says so
+        return self._synced_step(positions, t_ns)
+
+    def kernel_output(self, t_ns: int) -> ControllerOutput:
+        """The :class:`ControllerOutput` of the kernel's last step (:attr:`out`), at ``t_ns``."""
+        o = self.out.tolist()
+        at = self._slices
+        command = tuple(o[at['command']])
+        return ControllerOutput(
+            t_ns, Status.OK, '', command, self.model.coordinates, o[at['dt']],
+            tuple(o[at['joint_rates']]), tuple(o[at['q']]), tuple(o[at['q_dot']]),
+            tuple(o[at['X']]), tuple(o[at['X_dot']]), o[at['energy']], o[at['tau_E']],
+            o[at['alpha']], tuple(o[at['tau_q']]), tuple(o[at['tau_joints']]),
+            o[at['saturated']] != 0.0)
+
+    def _synced_step(self, positions: Sequence[float], t_ns: int) -> ControllerOutput:
+        """The Python step on the filter state the kernel keeps (:attr:`clock`, :attr:`memory`).
+
+        ``clock[1]``: 0 no previous sample, 1 the arrays hold it, 2 the Python objects do (a
+        stamp beyond int64, which the kernel declines until the filter restarts).
+        """
+        m = len(self._safe)
+        if self.clock[1] != 2:
+            seeded = bool(self.clock[1])
+            memory = self.memory.tolist()
+            self._estimator.restore(tuple(memory[:m]) if seeded else None, tuple(memory[m:]))
+            self._t_ns = int(self.clock[0]) if seeded else None
+        out = self._step(positions, t_ns)
+        previous, velocities = self._estimator.state
+        if previous is None or self._t_ns is None:
+            self.clock[:] = 0
+            self.memory[:] = 0.0
+        elif -2**63 <= self._t_ns < 2**63:
+            self.clock[0] = self._t_ns
+            self.clock[1] = 1
+            self.memory[:m] = previous
+            self.memory[m:] = velocities
+        else:
+            self.clock[:] = (0, 2)
+        return out
+
+    def _step(self, positions: Sequence[float], t_ns: int) -> ControllerOutput:
+        """The Python step (:meth:`step` without the kernel)."""
         gains = self._gains
         m = len(self._safe)
         try:

@@ -76,6 +76,17 @@ class VelocityEstimator:
         """Current velocity estimates [unit of position / s], one per channel."""
         return self._velocities
 
+    @property
+    def state(self) -> tuple[tuple[float, ...] | None, tuple[float, ...]]:
+        """``(previous positions or None, velocities)``: what :meth:`restore` takes back."""
+        return self._positions, self._velocities
+
+    def restore(self, positions: tuple[float, ...] | None,
+                velocities: tuple[float, ...]) -> None:
+        """Set the filter's state (:attr:`state`; a compiled step kept it meanwhile)."""
+        self._positions = positions
+        self._velocities = velocities
+
     def reset(self) -> None:
         """Forget the previous sample: the next update seeds the filter again."""
         self._positions = None

@@ -8,6 +8,10 @@ Each discontinuity is its own small pure function of floats:
 - :func:`adaptive_step`: one step of the adaptive law (below);
 - :func:`saturate`: the symmetric clip of a motor displacement.
 
+``in_window``, ``bang_bang`` and ``saturate`` are compiled by numba (``@njit``, no ``fastmath``):
+the Python controller calls them as functions of floats, and the compiled control step
+(:mod:`softleg_control.control.kernels`) calls the very same ones.
+
 The controller applies ``tau_theta = alpha * tau_E`` [N m] on the modal coordinate ``theta``, so
 the energy rate the regulator causes is ``theta_dot * alpha * tau_E`` [W].
 
@@ -86,6 +90,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from numba import njit
+
 from softleg_control.errors import NormalModeError, ParameterError
 from softleg_control.manifold.normal_modes import nnm_family
 from softleg_control.models import MODELS
@@ -104,11 +110,13 @@ RegulatorLaw = Callable[[float, float, float, float, ControllerGains], tuple[flo
 """``law(energy [J], theta [rad], theta_dot [rad/s], dt [s], gains) -> (tau_E, alpha [N m])``."""
 
 
+@njit(cache=True)
 def in_window(theta: float, lower: float, upper: float) -> bool:
     """Whether the swing angle ``theta`` [rad] lies in the closed gate ``[lower, upper]`` [rad]."""
     return lower <= theta <= upper
 
 
+@njit(cache=True)
 def bang_bang(energy: float, theta: float, theta_dot: float, energy_lower: float,
               energy_upper: float, window_lower: float, window_upper: float) -> float:
     """Bang-bang energy action ``tau_E`` in {-1, 0, 1}, paper eq. 3.
@@ -158,6 +166,7 @@ def continuous(energy: float, theta_dot: float, energy_target: float) -> float:
     return theta_dot * (energy_target - energy)
 
 
+@njit(cache=True)
 def saturate(value: float, limit: float) -> float:
     """``value`` clipped to ``[-limit, limit]`` (``limit >= 0``)."""
     return -limit if value < -limit else limit if value > limit else value

@@ -365,6 +365,20 @@ class Embedding:
             return tuple(X), tuple(X_dot)
         return np.stack(X), np.stack(X_dot)
 
+    def horner_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tables :meth:`reference` evaluates, as arrays for the compiled control step.
+
+        ``(indices, x_rows, x_dot_rows)``: the index in ``q`` of each non-modal coordinate
+        (int64, shape (k,)) and its Horner tables, shapes (k, rows, columns), highest powers
+        first (:func:`softleg_control.control.kernels.reference` evaluates them with the same
+        operations as :meth:`reference`).
+        """
+        _, _, tables = self._tables
+        indices = np.array([i for i, _, _ in tables], dtype=np.int64)
+        x_rows = np.array([rows for _, rows, _ in tables], dtype=np.float64)
+        x_dot_rows = np.array([rows for _, _, rows in tables], dtype=np.float64)
+        return indices, x_rows, x_dot_rows
+
     # ------------------------------------------------------------------- files
 
     def to_dict(self) -> dict[str, Any]:

@@ -34,6 +34,9 @@ so ``theta, r = q`` unpacks; floats or broadcast arrays in every entry):
    singularity [rad] (the smallest knee bend, for robots made of softleg's legs);
 8. :meth:`rest_guess` ``() -> (n,)``: a start for the equilibrium search.
 
+Optionally, :meth:`control_kernel`: the model's compiled control step (the leg's:
+:mod:`softleg_control.models.leg_kernels`), which the controller runs on every sample it can.
+
 From these the base class derives the rest numerically: :meth:`kinetic_energy`,
 :meth:`energy`, :meth:`state_derivative`, :meth:`equilibrium` (a root of ``q_ddot(q, 0) = 0``,
 never assumed) and :meth:`linear_modes` (``K v = omega^2 M v`` with ``K`` the stiffness at the
@@ -157,6 +160,14 @@ class MechanicalModel(ABC):
     @abstractmethod
     def rest_guess(self) -> np.ndarray:
         """Starting point of the equilibrium search, shape (n,)."""
+
+    def control_kernel(self) -> tuple[Any, np.ndarray] | None:
+        """The model's compiled control step and its constants, or None (Python only).
+
+        ``(step, constants)``: ``step`` a numba function of the contract of
+        :mod:`softleg_control.control.kernels`, ``constants`` the float64 array it reads.
+        """
+        return None
 
     # ------------------------------------------------------------------ derived, generic
 

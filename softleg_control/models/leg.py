@@ -282,6 +282,12 @@ class LegModel(MechanicalModel):
         """``(-1, +1)`` (``theta -> -theta``) for massless links, None with link masses."""
         return (-1, 1) if self.params.link_mass == 0.0 else None
 
+    def control_kernel(self):
+        """The compiled control step of :mod:`softleg_control.models.leg_kernels`."""
+        from softleg_control.models import leg_kernels
+
+        return leg_kernels.control_step, leg_kernels.constants(self)
+
     @property
     def joint_stiffness(self) -> tuple[float, float]:
         """``(k, k)`` [N m/rad]."""

@@ -101,7 +101,7 @@ from softleg_control.topics import (
     FOOT_CONTACTS,
     JOINT_STATES,
 )
-from softleg_sim.loop import lockstep
+from softleg_sim.loop import lockstep, lockstep_blocks
 from softleg_sim.simulation import settings_from_parameters
 
 __all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'run_headless', 'run_ros', 'main']
@@ -348,9 +348,10 @@ def run_headless(spec: RunSpec, path: Path,
     ``t_{k+1}``. The state at the end time is published and answered, as by the nodes. The
     visual topics (:func:`softleg_control.bags.visuals.run_visuals`) follow each joint state.
     The steps are recorded a block at a time (:class:`_BlockRecorder`; the bag's bytes equal
-    those of writing each message as it comes, ``test/test_experiment.py``). ``live`` (a
-    :class:`softleg_control.bags.live.LiveView`) streams every message and paces the loop by
-    the wall clock.
+    those of writing each message as it comes, ``test/test_experiment.py``); the leg's loop runs
+    a block at a time too (:func:`softleg_sim.loop.lockstep_blocks`: compiled, the same steps).
+    ``live`` (a :class:`softleg_control.bags.live.LiveView`) streams every message and paces the
+    loop by the wall clock, a block at a time.
     """
     start = time.perf_counter()
     settings = settings_from_parameters(spec.simulator)
@@ -362,21 +363,34 @@ def run_headless(spec: RunSpec, path: Path,
     try:
         with BagWriter(path, custom_data=spec.custom_data(), tap=live) as bag:
             recorder = _BlockRecorder(bag, spec, names, controller, settings.robot != 'leg')
-            add = recorder.add
             try:
-                for step in lockstep(sim, controller, names, settings.duration):
-                    m = step.measurement
-                    t_ns = m.t_ns
-                    if STOP.is_set():
-                        raise Interrupted(spec.name, t_ns * 1e-9)
-                    if live is not None:
-                        live.pace(t_ns)
-                    add(m, step.output)
-                    steps += 1
-                    if steps % block == 0:
+                if settings.robot == 'leg':
+                    for rows in lockstep_blocks(sim, controller, names, settings.duration,
+                                                block):
+                        t_ns = int(rows.t_ns[-1])
+                        if live is not None:
+                            live.pace(t_ns)
+                        recorder.add_block(rows)
                         recorder.write()
-                        if steps % 1000 == 0:
+                        if steps // 1000 != (steps + len(rows.t_ns)) // 1000:
                             progress(t_ns * 1e-9)
+                        steps += len(rows.t_ns)
+                        if STOP.is_set():   # at the first step not run
+                            raise Interrupted(spec.name, sim.time)
+                else:
+                    for step in lockstep(sim, controller, names, settings.duration):
+                        m = step.measurement
+                        t_ns = m.t_ns
+                        if STOP.is_set():
+                            raise Interrupted(spec.name, t_ns * 1e-9)
+                        if live is not None:
+                            live.pace(t_ns)
+                        recorder.add(m, step.output)
+                        steps += 1
+                        if steps % block == 0:
+                            recorder.write()
+                            if steps % 1000 == 0:
+                                progress(t_ns * 1e-9)
             finally:
                 recorder.write()   # the steps so far, also of a run stopped or failed
     except BaseException:
@@ -402,6 +416,7 @@ class _BlockRecorder:
     def __init__(self, bag: BagWriter, spec: RunSpec, names: list[str], controller,
                  body: bool) -> None:
         self._bag = bag
+        self._controller = controller
         self._names = names
         self._encoder = MessageEncoder(bag.typestore)
         self._fields = controller.state_fields
@@ -421,7 +436,26 @@ class _BlockRecorder:
         self._shape: tuple[int, int, int] | None = None   # position, velocity, effort lengths
         self._clear()
 
+    def add_block(self, rows) -> None:
+        """Keep a :class:`~softleg_sim.loop.LoopBlock` of steps (the leg's: no body)."""
+        self._flush_rows()
+        values = rows.values
+        n = len(self._controller.model.coordinates)
+        m = len(self._names)
+        if self._shape is None:
+            self._shape = (m, m, m)
+        self._chunks.append((rows.t_ns, rows.joints, values[:, 5 * n:5 * n + m],
+                             values[:, self._controller.state_index], None))
+
+    def _flush_rows(self) -> None:
+        if self._t:
+            self._chunks.append((np.array(self._t, dtype=np.int64), np.array(self._joints),
+                                 np.array(self._commands), np.array(self._states),
+                                 np.array(self._bodies) if self._body is not None else None))
+            self._t, self._joints, self._commands, self._states, self._bodies = [], [], [], [], []
+
     def _clear(self) -> None:
+        self._chunks: list[tuple] = []
         self._t: list[int] = []
         self._joints: list[tuple[float, ...]] = []
         self._commands: list[tuple[float, ...]] = []
@@ -467,12 +501,12 @@ class _BlockRecorder:
 
     def write(self) -> None:
         """Encode and write the steps kept since the last :meth:`write`."""
-        if not self._t:
+        self._flush_rows()
+        if not self._chunks:
             return
-        t = np.array(self._t, dtype=np.int64)
-        joints, commands = np.array(self._joints), np.array(self._commands)
-        states = np.array(self._states)
-        bodies = np.array(self._bodies) if self._body is not None else None
+        chunks = list(zip(*self._chunks, strict=True))
+        t, joints, commands, states = (np.concatenate(c) for c in chunks[:4])
+        bodies = np.concatenate(chunks[4]) if self._body is not None else None
         shape = self._shape
         n, rates = shape[0], shape[0] + shape[1]
         self._clear()

@@ -1,0 +1,208 @@
+"""The controller step's normal path, compiled by numba: the pieces every model's kernel shares.
+
+:meth:`Controller.step <softleg_control.control.controller.Controller.step>` is Python; when the
+model provides a compiled control step (:meth:`MechanicalModel.control_kernel
+<softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's in
+:mod:`softleg_control.models.leg_kernels`) and the energy law is ``bang_bang``, the controller
+runs that kernel on every sample and the Python code only on the samples the kernel declines:
+the first sample, a stale or bad stamp, bad input, a singular or refused state. The kernel does
+the same IEEE operations in the same order as the Python path (``@njit``, no ``fastmath``), so
+its outputs equal the Python ones to the last bit (``test/test_kernels.py``); the ROS node and
+the headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which calls the kernel in its
+compiled loop) run this one code.
+
+A model's kernel is ``step(constants, tables, gains, modal, y, t_ns, clock, memory, out)``,
+composed of the functions below and the model's own compiled maps, and returns
+
+- :data:`DONE`: the step is done, ``out`` holds its values (:data:`OUTPUT` layout) and
+  ``memory`` the filter's new state, ``clock[0]`` the stamp;
+- :data:`DECLINED`: nothing was changed; the Python path must take this sample.
+
+Arrays (all float64 unless said):
+
+- ``gains``: the :data:`GAINS` fields of :class:`ControllerGains`, in that order;
+- ``tables``: the embedding's Horner tables, :meth:`Embedding.horner_tables
+  <softleg_control.manifold.embedding.Embedding.horner_tables>`;
+- ``clock``: int64 ``[t_prev_ns, seeded]`` (``seeded`` 1 when the arrays hold the previous
+  sample, 0 before the first one, 2 when the Python objects hold it: a stamp beyond int64);
+- ``memory``: the velocity filter's ``[positions (m), velocities (m)]``;
+- ``out``: :func:`output_size` values, :data:`OUTPUT` layout.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from softleg_control.control.regulators import bang_bang, saturate
+
+__all__ = ['GAINS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices', 'screen',
+           'estimate', 'reference', 'energy_action', 'generalized_forces', 'displacements',
+           'commit']
+
+GAINS = ('kp', 'kd', 'alpha', 'energy_lower', 'energy_upper', 'window_lower', 'window_upper',
+         'velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
+         'max_joint_angle')
+"""The settings a kernel reads, in the order of its ``gains`` array."""
+
+(KP, KD, ALPHA, ENERGY_LOWER, ENERGY_UPPER, WINDOW_LOWER, WINDOW_UPPER, CUTOFF, MAX_DISPLACEMENT,
+ STATE_TIMEOUT, MIN_KNEE_BEND, MAX_JOINT_ANGLE) = range(len(GAINS))
+
+DONE = 0
+"""The kernel did the step."""
+
+DECLINED = 1
+"""The kernel left the step, and every array, to the Python path."""
+
+OUTPUT = ('q', 'q_dot', 'X', 'X_dot', 'tau_q', 'command', 'energy', 'tau_E', 'alpha', 'status',
+          'dt', 'joint_rates', 'tau_joints', 'saturated')
+"""Layout of ``out``: ``n`` values each for ``q .. tau_q``, ``m`` for ``command``, one each for
+``energy, tau_E, alpha, status`` (0.0, ``Status.OK``), ``dt`` [s], ``m`` joint rates, ``m`` joint
+torques, ``saturated`` (1.0 if a displacement was clipped). Its head, ``q .. status``, is the
+flat tuple of :meth:`Controller.state_values`."""
+
+
+def gains_array(gains) -> np.ndarray:
+    """The :data:`GAINS` of a :class:`ControllerGains`, as the kernels' float64 array."""
+    return np.array([getattr(gains, name) for name in GAINS], dtype=np.float64)
+
+
+def output_size(n: int, m: int) -> int:
+    """Length of ``out`` for ``n`` coordinates and ``m`` joints (:data:`OUTPUT`)."""
+    return 5 * n + m + 5 + 2 * m + 1
+
+
+def output_slices(n: int, m: int) -> dict[str, slice | int]:
+    """Where each :data:`OUTPUT` entry sits in ``out``: a slice for a vector, an index else."""
+    sizes = dict.fromkeys(('q', 'q_dot', 'X', 'X_dot', 'tau_q'), n)
+    sizes.update(dict.fromkeys(('command', 'joint_rates', 'tau_joints'), m))
+    places: dict[str, slice | int] = {}
+    at = 0
+    for name in OUTPUT:
+        size = sizes.get(name)
+        places[name] = at if size is None else slice(at, at + size)
+        at += 1 if size is None else size
+    return places
+
+
+@njit(cache=True)
+def screen(gains, y, t_ns, clock):
+    """``dt`` [s] since the previous sample, or -1.0 where the Python path must judge ``y``.
+
+    The checks of ``Controller.step`` before the filter: every ``|y_i| <= max_joint_angle``
+    (NaN fails), a previous sample, a stamp after it, a gap within ``state_timeout``.
+    """
+    limit = gains[MAX_JOINT_ANGLE]
+    for i in range(y.shape[0]):
+        if not limit >= abs(y[i]):
+            return -1.0
+    if clock[1] != 1 or t_ns <= clock[0]:
+        return -1.0
+    dt = (t_ns - clock[0]) * 1e-9
+    if dt > gains[STATE_TIMEOUT]:
+        return -1.0
+    return dt
+
+
+@njit(cache=True)
+def estimate(gains, memory, y, dt, rates):
+    """The high-pass filter's rates [rad/s] of ``y`` into ``rates`` (``memory`` unchanged).
+
+    ``VelocityEstimator.update``: ``a = exp(-2 pi fc dt)``, ``v = a v + (1 - a) / dt (x -
+    x_old)``. Returns False where the Python path must judge (a cutoff that is not > 0).
+    """
+    cutoff = gains[CUTOFF]
+    if not 0.0 < cutoff < math.inf:
+        return False
+    m = y.shape[0]
+    a = math.exp(-2.0 * math.pi * cutoff * dt)
+    gain = (1.0 - a) / dt
+    for i in range(m):
+        rates[i] = a * memory[m + i] + gain * (y[i] - memory[i])
+    return True
+
+
+@njit(cache=True)
+def _horner(rows, u, w):
+    """``sum_i u^i sum_j c_ij w^j`` by nested Horner (``embedding._horner`` on one table)."""
+    total = 0.0
+    for i in range(rows.shape[0]):
+        inner = 0.0
+        for j in range(rows.shape[1]):
+            inner = inner * w + rows[i, j]
+        total = total * u + inner
+    return total
+
+
+@njit(cache=True)
+def reference(tables, modal, modal_equilibrium, x_m, x_m_dot, X, X_dot):
+    """``Embedding.reference``: the full ``(X, X_dot)`` of the modal state into ``X``, ``X_dot``.
+
+    ``tables = (indices, x_rows, x_dot_rows)`` of :meth:`Embedding.horner_tables`. Returns
+    False for a non-finite modal state (the Python path refuses it).
+    """
+    if not (math.isfinite(x_m) and math.isfinite(x_m_dot)):
+        return False
+    indices, x_rows, x_dot_rows = tables
+    u = x_m - modal_equilibrium
+    w = x_m_dot * x_m_dot
+    X[modal] = x_m
+    X_dot[modal] = x_m_dot
+    for k in range(indices.shape[0]):
+        i = indices[k]
+        X[i] = _horner(x_rows[k], u, w)
+        X_dot[i] = x_m_dot * _horner(x_dot_rows[k], u, w)
+    return True
+
+
+@njit(cache=True)
+def energy_action(gains, energy, theta, theta_dot):
+    """``tau_E`` of the ``bang_bang`` law (:func:`.regulators.bang_bang`) on the gains."""
+    return bang_bang(energy, theta, theta_dot, gains[ENERGY_LOWER], gains[ENERGY_UPPER],
+                     gains[WINDOW_LOWER], gains[WINDOW_UPPER])
+
+
+@njit(cache=True)
+def generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_E, tau_q):
+    """``tau_q = M(q) (kp (X - q) + kd (X_dot - q_dot)) + alpha tau_E e_modal`` into ``tau_q``.
+
+    Row sums from 0 in column order, as ``sum(map(operator.mul, row, accel))``.
+    """
+    n = q.shape[0]
+    kp = gains[KP]
+    kd = gains[KD]
+    accel = np.empty(n)
+    for i in range(n):
+        accel[i] = kp * (X[i] - q[i]) + kd * (X_dot[i] - q_dot[i])
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += mass[i, j] * accel[j]
+        tau_q[i] = total
+    tau_q[modal] += gains[ALPHA] * tau_E
+
+
+@njit(cache=True)
+def displacements(gains, tau_joints, stiffness, command):
+    """Displacements ``tau_i / k_i`` [rad] clipped to ``max_displacement``; whether any was."""
+    limit = gains[MAX_DISPLACEMENT]
+    clipped = False
+    for i in range(tau_joints.shape[0]):
+        raw = tau_joints[i] / stiffness[i]
+        d = saturate(raw, limit)
+        clipped = clipped or d != raw
+        command[i] = d
+    return clipped
+
+
+@njit(cache=True)
+def commit(y, t_ns, rates, clock, memory):
+    """Make the sample the filter's previous one: ``memory = [y, rates]``, ``clock[0] = t_ns``."""
+    m = y.shape[0]
+    for i in range(m):
+        memory[i] = y[i]
+        memory[m + i] = rates[i]
+    clock[0] = t_ns
+    clock[1] = 1

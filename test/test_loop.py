@@ -1,0 +1,145 @@
+"""The compiled lockstep loop (``softleg_sim.loop.lockstep_blocks``) against ``lockstep`` itself.
+
+``lockstep_blocks`` runs the native leg's periods in one compiled call (the plant's RK4 substep,
+the measurement, the leg's compiled control step) and hands every period it declines to
+``lockstep``. Both must give the same steps to the last bit: every stamp, measurement,
+controller value and true state (compared as bytes, so -0.0 and NaN count), and the simulation
+and the controller must end in the same state, whatever the block size and however the run
+ends. Each case also checks that the compiled call did the bulk of the steps, so that an
+equality reached by the Python path alone cannot pass for one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softleg_control.control.controller import Controller, ControllerGains
+from softleg_control.errors import FallError
+from softleg_control.manifold.embedding import fit_embedding
+from softleg_control.models.leg import LegModel, LegParameters
+from softleg_sim import loop
+from softleg_sim.engines.native import PlantEffects
+from softleg_sim.loop import lockstep, lockstep_blocks
+from softleg_sim.profiles import load_profile
+from softleg_sim.simulation import Simulation, joint_state_from_polar
+
+NAMES = ('joint1', 'joint2')
+HARDWARE = load_profile('hardware')   # noise, 14-bit encoder, motor lag, damping, friction
+
+
+@pytest.fixture(scope='module', params=[0.0, 0.2], ids=['massless', 'link_mass'])
+def leg(request):
+    params = LegParameters(link_mass=request.param)
+    model = LegModel(params)
+    return params, model, fit_embedding(model, 4, 0.5)
+
+
+def runs(leg, effects, duration, block, *, gains=None, initial=None, answer_end=True,
+         displacement_limit=1.0):
+    """The same run by ``lockstep`` and by ``lockstep_blocks``: both (steps, sim, controller)."""
+    params, model, embedding = leg
+    out = []
+    for blocks in (False, True):
+        sim = Simulation(params, effects, 1000.0, 7, initial,
+                         displacement_limit=displacement_limit)
+        controller = Controller(model, embedding, gains)
+        if blocks:
+            steps = list(lockstep_blocks(sim, controller, NAMES, duration, block,
+                                         answer_end=answer_end))
+            arrays = [np.concatenate([getattr(b, name) for b in steps])
+                      for name in ('t_ns', 'joints', 'values', 'state')]
+        else:
+            steps = list(lockstep(sim, controller, NAMES, duration, answer_end=answer_end))
+            arrays = [np.array([s.measurement.t_ns for s in steps], dtype=np.int64),
+                      np.array([s.measurement.position + s.measurement.velocity
+                                + s.measurement.effort for s in steps]),
+                      np.array([controller.flat_values(s.output) for s in steps]),
+                      np.array([s.state for s in steps])]
+        out.append((arrays, sim, controller))
+    return out
+
+
+def assert_same(reference, blocks):
+    (a, sim_a, ctrl_a), (b, sim_b, ctrl_b) = reference, blocks
+    for x, y in zip(a, b, strict=True):
+        assert x.shape == y.shape and x.dtype == y.dtype
+        assert x.tobytes() == y.tobytes()
+    assert sim_a._state == sim_b._state and sim_a.command == sim_b.command
+    assert sim_a.step_index == sim_b.step_index and sim_a.measure() == sim_b.measure()
+    assert repr(sim_a.termination) == repr(sim_b.termination)
+    assert ctrl_a.clock.tolist() == ctrl_b.clock.tolist()
+    assert ctrl_a.memory.tobytes() == ctrl_b.memory.tobytes()
+
+
+@pytest.fixture
+def compiled_steps(monkeypatch):
+    """Counts the steps the compiled call did."""
+    done = []
+    real = loop._compiled_steps
+
+    def counting(*args):
+        n = real(*args)
+        done.append(n)
+        return n
+
+    monkeypatch.setattr(loop, '_compiled_steps', counting)
+    return done
+
+
+@pytest.mark.parametrize('block', [1, 7, 1000])
+def test_blocks_are_the_lockstep_steps_on_the_hardware_profile(leg, block, compiled_steps):
+    # 2 s of the hardware profile from the config's start (noise rows drawn ahead, quantized
+    # positions, lagged motors): 2001 steps; the first sample (no velocity yet) and the end
+    # (answered, not stepped) go by lockstep, the 1999 between by the compiled call.
+    reference, blocks = runs(leg, HARDWARE, 2.0, block,
+                             initial=joint_state_from_polar(leg[1], 0.05, 0.6))
+    assert_same(reference, blocks)
+    assert len(reference[0][0]) == 2001 and sum(compiled_steps) == 1999
+
+
+def test_blocks_equal_lockstep_through_a_push_and_without_the_end(leg, compiled_steps):
+    # A 60 N push over [0.5, 0.6) s on the ideal plant, the end state left for a later run.
+    effects = PlantEffects(push_force_x=60.0, push_time=0.5, push_duration=0.1)
+    reference, blocks = runs(leg, effects, 1.5, 250, answer_end=False,
+                             initial=joint_state_from_polar(leg[1], 0.1, 0.6))
+    assert_same(reference, blocks)
+    assert len(reference[0][0]) == 1500 and sum(compiled_steps) == 1499
+
+
+def test_rejected_commands_are_held_as_by_lockstep(leg, compiled_steps):
+    # displacement_limit 0.01 rad, below the commands of a 3 cm radial error (~0.36 rad): the
+    # simulator refuses them and holds the last good one; the compiled call declines each such
+    # period and lockstep takes it, so the steps are lockstep's.
+    _, model, _ = leg
+    reference, blocks = runs(leg, PlantEffects(), 0.2, 50, displacement_limit=0.01,
+                             initial=joint_state_from_polar(model, 0.0, 0.57))
+    assert_same(reference, blocks)
+    commands = reference[0][2][:, 10:12]
+    assert np.abs(commands).max() > 0.01   # commands were refused
+
+
+def test_a_fall_ends_both_loops_at_the_same_step(leg, compiled_steps):
+    # Thrown at 5 rad/s from 1 rad with the PD gains off the leg passes the fall angle 1.2 rad
+    # within 0.05 s: the period whose plant step fails is declined by the compiled call, and
+    # lockstep's step ends the run with the same FallError. The compiled call did every step
+    # controlled normally (status OK, column 15) but that last one; the others (the first
+    # sample, a manifold reference beyond the leg's reach at this swing) went by lockstep.
+    _, model, _ = leg
+    gains = ControllerGains(kp=0.0, kd=0.0, alpha=0.0)
+    reference, blocks = runs(leg, PlantEffects(), 1.0, 1000, gains=gains,
+                             initial=joint_state_from_polar(model, 1.0, 0.6, 5.0))
+    assert_same(reference, blocks)
+    assert isinstance(blocks[1].termination, FallError)
+    status = reference[0][2][:, 15]
+    assert 1 < len(status) < 100 and np.count_nonzero(status == 0.0) > 20
+    assert sum(compiled_steps) == np.count_nonzero(status[:-1] == 0.0)
+
+
+def test_a_python_only_controller_runs_every_step_by_lockstep(leg, compiled_steps):
+    # The adaptive law has no kernel: lockstep_blocks gives lockstep's steps, none compiled.
+    gains = ControllerGains(regulator='adaptive')
+    reference, blocks = runs(leg, HARDWARE, 0.3, 100, gains=gains,
+                             initial=joint_state_from_polar(leg[1], 0.05, 0.6))
+    assert_same(reference, blocks)
+    assert sum(compiled_steps) == 0
