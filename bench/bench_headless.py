@@ -2,13 +2,16 @@
 
 1. The real-time factor of one run, :func:`softleg_sim.tools.experiment_cli.run_headless`
    (alpha 0.5, hardware profile, :data:`DURATION` s simulated / wall time, bag and visual
-   topics included), median of :data:`REPEATS`.
+   topics included), median of :data:`REPEATS` in this process (the first run of a process also
+   loads numba's compiled code: printed apart), and the same run as a fresh process
+   (``softleg-experiment``: imports, the fit, the run and its summary).
 2. Per 1 ms step, in this one process, CPU time of the process (``time.process_time``: on a
-   shared machine less disturbed than the wall clock; ratios are what to compare): the
-   lockstep loop (:func:`softleg_sim.loop.lockstep`) with the compiled plant and with the
-   Python closure (``plant.jit = False``), the simulator's ``step`` and the controller's
-   ``step_joint_state`` and ``state_values`` alone; the recording as ``run_headless`` does it
-   (``_BlockRecorder``: keeping each step, then encoding and writing the blocks, visual topics
+   shared machine less disturbed than the wall clock; ratios are what to compare): the loop in
+   compiled blocks (:func:`softleg_sim.loop.lockstep_blocks`), the per-step loop
+   (:func:`softleg_sim.loop.lockstep`) with the compiled control step and with the Python one
+   (``Controller(..., compiled=False)``), the simulator's ``step`` and the controller's
+   ``step_joint_state`` (compiled, Python) and ``state_values`` alone; the recording as
+   ``run_headless`` does it (``_BlockRecorder``: encoding and writing the blocks, visual topics
    included) and, for comparison, one message at a time (``MessageEncoder``, ``BagWriter``'s
    batches against rosbags' per-message ``Writer.write``, ``BagVisuals.joint_state``).
 
@@ -18,8 +21,10 @@ Exit status 1 when the real-time factor misses the target.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -37,7 +42,7 @@ from softleg_control.bags.recording import (
 )
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.control.controller import controller_from_parameters
-from softleg_sim.loop import lockstep
+from softleg_sim.loop import lockstep, lockstep_blocks
 from softleg_sim.simulation import settings_from_parameters
 from softleg_sim.tools.experiment_cli import (
     BLOCK_STEPS,
@@ -76,46 +81,49 @@ def parts(directory: Path) -> dict[str, float]:
     duration = PART_STEPS / settings.rate
     result: dict[str, float] = {}
 
-    def loop(jit: bool):
-        sim = settings.simulation()
-        sim.plant.jit = jit
-        controller = controller_from_parameters(spec.controller)
-        return sim, controller, list(lockstep(sim, controller, names, duration,
-                                              answer_end=False))
+    def controller(compiled: bool = True):
+        return controller_from_parameters(spec.controller, compiled=compiled)
 
-    result['loop, compiled plant'] = _per_step(lambda: loop(True), PART_STEPS)
-    result['loop, Python plant'] = _per_step(lambda: loop(False), PART_STEPS)
+    def blocks():
+        sim, control = settings.simulation(), controller()
+        return list(lockstep_blocks(sim, control, names, duration, BLOCK_STEPS,
+                                    answer_end=False))
+
+    def loop(compiled: bool):
+        sim, control = settings.simulation(), controller(compiled)
+        return control, list(lockstep(sim, control, names, duration, answer_end=False))
+
+    blocks()   # numba's compiled code loaded before the timing
+    result['loop in compiled blocks (lockstep_blocks)'] = _per_step(blocks, PART_STEPS)
+    result['loop per step, compiled control step'] = _per_step(lambda: loop(True), PART_STEPS)
+    result['loop per step, Python control step'] = _per_step(lambda: loop(False), PART_STEPS)
     sim = settings.simulation()
     result['Simulation.step alone'] = _per_step(
         lambda: [sim.step() for _ in range(PART_STEPS)], PART_STEPS)
-    _, controller, steps = loop(True)
-    fresh = controller_from_parameters(spec.controller)
+    control, steps = loop(True)
     inputs = [(s.measurement.position, s.measurement.t_ns) for s in steps]
-    result['Controller.step_joint_state alone'] = _per_step(
-        lambda: [fresh.step_joint_state(names, p, t) for p, t in inputs], PART_STEPS)
+    for compiled in (True, False):
+        step = controller(compiled).step_joint_state
+        result[f'Controller.step_joint_state alone, {"compiled" if compiled else "Python"}'] = \
+            _per_step(lambda step=step: [step(names, p, t) for p, t in inputs], PART_STEPS)
     outputs = [s.output for s in steps]
     result['Controller.state_values alone'] = _per_step(
-        lambda: [controller.state_values(out) for out in outputs], PART_STEPS)
+        lambda: [control.state_values(out) for out in outputs], PART_STEPS)
+    rows = blocks()
     with BagWriter(directory / 'blocks') as bag:
-        recorder = _BlockRecorder(bag, spec, names, controller, False)
-        result['blocks: keep each step'] = _per_step(
-            lambda: [recorder.add(s.measurement, s.output) for s in steps], PART_STEPS)
-
-        def blocks():
-            recorder._clear()
-            for k, s in enumerate(steps, 1):
-                recorder.add(s.measurement, s.output)
-                if k % BLOCK_STEPS == 0:
-                    recorder.write()
-            recorder.write()
-
-        recorder.add(steps[0].measurement, steps[0].output)
+        recorder = _BlockRecorder(bag, spec, names, control, False)
+        recorder.add_block(rows[0])
         recorder.write()   # the layouts are built once per run: not per step
-        keep = result['blocks: keep each step']
-        result['blocks: encode and write (4 topics + visuals)'] = _per_step(
-            blocks, PART_STEPS) - keep
+
+        def record():
+            for block in rows:
+                recorder.add_block(block)
+                recorder.write()
+
+        result['blocks: encode and write (4 topics + visuals)'] = _per_step(record,
+                                                                            PART_STEPS)
     encoder = MessageEncoder()
-    fields, values = controller.state_fields, controller.state_values
+    fields, values = control.state_fields, control.state_values
     messages = []
 
     def encode():
@@ -164,21 +172,37 @@ def parts(directory: Path) -> dict[str, float]:
     return result
 
 
-def real_time_factor(directory: Path) -> float:
+def real_time_factors(directory: Path) -> tuple[float, float]:
+    """The first run's real-time factor in this process and the median of the next ones."""
     spec = _spec()
     factors = []
-    for repeat in range(REPEATS):
+    for repeat in range(REPEATS + 1):
         outcome = run_headless(spec, directory / f'run_{repeat}')
         factors.append(spec.duration / outcome.wall_time)
-    return statistics.median(factors)
+    return factors[0], statistics.median(factors[1:])
+
+
+def fresh_process(directory: Path) -> tuple[float, float]:
+    """``softleg-experiment`` as a new process: (its run's factor, whole process wall time [s])."""
+    out = directory / 'cli'
+    start = time.perf_counter()
+    subprocess.run([sys.executable, '-m', 'softleg_sim.tools.experiment_cli', '--backend',
+                    'headless', '--profile', 'hardware', '--alpha', '0.5', '--duration',
+                    f'{DURATION:g}', '--out', str(out)], check=True, capture_output=True)
+    wall = time.perf_counter() - start
+    (run,) = json.loads((out / 'summary.json').read_text())['runs']
+    return DURATION / run['wall_time'], wall
 
 
 def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
-        rtf = real_time_factor(Path(tmp))
+        first, rtf = real_time_factors(Path(tmp))
         print(f'headless experiment, one {DURATION:g} s run with its bag: {rtf:.1f}x real time '
-              f'(target >= {TARGET:g}; {1e3 / rtf:.1f} us per 1 ms step; load average '
-              f'{os.getloadavg()[0]:.1f})')
+              f'(target >= {TARGET:g}; {1e3 / rtf:.1f} us per 1 ms step; the first run of the '
+              f'process {first:.1f}x; load average {os.getloadavg()[0]:.1f})')
+        cli, wall = fresh_process(Path(tmp))
+        print(f'  softleg-experiment as a new process: its run {cli:.1f}x real time, the '
+              f'process {wall:.1f} s wall (imports, the fit, the summary)')
         for name, us in parts(Path(tmp)).items():
             print(f'  {name}: {us:.1f} us per step')
     return 0 if rtf >= TARGET else 1

@@ -434,6 +434,12 @@ class Controller:
         """The kernel's output of the last step it did."""
         self._y = np.zeros(m)
         self._slices = kernels.output_slices(self._n, m)
+        if self.kernel is not None:
+            # Compile (or load from numba's cache) now, not at the first sample of a run: a
+            # step on no previous sample is declined at once and changes nothing.
+            step, constants = self.kernel
+            step(constants, self.tables, self.gains_array, self.modal, self._modal_equilibrium,
+                 self._y, 0, np.zeros(2, dtype=np.int64), self.memory.copy(), self.out.copy())
 
     def flat_values(self, out: ControllerOutput) -> tuple[float, ...]:
         """``q + q_dot + X + X_dot + tau_q + command + (energy, tau_E, alpha, status)`` of ``out``.
@@ -667,7 +673,7 @@ def model_from_parameters(params: Mapping[str, Any]) -> MechanicalModel:
     return MODELS[robot].from_parameters(params)
 
 
-def controller_from_parameters(params: Mapping[str, Any]) -> Controller:
+def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True) -> Controller:
     """The controller the node builds, from flat parameters of the ``softleg_controller`` node.
 
     ``params`` as :func:`softleg_control.config.load_parameters` (path, ``'softleg_controller'``)
@@ -675,7 +681,7 @@ def controller_from_parameters(params: Mapping[str, Any]) -> Controller:
     first), ``joint_names``, the :class:`ControllerGains` fields and ``embedding_file`` (loaded
     if not empty) or ``embedding_order`` / ``embedding_amplitude`` (fitted); missing keys take
     the defaults. The headless runner and the replay use this to get the node's controller
-    without ROS.
+    without ROS; ``compiled`` as :class:`Controller`'s.
 
     Raises
     ------
@@ -701,4 +707,4 @@ def controller_from_parameters(params: Mapping[str, Any]) -> Controller:
                                   params.get('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE),
                                   mode)
     return Controller(model, embedding, ControllerGains.from_parameters(params),
-                      params.get('joint_names') or None)
+                      params.get('joint_names') or None, compiled)
