@@ -46,7 +46,9 @@ evaluated with numpy; sequences of plain floats (the control loop) take a ``math
 :meth:`~QuadrupedModel.margin` and, for massless links, :meth:`~QuadrupedModel.mass_matrix`
 (tuples out; tested equal to the numpy path). States
 at or beyond a leg's straight-leg singularity, with a fully folded knee or non-finite raise
-:class:`~softleg_control.errors.StateError`.
+:class:`~softleg_control.errors.StateError`. For massless links the float path is compiled too,
+composed into the controller's step (:meth:`~QuadrupedModel.control_kernel`,
+:mod:`softleg_control.models.quadruped_kernels`; bit for bit the float path).
 """
 
 from __future__ import annotations
@@ -235,6 +237,17 @@ class QuadrupedModel(MechanicalModel):
         (``M11 != M22``), which breaks it, as for the single leg.
         """
         return (-1, 1, -1) if self.params.leg.link_mass == 0.0 else None
+
+    def control_kernel(self):
+        """The compiled control step of :mod:`softleg_control.models.quadruped_kernels`.
+
+        None with link masses (the float maps it compiles are those of massless links).
+        """
+        if not self._massless:
+            return None
+        from softleg_control.models import quadruped_kernels
+
+        return quadruped_kernels.control_step, quadruped_kernels.constants(self)
 
     @property
     def joint_stiffness(self) -> tuple[float, ...]:

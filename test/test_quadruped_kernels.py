@@ -1,0 +1,115 @@
+"""The quadruped's compiled control step against its Python float path, to the last bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from softleg_control.config import load_parameters
+from softleg_control.control.controller import Controller, controller_from_parameters
+from softleg_control.models import quadruped_kernels as qk
+from softleg_control.models.leg import LegParameters
+from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
+from softleg_sim.engines.native import PlantEffects
+from softleg_sim.loop import lockstep
+from softleg_sim.quadruped import QuadrupedSimulation
+from softleg_sim.tools.experiment_cli import QUADRUPED_AMPLITUDES
+
+OUTPUTS = ('status', 'command', 'dt', 'joint_rates', 'q', 'q_dot', 'X', 'X_dot', 'energy',
+           'tau_E', 'alpha', 'tau_q', 'tau_joints', 'saturated')
+
+
+@pytest.fixture(scope='module')
+def model():
+    return QuadrupedModel()
+
+
+def _bits(value):
+    return np.asarray(value, dtype=float).tobytes()
+
+
+def test_hypot_is_cpythons():
+    # Numba's math.hypot is the C library's, 1 ulp off CPython's for about 1 pair in 200
+    # (measured 1137 of 200000 leg-like pairs): the port must give CPython's every time,
+    # also at the edges (zero, subnormal, huge, infinite beats NaN).
+    rng = np.random.default_rng(3)
+    pairs = [(float(a), float(b)) for a, b in zip(rng.normal(0.0, 0.3, 20000),
+                                                   rng.uniform(0.3, 0.7, 20000), strict=True)]
+    pairs += [(0.0, 0.0), (-3.0, 4.0), (1e-320, 3e-321), (5e-324, 0.0), (1e300, 1e300),
+              (math.inf, math.nan), (-math.inf, 1.0)]
+    for a, b in pairs:
+        assert _bits(qk.hypot(a, b)) == _bits(math.hypot(a, b)), (a, b)
+    assert math.isnan(qk.hypot(math.nan, 1.0))
+
+
+def test_compiled_maps_equal_the_float_path(model):
+    # Random states about the equilibrium (within reach of every leg), joint angles off
+    # the pinned feet by 1 mrad: each compiled map gives the Python float path's bits.
+    c = qk.constants(model)
+    rng = np.random.default_rng(5)
+    q_star = model.equilibrium()
+    for _ in range(300):
+        q = tuple((q_star + rng.normal(0.0, [0.02, 0.008, 0.02])).tolist())
+        q_dot = tuple(rng.normal(0.0, 0.3, 3).tolist())
+        tau = tuple(rng.normal(0.0, 5.0, 3).tolist())
+        y, y_dot = model.to_joints(np.array(q), np.array(q_dot))
+        y = tuple((y + rng.normal(0.0, 1e-3, 8)).tolist())
+        y_dot = tuple(y_dot.tolist())
+        body, rates = np.empty(3), np.empty(3)
+        assert qk.from_joints(c, np.array(y), np.array(y_dot), body, rates)
+        assert _bits(np.r_[body, rates]) == _bits(np.r_[model.from_joints(y, y_dot)])
+        assert _bits(qk.energy(c, np.array(q), np.array(q_dot))) == _bits(model.energy(q,
+                                                                                    q_dot))
+        torques = np.empty(8)
+        assert qk.joint_torques(c, np.array(q), np.array(tau), torques)
+        assert _bits(torques) == _bits(model.joint_torques(q, tau))
+        mass = np.empty((3, 3))
+        assert qk.mass_matrix(c, np.array(q), mass)
+        assert _bits(mass) == _bits(model.mass_matrix(q))
+        assert qk.margin(np.array(y)) == model.margin(y)
+
+
+def test_compiled_maps_refuse_what_the_float_path_raises_on(model):
+    # A straight front leg (z beyond 2 b = 0.7 m), a non-finite coordinate or force: the
+    # Python maps raise, the compiled ones say no and the controller's Python path reports.
+    c = qk.constants(model)
+    straight, nan = np.array([0.0, 0.71, 0.0]), np.array([math.nan, 0.65, 0.0])
+    for q in (straight, nan):
+        assert math.isnan(qk.energy(c, q, np.zeros(3)))
+        assert not qk.mass_matrix(c, q, np.empty((3, 3)))
+        assert not qk.joint_torques(c, q, np.ones(3), np.empty(8))
+    assert not qk.joint_torques(c, np.array(model.equilibrium()), np.array([1.0, math.inf, 0.0]),
+                                np.empty(8))
+    assert not qk.from_joints(c, np.full(8, math.nan), np.zeros(8), np.empty(3), np.empty(3))
+    heavy = QuadrupedModel(QuadrupedParameters(leg=LegParameters(link_mass=0.01)))
+    assert heavy.control_kernel() is None   # its maps are the numpy path's
+    assert model.control_kernel()[0] is qk.control_step
+
+
+@pytest.mark.parametrize('mode', sorted(QUADRUPED_AMPLITUDES))
+def test_closed_loop_compiled_equals_python(mode):
+    # The quadruped on MuJoCo (sensor noise 1e-4 rad) under the compiled controller for 1 s,
+    # the Python controller (compiled=False) stepped on the same measurements: every output
+    # of every step equal to the last bit (the same operations in the same order, and
+    # CPython's hypot). The energy band sits above the equilibrium's 79.05 J, so the
+    # bang-bang law pumps (tau_E != 0) through the run.
+    params = load_parameters('config/quadruped.yaml', 'softleg_controller')
+    amplitude = QUADRUPED_AMPLITUDES[mode]
+    params.update(mode=mode, regulator='bang_bang', alpha=2.0, amplitude_target=0.0,
+                  embedding_amplitude=2.0 * amplitude)
+    compiled = controller_from_parameters(params)
+    python = Controller(compiled.model, compiled.embedding, compiled.gains,
+                        compiled.joint_names, compiled=False)
+    assert compiled.compiled and not python.compiled
+    sim = QuadrupedSimulation(QuadrupedParameters(), PlantEffects(position_noise=1e-4), 1000.0)
+    pumped = 0
+    for k, step in enumerate(lockstep(sim, compiled, QuadrupedModel.joints, 1.0)):
+        m, out = step.measurement, step.output
+        reference = python.step(m.position, m.t_ns)
+        for name in OUTPUTS:
+            assert _bits(getattr(out, name)) == _bits(getattr(reference, name)), (k, name)
+        pumped += out.tau_E != 0.0
+    assert k == 1000 and sim.termination is None
+    assert pumped > 100
