@@ -107,6 +107,17 @@ _VELOCITY_STAGE = mujoco.mjtStage.mjSTAGE_VEL
 """Where :meth:`MujocoQuadruped.advance` resumes the forward dynamics of a new command."""
 
 
+def _spring_angles(joints: list[float]) -> tuple[float, ...]:
+    """Spring angles ``(y1, y2) = (q_hip + q_knee, q_hip)`` [rad] per leg of the quadruped.
+
+    ``joints`` is its ``qpos`` (or ``qvel``, for the rates): the body's three, then ``(hip,
+    knee)`` per leg.
+    """
+    hip, knee = joints[3::2], joints[4::2]
+    return (hip[0] + knee[0], hip[0], hip[1] + knee[1], hip[1], hip[2] + knee[2], hip[2],
+            hip[3] + knee[3], hip[3])
+
+
 def _number(value: float) -> str:
     return repr(float(value))
 
@@ -608,10 +619,7 @@ class MujocoQuadruped:
         data = self.data
         qpos, qvel = data.qpos.tolist(), data.qvel.tolist()
         motor = (data.act if self._lag else data.ctrl).tolist()
-        y, y_dot = [], []
-        for i in range(3, 11, 2):
-            y += (qpos[i] + qpos[i + 1], qpos[i])
-            y_dot += (qvel[i] + qvel[i + 1], qvel[i])
+        y, y_dot = _spring_angles(qpos), _spring_angles(qvel)
         k, rest = self._stiffness, self._rest
         forces = [0.0] * 8
         if data.ncon:
@@ -628,7 +636,7 @@ class MujocoQuadruped:
         for g in self._feet:
             feet += (xpos[g][0], xpos[g][2])
         return QuadrupedState(
-            data.time, tuple(qpos[:3]), tuple(qvel[:3]), tuple(y), tuple(y_dot),
+            data.time, tuple(qpos[:3]), tuple(qvel[:3]), y, y_dot,
             tuple([k * (d + r - v) for d, r, v in zip(motor, rest, y, strict=True)]),
             tuple(forces), tuple(feet))
 
