@@ -427,8 +427,8 @@ class Controller:
         self.gains_array = kernels.gains_array(self._gains)
         """The kernel's view of :attr:`gains` (:data:`~softleg_control.control.kernels.GAINS`)."""
         self.clock = np.zeros(2, dtype=np.int64)
-        """The kernel's ``[t_prev_ns, seeded]``: with a kernel, the filter's state lives in
-        :attr:`clock` and :attr:`memory` (``[positions, velocities]``)."""
+        """The kernel's ``[t_prev_ns, seeded]``: while :attr:`compiled`, the filter's state
+        lives in :attr:`clock` and :attr:`memory` (``[positions, velocities]``)."""
         self.memory = np.zeros(2 * m)
         self.out = np.zeros(kernels.output_size(self._n, m))
         """The kernel's output of the last step it did."""
@@ -471,11 +471,16 @@ class Controller:
         if not isinstance(gains, ControllerGains):
             raise ParameterError(f'gains must be ControllerGains, got {gains!r}')
         self.check_gains(gains)
+        compiled = self.compiled
         if gains.regulator != self._gains.regulator:
             self._regulator = REGULATORS[gains.regulator](model=self.model,
                                                           mode=self.embedding.mode)
         self._gains = gains
         self.gains_array = kernels.gains_array(gains)
+        if compiled and not self.compiled:
+            self._to_python()
+        elif self.compiled and not compiled:
+            self._to_arrays()
 
     @property
     def compiled(self) -> bool:
@@ -525,9 +530,9 @@ class Controller:
 
         Never raises on bad input: see the module docstring for the safe command.
         """
-        if self.kernel is None:
+        if not self.compiled:
             return self._step(positions, t_ns)
-        if self.compiled and type(t_ns) is int and -2**63 <= t_ns < 2**63:
+        if type(t_ns) is int and -2**63 <= t_ns < 2**63:
             y = self._y
             try:
                 if len(positions) == len(y):
@@ -539,7 +544,10 @@ class Controller:
                         return self.kernel_output(t_ns)
             except (TypeError, ValueError):
                 pass   # not numbers: the Python step says so
-        return self._synced_step(positions, t_ns)
+        self._to_python()
+        out = self._step(positions, t_ns)
+        self._to_arrays()
+        return out
 
     def kernel_output(self, t_ns: int) -> ControllerOutput:
         """The :class:`ControllerOutput` of the kernel's last step (:attr:`out`), at ``t_ns``."""
@@ -553,19 +561,22 @@ class Controller:
             o[at['alpha']], tuple(o[at['tau_q']]), tuple(o[at['tau_joints']]),
             o[at['saturated']] != 0.0)
 
-    def _synced_step(self, positions: Sequence[float], t_ns: int) -> ControllerOutput:
-        """The Python step on the filter state the kernel keeps (:attr:`clock`, :attr:`memory`).
+    def _to_python(self) -> None:
+        """The filter state the kernel keeps (:attr:`clock`, :attr:`memory`) to the Python step.
 
         ``clock[1]``: 0 no previous sample, 1 the arrays hold it, 2 the Python objects do (a
         stamp beyond int64, which the kernel declines until the filter restarts).
         """
-        m = len(self._safe)
         if self.clock[1] != 2:
+            m = len(self._safe)
             seeded = bool(self.clock[1])
             memory = self.memory.tolist()
             self._estimator.restore(tuple(memory[:m]) if seeded else None, tuple(memory[m:]))
             self._t_ns = int(self.clock[0]) if seeded else None
-        out = self._step(positions, t_ns)
+
+    def _to_arrays(self) -> None:
+        """The Python step's filter state to the kernel's arrays (:meth:`_to_python` reversed)."""
+        m = len(self._safe)
         previous, velocities = self._estimator.state
         if previous is None or self._t_ns is None:
             self.clock[:] = 0
@@ -577,7 +588,6 @@ class Controller:
             self.memory[m:] = velocities
         else:
             self.clock[:] = (0, 2)
-        return out
 
     def _step(self, positions: Sequence[float], t_ns: int) -> ControllerOutput:
         """The Python step (:meth:`step` without the kernel)."""
