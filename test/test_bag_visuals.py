@@ -231,3 +231,23 @@ def test_the_odometry_pairing_takes_either_order_and_stays_bounded(tmp_path):
     assert nothing == []
     assert len(visuals._waiting[0]) == PAIRING_LIMIT
     assert min(visuals._waiting[0]) == 500 * 1_000_000   # the oldest dropped
+
+
+def test_transform_values_are_the_transforms_numbers():
+    # the block path's /tf numbers (transform_values) are those of transforms() row by row,
+    # bit for bit: angles of both signs, zeros (-0.0 too), past pi, tiny; a NaN is refused as
+    # by transforms()
+    from softleg_control.description.urdf import transform_values, transforms
+    from softleg_control.errors import StateError
+    from softleg_control.models.leg import LegParameters
+
+    leg = LegParameters(link_length=0.37)
+    rng = np.random.default_rng(4)
+    x1 = np.concatenate([rng.uniform(-4.0, 4.0, 500), [0.0, -0.0, 1e-300, np.pi, -7.5]])
+    x2 = np.concatenate([rng.uniform(-4.0, 4.0, 500), [-0.0, 0.0, -1e-300, -np.pi, 9.25]])
+    values = transform_values(leg, x1, x2)
+    expected = [[x for tr in transforms(leg, a, b) for x in (*tr.translation, *tr.rotation)]
+                for a, b in zip(x1.tolist(), x2.tolist(), strict=True)]
+    assert values.tobytes() == np.array(expected).tobytes()
+    with pytest.raises(StateError, match='x2 must be finite'):
+        transform_values(leg, np.array([0.1, 0.2]), np.array([0.3, np.nan]))

@@ -82,15 +82,25 @@ class FixedLayout:
         data = bytes(encode(_PROBE_NS, probe))
         self.size = len(data)
         self._template = np.frombuffer(data, dtype=np.uint8)
-        self._stamps = np.zeros((0, 8), dtype=np.intp)
+        self._stamps: list[int] = []
+        """Offsets of the stamp's 8 bytes (``sec``, ``nanosec``) in the message."""
         if stamped:   # a header per transform: a TFMessage holds the stamp more than once
             sec, nanosec = divmod(_PROBE_NS, 1_000_000_000)
             places = _places(data, np.array([sec, nanosec], '<u4').tobytes())
             if not places:
                 raise RecordingError('fixed layout: the stamp is not in the message')
-            self._stamps = np.array(places, dtype=np.intp)[:, None] + np.arange(8)
-        self._offsets = np.array([_only(data, np.array(v, '<f8').tobytes(), f'double {i}')
-                                  for i, v in enumerate(probe)], dtype=np.intp)
+            self._stamps = places
+        offsets = [_only(data, np.array(v, '<f8').tobytes(), f'double {i}')
+                   for i, v in enumerate(probe)]
+        self._runs: list[tuple[int, int, int]] = []
+        """Doubles stored one after the other (an array field): ``(byte offset, first double,
+        doubles)``, each filled by one slice."""
+        for i, offset in enumerate(offsets):
+            if self._runs and offset == self._runs[-1][0] + 8 * self._runs[-1][2]:
+                at, first, length = self._runs[-1]
+                self._runs[-1] = (at, first, length + 1)
+            else:
+                self._runs.append((offset, i, 1))
         check = np.array([(-1.0) ** i * math.pi * (i + 1) ** 0.5 for i in range(count)])
         if self.encode(np.array([_CHECK_NS]), check[None, :])[0].tobytes() \
                 != bytes(encode(_CHECK_NS, check.tolist())):
@@ -104,15 +114,17 @@ class FixedLayout:
         n = len(t_ns)
         out = np.empty((n, self.size), dtype=np.uint8)
         out[:] = self._template
-        if len(self._stamps):
+        if self._stamps:
             sec, nanosec = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
             stamp = np.empty((n, 2), dtype='<u4')
             stamp[:, 0] = sec
             stamp[:, 1] = nanosec
-            out[:, self._stamps] = stamp.view(np.uint8)[:, None, :]
+            stamp = stamp.view(np.uint8)
+            for at in self._stamps:
+                out[:, at:at + 8] = stamp
         if self.count:
             doubles = np.ascontiguousarray(values, dtype='<f8').reshape(n, self.count)
-            columns = doubles.view(np.uint8).reshape(n, self.count, 8)
-            index = self._offsets[:, None] + np.arange(8)
-            out[:, index] = columns
+            columns = doubles.view(np.uint8)
+            for at, first, count in self._runs:
+                out[:, at:at + 8 * count] = columns[:, 8 * first:8 * (first + count)]
         return out

@@ -39,7 +39,9 @@ from __future__ import annotations
 import functools
 import struct
 import weakref
+from collections import defaultdict
 from collections.abc import Mapping, Sequence
+from io import BytesIO
 from pathlib import Path
 from types import MappingProxyType
 
@@ -59,6 +61,7 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.errors import WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.rosbag2.storage_mcap import PendingChunk
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -131,6 +134,27 @@ log time and publish time [ns] (both the bag time), as rosbags writes it."""
 _RECORD_HEADER = np.dtype([('op', 'u1'), ('length', '<u8'), ('channel', '<u2'),
                            ('sequence', '<u4'), ('log', '<u8'), ('publish', '<u8')])
 """:data:`_MESSAGE_RECORD` as a numpy record (31 bytes, packed): :meth:`BagWriter.write_block`."""
+
+_RECORD_START = struct.Struct('<BQ')
+"""MCAP record opcode and length [bytes]."""
+
+_CHUNK_HEAD = struct.Struct('<QQQIIQ')
+"""Chunk record up to its data: message start and end time [ns], uncompressed size, CRC (0),
+compression (the empty string's length) and compressed size [bytes]."""
+
+_MESSAGE_INDEX = struct.Struct('<HI')
+"""Message Index record up to its entries: channel id, entries' length [bytes]."""
+
+_INDEX_OFFSET = struct.Struct('<HQ')
+"""A channel's Message Index offset in a Chunk Index record: channel id, file offset."""
+
+_CHUNK_INDEX = struct.Struct('<QQQQI')
+"""Chunk Index record up to its offsets: message start and end time [ns], chunk start offset
+and length, offsets' length [bytes]."""
+
+_CHUNK_INDEX_END = struct.Struct('<QIQQ')
+"""Chunk Index record after its offsets: message index length, compression (the empty
+string's length), compressed and uncompressed size [bytes]."""
 
 _TIME = 'builtin_interfaces/msg/Time'
 _HEADER = 'std_msgs/msg/Header'
@@ -447,13 +471,12 @@ class BagWriter:
         pack = _MESSAGE_RECORD.pack
         start = 0
         while start < len(pending):
-            chunk = storage.chunk
-            index = chunk.msgs
-            pos = chunk.bio.tell()
+            pos = storage.chunk.bio.tell()
             parts = []
+            positions = []
             end = start
             for cid, timestamp, data in pending[start:]:
-                index[cid].append((timestamp, pos))
+                positions.append(pos)
                 size = len(data)
                 parts.append(pack(5, 22 + size, cid, 0, timestamp, timestamp))
                 parts.append(data)
@@ -461,18 +484,13 @@ class BagWriter:
                 end += 1
                 if pos > _CHUNK_SIZE:
                     break
-            chunk.bio.write(b''.join(parts))
-            times = [timestamp for _, timestamp, _ in pending[start:end]]
-            low, high = min(times), max(times)
-            chunk.message_start_time = min(low, chunk.message_start_time)
-            chunk.message_end_time = max(high, chunk.message_end_time)
-            storage.message_start_time = min(low, storage.message_start_time)
-            storage.message_end_time = max(high, storage.message_end_time)
-            writer.min_timestamp = min(low, writer.min_timestamp)
-            writer.max_timestamp = max(high, writer.max_timestamp)
+            batch = pending[start:end]
+            self._write_chunk(b''.join(parts), np.array([cid for cid, _, _ in batch]),
+                              np.array([timestamp for _, timestamp, _ in batch], np.int64),
+                              np.array(positions, np.int64))
             start = end
             if pos > _CHUNK_SIZE:
-                storage.close_chunk()
+                self._close_chunk()
         for cid, _, _ in pending:
             stats[cid] += 1
             counts[cid] += 1
@@ -499,19 +517,30 @@ class BagWriter:
                 writer.write_at(data[rows[i]].tobytes(), int(t[rows[i]]))
             return
         self._drain()
-        sizes = np.concatenate([np.full(len(t), 31 + d.shape[1]) for _, t, d in blocks])
+        records = b''.join(self._records(writer, t, data) for writer, t, data in blocks)
+        widths = np.array([31 + d.shape[1] for _, _, d in blocks])
+        firsts = np.cumsum([0] + [len(t) * (31 + d.shape[1]) for _, t, d in blocks])
+        ranks = rank[order]
+        sizes = widths[ranks]
+        # each message's record in ``records``: its block's first byte + its row's offset
+        sources = firsts[ranks] + (order - np.cumsum([0] + [len(t) for _, t, _ in blocks])[
+            ranks]) * sizes
+        channels = np.array([w._connection.id for w, _, _ in blocks])[ranks]
         start = 0
         while start < len(order):
             storage = self._writer.storage
-            chunk = storage.chunk
-            ends = chunk.bio.tell() + np.cumsum(sizes[order[start:]])
+            ends = storage.chunk.bio.tell() + np.cumsum(sizes[start:])
             over = np.flatnonzero(ends > _CHUNK_SIZE)
             stop = start + (int(over[0]) + 1 if over.size else len(ends))
-            self._write_chunk(blocks, order[start:stop], ends[:stop - start] - sizes[
-                order[start:stop]], rank, times)
+            part = slice(start, stop)
+            self._write_chunk(
+                b''.join([records[a:b] for a, b in zip(
+                    sources[part].tolist(), (sources[part] + sizes[part]).tolist(),
+                    strict=True)]),
+                channels[part], times[order[part]], ends[:stop - start] - sizes[part])
             start = stop
             if over.size:
-                storage.close_chunk()
+                self._close_chunk()
         counts, stats = self._writer.counts, self._writer.storage.channel_stats
         for writer, t, _ in blocks:
             cid = writer._connection.id
@@ -519,45 +548,33 @@ class BagWriter:
             stats[cid] += len(t)
             writer.count += len(t)
 
-    def _write_chunk(self, blocks, order: np.ndarray, positions: np.ndarray, rank: np.ndarray,
-                     times: np.ndarray) -> None:
-        """The messages ``order`` of :meth:`write_block` into the pending chunk at ``positions``.
+    @staticmethod
+    def _records(writer: TopicWriter, t: np.ndarray, data: np.ndarray) -> bytes:
+        """The Message records (:data:`_MESSAGE_RECORD`, then the data) of one topic's block."""
+        record = np.empty(len(t), dtype=_RECORD_HEADER)
+        record['op'] = 5
+        record['length'] = 22 + data.shape[1]
+        record['channel'] = writer._connection.id
+        record['sequence'] = 0
+        record['log'] = t
+        record['publish'] = t
+        return np.concatenate([record.view(np.uint8).reshape(len(t), 31), data],
+                              axis=1).tobytes()
 
-        Each a Message record (:data:`_MESSAGE_RECORD`, then the data) with its index entry,
-        as :meth:`_drain` writes them.
+    def _write_chunk(self, records: bytes, channels: np.ndarray, times: np.ndarray,
+                     positions: np.ndarray) -> None:
+        """Message ``records`` into the pending chunk: their index entries and time bounds.
+
+        ``channels``, bag ``times`` [ns] and chunk ``positions`` of the records, in order; the
+        index entries as :meth:`_drain` keeps them.
         """
         writer = self._writer
         chunk = writer.storage.chunk
-        base = chunk.bio.tell()
-        out = np.empty(int(positions[-1] - base) + 31 + blocks[rank[order[-1]]][2].shape[1],
-                       dtype=np.uint8)
-        ranks = rank[order]
-        _, firsts = np.unique(ranks, return_index=True)
-        for i in ranks[np.sort(firsts)].tolist():   # the index's channels in order of appearance
-            chunk.msgs.setdefault(blocks[i][0]._connection.id, [])
-        first = 0
-        for i, (topic, t, data) in enumerate(blocks):
-            mine = ranks == i
-            index = order[mine] - first   # rows of this topic, in order
-            first += len(t)
-            if not index.size:
-                continue
-            at = positions[mine]
-            record = np.empty(index.size, dtype=_RECORD_HEADER)
-            record['op'] = 5
-            record['length'] = 22 + data.shape[1]
-            record['channel'] = topic._connection.id
-            record['sequence'] = 0
-            record['log'] = t[index]
-            record['publish'] = t[index]
-            rows = np.concatenate([record.view(np.uint8).reshape(index.size, 31), data[index]],
-                                  axis=1)
-            out[(at - base)[:, None] + np.arange(rows.shape[1])] = rows
-            chunk.msgs[topic._connection.id].extend(zip(t[index].tolist(), at.tolist(),
-                                                        strict=True))
-        chunk.bio.write(out.tobytes())
-        chosen = times[order]
-        low, high = int(chosen.min()), int(chosen.max())
+        chunk.bio.write(records)
+        pairs = np.column_stack((times, positions))
+        for cid in dict.fromkeys(channels.tolist()):   # channels in order of appearance
+            chunk.msgs[cid].append(pairs[channels == cid])
+        low, high = int(times.min()), int(times.max())
         chunk.message_start_time = min(low, chunk.message_start_time)
         chunk.message_end_time = max(high, chunk.message_end_time)
         storage = writer.storage
@@ -565,6 +582,39 @@ class BagWriter:
         storage.message_end_time = max(high, storage.message_end_time)
         writer.min_timestamp = min(low, writer.min_timestamp)
         writer.max_timestamp = max(high, writer.max_timestamp)
+
+    def _close_chunk(self) -> None:
+        """Write the pending MCAP chunk and its message index: rosbags' ``close_chunk``.
+
+        The same Chunk record (uncompressed), Message Index records (per channel in order of
+        its first message in the chunk: ``(log time, offset)`` pairs) and Chunk Index entry;
+        the index entries are the numpy pairs :meth:`_drain` and :meth:`_write_chunk` keep.
+        """
+        storage = self._writer.storage
+        chunk = storage.chunk
+        data = chunk.bio.getbuffer()
+        head = _CHUNK_HEAD.pack(chunk.message_start_time, chunk.message_end_time, len(data), 0,
+                                0, len(data))
+        bio = storage.bio
+        chunk_start = bio.tell()
+        bio.write(_RECORD_START.pack(0x06, len(head) + len(data)))
+        bio.write(head)
+        bio.write(data)
+        chunk_end = bio.tell()
+        offsets = []
+        for cid, pairs in chunk.msgs.items():
+            entries = np.concatenate(pairs).astype('<u8').tobytes()
+            offsets.append(_INDEX_OFFSET.pack(cid, bio.tell()))
+            bio.write(_RECORD_START.pack(0x07, 6 + len(entries)) + _MESSAGE_INDEX.pack(
+                cid, len(entries)) + entries)
+        entry = BytesIO()
+        entry.write(_CHUNK_INDEX.pack(chunk.message_start_time, chunk.message_end_time,
+                                      chunk_start, chunk_end - chunk_start, 10 * len(offsets)))
+        entry.write(b''.join(offsets))
+        entry.write(_CHUNK_INDEX_END.pack(bio.tell() - chunk_end, 0, len(data), len(data)))
+        del data
+        storage.chunks.append(entry)
+        storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
     def flush(self) -> None:
         """End the pending chunk (MCAP) or transaction (SQLite) and flush it to the file.
@@ -577,7 +627,7 @@ class BagWriter:
         storage = self._writer.storage
         if self.storage == 'mcap':
             if storage.chunk.msgs:
-                storage.close_chunk()
+                self._close_chunk()
             storage.bio.flush()
         else:
             storage.conn.commit()
@@ -622,6 +672,8 @@ class BagWriter:
             'ros_distro': 'rosbags',
         }
         text = dump_yaml({'rosbag2_bagfile_information': information})
+        if self.storage == 'mcap' and storage.chunk.bio.tell():
+            self._close_chunk()
         storage.close(writer.version, dump_yaml(information).strip())
         writer.storage = None
         partial = writer.metapath.with_suffix('.yaml.tmp')

@@ -55,7 +55,7 @@ from softleg_control.bags.recording import (
     leading_stamp,
     recording_qos,
 )
-from softleg_control.description.urdf import Transform, leg_urdf, transforms
+from softleg_control.description.urdf import Transform, leg_urdf, transform_values, transforms
 from softleg_control.errors import RecordingError
 from softleg_control.models.leg import LegParameters
 from softleg_control.topics import ENERGY, ROBOT_DESCRIPTION, TF
@@ -109,7 +109,7 @@ class EnergyOverlay:
     ----------
     energy : callable
         ``energy(x1, x2, x1_dot, x2_dot) -> E`` [rad, rad/s -> J], the robot's true mechanical
-        energy of a joint state.
+        energy of a joint state, numpy-vectorized (:meth:`BagVisuals.block` passes arrays).
     band : tuple of float
         The controller's energy band ``(E-, E+)`` [J].
     """
@@ -193,18 +193,27 @@ class BagVisuals:
     body : bool
         Whether ``chain`` needs the body pose: :meth:`joint_state_cdr` then pairs each joint
         state with the pose of its stamp (:meth:`odometry_cdr`).
+    chain_values : callable, optional
+        ``chain_values(position, body) -> values`` of many joint states at once, positions
+        (n, joints) and poses (n, 3) or None: row ``i`` the translations and rotations of
+        ``chain(position[i], body[i])`` in its order, (n, 7 * frames)
+        (:func:`~softleg_control.description.urdf.transform_values`); ``chain`` row by row
+        when not given.
     """
 
     def __init__(self, bag: BagWriter, urdf: str,
                  chain: Callable[[Sequence[float], Sequence[float] | None], list[Transform]], *,
                  energy: EnergyOverlay | None = None, tf_period_ns: int = TF_PERIOD_NS,
-                 joint_names: Sequence[str] = JOINT_NAMES, body: bool = False) -> None:
+                 joint_names: Sequence[str] = JOINT_NAMES, body: bool = False,
+                 chain_values: Callable[[np.ndarray, np.ndarray | None], np.ndarray] | None = None
+                 ) -> None:
         if isinstance(tf_period_ns, bool) or not isinstance(tf_period_ns, int) \
                 or tf_period_ns < 0:
             raise RecordingError(f'tf_period_ns must be an integer >= 0, got {tf_period_ns!r}')
         self.encoder = VisualEncoder(typestore=bag.typestore)
         self.urdf = urdf
         self._chain = chain
+        self._chain_values = chain_values
         self._description = bag.add_topic(ROBOT_DESCRIPTION, VISUAL_TOPICS[ROBOT_DESCRIPTION],
                                           description_qos())
         self._tf = bag.add_topic(TF, VISUAL_TOPICS[TF])
@@ -235,7 +244,8 @@ class BagVisuals:
         if t_ns < self._next_ns:
             return
         self._next_ns = t_ns + self._period
-        [tf] = self._tf_messages(np.array([t_ns]), [self._chain(position, body)])
+        [tf] = self._tf_messages(np.array([t_ns]), np.array([position], dtype=float),
+                                 None if body is None else np.array([body], dtype=float))
         self._tf.write_at(tf.tobytes(), t_ns)
         if self._energy_topic is not None:
             lower, upper = self._overlay.band
@@ -268,29 +278,35 @@ class BagVisuals:
         if not picked:
             return blocks
         stamps = t_ns[picked]
-        chains = [self._chain(position[i].tolist(), None if body is None else body[i].tolist())
-                  for i in picked]
-        blocks.append((self._tf, stamps, self._tf_messages(stamps, chains)))
+        position = position[picked]
+        blocks.append((self._tf, stamps, self._tf_messages(
+            stamps, position, None if body is None else body[picked])))
         if self._energy_topic is not None:
             if self._energy_layout is None:
                 self._energy_layout = FixedLayout(self.encoder.energy, len(ENERGY_FIELDS))
-            lower, upper = self._overlay.band
-            energy = self._overlay.energy
-            rows = [(energy(*position[i, :2].tolist(), *velocity[i, :2].tolist())
-                     if velocity.shape[1] >= 2 else math.nan, lower, upper) for i in picked]
-            blocks.append((self._energy_topic, stamps,
-                           self._energy_layout.encode(stamps, np.array(rows, dtype=float))))
+            rows = np.empty((len(picked), len(ENERGY_FIELDS)))
+            rows[:, 1:] = self._overlay.band
+            if velocity.shape[1] >= 2:
+                rates = velocity[picked]
+                rows[:, 0] = self._overlay.energy(position[:, 0], position[:, 1], rates[:, 0],
+                                                  rates[:, 1])
+            else:
+                rows[:, 0] = math.nan
+            blocks.append((self._energy_topic, stamps, self._energy_layout.encode(stamps, rows)))
         return blocks
 
-    def _tf_messages(self, stamps: np.ndarray, chains: Sequence[list[Transform]]) -> np.ndarray:
-        """The ``/tf`` messages of ``chains`` stamped ``stamps`` [ns]: (n, size) CDR bytes.
+    def _tf_messages(self, stamps: np.ndarray, position: np.ndarray,
+                     body: np.ndarray | None) -> np.ndarray:
+        """The ``/tf`` messages stamped ``stamps`` [ns] (n,): (n, size) CDR bytes.
 
-        Every chain has the frames of the first one seen (the robot's); the layout is
+        Of joint ``position`` [rad] (n, joints) and ``body`` poses (n, 3) or None. Every
+        chain has the frames of the first one seen (the robot's); the layout is
         :meth:`VisualEncoder.tf_of`'s, built once (the typestore's serializer per message took
         3.6 ms, at load 16, of the recorder's loop at every ``/tf``).
         """
+        bodies = [None] * len(position) if body is None else body.tolist()
         if self._tf_layout is None:
-            shape = chains[0]
+            shape = self._chain(position[0].tolist(), bodies[0])
 
             def tf(t: int, values) -> bytes:
                 return self.encoder.tf_of(t, [
@@ -299,9 +315,13 @@ class BagVisuals:
                     for j, s in enumerate(shape)])
 
             self._tf_layout = FixedLayout(tf, 7 * len(shape))
-        values = [[x for tr in chain for x in (*tr.translation, *tr.rotation)]
-                  for chain in chains]
-        return self._tf_layout.encode(stamps, np.array(values))
+        if self._chain_values is not None:
+            values = self._chain_values(position, body)
+        else:
+            values = np.array([[x for tr in self._chain(p, b)
+                                for x in (*tr.translation, *tr.rotation)]
+                               for p, b in zip(position.tolist(), bodies, strict=True)])
+        return self._tf_layout.encode(stamps, values)
 
     def joint_state_cdr(self, data: bytes | memoryview) -> None:
         """Take one serialized ``sensor_msgs/JointState`` (the recorder's ``/joint_states``).
@@ -419,4 +439,5 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
         gains = ControllerGains.from_parameters(dict(controller))
         overlay = EnergyOverlay(true_energy(simulator), (gains.energy_lower, gains.energy_upper))
     return BagVisuals(bag, leg_urdf(leg), lambda x, _: transforms(leg, x[0], x[1]),
-                      energy=overlay, **kwargs)
+                      energy=overlay,
+                      chain_values=lambda x, _: transform_values(leg, x[:, 0], x[:, 1]), **kwargs)

@@ -69,6 +69,7 @@ __all__ = [
     'FOOT_RADIUS',
     'joint_angles',
     'transforms',
+    'transform_values',
     'leg_urdf',
 ]
 
@@ -184,6 +185,33 @@ def transforms(leg: LegParameters, x1: float, x2: float) -> list[Transform]:
     return [Transform(parent, child, offset, _about_y(angles[joint]))
             for parent, child, joint, offset in zip(LEG_LINKS[:-1], LEG_LINKS[1:], LEG_JOINTS,
                                                     offsets, strict=True)]
+
+
+def transform_values(leg: LegParameters, x1, x2) -> np.ndarray:
+    """:func:`transforms` of arrays of link angles ``x1, x2`` [rad] (n,), as numbers: (n, 21).
+
+    Row ``i`` holds, root first, each transform's translation [m] and rotation (quaternion
+    ``x, y, z, w``) of ``transforms(leg, x1[i], x2[i])``: the same float operations, so the same
+    values (``test/test_bag_visuals.py``), without a :class:`Transform` per row.
+
+    Raises
+    ------
+    StateError
+        If an angle is not a finite number.
+    """
+    x1 = np.asarray(x1, dtype=float)
+    x2 = np.asarray(x2, dtype=float)
+    finite = np.isfinite(x1) & np.isfinite(x2)
+    if not finite.all():
+        bad = int(np.flatnonzero(~finite)[0])
+        joint_angles(x1[bad], x2[bad])   # raises
+    out = np.zeros((len(x1), 7 * len(LEG_JOINTS)))
+    out[:, [9, 16]] = leg.link_length   # (0, 0, b) into the upper link and the body
+    for j, angle in enumerate((x1, x2 - x1, -x2)):   # joint_angles' foot, knee, hip
+        halves = (0.5 * angle).tolist()
+        out[:, 7 * j + 4] = [math.sin(h) for h in halves]   # _about_y's y and w
+        out[:, 7 * j + 6] = [math.cos(h) for h in halves]
+    return out
 
 
 def _number(value: float) -> str:
