@@ -5,17 +5,24 @@
    step's own forward dynamics) each step.
 2. ``QuadrupedSimulation`` + ``Controller`` (heave mode, adaptive law) in the shared lockstep
    loop (:func:`softleg_sim.loop.lockstep`), the maths alone, as a real-time factor (simulated
-   time / wall time, target >= 10), beside the leg's loop (native, ideal) in the same run; and
-   ``Controller.step`` alone on the quadruped [us].
+   time / wall time, target >= 10; and per CPU time, steadier on a shared machine), beside the
+   leg's loop (native, ideal) in the same run; and
+   ``Controller.step`` alone on the quadruped [us]. The same loop with the bang-bang law, whose
+   controller step is the compiled kernel (``softleg_control.models.quadruped_kernels``; the
+   adaptive law runs in Python), and where a closed-loop step's CPU time goes [us]: MuJoCo's
+   ``advance``, ``state()``, the controller step, the rest (measurement record, command and
+   state checks, the loop).
 3. ``softleg-experiment --robot quadruped`` headless (the loop plus the bag) and ros (the three
    nodes in lockstep, one ``EventsExecutor``, target >= 1), the factor of the whole run and of
    the loop after start-up (wall time of the run minus that of a 0.1 s run).
 
-Exit status 1 when a target is missed.
+The load average is printed before and after (timings on a shared machine). Exit status 1 when
+a target is missed.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import tempfile
@@ -37,44 +44,53 @@ RUN = 5.0
 CONTROLLER = {'robot': 'quadruped', 'mode': 'heave', 'regulator': 'adaptive',
               'amplitude_target': 0.01, 'adaptation_kp': 20.0, 'adaptation_ki': 0.5,
               'embedding_amplitude': 0.02, 'velocity_cutoff_hz': 50.0}
+COMPILED = dict(CONTROLLER, regulator='bang_bang', amplitude_target=0.0, alpha=2.0,
+                energy_lower=79.09, energy_upper=79.11)
+"""The same heave controller on the bang-bang law (the law the compiled step has), the band
+0.04-0.06 J above the equilibrium's 79.05 J."""
 
 
-def plant_rate(steps: int = 5_000, with_state: bool = False) -> float:
-    """MuJoCo quadruped steps per second (median of 3)."""
+def plant_rate(steps: int = 5_000, with_state: bool = False) -> tuple[float, float]:
+    """MuJoCo quadruped steps per second, of wall and of CPU time (medians of 3)."""
     params = QuadrupedParameters()
     model = QuadrupedModel(params)
     q = model.equilibrium()
     y, _ = model.to_joints(q, np.zeros(3))
-    rates = []
+    walls, cpus = [], []
     for _ in range(3):
         sim = MujocoQuadruped(params, plant_effects(PlantEffects(), params))
         sim.reset(y, q)
         command = np.zeros(8)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         for _ in range(steps):
             sim.advance(command, 1e-3, 1)
             if with_state:
                 sim.state()
-        rates.append(steps / (time.perf_counter() - start))
-    return statistics.median(rates)
+        walls.append(steps / (time.perf_counter() - start))
+        cpus.append(steps / (time.process_time() - cpu))
+    return statistics.median(walls), statistics.median(cpus)
 
 
-def headless_factor() -> tuple[float, float]:
-    """Real-time factor of the closed loop, and the controller step's median [us]."""
-    controller = controller_from_parameters(CONTROLLER)
+def headless_factor(params: dict = CONTROLLER) -> tuple[float, float, float]:
+    """Real-time factors of the closed loop in wall and CPU time, the controller step [us].
+
+    The step's median of 2000 (wall clock) on the loop's last measurement.
+    """
+    controller = controller_from_parameters(params)
     sim = QuadrupedSimulation(QuadrupedParameters(), PlantEffects(), 1000.0)
     joints = QuadrupedModel.joints
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in lockstep(sim, controller, joints, RUN):
         pass
     factor = RUN / (time.perf_counter() - start)
+    cpu_factor = RUN / (time.process_time() - cpu)
     m = sim.measure()
     times = []
     for k in range(2000):
         t0 = time.perf_counter()
         controller.step_joint_state(joints, m.position, m.t_ns + (k + 1) * 1_000_000)
         times.append(time.perf_counter() - t0)
-    return factor, 1e6 * statistics.median(times)
+    return factor, cpu_factor, 1e6 * statistics.median(times)
 
 
 def leg_factor() -> float:
@@ -110,20 +126,39 @@ def experiment_factor(backend: str) -> tuple[float, float]:
     return RUN / walls[RUN], (RUN - 0.1) / (walls[RUN] - walls[0.1])
 
 
+def load() -> str:
+    """The 1-minute load average."""
+    return f'load {os.getloadavg()[0]:.2f}'
+
+
 def main() -> int:
     """Print the numbers; 1 when a target is missed."""
+    print(load())
     bare, full = plant_rate(), plant_rate(with_state=True)
-    factor, step_us = headless_factor()
+    factor, cpu_factor, step_us = headless_factor()
+    compiled, cpu_compiled, compiled_us = headless_factor(COMPILED)
     leg = leg_factor()
     headless = experiment_factor('headless')
     ros = experiment_factor('ros')
-    print(f'MuJoCo quadruped: {bare:,.0f} RK4 steps/s; with state(): {full:,.0f} steps/s')
-    print(f'controller step on the quadruped: {step_us:.0f} us (median)')
-    print(f'closed loop, cores only: {factor:.2f}x real time (target {HEADLESS_TARGET:g}x); '
-          f'the leg\'s in the same run: {leg:.2f}x (ratio {factor / leg:.2f})')
+    print(f'MuJoCo quadruped: {bare[0]:,.0f} RK4 steps/s; with state(): {full[0]:,.0f} steps/s '
+          f'(CPU time: {bare[1]:,.0f}; {full[1]:,.0f})')
+    print(f'controller step on the quadruped: {step_us:.0f} us (median, adaptive law, Python); '
+          f'{compiled_us:.1f} us (bang-bang, compiled)')
+    print(f'closed loop, cores only: {factor:.2f}x real time (target {HEADLESS_TARGET:g}x; CPU '
+          f'time {cpu_factor:.2f}x); the leg\'s in the same run: {leg:.2f}x (ratio '
+          f'{factor / leg:.2f})')
+    print(f'closed loop, cores only, bang-bang law (compiled step): {compiled:.2f}x (CPU time '
+          f'{cpu_compiled:.2f}x)')
+    advance, state = 1e6 / bare[1], 1e6 / full[1] - 1e6 / bare[1]
+    for name, per_step, control in (('adaptive', 1e3 / cpu_factor, step_us),
+                                    ('bang-bang', 1e3 / cpu_compiled, compiled_us)):
+        print(f'a closed-loop step, {name} [CPU us]: {per_step:.0f} = advance {advance:.0f} + '
+              f'state() {state:.0f} + controller {control:.0f} + the rest '
+              f'{per_step - advance - state - control:.0f}')
     print(f'softleg-experiment headless: {headless[0]:.2f}x whole run, {headless[1]:.2f}x loop')
     print(f'softleg-experiment ros lockstep: {ros[0]:.2f}x whole run, {ros[1]:.2f}x loop '
           f'(target {ROS_TARGET:g}x)')
+    print(load())
     missed = [name for name, value, target in (('headless', factor, HEADLESS_TARGET),
                                                ('ros', ros[1], ROS_TARGET)) if value < target]
     if missed:
