@@ -828,16 +828,28 @@ def true_energy(simulator: Mapping[str, Any]) -> Callable:
 
     The simulated leg's mechanical energy (leg, profile, effects; springs at zero motor
     displacement) of joint angles [rad] and rates [rad/s], numpy-vectorized: the true energy of
-    :func:`true_energy_series` and of the bags' ``/softleg/energy``.
+    :func:`true_energy_series` and of the bags' ``/softleg/energy``. Built once per parameters
+    in a process (:data:`_TRUE_ENERGIES`): building the robot took 6-12 ms of every headless
+    run.
     """
     from softleg_sim.simulation import settings_from_parameters
 
-    body = settings_from_parameters(dict(simulator)).simulation().plant.body
+    key = json.dumps(dict(simulator), sort_keys=True, default=repr)
+    energy = _TRUE_ENERGIES.get(key)
+    if energy is None:
+        body = settings_from_parameters(dict(simulator)).simulation().plant.body
 
-    def energy(x1, x2, v1, v2):
-        return body.kinetic_energy(x1, x2, v1, v2, xp=np) + body.potential(x1, x2, xp=np)
+        def energy(x1, x2, v1, v2):
+            return body.kinetic_energy(x1, x2, v1, v2, xp=np) + body.potential(x1, x2, xp=np)
 
+        if len(_TRUE_ENERGIES) >= 64:
+            _TRUE_ENERGIES.pop(next(iter(_TRUE_ENERGIES)))
+        _TRUE_ENERGIES[key] = energy
     return energy
+
+
+_TRUE_ENERGIES: dict[str, Callable] = {}
+"""The :func:`true_energy` of the last 64 simulator parameters (as sorted JSON) seen."""
 
 
 def _steady_stats(t: np.ndarray, values: np.ndarray) -> tuple[float, float, float]:

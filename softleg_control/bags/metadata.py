@@ -14,6 +14,7 @@ documents.
 
 from __future__ import annotations
 
+import functools
 import re
 from collections.abc import Mapping
 from io import StringIO
@@ -49,20 +50,21 @@ def _ruamel(data) -> str:
     return stream.getvalue()
 
 
-_RESOLVER = None
+@functools.cache
+def _resolver():
+    from ruamel.yaml import YAML
+
+    return YAML(typ='safe').resolver
 
 
+@functools.lru_cache(maxsize=4096)
 def _is_str(text: str) -> bool:
     """Whether ruamel reads ``text`` unquoted as a string (not a number, bool, null, date)."""
-    global _RESOLVER
     from ruamel.yaml.nodes import ScalarNode
 
-    if _RESOLVER is None:
-        from ruamel.yaml import YAML
-
-        _RESOLVER = YAML(typ='safe').resolver
-    return (_RESOLVER.resolve(ScalarNode, text, (True, False))
-            == _RESOLVER.resolve(ScalarNode, text, (False, True)))
+    resolver = _resolver()
+    return (resolver.resolve(ScalarNode, text, (True, False))
+            == resolver.resolve(ScalarNode, text, (False, True)))
 
 
 class _Emitter:
