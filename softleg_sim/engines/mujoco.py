@@ -407,7 +407,7 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
     return (
         '<mujoco model="softleg_quadruped"><compiler angle="radian"/>'
         f'<option timestep="{_number(timestep)}" gravity="0 0 {_number(-leg.gravity)}" '
-        'integrator="RK4" cone="elliptic"><flag energy="enable"/></option>'
+        'integrator="RK4" cone="elliptic"/>'
         '<default><geom contype="0" conaffinity="0"/></default>'
         '<worldbody>'
         f'<geom name="floor" type="plane" size="0 0 1" '
@@ -644,9 +644,14 @@ class MujocoQuadruped:
         """Mechanical energy [J]: body, links, feet, gravity, springs at the motor positions.
 
         MuJoCo's ``mjData.energy`` (springs at ``d = 0``) plus ``sum k (d^2/2 - d (y -
-        y_rest))``; the contacts' deformation energy is not counted.
+        y_rest))``; the contacts' deformation energy is not counted. The energy is computed
+        here (``mj_energyPos``, ``mj_energyVel`` on the last forward dynamics), not in every
+        forward of every step: the model leaves MuJoCo's energy flag off.
         """
+        model, data = self.model, self.data
+        mujoco.mj_energyPos(model, data)
+        mujoco.mj_energyVel(model, data)
         y = np.array(self.state().y)
         d = self.motor
         shift = self.params.leg.stiffness * np.sum(0.5 * d * d - d * (y - self.rest))
-        return float(self.data.energy[0] + self.data.energy[1] + shift)
+        return float(data.energy[0] + data.energy[1] + shift)
