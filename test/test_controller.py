@@ -260,19 +260,20 @@ def test_new_gains_apply_at_the_next_step(model, embedding):
 
 
 def test_switching_between_the_compiled_and_the_python_law_keeps_the_filter(model, embedding):
-    # bang_bang runs the compiled step, continuous the Python one: switching the law live
-    # every 40 steps hands the filter state from the kernel's arrays to the Python estimator
-    # and back; every output equals, to the last bit (repr), that of a Python-only controller
-    # given the same switches.
+    # bang_bang and adaptive run the compiled step, continuous the Python one: switching the
+    # law live every 40 steps hands the filter state from the kernel's arrays to the Python
+    # estimator and back (and starts each new law afresh); every output equals, to the last
+    # bit (repr), that of a Python-only controller given the same switches.
     r_star = model.equilibrium_radius()
     samples = [joints(model, 0.2 * math.sin(0.005 * i), r_star - 0.002) for i in range(200)]
-    laws = [replace(ControllerGains(), regulator=name) for name in ('bang_bang', 'continuous')]
+    laws = [replace(ControllerGains(), regulator=name)
+            for name in ('bang_bang', 'continuous', 'adaptive')]
     both = Controller(model, embedding), Controller(model, embedding, compiled=False)
     compiled_steps = 0
     for i, x in enumerate(samples):
         if i % 40 == 0:
             for controller in both:
-                controller.gains = laws[i // 40 % 2]
+                controller.gains = laws[i // 40 % 3]
         compiled_steps += both[0].compiled
         a, b = (controller.step(x, i * MS) for controller in both)
         assert repr(a) == repr(b), i

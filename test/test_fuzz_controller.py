@@ -24,6 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from softleg_control.control.controller import Controller, ControllerGains, Status
+from softleg_control.control.kernels import LAWS
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
 from softleg_control.manifold.embedding import fit_embedding
@@ -343,7 +344,7 @@ def test_the_compiled_step_is_the_python_step_bit_for_bit(leg, gains, start_ns, 
     if sut is None:
         return
     python = Controller(model, embedding, gains, compiled=False)
-    assert sut.compiled is (gains.regulator == 'bang_bang') and not python.compiled
+    assert sut.compiled is (gains.regulator in LAWS) and not python.compiled
     CASES['compiled = Python, bit for bit' + (' (compiled)' if sut.compiled else '')] += 1
     s = Stream(model, gains, start_ns)
     for event in stream:

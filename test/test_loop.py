@@ -87,12 +87,13 @@ def compiled_steps(monkeypatch):
     return done
 
 
-@pytest.mark.parametrize('block', [1, 7, 1000])
-def test_blocks_are_the_lockstep_steps_on_the_hardware_profile(leg, block, compiled_steps):
+@pytest.mark.parametrize(('block', 'law'), [(1, 'bang_bang'), (7, 'bang_bang'),
+                                           (1000, 'bang_bang'), (7, 'adaptive')])
+def test_blocks_are_the_lockstep_steps_on_the_hardware_profile(leg, block, law, compiled_steps):
     # 2 s of the hardware profile from the config's start (noise rows drawn ahead, quantized
     # positions, lagged motors): 2001 steps; the first sample (no velocity yet) and the end
     # (answered, not stepped) go by lockstep, the 1999 between by the compiled call.
-    reference, blocks = runs(leg, HARDWARE, 2.0, block,
+    reference, blocks = runs(leg, HARDWARE, 2.0, block, gains=ControllerGains(regulator=law),
                              initial=joint_state_from_polar(leg[1], 0.05, 0.6))
     assert_same(reference, blocks)
     assert len(reference[0][0]) == 2001 and sum(compiled_steps) == 1999
@@ -137,8 +138,8 @@ def test_a_fall_ends_both_loops_at_the_same_step(leg, compiled_steps):
 
 
 def test_a_python_only_controller_runs_every_step_by_lockstep(leg, compiled_steps):
-    # The adaptive law has no kernel: lockstep_blocks gives lockstep's steps, none compiled.
-    gains = ControllerGains(regulator='adaptive')
+    # The continuous law has no kernel: lockstep_blocks gives lockstep's steps, none compiled.
+    gains = ControllerGains(regulator='continuous')
     reference, blocks = runs(leg, HARDWARE, 0.3, 100, gains=gains,
                              initial=joint_state_from_polar(leg[1], 0.05, 0.6))
     assert_same(reference, blocks)

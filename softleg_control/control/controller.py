@@ -44,10 +44,11 @@ Live parameter changes replace :attr:`Controller.gains` between steps.
 
 Compiled path: when the model has a compiled control step (:meth:`MechanicalModel.control_kernel
 <softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's) and the regulator is
-``bang_bang``, :meth:`Controller.step` runs it (:mod:`softleg_control.control.kernels`: the same
-operations, bit for bit) and this module's Python code only for the samples it declines (every
-status but ``OK``, and the models or laws without a kernel). ``Controller(..., compiled=False)``
-runs the Python code alone, the reference ``test/test_kernels.py`` holds the kernel to.
+``bang_bang`` or ``adaptive``, :meth:`Controller.step` runs it
+(:mod:`softleg_control.control.kernels`: the same operations, bit for bit) and this module's Python
+code only for the samples it declines (every status but ``OK``, and the models or laws without a
+kernel). ``Controller(..., compiled=False)`` runs the Python code alone, the reference
+``test/test_fuzz_controller.py`` holds the kernel to on any stream.
 """
 
 from __future__ import annotations
@@ -63,7 +64,12 @@ import numpy as np
 
 from softleg_control.control import kernels
 from softleg_control.control.estimation import VelocityEstimator
-from softleg_control.control.regulators import REGULATORS, energy_target, saturate
+from softleg_control.control.regulators import (
+    REGULATORS,
+    AdaptiveLaw,
+    energy_target,
+    saturate,
+)
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.models import MODELS
@@ -424,12 +430,12 @@ class Controller:
         embedding that is not a polynomial :class:`Embedding` runs in Python)."""
         self.tables = embedding.horner_tables() if polynomial else None
         """The embedding's tables the kernel reads."""
-        self.gains_array = kernels.gains_array(self._gains)
-        """The kernel's view of :attr:`gains` (:data:`~softleg_control.control.kernels.GAINS`)."""
+        self.gains_array = self._kernel_gains(self._gains)
+        """The kernel's view of :attr:`gains` (:func:`.kernels.gains_array`)."""
         self.clock = np.zeros(2, dtype=np.int64)
         """The kernel's ``[t_prev_ns, seeded]``: while :attr:`compiled`, the filter's state
         lives in :attr:`clock` and :attr:`memory` (``[positions, velocities]``)."""
-        self.memory = np.zeros(2 * m)
+        self.memory = np.zeros(2 * m + 1)
         self.out = np.zeros(kernels.output_size(self._n, m))
         """The kernel's output of the last step it did."""
         self._y = np.zeros(m)
@@ -472,20 +478,28 @@ class Controller:
             raise ParameterError(f'gains must be ControllerGains, got {gains!r}')
         self.check_gains(gains)
         compiled = self.compiled
+        if compiled:
+            self._to_python()
         if gains.regulator != self._gains.regulator:
             self._regulator = REGULATORS[gains.regulator](model=self.model,
                                                           mode=self.embedding.mode)
         self._gains = gains
-        self.gains_array = kernels.gains_array(gains)
-        if compiled and not self.compiled:
-            self._to_python()
-        elif self.compiled and not compiled:
+        self.gains_array = self._kernel_gains(gains)
+        if self.compiled:
             self._to_arrays()
+
+    def _kernel_gains(self, gains: ControllerGains) -> np.ndarray:
+        """:attr:`gains_array` of ``gains`` (the adaptive law's target and bound included)."""
+        if gains.regulator not in kernels.LAWS:
+            return np.zeros(0)
+        if gains.regulator == 'adaptive':
+            return kernels.gains_array(gains, *self._regulator.target(gains))
+        return kernels.gains_array(gains)
 
     @property
     def compiled(self) -> bool:
         """Whether the next normal step runs the compiled kernel (model and law have one)."""
-        return self.kernel is not None and self._gains.regulator == 'bang_bang'
+        return self.kernel is not None and self._gains.regulator in kernels.LAWS
 
     def check_gains(self, gains: ControllerGains) -> None:
         """Check what ``gains`` need of the model.
@@ -567,25 +581,29 @@ class Controller:
         ``clock[1]``: 0 no previous sample, 1 the arrays hold it, 2 the Python objects do (a
         stamp beyond int64, which the kernel declines until the filter restarts).
         """
+        if isinstance(self._regulator, AdaptiveLaw):
+            self._regulator.integral = float(self.memory[-1])
         if self.clock[1] != 2:
             m = len(self._safe)
             seeded = bool(self.clock[1])
             memory = self.memory.tolist()
-            self._estimator.restore(tuple(memory[:m]) if seeded else None, tuple(memory[m:]))
+            self._estimator.restore(tuple(memory[:m]) if seeded else None,
+                                    tuple(memory[m:2 * m]))
             self._t_ns = int(self.clock[0]) if seeded else None
 
     def _to_arrays(self) -> None:
         """The Python step's filter state to the kernel's arrays (:meth:`_to_python` reversed)."""
         m = len(self._safe)
         previous, velocities = self._estimator.state
+        self.memory[-1] = getattr(self._regulator, 'integral', 0.0)
         if previous is None or self._t_ns is None:
             self.clock[:] = 0
-            self.memory[:] = 0.0
+            self.memory[:-1] = 0.0
         elif -2**63 <= self._t_ns < 2**63:
             self.clock[0] = self._t_ns
             self.clock[1] = 1
             self.memory[:m] = previous
-            self.memory[m:] = velocities
+            self.memory[m:2 * m] = velocities
         else:
             self.clock[:] = (0, 2)
 

@@ -3,16 +3,17 @@
 :meth:`Controller.step <softleg_control.control.controller.Controller.step>` is Python; when the
 model provides a compiled control step (:meth:`MechanicalModel.control_kernel
 <softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's in
-:mod:`softleg_control.models.leg_kernels`) and the energy law is ``bang_bang``, the controller
-runs that kernel on every sample and the Python code only on the samples the kernel declines:
-the first sample, a stale or bad stamp, bad input, a singular or refused state. The kernel does
-the same IEEE operations in the same order as the Python path (``@njit``, no ``fastmath``), so
-its outputs equal the Python ones to the last bit (``test/test_kernels.py``); the ROS node and
-the headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which calls the kernel in its
+:mod:`softleg_control.models.leg_kernels`) and the energy law is one of :data:`LAWS`, the
+controller runs that kernel on every sample and the Python code only on the samples the kernel
+declines: the first sample, a stale or bad stamp, bad input, a singular or refused state. The
+kernel does the same IEEE operations in the same order as the Python path (``@njit``, no
+``fastmath``), so its outputs equal the Python ones to the last bit
+(``test/test_fuzz_controller.py``, any stream; ``test/test_loop.py``); the ROS node and the
+headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which calls the kernel in its
 compiled loop) run this one code.
 
-A model's kernel is ``step(constants, tables, gains, modal, y, t_ns, clock, memory, out)``,
-composed of the functions below and the model's own compiled maps, and returns
+A model's kernel is ``step(constants, tables, gains, modal, modal_equilibrium, y, t_ns, clock,
+memory, out)``, composed of the functions below and the model's own compiled maps, and returns
 
 - :data:`DONE`: the step is done, ``out`` holds its values (:data:`OUTPUT` layout) and
   ``memory`` the filter's new state, ``clock[0]`` the stamp;
@@ -20,12 +21,14 @@ composed of the functions below and the model's own compiled maps, and returns
 
 Arrays (all float64 unless said):
 
-- ``gains``: the :data:`GAINS` fields of :class:`ControllerGains`, in that order;
+- ``gains``: :func:`gains_array`: the :data:`GAINS` fields of :class:`ControllerGains`, the
+  law's code (:data:`LAWS`) and the adaptive law's target energy and bound;
 - ``tables``: the embedding's Horner tables, :meth:`Embedding.horner_tables
   <softleg_control.manifold.embedding.Embedding.horner_tables>`;
 - ``clock``: int64 ``[t_prev_ns, seeded]`` (``seeded`` 1 when the arrays hold the previous
   sample, 0 before the first one, 2 when the Python objects hold it: a stamp beyond int64);
-- ``memory``: the velocity filter's ``[positions (m), velocities (m)]``;
+- ``memory``: the velocity filter's ``[positions (m), velocities (m)]`` and the adaptive law's
+  integral ``u_I`` [N m] (0 for ``bang_bang``);
 - ``out``: :func:`output_size` values, :data:`OUTPUT` layout.
 """
 
@@ -36,19 +39,24 @@ import math
 import numpy as np
 from numba import njit
 
-from softleg_control.control.regulators import bang_bang, saturate
+from softleg_control.control.regulators import adaptive_step, bang_bang, saturate
 
-__all__ = ['GAINS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices', 'screen',
-           'estimate', 'reference', 'energy_action', 'generalized_forces', 'displacements',
-           'commit']
+__all__ = ['GAINS', 'LAWS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices',
+           'screen', 'estimate', 'reference', 'energy_action', 'generalized_forces',
+           'displacements', 'commit']
 
 GAINS = ('kp', 'kd', 'alpha', 'energy_lower', 'energy_upper', 'window_lower', 'window_upper',
          'velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
-         'max_joint_angle')
-"""The settings a kernel reads, in the order of its ``gains`` array."""
+         'max_joint_angle', 'adaptation_kp', 'adaptation_ki')
+"""The settings a kernel reads, the head of its ``gains`` array (then ``law, target, limit``)."""
 
 (KP, KD, ALPHA, ENERGY_LOWER, ENERGY_UPPER, WINDOW_LOWER, WINDOW_UPPER, CUTOFF, MAX_DISPLACEMENT,
- STATE_TIMEOUT, MIN_KNEE_BEND, MAX_JOINT_ANGLE) = range(len(GAINS))
+ STATE_TIMEOUT, MIN_KNEE_BEND, MAX_JOINT_ANGLE, ADAPTATION_KP, ADAPTATION_KI, LAW, TARGET,
+ LIMIT) = range(len(GAINS) + 3)
+
+LAWS = ('bang_bang', 'adaptive')
+"""The energy laws a kernel runs (:data:`~softleg_control.control.regulators.REGULATORS`
+names), by their code in ``gains``."""
 
 DONE = 0
 """The kernel did the step."""
@@ -64,9 +72,14 @@ torques, ``saturated`` (1.0 if a displacement was clipped). Its head, ``q .. sta
 flat tuple of :meth:`Controller.state_values`."""
 
 
-def gains_array(gains) -> np.ndarray:
-    """The :data:`GAINS` of a :class:`ControllerGains`, as the kernels' float64 array."""
-    return np.array([getattr(gains, name) for name in GAINS], dtype=np.float64)
+def gains_array(gains, target: float = math.nan, limit: float = math.nan) -> np.ndarray:
+    """The kernels' float64 ``gains`` of a :class:`ControllerGains` whose law is in :data:`LAWS`.
+
+    The :data:`GAINS`, the law's code, and for ``adaptive`` its target energy ``E*`` [J] and
+    bound ``u_max`` [N m] (``AdaptiveLaw.target``).
+    """
+    return np.array([getattr(gains, name) for name in GAINS]
+                    + [LAWS.index(gains.regulator), target, limit], dtype=np.float64)
 
 
 def output_size(n: int, m: int) -> int:
@@ -158,14 +171,23 @@ def reference(tables, modal, modal_equilibrium, x_m, x_m_dot, X, X_dot):
 
 
 @njit(cache=True)
-def energy_action(gains, energy, theta, theta_dot):
-    """``tau_E`` of the ``bang_bang`` law (:func:`.regulators.bang_bang`) on the gains."""
-    return bang_bang(energy, theta, theta_dot, gains[ENERGY_LOWER], gains[ENERGY_UPPER],
-                     gains[WINDOW_LOWER], gains[WINDOW_UPPER])
+def energy_action(gains, memory, energy, theta, theta_dot, dt):
+    """``(tau_E, alpha [N m], integral [N m])`` of the law: the regulators' own functions.
+
+    ``bang_bang`` (:func:`.regulators.bang_bang`, ``alpha`` the gain) or ``adaptive``
+    (:func:`.regulators.adaptive_step` on the integral in ``memory[-1]``); ``integral`` is the
+    law's state after the step (unchanged for ``bang_bang``), for :func:`commit`.
+    """
+    if gains[LAW] == 1.0:
+        return adaptive_step(energy, theta, theta_dot, dt, memory[-1], gains[TARGET],
+                             gains[LIMIT], gains[ADAPTATION_KP], gains[ADAPTATION_KI],
+                             gains[WINDOW_LOWER], gains[WINDOW_UPPER])
+    return (bang_bang(energy, theta, theta_dot, gains[ENERGY_LOWER], gains[ENERGY_UPPER],
+                      gains[WINDOW_LOWER], gains[WINDOW_UPPER]), gains[ALPHA], memory[-1])
 
 
 @njit(cache=True)
-def generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_E, tau_q):
+def generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_E, alpha, tau_q):
     """``tau_q = M(q) (kp (X - q) + kd (X_dot - q_dot)) + alpha tau_E e_modal`` into ``tau_q``.
 
     Row sums from 0 in column order, as ``sum(map(operator.mul, row, accel))``.
@@ -181,7 +203,7 @@ def generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_E, tau_q):
         for j in range(n):
             total += mass[i, j] * accel[j]
         tau_q[i] = total
-    tau_q[modal] += gains[ALPHA] * tau_E
+    tau_q[modal] += alpha * tau_E
 
 
 @njit(cache=True)
@@ -198,11 +220,12 @@ def displacements(gains, tau_joints, stiffness, command):
 
 
 @njit(cache=True)
-def commit(y, t_ns, rates, clock, memory):
-    """Make the sample the filter's previous one: ``memory = [y, rates]``, ``clock[0] = t_ns``."""
+def commit(y, t_ns, rates, integral, clock, memory):
+    """Make the sample the previous one: ``memory = [y, rates, integral]``, ``clock[0] = t_ns``."""
     m = y.shape[0]
     for i in range(m):
         memory[i] = y[i]
         memory[m + i] = rates[i]
+    memory[2 * m] = integral
     clock[0] = t_ns
     clock[1] = 1

@@ -8,9 +8,9 @@ Each discontinuity is its own small pure function of floats:
 - :func:`adaptive_step`: one step of the adaptive law (below);
 - :func:`saturate`: the symmetric clip of a motor displacement.
 
-``in_window``, ``bang_bang`` and ``saturate`` are compiled by numba (``@njit``, no ``fastmath``):
-the Python controller calls them as functions of floats, and the compiled control step
-(:mod:`softleg_control.control.kernels`) calls the very same ones.
+``in_window``, ``bang_bang``, ``saturate`` and ``adaptive_step`` are compiled by numba
+(``@njit``, no ``fastmath``): the Python controller calls them as functions of floats, and the
+compiled control step (:mod:`softleg_control.control.kernels`) calls the very same ones.
 
 The controller applies ``tau_theta = alpha * tau_E`` [N m] on the modal coordinate ``theta``, so
 the energy rate the regulator causes is ``theta_dot * alpha * tau_E`` [W].
@@ -208,6 +208,7 @@ def modal_reach(model: MechanicalModel, mode: str | None = None) -> float:
     return max(abs(t) / k for t, k in zip(torques, model.joint_stiffness, strict=True))
 
 
+@njit(cache=True)
 def adaptive_step(energy: float, theta: float, theta_dot: float, dt: float, integral: float,
                   target: float, limit: float, kp: float, ki: float, window_lower: float,
                   window_upper: float) -> tuple[float, float, float]:

@@ -18,7 +18,6 @@ import numpy as np
 from numba import njit
 
 from softleg_control.control.kernels import (
-    ALPHA,
     DECLINED,
     DONE,
     MIN_KNEE_BEND,
@@ -154,11 +153,12 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     e = energy(c, X, X_dot)
     if math.isnan(e):
         return DECLINED
-    tau_e = energy_action(gains, e, q[modal] - modal_equilibrium, q_dot[modal])
+    tau_e, alpha, integral = energy_action(gains, memory, e, q[modal] - modal_equilibrium,
+                                           q_dot[modal], dt)
     mass = np.empty((2, 2))
     if not mass_matrix(c, q, mass):
         return DECLINED
-    generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, tau_q)
+    generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, alpha, tau_q)
     if not joint_torques(c, q, tau_q, tau_joints):
         return DECLINED
     stiffness = np.empty(2)
@@ -167,8 +167,8 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     out[21] = 1.0 if displacements(gains, tau_joints, stiffness, command) else 0.0
     out[12] = e
     out[13] = tau_e
-    out[14] = gains[ALPHA]
+    out[14] = alpha
     out[15] = 0.0
     out[16] = dt
-    commit(y, t_ns, rates, clock, memory)
+    commit(y, t_ns, rates, integral, clock, memory)
     return DONE

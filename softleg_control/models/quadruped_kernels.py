@@ -21,7 +21,6 @@ import numpy as np
 from numba import njit
 
 from softleg_control.control.kernels import (
-    ALPHA,
     DECLINED,
     DONE,
     MIN_KNEE_BEND,
@@ -364,19 +363,20 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     e = energy(c, X, X_dot)
     if math.isnan(e):
         return DECLINED
-    tau_e = energy_action(gains, e, q[modal] - modal_equilibrium, q_dot[modal])
+    tau_e, alpha, integral = energy_action(gains, memory, e, q[modal] - modal_equilibrium,
+                                           q_dot[modal], dt)
     mass = np.empty((3, 3))
     if not mass_matrix(c, q, mass):
         return DECLINED
-    generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, tau_q)
+    generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, alpha, tau_q)
     if not joint_torques(c, q, tau_q, tau_joints):
         return DECLINED
     stiffness = np.full(2 * LEGS, c[STIFFNESS])
     out[SATURATED] = 1.0 if displacements(gains, tau_joints, stiffness, command) else 0.0
     out[ENERGY] = e
     out[TAU_E] = tau_e
-    out[ALPHA_AT] = gains[ALPHA]
+    out[ALPHA_AT] = alpha
     out[STATUS] = 0.0
     out[DT] = dt
-    commit(y, t_ns, rates, clock, memory)
+    commit(y, t_ns, rates, integral, clock, memory)
     return DONE
