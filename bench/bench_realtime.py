@@ -17,6 +17,8 @@ earlier commit from ``git archive``) is measured the same way:
   against the i-th controller state (one of each per joint state), bag time (the recorder's
   ``/clock`` at arrival) <= that state's stamp;
 - the simulator's and the controller's last ``/diagnostics`` status, when the bag has them;
+- the controller process's CPU time (every thread, ``/proc/PID/stat``) from the simulator's
+  first state to its end, per tick (NaN for a simulator that does not log its first state);
 - seconds from SIGINT to exit for the controller and the recorder.
 
 ``--fifo`` runs the simulator and the controller under ``SCHED_FIFO`` priority 10, the recorder
@@ -30,6 +32,7 @@ if a target is missed (>= 99 % fresh commands, command age p99 <= 1 ms, simulate
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import signal
@@ -48,6 +51,7 @@ from softleg_control.bags.analysis import decode_float64_array, load_diagnostics
 from softleg_control.bags.recording import jazzy_typestore  # noqa: E402
 
 CONFIG = ROOT / 'config' / 'softleg.yaml'
+FIRST_STATE = 'publishing the state at t = 0'
 STAMP = re.compile(r'\[(\d+\.\d+)\] \[softleg_simulator\]: (.*)')
 MAINS = {'simulator': 'softleg_sim.ros.simulator_node',
          'controller': 'softleg_control.ros.controller_node',
@@ -103,7 +107,13 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
                 stderr=subprocess.STDOUT, text=True, cwd=tree or ROOT,   # '' in sys.path
                 preexec_fn=(_fifo(5 if name == 'recorder' else 10) if fifo else None))
             time.sleep(0.3)
-        processes['simulator'].wait(timeout=10 * duration + 60)
+        deadline = time.monotonic() + 10 * duration + 60
+        while not _started(work / 'simulator.log') and processes['simulator'].poll() is None:
+            time.sleep(0.05)
+        cpu_start = (_cpu_s(processes['controller'].pid) if _started(work / 'simulator.log')
+                     else math.nan)   # a simulator that does not wait: no first-state line
+        processes['simulator'].wait(timeout=deadline - time.monotonic())
+        cpu = _cpu_s(processes['controller'].pid) - cpu_start
         time.sleep(0.5)   # the last messages reach the recorder
         exits = {}
         for name in ('controller', 'recorder'):
@@ -124,11 +134,23 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         log.seek(0)
         texts[name] = log.read()
         log.close()
-    result = {'exit_s': exits, 'returncodes': {n: p.returncode for n, p in processes.items()}}
+    result = {'exit_s': exits, 'returncodes': {n: p.returncode for n, p in processes.items()},
+              'controller_cpu_per_tick_us': 1e6 * cpu / (duration * rate)}
     result.update(_wall_time(texts['simulator'], duration))
     result.update(_bag_figures(bag, rate))
     result['logs'] = work
     return result
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU time [s] of process ``pid`` so far, user and system, every thread."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _started(log: Path) -> bool:
+    """Whether the simulator's log shows its first state (a simulator that waits for peers)."""
+    return FIRST_STATE in log.read_text()
 
 
 def _wall_time(log: str, duration: float) -> dict:
@@ -137,8 +159,7 @@ def _wall_time(log: str, duration: float) -> dict:
         match = STAMP.search(line)
         if not match:
             continue
-        if 'publishing the state at t = 0' in match.group(2) or (
-                start is None and 'realtime at' in match.group(2)):
+        if FIRST_STATE in match.group(2) or (start is None and 'realtime at' in match.group(2)):
             start = float(match.group(1))
         elif 'run complete' in match.group(2):
             end = float(match.group(1))
@@ -190,7 +211,8 @@ def report(result: dict, duration: float) -> bool:
           f'{100 * result["recorder_fresh"]:.1f} % (latest {result["recorder_lag_max_ms"]:.0f} '
           f'ms)')
     print(f'  exit after SIGINT: controller {result["exit_s"]["controller"]:.2f} s, recorder '
-          f'{result["exit_s"]["recorder"]:.2f} s; return codes {result["returncodes"]}')
+          f'{result["exit_s"]["recorder"]:.2f} s; return codes {result["returncodes"]}; '
+          f'controller CPU {result["controller_cpu_per_tick_us"]:.0f} us per tick')
     if not sim:
         print('  (no /diagnostics in this bag)')
         return True

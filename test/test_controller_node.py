@@ -20,6 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import spin_until, wait_for_matching
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -85,6 +86,7 @@ class Harness:
         self.peer.create_subscription(
             Log, '/rosout', lambda m: self.logs.append(m) if m.name == NODE_NAME else None,
             rosout_qos)
+        self.clock_pub = None
         wait_for_matching(self.executor, [self.publisher, self.command_sub, self.state_sub],
                           timeout=TIMEOUT)
 
@@ -117,6 +119,21 @@ class Harness:
         first = self.commands[0]
         self.commands.clear()
         return first
+
+    def set_clock(self, t_ns):
+        """Publish ``/clock`` at ``t_ns`` [ns]; wait until the node's clock reads it."""
+        if self.clock_pub is None:
+            self.clock_pub = self.peer.create_publisher(Clock, '/clock', 10)
+            wait_for_matching(self.executor, [self.clock_pub], timeout=TIMEOUT)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        self.clock_pub.publish(msg)
+        assert spin_until(self.executor,
+                          lambda: self.node.get_clock().now().nanoseconds == t_ns, TIMEOUT)
+
+    def status(self):
+        """The status of the node's last ``~/state``."""
+        return Status(state_values(self.states[-1])['status'])
 
     def spin(self, seconds):
         spin_until(self.executor, lambda: False, seconds)
@@ -445,25 +462,59 @@ def test_watchdog_follows_the_sim_clock(harness_factory, model):
     # Under use_sim_time the watchdog runs on /clock: a paused simulator (clock stopped) gets no
     # safe command however long the wall-clock pause; when /clock moves past state_timeout
     # without a joint state, the safe command comes.
-    from rosgraph_msgs.msg import Clock
     timeout = 0.5   # [s] of sim time
     h = harness_factory([Parameter('state_timeout', value=timeout),
                          Parameter('use_sim_time', value=True)])
-    clock_pub = h.peer.create_publisher(Clock, '/clock', 10)
-    wait_for_matching(h.executor, [clock_pub], timeout=TIMEOUT)
-
-    def set_clock(t_ns):
-        msg = Clock()
-        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
-        clock_pub.publish(msg)
-        assert spin_until(h.executor, lambda: h.node.get_clock().now().nanoseconds == t_ns,
-                          TIMEOUT)
-
-    set_clock(10**9)
+    h.set_clock(10**9)
     for (x1, x2), t_ns in swing(model, 3, start_ns=10**9):
         h.send(['joint1', 'joint2'], [x1, x2], t_ns)
     h.spin(3 * timeout)                       # wall time passes, sim time does not
     assert len(h.commands) == 3
-    set_clock(10**9 + 2 * int(timeout * 1e9))
+    h.set_clock(10**9 + 2 * int(timeout * 1e9))
     assert spin_until(h.executor, lambda: len(h.commands) == 4, TIMEOUT)
     assert h.commands[-1] == (0.0, 0.0)
+
+
+def test_max_state_age_is_judged_by_the_newest_clock(harness_factory, model):
+    # Under use_sim_time a state's age is the node clock, the newest /clock, minus its stamp.
+    # With /clock at 1.010 s a state stamped 1.002 s is 8 ms old, beyond max_state_age = 7 ms:
+    # the safe command, status STALE; the next, stamped 1.004 s, is 6 ms old: a real command.
+    # state_timeout 1 s of sim time: the watchdog stays out of the way (/clock moves 10 ms),
+    # so does the core's gap check (the stamps are 1 to 4 ms apart).
+    h = harness_factory([Parameter('state_timeout', value=1.0),
+                         Parameter('use_sim_time', value=True),
+                         Parameter('max_state_age', value=0.007)])
+    names = ['joint1', 'joint2']
+    (a, b, c, d) = [x for x, _ in swing(model, 4)]
+    h.set_clock(10**9)
+    h.send(names, a, 10**9 - MS)
+    assert h.status() is Status.FIRST_SAMPLE
+    assert h.send(names, b, 10**9) != (0.0, 0.0) and h.status() is Status.OK
+    h.set_clock(10**9 + 10 * MS)
+    assert h.send(names, c, 10**9 + 2 * MS) == (0.0, 0.0)
+    assert h.status() is Status.STALE
+    assert spin_until(h.executor, lambda: any(
+        '8.000 ms old by the node clock, beyond max_state_age 0.007 s' in log.msg
+        for log in h.logs), TIMEOUT)
+    assert h.send(names, d, 10**9 + 4 * MS) != (0.0, 0.0) and h.status() is Status.OK
+
+
+def test_sim_time_is_read_without_a_callback_per_clock_message(harness_factory):
+    # Under use_sim_time the node reads /clock (the graph lists its subscription) but no
+    # executor waits on that reader: the node's only callback per tick is its joint state's.
+    # use_sim_time turned off at run time stops the reading (wall time), on again resumes it.
+    h = harness_factory([*OVERRIDES, Parameter('use_sim_time', value=True)])
+
+    def reads_clock():
+        topics = h.node.get_subscriber_names_and_types_by_node(NODE_NAME, '/')
+        return ('/clock', ['rosgraph_msgs/msg/Clock']) in topics
+
+    assert [sub.topic_name for sub in h.node.subscriptions] == ['/joint_states']
+    assert spin_until(h.executor, reads_clock, TIMEOUT)
+    h.set_clock(5 * 10**9)
+    h.node.set_parameters([Parameter('use_sim_time', value=False)])
+    assert not h.node.get_clock().ros_time_is_active
+    assert h.node.get_clock().now().nanoseconds > 10**18    # wall time: past 2001
+    assert spin_until(h.executor, lambda: not reads_clock(), TIMEOUT)
+    h.node.set_parameters([Parameter('use_sim_time', value=True)])
+    h.set_clock(6 * 10**9)
