@@ -57,7 +57,6 @@ def _resolver():
     return YAML(typ='safe').resolver
 
 
-@functools.lru_cache(maxsize=4096)
 def _is_str(text: str) -> bool:
     """Whether ruamel reads ``text`` unquoted as a string (not a number, bool, null, date)."""
     from ruamel.yaml.nodes import ScalarNode
@@ -110,6 +109,7 @@ class _Emitter:
             self._plain(text, indent, space, split)
 
     @staticmethod
+    @functools.lru_cache(maxsize=4096)
     def _quoted(text: str) -> bool:
         """Whether ruamel single-quotes ``text`` (plain otherwise; _Unsupported: neither)."""
         if not _PRINTABLE.match(text):
@@ -124,6 +124,11 @@ class _Emitter:
     def _plain(self, text: str, indent: int, space: bool, split: bool) -> None:
         if space:
             self.write(' ')
+        if ' ' not in text:   # one word
+            if len(text) + self.column > _WIDTH and self.column > indent:
+                self.indent(indent)
+            self.write(text)
+            return
         for part in _SPACES.split(text):
             if part[:1] == ' ':
                 if len(part) == 1 and self.column >= _WIDTH and split:

@@ -179,6 +179,12 @@ _DEFINITIONS: weakref.WeakKeyDictionary[Typestore, dict[str, tuple[MessageDefini
 """Per typestore, each type's full message definition and RIHS01 hash (as rosbags makes them)."""
 
 
+@functools.lru_cache(maxsize=64)
+def _qos_text(profiles: tuple[Qos, ...]) -> str:
+    """The offered QoS profiles as a connection stores them (rosbags' YAML text)."""
+    return dump_yaml(dump_qos_v9(list(profiles))).strip()
+
+
 def _definition(typestore: Typestore, msgtype: str) -> tuple[MessageDefinition, str]:
     """The message definition and RIHS01 hash of ``msgtype`` rosbags stores in a connection."""
     known = _DEFINITIONS.setdefault(typestore, {})
@@ -432,7 +438,7 @@ class BagWriter:
         if msgtype not in writer.added_types:
             writer.storage.add_msgtype(connection)
             writer.added_types.add(msgtype)
-        writer.storage.add_connection(connection, dump_yaml(dump_qos_v9(profiles)).strip())
+        writer.storage.add_connection(connection, _qos_text(tuple(profiles)))
         writer.connections.append(connection)
         writer.counts[connection.id] = 0
         return connection
