@@ -88,17 +88,19 @@ def test_compiled_maps_refuse_what_the_float_path_raises_on(model):
     assert model.control_kernel()[0] is qk.control_step
 
 
+@pytest.mark.parametrize('law', ['adaptive', 'bang_bang'])
 @pytest.mark.parametrize('mode', sorted(QUADRUPED_AMPLITUDES))
-def test_closed_loop_compiled_equals_python(mode):
+def test_closed_loop_compiled_equals_python(mode, law):
     # The quadruped on MuJoCo (sensor noise 1e-4 rad) under the compiled controller for 1 s,
     # the Python controller (compiled=False) stepped on the same measurements: every output
     # of every step equal to the last bit (the same operations in the same order, and
-    # CPython's hypot). The energy band sits above the equilibrium's 79.05 J, so the
-    # bang-bang law pumps (tau_E != 0) through the run.
+    # CPython's hypot). The adaptive law on the experiment's settings (config/quadruped.yaml,
+    # the mode's default amplitude target); the bang-bang law on an energy band above the
+    # equilibrium's 79.05 J. Both pump (tau_E != 0) through much of the run.
     params = load_parameters('config/quadruped.yaml', 'softleg_controller')
     amplitude = QUADRUPED_AMPLITUDES[mode]
-    params.update(mode=mode, regulator='bang_bang', alpha=2.0, amplitude_target=0.0,
-                  embedding_amplitude=2.0 * amplitude)
+    params.update(mode=mode, regulator=law, embedding_amplitude=2.0 * amplitude,
+                  amplitude_target=amplitude if law == 'adaptive' else 0.0, alpha=2.0)
     compiled = controller_from_parameters(params)
     python = Controller(compiled.model, compiled.embedding, compiled.gains,
                         compiled.joint_names, compiled=False)
