@@ -5,13 +5,12 @@
    step's own forward dynamics) each step.
 2. ``QuadrupedSimulation`` + ``Controller`` (heave mode, adaptive law) in the shared lockstep
    loop (:func:`softleg_sim.loop.lockstep`), the maths alone, as a real-time factor (simulated
-   time / wall time, target >= 10; and per CPU time, steadier on a shared machine), beside the
-   leg's loop (native, ideal) in the same run; and
-   ``Controller.step`` alone on the quadruped [us]. The same loop with the bang-bang law, whose
-   controller step is the compiled kernel (``softleg_control.models.quadruped_kernels``; the
-   adaptive law runs in Python), and where a closed-loop step's CPU time goes [us]: MuJoCo's
-   ``advance``, ``state()``, the controller step, the rest (measurement record, command and
-   state checks, the loop).
+   time / wall time, target >= 10; and per CPU time, steadier on a shared machine; best of 3),
+   beside the leg's loop (native, ideal) in the same run; ``Controller.step`` alone on the
+   quadruped [us], the compiled step (``softleg_control.models.quadruped_kernels``); the same
+   loop on the Python step (``compiled=False``); and where a closed-loop step's CPU time goes
+   [us]: MuJoCo's ``advance``, ``state()``, the controller step, the rest (the measurement
+   record, the command and state checks, the loop).
 3. ``softleg-experiment --robot quadruped`` headless (the loop plus the bag) and ros (the three
    nodes in lockstep, one ``EventsExecutor``, target >= 1), the factor of the whole run and of
    the loop after start-up (wall time of the run minus that of a 0.1 s run).
@@ -44,14 +43,10 @@ RUN = 5.0
 CONTROLLER = {'robot': 'quadruped', 'mode': 'heave', 'regulator': 'adaptive',
               'amplitude_target': 0.01, 'adaptation_kp': 20.0, 'adaptation_ki': 0.5,
               'embedding_amplitude': 0.02, 'velocity_cutoff_hz': 50.0}
-COMPILED = dict(CONTROLLER, regulator='bang_bang', amplitude_target=0.0, alpha=2.0,
-                energy_lower=79.09, energy_upper=79.11)
-"""The same heave controller on the bang-bang law (the law the compiled step has), the band
-0.04-0.06 J above the equilibrium's 79.05 J."""
 
 
 def plant_rate(steps: int = 5_000, with_state: bool = False) -> tuple[float, float]:
-    """MuJoCo quadruped steps per second, of wall and of CPU time (medians of 3)."""
+    """MuJoCo quadruped steps per second, of wall and of CPU time (best of 3)."""
     params = QuadrupedParameters()
     model = QuadrupedModel(params)
     q = model.equilibrium()
@@ -68,29 +63,32 @@ def plant_rate(steps: int = 5_000, with_state: bool = False) -> tuple[float, flo
                 sim.state()
         walls.append(steps / (time.perf_counter() - start))
         cpus.append(steps / (time.process_time() - cpu))
-    return statistics.median(walls), statistics.median(cpus)
+    return max(walls), max(cpus)
 
 
-def headless_factor(params: dict = CONTROLLER) -> tuple[float, float, float]:
+def headless_factor(compiled: bool = True) -> tuple[float, float, float]:
     """Real-time factors of the closed loop in wall and CPU time, the controller step [us].
 
-    The step's median of 2000 (wall clock) on the loop's last measurement.
+    Best of 3 runs of :data:`RUN`; the step's median of 2000 (wall clock) on the last run's
+    last measurement. ``compiled``: the controller's compiled step, else its Python code alone.
     """
-    controller = controller_from_parameters(params)
-    sim = QuadrupedSimulation(QuadrupedParameters(), PlantEffects(), 1000.0)
     joints = QuadrupedModel.joints
-    start, cpu = time.perf_counter(), time.process_time()
-    for _ in lockstep(sim, controller, joints, RUN):
-        pass
-    factor = RUN / (time.perf_counter() - start)
-    cpu_factor = RUN / (time.process_time() - cpu)
+    walls, cpus = [], []
+    for _ in range(3):
+        controller = controller_from_parameters(CONTROLLER, compiled=compiled)
+        sim = QuadrupedSimulation(QuadrupedParameters(), PlantEffects(), 1000.0)
+        start, cpu = time.perf_counter(), time.process_time()
+        for _ in lockstep(sim, controller, joints, RUN):
+            pass
+        walls.append(RUN / (time.perf_counter() - start))
+        cpus.append(RUN / (time.process_time() - cpu))
     m = sim.measure()
     times = []
     for k in range(2000):
         t0 = time.perf_counter()
         controller.step_joint_state(joints, m.position, m.t_ns + (k + 1) * 1_000_000)
         times.append(time.perf_counter() - t0)
-    return factor, cpu_factor, 1e6 * statistics.median(times)
+    return max(walls), max(cpus), 1e6 * statistics.median(times)
 
 
 def leg_factor() -> float:
@@ -136,24 +134,24 @@ def main() -> int:
     print(load())
     bare, full = plant_rate(), plant_rate(with_state=True)
     factor, cpu_factor, step_us = headless_factor()
-    compiled, cpu_compiled, compiled_us = headless_factor(COMPILED)
+    python, cpu_python, python_us = headless_factor(compiled=False)
     leg = leg_factor()
     headless = experiment_factor('headless')
     ros = experiment_factor('ros')
     print(f'MuJoCo quadruped: {bare[0]:,.0f} RK4 steps/s; with state(): {full[0]:,.0f} steps/s '
           f'(CPU time: {bare[1]:,.0f}; {full[1]:,.0f})')
-    print(f'controller step on the quadruped: {step_us:.0f} us (median, adaptive law, Python); '
-          f'{compiled_us:.1f} us (bang-bang, compiled)')
+    print(f'controller step on the quadruped: {step_us:.1f} us (median, compiled); '
+          f'{python_us:.0f} us (Python)')
     print(f'closed loop, cores only: {factor:.2f}x real time (target {HEADLESS_TARGET:g}x; CPU '
           f'time {cpu_factor:.2f}x); the leg\'s in the same run: {leg:.2f}x (ratio '
           f'{factor / leg:.2f})')
-    print(f'closed loop, cores only, bang-bang law (compiled step): {compiled:.2f}x (CPU time '
-          f'{cpu_compiled:.2f}x)')
+    print(f'closed loop, cores only, the Python controller step: {python:.2f}x (CPU time '
+          f'{cpu_python:.2f}x)')
     advance, state = 1e6 / bare[1], 1e6 / full[1] - 1e6 / bare[1]
-    for name, per_step, control in (('adaptive', 1e3 / cpu_factor, step_us),
-                                    ('bang-bang', 1e3 / cpu_compiled, compiled_us)):
-        print(f'a closed-loop step, {name} [CPU us]: {per_step:.0f} = advance {advance:.0f} + '
-              f'state() {state:.0f} + controller {control:.0f} + the rest '
+    for name, per_step, control in (('compiled', 1e3 / cpu_factor, step_us),
+                                    ('Python', 1e3 / cpu_python, python_us)):
+        print(f'a closed-loop step, {name} controller [CPU us]: {per_step:.0f} = advance '
+              f'{advance:.0f} + state() {state:.0f} + controller {control:.0f} + the rest '
               f'{per_step - advance - state - control:.0f}')
     print(f'softleg-experiment headless: {headless[0]:.2f}x whole run, {headless[1]:.2f}x loop')
     print(f'softleg-experiment ros lockstep: {ros[0]:.2f}x whole run, {ros[1]:.2f}x loop '
