@@ -10,6 +10,10 @@
    profile; simulated time / wall time of the loop with its bag, median of 3; target >= 50),
    and the wall time of the full five-alpha sweep (15 s each, analysis and figures included)
    with each backend (``--skip-sweep`` leaves the ROS sweep out: it takes minutes).
+4. A headless bag's fixed cost, after a first bag in the process (medians of 15): the four
+   topics' ``add_topic``, the visual topics (``run_visuals``), ``close`` (summary and
+   ``metadata.yaml``), and the wall time of a whole 2-step run (``--duration 0.001``; target
+   <= 0.03 s).
 
 Exit status 1 when the writer misses the target.
 """
@@ -118,6 +122,39 @@ def sweep_wall_time(directory: Path, backend: str) -> float:
     return elapsed
 
 
+def fixed_costs(directory: Path, repeats: int = 15) -> dict[str, float]:
+    """Medians [ms] of a headless bag's fixed parts and of a 2-step run, after a first one."""
+    import argparse
+
+    from softleg_control.bags.visuals import run_visuals
+    from softleg_sim.tools.experiment_cli import build_specs, run_headless
+
+    args = argparse.Namespace(config='softleg.yaml', duration=0.001, realtime=False,
+                              profile='hardware', seed=None, set=[], alpha=[0.5],
+                              backend='headless')
+    (spec,) = build_specs(args)
+    times: dict[str, list[float]] = {'add_topic, 4 topics': [], 'run_visuals': [], 'close': [],
+                                     'a 2-step headless run': []}
+    for k in range(repeats + 1):
+        with BagWriter(directory / f'fixed_{k}', custom_data=spec.custom_data()) as bag:
+            start = time.perf_counter()
+            for topic in ('/clock', '/joint_states', '/motor_displacement_controller/commands',
+                          '/softleg_controller/state'):
+                bag.add_topic(topic, KNOWN_TOPICS[topic])
+            added = time.perf_counter()
+            run_visuals(bag, spec.simulator, spec.controller, with_body=True)
+            visuals = time.perf_counter()
+        closed = time.perf_counter()
+        start_run = time.perf_counter()
+        run_headless(spec, directory / f'two_steps_{k}')
+        ran = time.perf_counter()
+        if k:   # the first: the typestore's serializers, caches
+            for name, seconds in zip(times, (added - start, visuals - added, closed - visuals,
+                                             ran - start_run), strict=True):
+                times[name].append(seconds)
+    return {name: 1e3 * statistics.median(values) for name, values in times.items()}
+
+
 def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         writer = writer_rate(Path(tmp))
@@ -126,6 +163,9 @@ def main(argv: list[str]) -> int:
         print(f'recorder node, in-process publisher: {node:,.0f} messages/s')
         rtf = headless_rtf(Path(tmp))
         print(f'headless experiment, one 15 s run: {rtf:.1f}x real time (target >= 50)')
+        print(f'headless bag, fixed cost after the first (load {os.getloadavg()[0]:.1f}):')
+        for name, ms in fixed_costs(Path(tmp)).items():
+            print(f'  {name}: {ms:.2f} ms')
         for backend in ('headless', 'ros'):
             if backend == 'ros' and '--skip-sweep' in argv:
                 continue
