@@ -8,9 +8,13 @@ message counts.
 
 Messages are written as the serialized CDR bytes they arrived in (no decode, no re-encode).
 On MCAP storage :class:`BagWriter` collects them and writes them into rosbags' pending chunk in
-batches of :data:`WRITE_BATCH` (:meth:`BagWriter.write_raw`): the same records, chunks and
+batches of :data:`WRITE_BATCH` (:meth:`BagWriter.write_raw`), or a block of many topics at once
+(:meth:`BagWriter.write_block`), and closes the chunks itself: the same records, chunks and
 index as rosbags' per-message ``write``, byte for byte (``test/test_recording.py``), at about
-a sixth of its cost per message (``BENCHMARKS.md``).
+a sixth of its cost per message (``BENCHMARKS.md``). The connections and ``metadata.yaml`` are
+rosbags' too, written by :class:`BagWriter` (the YAML text by
+:func:`softleg_control.bags.metadata.dump_yaml`, message definitions once per type): about
+1 ms of fixed cost per bag instead of rosbags' 30-60 ms.
 
 Time stamps
 -----------
@@ -27,11 +31,11 @@ agree with the simulator's clock.
 
 Chunks
 ------
-rosbags' MCAP writer closes a chunk every 1 MiB; :meth:`BagWriter.flush` closes the pending
-chunk early and flushes the file, so that a killed run leaves an MCAP file whose every message
-up to the last flush can be read back with a streaming reader (``mcap.reader.NonSeekingReader``)
-and :func:`recover` can turn it into a complete bag. The recorder node flushes on a wall-clock
-timer (``flush_period``).
+A chunk is closed after the message that takes it past 1 MiB, as rosbags' MCAP writer does;
+:meth:`BagWriter.flush` closes the pending chunk early and flushes the file, so that a killed
+run leaves an MCAP file whose every message up to the last flush can be read back with a
+streaming reader (``mcap.reader.NonSeekingReader``) and :func:`recover` can turn it into a
+complete bag. The recorder node flushes on a wall-clock timer (``flush_period``).
 """
 
 from __future__ import annotations
