@@ -287,8 +287,9 @@ def test_block_writes_are_message_writes_byte_for_byte(tmp_path, storage):
     # write_block merges the topics' blocks by bag time, equal times in the order of the
     # blocks: three topics with equal and interleaved stamps, a message written one by one
     # before (pending in the batch), a chunk crossed (> 1 MiB per call: index entries and
-    # channel order of the new chunk), the counts; against write_at of each message in the
-    # merged order. SQLite (and a tap) go message by message through write_at.
+    # channel order of the new chunk), a block with two messages of one stamp, the counts;
+    # against write_at of each message in the merged order. SQLite (and a tap) go message by
+    # message through write_at.
     from softleg_control.bags.blocks import FixedLayout
     from softleg_control.bags.recording import MessageEncoder
 
@@ -309,6 +310,13 @@ def test_block_writes_are_message_writes_byte_for_byte(tmp_path, storage):
                 (s[1], t_states, states.encode(t_states, values)),
                 (s[2], t_clocks, clocks.encode(t_clocks))]
 
+    t_twice = t_states[-1] + np.array([1, 1, 2])   # the clock's first two at one stamp
+    twice_order = [(int(t_twice[0]), 1, 0)] + [(int(t), 2, i) for i, t in enumerate(t_twice)]
+
+    def twice(s):
+        return [(s[1], t_twice[:1], states.encode(t_twice[:1], values[:1])),
+                (s[2], t_twice, clocks.encode(t_twice))]
+
     order = sorted([(t, 0, i) for i, t in enumerate(t_commands.tolist())]
                    + [(t, 1, i) for i, t in enumerate(t_states.tolist())]
                    + [(t, 2, i) for i, t in enumerate(t_clocks.tolist())])
@@ -321,11 +329,14 @@ def test_block_writes_are_message_writes_byte_for_byte(tmp_path, storage):
                 bag.write_block(blocks(writers))
                 bag.write_block(blocks(writers)[:1])   # again: the same stamps, one topic
                 bag.write_block([(writers[1], t_states[:0], np.zeros((0, 8), np.uint8))])
+                bag.write_block(twice(writers))
                 continue
             data = [block[2] for block in blocks(writers)]
             for t, k, i in order + [(t, 0, i) for i, t in enumerate(t_commands.tolist())]:
                 writers[k].write_at(data[k][i].tobytes(), t)
-        assert bag.counts == dict(zip(topics, (2 * n, n, n // 3 + 1), strict=True))
+            for t, k, i in twice_order:
+                writers[k].write_at(twice(writers)[k - 1][2][i].tobytes(), t)
+        assert bag.counts == dict(zip(topics, (2 * n, n + 1, n // 3 + 4), strict=True))
     suffix = '.mcap' if storage == 'mcap' else '.db3'
     single = (tmp_path / 'single' / f'single{suffix}').read_bytes()
     blocked = (tmp_path / 'blocks' / f'blocks{suffix}').read_bytes()
