@@ -8,9 +8,8 @@
    time / wall time, target >= 10; and per CPU time, steadier on a shared machine; best of 3),
    beside the leg's loop (native, ideal) in the same run; ``Controller.step`` alone on the
    quadruped [us], the compiled step (``softleg_control.models.quadruped_kernels``); the same
-   loop on the Python step (``compiled=False``); and where a closed-loop step's CPU time goes
-   [us]: MuJoCo's ``advance``, ``state()``, the controller step, the rest (the measurement
-   record, the command and state checks, the loop).
+   loop on the Python step (``compiled=False``); and where a closed-loop step's time goes
+   [us] (:func:`step_parts`).
 3. ``softleg-experiment --robot quadruped`` headless (the loop plus the bag) and ros (the three
    nodes in lockstep, one ``EventsExecutor``, target >= 1), the factor of the whole run and of
    the loop after start-up (wall time of the run minus that of a 0.1 s run).
@@ -91,6 +90,39 @@ def headless_factor(compiled: bool = True) -> tuple[float, float, float]:
     return max(walls), max(cpus), 1e6 * statistics.median(times)
 
 
+def step_parts(compiled: bool = True) -> dict[str, float]:
+    """Where a closed-loop step's time goes [us per step], over one run of :data:`RUN`.
+
+    ``advance`` (MuJoCo's RK4 and forwards), ``state`` (:meth:`MujocoQuadruped.state`), the
+    controller step, and the rest of the loop (the measurement record, the command and state
+    checks, the loop itself): each part timed by a wrapper on the instance (``perf_counter``,
+    its own ~0.1 us included), the rest the run's time less the parts.
+    """
+    controller = controller_from_parameters(CONTROLLER, compiled=compiled)
+    sim = QuadrupedSimulation(QuadrupedParameters(), PlantEffects(), 1000.0)
+    spent = dict.fromkeys(('advance', 'state', 'controller'), 0.0)
+
+    def timed(name, method):
+        def call(*args):
+            start = time.perf_counter()
+            result = method(*args)
+            spent[name] += time.perf_counter() - start
+            return result
+        return call
+
+    sim.plant.advance = timed('advance', sim.plant.advance)
+    sim.plant.state = timed('state', sim.plant.state)
+    controller.step_joint_state = timed('controller', controller.step_joint_state)
+    start = time.perf_counter()
+    for _ in lockstep(sim, controller, QuadrupedModel.joints, RUN):
+        pass
+    total = time.perf_counter() - start
+    steps = sim.step_index
+    parts = {name: 1e6 * value / steps for name, value in spent.items()}
+    parts['rest'] = 1e6 * total / steps - sum(parts.values())
+    return parts
+
+
 def leg_factor() -> float:
     """Real-time factor of the leg's closed loop (native, ideal) in the same run.
 
@@ -135,6 +167,7 @@ def main() -> int:
     bare, full = plant_rate(), plant_rate(with_state=True)
     factor, cpu_factor, step_us = headless_factor()
     python, cpu_python, python_us = headless_factor(compiled=False)
+    parts = {'compiled': step_parts(), 'Python': step_parts(compiled=False)}
     leg = leg_factor()
     headless = experiment_factor('headless')
     ros = experiment_factor('ros')
@@ -147,12 +180,9 @@ def main() -> int:
           f'{factor / leg:.2f})')
     print(f'closed loop, cores only, the Python controller step: {python:.2f}x (CPU time '
           f'{cpu_python:.2f}x)')
-    advance, state = 1e6 / bare[1], 1e6 / full[1] - 1e6 / bare[1]
-    for name, per_step, control in (('compiled', 1e3 / cpu_factor, step_us),
-                                    ('Python', 1e3 / cpu_python, python_us)):
-        print(f'a closed-loop step, {name} controller [CPU us]: {per_step:.0f} = advance '
-              f'{advance:.0f} + state() {state:.0f} + controller {control:.0f} + the rest '
-              f'{per_step - advance - state - control:.0f}')
+    for name, part in parts.items():
+        print(f'a closed-loop step, {name} controller [us]: {sum(part.values()):.0f} = '
+              + ' + '.join(f'{key} {value:.1f}' for key, value in part.items()))
     print(f'softleg-experiment headless: {headless[0]:.2f}x whole run, {headless[1]:.2f}x loop')
     print(f'softleg-experiment ros lockstep: {ros[0]:.2f}x whole run, {ros[1]:.2f}x loop '
           f'(target {ROS_TARGET:g}x)')
