@@ -705,14 +705,22 @@ def _pad_format(pos: int, size: int) -> str:
     return f'{pad}x' if pad else ''
 
 
+_ENCODER_LAYOUTS: weakref.WeakKeyDictionary[
+    Typestore, tuple[dict[tuple, tuple[struct.Struct, bytes] | None],
+                     dict[int, struct.Struct | None]]] = weakref.WeakKeyDictionary()
+"""Per typestore, :class:`MessageEncoder`'s checked layouts of joint states and arrays by shape
+(None: the typestore serializes that shape), shared by its encoders."""
+
+
 class MessageEncoder:
     """CDR bytes of softleg's messages (no ROS), equal to rosbags' ``serialize_cdr``.
 
     What the nodes publish, for writers that do not go through DDS (the headless experiment,
     tests). Each message shape (names, array lengths) gets a ``struct`` layout, built once and
     checked against the typestore's ``serialize_cdr`` of the same content before use; a shape
-    whose layout disagrees is serialized by the typestore. The bytes equal what rclpy puts on
-    the wire up to padding bytes (rclpy leaves them uninitialized, rosbags writes zeros).
+    whose layout disagrees is serialized by the typestore (:data:`_ENCODER_LAYOUTS`: once per
+    typestore). The bytes equal what rclpy puts on the wire up to padding bytes (rclpy leaves
+    them uninitialized, rosbags writes zeros).
     """
 
     def __init__(self, typestore: Typestore | None = None) -> None:
@@ -724,8 +732,8 @@ class MessageEncoder:
         self._clock = types['rosgraph_msgs/msg/Clock']
         self._array = types['std_msgs/msg/Float64MultiArray']
         self._layout = types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0)
-        self._joint_layouts: dict[tuple, tuple[struct.Struct, bytes] | None] = {}
-        self._array_layouts: dict[int, struct.Struct | None] = {}
+        self._joint_layouts, self._array_layouts = _ENCODER_LAYOUTS.setdefault(self.typestore,
+                                                                             ({}, {}))
         self._clock_struct = struct.Struct('<iI')
 
     def _stamp(self, t_ns: int):
