@@ -39,6 +39,7 @@ Every function takes floats (evaluated with :mod:`math`, for the control loop) o
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -565,6 +566,10 @@ class LegModel(MechanicalModel):
         return p.gravity * math.sqrt(4.0 * b * b - r * r) - p.gamma * (p.rest_knee_angle - upsilon)
 
     def _upright_radius(self) -> float:
+        """Root of :meth:`_radial_balance` in (0, 2 b) [m] (:func:`_upright_radius`, cached)."""
+        return _upright_radius(self.params)
+
+    def _search_upright_radius(self) -> float:
         """Root of :meth:`_radial_balance` in (0, 2 b) [m].
 
         The first sign change on a 4001-point grid, refined by Brent's method to machine
@@ -653,3 +658,13 @@ class LegModel(MechanicalModel):
                     f'omega^2 = {value!r} rad^2/s^2 '
                     f'(stiffness {p.stiffness!r} N m/rad too low for mass {p.mass!r} kg)')
         return math.sqrt(swing_sq), math.sqrt(radial_sq)
+
+
+@functools.lru_cache(maxsize=256)
+def _upright_radius(params: LegParameters) -> float:
+    """:meth:`LegModel._search_upright_radius` of a leg [m], once per process.
+
+    The grid search costs about 1.5 ms, and every run builds several models of the same frozen
+    leg. A leg that cannot stand raises each time (errors are not cached).
+    """
+    return LegModel(params)._search_upright_radius()
