@@ -17,8 +17,10 @@ earlier commit from ``git archive``) is measured the same way:
   against the i-th controller state (one of each per joint state), bag time (the recorder's
   ``/clock`` at arrival) <= that state's stamp;
 - the simulator's and the controller's last ``/diagnostics`` status, when the bag has them;
-- the controller process's CPU time (every thread, ``/proc/PID/stat``) from the simulator's
-  first state to its end, per tick (NaN for a simulator that does not log its first state);
+- each process's CPU time (every thread, ``/proc/PID/stat``) from the simulator's first state
+  to its end, per tick (NaN for a simulator that does not log its first state), and the
+  controller's main-thread wake-ups per tick over the same time (its voluntary context
+  switches: the executor's waits for an event, its blocking calls);
 - seconds from SIGINT to exit for the controller and the recorder.
 
 ``--fifo`` runs the simulator and the controller under ``SCHED_FIFO`` priority 10, the recorder
@@ -110,10 +112,12 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         deadline = time.monotonic() + 10 * duration + 60
         while not _started(work / 'simulator.log') and processes['simulator'].poll() is None:
             time.sleep(0.05)
-        cpu_start = (_cpu_s(processes['controller'].pid) if _started(work / 'simulator.log')
-                     else math.nan)   # a simulator that does not wait: no first-state line
-        processes['simulator'].wait(timeout=deadline - time.monotonic())
-        cpu = _cpu_s(processes['controller'].pid) - cpu_start
+        started = _started(work / 'simulator.log')   # else a simulator that does not wait
+        cpu_start = {n: _cpu_s(p.pid) if started else math.nan for n, p in processes.items()}
+        wakeups = _wakeups(processes['controller'].pid) if started else math.nan
+        cpu_end = {'simulator': _end_cpu_s(processes['simulator'], deadline)}
+        cpu_end.update((n, _cpu_s(processes[n].pid)) for n in ('controller', 'recorder'))
+        wakeups = _wakeups(processes['controller'].pid) - wakeups
         time.sleep(0.5)   # the last messages reach the recorder
         exits = {}
         for name in ('controller', 'recorder'):
@@ -135,7 +139,9 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         texts[name] = log.read()
         log.close()
     result = {'exit_s': exits, 'returncodes': {n: p.returncode for n, p in processes.items()},
-              'controller_cpu_per_tick_us': 1e6 * cpu / (duration * rate)}
+              'cpu_per_tick_us': {n: 1e6 * (cpu_end[n] - cpu_start[n]) / (duration * rate)
+                                  for n in MAINS},
+              'controller_wakeups_per_tick': wakeups / (duration * rate)}
     result.update(_wall_time(texts['simulator'], duration))
     result.update(_bag_figures(bag, rate))
     result['logs'] = work
@@ -146,6 +152,24 @@ def _cpu_s(pid: int) -> float:
     """CPU time [s] of process ``pid`` so far, user and system, every thread."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _wakeups(pid: int) -> int:
+    """Voluntary context switches of the main thread of process ``pid`` so far."""
+    status = Path(f'/proc/{pid}/task/{pid}/status').read_text()
+    return int(status.split('voluntary_ctxt_switches:')[1].split()[0])
+
+
+def _end_cpu_s(process: subprocess.Popen, deadline: float) -> float:
+    """CPU time [s] of ``process`` at its end, waited for until ``deadline`` [s, monotonic].
+
+    Read from its zombie: the process is not reaped here (``WNOWAIT``), its ``Popen`` does.
+    """
+    while os.waitid(os.P_PID, process.pid, os.WEXITED | os.WNOWAIT | os.WNOHANG) is None:
+        if time.monotonic() > deadline:
+            raise subprocess.TimeoutExpired(process.args, deadline)
+        time.sleep(0.02)
+    return _cpu_s(process.pid)
 
 
 def _started(log: Path) -> bool:
@@ -211,8 +235,10 @@ def report(result: dict, duration: float) -> bool:
           f'{100 * result["recorder_fresh"]:.1f} % (latest {result["recorder_lag_max_ms"]:.0f} '
           f'ms)')
     print(f'  exit after SIGINT: controller {result["exit_s"]["controller"]:.2f} s, recorder '
-          f'{result["exit_s"]["recorder"]:.2f} s; return codes {result["returncodes"]}; '
-          f'controller CPU {result["controller_cpu_per_tick_us"]:.0f} us per tick')
+          f'{result["exit_s"]["recorder"]:.2f} s; return codes {result["returncodes"]}; CPU per '
+          'tick ' + ', '.join(f'{n} {us:.0f} us' for n, us in result['cpu_per_tick_us'].items())
+          + f'; controller main-thread wake-ups per tick '
+            f'{result["controller_wakeups_per_tick"]:.2f}')
     if not sim:
         print('  (no /diagnostics in this bag)')
         return True

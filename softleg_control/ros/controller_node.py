@@ -59,16 +59,16 @@ too — deliberately: the plant is paused with it, and a safe command sent into 
 simulator would be taken as the command of its next step and break the lockstep. A simulator
 that dies stops ``/clock`` as well; it is then no longer a plant to protect.
 
-Simulated time without a callback per tick: under ``use_sim_time`` rclpy's ``TimeSource`` would
-run a Python callback for every ``/clock`` message (1 kHz from the simulator), as many wake-ups
-of the node as its joint states, which made the realtime loop's late answers more frequent
-(BENCHMARKS.md). The node detaches it and reads ``/clock`` itself from a reader no executor
-waits on (serialized, best effort, keep last 1, as rclpy's): the newest ``/clock`` is taken and
-set as the node clock's time at each joint state (before the watchdog is restarted and the
-state's age judged) and by a wall-clock timer every tenth of ``state_timeout``
-(:data:`CLOCK_POLL_SHARE`), which moves the node clock on, and so lets the watchdog expire,
-when joint states stop: the watchdog fires at most ``state_timeout / 10`` of wall time after
-``/clock`` passed its deadline. Setting ``use_sim_time`` at run time starts or stops the reader.
+Simulated time without a callback per ``/clock``: under ``use_sim_time`` rclpy's ``TimeSource``
+runs a Python callback for every ``/clock`` message (1 kHz from the simulator, one per joint
+state). The node detaches it and reads ``/clock`` itself from a reader no executor waits on
+(serialized, best effort, keep last 1, as rclpy's): the newest ``/clock`` is taken and set as the
+node clock's time at each joint state (before the watchdog is restarted and the state's age
+judged) and by a wall-clock timer every tenth of ``state_timeout`` (:data:`CLOCK_POLL_SHARE`),
+which moves the node clock on, and so lets the watchdog expire, when joint states stop: the
+watchdog fires at most ``state_timeout / 10`` of wall time after ``/clock`` passed its deadline
+(one ``/clock`` period with rclpy's callback). Setting ``use_sim_time`` at run time starts or
+stops the reader. What this bought in the realtime loop: BENCHMARKS.md.
 """
 
 from __future__ import annotations
