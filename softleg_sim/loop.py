@@ -37,7 +37,7 @@ from softleg_sim.simulation import KNEE_BEND_LIMIT, JointMeasurement, Simulation
 if TYPE_CHECKING:
     from softleg_control.control.controller import Controller, ControllerOutput
 
-__all__ = ['LoopStep', 'LoopBlock', 'lockstep', 'lockstep_blocks']
+__all__ = ['LoopStep', 'LoopBlock', 'lockstep', 'lockstep_blocks', 'warm_up']
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,6 +197,25 @@ def lockstep_blocks(sim: Simulation, controller: Controller, joint_names: Sequen
             yield rows.block()
         if rows.count < block:
             return
+
+
+def warm_up() -> None:
+    """Load the compiled loop now (from numba's cache, or compile it), not in a run's first block.
+
+    Three periods of the default leg with sensor noise through :func:`lockstep_blocks`: the
+    argument types of every run's call. Numba's first use in a process also sets its compiler
+    up (0.2-0.6 s here); ``softleg-experiment`` pays it here, before the runs' clocks start.
+    """
+    from softleg_control.control.controller import Controller
+    from softleg_control.manifold.embedding import fit_embedding
+    from softleg_control.models.leg import LegModel, LegParameters
+    from softleg_sim.engines.native import PlantEffects
+
+    model = LegModel(LegParameters())
+    sim = Simulation(model.params, PlantEffects(position_noise=1e-4), 1000.0)
+    controller = Controller(model, fit_embedding(model))
+    for _ in lockstep_blocks(sim, controller, model.joints, 0.003, 10):
+        pass
 
 
 def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count: int) -> int:

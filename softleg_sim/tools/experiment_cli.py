@@ -101,7 +101,7 @@ from softleg_control.topics import (
     FOOT_CONTACTS,
     JOINT_STATES,
 )
-from softleg_sim.loop import lockstep, lockstep_blocks
+from softleg_sim.loop import lockstep, lockstep_blocks, warm_up
 from softleg_sim.simulation import settings_from_parameters
 
 __all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'run_headless', 'run_ros', 'main']
@@ -814,6 +814,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         print(f'live: Foxglove WebSocket at ws://localhost:{live.port} (Foxglove: Open '
               'connection; the layout docs/foxglove/softleg.json)', flush=True)
+    if args.backend == 'headless' and any(spec.simulator.get('robot', 'leg') == 'leg'
+                                          for spec in specs):
+        warm_up()   # numba's set-up and the compiled loop, once per process: not in a run
     outcomes = []
     interrupted = None
     sweep_start = time.perf_counter()
