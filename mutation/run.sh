@@ -13,7 +13,7 @@ bin=${BIN:-$repo/.venv/bin}
 work=${MUTATION_DIR:-/tmp/softleg-mutation}
 modules=("$@")
 if [ ${#modules[@]} -eq 0 ]; then
-    modules=(estimation regulators base controller leg embedding native leg_kernels)
+    modules=(estimation regulators base controller leg embedding native leg_kernels quadruped_kernels)
 fi
 mkdir -p "$work"
 # A fresh copy every time: a run killed mid-mutant leaves that mutant in its copy.
