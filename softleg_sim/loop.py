@@ -226,7 +226,7 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
         sim.noise_ahead(count)
     m = sim.measure()
     measured = np.array(m.position + m.velocity + m.effort)
-    state = np.array(sim._state)
+    state = np.array(sim.state + sim.motor + (sim.dissipated_energy,))
     command = np.array(sim.command)
     step, constants = controller.kernel
     at = rows.count
@@ -239,12 +239,7 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
         controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:])
     if done:
         rows.count += done
-        sim.step_index += done
-        sim.noise_at = noise_at
-        sim._state = tuple(state.tolist())
-        sim._command = tuple(command.tolist())
-        p1, p2, v1, v2, e1, e2 = measured.tolist()
-        sim._measurement = JointMeasurement(sim.t_ns, (p1, p2), (v1, v2), (e1, e2))
+        sim.stepped(done, state.tolist(), command.tolist(), measured.tolist(), noise_at)
     return done
 
 

@@ -363,6 +363,22 @@ class Simulation(SteppingCore):
         self._measurement = self._measure()
         return self._measurement
 
+    def stepped(self, steps: int, state: Sequence[float], command: Sequence[float],
+                measured: Sequence[float], noise_at: int) -> None:
+        """Take the result of ``steps`` periods integrated elsewhere (the compiled loop).
+
+        ``state`` the plant state (``(x1, x2, x1_dot, x2_dot, d1, d2, dissipated)``, as
+        :meth:`step` keeps it), ``command`` the held motor command [rad], ``measured`` the
+        measurement at the new time ``[p1, p2, v1, v2, e1, e2]``, ``noise_at`` the next unused
+        row of :attr:`noise`: what :meth:`step` would have left after those periods.
+        """
+        self.step_index += steps
+        self.noise_at = noise_at
+        self._state = tuple(state)
+        self._command = tuple(command)
+        p1, p2, v1, v2, e1, e2 = measured
+        self._measurement = JointMeasurement(self.t_ns, (p1, p2), (v1, v2), (e1, e2))
+
     def _ended_at(self) -> str:
         x1, x2, x1_dot, x2_dot = self.state
         return (f'run ended in the step from t = {self.time:.6f} s (step {self.step_index}, '
