@@ -42,12 +42,12 @@ command sent. The totals are logged when the node ends.
 Late states: a joint state older than ``max_state_age`` [s] by the node clock (under
 ``use_sim_time`` the newest ``/clock``, straight from the simulator, taken when the state is
 handled: its age is the time the state spent on the way, a lossy, late network's delay included)
-is answered with the safe
-command, status ``STALE`` (a command computed from it would act too late to control the leg:
-with 10 ms each way the PD on ``r`` drove the leg singular), and not handed to the core (its
-next sample may then restart the velocity filter). ``0`` (the node's default; the config sets
-it) judges no age. A command carries no stamp, so a delay on the command path alone is not
-seen here: the simulator's watchdog catches its silence, not its lateness.
+is answered with the safe command, status ``STALE`` (a command computed from it would act too
+late to control the leg: with 10 ms each way the PD on ``r`` drove the leg singular), and not
+handed to the core (its next sample may then restart the velocity filter). ``0`` (the node's
+default; the config sets it) judges no age. A command carries no stamp, so a delay on the
+command path alone is not seen here: the simulator's watchdog catches its silence, not its
+lateness.
 
 Watchdog: a timer of period ``state_timeout`` restarted by every joint state; when it expires
 (no joint state for ``state_timeout``) the node publishes the safe command once and logs an
