@@ -497,24 +497,3 @@ def test_max_state_age_is_judged_by_the_newest_clock(harness_factory, model):
         '8.000 ms old by the node clock, beyond max_state_age 0.007 s' in log.msg
         for log in h.logs), TIMEOUT)
     assert h.send(names, d, 10**9 + 4 * MS) != (0.0, 0.0) and h.status() is Status.OK
-
-
-def test_sim_time_is_read_without_a_callback_per_clock_message(harness_factory):
-    # Under use_sim_time the node reads /clock (the graph lists its subscription) but no
-    # executor waits on that reader: the node's only callback per tick is its joint state's.
-    # use_sim_time turned off at run time stops the reading (wall time), on again resumes it.
-    h = harness_factory([*OVERRIDES, Parameter('use_sim_time', value=True)])
-
-    def reads_clock():
-        topics = h.node.get_subscriber_names_and_types_by_node(NODE_NAME, '/')
-        return ('/clock', ['rosgraph_msgs/msg/Clock']) in topics
-
-    assert [sub.topic_name for sub in h.node.subscriptions] == ['/joint_states']
-    assert spin_until(h.executor, reads_clock, TIMEOUT)
-    h.set_clock(5 * 10**9)
-    h.node.set_parameters([Parameter('use_sim_time', value=False)])
-    assert not h.node.get_clock().ros_time_is_active
-    assert h.node.get_clock().now().nanoseconds > 10**18    # wall time: past 2001
-    assert spin_until(h.executor, lambda: not reads_clock(), TIMEOUT)
-    h.node.set_parameters([Parameter('use_sim_time', value=True)])
-    h.set_clock(6 * 10**9)

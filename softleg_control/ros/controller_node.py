@@ -40,14 +40,13 @@ Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) ho
 command sent. The totals are logged when the node ends.
 
 Late states: a joint state older than ``max_state_age`` [s] by the node clock (under
-``use_sim_time`` the newest ``/clock``, straight from the simulator, taken when the state is
-handled: its age is the time the state spent on the way, a lossy, late network's delay included)
-is answered with the safe command, status ``STALE`` (a command computed from it would act too
-late to control the leg: with 10 ms each way the PD on ``r`` drove the leg singular), and not
-handed to the core (its next sample may then restart the velocity filter). ``0`` (the node's
-default; the config sets it) judges no age. A command carries no stamp, so a delay on the
-command path alone is not seen here: the simulator's watchdog catches its silence, not its
-lateness.
+``use_sim_time`` the newest ``/clock``, straight from the simulator: its age is the time the
+state spent on the way, a lossy, late network's delay included) is answered with the safe
+command, status ``STALE`` (a command computed from it would act too late to control the leg:
+with 10 ms each way the PD on ``r`` drove the leg singular), and not handed to the core (its
+next sample may then restart the velocity filter). ``0`` (the node's default; the config sets
+it) judges no age. A command carries no stamp, so a delay on the command path alone is not
+seen here: the simulator's watchdog catches its silence, not its lateness.
 
 Watchdog: a timer of period ``state_timeout`` restarted by every joint state; when it expires
 (no joint state for ``state_timeout``) the node publishes the safe command once and logs an
@@ -58,17 +57,6 @@ normally, ``/clock`` under ``use_sim_time``. So a paused lockstep simulator paus
 too — deliberately: the plant is paused with it, and a safe command sent into a paused lockstep
 simulator would be taken as the command of its next step and break the lockstep. A simulator
 that dies stops ``/clock`` as well; it is then no longer a plant to protect.
-
-Simulated time without a callback per ``/clock``: under ``use_sim_time`` rclpy's ``TimeSource``
-runs a Python callback for every ``/clock`` message (1 kHz from the simulator, one per joint
-state). The node detaches it and reads ``/clock`` itself from a reader no executor waits on
-(serialized, best effort, keep last 1, as rclpy's): the newest ``/clock`` is taken and set as the
-node clock's time at each joint state (before the watchdog is restarted and the state's age
-judged) and by a wall-clock timer every tenth of ``state_timeout`` (:data:`CLOCK_POLL_SHARE`),
-which moves the node clock on, and so lets the watchdog expire, when joint states stop: the
-watchdog fires at most ``state_timeout / 10`` of wall time after ``/clock`` passed its deadline
-(one ``/clock`` period with rclpy's callback). Setting ``use_sim_time`` at run time starts or
-stops the reader. What this bought in the realtime loop: BENCHMARKS.md.
 """
 
 from __future__ import annotations
@@ -84,17 +72,12 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.time import Time
-from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.recording import JointStateDecoder, MessageEncoder, leading_stamp
+from softleg_control.bags.recording import JointStateDecoder, MessageEncoder
 from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
@@ -116,7 +99,7 @@ from softleg_control.ros.parameters import (
     double_descriptor,
     text_descriptor,
 )
-from softleg_control.topics import CLOCK, COMMANDS, JOINT_STATES
+from softleg_control.topics import COMMANDS, JOINT_STATES
 
 __all__ = ['NODE_NAME', 'ControllerNode', 'main']
 
@@ -129,15 +112,6 @@ PUBLISHER_DEPTH = 10
 """History [messages] of the command and state publishers: 10, as the simulator's (see
 :data:`softleg_sim.ros.simulator_node.PUBLISHER_DEPTH`: a deeper one stalled the publisher ~2 s
 after a reliable subscriber was SIGKILLed)."""
-
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-"""QoS of the node's ``/clock`` reader: rclpy's ``TimeSource``'s (best effort, keep last 1: a
-take returns the newest ``/clock`` only)."""
-
-CLOCK_POLL_SHARE = 0.1
-"""Period of the wall-clock ``/clock`` poll under ``use_sim_time``, as a share of
-``state_timeout``: the watchdog's largest delay [share of ``state_timeout``, wall clock] past
-its ``/clock`` deadline when joint states stop."""
 
 _GAIN_NAMES = tuple(spec.name for spec in fields(ControllerGains))
 
@@ -159,10 +133,6 @@ class ControllerNode(CheckedParameters, Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        # rclpy's TimeSource keeps switching the clock with use_sim_time; /clock is read here
-        self._time_source.detach_node()
-        self._clock_reader = None
-        self._clock_poll = None
         self._declare_parameters()
         self.refuse_undeclared()
         values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
@@ -189,7 +159,6 @@ class ControllerNode(CheckedParameters, Node):
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
                                                  lambda: self.get_clock().now().to_msg())
         self._watchdog = self.create_timer(gains.state_timeout, self._on_timeout, autostart=False)
-        self._follow_clock(self.get_clock().ros_time_is_active)
         self._max_age_ns = round(values['max_state_age'] * 1e9)
         self._last_log: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
@@ -263,52 +232,15 @@ class ControllerNode(CheckedParameters, Node):
         gains = self._candidate_gains(parameters)
         self.controller.gains = gains
         self._watchdog.timer_period_ns = int(gains.state_timeout * 1e9)
-        if self._clock_poll is not None:
-            self._clock_poll.timer_period_ns = int(CLOCK_POLL_SHARE * gains.state_timeout * 1e9)
-        for parameter in parameters:
-            if parameter.name == 'use_sim_time':
-                self._follow_clock(parameter.value)
         self._max_age_ns = round(self.get_parameter('max_state_age').value * 1e9)
         self.get_logger().info(
             'parameters set: ' + ', '.join(f'{p.name}={p.value!r}' for p in parameters))
-
-    # ----------------------------------------------------------------- /clock
-
-    def _follow_clock(self, active: bool) -> None:
-        """Start (``active``: ``use_sim_time``) or stop reading ``/clock`` into the node clock.
-
-        The reader is made as ``Node.create_subscription`` makes one but not added to the
-        node's subscriptions, so that no executor waits on it (rclpy's ``wait_for_message``
-        takes from a subscription's handle the same way).
-        """
-        if active and self._clock_reader is None:
-            with self.handle:
-                self._clock_reader = _rclpy.Subscription(
-                    self.handle, ClockMessage, CLOCK, CLOCK_QOS.get_c_qos_profile())
-            self._clock_poll = self.create_timer(
-                CLOCK_POLL_SHARE * self.controller.gains.state_timeout, self._take_clock,
-                clock=Clock(clock_type=ClockType.STEADY_TIME))
-        elif not active and self._clock_reader is not None:
-            self.destroy_timer(self._clock_poll)
-            self._clock_reader.destroy_when_not_in_use()
-            self._clock_reader = self._clock_poll = None
-
-    def _take_clock(self) -> None:
-        """The newest ``/clock``, if one came since the last take, becomes the node's time."""
-        taken = self._clock_reader.take_message(ClockMessage, True)
-        if taken is not None:
-            t_ns = leading_stamp(taken[0])
-            if t_ns is not None and t_ns >= 0:
-                self.get_clock().set_ros_time_override(
-                    Time(nanoseconds=t_ns, clock_type=ClockType.ROS_TIME))
 
     # ----------------------------------------------------------------- callbacks
 
     def _on_joint_state(self, raw: bytes) -> None:
         """One serialized joint state (CDR, decoded here: no rclpy message built)."""
         start = time.perf_counter_ns()
-        if self._clock_reader is not None:
-            self._take_clock()
         self._watchdog.reset()
         try:
             stamp_ns, names, position, _, _ = self._decode(raw)
@@ -358,8 +290,6 @@ class ControllerNode(CheckedParameters, Node):
         """Log the totals (:class:`~softleg_control.diagnostics.StateReport`), then destroy."""
         if getattr(self, 'statistics', None) is not None and self.statistics.states:
             self.get_logger().info(f'deadlines: {self.statistics.report().summary()}')
-        if getattr(self, '_clock_reader', None) is not None:
-            self._follow_clock(False)
         super().destroy_node()
 
     def _publish_command(self, command) -> None:
