@@ -30,7 +30,7 @@ from numba import njit
 
 from softleg_control.control.kernels import DONE
 from softleg_control.errors import CommandError, StateError
-from softleg_control.models.leg_kernels import control_step
+from softleg_control.models.leg_kernels import COMMAND, control_step
 from softleg_sim.engines.native import JointPlant, rk4_substep
 from softleg_sim.simulation import KNEE_BEND_LIMIT, JointMeasurement, Simulation
 
@@ -273,8 +273,8 @@ def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fa
         if control_step(constants, tables, gains, modal, modal_equilibrium, y, t_ns, clock_new,
                         memory_new, out) != DONE:
             break
-        c1 = out[10]
-        c2 = out[11]
+        c1 = out[COMMAND]
+        c2 = out[COMMAND + 1]
         if not (math.isfinite(c1) and math.isfinite(c2) and abs(c1) <= displacement_limit
                 and abs(c2) <= displacement_limit):
             break

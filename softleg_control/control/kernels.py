@@ -42,8 +42,8 @@ from numba import njit
 from softleg_control.control.regulators import adaptive_step, bang_bang, saturate
 
 __all__ = ['GAINS', 'LAWS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices',
-           'screen', 'estimate', 'reference', 'energy_action', 'generalized_forces',
-           'displacements', 'commit']
+           'views', 'start', 'screen', 'estimate', 'reference', 'energy_action',
+           'generalized_forces', 'displacements', 'finish', 'commit']
 
 GAINS = ('kp', 'kd', 'alpha', 'energy_lower', 'energy_upper', 'window_lower', 'window_upper',
          'velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
@@ -98,6 +98,31 @@ def output_slices(n: int, m: int) -> dict[str, slice | int]:
         places[name] = at if size is None else slice(at, at + size)
         at += 1 if size is None else size
     return places
+
+
+@njit(cache=True)
+def views(out, n, m):
+    """The vectors of ``out`` (:data:`OUTPUT`) for ``n`` coordinates and ``m`` joints.
+
+    ``(q, q_dot, X, X_dot, tau_q, command, joint_rates, tau_joints)``, views into ``out``.
+    """
+    c = 5 * n
+    r = c + m + 5
+    return (out[0:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:4 * n], out[4 * n:c],
+            out[c:c + m], out[r:r + m], out[r + m:r + 2 * m])
+
+
+@njit(cache=True)
+def start(gains, y, t_ns, clock, memory, bend, rates):
+    """The step's checks and the filter's rates into ``rates``: ``dt`` [s], or -1.0 to decline.
+
+    :func:`screen`, then ``bend`` (the model's margin to its singularity at ``y``, [rad]) at
+    least ``min_knee_bend``, then :func:`estimate`.
+    """
+    dt = screen(gains, y, t_ns, clock)
+    if dt < 0.0 or bend < gains[MIN_KNEE_BEND] or not estimate(gains, memory, y, dt, rates):
+        return -1.0
+    return dt
 
 
 @njit(cache=True)
@@ -217,6 +242,27 @@ def displacements(gains, tau_joints, stiffness, command):
         clipped = clipped or d != raw
         command[i] = d
     return clipped
+
+
+@njit(cache=True)
+def finish(gains, out, n, m, stiffness, energy, tau_E, alpha, integral, dt, y, t_ns, clock,
+           memory):
+    """The step's end; returns :data:`DONE`.
+
+    The displacements of ``out``'s joint torques by ``stiffness`` [N m/rad]
+    (:func:`displacements`), the scalars of ``out`` (``status`` OK), then :func:`commit`.
+    """
+    _, _, _, _, _, command, rates, tau_joints = views(out, n, m)
+    clipped = displacements(gains, tau_joints, stiffness, command)
+    at = 5 * n + m
+    out[at] = energy
+    out[at + 1] = tau_E
+    out[at + 2] = alpha
+    out[at + 3] = 0.0
+    out[at + 4] = dt
+    out[at + 5 + 2 * m] = 1.0 if clipped else 0.0
+    commit(y, t_ns, rates, integral, clock, memory)
+    return DONE
 
 
 @njit(cache=True)

@@ -19,20 +19,22 @@ from numba import njit
 
 from softleg_control.control.kernels import (
     DECLINED,
-    DONE,
-    MIN_KNEE_BEND,
-    commit,
-    displacements,
     energy_action,
-    estimate,
+    finish,
     generalized_forces,
+    output_slices,
     reference,
-    screen,
+    start,
+    views,
 )
 
-__all__ = ['constants', 'control_step']
+__all__ = ['constants', 'control_step', 'COMMAND']
 
 (LINK, R_MAX, M11, M22, H, GRAVITY_1, GRAVITY_2, STIFFNESS, REST_1, REST_2, BEND) = range(11)
+"""Places in :func:`constants`."""
+
+COMMAND = output_slices(2, 2)['command'].start
+"""Where the command starts in the step's output (the compiled loop reads it)."""
 
 
 def constants(model) -> np.ndarray:
@@ -139,15 +141,13 @@ def joint_torques(c, q, tau_q, tau_joints):
 def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, memory, out):
     """The controller's normal path on the leg (:mod:`softleg_control.control.kernels`).
 
-    ``out``: q 0:2, q_dot 2:4, X 4:6, X_dot 6:8, tau_q 8:10, command 10:12, energy 12, tau_E
-    13, alpha 14, status 15, dt 16, joint rates 17:19, joint torques 19:21, saturated 21.
+    ``out`` in the :data:`~softleg_control.control.kernels.OUTPUT` layout for 2 coordinates
+    and 2 joints; the margin is the knee bend ``x1 - x2``.
     """
-    dt = screen(gains, y, t_ns, clock)
-    if dt < 0.0 or y[0] - y[1] < gains[MIN_KNEE_BEND]:
-        return DECLINED
-    q, q_dot, X, X_dot, tau_q = out[0:2], out[2:4], out[4:6], out[6:8], out[8:10]
-    command, rates, tau_joints = out[10:12], out[17:19], out[19:21]
-    if not (estimate(gains, memory, y, dt, rates) and from_joints(c, y, rates, q, q_dot)
+    q, q_dot, X, X_dot, tau_q, _, rates, tau_joints = views(out, 2, 2)
+    dt = start(gains, y, t_ns, clock, memory, y[0] - y[1], rates)
+    if dt < 0.0 or not (
+            from_joints(c, y, rates, q, q_dot)
             and reference(tables, modal, modal_equilibrium, q[modal], q_dot[modal], X, X_dot)):
         return DECLINED
     e = energy(c, X, X_dot)
@@ -161,14 +161,6 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, alpha, tau_q)
     if not joint_torques(c, q, tau_q, tau_joints):
         return DECLINED
-    stiffness = np.empty(2)
-    stiffness[0] = c[STIFFNESS]
-    stiffness[1] = c[STIFFNESS]
-    out[21] = 1.0 if displacements(gains, tau_joints, stiffness, command) else 0.0
-    out[12] = e
-    out[13] = tau_e
-    out[14] = alpha
-    out[15] = 0.0
-    out[16] = dt
-    commit(y, t_ns, rates, integral, clock, memory)
-    return DONE
+    stiffness = np.full(2, c[STIFFNESS])
+    return finish(gains, out, 2, 2, stiffness, e, tau_e, alpha, integral, dt, y, t_ns, clock,
+                  memory)

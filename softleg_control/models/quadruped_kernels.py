@@ -22,16 +22,12 @@ from numba import njit
 
 from softleg_control.control.kernels import (
     DECLINED,
-    DONE,
-    MIN_KNEE_BEND,
-    commit,
-    displacements,
     energy_action,
-    estimate,
+    finish,
     generalized_forces,
-    output_slices,
     reference,
-    screen,
+    start,
+    views,
 )
 
 __all__ = ['constants', 'hypot', 'from_joints', 'energy', 'mass_matrix', 'joint_torques',
@@ -45,12 +41,6 @@ offsets from their mean (:data:`CENTRED`)."""
 LEGS = 4
 CENTRED = HIPS + LEGS
 
-_AT = output_slices(3, 8)
-(Q, Q_DOT, X_AT, X_DOT_AT, TAU_Q, COMMAND, RATES, TAU_JOINTS) = (
-    _AT[name].start for name in ('q', 'q_dot', 'X', 'X_dot', 'tau_q', 'command', 'joint_rates',
-                                 'tau_joints'))
-(ENERGY, TAU_E, ALPHA_AT, STATUS, DT, SATURATED) = (
-    _AT[name] for name in ('energy', 'tau_E', 'alpha', 'status', 'dt', 'saturated'))
 
 _T27 = 134217729.0
 """``2**27 + 1``, Veltkamp's splitting constant."""
@@ -350,14 +340,10 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     ``out`` in the :data:`~softleg_control.control.kernels.OUTPUT` layout for 3 coordinates
     and 8 joints.
     """
-    dt = screen(gains, y, t_ns, clock)
-    if dt < 0.0 or margin(y) < gains[MIN_KNEE_BEND]:
-        return DECLINED
-    q, q_dot = out[Q:Q + 3], out[Q_DOT:Q_DOT + 3]
-    X, X_dot, tau_q = out[X_AT:X_AT + 3], out[X_DOT_AT:X_DOT_AT + 3], out[TAU_Q:TAU_Q + 3]
-    command, rates = out[COMMAND:COMMAND + 8], out[RATES:RATES + 8]
-    tau_joints = out[TAU_JOINTS:TAU_JOINTS + 8]
-    if not (estimate(gains, memory, y, dt, rates) and from_joints(c, y, rates, q, q_dot)
+    q, q_dot, X, X_dot, tau_q, _, rates, tau_joints = views(out, 3, 2 * LEGS)
+    dt = start(gains, y, t_ns, clock, memory, margin(y), rates)
+    if dt < 0.0 or not (
+            from_joints(c, y, rates, q, q_dot)
             and reference(tables, modal, modal_equilibrium, q[modal], q_dot[modal], X, X_dot)):
         return DECLINED
     e = energy(c, X, X_dot)
@@ -372,11 +358,5 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     if not joint_torques(c, q, tau_q, tau_joints):
         return DECLINED
     stiffness = np.full(2 * LEGS, c[STIFFNESS])
-    out[SATURATED] = 1.0 if displacements(gains, tau_joints, stiffness, command) else 0.0
-    out[ENERGY] = e
-    out[TAU_E] = tau_e
-    out[ALPHA_AT] = alpha
-    out[STATUS] = 0.0
-    out[DT] = dt
-    commit(y, t_ns, rates, integral, clock, memory)
-    return DONE
+    return finish(gains, out, 3, 2 * LEGS, stiffness, e, tau_e, alpha, integral, dt, y, t_ns,
+                  clock, memory)
