@@ -1,10 +1,15 @@
 """The realtime loop of the three processes at 1 kHz: deadlines, wall time, start and exit.
 
 ``python bench/bench_realtime.py [--duration 10] [--runs 1] [--fifo] [--env KEY=VALUE]
-[--tree DIR] [--domain ID]``. Starts the README's three by-hand commands (simulator with
-``mode: realtime``, controller, recorder; ``config/softleg.yaml``) as processes in a private
-DDS domain, waits for the run to complete, ends the controller and the recorder with SIGINT and
-reads the bag.
+[--tree DIR] [--domain ID] [--recorder full|diagnostics|none]``. Starts the README's three
+by-hand commands (simulator with ``mode: realtime``, controller, recorder;
+``config/softleg.yaml``) as processes in a private DDS domain, waits for the run to complete,
+ends the controller and the recorder with SIGINT and reads the bag.
+
+``--recorder`` weighs the recorder's share of the loop: ``full`` (default) records its default
+topics, ``diagnostics`` only ``/diagnostics`` (``topics``), ``none`` starts no recorder; for
+the last two the simulator waits for the controller alone (``wait_for_subscribers: 1``), and
+the simulator's figures come from its end-of-run log line when the bag has none.
 
 Reported per run, from the bag and the simulator's log, so that a tree without
 ``/diagnostics`` (``--tree``: the nodes' modules imported from another checkout, e.g. an
@@ -16,7 +21,8 @@ earlier commit from ``git archive``) is measured the same way:
 - commands at the recorder within the millisecond of the state they answer: the i-th command
   against the i-th controller state (one of each per joint state), bag time (the recorder's
   ``/clock`` at arrival) <= that state's stamp;
-- the simulator's and the controller's last ``/diagnostics`` status, when the bag has them;
+- the simulator's and the controller's last ``/diagnostics`` status, when the bag has them
+  (else the simulator's end-of-run ``deadlines:`` log line, when it logs one);
 - each process's CPU time (every thread, ``/proc/PID/stat``) from the simulator's first state
   to its end, per tick (NaN for a simulator that does not log its first state), and the
   controller's main-thread wake-ups per tick over the same time (its voluntary context
@@ -55,9 +61,20 @@ from softleg_control.bags.recording import jazzy_typestore  # noqa: E402
 CONFIG = ROOT / 'config' / 'softleg.yaml'
 FIRST_STATE = 'publishing the state at t = 0'
 STAMP = re.compile(r'\[(\d+\.\d+)\] \[softleg_simulator\]: (.*)')
+DEADLINES = re.compile(
+    r'deadlines: (?P<ticks>\d+) ticks: (?P<fresh_commands>\d+) fresh \([^)]*\), '
+    r'(?P<late_commands>\d+) late, (?P<missing_commands>\d+) missing commands; command age '
+    r'p50 (?P<command_age_p50_ms>\S+) ms, p99 (?P<command_age_p99_ms>\S+) ms, max '
+    r'(?P<command_age_max_ms>\S+) ms; tick lateness p99 (?P<tick_lateness_p99_ms>\S+) ms, '
+    r'(?P<overruns>\d+) overruns; simulated (?P<sim_time_s>\S+) s in (?P<wall_time_s>\S+) s '
+    r'of wall time \(lag (?P<wall_lag_ms>\S+) ms\); (?P<command_timeouts>\d+) command timeouts')
+"""The simulator's end-of-run line (``DeadlineReport.summary``), its fields named as in its
+``/diagnostics`` status."""
 MAINS = {'simulator': 'softleg_sim.ros.simulator_node',
          'controller': 'softleg_control.ros.controller_node',
          'recorder': 'softleg_control.ros.recorder_node'}
+RECORDERS = ('full', 'diagnostics', 'none')
+"""``--recorder``: the default topics, ``/diagnostics`` alone, no recorder process."""
 
 
 def _command(name: str, tree: Path | None, *ros_args: str) -> list[str]:
@@ -80,8 +97,11 @@ def _fifo(priority: int):
 def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
              fifo: bool = False, env_extra: dict[str, str] | None = None,
              order: tuple[str, ...] = ('simulator', 'controller', 'recorder'),
-             domain: int | None = None, params: tuple[str, ...] = ()) -> dict:
+             domain: int | None = None, params: tuple[str, ...] = (),
+             recorder: str = 'full') -> dict:
     """One run of the three processes; the figures listed in the module docstring."""
+    if recorder not in RECORDERS:
+        raise ValueError(f'recorder must be one of {RECORDERS}, got {recorder!r}')
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(domain if domain is not None else 201 + os.getpid() % 31),
                PYTHONUNBUFFERED='1', **(env_extra or {}))
@@ -93,10 +113,15 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         'simulator': ['-p', 'softleg_simulator:mode:=realtime',
                       '-p', f'softleg_simulator:duration:={duration}',
                       '-p', f'softleg_simulator:rate:={rate}',
-                      '-p', 'softleg_simulator:wait_for_subscribers:=2'],
+                      '-p', 'softleg_simulator:wait_for_subscribers:='
+                            f'{2 if recorder == "full" else 1}'],
         'controller': [],
-        'recorder': ['-p', f'softleg_recorder:output:={bag}'],
+        'recorder': ['-p', f'softleg_recorder:output:={bag}']
+        + (['-p', 'softleg_recorder:topics:=[/diagnostics]'] if recorder == 'diagnostics'
+           else []),
     }
+    if recorder == 'none':
+        order = tuple(name for name in order if name != 'recorder')
     for item in params:
         process, _, assignment = item.partition(':')
         args[process] += ['-p', f'softleg_{process}:{assignment}']
@@ -116,11 +141,12 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         cpu_start = {n: _cpu_s(p.pid) if started else math.nan for n, p in processes.items()}
         wakeups = _wakeups(processes['controller'].pid) if started else math.nan
         cpu_end = {'simulator': _end_cpu_s(processes['simulator'], deadline)}
-        cpu_end.update((n, _cpu_s(processes[n].pid)) for n in ('controller', 'recorder'))
+        ended = [n for n in ('controller', 'recorder') if n in processes]
+        cpu_end.update((n, _cpu_s(processes[n].pid)) for n in ended)
         wakeups = _wakeups(processes['controller'].pid) - wakeups
         time.sleep(0.5)   # the last messages reach the recorder
         exits = {}
-        for name in ('controller', 'recorder'):
+        for name in ended:
             start = time.monotonic()
             processes[name].send_signal(signal.SIGINT)
             try:
@@ -140,10 +166,13 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         log.close()
     result = {'exit_s': exits, 'returncodes': {n: p.returncode for n, p in processes.items()},
               'cpu_per_tick_us': {n: 1e6 * (cpu_end[n] - cpu_start[n]) / (duration * rate)
-                                  for n in MAINS},
+                                  for n in processes},
               'controller_wakeups_per_tick': wakeups / (duration * rate)}
     result.update(_wall_time(texts['simulator'], duration))
-    result.update(_bag_figures(bag, rate))
+    result.update(_bag_figures(bag, rate) if bag.exists() else _NO_BAG)
+    if not result['simulator']:
+        match = DEADLINES.search(texts['simulator'])
+        result['simulator'] = match.groupdict() if match else {}
     result['logs'] = work
     return result
 
@@ -193,6 +222,12 @@ def _wall_time(log: str, duration: float) -> dict:
     return {'wall_s': wall, 'wall_per_sim': wall / duration}
 
 
+_NO_BAG = {'joint_states': 0, 'first_stamp_ns': None, 'gaps': 0, 'commands': 0,
+           'recorder_fresh': math.nan, 'recorder_lag_max_ms': math.nan, 'simulator': {},
+           'controller': {}}
+"""The bag figures of a run without a recorder."""
+
+
 def _bag_figures(bag: Path, rate: float) -> dict:
     from rosbags.highlevel import AnyReader
 
@@ -234,13 +269,14 @@ def report(result: dict, duration: float) -> bool:
           f'{result["gaps"]} gaps; commands at the recorder within their state\'s millisecond '
           f'{100 * result["recorder_fresh"]:.1f} % (latest {result["recorder_lag_max_ms"]:.0f} '
           f'ms)')
-    print(f'  exit after SIGINT: controller {result["exit_s"]["controller"]:.2f} s, recorder '
-          f'{result["exit_s"]["recorder"]:.2f} s; return codes {result["returncodes"]}; CPU per '
+    print('  exit after SIGINT: ' + ', '.join(f'{n} {s:.2f} s' for n, s in
+                                             result['exit_s'].items())
+          + f'; return codes {result["returncodes"]}; CPU per '
           'tick ' + ', '.join(f'{n} {us:.0f} us' for n, us in result['cpu_per_tick_us'].items())
           + f'; controller main-thread wake-ups per tick '
             f'{result["controller_wakeups_per_tick"]:.2f}')
     if not sim:
-        print('  (no /diagnostics in this bag)')
+        print('  (no /diagnostics in this bag, no deadlines in the simulator\'s log)')
         return True
     closed = int(sim['ticks']) - 1
     fresh = int(sim['fresh_commands']) / closed
@@ -276,18 +312,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--domain', type=int, help='ROS_DOMAIN_ID (default: from the pid)')
     parser.add_argument('--order', default='simulator,controller,recorder',
                         help='start order of the three processes')
+    parser.add_argument('--recorder', choices=RECORDERS, default='full',
+                        help='what the recorder records (none: no recorder)')
     args = parser.parse_args(argv)
     env = dict(item.split('=', 1) for item in args.env)
     ok = True
     print(f'three processes, realtime at 1 kHz, {args.duration:g} s simulated; '
           f'tree {args.tree or "this one"}, fifo {args.fifo}, env {env or "-"}, params '
           f'{args.param or "-"}, order '
-          f'{args.order}; load average {os.getloadavg()[0]:.1f}', flush=True)
+          f'{args.order}, recorder {args.recorder}; load average {os.getloadavg()[0]:.1f}',
+          flush=True)
     for i in range(args.runs):
         print(f'run {i + 1}:')
         result = run_once(args.duration, tree=args.tree, fifo=args.fifo, env_extra=env,
                           order=tuple(args.order.split(',')), domain=args.domain,
-                          params=tuple(args.param))
+                          params=tuple(args.param), recorder=args.recorder)
         ok &= report(result, args.duration)
     return 0 if ok else 1
 
