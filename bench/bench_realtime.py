@@ -1,10 +1,15 @@
 """The realtime loop of the three processes at 1 kHz: deadlines, wall time, start and exit.
 
 ``python bench/bench_realtime.py [--duration 10] [--runs 1] [--fifo] [--env KEY=VALUE]
-[--tree DIR] [--domain ID] [--recorder full|diagnostics|none]``. Starts the README's three
-by-hand commands (simulator with ``mode: realtime``, controller, recorder;
+[--tree DIR] [--domain ID] [--recorder full|diagnostics|none] [--idle-latency US]``. Starts
+the README's three by-hand commands (simulator with ``mode: realtime``, controller, recorder;
 ``config/softleg.yaml``) as processes in a private DDS domain, waits for the run to complete,
 ends the controller and the recorder with SIGINT and reads the bag.
+
+``--idle-latency US`` holds the kernel's CPU latency request (``/dev/cpu_dma_latency``, PM QoS;
+needs root) at ``US`` microseconds for the runs: with 0 an idle CPU polls instead of halting,
+so a thread woken on it runs at once (on this virtual machine a halted CPU wakes through the
+hypervisor); the request ends with the bench.
 
 ``--recorder`` weighs the recorder's share of the loop: ``full`` (default) records its default
 topics, ``diagnostics`` only ``/diagnostics`` (``topics``), ``none`` starts no recorder; for
@@ -40,10 +45,12 @@ if a target is missed (>= 99 % fresh commands, command age p99 <= 1 ms, simulate
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -92,6 +99,20 @@ def _command(name: str, tree: Path | None, *ros_args: str) -> list[str]:
 def _fifo(priority: int):
     """``SCHED_FIFO`` at ``priority`` for a child process: every thread inherits it."""
     return lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+
+
+@contextlib.contextmanager
+def idle_latency(microseconds: int | None):
+    """Hold the kernel's CPU latency request at ``microseconds`` [us] (None: no request)."""
+    if microseconds is None:
+        yield
+        return
+    fd = os.open('/dev/cpu_dma_latency', os.O_WRONLY)
+    try:
+        os.write(fd, struct.pack('i', microseconds))
+        yield
+    finally:
+        os.close(fd)   # the request ends with its file
 
 
 def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
@@ -314,20 +335,24 @@ def main(argv: list[str] | None = None) -> int:
                         help='start order of the three processes')
     parser.add_argument('--recorder', choices=RECORDERS, default='full',
                         help='what the recorder records (none: no recorder)')
+    parser.add_argument('--idle-latency', type=int, metavar='US',
+                        help='hold /dev/cpu_dma_latency at US microseconds (0: idle CPUs poll)')
     args = parser.parse_args(argv)
     env = dict(item.split('=', 1) for item in args.env)
     ok = True
     print(f'three processes, realtime at 1 kHz, {args.duration:g} s simulated; '
           f'tree {args.tree or "this one"}, fifo {args.fifo}, env {env or "-"}, params '
           f'{args.param or "-"}, order '
-          f'{args.order}, recorder {args.recorder}; load average {os.getloadavg()[0]:.1f}',
-          flush=True)
-    for i in range(args.runs):
-        print(f'run {i + 1}:')
-        result = run_once(args.duration, tree=args.tree, fifo=args.fifo, env_extra=env,
-                          order=tuple(args.order.split(',')), domain=args.domain,
-                          params=tuple(args.param), recorder=args.recorder)
-        ok &= report(result, args.duration)
+          f'{args.order}, recorder {args.recorder}, idle latency '
+          f'{"-" if args.idle_latency is None else f"{args.idle_latency} us"}; load average '
+          f'{os.getloadavg()[0]:.1f}', flush=True)
+    with idle_latency(args.idle_latency):
+        for i in range(args.runs):
+            print(f'run {i + 1}:')
+            result = run_once(args.duration, tree=args.tree, fifo=args.fifo, env_extra=env,
+                              order=tuple(args.order.split(',')), domain=args.domain,
+                              params=tuple(args.param), recorder=args.recorder)
+            ok &= report(result, args.duration)
     return 0 if ok else 1
 
 
