@@ -50,7 +50,6 @@ import math
 import os
 import re
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
@@ -64,6 +63,7 @@ sys.path.insert(0, str(ROOT))
 
 from softleg_control.bags.analysis import decode_float64_array, load_diagnostics  # noqa: E402
 from softleg_control.bags.recording import jazzy_typestore  # noqa: E402
+from softleg_control.ros.node_main import hold_cpu_latency  # noqa: E402
 
 CONFIG = ROOT / 'config' / 'softleg.yaml'
 FIRST_STATE = 'publishing the state at t = 0'
@@ -107,9 +107,8 @@ def idle_latency(microseconds: int | None):
     if microseconds is None:
         yield
         return
-    fd = os.open('/dev/cpu_dma_latency', os.O_WRONLY)
+    fd = hold_cpu_latency(microseconds)
     try:
-        os.write(fd, struct.pack('i', microseconds))
         yield
     finally:
         os.close(fd)   # the request ends with its file

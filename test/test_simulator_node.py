@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
 import shutil
+import struct
 import subprocess
 import sys
 import time
@@ -20,6 +22,7 @@ from std_msgs.msg import Float64MultiArray
 
 from softleg_control.errors import SoftlegError
 from softleg_control.models.leg import LegBody, LegModel, LegParameters
+from softleg_control.ros.node_main import CPU_LATENCY_DEVICE
 from softleg_sim.profiles import load_profile
 from softleg_sim.ros.simulator_node import COMPLETE, SimulatorNode
 
@@ -255,6 +258,33 @@ def test_leg_link_masses_are_read_only_parameters_under_the_profiles_extras(ros_
     finally:
         default.destroy_node()
         linked.destroy_node()
+
+
+def _cpu_latency_bound() -> int:
+    """The machine's CPU wake-up latency bound now [us] (what the PM QoS device reads)."""
+    with open(CPU_LATENCY_DEVICE, 'rb') as device:
+        return struct.unpack('i', device.read(4))[0]
+
+
+def test_cpu_latency_us_holds_the_pm_qos_request_while_the_node_runs(ros_context):
+    # -1 (default) leaves the device alone; 0 holds the machine's bound at 0 us while the node
+    # runs (reading the device gives the bound in force) and ends the request with the node.
+    # Without write access the node warns and runs on, holding nothing.
+    default = simulator(ros_context)
+    assert default.cpu_latency_fd is None
+    default.destroy_node()
+    if not os.access(CPU_LATENCY_DEVICE, os.W_OK):
+        node = simulator(ros_context, cpu_latency_us=0)
+        assert node.cpu_latency_fd is None
+        node.destroy_node()
+        return
+    before = _cpu_latency_bound()
+    node = simulator(ros_context, cpu_latency_us=0)
+    try:
+        assert node.cpu_latency_fd is not None and _cpu_latency_bound() == 0
+    finally:
+        node.destroy_node()
+    assert node.cpu_latency_fd is None and _cpu_latency_bound() == before
 
 
 @pytest.mark.parametrize('params', [{'mode': 'fast'}, {'initial.r': 0.7},

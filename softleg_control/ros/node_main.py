@@ -29,6 +29,7 @@ import faulthandler
 import gc
 import os
 import signal
+import struct
 import sys
 import tempfile
 import threading
@@ -47,7 +48,8 @@ from rclpy.task import Future
 from softleg_control.config import config_dir, read_parameter_file
 from softleg_control.errors import SoftlegError
 
-__all__ = ['declared_parameters', 'run_node', 'spin_events', 'spin_single', 'usage']
+__all__ = ['declared_parameters', 'hold_cpu_latency', 'run_node', 'spin_events', 'spin_single',
+           'usage']
 
 
 EXIT_GRACE = 1.9
@@ -203,6 +205,33 @@ def use_discovery_profile() -> None:
     """
     if 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ:
         os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(config_dir() / DISCOVERY_PROFILE)
+
+
+CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
+"""Linux's PM QoS device: a request of the CPUs' wake-up latency for the whole machine."""
+
+
+def hold_cpu_latency(microseconds: int) -> int:
+    """Ask Linux to keep every CPU's wake-up latency within ``microseconds`` [us].
+
+    The request (PM QoS, :data:`CPU_LATENCY_DEVICE`) holds for the whole machine until the
+    returned file descriptor is closed (``os.close``, or the end of the process). 0 keeps idle
+    CPUs from halting: on this project's virtual machine an idle CPU halts at once, and a thread
+    woken on it waits for the hypervisor; with the request at 0 the realtime loop met its
+    targets in 15 of 17 runs against 0 of 12 (``BENCHMARKS.md``, realtime). It costs power.
+
+    Raises
+    ------
+    OSError
+        If the device is missing or not writable (it needs root, or a udev rule granting it).
+    """
+    fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
+    try:
+        os.write(fd, struct.pack('i', microseconds))
+    except OSError:
+        os.close(fd)
+        raise
+    return fd
 
 
 def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None = None,

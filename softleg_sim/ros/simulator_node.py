@@ -69,6 +69,13 @@ Stepping (``mode``)
     left: it is dropped with a warning (:attr:`SimulatorNode.stale_commands`). A command
     before the first state is held from it.
 
+CPU wake-up latency: ``cpu_latency_us`` >= 0 holds Linux's PM QoS request
+(:func:`softleg_control.ros.node_main.hold_cpu_latency`, ``/dev/cpu_dma_latency``) at that many
+microseconds while the node runs, for the whole machine; 0 keeps idle CPUs from halting, which
+on this project's virtual machine took the realtime loop from 0 to 15 of 17 runs meeting its
+targets under ``SCHED_FIFO`` (``BENCHMARKS.md``, realtime). Without write access to the device
+the node warns and runs on. -1 (default) leaves it alone.
+
 Diagnostics: ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, 1 Hz, wall clock,
 stamped with the simulated time) holds one status ``softleg_simulator`` whose key-values are
 the run's deadline totals so far (:class:`softleg_control.diagnostics.LoopReport`: ``ticks``,
@@ -93,6 +100,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import sys
 import time
 from collections import deque
@@ -116,7 +124,12 @@ from softleg_control.bags.recording import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
-from softleg_control.ros.node_main import run_node, spin_events
+from softleg_control.ros.node_main import (
+    CPU_LATENCY_DEVICE,
+    hold_cpu_latency,
+    run_node,
+    spin_events,
+)
 from softleg_control.ros.parameters import (
     CheckedParameters,
     declare_leg_parameters,
@@ -228,6 +241,8 @@ class SimulatorNode(CheckedParameters, Node):
         self.deadlines = LoopStatistics(self.sim.period_ns)
         """The deadline counters published on ``/diagnostics``."""
         _warm_up(self.sim)
+        self.cpu_latency_fd = self._hold_cpu_latency(self._value('cpu_latency_us'))
+        """The open PM QoS request of ``cpu_latency_us`` (None: none held)."""
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -334,6 +349,12 @@ class SimulatorNode(CheckedParameters, Node):
         self._declare('command_timeout', DEFAULTS['command_timeout'], double_descriptor(
             'realtime: wall time without a command after which the safe command (zero '
             'displacements) is applied (> 0)', 's', 0.0, 3600.0))
+        self._declare('cpu_latency_us', -1, ParameterDescriptor(
+            description='hold the machine\'s CPU wake-up latency within this [us] while the node '
+                        'runs (/dev/cpu_dma_latency; 0: idle CPUs do not halt; needs write '
+                        'access); -1: leave it alone',
+            read_only=True,
+            integer_range=[IntegerRange(from_value=-1, to_value=10**6, step=1)]))
 
     def _declare(self, name: str, value, descriptor: ParameterDescriptor):
         self._declared.append(name)
@@ -588,10 +609,28 @@ class SimulatorNode(CheckedParameters, Node):
                    else 'waiting for the first state' if not self._started else 'running')
         return level, message, report.key_values()
 
+    def _hold_cpu_latency(self, microseconds: int) -> int | None:
+        """The PM QoS request of ``cpu_latency_us`` (module docstring), or None."""
+        if microseconds < 0:
+            return None
+        try:
+            fd = hold_cpu_latency(microseconds)
+        except OSError as err:
+            self.get_logger().warning(
+                f'cpu_latency_us = {microseconds}: cannot hold {CPU_LATENCY_DEVICE} ({err}); '
+                'idle CPUs may halt and wake the loop late (BENCHMARKS.md, realtime)')
+            return None
+        self.get_logger().info(f'holding {CPU_LATENCY_DEVICE} at {microseconds} us while the '
+                               'node runs')
+        return fd
+
     def destroy_node(self) -> None:
-        """Log the deadline totals of an interrupted run, then destroy the node."""
+        """Log the deadline totals of an interrupted run, end the PM QoS request, destroy."""
         if getattr(self, '_started', False) and not self.finished.done():
             self._log_deadlines()
+        if getattr(self, 'cpu_latency_fd', None) is not None:
+            os.close(self.cpu_latency_fd)
+            self.cpu_latency_fd = None
         super().destroy_node()
 
 
