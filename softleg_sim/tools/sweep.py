@@ -60,6 +60,7 @@ import yaml
 
 from softleg_control.bags.analysis import RunMetrics, analyze, load_run
 from softleg_control.errors import ConfigError, SoftlegError
+from softleg_sim.loop import warm_up
 from softleg_sim.tools.experiment_cli import RunSpec, build_specs, run_headless
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
@@ -186,17 +187,23 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
         default. With ``scheduler``: wait for this many workers.
     timeout : float
         Wall time [s] allowed to connect and for the workers to join.
+
+    Every worker there loads the compiled loop once before the first task
+    (:func:`softleg_sim.loop.warm_up`: numba's set-up, 0.3-0.6 s per process), as
+    ``softleg-experiment`` does before its runs.
     """
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
         with Client(scheduler, timeout=timeout) as client:
             client.wait_for_workers(workers or 1, timeout=timeout)
+            client.run(warm_up)
             yield client
         return
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address='127.0.0.1:0', host='127.0.0.1') as cluster, \
             Client(cluster, timeout=timeout) as client:
+        client.run(warm_up)
         yield client
 
 
