@@ -84,7 +84,7 @@ def gains_array(gains, target: float = math.nan, limit: float = math.nan) -> np.
 
 def output_size(n: int, m: int) -> int:
     """Length of ``out`` for ``n`` coordinates and ``m`` joints (:data:`OUTPUT`)."""
-    return 5 * n + m + 5 + 2 * m + 1
+    return output_slices(n, m)['saturated'] + 1
 
 
 def output_slices(n: int, m: int) -> dict[str, slice | int]:
