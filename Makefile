@@ -38,15 +38,15 @@ demo: $(STAMP)
 report: demo
 	$(BIN)/softleg-experiment --profile ideal --alpha 0.5 --duration 20 --out $(OUT)-ideal \
 	    --overwrite --no-figures
-	$(BIN)/python -m softleg_sim.tools.paper_report --hardware $(OUT) --ideal $(OUT)-ideal \
+	$(BIN)/python -m report.paper_report --hardware $(OUT) --ideal $(OUT)-ideal \
 	    --report REPORT.md --figures docs/figures/paper
 	$(BIN)/softleg-experiment --study all --out $(OUT)-studies --overwrite --report REPORT.md \
 	    --figure-dir docs/figures
-	$(BIN)/python -m softleg_sim.tools.links_report --out $(OUT)-links --report REPORT.md \
+	$(BIN)/python -m report.links_report --out $(OUT)-links --report REPORT.md \
 	    --figures docs/figures/links
-	$(BIN)/python -m softleg_sim.tools.quadruped_report --out $(OUT)-quadruped --report REPORT.md \
+	$(BIN)/python -m report.quadruped_report --out $(OUT)-quadruped --report REPORT.md \
 	    --figures docs/figures/quadruped
-	$(BIN)/python -m softleg_sim.tools.animation_report --bag $(OUT)/alpha_0.5 --report REPORT.md \
+	$(BIN)/python -m report.animation_report --bag $(OUT)/alpha_0.5 --report REPORT.md \
 	    --figures docs/figures/animation --quadruped-bag $(OUT)-quadruped/sway/sway_0.05
 
 lint: $(STAMP)

@@ -167,7 +167,7 @@ def test_the_cli_animates_a_quadruped_bag(quadruped_bag, tmp_path, capsys):
 
 
 def test_the_report_section_shows_the_leg_and_the_quadruped(quadruped_bag, tmp_path):
-    from softleg_sim.tools.animation_report import main as animation_report
+    from report.animation_report import main as animation_report
 
     assert experiment(['--backend', 'headless', '--duration', '6.0', '--alpha', '0.5',
                        '--no-figures', '--out', str(tmp_path / 'leg')]) == 0

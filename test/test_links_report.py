@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softleg_sim.tools.links_report import (
+from report.links_report import (
     LINK_INERTIA,
     LINK_MASS,
     LinkMetrics,

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from softleg_sim.tools.paper_report import (
+from report.paper_report import (
     BEGIN,
     END,
     SweepFacts,

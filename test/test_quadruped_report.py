@@ -7,9 +7,8 @@ from dataclasses import replace
 
 import pytest
 
-from softleg_control.bags.analysis import analyze_bag
-from softleg_sim.tools.paper_report import replace_between
-from softleg_sim.tools.quadruped_report import (
+from report.paper_report import replace_between
+from report.quadruped_report import (
     BEGIN,
     END,
     ModeResult,
@@ -18,6 +17,7 @@ from softleg_sim.tools.quadruped_report import (
     run_mode,
     section,
 )
+from softleg_control.bags.analysis import analyze_bag
 
 GOOD = ModeResult(mode='heave', coordinate='z', unit='m', target=0.01, reached_at=2.2,
                   held_min=0.0097, held_max=0.0101, held=True, period=0.4950,

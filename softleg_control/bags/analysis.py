@@ -45,7 +45,7 @@ picks it by the controller's ``robot``) is measured on its ground truth, ``/body
 - feet, over the whole run: the smallest normal force [N], the largest horizontal drift of a
   foot centre (slip) [m], the largest ``|F_x| / F_z``.
 
-``softleg_sim/tools/quadruped_report.py`` applies the same functions over its hold window.
+``report/quadruped_report.py`` applies the same functions over its hold window.
 """
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ normal modes, and the quadruped drawn over one period of each mode.
 
 Usage::
 
-    python -m softleg_sim.tools.quadruped_report --out runs/quadruped --report REPORT.md \
+    python -m report.quadruped_report --out runs/quadruped --report REPORT.md \
         --figures docs/figures/quadruped
 """
 
@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report.paper_report import replace_between
 from softleg_control.bags.analysis import (
     controller_parameters,
     load_body,
@@ -56,7 +57,6 @@ from softleg_control.bags.analysis import (
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.normal_modes import nnm_family
 from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING
-from softleg_sim.tools.paper_report import replace_between
 
 BEGIN = '<!-- quadruped:begin -->'
 END = '<!-- quadruped:end -->'
@@ -339,7 +339,7 @@ def section(results: Sequence[ModeResult], figures: Path, report: Path, duration
         'the adaptive law on the energy of the exact normal mode of amplitude A, the mode\'s '
         'order-4 embedding, the generalized forces to the eight joints by least norm. Checked '
         'on the ground truth (`/body/odometry`, `/feet/contacts`); every verdict is computed '
-        f'(`softleg_sim/tools/quadruped_report.py`): reached and held = every positive turning '
+        f'(`report/quadruped_report.py`): reached and held = every positive turning '
         f'point within {100 * TOLERANCE:g} % of A for {HOLD:g} s after the first one in the '
         f'band; period within {100 * PERIOD_LIMIT:g} % of the exact normal mode\'s; on the '
         f'manifold = each other body coordinate within {100 * MANIFOLD_FRACTION:g} % of its '
@@ -410,7 +410,7 @@ def _scaled(value: float, name: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the three modes, write the section and the figures; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.quadruped_report',
+    parser = argparse.ArgumentParser(prog='python -m report.quadruped_report',
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('--out', type=Path, default=Path('runs/quadruped'))
     parser.add_argument('--report', type=Path, default=Path('REPORT.md'))

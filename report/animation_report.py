@@ -8,7 +8,7 @@ frames, the file size and the time it took to render, measured.
 
 Usage::
 
-    python -m softleg_sim.tools.animation_report --bag runs/demo/alpha_0.5 --report REPORT.md \
+    python -m report.animation_report --bag runs/demo/alpha_0.5 --report REPORT.md \
         --figures docs/figures/animation [--quadruped-bag runs/demo-quadruped/sway/sway_0.05]
 """
 
@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from report.paper_report import replace_between
 from softleg_control.bags.analysis import analyze, load_body, load_run, run_label
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.errors import SoftlegError
-from softleg_sim.tools.paper_report import replace_between
 
 __all__ = ['BEGIN', 'END', 'animation_section', 'quadruped_paragraph', 'main']
 
@@ -87,7 +87,7 @@ mode prescribes, its estimate of the mode's own); the time and the model energy.
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the animation, the strip and the section; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.animation_report',
+    parser = argparse.ArgumentParser(prog='python -m report.animation_report',
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('--bag', type=Path, default=Path('runs/demo/alpha_0.5'))
     parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
