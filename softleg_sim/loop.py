@@ -204,7 +204,7 @@ def warm_up() -> None:
 
     Three periods of the default leg with sensor noise through :func:`lockstep_blocks`: the
     argument types of every run's call. Numba's first use in a process also sets its compiler
-    up (0.2-0.6 s here); ``softleg-experiment`` pays it here, before the runs' clocks start.
+    up; ``softleg-experiment`` pays for that here, before the runs' clocks start.
     """
     from softleg_control.control.controller import Controller
     from softleg_control.manifold.embedding import fit_embedding

@@ -664,7 +664,7 @@ class LegModel(MechanicalModel):
 def _upright_radius(params: LegParameters) -> float:
     """:meth:`LegModel._search_upright_radius` of a leg [m], once per process.
 
-    The grid search costs about 1.5 ms, and every run builds several models of the same frozen
-    leg. A leg that cannot stand raises each time (errors are not cached).
+    The grid search is the costly part of building a model, and every run builds several models
+    of the same frozen leg. A leg that cannot stand raises each time (errors are not cached).
     """
     return LegModel(params)._search_upright_radius()

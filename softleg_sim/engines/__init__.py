@@ -1,1 +1,5 @@
-"""Simulation engines: the native joint-space plant."""
+"""Simulation engines of the soft robots.
+
+``native`` is the leg's joint-space plant (:mod:`.native`); ``mujoco`` runs the leg and the
+quadruped on MuJoCo (:mod:`.mujoco`).
+"""

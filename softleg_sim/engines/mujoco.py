@@ -16,7 +16,8 @@ the motor position: ``dyntype="filter"`` (``d_dot = (c - d) / tau_m``, integrate
 the joints) for a motor lag, none (``d = c``) for an ideal motor. Springs written as position
 actuators drop out of ``mjData.energy``; as tendons they stay in it (at ``d = 0``; the
 ``-k d (x - x_rest) + k/2 d^2`` of the displacement is added here). Minimal coordinates matter:
-an equality-constraint foot pin loses 14-67 % of the swing energy in 20 s, these conserve it.
+an equality-constraint foot pin is a soft constraint that dissipates the swing's energy; these
+conserve it.
 
 Effects (:class:`~softleg_sim.engines.native.PlantEffects`): link masses at the midpoints and
 inertias (the leg's ``link_mass``, ``link_inertia`` plus the extras, as
@@ -46,12 +47,11 @@ Foot slip. Each foot meets the floor through an explicit contact pair with an el
 cone. MuJoCo's friction dimensions have no position term: the solver sets the contact point's
 tangential acceleration ``J qacc = -b v_t`` and leaves out the velocity-product term ``J_dot
 q_dot`` (the legs' rotation, ``|x_dot|^2 b sin x1``, which does not average to zero), so a foot
-creeps at ``v_t = (J_dot q_dot)_t / b``. With ``solref``'s ``b = 2 / timeconst = 1000 1/s`` the
-pitch mode (30.9 rad/s, links swinging +-0.023 rad) crept 59 um/s; the NoSlip solver,
-``impratio`` and the cone type do not change it (they act on the regularization, not on this
-term; measured). The pair's ``solreffriction`` gives the friction dimensions their own damping
-:data:`CONTACT_FRICTION_DAMPING` (2.5 times faster), which cuts the creep by 3.1 (measured), the
-most an RK4 step of :data:`MAX_TIMESTEP` keeps stable (``b h < 2.785``).
+creeps at ``v_t = (J_dot q_dot)_t / b``, with ``b = 2 / timeconst`` from ``solref``. The NoSlip
+solver, ``impratio`` and the cone type do not change it (they act on the regularization, not on
+this term). The pair's ``solreffriction`` gives the friction dimensions their own, larger
+damping :data:`CONTACT_FRICTION_DAMPING` (the most an RK4 step of :data:`MAX_TIMESTEP` keeps
+stable, ``b h < 2.785``), which divides the creep by as much.
 """
 
 from __future__ import annotations

@@ -30,19 +30,18 @@ ideal (``d = d_cmd`` at once).
 Integration. Classical fixed-step RK4 on ``(x1, x2, x1_dot, x2_dot, d1, d2, W)`` where ``W`` is
 the work dissipated by damping and friction [J], with the command held over the step
 (zero-order hold) and ``n`` equal substeps per control period, ``h = period / n <= max_substep``
-and ``h <= tau_m`` (RK4 is stable for ``|lambda h| < 2.78``). The global error is ``O(h^4)``:
-for the default leg and ``h = 1 ms`` it is ``3e-10`` rad / m after 5 s of a 0.3 rad swing
-with radial motion, ``2e-11`` at ``h = 0.5 ms`` (against DOP853 at 1e-12 on the paper's
-polar equations; the fastest mode, the radial one, has ``omega = 12.7`` rad/s,
-``omega h = 0.013``); the energy drift is ``~3e-11`` J over 5 s. The push acts on the whole
+and ``h <= tau_m`` (RK4 is stable for ``|lambda h| < 2.78``). The global error is ``O(h^4)``;
+the fastest mode of the default leg, the radial one, has ``omega = 12.7`` rad/s, so
+``omega h = 0.013`` at ``h = 1 ms`` (``test/test_plant.py`` checks the plant against DOP853 on
+the paper's polar equations, and its energy conservation). The push acts on the whole
 substeps whose midpoint lies in ``[push_time, push_time + push_duration)``: exact for times on
 the substep grid, otherwise shifted by at most ``h / 2``.
 
 The RK4 substep is compiled by numba (:func:`rk4_substep`, ``@njit``, no ``fastmath``: the
 same IEEE operations in the same order as the Python closure :meth:`JointPlant.rates`, which
 ``JointPlant(..., jit=False)`` integrates with instead; ``test/test_plant.py`` checks the two
-paths equal to the last bit). :meth:`JointPlant.advance` of one substep takes about 1.5 us
-against 7 us with the closure, see ``BENCHMARKS.md``.
+paths equal to the last bit): the substep is the plant's inner loop, and numba takes the
+interpreter's overhead out of it.
 """
 
 from __future__ import annotations
