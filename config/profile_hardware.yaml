@@ -1,7 +1,7 @@
 # Plant effects of the `hardware` profile: the real leg's effects on top of the paper's model.
 # Dissipation is calibrated so that, as in the paper's experiment, the bang-bang controller with
 # alpha = 0.2 .. 0.9 N m and E- = 21 J never reaches 21 J but settles on a steady swing that
-# grows with alpha (see README.md, "Simulator"). The push is a disturbance input, not part of
+# grows with alpha (see docs/GUIDE.md, "Calibration of hardware"). The push is a disturbance input, not part of
 # the hardware: it stays off here; set `effects.push_*` for disturbance experiments.
 damping: 0.19             # viscous joint damping [N m s/rad]
 coulomb_friction: 0.01    # Coulomb friction torque [N m]

@@ -714,7 +714,7 @@ def _parser() -> argparse.ArgumentParser:
                         help='replace bags of the same runs left in OUT by an earlier sweep')
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
-                             '(softleg_sim/studies.py); results in OUT/studies.json')
+                             '(softleg_sim/tools/studies.py); results in OUT/studies.json')
     parser.add_argument('--report', type=Path, default=None,
                         help='--study: Markdown file to write the "Beyond the paper" section to')
     parser.add_argument('--figure-dir', type=Path, default=None,
