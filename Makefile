@@ -32,9 +32,10 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/softleg-experiment --out $(OUT) --overwrite
 
-# REPORT.md and docs/figures: the sweep above, an ideal (no dissipation) run, the paper's
-# findings checked on them, the adaptive-regulator studies (dissipation, amplitude, pushes), then
-# the leg with link masses (known against unknown links), the soft quadruped on MuJoCo.
+# REPORT.md and docs/figures, by the generators in report/ (not installed): the sweep above, an
+# ideal (no dissipation) run, the paper's findings checked on them, the adaptive-regulator studies
+# (dissipation, amplitude, pushes), then the leg with link masses (known against unknown links),
+# the soft quadruped on MuJoCo, the animations.
 report: demo
 	$(BIN)/softleg-experiment --profile ideal --alpha 0.5 --duration 20 --out $(OUT)-ideal \
 	    --overwrite --no-figures
