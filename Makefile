@@ -14,7 +14,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 export PATH := $(BIN):$(PATH)
 
-.PHONY: all venv demo test lint pytest colcon-test bench report clean faults soak mutation
+.PHONY: all venv demo test lint pytest colcon-test bench report clean realtime faults soak mutation
 
 all: test
 
@@ -52,8 +52,10 @@ report: demo
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# Every test but the wall-clock ones (markers in pyproject.toml: unit, ros, realtime): ROS tests
+# run in lockstep or wait on conditions, so a busy machine makes them slower, never failing.
 pytest: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not realtime"
 
 # The package as ROS users get it: colcon build, then colcon test of the install-layout checks
 # and the launch file. The venv prefix on AMENT_PREFIX_PATH is rclpy's, not a workspace to chain
@@ -73,6 +75,12 @@ colcon-test: $(STAMP)
 
 test: lint pytest colcon-test
 
+# The wall-clock tests `make test` leaves out (marker realtime): realtime simulator counters and
+# watchdog, the README's three commands in every start order, shutdown of a busy realtime loop,
+# the short fault scenarios and the 60 s soak. A few minutes; they need a quiet machine.
+realtime: $(STAMP)
+	$(BIN)/python -m pytest -q -rs -m realtime
+
 # Mutation testing (cosmic-ray) of the maths modules and the plant, outside `make test`: hours
 # on two cores (docs/MUTATION.md). On a copy of the committed tree, niced; sessions resume.
 # MODULES=estimation runs one; MUTATION_FRESH=1 starts anew.
@@ -85,8 +93,9 @@ bench: $(STAMP)
 
 # Faults across processes (controller SIGKILLed at 3 s, simulator restarted, recorder SIGKILLed
 # at 20 random instants, the loss / delay grid through test/relay.py) and the 60 s soak: the long
-# versions of test/test_faults.py (short ones and the soak run in `make test`). Figures
-# printed. Realtime, three processes under SCHED_FIFO where allowed: a few minutes.
+# versions of test/test_faults.py with the short ones (`make realtime` runs the short ones) and
+# the soak. Figures printed. Realtime, three processes under SCHED_FIFO where allowed: a few
+# minutes.
 faults: $(STAMP)
 	SOFTLEG_FAULTS=1 $(BIN)/python -m pytest -q -s -rs test/test_faults.py test/test_soak.py
 

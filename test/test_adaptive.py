@@ -305,6 +305,7 @@ def test_amplitude_request_is_reached_within_five_percent():
 # ----------------------------------------------------------------- the node
 
 
+@pytest.mark.ros
 def test_node_takes_the_adaptive_regulator_live_and_rejects_bad_values(ros_context):
     node = ControllerNode(context=ros_context)
     try:

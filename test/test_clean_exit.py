@@ -17,6 +17,8 @@ from fault_tools import start_script, wait_started
 
 from softleg_control.ros.node_main import EXIT_GRACE
 
+pytestmark = pytest.mark.ros
+
 COMMANDS = {
     'simulator': ('softleg-simulator', '-p', 'softleg_simulator:wait_for_subscribers:=2',
                   '-p', 'softleg_simulator:mode:=realtime'),
@@ -25,6 +27,7 @@ COMMANDS = {
 }
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_the_busy_realtime_processes_exit_on_their_own(sig, tmp_path):
     processes = {}

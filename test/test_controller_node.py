@@ -32,6 +32,8 @@ from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
 from softleg_control.ros.controller_node import NODE_NAME, ControllerNode
 
+pytestmark = pytest.mark.ros
+
 MS = 1_000_000                 # [ns]
 COMMANDS = '/motor_displacement_controller/commands'
 TIMEOUT = 20.0                 # [s] generous: the machine is shared

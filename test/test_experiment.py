@@ -26,6 +26,7 @@ def bag_counts(path):
             for e in info['topics_with_message_count']}
 
 
+@pytest.mark.ros
 def test_headless_and_ros_lockstep_record_the_same_run(tmp_path):
     # 0.5 s at 1 kHz: states t_0 .. t_500, each answered by one command and one state
     common = ['--duration', '0.5', '--alpha', '0.7', '--seed', '7', '--no-figures']

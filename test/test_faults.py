@@ -40,6 +40,8 @@ from fault_tools import (
 from softleg_control.bags.analysis import load_diagnostics, load_run
 from softleg_control.bags.recording import recover
 
+pytestmark = pytest.mark.realtime
+
 LONG = pytest.mark.skipif(os.environ.get('SOFTLEG_FAULTS') != '1',
                           reason='long fault scenario: make faults (SOFTLEG_FAULTS=1)')
 IDEAL = ('-p', 'softleg_simulator:profile:=ideal')

@@ -61,6 +61,7 @@ def _node(context, make_node, **overrides):
         Parameter(name, value=value) for name, value in overrides.items()])
 
 
+@pytest.mark.ros
 def test_nodes_refuse_unknown_parameters_with_the_name_meant(ros_context):
     from softleg_control.ros.controller_node import ControllerNode
     from softleg_sim.ros.simulator_node import SimulatorNode
@@ -73,6 +74,7 @@ def test_nodes_refuse_unknown_parameters_with_the_name_meant(ros_context):
         _node(ros_context, SimulatorNode, **{'effects.dampin': 0.1})
 
 
+@pytest.mark.ros
 def test_a_live_change_of_an_undeclared_parameter_is_refused_naming_it(ros_context):
     from rclpy.parameter import Parameter
 
@@ -88,6 +90,7 @@ def test_a_live_change_of_an_undeclared_parameter_is_refused_naming_it(ros_conte
         node.destroy_node()
 
 
+@pytest.mark.ros
 def test_the_recorder_takes_the_shared_section_but_not_a_typo(ros_context, tmp_path):
     from softleg_control.ros.recorder_node import Recorder
 
@@ -117,6 +120,7 @@ def test_experiment_set_refuses_unknown_names_and_the_sweeps_alpha():
 # ----------------------------------------------------------------- integer for double
 
 
+@pytest.mark.ros
 def test_an_integer_for_a_double_is_that_double(ros_context):
     from softleg_control.ros.controller_node import ControllerNode
 
@@ -234,7 +238,7 @@ def test_replay_of_a_bag_without_parameters_says_so_and_takes_a_params_file(tmp_
 # ----------------------------------------------------------------- Ctrl-C
 
 
-@pytest.mark.parametrize('backend', ['headless', 'ros'])
+@pytest.mark.parametrize('backend', ['headless', pytest.param('ros', marks=pytest.mark.ros)])
 def test_ctrl_c_of_the_experiment_keeps_what_finished(tmp_path, backend):
     out = tmp_path / 'sweep'
     env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 7) % 200))

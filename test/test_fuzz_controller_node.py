@@ -44,6 +44,8 @@ from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
 from softleg_control.ros.controller_node import NODE_NAME, ControllerNode
 
+pytestmark = pytest.mark.ros
+
 LIVE = settings(derandomize=True, database=None, deadline=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])

@@ -36,6 +36,8 @@ from softleg_control.models.leg import LegModel
 from softleg_control.topics import COMMANDS, JOINT_STATES
 from softleg_sim.ros.simulator_node import SimulatorNode
 
+pytestmark = pytest.mark.ros
+
 LIVE = settings(derandomize=True, database=None, deadline=None, print_blob=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])

@@ -12,6 +12,8 @@ import time
 import pytest
 from fault_tools import start_script, wait_started
 
+pytestmark = pytest.mark.ros
+
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_busy_nodes_exit_cleanly_on_a_signal(sig):

@@ -27,6 +27,8 @@ from softleg_control.models.leg import LegModel
 from softleg_control.topics import COMMANDS, DIAGNOSTICS, JOINT_STATES
 from softleg_sim.ros.simulator_node import SimulatorNode
 
+pytestmark = pytest.mark.realtime
+
 MODEL = LegModel()
 K = MODEL.params.stiffness
 REST = (0.5 * MODEL.params.rest_knee_bend, -0.5 * MODEL.params.rest_knee_bend)

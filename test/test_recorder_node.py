@@ -22,6 +22,8 @@ from softleg_control.bags.recording import jazzy_typestore, recover
 from softleg_control.description.urdf import Transform
 from softleg_control.errors import RecordingError
 
+pytestmark = pytest.mark.ros
+
 RECORDER = str(Path(sys.executable).parent / 'softleg-record')
 STORE = jazzy_typestore()
 

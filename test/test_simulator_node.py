@@ -26,6 +26,8 @@ from softleg_control.ros.node_main import CPU_LATENCY_DEVICE
 from softleg_sim.profiles import load_profile
 from softleg_sim.ros.simulator_node import COMPLETE, SimulatorNode
 
+pytestmark = pytest.mark.ros
+
 COMMAND_TOPIC = '/motor_displacement_controller/commands'
 MODEL = LegModel()
 K = MODEL.params.stiffness
@@ -139,6 +141,7 @@ def test_lockstep_runs_with_the_same_seed_are_bit_identical(ros_context):
     assert [s[2] for s in first] != [s[2] for s in first[:1] * 51]  # and the leg moves
 
 
+@pytest.mark.realtime
 def test_realtime_steps_on_the_wall_clock(ros_context):
     sim_node = simulator(ros_context, mode='realtime', profile='ideal', rate=50.0,
                          duration=0.4, **{'initial.theta': 0.1})

@@ -1,6 +1,6 @@
 """The 60 s soak (``test/soak.py``): three processes in realtime, memory, loss, diagnostics, time.
 
-Part of ``make test`` (about 80 s: 60 s of realtime, start-up and the bag's reading) and of
+Part of ``make realtime`` (about 80 s: 60 s of realtime, start-up and the bag's reading) and of
 ``make faults``; ``make soak`` runs the same for 10 minutes. One soak for the module.
 """
 
@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import pytest
 from soak import report, soak
+
+pytestmark = pytest.mark.realtime
 
 
 @pytest.fixture(scope='module')
