@@ -14,6 +14,7 @@ __all__ = [
     'FallError',
     'CommandError',
     'OutputError',
+    'DescriptionError',
 ]
 
 
@@ -59,3 +60,7 @@ class NormalModeError(SoftlegError):
 
 class OutputError(SoftlegError):
     """An output path cannot be used: a file where a folder is wanted, or the reverse."""
+
+
+class DescriptionError(ParameterError):
+    """A robot description (URDF, MJCF, springs YAML) is malformed or describes no model."""

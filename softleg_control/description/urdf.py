@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from softleg_control.errors import StateError
+from softleg_control.models.description import NAMESPACE
 from softleg_control.models.leg import LINK_CENTRE, LegParameters
 
 __all__ = [
@@ -214,6 +215,13 @@ def transform_values(leg: LegParameters, x1, x2) -> np.ndarray:
     return out
 
 
+def _extension(tag: str) -> str:
+    return f'{{{NAMESPACE}}}{tag}'
+
+
+ET.register_namespace('softleg', NAMESPACE)
+
+
 def _number(value: float) -> str:
     return repr(float(value))
 
@@ -234,6 +242,26 @@ class _Builder:
 
     def comment(self, text: str) -> None:
         self.robot.append(ET.Comment(f' {text} '))
+
+    def spring(self, name: str, stiffness: float, reference: float,
+               coefficients: dict[str, float]) -> None:
+        """A ``softleg:spring`` of ``k`` [N m/rad] at rest at ``reference`` [rad].
+
+        Its angle is ``sum c_j q_j`` over ``coefficients`` (joint name -> ``c_j``)
+        (:mod:`softleg_control.models.description`).
+        """
+        spring = ET.SubElement(self.robot, _extension('spring'), name=name,
+                               stiffness=_number(stiffness), reference=_number(reference))
+        for joint, c in coefficients.items():
+            ET.SubElement(spring, _extension('joint'), name=joint, coefficient=_number(c))
+
+    def gravity(self, value: float) -> None:
+        """The ``softleg:gravity`` [m/s^2] along -z."""
+        ET.SubElement(self.robot, _extension('gravity'), value=_number(value))
+
+    def foot(self, link: str) -> None:
+        """A ``softleg:foot``: the link's origin pinned to the ground where the rest pose puts it."""
+        ET.SubElement(self.robot, _extension('foot'), link=link)
 
     def link(self, name: str, *, geometry: tuple[str, dict] | None = None,
              colour: str = 'link', visual_xyz=(0.0, 0.0, 0.0), mass: float = 0.0,
@@ -302,12 +330,12 @@ def _add_links(builder: _Builder, leg: LegParameters, prefix: str) -> None:
 
 def _spring_note(leg: LegParameters, which: str, angle: str) -> str:
     rest = 0.5 * leg.rest_knee_bend * (1.0 if which == '1' else -1.0)
-    return (f'spring {which} (stiffness k = {leg.stiffness!r} N m/rad, at rest at {rest!r} rad) '
-            f'in series with motor {which}: acts on {angle}; a URDF has no springs')
+    return (f'spring joint{which} (stiffness k = {leg.stiffness!r} N m/rad, at rest at {rest!r} '
+            f'rad) in series with motor {which}: acts on {angle} (softleg:spring joint{which})')
 
 
 def leg_urdf(leg: LegParameters | None = None, name: str = 'softleg') -> str:
-    """The leg's URDF (module docstring), with the parameters as comments.
+    """The leg's URDF (module docstring), complete: springs and gravity included.
 
     Parameters
     ----------
@@ -319,7 +347,7 @@ def leg_urdf(leg: LegParameters | None = None, name: str = 'softleg') -> str:
     Returns
     -------
     str
-        The URDF document (XML), ending in a newline.
+        The URDF document (XML), ending in a newline; ``load_description`` reads it as it is.
     """
     leg = LegParameters() if leg is None else leg
     b = leg.link_length
@@ -329,13 +357,19 @@ def leg_urdf(leg: LegParameters | None = None, name: str = 'softleg') -> str:
         f'rest_knee_angle = {leg.rest_knee_angle!r} rad, gravity = {leg.gravity!r} m/s^2, '
         f'link_mass = {leg.link_mass!r} kg, link_inertia = {leg.link_inertia!r} kg m^2. '
         'Axes x forward, z up; every joint turns about +y (positive leans forward). '
-        '/joint_states carries absolute link angles (x1 lower, x2 upper, from the vertical); '
-        'the joints here are relative: foot_joint = x1, knee_joint = x2 - x1, hip_joint = -x2. '
-        'Links without <inertial> are massless. '))
+        '/joint_states carries absolute link angles (x1 lower, x2 upper, from the vertical), '
+        'the softleg:spring angles joint1 = foot_joint, joint2 = foot_joint + knee_joint; '
+        'the joints here are relative: foot_joint = x1, knee_joint = x2 - x1; the point body '
+        'is fixed to the upper link (hip_joint). Links without <inertial> are massless. '))
+    builder.gravity(leg.gravity)
+    half_bend = 0.5 * leg.rest_knee_bend
+    builder.spring('joint1', leg.stiffness, half_bend, {'foot_joint': 1.0})
+    builder.spring('joint2', leg.stiffness, -half_bend, {'foot_joint': 1.0, 'knee_joint': 1.0})
     builder.comment('the foot: pinned to the ground (revolute, infinite friction); the root frame')
     builder.link('foot', geometry=('sphere', {'radius': FOOT_RADIUS}), colour='foot')
     _add_links(builder, leg, '')
-    builder.comment(f'the body: point mass m = {leg.mass!r} kg at the hip, kept upright by a pole')
+    builder.comment(f'the body: point mass m = {leg.mass!r} kg at the hip (no inertia: its '
+                    'orientation does not matter, so it rides on the upper link)')
     builder.link('body', geometry=('sphere', {'radius': BODY_RADIUS}), colour='body',
                  mass=leg.mass)
     builder.comment(_spring_note(leg, '1', 'x1 = foot_joint, the lower link from the up axis'))
@@ -344,7 +378,7 @@ def leg_urdf(leg: LegParameters | None = None, name: str = 'softleg') -> str:
     builder.comment('the knee: passive; knee_joint = -phi, phi = x1 - x2 in (0, pi) rad')
     builder.joint('knee_joint', 'revolute', 'lower_link', 'upper_link', (0.0, 0.0, b),
                   limits=(-math.pi, 0.0))
-    builder.comment(_spring_note(leg, '2', 'x2 = -hip_joint, the upper link from the up axis'))
-    builder.joint('hip_joint', 'revolute', 'upper_link', 'body', (0.0, 0.0, b),
-                  limits=(-math.pi, math.pi))
+    builder.comment(_spring_note(leg, '2', 'x2 = foot_joint + knee_joint, the upper link '
+                                           'from the up axis'))
+    builder.joint('hip_joint', 'fixed', 'upper_link', 'body', (0.0, 0.0, b))
     return builder.xml()
