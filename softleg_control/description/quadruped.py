@@ -30,8 +30,11 @@ Each link's frame sits at its upper end with ``-z`` along the link; the next joi
 
 so the upper and the lower link lie at the absolute angles ``x2 = y2 - psi`` and ``x1 = y1 - psi``
 and the foot at ``hip - b (sin x1 + sin x2, 0, cos x1 + cos x2)``. The springs, in series with
-the motors, act on ``y1`` (lower link; a URDF cannot express a spring between the body and a link
-that is not its child, nor springs at all: XML comments say so) and ``y2 = <leg>_hip_joint``.
+the motors, act on ``y1 = <leg>_hip_joint + <leg>_knee_joint`` (the lower link) and ``y2 =
+<leg>_hip_joint``: the softleg extension's springs ``<leg>_joint1``, ``<leg>_joint2``
+(:mod:`softleg_control.models.description`), with the gravity and the four feet
+(``softleg:foot``, pinned where the rest pose puts them), so ``load_description`` reads the
+file as it is: its coordinates are the base joints ``base_x``, ``base_z``, ``base_pitch``.
 
 Inertials: the body, mass ``M`` at ``base_link``, as a thin rod along ``x`` with the pitch
 inertia ``I`` (``ixx = 0``, ``iyy = izz = I``; only ``iyy`` acts in the plane); the links as in
@@ -205,6 +208,7 @@ def quadruped_urdf(body: QuadrupedParameters | None = None,
         'here are relative: <leg>_hip_joint = y2, <leg>_knee_joint = y1 - y2, '
         '<leg>_foot_joint = psi - y1. Left and right hips are offset in y for display only. '
         'Links without <inertial> are massless. '))
+    builder.gravity(leg.gravity)
     builder.comment('the planar base: odom is the ground; x, z and pitch of the body')
     for link in _BASE_LINKS[:-1]:
         builder.link(link)
@@ -230,12 +234,18 @@ def quadruped_urdf(body: QuadrupedParameters | None = None,
             builder.link(link, geometry=('cylinder', {'radius': LINK_RADIUS, 'length': b}),
                          visual_xyz=(0.0, 0.0, -0.5 * b), **inertia)
         builder.link(foot, geometry=('sphere', {'radius': _FOOT_RADIUS}), colour='foot')
-        builder.comment(_spring_note(leg, '2', f'y2 = {leg_name}_hip_joint'))
+        builder.comment(_spring_note(leg, '2', f'y2 = {leg_name}_hip_joint', f'{leg_name}_'))
+        half_bend = 0.5 * leg.rest_knee_bend
+        builder.spring(f'{leg_name}_joint1', leg.stiffness, half_bend,
+                       {f'{leg_name}_hip_joint': 1.0, f'{leg_name}_knee_joint': 1.0})
+        builder.spring(f'{leg_name}_joint2', leg.stiffness, -half_bend,
+                       {f'{leg_name}_hip_joint': 1.0})
+        builder.foot(foot)
         builder.joint(f'{leg_name}_hip_joint', 'revolute', 'base_link', upper, _hip(body, i),
                       limits=(-math.pi, math.pi))
         builder.comment(_spring_note(leg, '1', f'y1 = {leg_name}_hip_joint + '
                                                f'{leg_name}_knee_joint, the lower link from '
-                                               'the body up axis'))
+                                               'the body up axis', f'{leg_name}_'))
         builder.joint(f'{leg_name}_knee_joint', 'revolute', upper, lower, (0.0, 0.0, -b),
                       limits=(0.0, math.pi))
         builder.comment('the foot on the ground: a point contact; the frame stays upright')

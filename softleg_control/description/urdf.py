@@ -9,10 +9,10 @@ Every joint turns about ``+y``: a rotation by ``+a`` about ``+y`` takes the up a
 ``(0, 0, 1)`` to ``(sin a, 0, cos a)``, so a positive link angle leans the link forward (``+x``),
 as the paper's positive ``x1, x2`` do. Each link's frame sits at the link's lower end with its
 ``z`` axis along the link; the next joint is at ``(0, 0, b)`` of the link's frame.
+``hip_joint`` is fixed (below).
 
 The foot is pinned to the ground: ``foot`` is the root and fixed frame (the ground contact point,
-the paper's origin). The body is kept upright by the pole, so the body frame stays parallel to
-``foot``.
+the paper's origin).
 
 Joint angles. ``/joint_states`` carries the ABSOLUTE link angles ``x = (x1, x2)`` [rad] (lower and
 upper link from the vertical, positive forward); a URDF chain needs each joint's angle RELATIVE
@@ -20,19 +20,19 @@ to its parent link. :func:`joint_angles` maps one to the other::
 
     foot_joint = x1                  (lower link from the ground's up axis)
     knee_joint = x2 - x1 = -phi      (upper link from the lower link; phi in (0, pi): knee bent)
-    hip_joint  = -x2                 (body from the upper link: the pole keeps the body upright)
 
-Composing the chain, the body sits at
+and ``hip_joint`` is fixed: the body, a point mass without inertia, rides on the upper link
+(its orientation carries no energy, so the pole that keeps the real body upright is not
+modelled). Composing the chain, the body sits at
 ``R_y(x1) (0, 0, b) + R_y(x2) (0, 0, b) = b (sin x1 + sin x2, 0, cos x1 + cos x2)``, the model's
 ``LegModel.body_position`` with the paper's ``y`` as ``z`` (``test/test_urdf.py`` checks it with
 yourdfpy's forward kinematics).
 
-What a URDF cannot say. A URDF has no springs and no series elastic actuators (the
-``<transmission>`` element names a motor and a reduction, not a spring in series), so they are
-documented as XML comments: the model's springs (stiffness ``k``, at rest at
-``(phi0/2, -phi0/2)``) act, in series with the motors, on the link angles measured from the body's
-up axis; with the body upright these are ``x1`` (as if at ``foot_joint``) and ``x2``
-(``= -hip_joint``). The knee itself is passive.
+Springs. A URDF has no springs and no series elastic actuators, so the description carries
+them in the softleg extension (:mod:`softleg_control.models.description`): ``joint1`` on
+``x1 = foot_joint`` and ``joint2`` on ``x2 = foot_joint + knee_joint`` (stiffness ``k``, at rest
+at ``(phi0/2, -phi0/2)``), and the gravity; ``load_description`` reads the file as it is. The
+knee itself is passive.
 
 Inertials. The body is a point mass ``m`` (zero rotational inertia) at the hip. Each link of
 mass ``ml`` and inertia ``Il`` gets an inertial at its centre (``LINK_CENTRE * b`` along the link)
@@ -78,7 +78,7 @@ LEG_LINKS = ('foot', 'lower_link', 'upper_link', 'body')
 """Link (frame) names of the leg, root first."""
 
 LEG_JOINTS = ('foot_joint', 'knee_joint', 'hip_joint')
-"""URDF joint names, root first; each turns about ``+y`` (module docstring)."""
+"""URDF joint names, root first: two revolute about ``+y``, then the fixed ``hip_joint``."""
 
 LINK_RADIUS = 0.015
 """Radius of the links' display cylinders [m]."""
@@ -140,7 +140,7 @@ def joint_angles(x1: float, x2: float) -> dict[str, float]:
     Returns
     -------
     dict
-        ``{'foot_joint': x1, 'knee_joint': x2 - x1, 'hip_joint': -x2}``.
+        ``{'foot_joint': x1, 'knee_joint': x2 - x1}`` (``hip_joint`` is fixed).
 
     Raises
     ------
@@ -149,7 +149,7 @@ def joint_angles(x1: float, x2: float) -> dict[str, float]:
     """
     x1 = _finite_angle('joint position x1', x1)
     x2 = _finite_angle('joint position x2', x2)
-    return {'foot_joint': x1, 'knee_joint': x2 - x1, 'hip_joint': -x2}
+    return {'foot_joint': x1, 'knee_joint': x2 - x1}
 
 
 def _about_y(angle: float) -> tuple[float, float, float, float]:
@@ -173,14 +173,14 @@ def transforms(leg: LegParameters, x1: float, x2: float) -> list[Transform]:
     list of Transform
         Root first: ``foot -> lower_link`` (at the foot, ``R_y(x1)``), ``lower_link ->
         upper_link`` (``(0, 0, b)``, ``R_y(x2 - x1)``), ``upper_link -> body`` (``(0, 0, b)``,
-        ``R_y(-x2)``), the URDF's joints at :func:`joint_angles`.
+        no rotation: the fixed ``hip_joint``), the URDF's joints at :func:`joint_angles`.
 
     Raises
     ------
     StateError
         If ``x1`` or ``x2`` is not a finite number.
     """
-    angles = joint_angles(x1, x2)
+    angles = joint_angles(x1, x2) | {'hip_joint': 0.0}
     b = leg.link_length
     offsets = ((0.0, 0.0, 0.0), (0.0, 0.0, b), (0.0, 0.0, b))
     return [Transform(parent, child, offset, _about_y(angles[joint]))
@@ -208,7 +208,7 @@ def transform_values(leg: LegParameters, x1, x2) -> np.ndarray:
         joint_angles(x1[bad], x2[bad])   # raises
     out = np.zeros((len(x1), 7 * len(LEG_JOINTS)))
     out[:, [9, 16]] = leg.link_length   # (0, 0, b) into the upper link and the body
-    for j, angle in enumerate((x1, x2 - x1, -x2)):   # joint_angles' foot, knee, hip
+    for j, angle in enumerate((x1, x2 - x1, np.zeros_like(x1))):   # foot, knee, fixed hip
         halves = (0.5 * angle).tolist()
         out[:, 7 * j + 4] = [math.sin(h) for h in halves]   # _about_y's y and w
         out[:, 7 * j + 6] = [math.cos(h) for h in halves]
@@ -328,10 +328,11 @@ def _add_links(builder: _Builder, leg: LegParameters, prefix: str) -> None:
                      visual_xyz=(0.0, 0.0, 0.5 * b), **_link_inertia(leg))
 
 
-def _spring_note(leg: LegParameters, which: str, angle: str) -> str:
+def _spring_note(leg: LegParameters, which: str, angle: str, prefix: str = '') -> str:
     rest = 0.5 * leg.rest_knee_bend * (1.0 if which == '1' else -1.0)
-    return (f'spring joint{which} (stiffness k = {leg.stiffness!r} N m/rad, at rest at {rest!r} '
-            f'rad) in series with motor {which}: acts on {angle} (softleg:spring joint{which})')
+    return (f'spring {which} (stiffness k = {leg.stiffness!r} N m/rad, at rest at {rest!r} rad) '
+            f'in series with motor {which}: acts on {angle} (softleg:spring '
+            f'{prefix}joint{which})')
 
 
 def leg_urdf(leg: LegParameters | None = None, name: str = 'softleg') -> str:

@@ -85,6 +85,7 @@ from typing import Any
 import mujoco
 import numpy as np
 import yaml
+from scipy.optimize import minimize
 
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
 from softleg_control.models.base import LinearModes, MechanicalModel
@@ -107,6 +108,7 @@ DEFAULT_GRAVITY = 9.81
 _IK_TOL = 1e-14        # foot position error of the inverse kinematics [m]
 _IK_ITERATIONS = 50
 _CURVATURE_STEP = 1e-6  # step of the directional difference of A, times (1 + |q|) / |q_dot|
+_UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unreachable states
 _JOINT_TYPES = {'revolute': 'rad', 'continuous': 'rad', 'prismatic': 'm'}
 
 
@@ -598,8 +600,9 @@ class DescriptionModel(MechanicalModel):
             self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
-        self._last_q: np.ndarray | None = None
-        self._check_moving_mass()
+        self._last_q: tuple[np.ndarray, np.ndarray] | None = None
+        if not self._floating:
+            self._check_moving_mass()
 
     def __repr__(self) -> str:
         return f'DescriptionModel(coordinates={self.coordinates}, joints={self.joints})'
@@ -653,8 +656,23 @@ class DescriptionModel(MechanicalModel):
         return self.robot.gravity
 
     def rest_guess(self) -> np.ndarray:
-        """The joints at the springs' references (least squares ``C q = q0``), shape (n,)."""
-        return self.robot.rest[self.robot.base].copy()
+        """A start for the equilibrium search, shape (n,): the potential's nearby minimum.
+
+        From the springs' rest pose (least squares ``C q = q0``; the base at its joints' zero),
+        BFGS on ``V(q)`` to a gradient of 1e-6 (states the feet cannot reach, or beyond a
+        joint limit, count as :data:`_UNREACHABLE`); :meth:`equilibrium` then refines the root
+        of ``q_ddot = 0``.
+        """
+        start = self.robot.rest[self.robot.base].copy()
+
+        def energy(q):
+            try:
+                return float(self.potential(q))
+            except StateError:
+                return _UNREACHABLE
+
+        result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
+        return result.x if result.fun < _UNREACHABLE else start
 
     # ------------------------------------------------------------------ modes by index
 
