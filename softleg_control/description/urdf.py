@@ -260,7 +260,7 @@ class _Builder:
         ET.SubElement(self.robot, _extension('gravity'), value=_number(value))
 
     def foot(self, link: str) -> None:
-        """A ``softleg:foot``: the link's origin pinned to the ground where the rest pose puts it."""
+        """A ``softleg:foot``: the link's origin, pinned where the rest pose puts it."""
         ET.SubElement(self.robot, _extension('foot'), link=link)
 
     def link(self, name: str, *, geometry: tuple[str, dict] | None = None,

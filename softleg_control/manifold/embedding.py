@@ -220,6 +220,9 @@ class Embedding:
         if not isinstance(self.parameters, model_type.Parameters):
             raise EmbeddingError(f'embedding parameters must be {model_type.Parameters.__name__}'
                                  f', got {self.parameters!r}')
+        if not isinstance(getattr(model_type, 'coordinates', None), tuple):
+            # A model whose coordinates and modes are its instance's (a robot description).
+            model_type = model_type(self.parameters)
         if self.mode not in model_type.modes:
             raise EmbeddingError(f'embedding mode must be one of {list(model_type.modes)}, got '
                                  f'{self.mode!r}')

@@ -5,6 +5,7 @@
 """
 
 from softleg_control.models.base import MechanicalModel
+from softleg_control.models.description import DescriptionModel
 from softleg_control.models.leg import LegModel
 from softleg_control.models.quadruped import QuadrupedModel
 
@@ -13,5 +14,6 @@ __all__ = ['MODELS']
 MODELS: dict[str, type[MechanicalModel]] = {
     'leg': LegModel,
     'quadruped': QuadrupedModel,
+    'description': DescriptionModel,
 }
 """Model name -> :class:`~softleg_control.models.base.MechanicalModel` subclass."""

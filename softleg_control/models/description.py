@@ -68,6 +68,9 @@ so massless links weigh that much (a relative change far below any tolerance her
 that moves no mass at all is refused. ``fusestatic`` is off (every URDF link stays a body),
 visual geometry is discarded and contacts are disabled (the model has no ground but its pins).
 
+MuJoCo is imported on first use (the functions that call it), not with the module: its import
+costs more than all of softleg's models.
+
 Every malformed input raises :class:`~softleg_control.errors.DescriptionError` in one line
 naming the element; bad states :class:`~softleg_control.errors.StateError`.
 """
@@ -80,15 +83,17 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import mujoco
 import numpy as np
 import yaml
 from scipy.optimize import minimize
 
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
 from softleg_control.models.base import LinearModes, MechanicalModel
+
+if TYPE_CHECKING:
+    import mujoco
 
 __all__ = ['NAMESPACE', 'MASS_BOUND', 'INERTIA_BOUND', 'Spring', 'Joint',
            'DescriptionParameters', 'DescriptionModel', 'load_description']
@@ -345,6 +350,7 @@ def _parse_springs_yaml(text: str) -> tuple[tuple[Spring, ...], float | None, tu
 
 
 def _parse_mjcf(text: str) -> tuple[_Parsed, mujoco.MjModel]:
+    import mujoco
     model = _compile(text, 'MJCF')
     joints, springs = [], []
     for j in range(model.njnt):
@@ -388,6 +394,7 @@ def _parse_mjcf(text: str) -> tuple[_Parsed, mujoco.MjModel]:
 
 
 def _compile(text: str, kind: str) -> mujoco.MjModel:
+    import mujoco
     try:
         return mujoco.MjModel.from_xml_string(text)
     except ValueError as err:
@@ -436,6 +443,7 @@ class _Robot:
 @functools.lru_cache(maxsize=32)
 def _robot(params: DescriptionParameters) -> _Robot:
     """Parse and compile a description once per process (frozen identity -> cached)."""
+    import mujoco
     try:
         root = ET.fromstring(params.description)
     except ET.ParseError as err:
@@ -583,6 +591,7 @@ class DescriptionModel(MechanicalModel):
     Parameters = DescriptionParameters
 
     def __init__(self, params: DescriptionParameters) -> None:
+        import mujoco
         if not isinstance(params, DescriptionParameters):
             raise DescriptionError(f'description parameters must be DescriptionParameters, '
                                    f'got {params!r}')
@@ -659,9 +668,8 @@ class DescriptionModel(MechanicalModel):
         """A start for the equilibrium search, shape (n,): the potential's nearby minimum.
 
         From the springs' rest pose (least squares ``C q = q0``; the base at its joints' zero),
-        BFGS on ``V(q)`` to a gradient of 1e-6 (states the feet cannot reach, or beyond a
-        joint limit, count as :data:`_UNREACHABLE`); :meth:`equilibrium` then refines the root
-        of ``q_ddot = 0``.
+        BFGS on ``V(q)`` to a gradient of 1e-6 (base poses the feet cannot reach count as
+        :data:`_UNREACHABLE`); :meth:`equilibrium` then refines the root of ``q_ddot = 0``.
         """
         start = self.robot.rest[self.robot.base].copy()
 
@@ -711,6 +719,7 @@ class DescriptionModel(MechanicalModel):
 
     def _check_moving_mass(self) -> None:
         """Refuse a joint whose motion moves (next to) no mass: its M(q) row is singular."""
+        import mujoco
         data, robot = self._data, self.robot
         data.qpos[robot.qpos] = robot.rest
         mujoco.mj_fwdPosition(robot.model, data)
@@ -753,7 +762,7 @@ class DescriptionModel(MechanicalModel):
                     f'{joint.upper!r}]')
 
     def margin(self, y) -> float:
-        """Distance [rad or m] of the spring angles ``y`` to the nearest joint limit (inf: none)."""
+        """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
         q, _ = self.from_joints(y, np.zeros(len(self.joints)))
         joints = self._all_joints(np.asarray(q, dtype=float))
         lower = np.array([j.lower for j in self.robot.joints])
@@ -764,6 +773,7 @@ class DescriptionModel(MechanicalModel):
 
     def _all_joints(self, q: np.ndarray) -> np.ndarray:
         """Every joint's position, shape (N,), of the coordinates ``q`` (n,)."""
+        import mujoco
         robot = self.robot
         if not self._floating:
             return q
@@ -796,6 +806,7 @@ class DescriptionModel(MechanicalModel):
 
     def _joint_map(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every joint of ``q`` and ``A = d(joints)/dq`` (N, n): identity columns fixed-base."""
+        import mujoco
         robot = self.robot
         joints = self._all_joints(q)
         n, total = len(self.coordinates), len(robot.joints)
@@ -872,7 +883,7 @@ class DescriptionModel(MechanicalModel):
         return q.reshape((n,) + shape), q_dot.reshape((n,) + shape)
 
     def joint_torques(self, q, tau_q):
-        """Least-norm spring torques ``tau_y`` [N m], shape (m, ...), with ``(C A)^T tau_y = tau_q``."""
+        """Least-norm spring torques ``tau_y`` [N m], shape (m, ...): ``(C A)^T tau_y = tau_q``."""
         n = len(self.coordinates)
         tau = self._vectors('generalized forces tau_q', tau_q, n)
         if not self._floating:
@@ -891,6 +902,7 @@ class DescriptionModel(MechanicalModel):
 
     def _load(self, joints: np.ndarray, rates: np.ndarray | None = None) -> None:
         """Put every joint's position (and rate) into the MjData and run the position stage."""
+        import mujoco
         robot, data = self.robot, self._data
         data.qpos[robot.qpos] = joints
         data.qvel[:] = 0.0
@@ -900,6 +912,7 @@ class DescriptionModel(MechanicalModel):
 
     def _full_mass(self) -> np.ndarray:
         """M over every joint in description order, shape (N, N), of the loaded state."""
+        import mujoco
         mujoco.mj_fullM(self.robot.model, self._data, self._mass)
         dof = self.robot.dof
         return self._mass[np.ix_(dof, dof)]
@@ -931,6 +944,7 @@ class DescriptionModel(MechanicalModel):
 
     def potential(self, q):
         """``V = sum_b m_b g z_b + sum_s k_s/2 (y_s - q0_s)^2`` [J], shape (...)."""
+        import mujoco
         (flat,), shape = self._samples([q], ['coordinates q'])
         robot = self.robot
         masses = robot.model.body_mass
@@ -954,6 +968,7 @@ class DescriptionModel(MechanicalModel):
         tau : array_like, optional
             Generalized forces along the coordinates [N m or N], shape (n, ...).
         """
+        import mujoco
         n = len(self.coordinates)
         arrays = [q, q_dot] + ([] if tau is None else [tau])
         flats, shape = self._samples(arrays, ['coordinates q', 'rates q_dot',
