@@ -66,7 +66,10 @@ MuJoCo needs a positive mass and inertia on every moving body: the loader bounds
 :data:`MASS_BOUND` [kg] / :data:`INERTIA_BOUND` [kg m^2] (``<compiler boundmass boundinertia>``),
 so massless links weigh that much (a relative change far below any tolerance here); a joint
 that moves no mass at all is refused. ``fusestatic`` is off (every URDF link stays a body),
-visual geometry is discarded and contacts are disabled (the model has no ground but its pins).
+``inertiafromgeom`` too (a link without ``<inertial>`` is massless, as URDF says, whatever its
+collision geometry), visual geometry is discarded and contacts, joint limits and equality
+constraints are disabled (the model has no ground but its pins; limits are for
+:meth:`DescriptionModel.check`).
 
 MuJoCo is imported on first use (the functions that call it), not with the module: its import
 costs more than all of softleg's models.
@@ -311,7 +314,7 @@ def _parse_urdf(root: ET.Element) -> _Parsed:
                 isinstance(child.tag, str) and child.tag.startswith(f'{{{NAMESPACE}}}')):
             root.remove(child)
     ET.SubElement(ET.SubElement(root, 'mujoco'), 'compiler', fusestatic='false',
-                  discardvisual='true', boundmass=repr(MASS_BOUND),
+                  discardvisual='true', inertiafromgeom='false', boundmass=repr(MASS_BOUND),
                   boundinertia=repr(INERTIA_BOUND))
     return _Parsed(joints, tuple(springs), gravity, tuple(feet),
                    ET.tostring(root, encoding='unicode'), urdf=True)
@@ -356,12 +359,13 @@ def _parse_mjcf(text: str) -> tuple[_Parsed, mujoco.MjModel]:
     for j in range(model.njnt):
         joint = model.joint(j)
         name = joint.name
-        if model.jnt_type[j] in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_BALL):
+        if model.jnt_type[j] in (int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)):
             raise DescriptionError(f'MJCF joint {name!r}: free and ball joints are not '
                                    f'supported (name hinge or slide joints)')
         if not name:
             raise DescriptionError(f'MJCF joint {j} has no name')
-        kind = 'prismatic' if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE else 'revolute'
+        kind = ('prismatic' if model.jnt_type[j] == int(mujoco.mjtJoint.mjJNT_SLIDE)
+                else 'revolute')
         lower, upper = ((float(model.jnt_range[j, 0]), float(model.jnt_range[j, 1]))
                         if model.jnt_limited[j] else (-math.inf, math.inf))
         dof = model.jnt_dofadr[j]
@@ -380,7 +384,7 @@ def _parse_mjcf(text: str) -> tuple[_Parsed, mujoco.MjModel]:
         start, count = model.tendon_adr[t], model.tendon_num[t]
         pairs = []
         for w in range(start, start + count):
-            if model.wrap_type[w] != mujoco.mjtWrap.mjWRAP_JOINT:
+            if model.wrap_type[w] != int(mujoco.mjtWrap.mjWRAP_JOINT):
                 raise DescriptionError(f'MJCF tendon {name!r}: only fixed tendons can be '
                                        'springs')
             pairs.append((model.joint(model.wrap_objid[w]).name, float(model.wrap_prm[w])))
