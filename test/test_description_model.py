@@ -46,17 +46,17 @@ def three_link_urdf(springs: bool = True) -> str:
     """A standing planar 3-link chain on revolute joints about +y (x forward, z up).
 
     Each link's frame sits at its lower joint with z along the link; the next joint at
-    (0, 0, l). Springs in Gazebo's convention on each joint (relative angles).
+    (0, 0, length). Springs in Gazebo's convention on each joint (relative angles).
     """
     parts = ['<?xml version="1.0"?>', '<robot name="three_link">', '<link name="ground"/>']
     parent = 'ground'
-    for i, (l, m) in enumerate(zip(LENGTHS, MASSES, strict=True), start=1):
-        inertia = m * l * l / 12.0
+    for i, (length, m) in enumerate(zip(LENGTHS, MASSES, strict=True), start=1):
+        inertia = m * length * length / 12.0
         parts.append(
-            f'<link name="link{i}"><inertial><origin xyz="0 0 {l / 2!r}" rpy="0 0 0"/>'
+            f'<link name="link{i}"><inertial><origin xyz="0 0 {length / 2!r}" rpy="0 0 0"/>'
             f'<mass value="{m!r}"/><inertia ixx="{inertia!r}" ixy="0" ixz="0" '
             f'iyy="{inertia!r}" iyz="0" izz="1e-9"/></inertial>'
-            f'<collision><geometry><cylinder radius="0.01" length="{l!r}"/></geometry>'
+            f'<collision><geometry><cylinder radius="0.01" length="{length!r}"/></geometry>'
             f'</collision></link>')
         offset = 0.0 if i == 1 else LENGTHS[i - 2]
         parts.append(
@@ -77,16 +77,16 @@ def three_link_mjcf() -> str:
     """The same robot in MJCF (joint stiffness / springref)."""
     body, close = '', ''
     z = 0.0
-    for i, (l, m) in enumerate(zip(LENGTHS, MASSES, strict=True), start=1):
-        inertia = m * l * l / 12.0
+    for i, (length, m) in enumerate(zip(LENGTHS, MASSES, strict=True), start=1):
+        inertia = m * length * length / 12.0
         body += (f'<body name="link{i}" pos="0 0 {z!r}"><joint name="j{i}" type="hinge" '
                  f'axis="0 1 0" stiffness="{STIFFNESS[i - 1]!r}" '
                  f'springref="{REFERENCES[i - 1]!r}" damping="{DAMPING[i - 1]!r}" '
                  f'range="-2.5 2.5" limited="true"/>'
-                 f'<inertial pos="0 0 {l / 2!r}" mass="{m!r}" '
+                 f'<inertial pos="0 0 {length / 2!r}" mass="{m!r}" '
                  f'diaginertia="{inertia!r} {inertia!r} 1e-9"/>')
         close += '</body>'
-        z = l
+        z = length
     return (f'<mujoco model="three_link"><compiler angle="radian"/>'
             f'<worldbody>{body}{close}</worldbody></mujoco>')
 

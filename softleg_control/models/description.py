@@ -973,10 +973,15 @@ class DescriptionModel(MechanicalModel):
             Generalized forces along the coordinates [N m or N], shape (n, ...).
         """
         import mujoco
+        if not self._floating and _floats(len(self.coordinates), q, q_dot, tau):
+            return self._fixed_acceleration(q, q_dot, tau)
         n = len(self.coordinates)
         arrays = [q, q_dot] + ([] if tau is None else [tau])
         flats, shape = self._samples(arrays, ['coordinates q', 'rates q_dot',
                                               'generalized forces tau'][:len(arrays)])
+        if not self._floating:
+            out = self._fixed_accelerations(*flats)
+            return out.reshape((n,) + shape) if shape else out[:, 0]
         out = np.empty((n, flats[0].shape[1]))
         for s in range(flats[0].shape[1]):
             qs, vs = flats[0][:, s], flats[1][:, s]
@@ -995,6 +1000,39 @@ class DescriptionModel(MechanicalModel):
             out[:, s] = np.linalg.solve(a.T @ mass @ a, generalized)
         return out.reshape((n,) + shape) if shape else out[:, 0]
 
+    def _fixed_acceleration(self, q, q_dot, tau) -> np.ndarray:
+        """:meth:`acceleration` of one fixed-base state of floats, shape (n,).
+
+        The springs' and the given forces go in as ``qfrc_applied``, and ``mj_forward`` (no
+        contact, limit or equality constraint) solves ``M q_ddot = qfrc_applied - bias``.
+        """
+        import mujoco
+        robot, data = self.robot, self._data
+        data.qpos[robot.qpos] = q
+        data.qvel[robot.dof] = q_dot
+        force = self._spring_force(np.array(q, dtype=float))
+        data.qfrc_applied[robot.dof] = force if tau is None else force + tau
+        mujoco.mj_forward(robot.model, data)
+        return data.qacc[robot.dof]
+
+    def _fixed_accelerations(self, q, q_dot, tau=None) -> np.ndarray:
+        """:meth:`_fixed_acceleration` of samples as columns, shape (n, S): one MjData in turn."""
+        import mujoco
+        robot, data = self.robot, self._data
+        c = robot.spring_matrix
+        force = c.T @ (robot.stiffness[:, None] * (robot.reference[:, None] - c @ q))
+        if tau is not None:
+            force = force + tau
+        out = np.empty_like(force)
+        qpos, dof, model = robot.qpos, robot.dof, robot.model
+        for s in range(force.shape[1]):
+            data.qpos[qpos] = q[:, s]
+            data.qvel[dof] = q_dot[:, s]
+            data.qfrc_applied[dof] = force[:, s]
+            mujoco.mj_forward(model, data)
+            out[:, s] = data.qacc[dof]
+        return out
+
     def _curvature(self, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
         """``A_dot q_dot`` (N,): the joints' acceleration at ``q_ddot = 0``, central difference.
 
@@ -1009,6 +1047,19 @@ class DescriptionModel(MechanicalModel):
         _, a_minus = self._joint_map(q - h * q_dot)
         self._joint_map(q)   # leaves the cache at q
         return (a_plus - a_minus) @ q_dot / (2.0 * h)
+
+
+def _floats(n: int, *vectors) -> bool:
+    """Whether every vector (None aside) is a tuple or list of ``n`` finite plain floats."""
+    for v in vectors:
+        if v is None:
+            continue
+        if not isinstance(v, (tuple, list)) or len(v) != n:
+            return False
+        for x in v:
+            if type(x) is not float or not math.isfinite(x):
+                return False
+    return True
 
 
 def load_description(source, springs=None) -> DescriptionModel:
