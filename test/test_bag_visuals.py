@@ -92,7 +92,11 @@ def test_the_transforms_put_the_body_where_the_model_says(bag):
         (theta, r), _ = model.from_joints(tuple(by_stamp[t]), (0.0, 0.0))
         px, py = model.body_position(theta, r)
         np.testing.assert_allclose(chain[:3, 3], [px, 0.0, py], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(chain[:3, :3], np.eye(3), rtol=0, atol=1e-9)  # upright
+        # The point body rides on the upper link (the URDF's fixed hip_joint): R_y(x2).
+        x2 = by_stamp[t][1]
+        np.testing.assert_allclose(chain[:3, :3], [[np.cos(x2), 0.0, np.sin(x2)], [0.0, 1.0, 0.0],
+                                                   [-np.sin(x2), 0.0, np.cos(x2)]],
+                                   rtol=0, atol=1e-9)
 
 
 def test_the_energy_overlay_is_the_true_energy_and_the_band(bag):

@@ -28,6 +28,7 @@ from softleg_control.description.urdf import (
 )
 from softleg_control.errors import StateError
 from softleg_control.manifold.normal_modes import nnm_family
+from softleg_control.models.description import load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, QuadrupedParameters
 from softleg_control.tools import urdf_cli
@@ -72,12 +73,15 @@ def test_the_description_parses_and_validates(robot):
     assert robot.validate(), robot.errors
     assert robot.base_link == 'foot'
     assert sorted(robot.link_map) == sorted(LEG_LINKS)
-    assert robot.actuated_joint_names == list(LEG_JOINTS)
-    for joint, (parent, child) in zip(LEG_JOINTS, zip(LEG_LINKS[:-1], LEG_LINKS[1:],
-                                                       strict=True), strict=True):
+    # Two revolute joints; the point body rides on the upper link (fixed hip_joint).
+    assert robot.actuated_joint_names == list(LEG_JOINTS[:2])
+    for joint, (parent, child), kind in zip(LEG_JOINTS, zip(LEG_LINKS[:-1], LEG_LINKS[1:],
+                                                             strict=True),
+                                            ('revolute', 'revolute', 'fixed'), strict=True):
         spec = robot.joint_map[joint]
-        assert (spec.type, spec.parent, spec.child) == ('revolute', parent, child)
-        np.testing.assert_array_equal(spec.axis, [0.0, 1.0, 0.0])
+        assert (spec.type, spec.parent, spec.child) == (kind, parent, child)
+        if kind == 'revolute':
+            np.testing.assert_array_equal(spec.axis, [0.0, 1.0, 0.0])
 
 
 def test_joint_origins_follow_the_link_length():
@@ -94,8 +98,7 @@ def test_joint_origins_follow_the_link_length():
 
 def test_joint_angles_are_the_relative_map_of_the_absolute_ones():
     # Lower link 0.3 rad forward, upper link 0.2 rad back: the knee bends by phi = 0.5 rad.
-    assert joint_angles(0.3, -0.2) == {'foot_joint': 0.3, 'knee_joint': -0.2 - 0.3,
-                                       'hip_joint': 0.2}
+    assert joint_angles(0.3, -0.2) == {'foot_joint': 0.3, 'knee_joint': -0.2 - 0.3}
     with pytest.raises(StateError, match='x2 must be finite, got nan'):
         joint_angles(0.1, float('nan'))
     with pytest.raises(StateError, match="x1 must be a number, got 'a'"):
@@ -111,8 +114,11 @@ def test_body_at_a_hand_computed_state():
     pose = robot.get_transform('body', 'foot')
     np.testing.assert_allclose(pose[:3, 3], [0.0338978066, 0.0, 0.6773910734], rtol=0,
                                atol=1e-10)
-    # The pole keeps the body upright: its frame stays parallel to the ground's.
-    np.testing.assert_allclose(pose[:3, :3], np.eye(3), rtol=0, atol=1e-15)
+    # The body rides on the upper link (fixed hip_joint): its frame leans by x2 = -0.2 rad.
+    np.testing.assert_allclose(pose[:3, :3], [[math.cos(-0.2), 0.0, math.sin(-0.2)],
+                                              [0.0, 1.0, 0.0],
+                                              [-math.sin(-0.2), 0.0, math.cos(-0.2)]],
+                               rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize('source', ['normal_mode', 'random'])
@@ -163,14 +169,19 @@ def test_link_masses_appear_as_inertials():
         assert massless.link_map[link].inertial is None
 
 
-def test_springs_and_motors_are_documented_in_the_xml():
-    urdf = leg_urdf(LegParameters(stiffness=30.0, rest_knee_angle=2.5))
+def test_springs_and_motors_are_in_the_description():
+    leg = LegParameters(stiffness=30.0, rest_knee_angle=2.5)
+    urdf = leg_urdf(leg)
     # phi0 / 2 = (pi - 2.5) / 2 = 0.3207963 rad
     rest = (math.pi - 2.5) / 2
     assert f'spring 1 (stiffness k = 30.0 N m/rad, at rest at {rest!r} rad)' in urdf
     assert f'spring 2 (stiffness k = 30.0 N m/rad, at rest at {-rest!r} rad)' in urdf
-    assert urdf.count('a URDF has no springs') == 2
-    assert 'foot_joint = x1, knee_joint = x2 - x1, hip_joint = -x2' in urdf
+    assert 'foot_joint = x1, knee_joint = x2 - x1' in urdf
+    # ... and as the softleg extension, which the description model reads as it is.
+    model = load_description(urdf)
+    assert model.joints == ('joint1', 'joint2') and model.joint_stiffness == (30.0, 30.0)
+    np.testing.assert_allclose(model.linear_modes().frequencies,
+                               LegModel(leg).linear_modes().frequencies, rtol=1e-8)
 
 
 def test_cli_prints_and_writes_the_urdf(tmp_path, capsys):
