@@ -19,6 +19,7 @@ from softleg_control.description.quadruped import (
     quadruped_transforms,
     quadruped_urdf,
 )
+from softleg_control.description.tentacle import LINK_LENGTH, tentacle_stiffness, tentacle_urdf
 from softleg_control.description.urdf import (
     LEG_JOINTS,
     LEG_LINKS,
@@ -338,3 +339,42 @@ def test_cli_writes_the_quadruped(tmp_path, capsys):
     assert "robot must be one of ['leg', 'quadruped'], got 'hexapod'" in capsys.readouterr().err
     assert urdf_cli.main(['--robot', 'quadruped', '--pitch-inertia', '0']) == 1
     assert 'quadruped.pitch_inertia must be > 0, got 0.0' in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------- complete descriptions
+
+
+@pytest.mark.parametrize('argv', [[], ['--link-mass', '0.15', '--link-inertia', '0.0015'],
+                                  ['--robot', 'quadruped'], ['--tentacle', '4']],
+                         ids=['leg', 'link_mass_leg', 'quadruped', 'tentacle'])
+def test_every_written_description_is_a_model_as_it_is(tmp_path, argv):
+    out = tmp_path / 'robot.urdf'
+    assert urdf_cli.main([*argv, '--out', str(out)]) == 0
+    model = load_description(out)
+    assert np.all(model.linear_modes().frequencies > 0.0)
+    assert parse(out.read_text()).validate()
+
+
+def test_the_tentacle_stands_upright_on_its_springs():
+    # One link: k = g m L, the rod's inertia about its foot m L^2 / 3 and the gravity moment
+    # m g L / 2, so omega^2 = (k - m g L / 2) / (m L^2 / 3) = 3 g / (2 L).
+    one = load_description(tentacle_urdf(1))
+    assert one.linear_modes().frequencies[0] == pytest.approx(
+        math.sqrt(3 * 9.81 / (2 * LINK_LENGTH)), rel=1e-9)
+    for n in (2, 6):
+        model = load_description(tentacle_urdf(n))
+        assert model.coordinates == model.joints == tuple(f'joint{i}' for i in range(1, n + 1))
+        np.testing.assert_allclose(model.equilibrium(), 0.0, atol=1e-12)   # upright
+        assert model.joint_stiffness == (tentacle_stiffness(n),) * n
+        assert model.linear_modes().frequencies[0] > 0.0
+
+
+def test_cli_refuses_a_directory_and_a_bad_tentacle(tmp_path, capsys):
+    assert urdf_cli.main(['--out', str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err == (f'softleg-urdf: error: --out {str(tmp_path)!r} is a directory: give a file '
+                   'name\n')
+    assert urdf_cli.main(['--tentacle', '0']) == 1
+    assert 'tentacle links must be an integer >= 1, got 0' in capsys.readouterr().err
+    assert urdf_cli.main(['--tentacle', '3', '--robot', 'leg']) == 1
+    assert 'give one robot' in capsys.readouterr().err

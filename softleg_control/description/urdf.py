@@ -255,6 +255,12 @@ class _Builder:
         for joint, c in coefficients.items():
             ET.SubElement(spring, _extension('joint'), name=joint, coefficient=_number(c))
 
+    def gazebo_spring(self, joint: str, stiffness: float, reference: float) -> None:
+        """A one-joint spring, Gazebo's ``springStiffness`` [N m/rad] and ``springReference``."""
+        gazebo = ET.SubElement(self.robot, 'gazebo', reference=joint)
+        ET.SubElement(gazebo, 'springStiffness').text = _number(stiffness)
+        ET.SubElement(gazebo, 'springReference').text = _number(reference)
+
     def gravity(self, value: float) -> None:
         """The ``softleg:gravity`` [m/s^2] along -z."""
         ET.SubElement(self.robot, _extension('gravity'), value=_number(value))

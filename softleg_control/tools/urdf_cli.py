@@ -3,10 +3,13 @@
 Reads the robot from a softleg parameter file (the ``leg.*`` and, for ``--robot quadruped``,
 ``quadruped.*`` parameters the simulator sees: ``/**`` merged with the ``softleg_simulator``
 section), lets flags override single values and prints the URDF of
-:func:`~softleg_control.description.urdf.leg_urdf` or
-:func:`~softleg_control.description.quadruped.quadruped_urdf` to stdout, or writes it to
-``--out``. The description is always generated, never installed as a file, so it cannot drift
-from the parameters.
+:func:`~softleg_control.description.urdf.leg_urdf`,
+:func:`~softleg_control.description.quadruped.quadruped_urdf` or, with ``--tentacle N``,
+:func:`~softleg_control.description.tentacle.tentacle_urdf` to stdout, or writes it to
+``--out``. The description is complete (springs, gravity and pinned feet in the softleg
+extension): :func:`~softleg_control.models.description.load_description` and
+``softleg-manifold --robot-description`` read it as it is. It is always generated, never
+installed as a file, so it cannot drift from the parameters.
 
 Examples::
 
@@ -14,6 +17,7 @@ Examples::
     softleg-urdf --link-mass 0.15 --link-inertia 0.0015 --out runs/softleg.urdf
     softleg-urdf --params-file my_leg.yaml
     softleg-urdf --robot quadruped --hip-offset 0.25 --out runs/quadruped.urdf
+    softleg-urdf --tentacle 5 --out runs/tentacle.urdf
 """
 
 from __future__ import annotations
@@ -25,8 +29,9 @@ from pathlib import Path
 
 from softleg_control.config import config_file, load_parameters
 from softleg_control.description.quadruped import quadruped_urdf
+from softleg_control.description.tentacle import tentacle_urdf
 from softleg_control.description.urdf import leg_urdf
-from softleg_control.errors import ParameterError, SoftlegError
+from softleg_control.errors import OutputError, ParameterError, SoftlegError
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import quadruped_parameters
 
@@ -62,7 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
     for name, unit in _BODY_UNITS.items():
         body.add_argument(f'--{name.replace("_", "-")}', type=float, metavar='VALUE', dest=name,
                           help=f'quadruped.{name} [{unit}]')
-    parser.add_argument('--name', help='robot name (default softleg, softleg_quadruped)')
+    parser.add_argument('--tentacle', type=int, metavar='N',
+                        help='an N-link soft tentacle standing on series-elastic joints '
+                             'instead (its links and springs are fixed: '
+                             'softleg_control.description.tentacle; gravity from leg.gravity)')
+    parser.add_argument('--name', help='robot name (default softleg, softleg_quadruped, '
+                                       'softleg_tentacle)')
     parser.add_argument('--out', metavar='FILE', type=Path,
                         help='write the URDF to FILE (parent directories are created) instead '
                              'of stdout')
@@ -84,6 +94,12 @@ def urdf(args: argparse.Namespace) -> str:
     flags = {f'leg.{field.name}': getattr(args, field.name) for field in fields(LegParameters)}
     flags |= {f'quadruped.{name}': getattr(args, name) for name in _BODY_UNITS}
     params |= {key: value for key, value in flags.items() if value is not None}
+    if args.tentacle is not None:
+        if args.robot is not None:
+            raise ParameterError(f'--tentacle {args.tentacle} and --robot {args.robot}: give '
+                                 'one robot')
+        gravity = quadruped_parameters(params).leg.gravity
+        return tentacle_urdf(args.tentacle, gravity, name=args.name or 'softleg_tentacle')
     robot = args.robot or params.get('robot', 'leg')
     if robot not in ROBOTS:
         raise ParameterError(f'robot must be one of {list(ROBOTS)}, got {robot!r}')
@@ -97,6 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``softleg-urdf``; returns the exit status (0 ok, 1 on a softleg or file error)."""
     args = build_parser().parse_args(argv)
     try:
+        if args.out is not None and args.out.is_dir():
+            raise OutputError(f'--out {str(args.out)!r} is a directory: give a file name')
         text = urdf(args)
         if args.out is not None:
             args.out.parent.mkdir(parents=True, exist_ok=True)
