@@ -6,8 +6,11 @@ whose Lagrangian model are both written here by hand, independently of the loade
 documented facts of ``docs/MODEL.md``.
 """
 
+import json
 import math
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -442,3 +445,29 @@ def test_damped_motion_is_not_in_the_model(three_link):
     energies = [three_link.energy(s[:3], s[3:]) for s in path.y.T]
     assert max(energies) - min(energies) < 1e-8
     assert math.isclose(three_link.gravity, 9.81)
+
+
+def test_softleg_manifold_reads_a_description_and_its_springs(tmp_path):
+    # The 3-link robot as a spring-less URDF plus a springs YAML, through the console tool.
+    urdf, springs = tmp_path / 'three_link.urdf', tmp_path / 'springs.yaml'
+    urdf.write_text(three_link_urdf(springs=False))
+    springs.write_text('springs:\n' + ''.join(
+        f'  - {{name: j{i}, stiffness: {k!r}, reference: {r!r}, joints: {{j{i}: 1.0}}}}\n'
+        for i, (k, r) in enumerate(zip(STIFFNESS, REFERENCES, strict=True), start=1)))
+    done = subprocess.run(
+        [sys.executable, '-m', 'softleg_control.tools.manifold_cli', '--robot-description',
+         str(urdf), '--springs', str(springs), '--amplitudes', '0.05', '--json'],
+        capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    hand = ThreeLink()
+    equilibrium = [data['equilibrium'][name] for name in ('j1', 'j2', 'j3')]
+    np.testing.assert_allclose(equilibrium, hand.equilibrium(), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(list(data['linear_frequencies'].values()), hand.frequencies(),
+                               rtol=1e-5)
+    (orbit,) = data['normal_modes']
+    turn = np.array([orbit[f'{name}_turn'] for name in ('j1', 'j2', 'j3')])
+    path = solve_ivp(lambda _, s: np.concatenate([s[3:], hand.acceleration(s[:3], s[3:])]),
+                     (0.0, orbit['period'] / 2), np.concatenate([turn, np.zeros(3)]),
+                     rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(path.y[3:, -1])) < 1e-4 * np.max(np.abs(path.y[3:]))

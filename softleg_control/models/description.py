@@ -572,6 +572,13 @@ def _unit(kind: str) -> str:
     return _JOINT_TYPES[kind]
 
 
+class _IndexModes:
+    """``modes`` of a description: none on the class, the modes by index on an instance."""
+
+    def __get__(self, instance, owner) -> dict[str, int]:
+        return {} if instance is None else instance._index_modes()
+
+
 class DescriptionModel(MechanicalModel):
     """A robot description as a mechanical model (module docstring).
 
@@ -593,6 +600,7 @@ class DescriptionModel(MechanicalModel):
 
     name = 'description'
     Parameters = DescriptionParameters
+    modes = _IndexModes()
 
     def __init__(self, params: DescriptionParameters) -> None:
         import mujoco
@@ -688,8 +696,7 @@ class DescriptionModel(MechanicalModel):
 
     # ------------------------------------------------------------------ modes by index
 
-    @property
-    def modes(self) -> dict[str, int]:
+    def _index_modes(self) -> dict[str, int]:
         """``'1'``, ``'2'`` ... (ascending linear frequency) -> index of the modal coordinate."""
         if self._modes is None:
             self._modes = {}
@@ -707,7 +714,7 @@ class DescriptionModel(MechanicalModel):
 
     def linear_modes(self) -> LinearModes:
         """Linear modes, named ``'1'``, ``'2'`` ... in ascending frequency."""
-        _ = self.modes
+        self._index_modes()
         return self._linear_modes
 
     def mode_name(self, modal: int) -> str:

@@ -45,6 +45,7 @@ from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.manifold.normal_modes import embedding_error, nnm_family
 from softleg_control.models import MODELS
 from softleg_control.models.base import MechanicalModel
+from softleg_control.models.description import load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, quadruped_parameters
 from softleg_control.tools.output import output_file
@@ -60,6 +61,9 @@ DEFAULT_FIT_AMPLITUDE = 0.5
 QUADRUPED_DEFAULTS = {'sway': (0.1, (0.02, 0.05, 0.08)), 'heave': (0.02, (0.005, 0.01, 0.02)),
                       'pitch': (0.04, (0.01, 0.02, 0.04))}
 """Quadruped mode -> (fit-domain amplitude, table amplitudes) [m, or rad for pitch]."""
+DESCRIPTION_DEFAULTS = (0.1, (0.02, 0.05, 0.1))
+"""A robot description's (fit-domain amplitude, table amplitudes) [rad or m of the modal
+coordinate]."""
 _UNITS = {'mass': 'kg', 'link_length': 'm', 'stiffness': 'N m/rad', 'rest_knee_angle': 'rad',
           'gravity': 'm/s^2', 'link_mass': 'kg', 'link_inertia': 'kg m^2'}
 
@@ -81,6 +85,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--mode', choices=list(dict.fromkeys(
                             m for model in MODELS.values() for m in model.modes)), default=None,
                         help="normal mode (default the robot's first: swing, sway)")
+    parser.add_argument('--robot-description', metavar='FILE', type=Path, default=None,
+                        help='a URDF or MJCF with series-elastic springs: the robot instead of '
+                             '--robot (softleg_control.models.description); modes by index')
+    parser.add_argument('--springs', metavar='FILE', type=Path, default=None,
+                        help='springs YAML for --robot-description (stiffness, reference, a '
+                             'coefficient per joint; feet)')
     parser.add_argument('--order', type=int, default=4, help='polynomial order, even >= 2 '
                                                              '(default 4)')
     parser.add_argument('--amplitude', type=float, default=None,
@@ -152,9 +162,8 @@ def model_report(model: MechanicalModel, embedding: Embedding, orbits,
     }
 
 
-def _model_text(data: dict[str, Any]) -> str:
-    """Text form of :func:`model_report`."""
-    model = MODELS[data['robot']]
+def _model_text(data: dict[str, Any], model: MechanicalModel) -> str:
+    """Text form of :func:`model_report` of ``model``."""
     units = dict(zip(model.coordinates, model.units, strict=True))
     emb = data['embedding']
     names = model.coordinates
@@ -290,7 +299,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         params, config = _parameters(args)
-        if args.robot == 'leg':
+        if args.robot_description is not None:
+            model = load_description(args.robot_description, args.springs)
+            fit, amplitudes = DESCRIPTION_DEFAULTS
+            config = str(args.robot_description)
+        elif args.robot == 'leg':
             model = LegModel(leg_parameters(params))
             fit, amplitudes = DEFAULT_FIT_AMPLITUDE, DEFAULT_AMPLITUDES
         else:
@@ -299,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         embedding = fit_embedding(model, order=args.order, amplitude=args.amplitude or fit,
                                   mode=args.mode)
         orbits = nnm_family(model, args.amplitudes or amplitudes, mode=args.mode)
-        data = (report(model, embedding, orbits, config) if args.robot == 'leg'
+        data = (report(model, embedding, orbits, config) if model.name == 'leg'
                 else model_report(model, embedding, orbits, config))
         if args.save is not None:
             data['saved'] = str(embedding.save(output_file(args.save)))
@@ -311,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
     else:
-        print(_text(data) if args.robot == 'leg' else _model_text(data))
+        print(_text(data) if model.name == 'leg' else _model_text(data, model))
         for key, what in (('saved', 'embedding written to'), ('plot', 'plot written to')):
             if key in data:
                 print(f'{what} {data[key]}')
