@@ -622,6 +622,10 @@ class DescriptionModel(MechanicalModel):
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
         self._last_q: tuple[np.ndarray, np.ndarray] | None = None
+        dof = robot.dof
+        self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
+        """Rows and columns of MuJoCo's M in description order (None: the same order)."""
+        self._last_mass: tuple[tuple[float, ...] | None, np.ndarray | None] = (None, None)
         if not self._floating:
             self._check_moving_mass()
 
@@ -868,6 +872,8 @@ class DescriptionModel(MechanicalModel):
         ``q_dot`` the least-squares solution of ``C A q_dot = y_dot``.
         """
         m = len(self.joints)
+        if not self._floating and _floats(m, y, y_dot):
+            return tuple((self._pinv @ y).tolist()), tuple((self._pinv @ y_dot).tolist())
         y = self._vectors('joint positions y', y, m)
         y_dot = self._vectors('joint rates y_dot', y_dot, m)
         y, y_dot = np.broadcast_arrays(y, y_dot)
@@ -896,6 +902,8 @@ class DescriptionModel(MechanicalModel):
     def joint_torques(self, q, tau_q):
         """Least-norm spring torques ``tau_y`` [N m], shape (m, ...): ``(C A)^T tau_y = tau_q``."""
         n = len(self.coordinates)
+        if not self._floating and _floats(n, tau_q):
+            return tuple((self._torque_map @ tau_q).tolist())
         tau = self._vectors('generalized forces tau_q', tau_q, n)
         if not self._floating:
             return np.einsum('ij,j...->i...', self._torque_map, tau)
@@ -925,8 +933,9 @@ class DescriptionModel(MechanicalModel):
         """M over every joint in description order, shape (N, N), of the loaded state."""
         import mujoco
         mujoco.mj_fullM(self.robot.model, self._data, self._mass)
-        dof = self.robot.dof
-        return self._mass[np.ix_(dof, dof)]
+        if self._dof_order is None:
+            return self._mass.copy()
+        return self._mass[self._dof_order]
 
     def _spring_force(self, joints: np.ndarray) -> np.ndarray:
         """``C^T K (q0 - C q)`` [N m], the springs' generalized force on every joint (N,)."""
@@ -943,7 +952,14 @@ class DescriptionModel(MechanicalModel):
         return [v.reshape(n, -1) for v in values], shape
 
     def mass_matrix(self, q):
-        """Mass matrix ``M(q)`` [kg m^2, kg m, kg], shape (..., n, n) (``A^T M A`` floating)."""
+        """Mass matrix ``M(q)`` [kg m^2, kg m, kg], shape (..., n, n) (``A^T M A`` floating).
+
+        A fixed-base state of floats (the control loop) takes ``mj_kinematics``, ``mj_comPos``,
+        ``mj_crb`` and ``mj_fullM`` alone, and the last one's matrix is kept (the controller
+        asks twice at one state).
+        """
+        if not self._floating and _floats(len(self.coordinates), q):
+            return self._fixed_mass_matrix(tuple(q))
         (flat,), shape = self._samples([q], ['coordinates q'])
         n = len(self.coordinates)
         out = np.empty((flat.shape[1], n, n))
@@ -953,9 +969,31 @@ class DescriptionModel(MechanicalModel):
             out[s] = a.T @ self._full_mass() @ a
         return out.reshape(shape + (n, n))
 
+    def _fixed_mass_matrix(self, q: tuple[float, ...]) -> np.ndarray:
+        """:meth:`mass_matrix` of one fixed-base state of floats, shape (n, n) (a copy)."""
+        import mujoco
+        last_q, last = self._last_mass
+        if q == last_q:
+            return last.copy()
+        robot, data, model = self.robot, self._data, self.robot.model
+        data.qpos[robot.qpos] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_crb(model, data)
+        mass = self._full_mass()
+        self._last_mass = (q, mass)
+        return mass.copy()
+
     def potential(self, q):
         """``V = sum_b m_b g z_b + sum_s k_s/2 (y_s - q0_s)^2`` [J], shape (...)."""
         import mujoco
+        if not self._floating and _floats(len(self.coordinates), q):
+            robot, data = self.robot, self._data
+            data.qpos[robot.qpos] = q
+            mujoco.mj_kinematics(robot.model, data)
+            stretch = robot.spring_matrix @ np.array(q) - robot.reference
+            return (robot.gravity * float(robot.model.body_mass @ data.xipos[:, 2])
+                    + 0.5 * float(robot.stiffness @ (stretch * stretch)))
         (flat,), shape = self._samples([q], ['coordinates q'])
         robot = self.robot
         masses = robot.model.body_mass
