@@ -17,6 +17,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
+from softleg_control.control.controller import Controller, Status
 from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.description.urdf import leg_urdf
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
@@ -471,3 +472,19 @@ def test_softleg_manifold_reads_a_description_and_its_springs(tmp_path):
                      (0.0, orbit['period'] / 2), np.concatenate([turn, np.zeros(3)]),
                      rtol=1e-12, atol=1e-12)
     assert np.max(np.abs(path.y[3:, -1])) < 1e-4 * np.max(np.abs(path.y[3:]))
+
+
+def test_the_controller_runs_on_a_description():
+    # Controller.step on the leg's description, along a swing: every step OK, the energy it
+    # reports the model's on the manifold point it tracks, the command finite.
+    leg, model = LegModel(), load_description(leg_urdf())
+    controller = Controller(model, fit_embedding(model, 4, 0.3))
+    theta_star, r_star = leg.equilibrium()
+    for i in range(200):
+        y = leg.polar_to_joint(theta_star + 0.2 * math.sin(5e-3 * i), r_star)
+        out = controller.step(y, i * 1_000_000)
+        if i == 0:
+            continue
+        assert out.status is Status.OK, out.reason
+        assert all(math.isfinite(c) for c in out.command)
+        assert out.energy == pytest.approx(model.energy(out.X, out.X_dot), abs=1e-12)

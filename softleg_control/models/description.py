@@ -622,6 +622,8 @@ class DescriptionModel(MechanicalModel):
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
         self._last_q: tuple[np.ndarray, np.ndarray] | None = None
+        self._lower = np.array([j.lower for j in robot.joints])
+        self._upper = np.array([j.upper for j in robot.joints])
         dof = robot.dof
         self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
         """Rows and columns of MuJoCo's M in description order (None: the same order)."""
@@ -778,11 +780,12 @@ class DescriptionModel(MechanicalModel):
 
     def margin(self, y) -> float:
         """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
-        q, _ = self.from_joints(y, np.zeros(len(self.joints)))
-        joints = self._all_joints(np.asarray(q, dtype=float))
-        lower = np.array([j.lower for j in self.robot.joints])
-        upper = np.array([j.upper for j in self.robot.joints])
-        return float(np.min(np.minimum(joints - lower, upper - joints)))
+        if not self._floating and _floats(len(self.joints), y):
+            joints = self._pinv @ y
+        else:
+            q, _ = self.from_joints(y, np.zeros(len(self.joints)))
+            joints = self._all_joints(np.asarray(q, dtype=float))
+        return float(np.min(np.minimum(joints - self._lower, self._upper - joints)))
 
     # ------------------------------------------------------------------ kinematics
 
