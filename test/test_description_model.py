@@ -488,3 +488,28 @@ def test_the_controller_runs_on_a_description():
         assert out.status is Status.OK, out.reason
         assert all(math.isfinite(c) for c in out.command)
         assert out.energy == pytest.approx(model.energy(out.X, out.X_dot), abs=1e-12)
+
+
+def test_the_leg_in_mjcf_with_a_fixed_tendon_spring():
+    # MJCF's own springs: joint1 as the foot joint's stiffness/springref, joint2 (on the upper
+    # link's absolute angle, foot + knee) as a fixed tendon's stiffness/springlength. The
+    # massless lower link needs MuJoCo's boundmass/boundinertia in MJCF, as the loader sets
+    # them for URDF.
+    p = LegParameters()
+    half, b = 0.5 * p.rest_knee_bend, p.link_length
+    mjcf = f'''<mujoco model="leg"><compiler angle="radian" boundmass="1e-12"
+      boundinertia="1e-12"/><option gravity="0 0 -{p.gravity!r}"/>
+      <worldbody><body name="lower"><joint name="foot_joint" type="hinge" axis="0 1 0"
+          stiffness="{p.stiffness!r}" springref="{half!r}" range="-1.5708 1.5708"/>
+        <body name="upper" pos="0 0 {b!r}"><joint name="knee_joint" type="hinge" axis="0 1 0"
+            range="-3.14159 0"/>
+          <body name="body" pos="0 0 {b!r}"><inertial pos="0 0 0" mass="{p.mass!r}"
+              diaginertia="1e-12 1e-12 1e-12"/></body></body></body></worldbody>
+      <tendon><fixed name="joint2" stiffness="{p.stiffness!r}" springlength="{-half!r}">
+        <joint joint="foot_joint" coef="1"/><joint joint="knee_joint" coef="1"/></fixed>
+      </tendon></mujoco>'''
+    model = load_description(mjcf)
+    assert model.joints == ('foot_joint', 'joint2')
+    np.testing.assert_allclose(model.spring_matrix, [[1.0, 0.0], [1.0, 1.0]])
+    np.testing.assert_allclose(model.linear_modes().frequencies, (4.908222, 12.667383),
+                               rtol=1e-6)
