@@ -7,6 +7,7 @@ import pytest
 
 CORE_MODULES = [
     'softleg_control.models.leg',
+    'softleg_control.models.description',
     'softleg_control.config',
     'softleg_control.validation',
     'softleg_control.manifold.embedding',
@@ -18,6 +19,7 @@ CORE_MODULES = [
     'softleg_control.tools.analyze_cli',
     'softleg_control.description.urdf',
     'softleg_control.description.quadruped',
+    'softleg_control.description.tentacle',
     'softleg_control.tools.urdf_cli',
     'softleg_sim.tools.experiment_cli',
     'softleg_sim.engines.native',
