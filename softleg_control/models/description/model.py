@@ -249,11 +249,12 @@ class DescriptionModel(MechanicalModel):
     def margin(self, y) -> float:
         """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
         if not self._floating and _floats(len(self.joints), y):
-            joints = self._pinv @ y
+            joints = (self._pinv @ y).tolist()
         else:
             q, _ = self.from_joints(y, np.zeros(len(self.joints)))
-            joints = self._all_joints(np.asarray(q, dtype=float))
-        return float(np.min(np.minimum(joints - self._lower, self._upper - joints)))
+            joints = self._all_joints(np.asarray(q, dtype=float)).tolist()
+        return float(min(min(x - lo, hi - x) for x, lo, hi in zip(
+            joints, self._lower, self._upper, strict=True)))
 
     # ------------------------------------------------------------------ kinematics
 
@@ -440,20 +441,29 @@ class DescriptionModel(MechanicalModel):
             out[s] = a.T @ self._full_mass() @ a
         return out.reshape(shape + (n, n))
 
-    def _fixed_mass_matrix(self, q: tuple[float, ...]) -> np.ndarray:
-        """:meth:`mass_matrix` of one fixed-base state of floats, shape (n, n) (a copy)."""
+    def _fixed_mass_matrix(self, q: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
+        """:meth:`mass_matrix` of one fixed-base state of floats: nested tuples (n, n)."""
         import mujoco
         last_q, last = self._last_mass
         if q == last_q:
-            return last.copy()
+            return last
         robot, data, model = self.robot, self._data, self.robot.model
         data.qpos[robot.qpos] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
-        mass = self._full_mass()
+        mass = tuple(map(tuple, self._full_mass().tolist()))
         self._last_mass = (q, mass)
-        return mass.copy()
+        return mass
+
+    def kinetic_energy(self, q, q_dot):
+        """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (floats for a fixed-base float state)."""
+        n = len(self.coordinates)
+        if not self._floating and _floats(n, q, q_dot):
+            mass = self._fixed_mass_matrix(tuple(q))
+            return 0.5 * sum(v * sum(m * w for m, w in zip(row, q_dot, strict=True))
+                             for v, row in zip(q_dot, mass, strict=True))
+        return super().kinetic_energy(q, q_dot)
 
     def potential(self, q):
         """``V = sum_b m_b g z_b + sum_s k_s/2 (y_s - q0_s)^2`` [J], shape (...)."""
@@ -566,14 +576,14 @@ class DescriptionModel(MechanicalModel):
 
 
 def _floats(n: int, *vectors) -> bool:
-    """Whether every vector (None aside) is a tuple or list of ``n`` finite plain floats."""
+    """Whether every vector (None aside) is a tuple or list of ``n`` finite floats."""
     for v in vectors:
         if v is None:
             continue
         if not isinstance(v, (tuple, list)) or len(v) != n:
             return False
         for x in v:
-            if type(x) is not float or not math.isfinite(x):
+            if not isinstance(x, float) or not math.isfinite(x):
                 return False
     return True
 
