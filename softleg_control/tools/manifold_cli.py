@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from softleg_control.config import config_file, leg_parameters, load_parameters
-from softleg_control.errors import SoftlegError
+from softleg_control.errors import DescriptionError, SoftlegError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.manifold.normal_modes import embedding_error, nnm_family
 from softleg_control.models import MODELS
@@ -299,7 +299,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         params, config = _parameters(args)
-        if args.robot_description is not None:
+        if args.robot_description is not None or args.robot == 'description':
+            if args.robot_description is None:
+                raise DescriptionError('--robot description needs --robot-description FILE')
             model = load_description(args.robot_description, args.springs)
             fit, amplitudes = DESCRIPTION_DEFAULTS
             config = str(args.robot_description)
