@@ -422,10 +422,12 @@ def test_springs_that_leave_a_joint_free_are_refused():
     ('springs:\n  - {name: s, stiffness: 0, reference: 0, joints: {j1: 1}}\n',
      "springs YAML spring 's': stiffness must be > 0"),
     ('[unclosed\n', 'springs YAML is not YAML'),
+    ('feet: [nope]\n', "foot 'nope': no link of that name"),
+    ('feet: [link3]\n', r"feet \['link3'\] leave no leg joint"),
 ])
 def test_malformed_springs_name_the_entry(springs, message):
     with pytest.raises(DescriptionError, match=message) as error:
-        load_description(three_link_urdf(springs=False), springs)
+        load_description(three_link_urdf(springs='feet' in springs), springs)
     assert '\n' not in str(error.value)
 
 

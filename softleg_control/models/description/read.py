@@ -474,6 +474,9 @@ def _base_and_legs(model, ids, feet, names) -> tuple[np.ndarray, np.ndarray]:
     if base.size == 0:
         raise DescriptionError(f'feet {[model.body(f).name for f in feet]} share no base '
                                'joint: give the base its planar or spatial joints')
+    if legs.size == 0:
+        raise DescriptionError(f'feet {[model.body(f).name for f in feet]} leave no leg joint: '
+                               'every joint is on the path to every foot')
     return base, legs
 
 
