@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 import pytest
+import scipy.linalg
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
@@ -151,9 +152,8 @@ class ThreeLink:
         return np.diag(self.k) + self.t.T @ np.diag(-G * self.gravity * np.cos(phi)) @ self.t
 
     def frequencies(self):
-        from scipy.linalg import eigh
         q = self.equilibrium()
-        return np.sqrt(eigh(self.stiffness(q), self.mass(q), eigvals_only=True))
+        return np.sqrt(scipy.linalg.eigh(self.stiffness(q), self.mass(q), eigvals_only=True))
 
 
 @pytest.fixture(scope='module')
@@ -176,7 +176,17 @@ def test_the_legs_from_their_descriptions(params, facts):
     frequencies = model.linear_modes().frequencies
     # The documented facts, to the 7 digits given: 1e-6 relative.
     np.testing.assert_allclose(frequencies, facts, rtol=1e-6)
-    np.testing.assert_allclose(frequencies, closed.linear_modes().frequencies, rtol=1e-8)
+    # Exactly: in joint angles x at rest the kinetic term's derivatives vanish, so
+    # K = diag(k - G1 cos x1, k - G2 cos x2) and M = [[m11, h cos phi], [h cos phi, m22]]
+    # (docs/MODEL.md section 8) give omega^2 as the generalized eigenvalues.
+    body = closed.body
+    x1, x2 = closed.polar_to_joint(*closed.equilibrium())
+    stiffness = np.diag([body.stiffness - body.gravity_1 * math.cos(x1),
+                         body.stiffness - body.gravity_2 * math.cos(x2)])
+    coupling = body.h * math.cos(x1 - x2)
+    mass = np.array([[body.m11, coupling], [coupling, body.m22]])
+    exact = np.sqrt(scipy.linalg.eigh(stiffness, mass, eigvals_only=True))
+    np.testing.assert_allclose(frequencies, exact, rtol=1e-10)
     # The equilibrium in the common space, the spring (absolute link) angles y = (x1, x2).
     y, _ = model.to_joints(model.equilibrium(), np.zeros(2))
     np.testing.assert_allclose(y, closed.polar_to_joint(*closed.equilibrium()), rtol=0,
@@ -189,10 +199,11 @@ def test_the_quadruped_from_its_description():
     closed = QuadrupedModel()
     assert model.coordinates == ('base_x', 'base_z', 'base_pitch')
     assert model.joints == closed.joints
+    # The facts to their 4 decimals, and the closed form (1.7500044 ...) to 1e-9 relative.
     np.testing.assert_allclose(model.linear_modes().frequencies, (1.7500, 12.6674, 30.8914),
-                               rtol=1e-5)   # the facts' 5 significant digits
+                               rtol=0, atol=5e-5)
     np.testing.assert_allclose(model.linear_modes().frequencies,
-                               closed.linear_modes().frequencies, rtol=1e-6)
+                               closed.linear_modes().frequencies, rtol=1e-9)
     y, _ = model.to_joints(model.equilibrium(), np.zeros(3))
     y_closed, _ = closed.to_joints(closed.equilibrium(), np.zeros(3))
     np.testing.assert_allclose(y, y_closed, rtol=0, atol=1e-10)
