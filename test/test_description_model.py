@@ -227,6 +227,10 @@ def test_the_quadrupeds_reduced_dynamics_are_the_closed_forms():
                                    rtol=0, atol=1e-6)
         np.testing.assert_allclose(model.to_joints(mine, v)[0], closed.to_joints(q, v)[0],
                                    atol=1e-12)
+        # Least-norm spring torques of a generalized force: one A = dy/dq, one answer.
+        tau = rng.uniform(-5.0, 5.0, 3)
+        np.testing.assert_allclose(model.joint_torques(mine, tau), closed.joint_torques(q, tau),
+                                   atol=1e-9)
         (back, back_dot) = model.from_joints(*closed.to_joints(q, v))
         np.testing.assert_allclose(back, mine, atol=1e-10)
         np.testing.assert_allclose(back_dot, v, atol=1e-9)

@@ -36,10 +36,6 @@ _UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unre
 # ----------------------------------------------------------------------- the model
 
 
-def _unit(kind: str) -> str:
-    return JOINT_UNITS[kind]
-
-
 class _IndexModes:
     """``modes`` of a description: none on the class, the modes by index on an instance."""
 
@@ -79,7 +75,7 @@ class DescriptionModel(MechanicalModel):
         self.robot = compile_robot(params)
         robot = self.robot
         self.coordinates = tuple(robot.joints[i].name for i in robot.base)
-        self.units = tuple(_unit(robot.joints[i].kind) for i in robot.base)
+        self.units = tuple(JOINT_UNITS[robot.joints[i].kind] for i in robot.base)
         self.joints = tuple(s.name for s in robot.springs)
         self._data = mujoco.MjData(robot.model)
         self._floating = robot.legs.size > 0
@@ -95,7 +91,8 @@ class DescriptionModel(MechanicalModel):
         dof = robot.dof
         self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
         """Rows and columns of MuJoCo's M in description order (None: the same order)."""
-        self._last_mass: tuple[tuple[float, ...] | None, np.ndarray | None] = (None, None)
+        self._last_mass: tuple[tuple[float, ...] | None, tuple | None] = (None, None)
+        """``(q, M(q))`` of the last fixed-base float state (:meth:`_fixed_mass_matrix`)."""
         if not self._floating:
             self._check_moving_mass()
 
@@ -243,7 +240,7 @@ class DescriptionModel(MechanicalModel):
             if not joint.lower < value < joint.upper:
                 raise SingularStateError(
                     f'joint {joint.name!r} at {float(value)!r} '
-                    f'{_unit(joint.kind)} is at or beyond its limits [{joint.lower!r}, '
+                    f'{JOINT_UNITS[joint.kind]} is at or beyond its limits [{joint.lower!r}, '
                     f'{joint.upper!r}]')
 
     def margin(self, y) -> float:
