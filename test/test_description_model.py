@@ -31,7 +31,7 @@ from softleg_control.models.description import (
     load_description,
 )
 from softleg_control.models.leg import LegModel, LegParameters
-from softleg_control.models.quadruped import QuadrupedModel
+from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
 
 pytestmark = pytest.mark.unit
 
@@ -209,22 +209,25 @@ def test_the_quadruped_from_its_description():
     np.testing.assert_allclose(y, y_closed, rtol=0, atol=1e-10)
 
 
-def test_the_quadrupeds_reduced_dynamics_are_the_closed_forms():
+@pytest.mark.parametrize('leg', [LegParameters(), MASSIVE], ids=['massless', 'link_mass'])
+def test_the_quadrupeds_reduced_dynamics_are_the_closed_forms(leg):
     # The pinned feet hang at z_f below base_z = 0 in the rest pose, so the closed form's body
     # height is z = base_z - z_f (x and pitch coincide). At states with velocity this checks
-    # M_r = A^T M A, the bias and the curvature term A_dot q_dot together.
-    model = load_description(quadruped_urdf())
-    closed = QuadrupedModel()
+    # M_r = A^T M A, the bias and the curvature term A_dot q_dot together (Kane's equations
+    # of the closed form against MuJoCo's reduced dynamics).
+    body = QuadrupedParameters(leg=leg)
+    model = load_description(quadruped_urdf(body))
+    closed = QuadrupedModel(body)
     foot_z = model.robot.foot_targets[0, 2]
     rng = np.random.default_rng(3)
-    q_star = closed.equilibrium()
+    q_star = np.array([0.0, 0.6527, 0.0])
     for _ in range(5):
         q = q_star + rng.uniform(-0.03, 0.03, 3)
         v = rng.uniform(-0.5, 0.5, 3)
         mine = q - np.array([0.0, -foot_z, 0.0])
         np.testing.assert_allclose(model.mass_matrix(mine), closed.mass_matrix(q), atol=1e-9)
         np.testing.assert_allclose(model.acceleration(mine, v), closed.acceleration(q, v),
-                                   rtol=0, atol=1e-6)
+                                   rtol=0, atol=1e-7)
         np.testing.assert_allclose(model.to_joints(mine, v)[0], closed.to_joints(q, v)[0],
                                    atol=1e-12)
         # Least-norm spring torques of a generalized force: one A = dy/dq, one answer.

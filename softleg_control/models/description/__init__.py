@@ -60,9 +60,10 @@ constraint Jacobian (implicit function theorem) and the dynamics are reduced ont
 
     M_r q_ddot = A^T (Q_springs - bias - M A_dot q_dot) + tau,    M_r = A^T M A
 
-with ``A_dot q_dot`` by a central directional difference of ``A`` along ``q_dot`` and ``tau``
-the generalized forces along the base coordinates. The spring angles over-determine the base:
-``from_joints`` is their least-squares fit, ``joint_torques`` the least-norm spring torques.
+with ``A_dot q_dot`` from the feet's ``mj_jacDot`` (``J q_dot_all = 0`` differentiated) and
+``tau`` the generalized forces along the base coordinates. The spring angles over-determine
+the base: ``from_joints`` is their least-squares fit, ``joint_torques`` the least-norm spring
+torques.
 Gravity's potential is zero at the world's ``z = 0`` (for a floating base, where its joints
 are zero: the feet hang below it as the rest pose puts them).
 

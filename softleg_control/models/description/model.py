@@ -30,7 +30,6 @@ __all__ = ['DescriptionModel', 'load_description']
 
 _IK_TOL = 1e-14        # foot position error of the inverse kinematics [m]
 _IK_ITERATIONS = 50
-_CURVATURE_STEP = 1e-6  # step of the directional difference of A, times (1 + |q|) / |q_dot|
 _UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unreachable states
 
 # ----------------------------------------------------------------------- the model
@@ -510,13 +509,11 @@ class DescriptionModel(MechanicalModel):
             qs, vs = flats[0][:, s], flats[1][:, s]
             joints, a = self._joint_map(qs)
             rates = a @ vs
-            curvature = self._curvature(qs, vs) if self._floating else None
             self._load(joints, rates)
             mujoco.mj_fwdVelocity(self.robot.model, self._data)
             mass = self._full_mass()
-            force = self._spring_force(joints) - self._data.qfrc_bias[self.robot.dof]
-            if curvature is not None:
-                force = force - mass @ curvature
+            force = (self._spring_force(joints) - self._data.qfrc_bias[self.robot.dof]
+                     - mass @ self._curvature(rates))
             generalized = a.T @ force
             if tau is not None:
                 generalized = generalized + flats[2][:, s]
@@ -556,20 +553,28 @@ class DescriptionModel(MechanicalModel):
             out[:, s] = data.qacc[dof]
         return out
 
-    def _curvature(self, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
-        """``A_dot q_dot`` (N,): the joints' acceleration at ``q_ddot = 0``, central difference.
+    def _curvature(self, rates: np.ndarray) -> np.ndarray:
+        """``A_dot q_dot`` (N,): the joints' acceleration at ``q_ddot = 0`` (state loaded).
 
-        ``d/dt (A(q) q_dot) = (dA/dq . q_dot) q_dot`` = the directional derivative of
-        ``A q_dot`` along ``q_dot``.
+        The feet stay pinned, ``J q_dot_all = 0``, so ``J q_ddot_all + J_dot q_dot_all = 0``:
+        with the base at rest in acceleration, the legs' joints accelerate by
+        ``-J_legs^+ J_dot q_dot_all`` (``mj_jacDot`` of each foot's origin; least squares, as
+        for ``A``). Needs the position and velocity stages of the loaded state.
         """
-        speed = float(np.max(np.abs(q_dot)))
-        if speed == 0.0:
-            return np.zeros(len(self.robot.joints))
-        h = _CURVATURE_STEP * (1.0 + float(np.max(np.abs(q)))) / speed
-        _, a_plus = self._joint_map(q + h * q_dot)
-        _, a_minus = self._joint_map(q - h * q_dot)
-        self._joint_map(q)   # leaves the cache at q
-        return (a_plus - a_minus) @ q_dot / (2.0 * h)
+        import mujoco
+        robot, model, data = self.robot, self.robot.model, self._data
+        jac = np.zeros((3, model.nv))
+        jac_dot = np.zeros((3, model.nv))
+        rows, drift = [], []
+        for b in robot.feet:
+            mujoco.mj_jacBody(model, data, jac, None, b)
+            mujoco.mj_jacDot(model, data, jac_dot, None, data.xpos[b], b)
+            rows.append(jac[:, robot.dof[robot.legs]].copy())
+            drift.append(jac_dot[:, robot.dof] @ rates)
+        out = np.zeros(len(robot.joints))
+        out[robot.legs], *_ = np.linalg.lstsq(np.vstack(rows), -np.concatenate(drift),
+                                              rcond=None)
+        return out
 
 
 def _floats(n: int, *vectors) -> bool:
