@@ -19,6 +19,7 @@ from softleg_control.description.quadruped import (
     quadruped_transforms,
     quadruped_urdf,
 )
+from softleg_control.description.tentacle import LINK_LENGTH, tentacle_stiffness, tentacle_urdf
 from softleg_control.description.urdf import (
     LEG_JOINTS,
     LEG_LINKS,
@@ -28,6 +29,7 @@ from softleg_control.description.urdf import (
 )
 from softleg_control.errors import StateError
 from softleg_control.manifold.normal_modes import nnm_family
+from softleg_control.models.description import load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, QuadrupedParameters
 from softleg_control.tools import urdf_cli
@@ -72,12 +74,15 @@ def test_the_description_parses_and_validates(robot):
     assert robot.validate(), robot.errors
     assert robot.base_link == 'foot'
     assert sorted(robot.link_map) == sorted(LEG_LINKS)
-    assert robot.actuated_joint_names == list(LEG_JOINTS)
-    for joint, (parent, child) in zip(LEG_JOINTS, zip(LEG_LINKS[:-1], LEG_LINKS[1:],
-                                                       strict=True), strict=True):
+    # Two revolute joints; the point body rides on the upper link (fixed hip_joint).
+    assert robot.actuated_joint_names == list(LEG_JOINTS[:2])
+    for joint, (parent, child), kind in zip(LEG_JOINTS, zip(LEG_LINKS[:-1], LEG_LINKS[1:],
+                                                             strict=True),
+                                            ('revolute', 'revolute', 'fixed'), strict=True):
         spec = robot.joint_map[joint]
-        assert (spec.type, spec.parent, spec.child) == ('revolute', parent, child)
-        np.testing.assert_array_equal(spec.axis, [0.0, 1.0, 0.0])
+        assert (spec.type, spec.parent, spec.child) == (kind, parent, child)
+        if kind == 'revolute':
+            np.testing.assert_array_equal(spec.axis, [0.0, 1.0, 0.0])
 
 
 def test_joint_origins_follow_the_link_length():
@@ -94,8 +99,7 @@ def test_joint_origins_follow_the_link_length():
 
 def test_joint_angles_are_the_relative_map_of_the_absolute_ones():
     # Lower link 0.3 rad forward, upper link 0.2 rad back: the knee bends by phi = 0.5 rad.
-    assert joint_angles(0.3, -0.2) == {'foot_joint': 0.3, 'knee_joint': -0.2 - 0.3,
-                                       'hip_joint': 0.2}
+    assert joint_angles(0.3, -0.2) == {'foot_joint': 0.3, 'knee_joint': -0.2 - 0.3}
     with pytest.raises(StateError, match='x2 must be finite, got nan'):
         joint_angles(0.1, float('nan'))
     with pytest.raises(StateError, match="x1 must be a number, got 'a'"):
@@ -111,8 +115,11 @@ def test_body_at_a_hand_computed_state():
     pose = robot.get_transform('body', 'foot')
     np.testing.assert_allclose(pose[:3, 3], [0.0338978066, 0.0, 0.6773910734], rtol=0,
                                atol=1e-10)
-    # The pole keeps the body upright: its frame stays parallel to the ground's.
-    np.testing.assert_allclose(pose[:3, :3], np.eye(3), rtol=0, atol=1e-15)
+    # The body rides on the upper link (fixed hip_joint): its frame leans by x2 = -0.2 rad.
+    np.testing.assert_allclose(pose[:3, :3], [[math.cos(-0.2), 0.0, math.sin(-0.2)],
+                                              [0.0, 1.0, 0.0],
+                                              [-math.sin(-0.2), 0.0, math.cos(-0.2)]],
+                               rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize('source', ['normal_mode', 'random'])
@@ -163,14 +170,19 @@ def test_link_masses_appear_as_inertials():
         assert massless.link_map[link].inertial is None
 
 
-def test_springs_and_motors_are_documented_in_the_xml():
-    urdf = leg_urdf(LegParameters(stiffness=30.0, rest_knee_angle=2.5))
+def test_springs_and_motors_are_in_the_description():
+    leg = LegParameters(stiffness=30.0, rest_knee_angle=2.5)
+    urdf = leg_urdf(leg)
     # phi0 / 2 = (pi - 2.5) / 2 = 0.3207963 rad
     rest = (math.pi - 2.5) / 2
     assert f'spring 1 (stiffness k = 30.0 N m/rad, at rest at {rest!r} rad)' in urdf
     assert f'spring 2 (stiffness k = 30.0 N m/rad, at rest at {-rest!r} rad)' in urdf
-    assert urdf.count('a URDF has no springs') == 2
-    assert 'foot_joint = x1, knee_joint = x2 - x1, hip_joint = -x2' in urdf
+    assert 'foot_joint = x1, knee_joint = x2 - x1' in urdf
+    # ... and as the softleg extension, which the description model reads as it is.
+    model = load_description(urdf)
+    assert model.joints == ('joint1', 'joint2') and model.joint_stiffness == (30.0, 30.0)
+    np.testing.assert_allclose(model.linear_modes().frequencies,
+                               LegModel(leg).linear_modes().frequencies, rtol=1e-8)
 
 
 def test_cli_prints_and_writes_the_urdf(tmp_path, capsys):
@@ -327,3 +339,42 @@ def test_cli_writes_the_quadruped(tmp_path, capsys):
     assert "robot must be one of ['leg', 'quadruped'], got 'hexapod'" in capsys.readouterr().err
     assert urdf_cli.main(['--robot', 'quadruped', '--pitch-inertia', '0']) == 1
     assert 'quadruped.pitch_inertia must be > 0, got 0.0' in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------- complete descriptions
+
+
+@pytest.mark.parametrize('argv', [[], ['--link-mass', '0.15', '--link-inertia', '0.0015'],
+                                  ['--robot', 'quadruped'], ['--tentacle', '4']],
+                         ids=['leg', 'link_mass_leg', 'quadruped', 'tentacle'])
+def test_every_written_description_is_a_model_as_it_is(tmp_path, argv):
+    out = tmp_path / 'robot.urdf'
+    assert urdf_cli.main([*argv, '--out', str(out)]) == 0
+    model = load_description(out)
+    assert np.all(model.linear_modes().frequencies > 0.0)
+    assert parse(out.read_text()).validate()
+
+
+def test_the_tentacle_stands_upright_on_its_springs():
+    # One link: k = g m L, the rod's inertia about its foot m L^2 / 3 and the gravity moment
+    # m g L / 2, so omega^2 = (k - m g L / 2) / (m L^2 / 3) = 3 g / (2 L).
+    one = load_description(tentacle_urdf(1))
+    assert one.linear_modes().frequencies[0] == pytest.approx(
+        math.sqrt(3 * 9.81 / (2 * LINK_LENGTH)), rel=1e-9)
+    for n in (2, 6):
+        model = load_description(tentacle_urdf(n))
+        assert model.coordinates == model.joints == tuple(f'joint{i}' for i in range(1, n + 1))
+        np.testing.assert_allclose(model.equilibrium(), 0.0, atol=1e-12)   # upright
+        assert model.joint_stiffness == (tentacle_stiffness(n),) * n
+        assert model.linear_modes().frequencies[0] > 0.0
+
+
+def test_cli_refuses_a_directory_and_a_bad_tentacle(tmp_path, capsys):
+    assert urdf_cli.main(['--out', str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err == (f'softleg-urdf: error: --out {str(tmp_path)!r} is a directory: give a file '
+                   'name\n')
+    assert urdf_cli.main(['--tentacle', '0']) == 1
+    assert 'tentacle links must be an integer >= 1, got 0' in capsys.readouterr().err
+    assert urdf_cli.main(['--tentacle', '3', '--robot', 'leg']) == 1
+    assert 'give one robot' in capsys.readouterr().err

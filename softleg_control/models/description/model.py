@@ -1,0 +1,611 @@
+"""The description model: a compiled robot description as a :class:`MechanicalModel`.
+
+See :mod:`softleg_control.models.description` for the springs, the coordinates and the
+dynamics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from softleg_control.errors import DescriptionError, SingularStateError, StateError
+from softleg_control.models.base import LinearModes, MechanicalModel
+from softleg_control.models.description.read import (
+    INERTIA_BOUND,
+    JOINT_UNITS,
+    MASS_BOUND,
+    DescriptionParameters,
+    Joint,
+    compile_robot,
+    read_text,
+)
+
+__all__ = ['DescriptionModel', 'load_description']
+
+_IK_TOL = 1e-14        # foot position error of the inverse kinematics [m]
+_IK_ITERATIONS = 50
+_UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unreachable states
+
+# ----------------------------------------------------------------------- the model
+
+
+class _IndexModes:
+    """``modes`` of a description: none on the class, the modes by index on an instance."""
+
+    def __get__(self, instance, owner) -> dict[str, int]:
+        return {} if instance is None else instance._index_modes()
+
+
+class DescriptionModel(MechanicalModel):
+    """A robot description as a mechanical model (module docstring).
+
+    Coordinates, units and joints are the description's (instance attributes); the modes are
+    named by their 1-based index in ascending linear frequency (``'1'``, ``'2'`` ...), the
+    modal coordinate of each the one with the largest share ``|v_i (M v)_i|`` of its
+    mass-normalised shape ``v`` (ties: the first).
+
+    Parameters
+    ----------
+    params : DescriptionParameters
+        The description and springs texts.
+
+    Raises
+    ------
+    DescriptionError
+        If the description or the springs are malformed (one line naming the element).
+    """
+
+    name = 'description'
+    Parameters = DescriptionParameters
+    modes = _IndexModes()
+
+    def __init__(self, params: DescriptionParameters) -> None:
+        import mujoco
+        if not isinstance(params, DescriptionParameters):
+            raise DescriptionError(f'description parameters must be DescriptionParameters, '
+                                   f'got {params!r}')
+        self.params = params
+        self.robot = compile_robot(params)
+        robot = self.robot
+        self.coordinates = tuple(robot.joints[i].name for i in robot.base)
+        self.units = tuple(JOINT_UNITS[robot.joints[i].kind] for i in robot.base)
+        self.joints = tuple(s.name for s in robot.springs)
+        self._data = mujoco.MjData(robot.model)
+        self._floating = robot.legs.size > 0
+        self._modes: dict[str, int] | None = None
+        if not self._floating:
+            self._pinv = np.linalg.pinv(robot.spring_matrix)
+            self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
+        nv = robot.model.nv
+        self._mass = np.zeros((nv, nv))
+        self._last_q: tuple[np.ndarray, np.ndarray] | None = None
+        self._lower = np.array([j.lower for j in robot.joints])
+        self._upper = np.array([j.upper for j in robot.joints])
+        dof = robot.dof
+        self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
+        """Rows and columns of MuJoCo's M in description order (None: the same order)."""
+        self._last_mass: tuple[tuple[float, ...] | None, tuple | None] = (None, None)
+        """``(q, M(q))`` of the last fixed-base float state (:meth:`_fixed_mass_matrix`)."""
+        if not self._floating:
+            self._check_moving_mass()
+
+    def __repr__(self) -> str:
+        return f'DescriptionModel(coordinates={self.coordinates}, joints={self.joints})'
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> DescriptionModel:
+        """The model of ``robot_description`` (text or path) and ``springs_file`` (optional).
+
+        Raises
+        ------
+        DescriptionError
+            If ``robot_description`` is missing or a text is malformed.
+        """
+        source = params.get('robot_description')
+        if not source:
+            raise DescriptionError('parameter robot_description (URDF/MJCF text or path) is '
+                                   'required')
+        springs = params.get('springs_file') or None
+        return load_description(source, springs)
+
+    # ------------------------------------------------------------------ exposed data
+
+    @property
+    def joint_stiffness(self) -> tuple[float, ...]:
+        """Each spring's ``k`` [N m/rad], shape (m,)."""
+        return tuple(float(k) for k in self.robot.stiffness)
+
+    @property
+    def spring_matrix(self) -> np.ndarray:
+        """``C = dy/d(joints)``, shape (m, N) over every non-fixed joint."""
+        return self.robot.spring_matrix.copy()
+
+    @property
+    def description_joints(self) -> tuple[Joint, ...]:
+        """Every non-fixed joint of the description (limits, effort, damping, friction)."""
+        return self.robot.joints
+
+    @property
+    def damping(self) -> dict[str, float]:
+        """Viscous damping of each joint [N m s/rad] (exposed for simulators; not applied)."""
+        return {j.name: j.damping for j in self.robot.joints}
+
+    @property
+    def friction(self) -> dict[str, float]:
+        """Dry friction of each joint [N m] (exposed for simulators; not applied)."""
+        return {j.name: j.friction for j in self.robot.joints}
+
+    @property
+    def gravity(self) -> float:
+        """Gravity along -z [m/s^2]."""
+        return self.robot.gravity
+
+    def rest_guess(self) -> np.ndarray:
+        """A start for the equilibrium search, shape (n,): the potential's nearby minimum.
+
+        From the springs' rest pose (least squares ``C q = q0``; the base at its joints' zero),
+        BFGS on ``V(q)`` to a gradient of 1e-6 (base poses the feet cannot reach count as
+        :data:`_UNREACHABLE`); :meth:`equilibrium` then refines the root of ``q_ddot = 0``.
+        """
+        start = self.robot.rest[self.robot.base].copy()
+
+        def energy(q):
+            try:
+                return float(self.potential(q))
+            except StateError:
+                return _UNREACHABLE
+
+        result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
+        return result.x if result.fun < _UNREACHABLE else start
+
+    # ------------------------------------------------------------------ modes by index
+
+    def _index_modes(self) -> dict[str, int]:
+        """``'1'``, ``'2'`` ... (ascending linear frequency) -> index of the modal coordinate."""
+        if self._modes is None:
+            self._modes = {}
+            try:
+                modes = MechanicalModel.linear_modes(self)
+            except BaseException:
+                self._modes = None
+                raise
+            mass = np.asarray(self.mass_matrix(tuple(self.equilibrium())), dtype=float)
+            modal = [int(np.argmax(np.abs(v * (mass @ v)))) for v in modes.shapes.T]
+            names = tuple(str(i + 1) for i in range(len(modal)))
+            self._modes = dict(zip(names, modal, strict=True))
+            self._linear_modes = replace(modes, names=names)
+        return self._modes
+
+    def linear_modes(self) -> LinearModes:
+        """Linear modes, named ``'1'``, ``'2'`` ... in ascending frequency."""
+        self._index_modes()
+        return self._linear_modes
+
+    def mode_name(self, modal: int) -> str:
+        """Name of the lowest mode whose modal coordinate is ``q[modal]``."""
+        for name, index in self.modes.items():
+            if index == modal:
+                return name
+        raise DescriptionError(f'no mode has {self.coordinates[modal]!r} as its modal '
+                               f'coordinate; modal coordinates: '
+                               f'{[self.coordinates[i] for i in self.modes.values()]}')
+
+    # ------------------------------------------------------------------ validation
+
+    def _check_moving_mass(self) -> None:
+        """Refuse a joint whose motion moves (next to) no mass: its M(q) row is singular."""
+        import mujoco
+        data, robot = self._data, self.robot
+        data.qpos[robot.qpos] = robot.rest
+        mujoco.mj_fwdPosition(robot.model, data)
+        mujoco.mj_fullM(robot.model, data, self._mass)
+        diagonal = np.diag(self._mass)[robot.dof]
+        for joint, value in zip(robot.joints, diagonal, strict=True):
+            if value < 1e3 * max(MASS_BOUND, INERTIA_BOUND):
+                raise DescriptionError(f'joint {joint.name!r} moves no mass (its links and '
+                                       'their children are massless)')
+
+    def _vectors(self, name: str, value, n: int) -> np.ndarray:
+        array = np.asarray(value, dtype=float)
+        if array.shape[:1] != (n,):
+            raise StateError(f'{name} must have {n} entries (axis 0), got shape {array.shape}')
+        if not np.all(np.isfinite(array)):
+            raise StateError(f'{name} must be finite, got {value!r}')
+        return array
+
+    def check(self, q) -> None:
+        """Raise where ``q`` is non-finite, or a joint is at or beyond a limit.
+
+        Raises
+        ------
+        StateError
+            If an entry is not finite or ``q`` has the wrong length.
+        SingularStateError
+            If a joint (a coordinate, or a leg's joint by inverse kinematics) is at or beyond
+            one of its position limits, or the inverse kinematics fail.
+        """
+        q = self._vectors('coordinates q', q, len(self.coordinates))
+        for sample in q.reshape(q.shape[0], -1).T:
+            self._check_limits(self._all_joints(sample))
+
+    def _check_limits(self, joints: np.ndarray) -> None:
+        for joint, value in zip(self.robot.joints, joints, strict=True):
+            if not joint.lower < value < joint.upper:
+                raise SingularStateError(
+                    f'joint {joint.name!r} at {float(value)!r} '
+                    f'{JOINT_UNITS[joint.kind]} is at or beyond its limits [{joint.lower!r}, '
+                    f'{joint.upper!r}]')
+
+    def margin(self, y) -> float:
+        """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
+        if not self._floating and _floats(len(self.joints), y):
+            joints = (self._pinv @ y).tolist()
+        else:
+            q, _ = self.from_joints(y, np.zeros(len(self.joints)))
+            joints = self._all_joints(np.asarray(q, dtype=float)).tolist()
+        return float(min(min(x - lo, hi - x) for x, lo, hi in zip(
+            joints, self._lower, self._upper, strict=True)))
+
+    # ------------------------------------------------------------------ kinematics
+
+    def _all_joints(self, q: np.ndarray) -> np.ndarray:
+        """Every joint's position, shape (N,), of the coordinates ``q`` (n,)."""
+        import mujoco
+        robot = self.robot
+        if not self._floating:
+            return q
+        if self._last_q is not None and np.array_equal(self._last_q[0], q):
+            return self._last_q[1].copy()
+        joints = (robot.rest.copy() if self._last_q is None else self._last_q[1].copy())
+        joints[robot.base] = q
+        model, data = robot.model, self._data
+        jac = np.zeros((3, model.nv))
+        for _ in range(_IK_ITERATIONS):
+            data.qpos[robot.qpos] = joints
+            mujoco.mj_kinematics(model, data)
+            error = np.concatenate([data.xpos[b] - t for b, t in
+                                    zip(robot.feet, robot.foot_targets, strict=True)])
+            if np.max(np.abs(error)) <= _IK_TOL:
+                break
+            mujoco.mj_comPos(model, data)
+            rows = []
+            for b in robot.feet:
+                mujoco.mj_jacBody(model, data, jac, None, b)
+                rows.append(jac[:, robot.dof[robot.legs]].copy())
+            step, *_ = np.linalg.lstsq(np.vstack(rows), error, rcond=None)
+            joints[robot.legs] -= step
+        else:
+            raise SingularStateError(f'no leg configuration pins the feet at the base pose '
+                                     f'{q.tolist()} (inverse kinematics: foot error '
+                                     f'{float(np.max(np.abs(error)))!r} m)')
+        self._last_q = (q.copy(), joints.copy())
+        return joints
+
+    def _joint_map(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every joint of ``q`` and ``A = d(joints)/dq`` (N, n): identity columns fixed-base."""
+        import mujoco
+        robot = self.robot
+        joints = self._all_joints(q)
+        n, total = len(self.coordinates), len(robot.joints)
+        a = np.zeros((total, n))
+        a[robot.base, np.arange(n)] = 1.0
+        if not self._floating:
+            return joints, a
+        model, data = robot.model, self._data
+        data.qpos[robot.qpos] = joints
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        jac = np.zeros((3, model.nv))
+        rows_legs, rows_base = [], []
+        for b in robot.feet:
+            mujoco.mj_jacBody(model, data, jac, None, b)
+            rows_legs.append(jac[:, robot.dof[robot.legs]].copy())
+            rows_base.append(jac[:, robot.dof[robot.base]].copy())
+        # J_legs dlegs + J_base dbase = 0 (the feet stay pinned): dlegs/dbase by least squares.
+        a_legs, *_ = np.linalg.lstsq(np.vstack(rows_legs), -np.vstack(rows_base), rcond=None)
+        a[robot.legs] = a_legs
+        return joints, a
+
+    def to_joints(self, q, q_dot):
+        """Spring angles and rates ``(y [rad], y_dot [rad/s])``, each shape (m, ...)."""
+        n = len(self.coordinates)
+        q = self._vectors('coordinates q', q, n)
+        q_dot = self._vectors('rates q_dot', q_dot, n)
+        q, q_dot = np.broadcast_arrays(q, q_dot)
+        c = self.robot.spring_matrix
+        if not self._floating:
+            return (np.einsum('ij,j...->i...', c, q), np.einsum('ij,j...->i...', c, q_dot))
+        shape = q.shape[1:]
+        flat_q, flat_v = q.reshape(n, -1), q_dot.reshape(n, -1)
+        y = np.empty((len(self.joints), flat_q.shape[1]))
+        y_dot = np.empty_like(y)
+        for s in range(flat_q.shape[1]):
+            joints, a = self._joint_map(flat_q[:, s])
+            y[:, s] = c @ joints
+            y_dot[:, s] = c @ a @ flat_v[:, s]
+        m = len(self.joints)
+        return y.reshape((m,) + shape), y_dot.reshape((m,) + shape)
+
+    def from_joints(self, y, y_dot):
+        """``(q, q_dot)`` of spring angles ``y`` [rad] and rates [rad/s], shape (m, ...).
+
+        Fixed base: ``q = C^+ y`` (exact: ``C`` has full column rank). Floating base: the base
+        pose whose spring angles fit ``y`` best (Gauss-Newton from the rest pose), and
+        ``q_dot`` the least-squares solution of ``C A q_dot = y_dot``.
+        """
+        m = len(self.joints)
+        if not self._floating and _floats(m, y, y_dot):
+            return tuple((self._pinv @ y).tolist()), tuple((self._pinv @ y_dot).tolist())
+        y = self._vectors('joint positions y', y, m)
+        y_dot = self._vectors('joint rates y_dot', y_dot, m)
+        y, y_dot = np.broadcast_arrays(y, y_dot)
+        if not self._floating:
+            return (np.einsum('ij,j...->i...', self._pinv, y),
+                    np.einsum('ij,j...->i...', self._pinv, y_dot))
+        n, shape = len(self.coordinates), y.shape[1:]
+        flat_y, flat_v = y.reshape(m, -1), y_dot.reshape(m, -1)
+        q = np.empty((n, flat_y.shape[1]))
+        q_dot = np.empty_like(q)
+        c = self.robot.spring_matrix
+        for s in range(flat_y.shape[1]):
+            guess = self.rest_guess() if self._last_q is None else self._last_q[0].copy()
+            for _ in range(_IK_ITERATIONS):
+                joints, a = self._joint_map(guess)
+                ca = c @ a
+                step, *_ = np.linalg.lstsq(ca, flat_y[:, s] - c @ joints, rcond=None)
+                guess = guess + step
+                if np.max(np.abs(step)) < 1e-13:
+                    break
+            joints, a = self._joint_map(guess)
+            q[:, s] = guess
+            q_dot[:, s], *_ = np.linalg.lstsq(c @ a, flat_v[:, s], rcond=None)
+        return q.reshape((n,) + shape), q_dot.reshape((n,) + shape)
+
+    def joint_torques(self, q, tau_q):
+        """Least-norm spring torques ``tau_y`` [N m], shape (m, ...): ``(C A)^T tau_y = tau_q``."""
+        n = len(self.coordinates)
+        if not self._floating and _floats(n, tau_q):
+            return tuple((self._torque_map @ tau_q).tolist())
+        tau = self._vectors('generalized forces tau_q', tau_q, n)
+        if not self._floating:
+            return np.einsum('ij,j...->i...', self._torque_map, tau)
+        q = self._vectors('coordinates q', q, n)
+        q, tau = np.broadcast_arrays(q, tau)
+        shape, c = q.shape[1:], self.robot.spring_matrix
+        flat_q, flat_t = q.reshape(n, -1), tau.reshape(n, -1)
+        out = np.empty((len(self.joints), flat_q.shape[1]))
+        for s in range(flat_q.shape[1]):
+            _, a = self._joint_map(flat_q[:, s])
+            out[:, s] = np.linalg.pinv((c @ a).T) @ flat_t[:, s]
+        return out.reshape((len(self.joints),) + shape)
+
+    # ------------------------------------------------------------------ dynamics
+
+    def _load(self, joints: np.ndarray, rates: np.ndarray | None = None) -> None:
+        """Put every joint's position (and rate) into the MjData and run the position stage."""
+        import mujoco
+        robot, data = self.robot, self._data
+        data.qpos[robot.qpos] = joints
+        data.qvel[:] = 0.0
+        if rates is not None:
+            data.qvel[robot.dof] = rates
+        mujoco.mj_fwdPosition(robot.model, data)
+
+    def _full_mass(self) -> np.ndarray:
+        """M over every joint in description order, shape (N, N), of the loaded state."""
+        import mujoco
+        mujoco.mj_fullM(self.robot.model, self._data, self._mass)
+        if self._dof_order is None:
+            return self._mass.copy()
+        return self._mass[self._dof_order]
+
+    def _spring_force(self, joints: np.ndarray) -> np.ndarray:
+        """``C^T K (q0 - C q)`` [N m], the springs' generalized force on every joint (N,)."""
+        robot = self.robot
+        stretch = robot.reference - robot.spring_matrix @ joints
+        return robot.spring_matrix.T @ (robot.stiffness * stretch)
+
+    def _samples(self, arrays, names):
+        n = len(self.coordinates)
+        values = [self._vectors(name, value, n) for name, value in zip(names, arrays,
+                                                                       strict=True)]
+        values = np.broadcast_arrays(*values)
+        shape = values[0].shape[1:]
+        return [v.reshape(n, -1) for v in values], shape
+
+    def mass_matrix(self, q):
+        """Mass matrix ``M(q)`` [kg m^2, kg m, kg], shape (..., n, n) (``A^T M A`` floating).
+
+        A fixed-base state of floats (the control loop) takes ``mj_kinematics``, ``mj_comPos``,
+        ``mj_crb`` and ``mj_fullM`` alone, and the last one's matrix is kept (the controller
+        asks twice at one state).
+        """
+        if not self._floating and _floats(len(self.coordinates), q):
+            return self._fixed_mass_matrix(tuple(q))
+        (flat,), shape = self._samples([q], ['coordinates q'])
+        n = len(self.coordinates)
+        out = np.empty((flat.shape[1], n, n))
+        for s in range(flat.shape[1]):
+            joints, a = self._joint_map(flat[:, s])
+            self._load(joints)
+            out[s] = a.T @ self._full_mass() @ a
+        return out.reshape(shape + (n, n))
+
+    def _fixed_mass_matrix(self, q: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
+        """:meth:`mass_matrix` of one fixed-base state of floats: nested tuples (n, n)."""
+        import mujoco
+        last_q, last = self._last_mass
+        if q == last_q:
+            return last
+        robot, data, model = self.robot, self._data, self.robot.model
+        data.qpos[robot.qpos] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_crb(model, data)
+        mass = tuple(map(tuple, self._full_mass().tolist()))
+        self._last_mass = (q, mass)
+        return mass
+
+    def kinetic_energy(self, q, q_dot):
+        """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (floats for a fixed-base float state)."""
+        n = len(self.coordinates)
+        if not self._floating and _floats(n, q, q_dot):
+            mass = self._fixed_mass_matrix(tuple(q))
+            return 0.5 * sum(v * sum(m * w for m, w in zip(row, q_dot, strict=True))
+                             for v, row in zip(q_dot, mass, strict=True))
+        return super().kinetic_energy(q, q_dot)
+
+    def potential(self, q):
+        """``V = sum_b m_b g z_b + sum_s k_s/2 (y_s - q0_s)^2`` [J], shape (...)."""
+        import mujoco
+        if not self._floating and _floats(len(self.coordinates), q):
+            robot, data = self.robot, self._data
+            data.qpos[robot.qpos] = q
+            mujoco.mj_kinematics(robot.model, data)
+            stretch = robot.spring_matrix @ np.array(q) - robot.reference
+            return (robot.gravity * float(robot.model.body_mass @ data.xipos[:, 2])
+                    + 0.5 * float(robot.stiffness @ (stretch * stretch)))
+        (flat,), shape = self._samples([q], ['coordinates q'])
+        robot = self.robot
+        masses = robot.model.body_mass
+        out = np.empty(flat.shape[1])
+        for s in range(flat.shape[1]):
+            joints = self._all_joints(flat[:, s])
+            self._data.qpos[robot.qpos] = joints
+            mujoco.mj_kinematics(robot.model, self._data)
+            stretch = robot.spring_matrix @ joints - robot.reference
+            out[s] = (robot.gravity * float(masses @ self._data.xipos[:, 2])
+                      + 0.5 * float(robot.stiffness @ (stretch * stretch)))
+        return out.reshape(shape) if shape else float(out[0])
+
+    def acceleration(self, q, q_dot, tau=None):
+        """``q_ddot``, shape (n, ...): ``M_r^-1 A^T (Q_springs - bias - M A_dot q_dot) + tau``.
+
+        Parameters
+        ----------
+        q, q_dot : array_like
+            Coordinates [rad or m] and rates, shape (n, ...).
+        tau : array_like, optional
+            Generalized forces along the coordinates [N m or N], shape (n, ...).
+        """
+        import mujoco
+        if not self._floating and _floats(len(self.coordinates), q, q_dot, tau):
+            return self._fixed_acceleration(q, q_dot, tau)
+        n = len(self.coordinates)
+        arrays = [q, q_dot] + ([] if tau is None else [tau])
+        flats, shape = self._samples(arrays, ['coordinates q', 'rates q_dot',
+                                              'generalized forces tau'][:len(arrays)])
+        if not self._floating:
+            out = self._fixed_accelerations(*flats)
+            return out.reshape((n,) + shape) if shape else out[:, 0]
+        out = np.empty((n, flats[0].shape[1]))
+        for s in range(flats[0].shape[1]):
+            qs, vs = flats[0][:, s], flats[1][:, s]
+            joints, a = self._joint_map(qs)
+            rates = a @ vs
+            self._load(joints, rates)
+            mujoco.mj_fwdVelocity(self.robot.model, self._data)
+            mass = self._full_mass()
+            force = (self._spring_force(joints) - self._data.qfrc_bias[self.robot.dof]
+                     - mass @ self._curvature(rates))
+            generalized = a.T @ force
+            if tau is not None:
+                generalized = generalized + flats[2][:, s]
+            out[:, s] = np.linalg.solve(a.T @ mass @ a, generalized)
+        return out.reshape((n,) + shape) if shape else out[:, 0]
+
+    def _fixed_acceleration(self, q, q_dot, tau) -> np.ndarray:
+        """:meth:`acceleration` of one fixed-base state of floats, shape (n,).
+
+        The springs' and the given forces go in as ``qfrc_applied``, and ``mj_forward`` (no
+        contact, limit or equality constraint) solves ``M q_ddot = qfrc_applied - bias``.
+        """
+        import mujoco
+        robot, data = self.robot, self._data
+        data.qpos[robot.qpos] = q
+        data.qvel[robot.dof] = q_dot
+        force = self._spring_force(np.array(q, dtype=float))
+        data.qfrc_applied[robot.dof] = force if tau is None else force + tau
+        mujoco.mj_forward(robot.model, data)
+        return data.qacc[robot.dof]
+
+    def _fixed_accelerations(self, q, q_dot, tau=None) -> np.ndarray:
+        """:meth:`_fixed_acceleration` of samples as columns, shape (n, S): one MjData in turn."""
+        import mujoco
+        robot, data = self.robot, self._data
+        c = robot.spring_matrix
+        force = c.T @ (robot.stiffness[:, None] * (robot.reference[:, None] - c @ q))
+        if tau is not None:
+            force = force + tau
+        out = np.empty_like(force)
+        qpos, dof, model = robot.qpos, robot.dof, robot.model
+        for s in range(force.shape[1]):
+            data.qpos[qpos] = q[:, s]
+            data.qvel[dof] = q_dot[:, s]
+            data.qfrc_applied[dof] = force[:, s]
+            mujoco.mj_forward(model, data)
+            out[:, s] = data.qacc[dof]
+        return out
+
+    def _curvature(self, rates: np.ndarray) -> np.ndarray:
+        """``A_dot q_dot`` (N,): the joints' acceleration at ``q_ddot = 0`` (state loaded).
+
+        The feet stay pinned, ``J q_dot_all = 0``, so ``J q_ddot_all + J_dot q_dot_all = 0``:
+        with the base at rest in acceleration, the legs' joints accelerate by
+        ``-J_legs^+ J_dot q_dot_all`` (``mj_jacDot`` of each foot's origin; least squares, as
+        for ``A``). Needs the position and velocity stages of the loaded state.
+        """
+        import mujoco
+        robot, model, data = self.robot, self.robot.model, self._data
+        jac = np.zeros((3, model.nv))
+        jac_dot = np.zeros((3, model.nv))
+        rows, drift = [], []
+        for b in robot.feet:
+            mujoco.mj_jacBody(model, data, jac, None, b)
+            mujoco.mj_jacDot(model, data, jac_dot, None, data.xpos[b], b)
+            rows.append(jac[:, robot.dof[robot.legs]].copy())
+            drift.append(jac_dot[:, robot.dof] @ rates)
+        out = np.zeros(len(robot.joints))
+        out[robot.legs], *_ = np.linalg.lstsq(np.vstack(rows), -np.concatenate(drift),
+                                              rcond=None)
+        return out
+
+
+def _floats(n: int, *vectors) -> bool:
+    """Whether every vector (None aside) is a tuple or list of ``n`` finite floats."""
+    for v in vectors:
+        if v is None:
+            continue
+        if not isinstance(v, (tuple, list)) or len(v) != n:
+            return False
+        for x in v:
+            if not isinstance(x, float) or not math.isfinite(x):
+                return False
+    return True
+
+
+def load_description(source, springs=None) -> DescriptionModel:
+    """The model of a robot description (module docstring).
+
+    Parameters
+    ----------
+    source : str or path
+        A URDF (``.urdf``) or MJCF (``.xml``, ``.mjcf``) file, or the URDF/MJCF text itself.
+    springs : str or path, optional
+        A springs YAML file (or its text): springs, gravity and feet added to the
+        description's.
+
+    Raises
+    ------
+    DescriptionError
+        If a file cannot be read or a text is malformed (one line naming the element).
+    """
+    text = read_text(source, 'robot description')
+    springs_text = '' if springs is None else read_text(springs, 'springs file')
+    return DescriptionModel(DescriptionParameters(text, springs_text))
