@@ -436,7 +436,7 @@ def test_metadata_and_qos_profiles_are_rosbags_byte_for_byte(tmp_path):
     # the same custom data, several QoS profiles per topic, none, and an unused topic
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from softleg_control.bags.recording import BAG_VERSION
+    from softleg_control.bags.recording import BAG_VERSION, write_start_metadata
 
     profiles = {'/joint_states': [recording_qos()], '/clock': [recording_qos(5), recording_qos(7)],
                 '/softleg_controller/state': []}
@@ -446,6 +446,8 @@ def test_metadata_and_qos_profiles_are_rosbags_byte_for_byte(tmp_path):
     for key, value in ODD_STRINGS.items():
         reference.set_custom_data(key, value)
     reference.open()
+    # the run's parameters at the start of the file (recording.START_METADATA): softleg's own
+    write_start_metadata(reference.storage.bio, ODD_STRINGS)
     (tmp_path / 'ours').mkdir()
     with BagWriter(tmp_path / 'ours' / 'run', custom_data=ODD_STRINGS) as bag:
         for topic, qos in profiles.items():

@@ -1330,7 +1330,12 @@ def _colors(n: int) -> list:
 def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
+    from softleg_control.tools.output import replacing
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with replacing(path) as partial:
+            fig.savefig(partial, dpi=110)
+    finally:
+        plt.close(fig)
     return path

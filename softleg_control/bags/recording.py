@@ -36,11 +36,25 @@ A chunk is closed after the message that takes it past 1 MiB, as rosbags' MCAP w
 run leaves an MCAP file whose every message up to the last flush can be read back with a
 streaming reader (``mcap.reader.NonSeekingReader``) and :func:`recover` can turn it into a
 complete bag. The recorder node flushes on a wall-clock timer (``flush_period``).
+
+Safety
+------
+A bag directory is created by :meth:`BagWriter.open` with one ``os.mkdir`` (rosbags'): the
+run that made it owns it, and a name taken by anyone else is refused. On MCAP storage the
+bag's ``custom_data`` (the run's parameters) is written at open, as an MCAP Metadata record
+named :data:`START_METADATA` right after the header, so a killed run's file still carries them
+and :func:`recover` puts them back. A write that fails (full disk, vanished folder) raises one
+:class:`~softleg_control.errors.RecordingError` naming the path and the free space; the file is
+closed with every chunk that reached the disk readable by :func:`recover`, and a bag that
+holds nothing is removed. :func:`remove_bag` removes a bag only if it holds nothing but the
+files a bag writer writes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
 import struct
 import weakref
 from collections import defaultdict
@@ -71,6 +85,7 @@ from rosbags.typesys.store import Typestore
 
 from softleg_control.bags.metadata import dump_yaml
 from softleg_control.errors import RecordingError
+from softleg_control.tools.output import write_failure as _write_failure
 from softleg_control.topics import (
     BODY_ODOMETRY,
     CLOCK,
@@ -97,6 +112,9 @@ __all__ = [
     'starts_with_stamp',
     'leading_stamp',
     'recover',
+    'bag_files',
+    'remove_bag',
+    'START_METADATA',
 ]
 
 BAG_VERSION = 9
@@ -124,6 +142,9 @@ STORAGES: Mapping[str, StoragePlugin] = MappingProxyType({
     'sqlite3': StoragePlugin.SQLITE3,
 })
 """Storage plugins by their rosbag2 name."""
+
+START_METADATA = 'softleg_custom_data'
+"""Name of the MCAP Metadata record holding a bag's ``custom_data`` from its start."""
 
 WRITE_BATCH = 4096
 """Messages :class:`BagWriter` collects before it writes them into the MCAP chunk."""
@@ -360,21 +381,81 @@ class BagWriter:
             self._writer.set_custom_data(key, value)
         self._topics: dict[str, TopicWriter] = {}
         self._open = False
+        self._start_size = 0
+        """Bytes of the storage file before the first message (header, start metadata)."""
         self._pending: list[tuple[int, int, bytes | memoryview]] | None = \
             [] if storage == 'mcap' else None
         """Messages ``(channel id, bag time, data)`` not yet in the MCAP chunk (None: SQLite)."""
 
     def open(self) -> BagWriter:
-        """Create the bag directory and its storage file; returns self."""
+        """Create the bag directory (``os.mkdir``: ours) and its storage file; returns self.
+
+        On MCAP storage the ``custom_data`` goes into the file at once (:data:`START_METADATA`).
+
+        Raises
+        ------
+        RecordingError
+            If the directory exists (made by anyone, even between the check and the open) or
+            the bag cannot be created.
+        """
         try:
             self._writer.open()
         except WriterError as err:
-            raise RecordingError(f'cannot open bag {str(self.path)!r}: {err}') from err
+            raise RecordingError(f'bag {str(self.path)!r} exists already; not overwriting it '
+                                 '(choose another output or remove it)') from err
+        except OSError as err:
+            raise RecordingError(_write_failure(self.path, err)) from err
         self._open = True
+        if self.storage == 'mcap':
+            bio = self._writer.storage.bio
+            with self._writing():
+                if self._writer.custom_data:
+                    write_start_metadata(bio, self._writer.custom_data)
+                self._start_size = bio.tell()
         return self
 
+    @contextlib.contextmanager
+    def _writing(self):
+        """Turn an ``OSError`` of the storage into one :class:`RecordingError` (see Safety).
+
+        The bag is then closed: the storage file as it reached the disk, no ``metadata.yaml``
+        (:func:`recover` rebuilds the bag), the directory removed if no message reached it.
+        """
+        try:
+            yield
+        except OSError as err:
+            self._abandon()
+            raise RecordingError(_write_failure(self.path, err)) from err
+
+    def _abandon(self) -> None:
+        """Close the storage file after a failed write (see :meth:`_writing`)."""
+        self._open = False
+        self._pending = [] if self._pending is not None else None
+        storage = self._writer.storage
+        handle = getattr(storage, 'bio', None) or getattr(storage, 'conn', None)
+        with contextlib.suppress(Exception):
+            handle.close()
+        with contextlib.suppress(OSError):
+            self._writer.metapath.with_suffix('.yaml.tmp').unlink(missing_ok=True)
+        storage_file = getattr(storage, 'path', None)
+        with contextlib.suppress(OSError):
+            if storage_file is not None and storage_file.stat().st_size <= self._start_size:
+                self.remove()   # no message reached the disk: nothing to recover
+
+    def remove(self) -> None:
+        """Remove this bag (closed first): the directory :meth:`open` made, and what is in it.
+
+        Only :func:`remove_bag`'s files; a bag holding others is left as it is.
+        """
+        if self._open:
+            self._open = False
+            with contextlib.suppress(Exception):
+                self._writer.storage.bio.close()
+        with contextlib.suppress(RecordingError, OSError):
+            remove_bag(self.path)
+
     def __enter__(self) -> BagWriter:
-        return self.open()
+        return self if self._open else self.open()
 
     def __exit__(self, *exc_info) -> None:
         self.close()
@@ -454,13 +535,17 @@ class BagWriter:
         On MCAP storage the message goes into the file with the next :data:`WRITE_BATCH`
         (or :meth:`flush`, :meth:`close`).
         """
+        if not self._open:
+            raise RecordingError(f'bag {str(self.path)!r} is not open')
         pending = self._pending
         if pending is None:
-            self._writer.write(connection, timestamp, data)
+            with self._writing():
+                self._writer.write(connection, timestamp, data)
         else:
             pending.append((connection.id, timestamp, data))
             if len(pending) >= WRITE_BATCH:
-                self._drain()
+                with self._writing():
+                    self._drain()
         if self._tap is not None:
             self._tap.write(connection.topic, timestamp, data)
 
@@ -514,6 +599,13 @@ class BagWriter:
         ordered by bag time, equal times in the order of ``blocks``: the same file, byte for
         byte, as :meth:`TopicWriter.write_at` of each message in that order.
         """
+        if not self._open:
+            raise RecordingError(f'bag {str(self.path)!r} is not open')
+        with self._writing():
+            self._write_block(blocks)
+
+    def _write_block(self, blocks) -> None:
+        """:meth:`write_block` of an open bag."""
         blocks = [(w, np.asarray(t, dtype=np.int64), d) for w, t, d in blocks if len(t)]
         if not blocks:
             return
@@ -633,21 +725,23 @@ class BagWriter:
         """
         if not self._open:
             return
-        self._drain()
-        storage = self._writer.storage
-        if self.storage == 'mcap':
-            if storage.chunk.msgs:
-                self._close_chunk()
-            storage.bio.flush()
-        else:
-            storage.conn.commit()
+        with self._writing():
+            self._drain()
+            storage = self._writer.storage
+            if self.storage == 'mcap':
+                if storage.chunk.msgs:
+                    self._close_chunk()
+                storage.bio.flush()
+            else:
+                storage.conn.commit()
 
     def close(self) -> None:
         """Write the summary and ``metadata.yaml``; a closed bag stays closed."""
         if self._open:
+            with self._writing():
+                self._drain()
+                self._close_writer()
             self._open = False
-            self._drain()
-            self._close_writer()
 
     def _close_writer(self) -> None:
         """The summary and metadata of rosbags' ``Writer.close`` of an uncompressed bag.
@@ -687,8 +781,71 @@ class BagWriter:
         storage.close(writer.version, dump_yaml(information).strip())
         writer.storage = None
         partial = writer.metapath.with_suffix('.yaml.tmp')
-        partial.write_text(text, 'utf8')
+        with partial.open('w', encoding='utf8') as stream:
+            stream.write(text)
+            stream.flush()
+            os.fsync(stream.fileno())
         partial.replace(writer.metapath)
+
+
+def write_start_metadata(stream, custom_data: Mapping[str, str]) -> None:
+    """An MCAP Metadata record :data:`START_METADATA` of ``custom_data`` into ``stream``.
+
+    Opcode 0x0C, then the name and the ``string -> string`` map (byte length, then each key and
+    value as length-prefixed UTF-8), as the MCAP specification lays them out.
+    """
+    def text(value: str) -> bytes:
+        data = value.encode()
+        return struct.pack('<I', len(data)) + data
+
+    pairs = b''.join(text(key) + text(value) for key, value in custom_data.items())
+    body = text(START_METADATA) + struct.pack('<I', len(pairs)) + pairs
+    stream.write(_RECORD_START.pack(0x0C, len(body)) + body)
+
+
+BAG_FILES = ('metadata.yaml', 'metadata.yaml.tmp')
+"""The files of a bag directory besides its storage file ``<name>.mcap`` / ``<name>.db3``."""
+
+
+def bag_files(path: str | Path) -> list[Path] | None:
+    """The files of the bag directory ``path``, or None if it is not one a bag writer made.
+
+    A bag directory holds a storage file named after it (``<name>.mcap``, ``<name>.db3``) and
+    :data:`BAG_FILES`, nothing else.
+    """
+    path = Path(path)
+    if path.is_symlink() or not path.is_dir():
+        return None
+    own = {*BAG_FILES, f'{path.name}.mcap', f'{path.name}.db3', f'{path.name}.db3-journal'}
+    entries = list(path.iterdir())
+    if not entries or any(p.name not in own or p.is_symlink() or not p.is_file()
+                          for p in entries):
+        return None
+    if not any(p.name.startswith(path.name) for p in entries):
+        return None
+    return entries
+
+
+def remove_bag(path: str | Path) -> None:
+    """Remove the bag directory ``path``: its own files (:func:`bag_files`), then the folder.
+
+    Raises
+    ------
+    RecordingError
+        If ``path`` holds anything else (left as it is, nothing removed).
+    """
+    path = Path(path)
+    files = bag_files(path)
+    if files is None:
+        kept = sorted(p.name for p in path.iterdir()) if path.is_dir() else []
+        raise RecordingError(f'{str(path)!r} is not a bag a softleg run wrote (holds {kept}); '
+                             'left alone')
+    for file in files:
+        file.unlink(missing_ok=True)
+    try:
+        path.rmdir()
+    except OSError as err:   # a file appeared meanwhile: someone else's, kept
+        raise RecordingError(f'{str(path)!r}: {err.strerror}; left alone') from err
 
 
 _CDR_LE = b'\x00\x01\x00\x00'  # encapsulation header: plain CDR, little-endian
@@ -939,12 +1096,17 @@ def _flat_arrays(arrays) -> list:
     return flat
 
 
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+"""The first 8 bytes of every MCAP file."""
+
+
 def recover(source: str | Path, output: str | Path) -> dict[str, int]:
     """Turn the MCAP file of a killed recording into a complete bag at ``output``.
 
     A killed recorder leaves ``<bag>/<bag>.mcap`` without summary and ``metadata.yaml``. This
     reads it with the ``mcap`` streaming reader up to the last complete chunk and writes every
-    message, with its schema, channel QoS and log time, into a new bag.
+    message, with its schema, channel QoS and log time, into a new bag, with the run's
+    ``custom_data`` written at the start of the file (:data:`START_METADATA`).
 
     Parameters
     ----------
@@ -961,10 +1123,12 @@ def recover(source: str | Path, output: str | Path) -> dict[str, int]:
     Raises
     ------
     RecordingError
-        If ``source`` holds no MCAP file or ``output`` exists.
+        If ``source`` holds no MCAP file (bytes that do not start with the MCAP magic
+        included) or ``output`` exists.
     """
     from mcap.exceptions import McapError
-    from mcap.reader import NonSeekingReader
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
     from rosbags.rosbag2.metadata import parse_qos
 
     source = Path(source)
@@ -972,19 +1136,51 @@ def recover(source: str | Path, output: str | Path) -> dict[str, int]:
         source = next(iter(sorted(source.glob('*.mcap'))), source)
     if not source.is_file():
         raise RecordingError(f'no .mcap file at {str(source)!r}')
-    store = jazzy_typestore()
-    with BagWriter(output, typestore=store) as bag, source.open('rb') as stream:
-        writers: dict[int, TopicWriter] = {}
-        try:
-            for schema, channel, message in NonSeekingReader(stream).iter_messages(
-                    log_time_order=False):
-                writer = writers.get(channel.id)
-                if writer is None:
-                    qos = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
-                    writer = bag.add_topic(channel.topic, schema.name, qos)
-                    writers[channel.id] = writer
-                writer.write_at(message.data, message.log_time)
-        except (McapError, EOFError, struct.error):
-            pass  # the file ends inside a record: everything before it is recovered
-        return bag.counts
-
+    try:
+        with source.open('rb') as stream:
+            head = stream.read(len(MCAP_MAGIC))
+    except OSError as err:
+        raise RecordingError(f'cannot read {str(source)!r}: {err.strerror}') from err
+    if head != MCAP_MAGIC:
+        raise RecordingError(f'{str(source)!r} is not an MCAP file (it starts with {head!r})')
+    bag: BagWriter | None = None
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    writers: dict[int, TopicWriter] = {}
+    custom: dict[str, str] = {}
+    try:
+        with source.open('rb') as stream:
+            try:   # the file ends inside a record: everything before it is recovered
+                for record in StreamReader(stream, skip_magic=False).records:
+                    if isinstance(record, Metadata):
+                        if record.name == START_METADATA and bag is None:
+                            custom = dict(record.metadata)
+                        continue
+                    if not isinstance(record, (Schema, Channel, Message)):
+                        continue   # header, chunk indexes, summary
+                    if bag is None:   # the start metadata comes first: the bag opens after it
+                        bag = BagWriter(output, custom_data=custom).open()
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record
+                    elif isinstance(record, Message):
+                        writer = writers.get(record.channel_id)
+                        if writer is None:
+                            channel = channels.get(record.channel_id)
+                            schema = (schemas.get(channel.schema_id) if channel is not None
+                                      else None)
+                            if schema is None:
+                                continue   # a message without its channel: not ours to keep
+                            qos = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
+                            writer = bag.add_topic(channel.topic, schema.name, qos)
+                            writers[record.channel_id] = writer
+                        writer.write_at(record.data, record.log_time)
+            except (McapError, EOFError, struct.error, ValueError, UnicodeDecodeError):
+                pass
+        if bag is None:
+            bag = BagWriter(output, custom_data=custom).open()
+    finally:
+        if bag is not None:
+            bag.close()
+    return bag.counts

@@ -14,6 +14,12 @@ Stops cleanly on SIGINT and SIGTERM: the bag is closed, its summary and ``metada
 written. A run killed harder (SIGKILL) keeps every message up to the last chunk flush
 (``flush_period``); ``softleg-record --recover BAG OUT`` makes a complete bag of it.
 
+A bag that cannot be written (full disk, vanished folder) stops the recording: the error, one
+line naming the path and the free space, goes to the log and as ``ERROR`` on ``/diagnostics``
+(status ``softleg_recorder``, repeated for :data:`FAILURE_GRACE` seconds so that late
+subscribers see it), the storage file is closed with every chunk that reached the disk (for
+``--recover``) and the process exits with status 1.
+
 Parameters
 ----------
 output : str
@@ -53,6 +59,7 @@ import importlib
 import sys
 from datetime import datetime, timezone
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -61,6 +68,7 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 
 from softleg_control.bags.analysis import JOINT_STATES, run_parameters
 from softleg_control.bags.recording import (
@@ -81,7 +89,7 @@ from softleg_control.ros.parameters import (
     declare_quadruped_parameters,
     text_descriptor,
 )
-from softleg_control.topics import BODY_ODOMETRY
+from softleg_control.topics import BODY_ODOMETRY, DIAGNOSTICS
 
 __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 
@@ -89,6 +97,9 @@ NODE_NAME = 'softleg_recorder'
 
 DRAIN_LIMIT = 1000
 """Most queued messages one callback takes from its subscription before yielding."""
+
+FAILURE_GRACE = 2.0
+"""Wall time [s] a recorder whose bag failed keeps publishing its ``ERROR`` before it exits."""
 
 
 def message_class(msgtype: str):
@@ -171,6 +182,8 @@ class Recorder(CheckedParameters, Node):
         self.refuse_undeclared(lambda name: name == 'joint_names'
                                or name.partition('.')[0] in MODELS)
         self._raw_subscriptions: dict[str, object] = {}
+        self.failed = Future()
+        """Done, with the error line, once the bag could not be written (module docstring)."""
         try:
             if not topics or any(not t.startswith('/') for t in topics):
                 raise RecordingError(f'topics must be absolute topic names, got {topics!r}')
@@ -187,14 +200,54 @@ class Recorder(CheckedParameters, Node):
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
         self._offered = [recording_qos(depth)]
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, 10)
         self._pending = list(dict.fromkeys(topics))
         for topic in list(self._pending):
             if topic in KNOWN_TOPICS:
                 self._subscribe(topic, KNOWN_TOPICS[topic])
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(discovery_period, self._discover, clock=wall)
-        self._flush_timer = self.create_timer(flush_period, self.bag.flush, clock=wall)
+        self._flush_timer = self.create_timer(flush_period, self._guarded(self.bag.flush),
+                                              clock=wall)
         self.get_logger().info(f'recording {len(topics)} topics to {str(self.bag.path)!r}')
+
+    def _guarded(self, callback):
+        """``callback`` that turns a failed bag write into :meth:`_fail`."""
+        def guarded(*args) -> None:
+            if self.failed.done():
+                return
+            try:
+                callback(*args)
+            except RecordingError as err:
+                self._fail(str(err))
+        return guarded
+
+    def _fail(self, text: str) -> None:
+        """Stop recording after a failed write: log, ``ERROR`` on ``/diagnostics``, then exit."""
+        self.get_logger().error(f'recording stopped: {text}')
+        for subscription in self._raw_subscriptions.values():
+            self.destroy_subscription(subscription)
+        self._raw_subscriptions.clear()
+        self._flush_timer.cancel()
+        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=self.get_name(),
+                                  message=f'recording stopped: {text}', hardware_id='softleg')
+        message = DiagnosticArray(status=[status])
+
+        def publish() -> None:
+            message.header.stamp = self.get_clock().now().to_msg()
+            self._diagnostics.publish(message)
+
+        publish()
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        ticks = [0]
+
+        def repeat() -> None:
+            publish()
+            ticks[0] += 1
+            if ticks[0] * 0.25 >= FAILURE_GRACE and not self.failed.done():
+                self.failed.set_result(text)
+
+        self._failure_timer = self.create_timer(0.25, repeat, clock=wall)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -247,6 +300,8 @@ class Recorder(CheckedParameters, Node):
         follow = self._follow.get(topic)
 
         def on_message(data: bytes, writer: TopicWriter = writer) -> None:
+            if self.failed.done() or not self.bag.is_open:
+                return
             writer.write(data, clock.now().nanoseconds)
             if follow is not None:
                 follow(data)
@@ -262,7 +317,8 @@ class Recorder(CheckedParameters, Node):
                     if follow is not None:
                         follow(taken[0])
 
-        subscription = self.create_subscription(cls, topic, on_message, self._qos, raw=True)
+        subscription = self.create_subscription(cls, topic, self._guarded(on_message), self._qos,
+                                                raw=True)
         self._raw_subscriptions[topic] = subscription
         self._pending.remove(topic)
 
@@ -288,7 +344,11 @@ class Recorder(CheckedParameters, Node):
             for subscription in self._raw_subscriptions.values():
                 self.destroy_subscription(subscription)
             self._raw_subscriptions.clear()
-            self.bag.close()
+            try:
+                self.bag.close()
+            except RecordingError as err:   # the summary did not fit: the chunks are kept
+                print(f'[{NODE_NAME}] {err}', file=sys.stderr)
+                return
             text = f'closed {str(self.bag.path)!r}: {self.bag.counts}'
             if self.context.ok():
                 self.get_logger().info(text)
@@ -326,7 +386,13 @@ def main(args: list[str] | None = None) -> int:
     argv = sys.argv[1:] if args is None else args
     if argv and argv[0] == '--recover':
         return _recover(argv[1:])
-    return run_node('softleg-record', Recorder, args, spin=spin_single, creates='output')
+    return run_node('softleg-record', Recorder, args, spin=_spin, creates='output')
+
+
+def _spin(node: Recorder) -> int:
+    """Spin until shutdown or a failed bag (:attr:`Recorder.failed`: status 1)."""
+    spin_single(node, until=node.failed)
+    return 1 if node.failed.done() else 0
 
 
 if __name__ == '__main__':

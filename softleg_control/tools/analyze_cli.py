@@ -42,7 +42,7 @@ from softleg_control.bags.analysis import (
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.errors import RecordingError, SoftlegError
-from softleg_control.tools.output import output_file, output_folder
+from softleg_control.tools.output import output_file, output_folder, write_text
 
 __all__ = ['main', 'format_table', 'format_diagnostics']
 
@@ -283,7 +283,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(text)
         else:
             try:
-                output_file(args.json).write_text(text + '\n')
+                write_text(args.json, text + '\n')
             except SoftlegError as err:
                 print(f'softleg-analyze: error: --json {err}', file=sys.stderr)
                 return 1

@@ -60,7 +60,6 @@ import functools
 import json
 import math
 import os
-import shutil
 import signal
 import sys
 import time
@@ -87,12 +86,14 @@ from softleg_control.bags.recording import (
     QUADRUPED_TOPICS,
     BagWriter,
     MessageEncoder,
+    bag_files,
+    remove_bag,
 )
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains, controller_from_parameters
 from softleg_control.errors import ConfigError, SoftlegError
-from softleg_control.tools.output import output_folder
+from softleg_control.tools.output import output_folder, write_text
 from softleg_control.topics import (
     BODY_ODOMETRY,
     CLOCK,
@@ -360,8 +361,11 @@ def run_headless(spec: RunSpec, path: Path,
     names = list(settings.joint_names)
     block = BLOCK_STEPS if live is None else LIVE_BLOCK_STEPS
     steps = 0
+    # the bag directory is this run's once open() made it (os.mkdir): a bag another process
+    # made is refused there and never removed here
+    bag = BagWriter(path, custom_data=spec.custom_data(), tap=live).open()
     try:
-        with BagWriter(path, custom_data=spec.custom_data(), tap=live) as bag:
+        with bag:
             recorder = _BlockRecorder(bag, spec, names, controller, settings.robot != 'leg')
             try:
                 if settings.robot == 'leg':
@@ -392,10 +396,11 @@ def run_headless(spec: RunSpec, path: Path,
                             if steps % 1000 == 0:
                                 progress(t_ns * 1e-9)
             finally:
-                recorder.write()   # the steps so far, also of a run stopped or failed
+                if bag.is_open:   # not after a failed write: the bag is closed then
+                    recorder.write()   # the steps so far, also of a run stopped or failed
     except BaseException:
         if not steps:
-            shutil.rmtree(path, ignore_errors=True)   # a run stopped at once leaves no empty bag
+            bag.remove()   # a run stopped at once leaves no empty bag
         raise
     status = 'complete' if sim.termination is None else str(sim.termination)
     return RunOutcome(steps, time.perf_counter() - start, status)
@@ -601,6 +606,8 @@ def run_ros(spec: RunSpec, path: Path, context=None,
                 raise SoftlegError(f'{spec.name}: no joint state for {timeout} s')
             if STOP.is_set():
                 raise Interrupted(spec.name, count / rate)
+            if recorder.failed.done():   # the bag cannot be written: the run stops
+                raise SoftlegError(f'{spec.name}: {recorder.failed.result()}')
         result = simulator.finished.result()
         status = 'complete' if result == COMPLETE else str(result)
 
@@ -620,7 +627,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     except BaseException:
         _destroy(executor, nodes)
         if not any(recorder.counts.values()):
-            shutil.rmtree(path, ignore_errors=True)   # a failed start leaves no empty bag
+            recorder.bag.remove()   # a failed start leaves no empty bag
         raise
     _destroy(executor, nodes)
     return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status,
@@ -773,23 +780,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SoftlegError as err:
         print(f'softleg-experiment: error: --out {err}', file=sys.stderr)
         return 2
-    taken = [out / s.name for s in specs if (out / s.name).exists()]
+    taken = [out / s.name for s in specs if os.path.lexists(out / s.name)]
     if taken and args.overwrite:
-        not_bags = [str(p) for p in taken if not (p / 'metadata.yaml').exists()
-                    and not any(p.glob('*.mcap'))]
+        not_bags = [str(p) for p in taken if bag_files(p) is None]
         if not_bags:
             print(f'softleg-experiment: not bags, left alone: {not_bags}', file=sys.stderr)
             return 2
-        for path in taken:
-            shutil.rmtree(path)
+        try:
+            for path in taken:
+                remove_bag(path)
+        except SoftlegError as err:
+            print(f'softleg-experiment: --overwrite: {err}', file=sys.stderr)
+            return 2
         taken = []
     if taken:
         print(f'softleg-experiment: bags exist already: {[str(p) for p in taken]}; choose '
               'another --out or --overwrite', file=sys.stderr)
         return 2
-    # the figures and the summary are the sweep's: none of an earlier one stays beside them
-    for stale in [out / 'summary.json', *(out / 'figures').glob('*.png')]:
-        stale.unlink(missing_ok=True)
+    # an earlier sweep's summary and figures stay until this one's replace them (a sweep that
+    # fails keeps them); each bag directory is claimed by the run that creates it (os.mkdir)
     others = sorted(p.name for p in out.iterdir() if (p / 'metadata.yaml').exists()
                     and p.name not in {s.name for s in specs})
     if others:
@@ -864,32 +873,36 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             rclpy.try_shutdown(context=context)
     sweep_wall = time.perf_counter() - sweep_start
-    finished = specs[:len(outcomes)]
-    runs = [load_run(out / spec.name) for spec in finished]
-    metrics = [analyze_bag(out / spec.name, run)
-               for spec, run in zip(finished, runs, strict=True)]
-    if metrics:
-        print(format_table(metrics))
-        if isinstance(metrics[0], QuadrupedMetrics):
-            print('\n'.join(target_line(m) for m in metrics))
-        else:
-            print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
-    summary = {
-        'backend': args.backend, 'mode': specs[0].simulator['mode'],
-        'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
-        'sweep_wall_time': sweep_wall,
-        'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
-                      wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts)
-                 for m, s, o in zip(metrics, finished, outcomes, strict=True)],
-        'interrupted': interrupted,
-        'not_run': [s.name for s in specs[len(outcomes) + (interrupted is not None):]],
-    }
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    print(f'wrote {out / "summary.json"} ({len(finished)} of {len(specs)} runs; sweep: '
-          f'{sweep_wall:.1f} s wall)')
-    if not args.no_figures and runs:
-        for path in write_figures(runs, out / 'figures'):
-            print(f'wrote {path}')
+    try:
+        finished = specs[:len(outcomes)]
+        runs = [load_run(out / spec.name) for spec in finished]
+        metrics = [analyze_bag(out / spec.name, run)
+                   for spec, run in zip(finished, runs, strict=True)]
+        if metrics:
+            print(format_table(metrics))
+            if isinstance(metrics[0], QuadrupedMetrics):
+                print('\n'.join(target_line(m) for m in metrics))
+            else:
+                print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
+        summary = {
+            'backend': args.backend, 'mode': specs[0].simulator['mode'],
+            'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
+            'sweep_wall_time': sweep_wall,
+            'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
+                          wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts)
+                     for m, s, o in zip(metrics, finished, outcomes, strict=True)],
+            'interrupted': interrupted,
+            'not_run': [s.name for s in specs[len(outcomes) + (interrupted is not None):]],
+        }
+        write_text(out / 'summary.json', json.dumps(summary, indent=2) + '\n')
+        print(f'wrote {out / "summary.json"} ({len(finished)} of {len(specs)} runs; sweep: '
+              f'{sweep_wall:.1f} s wall)')
+        if not args.no_figures and runs:
+            for path in write_figures(runs, out / 'figures'):
+                print(f'wrote {path}')
+    except SoftlegError as err:   # a bag that cannot be read, a summary that cannot be written
+        print(f'softleg-experiment: {err}', file=sys.stderr)
+        return 1
     if interrupted is not None:
         return 128 + STOP.signal
     return 0 if all(o.status == 'complete' for o in outcomes) else 1

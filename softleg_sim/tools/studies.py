@@ -69,6 +69,7 @@ from softleg_control.bags.analysis import (
 )
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import Controller, controller_from_parameters
+from softleg_control.tools.output import replacing, write_text
 from softleg_sim.loop import lockstep
 from softleg_sim.simulation import Simulation, settings_from_parameters
 from softleg_sim.tools.sweep import run_tasks
@@ -570,10 +571,12 @@ def _figure_push(traces: dict[tuple[str, float], Trace], push_times: Mapping[str
 def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    try:
+        with replacing(path) as partial:
+            fig.savefig(partial, dpi=80)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -677,7 +680,7 @@ def write_report(path: Path, section: str) -> None:
         text = head + section + ('\n' + tail if tail else '')
     else:
         text = text.rstrip('\n') + '\n\n' + section
-    path.write_text(text)
+    write_text(path, text)
 
 
 STUDIES = ('dissipation', 'amplitude', 'push')
@@ -742,7 +745,7 @@ def run_studies(names: Sequence[str], out: Path, report: Path | None = None,
                                        figure_dir / 'push_recovery.png')
         print(f'pushes done ({time.perf_counter() - start:.0f} s)', flush=True)
     results['wall_time'] = time.perf_counter() - start
-    (out / 'studies.json').write_text(json.dumps(results, indent=2, default=str) + '\n')
+    write_text(out / 'studies.json', json.dumps(results, indent=2, default=str) + '\n')
     print(f'wrote {out / "studies.json"}; figures: {[str(p) for p in written.values()]}')
     studies = 'all' if tuple(names) == tuple(STUDIES) else ' '.join(names)   # as typed
     command = f'softleg-experiment --study {studies} --out {out}'

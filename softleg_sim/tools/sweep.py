@@ -48,7 +48,7 @@ import csv
 import itertools
 import json
 import math
-import shutil
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -59,7 +59,9 @@ from typing import Any
 import yaml
 
 from softleg_control.bags.analysis import RunMetrics, analyze, load_run
+from softleg_control.bags.recording import remove_bag
 from softleg_control.errors import ConfigError, SoftlegError
+from softleg_control.tools.output import replacing, write_text
 from softleg_sim.loop import warm_up
 from softleg_sim.tools.experiment_cli import RunSpec, build_specs, run_headless
 
@@ -156,7 +158,8 @@ def point_spec(point: GridPoint, *, duration: float, config: str = 'softleg.yaml
 def run_point(spec: RunSpec, bag: Path) -> dict[str, Any]:
     """Run ``spec`` headless into ``bag`` and analyse it (a Dask task).
 
-    A directory left at ``bag`` by a run that was cut off is replaced.
+    A bag left at ``bag`` by a run that was cut off is replaced (only the files a bag
+    writer writes: :func:`~softleg_control.bags.recording.remove_bag`).
 
     Returns
     -------
@@ -164,8 +167,8 @@ def run_point(spec: RunSpec, bag: Path) -> dict[str, Any]:
         ``status``, ``steps``, ``wall_time`` [s] of the run and the :data:`METRIC_FIELDS`.
     """
     bag = Path(bag)
-    if bag.exists():
-        shutil.rmtree(bag)
+    if os.path.lexists(bag):
+        remove_bag(bag)
     bag.parent.mkdir(parents=True, exist_ok=True)
     outcome = run_headless(spec, bag)
     metrics = analyze(load_run(bag))
@@ -325,7 +328,7 @@ def run_sweep(points: Sequence[GridPoint], specs: Sequence[RunSpec | SoftlegErro
             rows[i] = {'name': name, 'status': f'{FAILED}: {type(error).__name__}: {error}'}
             warn(f'{count} {name}: {rows[i]["status"]}')
             return
-        _result_path(out, name).write_text(json.dumps(
+        write_text(_result_path(out, name), json.dumps(
             {k: _to_json(v) for k, v in result.items()}, indent=1) + '\n')
         rows[i] = {'name': name, **result}
         echo(f'{count} {name}: {result["status"]}, {result["steps"]} steps, '
@@ -341,7 +344,7 @@ def write_results(path: Path, grid: Sequence[tuple[str, Sequence[str]]],
     """``results.csv``: one row per point (module docstring)."""
     keys = [key for key, _ in grid]
     columns = [*keys, *RUN_FIELDS, *METRIC_FIELDS]
-    with Path(path).open('w', newline='') as stream:
+    with replacing(path) as partial, partial.open('w', newline='') as stream:
         writer = csv.DictWriter(stream, columns, restval='')
         writer.writeheader()
         for point, row in zip(points, rows, strict=True):
@@ -383,8 +386,11 @@ def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
         ax.set_title(metric)
         fig.tight_layout()
         path = directory / f'heatmap_{metric}.png'
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
+        try:
+            with replacing(path) as partial:
+                fig.savefig(partial, dpi=100)
+        finally:
+            plt.close(fig)
         written.append(path)
     return written
 
