@@ -114,6 +114,10 @@ def _flatten(prefix: str, tree: dict, out: dict[str, Any]) -> None:
             out[name] = value
 
 
+PARAMETER_FILE_LIMIT = 2**20
+"""Largest parameter file read [bytes]: softleg's are a few kilobytes."""
+
+
 def read_parameter_file(path: str | os.PathLike) -> dict[str, Any]:
     """The sections of a ROS 2 parameter file, checked as far as softleg's nodes are concerned.
 
@@ -125,10 +129,19 @@ def read_parameter_file(path: str | os.PathLike) -> dict[str, Any]:
     Raises
     ------
     ConfigError
-        If the file cannot be read, is not YAML or not a ROS 2 parameter file, naming the path.
+        If the file cannot be read, is larger than :data:`PARAMETER_FILE_LIMIT`, not UTF-8
+        text, not YAML or not a ROS 2 parameter file, naming the path.
     """
     try:
-        document = yaml.safe_load(Path(path).read_text())
+        size = Path(path).stat().st_size
+        if size > PARAMETER_FILE_LIMIT:
+            raise ConfigError(f'{str(path)!r} is {size} bytes, more than a parameter file holds '
+                              f'({PARAMETER_FILE_LIMIT}); not read')
+        document = yaml.safe_load(Path(path).read_bytes().decode('utf8'))
+    except UnicodeDecodeError as err:
+        raise ConfigError(f'{str(path)!r} is not a text file (byte {err.start} is '
+                          f'{err.object[err.start:err.start + 1]!r}): not a parameter file') \
+            from err
     except (OSError, yaml.YAMLError) as err:
         reason = ' '.join(str(err).split())   # one line: YAML errors span several
         raise ConfigError(f'could not read parameters from {str(path)!r}: {reason}') from err

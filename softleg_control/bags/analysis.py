@@ -50,6 +50,7 @@ picks it by the controller's ``robot``) is measured on its ground truth, ``/body
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -60,7 +61,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from softleg_control.bags.recording import JointStateDecoder, decode_float64_array, jazzy_typestore
+from softleg_control.bags.recording import (
+    KNOWN_TOPICS,
+    JointStateDecoder,
+    decode_float64_array,
+    jazzy_typestore,
+)
 from softleg_control.errors import RecordingError
 from softleg_control.models.base import MechanicalModel
 from softleg_control.topics import (
@@ -160,6 +166,80 @@ def run_parameters(custom_data: Mapping[str, str] | None) -> dict[str, dict[str,
     return groups
 
 
+METADATA_LIMIT = 16 * 2**20
+"""Largest ``metadata.yaml`` read [bytes]: rosbag2's are kilobytes (the run's parameters)."""
+
+
+@contextlib.contextmanager
+def open_bag(path: str | Path, types: Mapping[str, str]):
+    """The bag at ``path``, checked, open: ``(reader, connections of types, custom_data)``.
+
+    ``types`` maps the topics wanted to their expected message types; the connections yielded
+    are theirs. Every failure of the bag or its reading, in the ``with`` block too (a chunk cut
+    short, a message that does not decode), is one :class:`RecordingError` naming the bag.
+
+    Raises
+    ------
+    RecordingError
+        If ``path`` is no bag folder; its ``metadata.yaml`` is missing, larger than
+        :data:`METADATA_LIMIT`, not UTF-8, not YAML or not rosbag2's; a wanted topic is not
+        CDR-encoded or of another type; the storage cannot be read.
+    """
+    from rosbags.highlevel import AnyReader
+
+    path = Path(path)
+    where = f'bag {str(path)!r}'
+    if not path.is_dir():
+        raise RecordingError(f'{str(path)!r} is not a bag: a rosbag2 bag is a folder holding '
+                             'metadata.yaml and its .mcap')
+    meta = path / 'metadata.yaml'
+    try:
+        size = meta.stat().st_size
+        if size > METADATA_LIMIT:
+            raise RecordingError(f'{where}: metadata.yaml is {size} bytes, more than rosbag2 '
+                                 f'writes ({METADATA_LIMIT}); not read')
+        info = yaml.safe_load(meta.read_bytes().decode('utf8'))
+        info = info['rosbag2_bagfile_information']
+        custom = info.get('custom_data') or {}
+        formats = {entry['topic_metadata']['name']: entry['topic_metadata'].get(
+            'serialization_format') for entry in info.get('topics_with_message_count') or ()}
+    except OSError as err:
+        raise RecordingError(f'cannot read {where}: {err.strerror} ({meta.name})') from err
+    except UnicodeDecodeError as err:
+        raise RecordingError(f'{where}: metadata.yaml is not text (byte {err.start} is '
+                             f'{err.object[err.start:err.start + 1]!r})') from err
+    except yaml.YAMLError as err:
+        mark = getattr(err, 'problem_mark', None)
+        line = f' at line {mark.line + 1}' if mark is not None else ''
+        raise RecordingError(f'{where}: metadata.yaml is not YAML{line}') from err
+    except (KeyError, TypeError, AttributeError) as err:
+        raise RecordingError(f'{where}: metadata.yaml is not a rosbag2 metadata file (no '
+                             f'{err})') from err
+    if not isinstance(custom, dict):
+        raise RecordingError(f'{where}: its custom_data is not a mapping')
+    for topic in types:
+        if topic in formats and formats[topic] != 'cdr':
+            raise RecordingError(f'{where}: {topic} is serialized as {formats[topic]!r}, not '
+                                 'CDR')
+    try:
+        with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+            wanted = [c for c in reader.connections if c.topic in types]
+            for connection in wanted:
+                if connection.msgtype != types[connection.topic]:
+                    raise RecordingError(f'{where}: {connection.topic} is '
+                                         f'{connection.msgtype}, not {types[connection.topic]}')
+                encoding = getattr(connection.ext, 'serialization_format', 'cdr')
+                if encoding != 'cdr':
+                    raise RecordingError(f'{where}: {connection.topic} is serialized as '
+                                         f'{encoding!r}, not CDR')
+            yield reader, wanted, custom
+    except RecordingError:
+        raise
+    except Exception as err:   # rosbags', mcap's and the decoders' errors of a damaged bag
+        text = ' '.join(str(err).split()) or type(err).__name__
+        raise RecordingError(f'cannot read {where}: {text}') from err
+
+
 def load_run(path: str | Path, joint_names: Sequence[str] | None = None,
              joint_topic: str = JOINT_STATES, command_topic: str = COMMANDS,
              state_topic: str = CONTROLLER_STATE) -> Run:
@@ -178,9 +258,6 @@ def load_run(path: str | Path, joint_names: Sequence[str] | None = None,
     RecordingError
         If the bag cannot be read, has no joint states or a joint is missing.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2.errors import ReaderError
-
     path = Path(path)
     store = jazzy_typestore()
     t_ns, positions, velocities = [], [], []
@@ -194,10 +271,10 @@ def load_run(path: str | Path, joint_names: Sequence[str] | None = None,
     def decode_command(raw) -> tuple[float, ...]:
         return decode_float64_array(raw, store)
 
-    try:
-        with AnyReader([path], default_typestore=store) as reader:
-            wanted = [c for c in reader.connections
-                      if c.topic in (joint_topic, command_topic, state_topic)]
+    types = {joint_topic: KNOWN_TOPICS[JOINT_STATES], command_topic: KNOWN_TOPICS[COMMANDS],
+             state_topic: KNOWN_TOPICS[CONTROLLER_STATE]}
+    with open_bag(path, types) as (reader, wanted, custom):
+        if wanted:
             for connection, timestamp, raw in reader.messages(connections=wanted):
                 if connection.topic == command_topic:
                     command_t.append(timestamp)
@@ -218,10 +295,6 @@ def load_run(path: str | Path, joint_names: Sequence[str] | None = None,
                         state_names = list(names)
                     state_t.append(stamp)
                     state_rows.append(values)
-        info = yaml.safe_load((path / 'metadata.yaml').read_text())
-        custom = info['rosbag2_bagfile_information'].get('custom_data') or {}
-    except (ReaderError, OSError, yaml.YAMLError, KeyError, TypeError) as err:
-        raise RecordingError(f'cannot read bag {str(path)!r}: {err}') from err
     if not t_ns:
         raise RecordingError(f'bag {str(path)!r} has no messages on {joint_topic!r}')
     state_array = np.array(state_rows, dtype=float).reshape(len(state_rows),
@@ -254,23 +327,15 @@ def load_diagnostics(path: str | Path, topic: str = DIAGNOSTICS
     RecordingError
         If the bag cannot be read.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2.errors import ReaderError
-
     store = jazzy_typestore()
     statuses: dict[str, list[tuple[int, dict[str, str]]]] = {}
-    try:
-        with AnyReader([Path(path)], default_typestore=store) as reader:
-            wanted = [c for c in reader.connections if c.topic == topic
-                      and c.msgtype == 'diagnostic_msgs/msg/DiagnosticArray']
-            for connection, timestamp, raw in (reader.messages(connections=wanted) if wanted
-                                               else ()):   # no connections: all of them
-                message = store.deserialize_cdr(raw, connection.msgtype)
-                for status in message.status:
-                    statuses.setdefault(status.name, []).append(
-                        (timestamp, {kv.key: kv.value for kv in status.values}))
-    except (ReaderError, OSError, KeyError) as err:
-        raise RecordingError(f'cannot read bag {str(path)!r}: {err}') from err
+    with open_bag(path, {topic: KNOWN_TOPICS[DIAGNOSTICS]}) as (reader, wanted, _):
+        for connection, timestamp, raw in (reader.messages(connections=wanted) if wanted
+                                           else ()):   # no connections: all of them
+            message = store.deserialize_cdr(raw, connection.msgtype)
+            for status in message.status:
+                statuses.setdefault(status.name, []).append(
+                    (timestamp, {kv.key: kv.value for kv in status.values}))
     return statuses
 
 
@@ -347,36 +412,30 @@ def load_body(path: str | Path, odometry_topic: str = BODY_ODOMETRY,
     RecordingError
         If the bag cannot be read or has no odometry.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2.errors import ReaderError
-
     from softleg_control.models.quadruped import LEG_NAMES
 
     store = jazzy_typestore()
     decode_feet = JointStateDecoder(store)
     odometry, feet_t, feet = [], [], []
-    try:
-        with AnyReader([Path(path)], default_typestore=store) as reader:
-            wanted = [c for c in reader.connections if c.topic in (odometry_topic, feet_topic)]
-            for connection, _, raw in (reader.messages(connections=wanted) if wanted else ()):
-                if connection.topic == odometry_topic:
-                    m = store.deserialize_cdr(raw, connection.msgtype)
-                    stamp, twist = m.header.stamp, m.twist.twist
-                    x, z, psi = odometry_pose(m.pose.pose)
-                    cos, sin = math.cos(psi), math.sin(psi)
-                    vx, vz = twist.linear.x, twist.linear.z   # base_link: rotate back
-                    odometry.append((stamp.sec * 1_000_000_000 + stamp.nanosec, x, z, psi,
-                                     cos * vx - sin * vz, sin * vx + cos * vz,
-                                     -twist.angular.y))
-                else:
-                    stamp, names, values, _, _ = decode_feet(raw)
-                    index = {name: i for i, name in enumerate(names)}
-                    feet_t.append(stamp)
-                    feet.append([[values[index[f'{leg}_{what}']] for what in keys]
-                                 for keys in (('force_x', 'force_z'), ('x', 'z'))
-                                 for leg in LEG_NAMES])
-    except (ReaderError, OSError, KeyError) as err:
-        raise RecordingError(f'cannot read bag {str(path)!r}: {err}') from err
+    types = {odometry_topic: KNOWN_TOPICS[BODY_ODOMETRY], feet_topic: KNOWN_TOPICS[FOOT_CONTACTS]}
+    with open_bag(path, types) as (reader, wanted, _):
+        for connection, _, raw in (reader.messages(connections=wanted) if wanted else ()):
+            if connection.topic == odometry_topic:
+                m = store.deserialize_cdr(raw, connection.msgtype)
+                stamp, twist = m.header.stamp, m.twist.twist
+                x, z, psi = odometry_pose(m.pose.pose)
+                cos, sin = math.cos(psi), math.sin(psi)
+                vx, vz = twist.linear.x, twist.linear.z   # base_link: rotate back
+                odometry.append((stamp.sec * 1_000_000_000 + stamp.nanosec, x, z, psi,
+                                 cos * vx - sin * vz, sin * vx + cos * vz,
+                                 -twist.angular.y))
+            else:
+                stamp, names, values, _, _ = decode_feet(raw)
+                index = {name: i for i, name in enumerate(names)}
+                feet_t.append(stamp)
+                feet.append([[values[index[f'{leg}_{what}']] for what in keys]
+                             for keys in (('force_x', 'force_z'), ('x', 'z'))
+                             for leg in LEG_NAMES])
     if not odometry:
         raise RecordingError(f'bag {str(path)!r} has no messages on {odometry_topic!r}')
     rows = np.array(odometry, dtype=float)

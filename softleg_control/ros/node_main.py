@@ -48,7 +48,8 @@ from rclpy.task import Future
 from softleg_control.config import config_dir, read_parameter_file
 from softleg_control.errors import SoftlegError
 
-__all__ = ['declared_parameters', 'hold_cpu_latency', 'run_node', 'spin_events', 'spin_single',
+__all__ = ['declared_parameters', 'declared_descriptors', 'hold_cpu_latency', 'run_node',
+           'spin_events', 'spin_single',
            'usage']
 
 
@@ -148,6 +149,17 @@ def declared_parameters(make_node: Callable[..., Node],
                         creates: str = '') -> tuple[str, dict[str, tuple[Any, str]]]:
     """The node's name and ``{parameter: (default, description)}`` as ``make_node`` declares.
 
+    :func:`declared_descriptors` with each descriptor's description.
+    """
+    name, declared = declared_descriptors(make_node, creates)
+    return name, {parameter: (value, descriptor.description)
+                  for parameter, (value, descriptor) in declared.items()}
+
+
+def declared_descriptors(make_node: Callable[..., Node], creates: str = ''
+                         ) -> tuple[str, dict[str, tuple[Any, Any]]]:
+    """The node's name and ``{parameter: (default, ParameterDescriptor)}`` it declares.
+
     The node is built in a private context without the command line (no log output), then
     destroyed; ``creates`` names a parameter that would create a file (the recorder's
     ``output``), pointed into a temporary directory for that (its default is then ``None``).
@@ -163,7 +175,7 @@ def declared_parameters(make_node: Callable[..., Node],
             overrides = [Parameter(creates, value=f'{tmp}/x')] if creates else []
             node = make_node(context=context, parameter_overrides=overrides)
             declared = {name: (None if name == creates else node.get_parameter(name).value,
-                               node.describe_parameter(name).description)
+                               node.describe_parameter(name))
                         for name in sorted(node._parameters)}
             name = node.get_name()
             node.destroy_node()

@@ -8,7 +8,7 @@ given (:class:`CheckedParameters`).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -21,7 +21,8 @@ from softleg_control.models.quadruped import PREFIX as QUADRUPED_PREFIX
 from softleg_control.models.quadruped import QuadrupedParameters
 
 __all__ = ['LEG_RANGES', 'QUADRUPED_RANGES', 'CheckedParameters', 'double_descriptor',
-           'text_descriptor', 'declare_leg_parameters', 'declare_quadruped_parameters']
+           'text_descriptor', 'declare_leg_parameters', 'declare_quadruped_parameters',
+           'check_given']
 
 LEG_RANGES = {   # leg.<field>: (unit, low, high); LegParameters checks the open bounds
     # (link_mass, link_inertia >= 0: 0 is the paper's massless links)
@@ -144,6 +145,46 @@ class CheckedParameters:
                     f'{self.get_name()} must be a {_type_name(expected)}, got the '
                     f'{_type_name(parameter.type_)} {parameter.value!r}')
         return super().set_parameters_atomically(parameter_list)
+
+
+def check_given(node: str, declared: Mapping[str, tuple[Any, ParameterDescriptor]],
+                given: Mapping[str, Any]) -> None:
+    """The checks a node runs on the parameters it is given, for a runner without the node.
+
+    What :class:`CheckedParameters` and rclpy's ``declare_parameter`` refuse: a name the node
+    does not declare, a value of another type (an integer for a double is that double), a
+    number outside its descriptor's range (NaN included). ``declared`` is the node's
+    ``{name: (default, descriptor)}``
+    (:func:`~softleg_control.ros.node_main.declared_descriptors`).
+
+    Raises
+    ------
+    ParameterError
+        Naming the node, the parameter and the value, as the node does.
+    """
+    for name, value in given.items():
+        if name not in declared:
+            if name.startswith('qos_overrides.'):
+                continue
+            raise ParameterError(f'unknown parameter {name!r} of {node}'
+                                 f'{did_you_mean(name, declared)}')
+        descriptor = declared[name][1]
+        expected = Parameter.Type(descriptor.type)
+        if expected == Parameter.Type.DOUBLE and isinstance(value, int) \
+                and not isinstance(value, bool):
+            value = float(value)
+        try:
+            kind = Parameter(name, value=list(value) if isinstance(value, tuple) else value).type_
+        except TypeError:
+            kind = None
+        if expected != Parameter.Type.NOT_SET and kind != expected:
+            raise ParameterError(f'parameter {name!r} of {node} must be a '
+                                 f'{_type_name(expected)}, got {value!r}')
+        for bounds in (*descriptor.floating_point_range, *descriptor.integer_range):
+            if not bounds.from_value <= value <= bounds.to_value:
+                raise ParameterError(f'parameter {name!r} of {node} must be in '
+                                     f'[{bounds.from_value:g}, {bounds.to_value:g}], got '
+                                     f'{value!r}')
 
 
 def _type_name(kind: Parameter.Type) -> str:

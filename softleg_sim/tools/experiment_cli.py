@@ -238,15 +238,40 @@ def _set_value(text: str) -> tuple[tuple[str, ...], str, Any]:
 
 
 @functools.cache
-def _declared(node: str) -> dict[str, Any]:
-    """Defaults of the parameters the node of ``--set node.NAME`` declares (its one list)."""
-    from softleg_control.ros.node_main import declared_parameters
+def _declared_descriptors(node: str) -> tuple[str, dict[str, tuple[Any, Any]]]:
+    """The node name and ``{parameter: (default, descriptor)}`` of ``node``, as it declares.
+
+    ``node`` is ``controller`` or ``simulator``; the node itself is built once (its one list).
+    """
+    from softleg_control.ros.node_main import declared_descriptors
 
     if node == 'controller':
         from softleg_control.ros.controller_node import ControllerNode as make_node
     else:
         from softleg_sim.ros.simulator_node import SimulatorNode as make_node
-    return {name: default for name, (default, _) in declared_parameters(make_node)[1].items()}
+    return declared_descriptors(make_node)
+
+
+def _declared(node: str) -> dict[str, Any]:
+    """Defaults of the parameters the node of ``--set node.NAME`` declares."""
+    return {name: default for name, (default, _) in _declared_descriptors(node)[1].items()}
+
+
+def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> None:
+    """Refuse what the nodes would refuse of these parameters (``--backend headless`` too).
+
+    The nodes' own checks (:func:`~softleg_control.ros.parameters.check_given` on their
+    declarations): an unknown name, a wrong type, a value out of its range.
+
+    Raises
+    ------
+    ParameterError
+        Naming the node, the parameter and the value.
+    """
+    from softleg_control.ros.parameters import check_given
+
+    for group, params in (('simulator', simulator), ('controller', controller)):
+        check_given(*_declared_descriptors(group), params)
 
 
 def _declared_value(node: str, name: str, value: Any) -> Any:
@@ -315,6 +340,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     leg_parameters(controller)
     if quadruped:
         ControllerGains.from_parameters(controller)
+        check_as_nodes(simulator, controller)
         name = f'{controller["mode"]}_{controller.get("amplitude_target", 0.0):g}'
         return [RunSpec(name, float(controller.get('alpha', 0.0)), dict(simulator),
                         dict(controller), args.backend)]
@@ -323,6 +349,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     for alpha in args.alpha if args.alpha is not None else [controller['alpha']]:
         params = dict(controller, alpha=float(alpha))
         ControllerGains.from_parameters(params)  # validate before any run starts
+        check_as_nodes(simulator, params)   # what the nodes refuse, the headless backend too
         specs.append(RunSpec(f'alpha_{alpha:g}', float(alpha), dict(simulator), params,
                              args.backend))
     return specs
