@@ -474,26 +474,72 @@ class Embedding:
     def load(cls, path) -> Embedding:
         """Read an embedding written by :meth:`save` (format chosen by the suffix).
 
+        A file larger than :data:`EMBEDDING_FILE_LIMIT` is not read, and a term whose largest
+        value over the fit domain exceeds :data:`TERM_LIMIT` is refused
+        (:func:`_check_terms`): finite but absurd coefficients make every metric of a run
+        meaningless, and a huge polynomial makes every control step slow.
+
         Raises
         ------
         EmbeddingError
-            If the file cannot be read or parsed, or its content is not a valid embedding.
+            If the file cannot be read or parsed, is too large, or its content is not a valid,
+            plausible embedding.
         """
         path = Path(path)
         kind = _file_kind(path)
         try:
-            text = path.read_text()
+            size = path.stat().st_size
+            if size > EMBEDDING_FILE_LIMIT:
+                raise EmbeddingError(f'{str(path)!r} is {size} bytes, more than an embedding '
+                                     f'file holds ({EMBEDDING_FILE_LIMIT}); not read')
+            text = path.read_bytes().decode('utf8')
             data = json.loads(text) if kind == 'json' else yaml.safe_load(text)
         except (OSError, UnicodeDecodeError, ValueError, yaml.YAMLError) as err:
-            raise EmbeddingError(f'could not read embedding {str(path)!r}: {err}') from None
+            reason = ' '.join(str(err).split())   # one line: YAML errors span several
+            raise EmbeddingError(f'could not read embedding {str(path)!r}: {reason}') from None
         try:
-            return cls.from_dict(data)
+            return _check_terms(cls.from_dict(data))
         except EmbeddingError as err:
             raise EmbeddingError(f'{str(path)!r}: {err}') from None
 
     def fitted_for(self, model: MechanicalModel) -> bool:
         """Whether the embedding belongs to ``model`` (same kind, same parameters)."""
         return self.model == model.name and self.parameters == model.params
+
+
+EMBEDDING_FILE_LIMIT = 2**20
+"""Largest embedding file read [bytes]: a saved fit of order 12 is tens of kilobytes."""
+
+TERM_LIMIT = 1e3
+"""Largest value a term of a loaded embedding may take over its fit domain, in the units of
+its coordinate (its rate for ``Xdot``): softleg's coordinates are metres and radians of order
+one, so a term beyond this is no manifold of theirs."""
+
+
+def _check_terms(embedding: Embedding) -> Embedding:
+    """``embedding`` if every term is plausible over its fit domain (:data:`TERM_LIMIT`).
+
+    A term ``c u^i x_m_dot^j`` reaches at most ``|c| A^i (frequency A)^j`` on the domain
+    ``u^2 + (x_m_dot / frequency)^2 <= A^2``.
+
+    Raises
+    ------
+    EmbeddingError
+        Naming the coordinate, the monomial, its coefficient and the bound.
+    """
+    amplitude, rate = embedding.amplitude, embedding.frequency * embedding.amplitude
+    for name, powers, table in (('X', embedding.x_powers, embedding.x_coefficients),
+                                ('Xdot', embedding.x_dot_powers, embedding.x_dot_coefficients)):
+        for coordinate, coefficients in table.items():
+            for (i, j), c in zip(powers, coefficients, strict=True):
+                with np.errstate(over='ignore'):
+                    largest = abs(c) * np.float64(amplitude) ** i * np.float64(rate) ** j
+                if not largest <= TERM_LIMIT:
+                    raise EmbeddingError(
+                        f'{name}[{coordinate}] coefficient of u^{i} x_m_dot^{j} is {c!r}: it '
+                        f'reaches {float(largest):.3g} over the fit domain (amplitude '
+                        f'{amplitude:g}), beyond {TERM_LIMIT:g}; not a plausible embedding')
+    return embedding
 
 
 _SAVED_KEYS = {
