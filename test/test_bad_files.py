@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from softleg_control.bags.recording import BagWriter
@@ -176,3 +177,49 @@ def test_an_embedding_of_5_mb_is_not_read(saved_embedding, tmp_path):
     big.write_text(saved_embedding.read_text() + ' ' * (5 * 2**20))
     with pytest.raises(EmbeddingError, match='more than an embedding file holds'):
         Embedding.load(big)
+
+
+# ----------------------------------------------------------------- the bounds at their edge
+
+
+def test_the_embedding_bounds_at_their_edge(saved_embedding, tmp_path):
+    from softleg_control.manifold.embedding import EMBEDDING_FILE_LIMIT, TERM_LIMIT
+
+    # The constant term of X (monomial u^0 x_m_dot^0) reaches exactly its coefficient over the
+    # domain: TERM_LIMIT itself is allowed, the next double above it is not.
+    data = json.loads(saved_embedding.read_text())
+    assert data['x_powers'][0] == [0, 0]
+    path = tmp_path / 'edge.json'
+    for value, allowed in ((TERM_LIMIT, True), (float(np.nextafter(TERM_LIMIT, np.inf)), False),
+                           (-TERM_LIMIT, True)):
+        data['x_coefficients']['r'][0] = value
+        path.write_text(json.dumps(data))
+        if allowed:
+            assert Embedding.load(path).x_coefficients['r'][0] == value
+        else:
+            with pytest.raises(EmbeddingError, match='not a plausible embedding'):
+                Embedding.load(path)
+    # the file size: EMBEDDING_FILE_LIMIT bytes are read (JSON allows trailing blanks), one
+    # more is not
+    text = saved_embedding.read_text()
+    path.write_text(text + ' ' * (EMBEDDING_FILE_LIMIT - len(text.encode())))
+    assert path.stat().st_size == EMBEDDING_FILE_LIMIT
+    assert Embedding.load(path) == Embedding.load(saved_embedding)
+    path.write_text(text + ' ' * (EMBEDDING_FILE_LIMIT + 1 - len(text.encode())))
+    with pytest.raises(EmbeddingError, match='more than an embedding file holds'):
+        Embedding.load(path)
+
+
+def test_the_parameter_file_bound_at_its_edge(tmp_path):
+    from softleg_control.config import PARAMETER_FILE_LIMIT, load_parameters, read_parameter_file
+    from softleg_control.errors import ConfigError
+
+    text = CONFIG.read_text()
+    path = tmp_path / 'padded.yaml'
+    path.write_text(text + '#' * (PARAMETER_FILE_LIMIT - len(text.encode())))
+    assert path.stat().st_size == PARAMETER_FILE_LIMIT
+    assert load_parameters(path, 'softleg_controller') == load_parameters(CONFIG,
+                                                                          'softleg_controller')
+    path.write_text(text + '#' * (PARAMETER_FILE_LIMIT + 1 - len(text.encode())))
+    with pytest.raises(ConfigError, match='more than a parameter file holds'):
+        read_parameter_file(path)

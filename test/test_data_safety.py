@@ -213,3 +213,19 @@ def test_a_full_disk_at_the_summary_keeps_the_bags_and_says_so(tmp_path, monkeyp
     assert err.strip().count('\n') == 0
     assert load_run(tmp_path / 'alpha_0.5').t_ns.size == 51
     assert sorted(p.name for p in tmp_path.iterdir()) == ['alpha_0.5']
+
+
+def test_a_sweep_point_never_removes_a_folder_that_is_no_bag_of_its_own(tmp_path):
+    from softleg_sim.tools.sweep import run_point
+
+    bag = tmp_path / 'bags' / 'point'
+    bag.mkdir(parents=True)
+    (bag / 'notes.txt').write_text('mine')
+    with pytest.raises(RecordingError, match='not a bag a softleg run wrote'):
+        run_point(spec('--duration', '0.05'), bag)
+    assert (bag / 'notes.txt').read_text() == 'mine'
+    run_point(spec('--duration', '0.05'), tmp_path / 'bags' / 'other')
+    before = files(tmp_path / 'bags' / 'other')
+    # a bag of its own files only (a run cut off, a sweep started again): replaced
+    assert run_point(spec('--duration', '0.05'), tmp_path / 'bags' / 'other')['steps'] == 51
+    assert files(tmp_path / 'bags' / 'other').keys() == before.keys()

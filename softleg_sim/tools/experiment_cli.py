@@ -781,9 +781,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         from softleg_sim.tools.sweep import dask_client
 
         names = STUDIES if 'all' in args.study else tuple(args.study)
-        with dask_client(args.scheduler, args.workers) as client:
-            return run_studies(names, args.out, args.report, args.figure_dir, args.config,
-                               client)
+        try:
+            with dask_client(args.scheduler, args.workers) as client:
+                return run_studies(names, args.out, args.report, args.figure_dir, args.config,
+                                   client)
+        except SoftlegError as err:   # a result, figure or report that cannot be written
+            print(f'softleg-experiment: {err}', file=sys.stderr)
+            return 1
     if args.robot != 'quadruped' and (args.mode is not None or args.amplitude is not None):
         parser.error('--mode and --amplitude: only with --robot quadruped')
     if args.amplitude is not None and not args.amplitude > 0.0:

@@ -465,13 +465,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, TimeoutError) as err:
         print(f'softleg-sweep: the Dask cluster: {err}', file=sys.stderr)
         return 1
-    path = write_results(out / 'results.csv', grid, points, rows)
-    failed = [row['name'] for row in rows if row['status'].startswith(FAILED)]
-    print(f'wrote {path} ({len(rows)} runs, {len(failed)} failed; '
-          f'{time.perf_counter() - start:.1f} s wall)')
-    if len(grid) == 2 and not args.no_figures:
-        for figure in write_heatmaps(out / 'figures', grid, points, rows):
-            print(f'wrote {figure}')
+    except SoftlegError as err:   # a run's result that cannot be written (a full disk)
+        print(f'softleg-sweep: {err}', file=sys.stderr)
+        return 1
+    try:
+        path = write_results(out / 'results.csv', grid, points, rows)
+        failed = [row['name'] for row in rows if row['status'].startswith(FAILED)]
+        print(f'wrote {path} ({len(rows)} runs, {len(failed)} failed; '
+              f'{time.perf_counter() - start:.1f} s wall)')
+        if len(grid) == 2 and not args.no_figures:
+            for figure in write_heatmaps(out / 'figures', grid, points, rows):
+                print(f'wrote {figure}')
+    except SoftlegError as err:   # a full disk: the results of each run are kept in OUT
+        print(f'softleg-sweep: {err}', file=sys.stderr)
+        return 1
     return 0 if all(row['status'] == 'complete' for row in rows) else 1
 
 
