@@ -110,7 +110,7 @@ def test_a_foreign_bag_and_a_file_that_is_no_bag_are_one_line(tmp_path, capsys):
     assert analyze([str(tmp_path / 'foreign')]) == 1
     assert "has no messages on '/joint_states'" in one_line(capsys)
     assert analyze([str(ROOT / 'README.md')]) == 1
-    assert 'README.md' in one_line(capsys)
+    assert 'README.md' in (line := one_line(capsys)) and 'not a folder' in line
 
 
 def test_a_binary_parameter_file_is_one_line_in_the_tools_and_a_node(tmp_path, capsys):

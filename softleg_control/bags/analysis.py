@@ -190,8 +190,9 @@ def open_bag(path: str | Path, types: Mapping[str, str]):
     path = Path(path)
     where = f'bag {str(path)!r}'
     if not path.is_dir():
-        raise RecordingError(f'{str(path)!r} is not a bag: a rosbag2 bag is a folder holding '
-                             'metadata.yaml and its .mcap')
+        raise RecordingError(f'cannot read {where}: ' + (
+            'not a folder (a rosbag2 bag is a folder holding metadata.yaml and its .mcap)'
+            if path.exists() else 'no such folder'))
     meta = path / 'metadata.yaml'
     try:
         size = meta.stat().st_size

@@ -829,7 +829,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               'another --out or --overwrite', file=sys.stderr)
         return 2
     # an earlier sweep's summary and figures stay until this one's replace them (a sweep that
-    # fails keeps them); each bag directory is claimed by the run that creates it (os.mkdir)
+    # fails keeps them: see the end); each bag directory is claimed by the run that creates it
     others = sorted(p.name for p in out.iterdir() if (p / 'metadata.yaml').exists()
                     and p.name not in {s.name for s in specs})
     if others:
@@ -928,9 +928,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         write_text(out / 'summary.json', json.dumps(summary, indent=2) + '\n')
         print(f'wrote {out / "summary.json"} ({len(finished)} of {len(specs)} runs; sweep: '
               f'{sweep_wall:.1f} s wall)')
-        if not args.no_figures and runs:
-            for path in write_figures(runs, out / 'figures'):
-                print(f'wrote {path}')
+        written = write_figures(runs, out / 'figures') if not args.no_figures else []
+        for path in written:
+            print(f'wrote {path}')
+        # the new summary is in place: an earlier sweep's figures go now, not before (a sweep
+        # that fails leaves the earlier summary and figures together)
+        for stale in sorted(set((out / 'figures').glob('*.png')) - set(written)):
+            stale.unlink(missing_ok=True)
     except SoftlegError as err:   # a bag that cannot be read, a summary that cannot be written
         print(f'softleg-experiment: {err}', file=sys.stderr)
         return 1
