@@ -222,8 +222,10 @@ def open_bag(path: str | Path, types: Mapping[str, str]):
         if topic in formats and formats[topic] != 'cdr':
             raise RecordingError(f'{where}: {topic} is serialized as {formats[topic]!r}, not '
                                  'CDR')
+    opened = False
     try:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+            opened = True
             wanted = [c for c in reader.connections if c.topic in types]
             for connection in wanted:
                 if connection.msgtype != types[connection.topic]:
@@ -238,7 +240,8 @@ def open_bag(path: str | Path, types: Mapping[str, str]):
         raise
     except Exception as err:   # rosbags', mcap's and the decoders' errors of a damaged bag
         text = ' '.join(str(err).split()) or type(err).__name__
-        raise RecordingError(f'cannot read {where}: {text}') from err
+        hint = '' if opened else ' (a bag cut short? softleg-record --recover BAG NEW_BAG)'
+        raise RecordingError(f'cannot read {where}: {text}{hint}') from err
 
 
 def load_run(path: str | Path, joint_names: Sequence[str] | None = None,
