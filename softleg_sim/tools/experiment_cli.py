@@ -46,6 +46,13 @@ embedding fitted over twice ``A``. Its bag also holds ``/body/odometry`` and
 period and the exact one, energies, distance to the manifold, the other modes' share, foot
 normal force, slip) with one line on the amplitude against ``A``.
 
+Output safety: each run's bag directory is made by that run (``os.mkdir``; a name taken, even
+by another process meanwhile, is refused and left alone), ``summary.json`` and the figures are
+written to temporary names and renamed, and an earlier sweep's summary and figures stay until
+this sweep's are in place. A write that fails (a full disk) ends the sweep with one line
+naming the path and the free space; the chunks of the bag that reached the disk are kept for
+``softleg-record --recover``, and the run's parameters with them (written at the bag's start).
+
 ``--study all|dissipation|amplitude|push`` runs the studies beyond the paper instead
 (:mod:`softleg_sim.tools.studies`: headless, no bags), ``--report`` / ``--figure-dir`` placing
 their
@@ -745,7 +752,8 @@ def _parser() -> argparse.ArgumentParser:
                              'leg.link_mass=0.15 (both nodes)')
     parser.add_argument('--no-figures', action='store_true', help='skip the figures')
     parser.add_argument('--overwrite', action='store_true',
-                        help='replace bags of the same runs left in OUT by an earlier sweep')
+                        help='replace bags of the same runs left in OUT by an earlier sweep '
+                             "(a folder holding anything but a bag's own files is refused)")
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
                              '(softleg_sim/studies.py); results in OUT/studies.json')
