@@ -14,9 +14,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from ros_helpers import spin_until, wait_for_matching
 
 from softleg_control.bags.recording import recover
+
+pytestmark = pytest.mark.ros
 
 RECORDER = str(Path(sys.executable).parent / 'softleg-record')
 

@@ -752,8 +752,7 @@ def _parser() -> argparse.ArgumentParser:
                              'leg.link_mass=0.15 (both nodes)')
     parser.add_argument('--no-figures', action='store_true', help='skip the figures')
     parser.add_argument('--overwrite', action='store_true',
-                        help='replace bags of the same runs left in OUT by an earlier sweep '
-                             "(a folder holding anything but a bag's own files is refused)")
+                        help='replace bags of the same runs left in OUT by an earlier sweep')
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
                              '(softleg_sim/studies.py); results in OUT/studies.json')
