@@ -46,6 +46,13 @@ embedding fitted over twice ``A``. Its bag also holds ``/body/odometry`` and
 period and the exact one, energies, distance to the manifold, the other modes' share, foot
 normal force, slip) with one line on the amplitude against ``A``.
 
+Output safety: each run's bag directory is made by that run (``os.mkdir``; a name taken, even
+by another process meanwhile, is refused and left alone), ``summary.json`` and the figures are
+written to temporary names and renamed, and an earlier sweep's summary and figures stay until
+this sweep's are in place. A write that fails (a full disk) ends the sweep with one line
+naming the path and the free space; the chunks of the bag that reached the disk are kept for
+``softleg-record --recover``, and the run's parameters with them (written at the bag's start).
+
 ``--study all|dissipation|amplitude|push`` runs the studies beyond the paper instead
 (:mod:`softleg_sim.tools.studies`: headless, no bags), ``--report`` / ``--figure-dir`` placing
 their
@@ -60,7 +67,6 @@ import functools
 import json
 import math
 import os
-import shutil
 import signal
 import sys
 import time
@@ -87,12 +93,14 @@ from softleg_control.bags.recording import (
     QUADRUPED_TOPICS,
     BagWriter,
     MessageEncoder,
+    bag_files,
+    remove_bag,
 )
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains, controller_from_parameters
 from softleg_control.errors import ConfigError, SoftlegError
-from softleg_control.tools.output import output_folder
+from softleg_control.tools.output import output_folder, write_text
 from softleg_control.topics import (
     BODY_ODOMETRY,
     CLOCK,
@@ -237,15 +245,40 @@ def _set_value(text: str) -> tuple[tuple[str, ...], str, Any]:
 
 
 @functools.cache
-def _declared(node: str) -> dict[str, Any]:
-    """Defaults of the parameters the node of ``--set node.NAME`` declares (its one list)."""
-    from softleg_control.ros.node_main import declared_parameters
+def _declared_descriptors(node: str) -> tuple[str, dict[str, tuple[Any, Any]]]:
+    """The node name and ``{parameter: (default, descriptor)}`` of ``node``, as it declares.
+
+    ``node`` is ``controller`` or ``simulator``; the node itself is built once (its one list).
+    """
+    from softleg_control.ros.node_main import declared_descriptors
 
     if node == 'controller':
         from softleg_control.ros.controller_node import ControllerNode as make_node
     else:
         from softleg_sim.ros.simulator_node import SimulatorNode as make_node
-    return {name: default for name, (default, _) in declared_parameters(make_node)[1].items()}
+    return declared_descriptors(make_node)
+
+
+def _declared(node: str) -> dict[str, Any]:
+    """Defaults of the parameters the node of ``--set node.NAME`` declares."""
+    return {name: default for name, (default, _) in _declared_descriptors(node)[1].items()}
+
+
+def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> None:
+    """Refuse what the nodes would refuse of these parameters (``--backend headless`` too).
+
+    The nodes' own checks (:func:`~softleg_control.ros.parameters.check_given` on their
+    declarations): an unknown name, a wrong type, a value out of its range.
+
+    Raises
+    ------
+    ParameterError
+        Naming the node, the parameter and the value.
+    """
+    from softleg_control.ros.parameters import check_given
+
+    for group, params in (('simulator', simulator), ('controller', controller)):
+        check_given(*_declared_descriptors(group), params)
 
 
 def _declared_value(node: str, name: str, value: Any) -> Any:
@@ -314,6 +347,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     leg_parameters(controller)
     if quadruped:
         ControllerGains.from_parameters(controller)
+        check_as_nodes(simulator, controller)
         name = f'{controller["mode"]}_{controller.get("amplitude_target", 0.0):g}'
         return [RunSpec(name, float(controller.get('alpha', 0.0)), dict(simulator),
                         dict(controller), args.backend)]
@@ -322,6 +356,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     for alpha in args.alpha if args.alpha is not None else [controller['alpha']]:
         params = dict(controller, alpha=float(alpha))
         ControllerGains.from_parameters(params)  # validate before any run starts
+        check_as_nodes(simulator, params)   # what the nodes refuse, the headless backend too
         specs.append(RunSpec(f'alpha_{alpha:g}', float(alpha), dict(simulator), params,
                              args.backend))
     return specs
@@ -360,8 +395,11 @@ def run_headless(spec: RunSpec, path: Path,
     names = list(settings.joint_names)
     block = BLOCK_STEPS if live is None else LIVE_BLOCK_STEPS
     steps = 0
+    # the bag directory is this run's once open() made it (os.mkdir): a bag another process
+    # made is refused there and never removed here
+    bag = BagWriter(path, custom_data=spec.custom_data(), tap=live).open()
     try:
-        with BagWriter(path, custom_data=spec.custom_data(), tap=live) as bag:
+        with bag:
             recorder = _BlockRecorder(bag, spec, names, controller, settings.robot != 'leg')
             try:
                 if settings.robot == 'leg':
@@ -392,10 +430,11 @@ def run_headless(spec: RunSpec, path: Path,
                             if steps % 1000 == 0:
                                 progress(t_ns * 1e-9)
             finally:
-                recorder.write()   # the steps so far, also of a run stopped or failed
+                if bag.is_open:   # not after a failed write: the bag is closed then
+                    recorder.write()   # the steps so far, also of a run stopped or failed
     except BaseException:
         if not steps:
-            shutil.rmtree(path, ignore_errors=True)   # a run stopped at once leaves no empty bag
+            bag.remove()   # a run stopped at once leaves no empty bag
         raise
     status = 'complete' if sim.termination is None else str(sim.termination)
     return RunOutcome(steps, time.perf_counter() - start, status)
@@ -601,6 +640,8 @@ def run_ros(spec: RunSpec, path: Path, context=None,
                 raise SoftlegError(f'{spec.name}: no joint state for {timeout} s')
             if STOP.is_set():
                 raise Interrupted(spec.name, count / rate)
+            if recorder.failed.done():   # the bag cannot be written: the run stops
+                raise SoftlegError(f'{spec.name}: {recorder.failed.result()}')
         result = simulator.finished.result()
         status = 'complete' if result == COMPLETE else str(result)
 
@@ -620,7 +661,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     except BaseException:
         _destroy(executor, nodes)
         if not any(recorder.counts.values()):
-            shutil.rmtree(path, ignore_errors=True)   # a failed start leaves no empty bag
+            recorder.bag.remove()   # a failed start leaves no empty bag
         raise
     _destroy(executor, nodes)
     return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status,
@@ -747,9 +788,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         from softleg_sim.tools.sweep import dask_client
 
         names = STUDIES if 'all' in args.study else tuple(args.study)
-        with dask_client(args.scheduler, args.workers) as client:
-            return run_studies(names, args.out, args.report, args.figure_dir, args.config,
-                               client)
+        try:
+            with dask_client(args.scheduler, args.workers) as client:
+                return run_studies(names, args.out, args.report, args.figure_dir, args.config,
+                                   client)
+        except SoftlegError as err:   # a result, figure or report that cannot be written
+            print(f'softleg-experiment: {err}', file=sys.stderr)
+            return 1
     if args.robot != 'quadruped' and (args.mode is not None or args.amplitude is not None):
         parser.error('--mode and --amplitude: only with --robot quadruped')
     if args.amplitude is not None and not args.amplitude > 0.0:
@@ -773,23 +818,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SoftlegError as err:
         print(f'softleg-experiment: error: --out {err}', file=sys.stderr)
         return 2
-    taken = [out / s.name for s in specs if (out / s.name).exists()]
+    taken = [out / s.name for s in specs if os.path.lexists(out / s.name)]
     if taken and args.overwrite:
-        not_bags = [str(p) for p in taken if not (p / 'metadata.yaml').exists()
-                    and not any(p.glob('*.mcap'))]
+        not_bags = [str(p) for p in taken if bag_files(p) is None]
         if not_bags:
             print(f'softleg-experiment: not bags, left alone: {not_bags}', file=sys.stderr)
             return 2
-        for path in taken:
-            shutil.rmtree(path)
+        try:
+            for path in taken:
+                remove_bag(path)
+        except SoftlegError as err:
+            print(f'softleg-experiment: --overwrite: {err}', file=sys.stderr)
+            return 2
         taken = []
     if taken:
         print(f'softleg-experiment: bags exist already: {[str(p) for p in taken]}; choose '
               'another --out or --overwrite', file=sys.stderr)
         return 2
-    # the figures and the summary are the sweep's: none of an earlier one stays beside them
-    for stale in [out / 'summary.json', *(out / 'figures').glob('*.png')]:
-        stale.unlink(missing_ok=True)
+    # an earlier sweep's summary and figures stay until this one's replace them (a sweep that
+    # fails keeps them: see the end); each bag directory is claimed by the run that creates it
     others = sorted(p.name for p in out.iterdir() if (p / 'metadata.yaml').exists()
                     and p.name not in {s.name for s in specs})
     if others:
@@ -864,32 +911,40 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             rclpy.try_shutdown(context=context)
     sweep_wall = time.perf_counter() - sweep_start
-    finished = specs[:len(outcomes)]
-    runs = [load_run(out / spec.name) for spec in finished]
-    metrics = [analyze_bag(out / spec.name, run)
-               for spec, run in zip(finished, runs, strict=True)]
-    if metrics:
-        print(format_table(metrics))
-        if isinstance(metrics[0], QuadrupedMetrics):
-            print('\n'.join(target_line(m) for m in metrics))
-        else:
-            print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
-    summary = {
-        'backend': args.backend, 'mode': specs[0].simulator['mode'],
-        'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
-        'sweep_wall_time': sweep_wall,
-        'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
-                      wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts)
-                 for m, s, o in zip(metrics, finished, outcomes, strict=True)],
-        'interrupted': interrupted,
-        'not_run': [s.name for s in specs[len(outcomes) + (interrupted is not None):]],
-    }
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    print(f'wrote {out / "summary.json"} ({len(finished)} of {len(specs)} runs; sweep: '
-          f'{sweep_wall:.1f} s wall)')
-    if not args.no_figures and runs:
-        for path in write_figures(runs, out / 'figures'):
+    try:
+        finished = specs[:len(outcomes)]
+        runs = [load_run(out / spec.name) for spec in finished]
+        metrics = [analyze_bag(out / spec.name, run)
+                   for spec, run in zip(finished, runs, strict=True)]
+        if metrics:
+            print(format_table(metrics))
+            if isinstance(metrics[0], QuadrupedMetrics):
+                print('\n'.join(target_line(m) for m in metrics))
+            else:
+                print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
+        summary = {
+            'backend': args.backend, 'mode': specs[0].simulator['mode'],
+            'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
+            'sweep_wall_time': sweep_wall,
+            'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
+                          wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts)
+                     for m, s, o in zip(metrics, finished, outcomes, strict=True)],
+            'interrupted': interrupted,
+            'not_run': [s.name for s in specs[len(outcomes) + (interrupted is not None):]],
+        }
+        write_text(out / 'summary.json', json.dumps(summary, indent=2) + '\n')
+        print(f'wrote {out / "summary.json"} ({len(finished)} of {len(specs)} runs; sweep: '
+              f'{sweep_wall:.1f} s wall)')
+        written = write_figures(runs, out / 'figures') if not args.no_figures else []
+        for path in written:
             print(f'wrote {path}')
+        # the new summary is in place: an earlier sweep's figures go now, not before (a sweep
+        # that fails leaves the earlier summary and figures together)
+        for stale in sorted(set((out / 'figures').glob('*.png')) - set(written)):
+            stale.unlink(missing_ok=True)
+    except SoftlegError as err:   # a bag that cannot be read, a summary that cannot be written
+        print(f'softleg-experiment: {err}', file=sys.stderr)
+        return 1
     if interrupted is not None:
         return 128 + STOP.signal
     return 0 if all(o.status == 'complete' for o in outcomes) else 1
