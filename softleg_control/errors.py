@@ -14,6 +14,7 @@ __all__ = [
     'FallError',
     'CommandError',
     'OutputError',
+    'IdentificationError',
 ]
 
 
@@ -59,3 +60,7 @@ class NormalModeError(SoftlegError):
 
 class OutputError(SoftlegError):
     """An output path cannot be used: a file where a folder is wanted, or the reverse."""
+
+
+class IdentificationError(SoftlegError):
+    """Bags cannot identify the robot: too short, too little excitation, unphysical fit."""

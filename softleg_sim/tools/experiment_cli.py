@@ -712,6 +712,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--no-figures', action='store_true', help='skip the figures')
     parser.add_argument('--overwrite', action='store_true',
                         help='replace bags of the same runs left in OUT by an earlier sweep')
+    parser.add_argument('--excite', type=float, default=None, metavar='SECONDS',
+                        help='instead of the sweep: one run of the identification excitation '
+                             '(softleg_control/identification/excite.py), headless, to the bag '
+                             'OUT/excite for softleg-identify')
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
                              '(softleg_sim/tools/studies.py); results in OUT/studies.json')
@@ -750,6 +754,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         with dask_client(args.scheduler, args.workers) as client:
             return run_studies(names, args.out, args.report, args.figure_dir, args.config,
                                client)
+    if args.excite is not None:
+        from softleg_control.identification.excite import experiment_excite
+
+        return experiment_excite(args, build_specs)
     if args.robot != 'quadruped' and (args.mode is not None or args.amplitude is not None):
         parser.error('--mode and --amplitude: only with --robot quadruped')
     if args.amplitude is not None and not args.amplitude > 0.0:

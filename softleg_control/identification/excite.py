@@ -1,0 +1,151 @@
+"""An excitation run on the simulator, recorded like every run (no ROS).
+
+The simulated leg (``softleg_simulator`` parameters: profile, effects, seed, initial state)
+gets the motor commands of a designed excitation
+(:func:`~softleg_control.identification.excitation.design_excitation`, harmonics away from the
+prior model's linear frequencies) in the lockstep order of every run: at ``t_k`` the joint state
+is measured and recorded, the excitation's command for ``t_k`` is recorded and held over
+``[t_k, t_{k+1})``. The bag holds ``/clock``, ``/joint_states`` and the commands, with the
+run's parameters in its metadata, as ``softleg-experiment``'s bags do; ``softleg-identify``
+reads it. ``softleg-experiment --excite SECONDS`` runs it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+from softleg_control.errors import StateError
+from softleg_control.identification.excitation import (
+    Excitation,
+    ExcitationDesign,
+    design_excitation,
+)
+from softleg_control.models.leg import LegModel, LegParameters
+from softleg_control.topics import CLOCK, COMMANDS, JOINT_STATES
+
+__all__ = ['ExcitationOutcome', 'prior_excitation', 'run_excitation']
+
+
+@dataclass(frozen=True)
+class ExcitationOutcome:
+    """How an excitation run ended: ``steps`` recorded, ``wall_time`` [s], ``status``."""
+
+    steps: int
+    wall_time: float
+    status: str
+
+
+def prior_excitation(prior: LegParameters, design: ExcitationDesign | None = None
+                     ) -> Excitation:
+    """The excitation of ``design`` (the default one if None) away from the ``prior``'s modes.
+
+    The harmonics near the prior leg's linear frequencies are left out.
+    """
+    design = design if design is not None else ExcitationDesign()
+    frequencies = LegModel(prior).linear_frequencies()
+    return design_excitation(design, tuple(w / (2.0 * np.pi) for w in frequencies))
+
+
+def run_excitation(simulator: Mapping[str, Any], excitation: Excitation, duration: float,
+                   path: Path, custom_data: Mapping[str, str] | None = None
+                   ) -> ExcitationOutcome:
+    """Simulate ``duration`` [s] of ``excitation`` on the leg of ``simulator``, record to ``path``.
+
+    Parameters
+    ----------
+    simulator : mapping
+        Flat ``softleg_simulator`` parameters
+        (:func:`softleg_sim.simulation.settings_from_parameters`).
+    excitation : Excitation
+        The motor commands.
+    duration : float
+        Simulated time [s], > 0.
+    path : Path
+        The bag directory to write (must not exist).
+    custom_data : mapping of str to str, optional
+        The run's parameters for the bag's metadata.
+
+    Raises
+    ------
+    ParameterError, ConfigError
+        If the simulator parameters are invalid.
+    RecordingError
+        If the bag cannot be written.
+    """
+    from softleg_sim.simulation import settings_from_parameters
+
+    settings = settings_from_parameters(simulator)
+    sim = settings.simulation()
+    names = list(settings.joint_names)
+    steps = round(duration * settings.rate)
+    t = np.arange(steps + 1) * (sim.period_ns * 1e-9)
+    commands = excitation.command(t).T.tolist()
+    start = time.perf_counter()
+    encoder = MessageEncoder()
+    with BagWriter(path, custom_data=custom_data) as bag:
+        topics = [bag.add_topic(name, KNOWN_TOPICS[name]) for name in (CLOCK, JOINT_STATES,
+                                                                       COMMANDS)]
+        clock, joints, command_topic = topics
+        for k in range(steps + 1):
+            m = sim.measure()
+            clock.write_at(encoder.clock(m.t_ns), m.t_ns)
+            joints.write_at(encoder.joint_state(m.t_ns, names, m.position, m.velocity,
+                                                m.effort), m.t_ns)
+            command_topic.write_at(encoder.float64_array(commands[k]), m.t_ns)
+            if k == steps:
+                break
+            sim.set_command(commands[k])
+            try:
+                sim.step()
+            except StateError:
+                break
+    status = 'complete' if sim.termination is None else str(sim.termination)
+    return ExcitationOutcome(k + 1, time.perf_counter() - start, status)
+
+
+def experiment_excite(args, build_specs) -> int:
+    """``softleg-experiment --excite SECONDS``: one excitation run to the bag ``OUT/excite``.
+
+    The simulator's parameters as the sweep's (``--config``, ``--profile``, ``--seed``,
+    ``--set``); the excitation avoids the linear frequencies of the controller's leg (the
+    prior). Returns the exit status: 0 when the run completes, 1 when the leg fell, 2 on bad
+    input.
+    """
+    import shutil
+    import sys
+
+    from softleg_control.config import leg_parameters
+    from softleg_control.errors import SoftlegError
+    from softleg_control.tools.output import output_folder
+
+    if not args.excite > 0.0:
+        print(f'softleg-experiment: --excite must be > 0 s, got {args.excite:g}',
+              file=sys.stderr)
+        return 2
+    if args.robot != 'leg':
+        print(f'softleg-experiment: --excite: the leg only, got --robot {args.robot}',
+              file=sys.stderr)
+        return 2
+    args.duration, args.alpha = args.excite, None
+    try:
+        spec = build_specs(args)[0]
+        excitation = prior_excitation(leg_parameters(spec.controller))
+        out = output_folder(args.out)
+        path = out / 'excite'
+        if path.exists() and args.overwrite and (path / 'metadata.yaml').exists():
+            shutil.rmtree(path)
+        outcome = run_excitation(spec.simulator, excitation, spec.duration, path,
+                                 spec.custom_data())
+    except SoftlegError as err:
+        print(f'softleg-experiment: --excite: {err}', file=sys.stderr)
+        return 2
+    print(f'excite: {outcome.status}, {outcome.steps} steps in {outcome.wall_time:.1f} s wall; '
+          f'wrote {path} (softleg-identify {path} --out leg.yaml --report)')
+    return 0 if outcome.status == 'complete' else 1
