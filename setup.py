@@ -42,6 +42,7 @@ setup(
             'softleg-analyze = softleg_control.tools.analyze_cli:main',
             'softleg-urdf = softleg_control.tools.urdf_cli:main',
             'softleg-sweep = softleg_sim.tools.sweep:main',
+            'softleg-identify = softleg_control.identification.cli:main',
         ],
     },
 )
