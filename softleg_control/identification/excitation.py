@@ -25,6 +25,12 @@ from softleg_control.errors import ParameterError
 
 __all__ = ['ExcitationDesign', 'Excitation', 'design_excitation']
 
+SAMPLES_PER_PERIOD = 200
+"""Samples per period of the highest harmonic over which the bounds are checked."""
+
+BOUND_MARGIN = 0.995
+"""Share of the bounds the sampled peak may reach: the peaks between samples stay inside."""
+
 
 @dataclass(frozen=True)
 class ExcitationDesign:
@@ -45,7 +51,8 @@ class ExcitationDesign:
     max_speed : float
         Bound of each motor's speed [rad/s].
     knee_share : float
-        Peak of the knee direction ``d1 - d2`` over twice the swing direction's, in (0, 1].
+        Amplitude of each harmonic of the knee direction ``d1 - d2`` over twice that of the
+        swing direction ``(d1 + d2) / 2``, in (0, 1].
     avoid : float
         Relative half-width of the band left out around each avoided frequency.
     """
@@ -170,11 +177,11 @@ def design_excitation(design: ExcitationDesign = ExcitationDesign(),
             'or lengthen the segment)')
     trial = Excitation(design, _components(swing, 1.0), _components(knee, design.knee_share
                                                                      * 2.0))
-    dt = 0.1 / high / 20.0
+    dt = 1.0 / (SAMPLES_PER_PERIOD * high)
     t = np.arange(0.0, design.segment, dt)
     d = trial.command(t)
     peak = float(np.max(np.abs(d)))
     speed = float(np.max(np.abs(np.diff(d, axis=1)))) / dt
-    scale = min(design.max_displacement / peak, design.max_speed / speed)
+    scale = BOUND_MARGIN * min(design.max_displacement / peak, design.max_speed / speed)
     return Excitation(design, tuple((f, a * scale, p) for f, a, p in trial.swing),
                       tuple((f, a * scale, p) for f, a, p in trial.knee))

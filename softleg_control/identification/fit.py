@@ -20,12 +20,18 @@ squares).
 
 Quality. Standard errors from the residual variance and ``(A^T A)^-1``, the variance inflated by
 the filter's correlation of neighbouring samples (``2 f_c`` independent samples per second);
-the condition number of the column-scaled regressor. The fit is refused
-(:class:`~softleg_control.errors.IdentificationError`) when the run is shorter than
-:data:`MIN_DURATION`, the regressor's condition number exceeds :data:`MAX_CONDITION`, a
-stiffness or the effective inertia has a relative standard error above
-:data:`MAX_RELATIVE_ERROR`, or a parameter that must be positive is significantly negative (one
-within :data:`ZERO_SIGMAS` standard errors of zero is held at zero and the fit repeated).
+the condition number of the column-scaled regressor. Noise in the regressor (the accelerations)
+biases least squares towards zero, at least by the noise's share of the regressor's power
+(more for the encoder's steps on a small motion), which the standard errors do not show: the
+sensor noise is estimated as what the filter removes from the positions, its share of the
+acceleration power by filtering white noise of that level alike.
+
+The fit is refused (:class:`~softleg_control.errors.IdentificationError`) when the run is
+shorter than :data:`MIN_DURATION`, that share exceeds :data:`MAX_NOISE_SHARE`, the
+regressor's condition number exceeds :data:`MAX_CONDITION`, a stiffness or the effective
+inertia has a relative standard error above :data:`MAX_RELATIVE_ERROR`, or a parameter that
+must be positive is significantly negative (one within :data:`ZERO_SIGMAS` standard errors of
+zero is held at zero and the fit repeated).
 """
 
 from __future__ import annotations
@@ -66,6 +72,10 @@ CUTOFF_HZ = 10.0
 
 MAX_LAG = 0.1
 """Longest actuator lag [s] the fit searches."""
+
+MAX_NOISE_SHARE = 1e-3
+"""Largest share of the filtered accelerations' power that is sensor noise: the noise in the
+regressor biases the fit towards zero by about this share."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -387,6 +397,15 @@ def _prepare(recording: Recording, cutoff_hz: float) -> _Prepared:
                      slice(edge, recording.t.size - edge))
 
 
+def _noise_share(p: _Prepared, raw: np.ndarray, cutoff_hz: float) -> np.ndarray:
+    """Per joint, the share of the filtered accelerations' power that is sensor noise."""
+    k = p.keep
+    noise = np.std(raw[k] - p.x[k], axis=0)
+    white = np.random.default_rng(0).standard_normal((min(raw.shape[0], 20000), 1))
+    gain = float(np.std(smooth_derivatives(white, p.dt, cutoff_hz)[2][1000:-1000]))
+    return (noise * gain) ** 2 / np.mean((p.a[k] - p.a[k].mean(axis=0)) ** 2, axis=0)
+
+
 def _stack(regressor: Regressor, prepared: Sequence[_Prepared], lag: float, cutoff_hz: float):
     matrices, targets = [], []
     for p in prepared:
@@ -429,6 +448,13 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
         raise IdentificationError(
             f'recordings cover {duration:.2f} s after the filter edges: too short, need at '
             f'least {MIN_DURATION:g} s (softleg-experiment --excite 60)')
+    for recording, p in zip(recordings, prepared, strict=True):
+        share = _noise_share(p, np.asarray(recording.position, dtype=float), cutoff_hz)
+        if share.max() > MAX_NOISE_SHARE:
+            raise IdentificationError(
+                f'{recording.name}: sensor noise is {share.max():.2g} of the acceleration '
+                f'power (limit {MAX_NOISE_SHARE:g}): the excitation is too small for an '
+                'unbiased fit (excite with larger motor displacements)')
     names = regressor.names
     free = list(range(len(names)))
     held: list[str] = []
