@@ -108,10 +108,10 @@ def report_text(result: Identification, prior: LegParameters) -> str:
         lines.append(f'{name:<18} {_prior_value(name, prior):>12.6g} '
                      f'{result.values[name]:>12.6g} {result.errors[name]:>10.2g}  {unit}{held}')
     lines.append(f'{"motor lag":<18} {"":>12} {result.lag:>12.6g} {"":>10}  s')
-    lines.append(f'{"swing inertia":<18} {_swing_inertia(prior):>12.6g} '
-                 f'{result.effective_inertia:>12.6g} {result.effective_inertia_error:>10.2g}  '
-                 'kg m^2 (M_tt at the prior equilibrium)')
     before, after = LegModel(prior), result.model
+    lines.append(f'{"swing inertia":<18} {_swing_inertia(before):>12.6g} '
+                 f'{_swing_inertia(after):>12.6g} {result.effective_inertia_error:>10.2g}  '
+                 'kg m^2 (M_tt at the equilibrium)')
     for label, old, new, unit in (
             ('equilibrium theta', before.equilibrium()[0], after.equilibrium()[0], 'rad'),
             ('equilibrium r', before.equilibrium()[1], after.equilibrium()[1], 'm'),
@@ -131,8 +131,8 @@ def report_text(result: Identification, prior: LegParameters) -> str:
     return '\n'.join(lines)
 
 
-def _swing_inertia(leg: LegParameters) -> float:
-    model = LegModel(leg)
+def _swing_inertia(model: LegModel) -> float:
+    """``M_tt`` [kg m^2] at the model's equilibrium: the swing's effective inertia."""
     return float(model.mass_matrix(model.equilibrium())[0][0])
 
 
@@ -148,6 +148,8 @@ def write_figure(result: Identification, path: Path) -> Path:
         ax = axes[j][0]
         ax.plot(result.t, result.measured[:, j], lw=0.8, label='measured (filtered)')
         ax.plot(result.t, result.predicted[:, j], lw=0.8, ls='--', label='identified model')
+        ax.plot(result.t, result.measured[:, j] - result.predicted[:, j], lw=0.5,
+                color='tab:gray', label='measured - predicted')
         ax.set_ylabel(f'x{j + 1}_ddot [rad/s^2]')
         ax.legend(loc='upper right', fontsize=8)
         scatter = axes[j][1]

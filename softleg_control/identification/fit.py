@@ -173,7 +173,7 @@ class Regressor(Protocol):
     5. ``rows(x, v, a, d)``: ``(A, y)`` with ``A @ p = y`` the equations of motion at joint
        angles, rates, accelerations and motor positions (each shape ``(n, j)``), one row per
        joint and sample (shape ``(j n, len(names))`` and ``(j n,)``, [N m]);
-    6. ``inertia_coefficients(x)``: the effective inertia at joint angles ``x`` as
+    6. ``inertia_coefficients()``: the effective inertia at the prior's equilibrium as
        ``(part, coefficients)``, ``part + coefficients @ p`` [kg m^2];
     7. ``leg(values, errors)``, ``spring_offset(values)``, ``predicted_acceleration(values, x,
        v, d)``: the model, the springs' common offset [rad] and the joint accelerations
@@ -190,7 +190,7 @@ class Regressor(Protocol):
     def rows(self, x, v, a, d) -> tuple[np.ndarray, np.ndarray]:
         """Item 5."""
 
-    def inertia_coefficients(self, q_joint) -> tuple[float, np.ndarray]:
+    def inertia_coefficients(self) -> tuple[float, np.ndarray]:
         """Item 6."""
 
     def leg(self, values: dict[str, float], errors: dict[str, float]) -> LegParameters:
@@ -265,14 +265,16 @@ class LegRegressor:
         matrix = np.concatenate([np.column_stack(first), np.column_stack(second)])
         return matrix, -self.scale * np.concatenate(body)
 
-    def inertia_coefficients(self, q_joint) -> tuple[float, np.ndarray]:
-        """Swing inertia ``M_tt = M11 + 2 h cos(phi) + M22`` [kg m^2] at joint angles ``q_joint``.
+    def inertia_coefficients(self) -> tuple[float, np.ndarray]:
+        """Swing inertia ``M_tt = M11 + 2 h cos(phi) + M22`` [kg m^2] at the prior's equilibrium.
 
         Returns ``(body part, coefficients of the parameters)``: ``M_tt = part + coef @ p``.
         """
+        prior = LegModel(self.prior)
+        x, _ = prior.to_joints(prior.equilibrium(), np.zeros(2))
         b = self.prior.link_length
         c = LINK_CENTRE * b
-        cos = math.cos(q_joint[0] - q_joint[1])
+        cos = math.cos(x[0] - x[1])
         coefficients = np.zeros(len(self.names))
         coefficients[0] = (c * c + b * b) + 2.0 * b * c * cos + c * c
         coefficients[1] = 2.0
@@ -502,9 +504,7 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
                 f'{name} = {values[name]:.4g} +- {errors[name]:.2g}: relative error above '
                 f'{MAX_RELATIVE_ERROR:g}; the excitation is too small (excite longer or wider)')
     leg = regressor.leg(values, errors)
-    prior_model = LegModel(regressor.prior)
-    q_joint, _ = prior_model.to_joints(prior_model.equilibrium(), np.zeros(2))
-    part, coefficients = regressor.inertia_coefficients(q_joint)
+    part, coefficients = regressor.inertia_coefficients()
     inertia = part + float(coefficients @ np.array([values[n] for n in names]))
     index = [names[i] for i in free]
     c = np.array([coefficients[names.index(n)] for n in index])
