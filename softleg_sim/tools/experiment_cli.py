@@ -662,7 +662,7 @@ def _spin_quiet(executor, recorder, quiet: float) -> None:
 
 
 SWEEP_ONLY = ('alpha', 'duration', 'profile', 'seed', 'backend', 'realtime', 'set', 'no_figures',
-              'robot', 'mode', 'amplitude', 'live')
+              'robot', 'mode', 'amplitude', 'live', 'excite')
 """Options of the sweep that ``--study`` refuses (the studies fix their own runs)."""
 
 STUDY_ONLY = ('report', 'figure_dir', 'scheduler', 'workers')
