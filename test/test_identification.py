@@ -251,6 +251,19 @@ def test_the_scale_comes_from_the_body_mass(hardware):
                                nominal.model.linear_frequencies(), rtol=1e-6)
 
 
+def test_bags_are_stacked(hardware):
+    # the same bag twice: the same rows twice, so the same least-squares values, and standard
+    # errors smaller by sqrt(2) (twice the independent samples; to 1 %: the degrees of freedom
+    # lose the 10 parameters once, not twice)
+    recording = recording_of_bag(hardware[0])
+    once = identify([recording], LegRegressor(LegParameters()))
+    twice = identify([recording, recording], LegRegressor(LegParameters()))
+    assert twice.samples == 2 * once.samples
+    for name in once.names:
+        assert twice.values[name] == pytest.approx(once.values[name], rel=1e-6, abs=1e-12)
+        assert twice.errors[name] == pytest.approx(once.errors[name] / math.sqrt(2), rel=1e-2)
+
+
 def test_joints_wired_the_wrong_way_round_are_refused(hardware):
     recording = recording_of_bag(hardware[0])
     swapped = dataclasses.replace(recording, position=recording.position[:, ::-1],

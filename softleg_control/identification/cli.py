@@ -105,7 +105,8 @@ def report_text(result: Identification, prior: LegParameters) -> str:
     lines = [f'{"parameter":<18} {"prior":>12} {"identified":>12} {"std error":>10}  unit']
     for name, unit in zip(result.names, result.units, strict=True):
         held = ' (held at 0)' if name in result.held else ''
-        lines.append(f'{name:<18} {_prior_value(name, prior):>12.6g} '
+        known = _prior_value(name, prior)
+        lines.append(f'{name:<18} {"-" if math.isnan(known) else f"{known:.6g}":>12} '
                      f'{result.values[name]:>12.6g} {result.errors[name]:>10.2g}  {unit}{held}')
     lines.append(f'{"motor lag":<18} {"":>12} {result.lag:>12.6g} {"":>10}  s')
     before, after = LegModel(prior), result.model
