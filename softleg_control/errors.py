@@ -15,6 +15,7 @@ __all__ = [
     'CommandError',
     'OutputError',
     'DescriptionError',
+    'IdentificationError',
 ]
 
 
@@ -64,3 +65,7 @@ class OutputError(SoftlegError):
 
 class DescriptionError(ParameterError):
     """A robot description (URDF, MJCF, springs YAML) is malformed or describes no model."""
+
+
+class IdentificationError(SoftlegError):
+    """Bags cannot identify the robot: too short, too little excitation, unphysical fit."""
