@@ -14,6 +14,7 @@ __all__ = [
     'FallError',
     'CommandError',
     'OutputError',
+    'ClusterError',
 ]
 
 
@@ -59,3 +60,7 @@ class NormalModeError(SoftlegError):
 
 class OutputError(SoftlegError):
     """An output path cannot be used: a file where a folder is wanted, or the reverse."""
+
+
+class ClusterError(SoftlegError):
+    """A Dask cluster cannot be reached, or what answers at its address is not one."""

@@ -7,8 +7,11 @@ there), then the context is shut down. Neither rclpy's handlers nor Python's def
 in place: they shut the context down under a running callback and raise
 ``KeyboardInterrupt`` wherever the main thread happens to be (inside rclpy's handle and lock
 bookkeeping too), which is how a busy node could fail to exit. Whatever the process is doing,
-it ends within :data:`EXIT_GRACE` of the first signal: past it, or at a second signal, the
-watcher prints every thread's stack on stderr and ends the process (status 1). An exception
+it ends within :data:`EXIT_GRACE` of the first signal: :data:`WATCH_MARGIN` before it, or at a
+second signal, the watcher prints every thread's stack on stderr and ends the process (status
+1); a hard deadline at :data:`EXIT_GRACE` that needs no GIL (:func:`_arm_hard_deadline`) ends
+it where the watcher cannot run, in a middleware call that holds the GIL. The node's
+destruction without a signal (the simulator's run complete) has the same deadline. An exception
 raised once the context is down (a callback failing on a dead handle) is the expected end of
 a run and swallowed; while the context is up, every failure propagates. The nodes spin an
 ``rclpy.experimental.EventsExecutor`` (:func:`spin_events`) but the recorder, which drains its
@@ -20,7 +23,10 @@ collections during the run walk only what the run allocates (shorter pauses of t
 Before anything starts, ``-h`` / ``--help`` prints the usage (the ``--ros-args`` form and the
 node's declared parameters with their descriptions) and exits, and every ``--params-file`` is
 read by :func:`softleg_control.config.read_parameter_file` (malformed YAML, a misspelled node
-section, a file without ``ros__parameters``: one line on stderr, status 1).
+section, a file without ``ros__parameters``). What rcl would ignore on the command line is
+refused too: a ``-p`` for a misspelled node (``-p softleg_controler:kp:=300``) and a ``-p`` value
+of the wrong type (``kp:=high``, ``kp:=true``). Each refusal of the command line or of a
+parameter is one line on stderr, ``PROG: error: ...``, and status 2 (:data:`USAGE_STATUS`).
 """
 
 from __future__ import annotations
@@ -45,15 +51,27 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from softleg_control.config import config_dir, read_parameter_file
-from softleg_control.errors import SoftlegError
+from softleg_control.config import NODE_NAMES, config_dir, did_you_mean, read_parameter_file
+from softleg_control.errors import ConfigError, ParameterError, SoftlegError
+from softleg_control.ros.parameters import (
+    bare_node_name,
+    command_line_parameters,
+    use_command_line,
+)
 
-__all__ = ['declared_parameters', 'hold_cpu_latency', 'run_node', 'spin_events', 'spin_single',
-           'usage']
+__all__ = ['EXIT_GRACE', 'declared_parameters', 'hold_cpu_latency', 'run_node', 'spin_events',
+           'spin_single', 'usage']
 
 
 EXIT_GRACE = 1.9
 """Longest time [s, wall clock] from SIGINT or SIGTERM to the end of a node's process."""
+
+WATCH_MARGIN = 0.2
+"""Time [s] before :data:`EXIT_GRACE` at which the signal watcher ends a lingering process
+itself (naming the signal), ahead of the hard deadline that holds without the GIL."""
+
+USAGE_STATUS = 2
+"""Exit status of a command line refused before the node runs (argparse's)."""
 
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 _stop_requests: list[Future] = []   # completed by the signal watcher
@@ -108,13 +126,14 @@ def _watch_signals(wakeup: int) -> None:
     ``wakeup`` is the read end of the pipe Python writes each signal's number to.
     """
     first = _next_signal(wakeup)
+    _arm_hard_deadline()
     _stopped.set()
     for wake in list(_stop_requests):
         if not wake.done():
             wake.set_result(None)
     name = signal.Signals(first).name
-    deadline = threading.Timer(EXIT_GRACE, _force_exit,
-                               (f'still running {EXIT_GRACE} s after {name}',))
+    grace = EXIT_GRACE - WATCH_MARGIN
+    deadline = threading.Timer(grace, _force_exit, (f'still running {grace:g} s after {name}',))
     deadline.daemon = True
     deadline.start()
     second = _next_signal(wakeup)
@@ -136,6 +155,18 @@ def _handle_signals() -> None:
     for number in _SIGNALS:
         signal.signal(number, lambda *_: None)   # the watcher acts; the main thread goes on
     threading.Thread(target=_watch_signals, args=(wakeup,), name='signals', daemon=True).start()
+
+
+def _arm_hard_deadline() -> None:
+    """End the process :data:`EXIT_GRACE` from now, whatever holds the GIL meanwhile.
+
+    ``faulthandler``'s watchdog is a C thread: it runs while the main thread sits in a call
+    into the middleware that holds the GIL (Fast DDS's participant destruction spinning inside
+    ``rcl_node_fini``, where no Python thread, signal handler or timer runs again). When it
+    fires it prints ``Timeout (0:00:01.900000)!`` and every thread's stack, the main thread's
+    naming the call that hung (``destroy_node``, ``try_shutdown``), and exits with status 1.
+    """
+    faulthandler.dump_traceback_later(EXIT_GRACE, exit=True)
 
 
 def _force_exit(reason: str) -> None:
@@ -186,10 +217,26 @@ def usage(name: str, make_node: Callable[..., Node], creates: str = '') -> str:
 
 
 def _check_command_line(argv: list[str]) -> None:
-    """Read every ``--params-file`` of ``argv`` (the checks of :func:`read_parameter_file`)."""
+    """Refuse what rcl would ignore in ``argv`` silently, before anything starts.
+
+    Every ``--params-file`` is read (the checks of :func:`read_parameter_file`); a ``-p`` for a
+    node named like one of softleg's without being it (``-p softleg_controler:kp:=300``) is
+    refused with the name meant, as the same section of a file is.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file or the argument.
+    """
     for flag, value in zip(argv, argv[1:], strict=False):
         if flag == '--params-file':
             read_parameter_file(value)
+    for given in command_line_parameters(argv):
+        node = bare_node_name(given.node)
+        if given.node and '*' not in given.node and node not in NODE_NAMES \
+                and did_you_mean(node, NODE_NAMES):
+            raise ConfigError(f'-p {given.text}: unknown node {node!r}'
+                              f'{did_you_mean(node, NODE_NAMES)}')
 
 
 DISCOVERY_PROFILE = 'fastdds_discovery.xml'
@@ -243,8 +290,9 @@ def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None =
     name : str
         Name used in error messages (the node or tool name).
     make_node : callable
-        Builds the node; a :class:`SoftlegError` or ``ParameterException`` it raises (a bad
-        parameter, an unusable file) is printed on stderr and gives status 1.
+        Builds the node; a :class:`SoftlegError` or ``ParameterException`` it raises is
+        printed on stderr (one line) and gives status 2 for a refused parameter or file
+        (``ParameterError``, ``ConfigError``), 1 for another (an existing output).
     args : list of str, optional
         Command-line arguments for ``rclpy.init`` (``sys.argv`` when omitted).
     spin : callable, optional
@@ -260,19 +308,24 @@ def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None =
         return 0
     try:
         _check_command_line(argv)
+        use_command_line(argv)
         if threading.current_thread() is threading.main_thread():
             _handle_signals()
         use_discovery_profile()
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (SoftlegError, RuntimeError) as err:   # RuntimeError: rcl's RCLError on bad args
         print(f'{name}: error: {" ".join(str(err).split())}', file=sys.stderr)
-        return 1
+        return USAGE_STATUS
+    node = None
     try:
         node = make_node()
     except (SoftlegError, ParameterException) as err:
-        print(f'{name}: error: {err}', file=sys.stderr)
+        print(f'{name}: error: {" ".join(str(err).split())}', file=sys.stderr)
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-        return 1
+        return USAGE_STATUS if isinstance(err, (ConfigError, ParameterError,
+                                                ParameterException)) else 1
     gc.freeze()
     status = 0
     try:
@@ -288,6 +341,20 @@ def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None =
         if node.context.ok():
             raise
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _end(node)
     return status
+
+
+def _end(node: Node) -> None:
+    """Destroy ``node`` and shut the context down, within :data:`EXIT_GRACE` whatever hangs.
+
+    After a signal the hard deadline runs already (from the signal); else it is armed here, for
+    the destruction alone, and lifted once it is done.
+    """
+    signalled = _stopped.is_set()
+    if not signalled:
+        _arm_hard_deadline()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    if not signalled and not _stopped.is_set():
+        faulthandler.cancel_dump_traceback_later()

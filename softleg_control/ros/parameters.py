@@ -9,19 +9,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 from softleg_control.config import did_you_mean
-from softleg_control.errors import ParameterError
+from softleg_control.errors import ConfigError, ParameterError
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import PREFIX as QUADRUPED_PREFIX
 from softleg_control.models.quadruped import QuadrupedParameters
 
 __all__ = ['LEG_RANGES', 'QUADRUPED_RANGES', 'CheckedParameters', 'double_descriptor',
-           'text_descriptor', 'declare_leg_parameters', 'declare_quadruped_parameters']
+           'text_descriptor', 'declare_leg_parameters', 'declare_quadruped_parameters',
+           'GivenParameter', 'bare_node_name', 'command_line_parameters', 'use_command_line',
+           'wrong_type']
 
 LEG_RANGES = {   # leg.<field>: (unit, low, high); LegParameters checks the open bounds
     # (link_mass, link_inertia >= 0: 0 is the paper's massless links)
@@ -81,11 +85,86 @@ def declare_quadruped_parameters(declare: Callable[[str, Any, ParameterDescripto
                                   f'(restart to change)', unit, low, high, read_only=True))
 
 
+@dataclass(frozen=True)
+class GivenParameter:
+    """One ``-p [NODE:]NAME:=VALUE`` of the command line.
+
+    Attributes
+    ----------
+    node : str
+        The node named before the parameter (``softleg_controller``, ``/**``), ``''`` if none.
+    name : str
+    value : Any
+        The value parsed as YAML, as rcl parses it (``300`` an integer, ``high`` a string).
+    text : str
+        The argument as typed.
+    """
+
+    node: str
+    name: str
+    value: Any
+    text: str
+
+    def applies_to(self, node_name: str) -> bool:
+        """Whether the parameter is meant for the node ``node_name`` (or every node)."""
+        return not self.node or '*' in self.node or bare_node_name(self.node) == node_name
+
+
+def bare_node_name(node: str) -> str:
+    """``/ns/softleg_controller`` -> ``softleg_controller``."""
+    return node.strip('/').split('/')[-1]
+
+
+def command_line_parameters(argv: list[str]) -> list[GivenParameter]:
+    """The ``-p`` / ``--param`` arguments of the ``--ros-args`` parts of ``argv``.
+
+    Raises
+    ------
+    ConfigError
+        If one is not ``[NODE:]NAME:=VALUE`` or its value is not YAML, naming the argument.
+    """
+    given, ros = [], False
+    for flag, text in zip(argv, [*argv[1:], None], strict=True):
+        if flag in ('--ros-args', '--'):
+            ros = flag == '--ros-args'
+        elif ros and flag in ('-p', '--param'):
+            target, sep, value = (text or '').partition(':=')
+            node, _, name = target.rpartition(':')
+            if not sep or not name:
+                raise ConfigError(f'{flag} {text!r}: expected [NODE:]NAME:=VALUE')
+            try:
+                parsed = yaml.safe_load(value)
+            except yaml.YAMLError as err:
+                raise ConfigError(f'{flag} {text!r}: the value is not YAML '
+                                  f'({" ".join(str(err).split())})') from err
+            given.append(GivenParameter(node, name, parsed, text))
+    return given
+
+
+_COMMAND_LINE: list[GivenParameter] = []   # the process's, set by use_command_line
+
+
+def use_command_line(argv: list[str]) -> None:
+    """Make the nodes of this process check the types of the ``-p`` values of ``argv``.
+
+    :meth:`CheckedParameters.refuse_undeclared` checks them; ``run_node`` calls this before
+    ``rclpy.init``.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`command_line_parameters`.
+    """
+    _COMMAND_LINE[:] = command_line_parameters(argv)
+
+
 class CheckedParameters:
     """Mixin of the softleg nodes (before :class:`rclpy.node.Node` in the bases).
 
     - An integer given for a double parameter (``-p kp:=300``, ``kp: 300`` in a params file,
-      ``--set controller.kp=300``) is taken as that double, not refused by rclpy's type check.
+      ``--set controller.kp=300``) is taken as that double, not refused by rclpy's type check;
+      an override of another type (``kp:=true``, ``kp: high``) is refused naming the node,
+      the parameter, its type and the value (:func:`wrong_type`).
     - :meth:`refuse_undeclared`, called once everything is declared, refuses the overrides the
       node does not declare (``kpp``, ``alpah``) with the closest declared name.
     - A live change of an undeclared parameter (``ros2 param set /softleg_controller kpp 1.0``,
@@ -95,11 +174,22 @@ class CheckedParameters:
     """
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
-        """:meth:`rclpy.node.Node.declare_parameter`, an integer override of a double a double."""
+        """:meth:`rclpy.node.Node.declare_parameter`; an integer override of a double a double.
+
+        Raises
+        ------
+        ParameterError
+            If the override is of another type than ``value`` (:func:`wrong_type`), where
+            rclpy's own exception names neither the node nor the value's type in words.
+        """
         override = self._parameter_overrides.get(name)
-        if isinstance(value, float) and override is not None \
-                and override.type_ == Parameter.Type.INTEGER:
-            self._parameter_overrides[name] = Parameter(name, value=float(override.value))
+        if override is not None and value not in (None, []) and not ignore_override:
+            reason = wrong_type(self.get_name(), name, Parameter.Type.from_parameter_value(value),
+                                override.value)
+            if reason:
+                raise ParameterError(reason)
+            if override.type_ == Parameter.Type.INTEGER and isinstance(value, float):
+                self._parameter_overrides[name] = Parameter(name, value=float(override.value))
         return super().declare_parameter(name, value, descriptor, ignore_override)
 
     def refuse_undeclared(self, shared: Callable[[str], bool] = lambda name: False) -> None:
@@ -108,10 +198,17 @@ class CheckedParameters:
         ``shared`` names parameters of the ``/**`` section meant for the other nodes (the
         recorder's: the leg's). ``qos_overrides.*`` are rclpy's own.
 
+        A ``-p`` value of the process's command line (:func:`use_command_line`) of another type
+        than the parameter is refused too: rcl drops it silently when a params file sets the
+        same parameter (``-p softleg_controller:kp:=high`` after a file's ``kp: 400.0``: the
+        node would run with 400).
+
         Raises
         ------
         ParameterError
-            ``'unknown parameter 'kpp' of softleg_controller (did you mean 'kp'?)'``.
+            ``'unknown parameter 'kpp' of softleg_controller (did you mean 'kp'?)'``, ``-p
+            kp:=high: parameter 'kp' of softleg_controller must be a double, got the string
+            'high'``.
         """
         declared = list(self._parameters)
         for name in self._parameter_overrides:
@@ -119,6 +216,12 @@ class CheckedParameters:
                 continue
             raise ParameterError(f'unknown parameter {name!r} of {self.get_name()}'
                                  f'{did_you_mean(name, declared)}')
+        for given in _COMMAND_LINE:
+            if given.applies_to(self.get_name()) and self.has_parameter(given.name):
+                expected = Parameter.Type(self.describe_parameter(given.name).type)
+                reason = wrong_type(self.get_name(), given.name, expected, given.value)
+                if reason:
+                    raise ParameterError(f'-p {given.text}: {reason}')
 
     def set_parameters(self, parameter_list):
         """:meth:`Node.set_parameters`, each through :meth:`set_parameters_atomically`."""
@@ -139,11 +242,35 @@ class CheckedParameters:
                     f'{self.get_name()}{did_you_mean(parameter.name, self._parameters)}')
             expected = Parameter.Type(self.describe_parameter(parameter.name).type)
             if parameter.type_ not in (expected, Parameter.Type.NOT_SET):
-                return SetParametersResult(
-                    successful=False, reason=f'parameter {parameter.name!r} of '
-                    f'{self.get_name()} must be a {_type_name(expected)}, got the '
-                    f'{_type_name(parameter.type_)} {parameter.value!r}')
+                return SetParametersResult(successful=False, reason=wrong_type(
+                    self.get_name(), parameter.name, expected, parameter.value, integers=False))
         return super().set_parameters_atomically(parameter_list)
+
+
+def wrong_type(owner: str, name: str, expected: Parameter.Type, value: Any,
+               integers: bool = True) -> str:
+    """Why ``value`` cannot be parameter ``name`` (type ``expected``) of ``owner``, or ``''``.
+
+    An integer is a double when ``integers`` (:class:`CheckedParameters` takes it as one on
+    the command line and in files), an empty list any array.
+
+    Returns
+    -------
+    str
+        ``"parameter 'kp' of softleg_controller must be a double, got the string 'high'"``.
+    """
+    try:
+        given = Parameter.Type.from_parameter_value(value)
+    except TypeError:   # a value no parameter can hold (a dict, a mixed list)
+        given = None
+    double = integers and expected == Parameter.Type.DOUBLE and given == Parameter.Type.INTEGER
+    if given == expected or expected == Parameter.Type.NOT_SET or double \
+            or (isinstance(value, list) and not value and expected.name.endswith('_ARRAY')):
+        return ''
+    what = f'the {_type_name(given)} {value!r}' if given is not None else repr(value)
+    kind = _type_name(expected)
+    return f'parameter {name!r} of {owner} must be {"an" if kind[0] in "aeiou" else "a"} ' \
+           f'{kind}, got {what}'
 
 
 def _type_name(kind: Parameter.Type) -> str:

@@ -42,6 +42,7 @@ from softleg_control.bags.analysis import (
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.errors import RecordingError, SoftlegError
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_file, output_folder
 
 __all__ = ['main', 'format_table', 'format_diagnostics']
@@ -227,6 +228,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-analyze``."""
     args = _parser().parse_args(argv)

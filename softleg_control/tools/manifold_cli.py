@@ -47,6 +47,7 @@ from softleg_control.models import MODELS
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, quadruped_parameters
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_file
 
 __all__ = ['main', 'build_parser', 'report']
@@ -285,6 +286,7 @@ def plot_manifold(path: Path, embedding: Embedding, orbits) -> Path:
     return path
 
 
+@command
 def main(argv: list[str] | None = None) -> int:
     """Run ``softleg-manifold``; returns the exit status (0 ok, 1 on a softleg error)."""
     args = build_parser().parse_args(argv)

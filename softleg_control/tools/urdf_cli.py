@@ -29,6 +29,7 @@ from softleg_control.description.urdf import leg_urdf
 from softleg_control.errors import ParameterError, SoftlegError
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import quadruped_parameters
+from softleg_control.tools.cli import command
 
 __all__ = ['main', 'build_parser', 'urdf']
 
@@ -93,6 +94,7 @@ def urdf(args: argparse.Namespace) -> str:
     return quadruped_urdf(body, name=args.name or 'softleg_quadruped')
 
 
+@command
 def main(argv: list[str] | None = None) -> int:
     """Run ``softleg-urdf``; returns the exit status (0 ok, 1 on a softleg or file error)."""
     args = build_parser().parse_args(argv)

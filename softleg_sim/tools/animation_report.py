@@ -26,6 +26,7 @@ import numpy as np
 from softleg_control.bags.analysis import analyze, load_body, load_run, run_label
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.errors import SoftlegError
+from softleg_control.tools.cli import command
 from softleg_sim.tools.paper_report import replace_between
 
 __all__ = ['BEGIN', 'END', 'animation_section', 'quadruped_paragraph', 'main']
@@ -85,6 +86,7 @@ mode prescribes, its estimate of the mode's own); the time and the model energy.
 """
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the animation, the strip and the section; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.animation_report',

@@ -92,6 +92,7 @@ from softleg_control.bags.visuals import run_visuals
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains, controller_from_parameters
 from softleg_control.errors import ConfigError, SoftlegError
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_folder
 from softleg_control.topics import (
     BODY_ODOMETRY,
@@ -104,7 +105,7 @@ from softleg_control.topics import (
 from softleg_sim.loop import lockstep, lockstep_blocks, warm_up
 from softleg_sim.simulation import settings_from_parameters
 
-__all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'run_headless', 'run_ros', 'main']
+__all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'parse_set', 'run_headless', 'run_ros', 'main']
 
 DEFAULT_ALPHAS = (0.2, 0.3, 0.5, 0.7, 0.9)
 """The paper's alpha values [N m]."""
@@ -220,19 +221,22 @@ SHARED_GROUPS = ('leg',)
 """Parameter groups of the ``/**`` section: ``--set leg.NAME=VALUE`` sets every node's."""
 
 
-def _set_value(text: str) -> tuple[tuple[str, ...], str, Any]:
+def _set_value(text: str, option: str = '--set') -> tuple[tuple[str, ...], str, Any]:
     """``(nodes, name, value)`` of a ``--set`` argument (module docstring).
 
     ``controller.NAME=V`` / ``simulator.NAME=V`` set that node's ``NAME``; ``leg.NAME=V`` sets
-    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does.
+    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does. ``option`` is
+    the option named in errors (``softleg-sweep``'s ``--grid``).
     """
     key, sep, value = text.partition('=')
     group, dot, name = key.partition('.')
     if sep and dot and name and group in SHARED_GROUPS:
         return NODE_GROUPS, key, yaml.safe_load(value)
     if not sep or not dot or group not in NODE_GROUPS or not name:
-        raise ConfigError(f'--set {text!r}: expected controller.NAME=VALUE, '
-                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)')
+        close = did_you_mean(group, NODE_GROUPS + SHARED_GROUPS)
+        raise ConfigError(f'{option} {text!r}: expected controller.NAME=VALUE, '
+                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)'
+                          + (close.replace("'?", f".{name}'?") if close and name else close))
     return (group,), name, yaml.safe_load(value)
 
 
@@ -248,7 +252,7 @@ def _declared(node: str) -> dict[str, Any]:
     return {name: default for name, (default, _) in declared_parameters(make_node)[1].items()}
 
 
-def _declared_value(node: str, name: str, value: Any) -> Any:
+def _declared_value(node: str, name: str, value: Any, option: str = '--set') -> Any:
     """``value`` of ``--set node.name=value`` as the node takes it.
 
     An integer for a double parameter is that double (``kp=300`` is ``300.0``).
@@ -256,16 +260,39 @@ def _declared_value(node: str, name: str, value: Any) -> Any:
     Raises
     ------
     ConfigError
-        If the node declares no ``name`` (with the closest name it declares).
+        If the node declares no ``name`` (with the closest name it declares) or ``value`` is
+        of another type than the parameter (``alpha=abc``), naming ``option``.
     """
+    from rclpy.parameter import Parameter
+
+    from softleg_control.ros.parameters import wrong_type
+
     declared = _declared(node)
     if name not in declared:
-        raise ConfigError(f'--set {node}.{name}: softleg_{node} has no parameter {name!r}'
+        raise ConfigError(f'{option} {node}.{name}: softleg_{node} has no parameter {name!r}'
                           f'{did_you_mean(name, declared)}')
+    if declared[name] not in (None, []):
+        reason = wrong_type(f'softleg_{node}', name,
+                            Parameter.Type.from_parameter_value(declared[name]), value)
+        if reason:
+            raise ConfigError(f'{option} {node}.{name}={value}: {reason}')
     if isinstance(declared[name], float) and isinstance(value, int) \
             and not isinstance(value, bool):
         return float(value)
     return value
+
+
+def parse_set(text: str, option: str = '--set') -> list[tuple[str, str, Any]]:
+    """``(node, name, value)`` of each node a ``--set`` argument sets, as the node takes it.
+
+    Raises
+    ------
+    ConfigError
+        If ``text`` is malformed, names no parameter or gives a value of the wrong type,
+        naming ``option``.
+    """
+    nodes, name, value = _set_value(text, option)
+    return [(node, name, _declared_value(node, name, value, option)) for node in nodes]
 
 
 def build_specs(args: argparse.Namespace) -> list[RunSpec]:
@@ -302,11 +329,10 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                           embedding_amplitude=2.0 * float(amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
-        nodes, name, value = _set_value(text)
-        if args.alpha is not None and nodes == ('controller',) and name == 'alpha':
-            raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
-        for node in nodes:
-            params[node][name] = _declared_value(node, name, value)
+        for node, name, value in parse_set(text):
+            if args.alpha is not None and node == 'controller' and name == 'alpha':
+                raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
+            params[node][name] = value
     if args.backend == 'ros':   # stored as run: wait_for_subscribers, lockstep_timeout
         simulator.update(wait_for_subscribers=2, lockstep_timeout=max(
             float(simulator.get('lockstep_timeout', 0.0)), LOCKSTEP_TIMEOUT))
@@ -728,6 +754,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-experiment``; 0 when every run completes, 1 otherwise."""
     from softleg_control.tools.analyze_cli import format_table

@@ -50,6 +50,7 @@ from softleg_control.errors import SoftlegError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.manifold.normal_modes import nnm_family
 from softleg_control.models.leg import LegModel, LegParameters
+from softleg_control.tools.cli import command
 from softleg_sim.simulation import settings_from_parameters
 from softleg_sim.tools.experiment_cli import main as experiment
 from softleg_sim.tools.paper_report import replace_between
@@ -335,6 +336,7 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
     return '\n'.join(lines) + '\n'
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the comparison and write its section of the report; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.links_report',

@@ -33,6 +33,7 @@ from softleg_control.bags.analysis import (
     zero_crossings,
 )
 from softleg_control.errors import SoftlegError
+from softleg_control.tools.cli import command
 
 BEGIN = '<!-- paper:begin -->'
 END = '<!-- paper:end -->'
@@ -260,6 +261,7 @@ def replace_section(text: str, section: str) -> str:
     return replace_between(text, BEGIN, END, section)
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the paper section of the report; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.paper_report',

@@ -55,6 +55,7 @@ from softleg_control.bags.analysis import (
 )
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.normal_modes import nnm_family
+from softleg_control.tools.cli import command
 from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING
 from softleg_sim.tools.paper_report import replace_between
 
@@ -408,6 +409,7 @@ def _scaled(value: float, name: str) -> str:
     return f'{1e3 * value:.3f} {unit}'
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the three modes, write the section and the figures; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m softleg_sim.tools.quadruped_report',

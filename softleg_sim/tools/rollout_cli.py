@@ -24,13 +24,13 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import os
 import sys
 from contextlib import nullcontext
 
 from softleg_control.config import config_file, leg_parameters, load_parameters
 from softleg_control.errors import SoftlegError, StateError
 from softleg_control.models.leg import LegModel
+from softleg_control.tools.cli import command, fail
 from softleg_control.tools.output import output_file
 from softleg_sim.profiles import load_profile
 from softleg_sim.simulation import ENGINES, Simulation, joint_state_from_polar
@@ -38,6 +38,7 @@ from softleg_sim.simulation import ENGINES, Simulation, joint_state_from_polar
 __all__ = ['COLUMNS', 'main']
 
 COLUMNS = ('t', 'x1', 'x2', 'x1_dot', 'x2_dot', 'theta', 'r', 'energy')
+PROG = 'softleg-rollout'
 NODE_NAME = 'softleg_simulator'
 DISPLACEMENT_LIMIT = math.pi
 """Largest ``|d_i|`` [rad] of ``--displacement``."""
@@ -45,7 +46,7 @@ DISPLACEMENT_LIMIT = math.pi
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='softleg-rollout', description='Integrate the soft leg open loop and write CSV '
+        prog=PROG, description='Integrate the soft leg open loop and write CSV '
         f'with columns {",".join(COLUMNS)}.')
     parser.add_argument('--profile', default='ideal',
                         help='plant effects preset, config/profile_<name>.yaml (default ideal)')
@@ -83,15 +84,15 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _initial_state(args, model: LegModel, parser: argparse.ArgumentParser):
+def _initial_state(args, model: LegModel):
     joint_given = [v is not None for v in (args.x1, args.x2, args.x1_dot, args.x2_dot)]
     polar_given = [v is not None for v in (args.theta, args.r, args.theta_dot, args.r_dot)]
     if any(joint_given):
         if any(polar_given):
-            parser.error('give the initial state in polar (--theta ...) or joint (--x1 ...) '
+            fail(PROG, 'give the initial state in polar (--theta ...) or joint (--x1 ...) '
                          'coordinates, not both')
         if args.x1 is None or args.x2 is None:
-            parser.error('a joint initial state needs both --x1 and --x2')
+            fail(PROG, 'a joint initial state needs both --x1 and --x2')
         return args.x1, args.x2, args.x1_dot or 0.0, args.x2_dot or 0.0
     theta_star, r_star = model.equilibrium()
     theta = theta_star if args.theta is None else args.theta
@@ -99,6 +100,7 @@ def _initial_state(args, model: LegModel, parser: argparse.ArgumentParser):
     return joint_state_from_polar(model, theta, r, args.theta_dot or 0.0, args.r_dot or 0.0)
 
 
+@command
 def main(argv: list[str] | None = None) -> int:
     """Run the rollout; returns the exit status (0 ok, 1 fell during the run, 2 bad input)."""
     parser = _parser()
@@ -106,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in ('duration', 'rate', 'max_substep'):
         value = getattr(args, name)
         if not math.isfinite(value) or value < 0.0 or (value == 0.0 and name != 'duration'):
-            parser.error(f'--{name.replace("_", "-")} must be a finite number '
+            fail(PROG, f'--{name.replace("_", "-")} must be a finite number '
                          f'{">=" if name == "duration" else ">"} 0, got {value!r}')
     try:
         params = load_parameters(config_file(args.params_file), NODE_NAME)
@@ -116,23 +118,19 @@ def main(argv: list[str] | None = None) -> int:
         leg = leg_parameters(params)
         model = LegModel(leg)
         effects = load_profile(args.profile)
-        initial = _initial_state(args, model, parser)
+        initial = _initial_state(args, model)
         sim = Simulation(leg, effects, args.rate, 0, initial, args.displacement,
                          displacement_limit=DISPLACEMENT_LIMIT, max_substep=args.max_substep,
                          engine=args.engine)
     except SoftlegError as err:
-        parser.error(str(err))
+        fail(PROG, err)
     steps = round(args.duration * 1e9 / sim.period_ns)
     try:
         out = (nullcontext(sys.stdout) if args.out == '-'
                else open(output_file(args.out), 'w', newline=''))
     except SoftlegError as err:
-        parser.error(str(err))
-    try:
-        return _write(out, sim, model, steps)
-    except BrokenPipeError:   # `--out - | head`: the reader has all it wanted
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+        fail(PROG, err)
+    return _write(out, sim, model, steps)
 
 
 def _write(out, sim: Simulation, model: LegModel, steps: int) -> int:
@@ -145,7 +143,7 @@ def _write(out, sim: Simulation, model: LegModel, steps: int) -> int:
                 try:
                     sim.step()
                 except StateError as err:
-                    print(f'softleg-rollout: {err}', file=sys.stderr)
+                    print(f'{PROG}: error: {err}', file=sys.stderr)
                     return 1
             x1, x2, x1_dot, x2_dot = sim.state
             theta, r = model.joint_to_polar(x1, x2)

@@ -59,12 +59,13 @@ from typing import Any
 import yaml
 
 from softleg_control.bags.analysis import RunMetrics, analyze, load_run
-from softleg_control.errors import ConfigError, SoftlegError
+from softleg_control.errors import ClusterError, ConfigError, SoftlegError
+from softleg_control.tools.cli import command, fail
 from softleg_sim.loop import warm_up
-from softleg_sim.tools.experiment_cli import RunSpec, build_specs, run_headless
+from softleg_sim.tools.experiment_cli import RunSpec, build_specs, parse_set, run_headless
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
-           'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',
+           'check_grid', 'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',
            'write_results', 'write_heatmaps', 'main']
 
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunMetrics)
@@ -73,6 +74,8 @@ METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunMetrics)
 
 RUN_FIELDS = ('name', 'status', 'steps', 'wall_time')
 """Columns of ``results.csv`` between the grid keys and the metrics."""
+
+PROG = 'softleg-sweep'
 
 HEATMAP_METRICS = ('amplitude', 'model_energy_mean', 'true_energy_mean', 'tracking_rms',
                    'energy_injected')
@@ -188,6 +191,12 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     timeout : float
         Wall time [s] allowed to connect and for the workers to join.
 
+    Raises
+    ------
+    ClusterError
+        If nothing, or no Dask scheduler, answers at ``scheduler``, or its workers do not join
+        within ``timeout``.
+
     Every worker there loads the compiled loop once before the first task
     (:func:`softleg_sim.loop.warm_up`: numba's set-up, 0.3-0.6 s per process), as
     ``softleg-experiment`` does before its runs.
@@ -195,8 +204,17 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, timeout=timeout) as client:
-            client.wait_for_workers(workers or 1, timeout=timeout)
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except Exception as err:   # whatever answered (or did not) is no Dask scheduler
+            raise ClusterError(f'--scheduler {scheduler}: no Dask scheduler there '
+                               f'({type(err).__name__}: {err})') from err
+        with client:
+            try:
+                client.wait_for_workers(workers or 1, timeout=timeout)
+            except TimeoutError as err:
+                raise ClusterError(f'--scheduler {scheduler}: fewer than {workers or 1} '
+                                   f'workers joined within {timeout:g} s') from err
             client.run(warm_up)
             yield client
         return
@@ -391,7 +409,7 @@ def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='softleg-sweep',
+        prog=PROG,
         description='Headless experiment runs over a parameter grid, as Dask tasks.')
     parser.add_argument('--grid', action='append', default=[], metavar='KEY=V1,V2,...',
                         required=True,
@@ -420,19 +438,35 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_grid(grid: Sequence[tuple[str, Sequence[str]]]) -> None:
+    """Refuse a grid key or value ``softleg-experiment --set`` would refuse, naming ``--grid``.
+
+    Raises
+    ------
+    ConfigError
+        A key that is no parameter (``controler.alpha``: the name meant), a value of the
+        wrong type (``controller.alpha=abc``) or not YAML.
+    """
+    for key, values in grid:
+        for value in values:
+            try:
+                parse_set(f'{key}={value}', option='--grid')
+            except yaml.YAMLError as err:
+                raise ConfigError(f'--grid {key}={value}: not a YAML value '
+                                  f'({" ".join(str(err).split())})') from err
+
+
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-sweep`` (module docstring)."""
     args = _parser().parse_args(argv)
     try:
         grid = parse_grid(args.grid)
-        for _, values in grid:
-            for value in values:
-                yaml.safe_load(value)  # as --set parses it
+        check_grid(grid)
         if args.workers is not None and args.workers < 1:
             raise ConfigError(f'--workers must be >= 1, got {args.workers}')
-    except (SoftlegError, yaml.YAMLError) as err:
-        print(f'softleg-sweep: {err}', file=sys.stderr)
-        return 2
+    except SoftlegError as err:
+        fail(PROG, err)
     points = grid_points(grid)
     specs: list[RunSpec | SoftlegError] = []
     for point in points:
@@ -440,12 +474,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             specs.append(point_spec(point, duration=args.duration, config=args.config,
                                     profile=args.profile, seed=args.seed, sets=args.set))
         except ConfigError as err:  # a malformed key or file: nothing to run
-            print(f'softleg-sweep: {err}', file=sys.stderr)
-            return 2
+            fail(PROG, err)
         except SoftlegError as err:  # an invalid value: that run fails, the others go on
             specs.append(err)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = args.out   # created by run_sweep, once the cluster is up
     start = time.perf_counter()
     todo = [point for point, spec in zip(points, specs, strict=True)
             if isinstance(spec, RunSpec) and not _result_path(out, point.name).exists()]
@@ -457,8 +489,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows = run_sweep(points, specs, out, client,
                              echo=lambda text: print(text, flush=True))
     except (OSError, TimeoutError) as err:
-        print(f'softleg-sweep: the Dask cluster: {err}', file=sys.stderr)
-        return 1
+        fail(PROG, f'the Dask cluster: {err}', status=1)
+    except ClusterError as err:
+        fail(PROG, err, status=1)
     path = write_results(out / 'results.csv', grid, points, rows)
     failed = [row['name'] for row in rows if row['status'].startswith(FAILED)]
     print(f'wrote {path} ({len(rows)} runs, {len(failed)} failed; '
