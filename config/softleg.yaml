@@ -23,7 +23,7 @@ softleg_controller:
   ros__parameters:
     use_sim_time: true        # the simulator's /clock drives the watchdog; false on hardware
     regulator: bang_bang      # energy law: bang_bang (paper eq. 3) | continuous (theta_dot (E* - E))
-                              # | adaptive (PI on E* - E, softleg_control/regulators.py)
+                              # | adaptive (PI on E* - E, softleg_control/control/regulators.py)
     alpha: 0.5                # energy action gain [N m]: tau_theta = alpha tau_E (paper: 0.2 .. 0.9)
     alpha_max: 10.0           # adaptive: bound of |alpha| [N m] (also k max_displacement = 12.5)
     adaptation_kp: 2.0        # adaptive: PI gains on E* - E, [N m/J] and [N m/(J s)]; the loop

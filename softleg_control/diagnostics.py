@@ -142,8 +142,21 @@ class LoopReport:
         """``(key, value)`` pairs of every field, in field order, as ``/diagnostics`` holds."""
         return [(name, _text(getattr(self, name))) for name in self.__dataclass_fields__]
 
-    def summary(self) -> str:
-        """One line for the end-of-run log."""
+    def summary(self, realtime: bool = True) -> str:
+        """One line for the end-of-run log.
+
+        ``realtime=False`` (lockstep) leaves out the tick lateness, overruns and wall lag: a
+        lockstep run waits for each command instead of a wall-clock deadline, so they measure
+        only how far ahead of or behind real time the run went, said by its speed instead.
+        """
+        if not realtime:
+            speed = self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.nan
+            return (f'{self.ticks} steps: {self.fresh_commands} commands answered their '
+                    f'state, {self.late_commands} late, {self.missing_commands} missing; '
+                    f'command age p50 {self.command_age_p50_ms:.3f} ms, p99 '
+                    f'{self.command_age_p99_ms:.3f} ms, max {self.command_age_max_ms:.3f} ms; '
+                    f'simulated {self.sim_time_s:.3f} s in {self.wall_time_s:.3f} s of wall '
+                    f'time ({speed:.2f}x real time); {self.command_timeouts} command timeouts')
         return (f'{self.ticks} ticks: {self.fresh_commands} fresh ({100 * self.fresh_share:.2f} '
                 f'%), {self.late_commands} late, {self.missing_commands} missing commands; '
                 f'command age p50 {self.command_age_p50_ms:.3f} ms, p99 '

@@ -15,7 +15,7 @@ import time
 import pytest
 from fault_tools import start_script, wait_started
 
-from softleg_control.ros.node_main import EXIT_GRACE
+from softleg_control.ros.node_main import EXIT_GRACE, WATCH_MARGIN
 
 COMMANDS = {
     'simulator': ('softleg-simulator', '-p', 'softleg_simulator:wait_for_subscribers:=2',
@@ -82,5 +82,6 @@ def test_a_node_stuck_in_a_callback_is_ended_after_the_grace(sig):
             process.kill()
             process.wait()
     assert process.returncode == 1, output
-    assert f'still running {EXIT_GRACE} s after {signal.Signals(sig).name}' in output, output
+    assert f'still running {EXIT_GRACE - WATCH_MARGIN:g} s after {signal.Signals(sig).name}' \
+        in output, output
     assert 'in hang' in output   # the stack of the thread stuck in the callback

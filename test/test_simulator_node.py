@@ -305,4 +305,4 @@ def test_console_script_exits_when_the_run_is_complete_or_parameters_are_bad():
     assert 'run complete' in done.stderr + done.stdout
     bad = subprocess.run([script, '--ros-args', '-p', 'mode:=fast'], capture_output=True,
                          text=True, timeout=60)
-    assert bad.returncode == 1 and 'mode' in bad.stderr
+    assert bad.returncode == 2 and 'mode' in bad.stderr   # a refused parameter: usage

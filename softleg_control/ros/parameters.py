@@ -124,7 +124,8 @@ def command_line_parameters(argv: list[str]) -> list[GivenParameter]:
         If one is not ``[NODE:]NAME:=VALUE`` or its value is not YAML, naming the argument.
     """
     given, ros = [], False
-    for flag, text in zip(argv, [*argv[1:], None], strict=True):
+    for i, flag in enumerate(argv):
+        text = argv[i + 1] if i + 1 < len(argv) else None
         if flag in ('--ros-args', '--'):
             ros = flag == '--ros-args'
         elif ros and flag in ('-p', '--param'):

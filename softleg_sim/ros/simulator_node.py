@@ -597,7 +597,8 @@ class SimulatorNode(CheckedParameters, Node):
 
     def _log_deadlines(self) -> None:
         report = self.deadlines.report(time.monotonic_ns())
-        self.get_logger().info(f'deadlines: {report.summary()}')
+        self.get_logger().info(
+            f'deadlines: {report.summary(realtime=self.settings.mode == "realtime")}')
 
     def _diagnostic_status(self):
         report = self.deadlines.report(time.monotonic_ns())

@@ -740,7 +740,7 @@ def _parser() -> argparse.ArgumentParser:
                         help='replace bags of the same runs left in OUT by an earlier sweep')
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
-                             '(softleg_sim/studies.py); results in OUT/studies.json')
+                             '(softleg_sim/tools/studies.py); results in OUT/studies.json')
     parser.add_argument('--report', type=Path, default=None,
                         help='--study: Markdown file to write the "Beyond the paper" section to')
     parser.add_argument('--figure-dir', type=Path, default=None,
@@ -852,6 +852,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                                      signal.SIGTERM)}
     try:
         interactive = sys.stdout.isatty()  # a live line on a terminal, none in a log
+        over_live = '\r' if interactive else ''   # a log's lines start with their text
         for i, spec in enumerate(specs):
             def progress(t: float, spec: RunSpec = spec, i: int = i) -> None:
                 if interactive:
@@ -864,7 +865,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 outcome = run_headless(spec, out / spec.name, progress, live)
             outcomes.append(outcome)
-            print(f'\r[{i + 1}/{len(specs)}] {spec.name}: {outcome.status}, {outcome.steps} '
+            print(f'{over_live}[{i + 1}/{len(specs)}] {spec.name}: '
+                  f'{outcome.status}, {outcome.steps} '
                   f'steps in {outcome.wall_time:.1f} s wall '
                   f'({spec.duration / outcome.wall_time:.1f}x real time)', flush=True)
             if outcome.lockstep_timeouts:
