@@ -10,7 +10,7 @@ from matplotlib import animation as mpl_animation
 from PIL import Image
 
 from softleg_control.bags.analysis import load_run
-from softleg_control.bags.animation import LegScene, animate, frame_times, still_strip
+from softleg_control.bags.animation import SIZE, LegScene, animate, frame_times, still_strip
 from softleg_control.errors import RecordingError
 from softleg_control.models.leg import LegModel
 from softleg_control.tools.analyze_cli import main as analyze
@@ -78,14 +78,14 @@ def test_the_gif_has_the_frames_at_the_rate(run, tmp_path):
         assert image.format == 'GIF'
         assert image.n_frames == result.frames == len(frame_times(run, 10.0, 2.0))
         assert image.info['duration'] == 100  # ms per frame at 10 fps
-        assert image.size == (round(4.8 * DPI), round(3.6 * DPI))
+        assert image.size == (round(SIZE[0] * DPI), round(SIZE[1] * DPI))
     assert result.size == result.path.stat().st_size > 0
 
 
 def test_a_still_strip_puts_the_frames_side_by_side(run, tmp_path):
     path = still_strip(run, tmp_path / 'strip.png', [0.0, 0.2, 0.4], dpi=DPI)
     with Image.open(path) as image:
-        assert image.size == (3 * round(4.8 * DPI), round(3.6 * DPI))
+        assert image.size == (3 * round(SIZE[0] * DPI), round(SIZE[1] * DPI))
 
 
 def test_refusals(run, tmp_path, monkeypatch):
@@ -163,7 +163,7 @@ def test_the_cli_animates_a_quadruped_bag(quadruped_bag, tmp_path, capsys):
     strip = still_strip(run, tmp_path / 'strip.png', [0.0, 0.1], dpi=DPI,
                         body=load_body(quadruped_bag))
     with Image.open(strip) as image:
-        assert image.size == (2 * round(4.8 * DPI), round(3.6 * DPI))
+        assert image.size == (2 * round(SIZE[0] * DPI), round(SIZE[1] * DPI))
 
 
 def test_the_report_section_shows_the_leg_and_the_quadruped(quadruped_bag, tmp_path):

@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -308,6 +309,9 @@ def test_the_line_under_the_table_compares_every_energy_with_the_band(tmp_path):
     run_headless(spec, tmp_path / 'bag')
     metrics = [analyze(load_run(tmp_path / 'bag'))]
     highest = metrics[0].model_energy_max
-    assert "the paper's finding (1)" in band_line(metrics, highest + 1.0)
-    assert band_line(metrics, highest) == (f'E(X) reaches E- = {highest:g} J in '
-                                           f'{metrics[0].label} of 1 runs')
+    # 0.2 s hold no full swing period (1.3 s): too short for the paper's finding
+    assert 'too short to settle' in band_line(metrics, highest + 1.0)
+    settled = [replace(metrics[0], period=1.29)]
+    assert "the paper's finding (1)" in band_line(settled, highest + 1.0)
+    assert band_line(metrics, highest) == (f'E(X) reaches E- = {highest:g} J in 1 of 1 runs '
+                                           f'({metrics[0].label})')

@@ -674,9 +674,22 @@ def run_embedding(run: Run):
 
 
 def run_label(run: Run) -> str:
-    """``alpha = ... N m`` when the run's alpha is known, else the bag name."""
-    alpha = run.parameters.get('run', {}).get('alpha',
-                                              run.parameters.get('controller', {}).get('alpha'))
+    """The run's energy law as its figures and tables name it; the bag name when unknown.
+
+    ``alpha = 0.5 N m`` for the laws of gain ``alpha``; the adaptive law (which has none) by
+    its target: ``sway x 0.05 m (adaptive)``, or ``adaptive, band [21.0, 22.0] J``.
+    """
+    controller = run.parameters.get('controller', {})
+    if controller.get('regulator') == 'adaptive':
+        target = float(controller.get('amplitude_target', 0.0))
+        if target > 0.0:
+            model = run_model(run)
+            m = model.modal_index(controller.get('mode'))
+            return (f'{model.mode_name(m)} {model.coordinates[m]} {target:g} {model.units[m]} '
+                    '(adaptive)')
+        return (f'adaptive, band [{controller.get("energy_lower")}, '
+                f'{controller.get("energy_upper")}] J')
+    alpha = run.parameters.get('run', {}).get('alpha', controller.get('alpha'))
     return f'alpha = {alpha} N m' if alpha is not None else run.name
 
 
@@ -1290,7 +1303,8 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
     ax.legend(loc='upper left', bbox_to_anchor=(1.08, 1.0), fontsize='small')
     written.append(_save(fig, directory / 'fig5b_manifold.png'))
 
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(10, 4))
+    drawn = ['model energy E(X, Xdot)']
     for run in runs:
         te, energy, _ = model_energy_series(run, model)
         line, = ax.plot(te, energy, lw=0.8, label=f'{run_label(run)}: E(X, Xdot)')
@@ -1298,14 +1312,17 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
         if np.any(np.isfinite(true_energy)):
             ax.plot(t_true, true_energy, lw=0.6, ls='--', color=line.get_color(),
                     label=f'{run_label(run)}: true')
+            drawn[1:] = ['true energy (dashed)']
     params = controller_parameters(runs[0])
-    for key in ('energy_lower', 'energy_upper'):
-        if key in params:
-            ax.axhline(float(params[key]), color='k', ls=':', lw=1.0)
+    band = [key for key in ('energy_lower', 'energy_upper') if key in params]
+    for key in band:
+        ax.axhline(float(params[key]), color='k', ls=':', lw=1.0)
+    if band:
+        drawn.append('the band [E-, E+] (dotted)')
     ax.set_xlabel('t [s]')
     ax.set_ylabel('energy [J]')
-    ax.set_title('model energy E(X, Xdot), true energy (dashed) and the band [E-, E+]')
-    ax.legend(fontsize='x-small', ncol=2)
+    ax.set_title(', '.join(drawn[:-1]) + ' and ' + drawn[-1] if len(drawn) > 1 else drawn[0])
+    ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize='x-small')  # off the data
     written.append(_save(fig, directory / 'energy.png'))
     return written
 

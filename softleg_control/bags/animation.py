@@ -64,6 +64,11 @@ _GHOST = '#9a9a9a'
 _SPRING = '#2f9e44'
 _BAND = '#ffd43b'
 
+SIZE = (6.4, 4.8)
+"""Frame size [inch] of the animations and strips."""
+DPI = 100.0
+"""Pixels per inch of :data:`SIZE`: 640 x 480 frames, in which the springs' zigzags read."""
+
 
 @dataclass(frozen=True)
 class AnimationResult:
@@ -123,7 +128,7 @@ def _zigzag(centre, radius: float, a0: float, a1: float, teeth: int = 7) -> np.n
     Angles from the up axis, positive forward; ``radius`` [m].
     """
     angles = np.linspace(a0, a1, 2 * teeth + 1)
-    radii = radius * (1.0 + 0.25 * (np.arange(angles.size) % 2 * 2 - 1))
+    radii = radius * (1.0 + 0.35 * (np.arange(angles.size) % 2 * 2 - 1))
     return np.column_stack([centre[0] + radii * np.sin(angles),
                             centre[1] + radii * np.cos(angles)])
 
@@ -168,7 +173,7 @@ class LegScene(_Scene):
         If the run is not the leg's or lacks the controller state.
     """
 
-    def __init__(self, run: Run, size: tuple[float, float] = (4.8, 3.6),
+    def __init__(self, run: Run, size: tuple[float, float] = SIZE,
                  speed: float = 1.0) -> None:
         import matplotlib.pyplot as plt
 
@@ -205,8 +210,10 @@ class LegScene(_Scene):
                                    color='#dddddd', lw=0))
         self._ghost, = ax.plot([], [], '-', color=_GHOST, lw=12, alpha=0.5,
                                solid_capstyle='round', label='manifold (theta, X_r)')
-        self._springs = [ax.plot([], [], '-', color=_SPRING, lw=2)[0] for _ in range(2)]
-        self._motors, = ax.plot([], [], 's', color=_SPRING, ms=5, label='motor, spring')
+        self._springs = [ax.plot([], [], '-', color=_SPRING, lw=3.5, zorder=4)[0]
+                         for _ in range(2)]
+        self._motors, = ax.plot([], [], 's', color=_SPRING, ms=8, zorder=4,
+                                label='motor, spring')
         self._command_t = (run.command_t_ns - run.t_ns[0]) * 1e-9
         self._leg, = ax.plot([], [], '-', color=_LINK, lw=5, solid_capstyle='round',
                              label='leg')
@@ -296,7 +303,7 @@ class QuadrupedScene(_Scene):
         If the run is not the quadruped's, lacks a joint or the controller state.
     """
 
-    def __init__(self, run: Run, body: BodySeries, size: tuple[float, float] = (4.8, 3.6),
+    def __init__(self, run: Run, body: BodySeries, size: tuple[float, float] = SIZE,
                  speed: float = 1.0) -> None:
         import matplotlib.pyplot as plt
 
@@ -402,8 +409,8 @@ def _scene(run: Run, body: BodySeries | None, size: tuple[float, float], speed: 
 
 
 def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0,
-            start: float = 0.0, duration: float | None = None, dpi: float = 80.0,
-            size: tuple[float, float] = (4.8, 3.6),
+            start: float = 0.0, duration: float | None = None, dpi: float = DPI,
+            size: tuple[float, float] = SIZE,
             body: BodySeries | None = None) -> AnimationResult:
     """Write the animation of ``run`` to ``path`` (``.gif`` or ``.mp4``; module docstring).
 
@@ -453,8 +460,8 @@ def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0
                            time.perf_counter() - begin)
 
 
-def still_strip(run: Run, path: str | Path, times, *, dpi: float = 80.0,
-                size: tuple[float, float] = (4.8, 3.6), body: BodySeries | None = None) -> Path:
+def still_strip(run: Run, path: str | Path, times, *, dpi: float = DPI,
+                size: tuple[float, float] = SIZE, body: BodySeries | None = None) -> Path:
     """Write the frames at simulated ``times`` [s] side by side as one PNG (Pillow).
 
     ``body``: as for :func:`animate`.

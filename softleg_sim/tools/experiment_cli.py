@@ -105,10 +105,17 @@ from softleg_control.topics import (
 from softleg_sim.loop import lockstep, lockstep_blocks, warm_up
 from softleg_sim.simulation import settings_from_parameters
 
-__all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'parse_set', 'run_headless', 'run_ros', 'main']
+__all__ = ['DURATIONS', 'RunSpec', 'RunOutcome', 'build_specs', 'parse_set', 'run_headless',
+           'run_ros', 'main']
 
 DEFAULT_ALPHAS = (0.2, 0.3, 0.5, 0.7, 0.9)
 """The paper's alpha values [N m]."""
+
+DURATIONS = {'leg': 15.0, 'quadruped': 35.0}
+"""Default ``--duration`` [s] per robot. The quadruped's slowest mode, sway (period 3.67 s at
+its default amplitude), reaches its target in about 10 s; the analysis's steady state, the last
+third of the run, then spans three of its periods, which its period needs (two upward
+crossings at least)."""
 
 QUADRUPED_AMPLITUDES = {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02}
 """Default ``--amplitude`` of each quadruped mode (x [m], z [m], psi [rad]): the issue's."""
@@ -314,7 +321,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                        else args.config)
     simulator = load_parameters(path, 'softleg_simulator')
     controller = load_parameters(path, 'softleg_controller')
-    simulator.update(duration=float(args.duration), mode='realtime' if args.realtime
+    duration = DURATIONS[robot] if args.duration is None else args.duration
+    simulator.update(duration=float(duration), mode='realtime' if args.realtime
                      else 'lockstep')
     if args.profile is not None:
         simulator['profile'] = args.profile
@@ -701,9 +709,10 @@ def _parser() -> argparse.ArgumentParser:
         description='Run the alpha sweep in simulation, record each run, analyse the bags.')
     parser.add_argument('--alpha', type=float, nargs='+', default=list(DEFAULT_ALPHAS),
                         help='energy gains [N m], one run each (default: the paper\'s)')
-    parser.add_argument('--duration', type=float, default=15.0,
-                        help='simulated time per run [s] (default 15; 0: until Ctrl-C, which '
-                             'keeps the finished runs and the closed partial bag)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated time per run [s] (default 15, the quadruped 35; 0: '
+                             'until Ctrl-C, which keeps the finished runs and the closed '
+                             'partial bag)')
     parser.add_argument('--profile', choices=('hardware', 'ideal'), default=None,
                         help="plant effects preset (default the config's: hardware for the "
                              'leg, ideal for the quadruped)')
@@ -928,14 +937,22 @@ def band_line(metrics: Sequence[Any], lower: float) -> str:
     """One line on the table's model energies ``E(X, Xdot)`` against the band's ``E-`` [J].
 
     Below it in every run is the paper's finding (1): with dissipation, each alpha settles at
-    an energy of its own, short of the band.
+    an energy of its own, short of the band; unless a run is too short to settle (its steady
+    state, the last third, holds no full period: the period is NaN), which the line says then.
     """
     highest = max(m.model_energy_max for m in metrics)
     if highest < lower:
+        short = [m for m in metrics if not math.isfinite(m.period)]
+        if short:
+            return (f'every run stays below E- = {lower:g} J (highest E(X) {highest:.3f} J), '
+                    f'but {len(short)} of {len(metrics)} runs ({short[0].duration:.3g} s) are '
+                    'too short to settle (no full period in their last third): run longer '
+                    '(--duration 15) to compare with the band')
         return (f'every run stays below E- = {lower:g} J (highest E(X) {highest:.3f} J): the '
                 "paper's finding (1), with dissipation no alpha reaches the band")
     reached = [m.label for m in metrics if m.model_energy_max >= lower]
-    return f'E(X) reaches E- = {lower:g} J in {", ".join(reached)} of {len(metrics)} runs'
+    return (f'E(X) reaches E- = {lower:g} J in {len(reached)} of {len(metrics)} runs '
+            f'({", ".join(reached)})')
 
 
 def target_line(metrics: QuadrupedMetrics) -> str:

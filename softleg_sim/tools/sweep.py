@@ -45,9 +45,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import functools
 import itertools
 import json
 import math
+import re
 import shutil
 import sys
 import time
@@ -66,7 +68,7 @@ from softleg_sim.tools.experiment_cli import RunSpec, build_specs, parse_set, ru
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
            'check_grid', 'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',
-           'write_results', 'write_heatmaps', 'main']
+           'write_results', 'write_heatmaps', 'key_label', 'main']
 
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunMetrics)
                                        if f.name not in ('name', 'label'))
@@ -80,6 +82,10 @@ PROG = 'softleg-sweep'
 HEATMAP_METRICS = ('amplitude', 'model_energy_mean', 'true_energy_mean', 'tracking_rms',
                    'energy_injected')
 """Metrics drawn as heat maps for a two-key grid."""
+
+METRIC_UNITS = {'amplitude': 'rad', 'model_energy_mean': 'J', 'true_energy_mean': 'J',
+                'tracking_rms': 'm', 'energy_injected': 'J'}
+"""Unit of each of :data:`HEATMAP_METRICS` (the leg's: the swing angle, the leg length)."""
 
 FAILED = 'failed'
 """Start of the status of a run that raised."""
@@ -392,19 +398,48 @@ def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
                           cmap='viridis')
         ax.set_xticks(range(len(col_values)), col_values)
         ax.set_yticks(range(len(row_values)), row_values)
-        ax.set_xlabel(col_key)
-        ax.set_ylabel(row_key)
+        ax.set_xlabel(key_label(col_key))
+        ax.set_ylabel(key_label(row_key))
         for (r, c), value in np.ndenumerate(table):
             if math.isfinite(value):
-                ax.text(c, r, f'{value:.3g}', ha='center', va='center', color='w', fontsize=8)
-        fig.colorbar(image, ax=ax, label=metric)
-        ax.set_title(metric)
+                red, green, blue, _ = image.cmap(image.norm(value))
+                light = 0.299 * red + 0.587 * green + 0.114 * blue > 0.5   # perceived
+                ax.text(c, r, f'{value:.3g}', ha='center', va='center', fontsize=8,
+                        color='k' if light else 'w')
+        label = f'{metric} [{METRIC_UNITS[metric]}]'
+        fig.colorbar(image, ax=ax, label=label)
+        ax.set_title(label)
         fig.tight_layout()
         path = directory / f'heatmap_{metric}.png'
         fig.savefig(path, dpi=100)
         plt.close(fig)
         written.append(path)
     return written
+
+
+@functools.cache
+def _units(node: str) -> dict[str, str]:
+    """``{parameter: unit}`` of the node of ``--set node.NAME`` (its descriptions' ``[unit]``)."""
+    from softleg_control.ros.node_main import declared_parameters
+
+    if node == 'controller':
+        from softleg_control.ros.controller_node import ControllerNode as make_node
+    else:
+        from softleg_sim.ros.simulator_node import SimulatorNode as make_node
+    units = {}
+    for name, (_, description) in declared_parameters(make_node)[1].items():
+        found = re.search(r"\[([^]'\[]+)\]$", description)   # a unit, not a list of choices
+        if found:
+            units[name] = found.group(1)
+    return units
+
+
+def key_label(key: str) -> str:
+    """Axis label of a grid key, with the parameter's unit: ``controller.alpha [N m]``."""
+    group, _, name = key.partition('.')
+    unit = _units('simulator' if group == 'simulator' else 'controller').get(
+        key if group == 'leg' else name)
+    return f'{key} [{unit}]' if unit else key
 
 
 def _parser() -> argparse.ArgumentParser:
