@@ -288,3 +288,104 @@ def test_no_log_line_starts_with_a_carriage_return_off_a_terminal(tmp_path):
     assert any(line.startswith('[1/1] alpha_0.5: complete') for line in
                result.stdout.splitlines()), result.stdout
 
+
+
+# ----------------------------------------------------------------- item 9: the quadruped's period
+
+
+@pytest.mark.unit
+def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state():
+    import argparse
+
+    import numpy as np
+
+    from softleg_control.bags.analysis import STEADY_FRACTION, upward_period
+    from softleg_control.manifold.normal_modes import nnm_family
+    from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
+    from softleg_sim.tools.experiment_cli import DURATIONS, build_specs
+
+    args = argparse.Namespace(config='softleg.yaml', duration=None, realtime=False,
+                              profile=None, seed=None, set=[], alpha=None, backend='headless',
+                              robot='quadruped', mode='sway', amplitude=None)
+    (spec,) = build_specs(args)
+    assert spec.duration == DURATIONS['quadruped']
+    period = nnm_family(QuadrupedModel(QuadrupedParameters()), [0.05], mode='sway')[0].period
+    # the period needs two upward crossings in the steady state (the last third): 15 s gave
+    # 5 s, under two sway periods (3.67 s), a NaN for some phases; the default gives three
+    for duration, defined in ((15.0, False), (spec.duration, True)):
+        t = np.arange(0.0, duration, 1e-3)
+        steady = t >= duration * (1.0 - STEADY_FRACTION)
+        phases = np.linspace(0.0, 2 * np.pi, 13)
+        periods = [upward_period(t[steady], np.sin(2 * np.pi * t[steady] / period + phase),
+                                 0.05) for phase in phases]
+        assert all(np.isfinite(periods)) == defined, (duration, periods)
+    assert np.allclose(periods, period, rtol=1e-3)
+
+
+# ----------------------------------------------------------------- item 12: figures, lines
+
+
+@pytest.mark.unit
+def test_labels_name_the_runs_law():
+    from types import SimpleNamespace
+
+    from softleg_control.bags.analysis import run_label
+
+    def run(**controller):
+        return SimpleNamespace(name='bag', parameters={'controller': controller})
+
+    assert run_label(run(regulator='bang_bang', alpha=0.5)) == 'alpha = 0.5 N m'
+    assert run_label(run(regulator='adaptive', robot='quadruped', mode='sway', alpha=0.0,
+                         amplitude_target=0.05)) == 'sway x 0.05 m (adaptive)'
+    assert run_label(run(regulator='adaptive', alpha=0.0, energy_lower=21.0,
+                         energy_upper=22.0)) == 'adaptive, band [21.0, 22.0] J'
+    assert run_label(SimpleNamespace(name='bag', parameters={})) == 'bag'
+
+
+@pytest.mark.unit
+def test_heat_map_text_is_dark_on_light_cells_and_light_on_dark_ones():
+    import matplotlib
+
+    from softleg_sim.tools.sweep import key_label, text_colour
+
+    viridis = matplotlib.colormaps['viridis']
+    assert text_colour(viridis(1.0)) == 'k'   # yellow
+    assert text_colour(viridis(0.0)) == 'w'   # dark purple
+    assert key_label('controller.alpha') == 'controller.alpha [N m]'
+    assert key_label('leg.stiffness') == 'leg.stiffness [N m/rad]'
+    assert key_label('controller.regulator') == 'controller.regulator'   # no unit
+
+
+@pytest.mark.unit
+def test_the_energy_figure_says_what_it_draws(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import argparse
+
+    import matplotlib.pyplot as plt
+
+    from softleg_control.bags.analysis import load_run, write_figures
+    from softleg_sim.tools.experiment_cli import build_specs, run_headless
+
+    args = argparse.Namespace(config='softleg.yaml', duration=0.3, realtime=False,
+                              profile='ideal', seed=None, set=[], alpha=[0.5],
+                              backend='headless')
+    (spec,) = build_specs(args)
+    run_headless(spec, tmp_path / 'bag')
+    titles = []
+    real_savefig = plt.Figure.savefig
+
+    def savefig(fig, path, *a, **k):
+        titles.append((Path(path).name, [ax.get_title() for ax in fig.axes]))
+        return real_savefig(fig, path, *a, **k)
+
+    plt.Figure.savefig = savefig
+    try:
+        write_figures([load_run(tmp_path / 'bag')], tmp_path / 'figures')
+    finally:
+        plt.Figure.savefig = real_savefig
+    energy = dict(titles)['energy.png'][0]
+    assert energy == ('model energy E(X, Xdot), true energy (dashed) and the band [E-, E+] '
+                      '(dotted)'), energy
+    assert dict(titles)['fig4_bag.png'][0].startswith('alpha = 0.5 N m')

@@ -68,7 +68,7 @@ from softleg_sim.tools.experiment_cli import RunSpec, build_specs, parse_set, ru
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
            'check_grid', 'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',
-           'write_results', 'write_heatmaps', 'key_label', 'main']
+           'write_results', 'write_heatmaps', 'key_label', 'text_colour', 'main']
 
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunMetrics)
                                        if f.name not in ('name', 'label'))
@@ -373,6 +373,15 @@ def write_results(path: Path, grid: Sequence[tuple[str, Sequence[str]]],
     return Path(path)
 
 
+def text_colour(rgba: Sequence[float]) -> str:
+    """Black on a light cell colour ``rgba`` (components in [0, 1]), white on a dark one.
+
+    Light: a perceived luminance (ITU-R BT.601 weights) above one half.
+    """
+    red, green, blue = rgba[:3]
+    return 'k' if 0.299 * red + 0.587 * green + 0.114 * blue > 0.5 else 'w'
+
+
 def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
                    points: Sequence[GridPoint], rows: Sequence[dict[str, Any]]) -> list[Path]:
     """One heat map per :data:`HEATMAP_METRICS` of a two-key grid (failed runs blank)."""
@@ -402,10 +411,8 @@ def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
         ax.set_ylabel(key_label(row_key))
         for (r, c), value in np.ndenumerate(table):
             if math.isfinite(value):
-                red, green, blue, _ = image.cmap(image.norm(value))
-                light = 0.299 * red + 0.587 * green + 0.114 * blue > 0.5   # perceived
                 ax.text(c, r, f'{value:.3g}', ha='center', va='center', fontsize=8,
-                        color='k' if light else 'w')
+                        color=text_colour(image.cmap(image.norm(value))))
         label = f'{metric} [{METRIC_UNITS[metric]}]'
         fig.colorbar(image, ax=ax, label=label)
         ax.set_title(label)
