@@ -276,9 +276,11 @@ def plot_manifold(path: Path, embedding: Embedding, orbits) -> Path:
     for orbit in orbits:
         axes.plot(orbit.q[orbit.modal], orbit.q_dot[orbit.modal], orbit.q[k], color='black',
                   linewidth=1.2)
-    axes.set_xlabel(f'{modal_name}')
-    axes.set_ylabel(f'{modal_name}_dot')
-    axes.set_zlabel(f'{other}')
+    model = MODELS[embedding.model]
+    modal_unit = model.units[model.coordinates.index(modal_name)]
+    axes.set_xlabel(f'{modal_name} [{modal_unit}]')
+    axes.set_ylabel(f'{modal_name}_dot [{modal_unit}/s]')
+    axes.set_zlabel(f'{other} [{model.units[k]}]')
     axes.set_title(f'Eigenmanifold {other} = X({modal_name}, {modal_name}_dot), order '
                    f'{embedding.order}; exact normal modes in black')
     axes.view_init(elev=25.0, azim=-60.0)
