@@ -59,8 +59,8 @@ from softleg_control.ros.parameters import (
     use_command_line,
 )
 
-__all__ = ['EXIT_GRACE', 'declared_parameters', 'hold_cpu_latency', 'run_node', 'spin_events',
-           'spin_single', 'usage']
+__all__ = ['EXIT_GRACE', 'USAGE_STATUS', 'WATCH_MARGIN', 'declared_parameters',
+           'hold_cpu_latency', 'run_node', 'spin_events', 'spin_single', 'usage']
 
 
 EXIT_GRACE = 1.9
@@ -316,13 +316,10 @@ def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None =
     except (SoftlegError, RuntimeError) as err:   # RuntimeError: rcl's RCLError on bad args
         print(f'{name}: error: {" ".join(str(err).split())}', file=sys.stderr)
         return USAGE_STATUS
-    node = None
     try:
         node = make_node()
     except (SoftlegError, ParameterException) as err:
         print(f'{name}: error: {" ".join(str(err).split())}', file=sys.stderr)
-        if node is not None:
-            node.destroy_node()
         rclpy.try_shutdown()
         return USAGE_STATUS if isinstance(err, (ConfigError, ParameterError,
                                                 ParameterException)) else 1

@@ -2,7 +2,8 @@
 
 The leg parameters they all declare, the quadruped body's the controller and the simulator
 declare, and the checks every node runs on the parameters it is
-given (:class:`CheckedParameters`).
+given (:class:`CheckedParameters`), the ``-p`` values of the process's command line among them
+(:func:`use_command_line`: rcl drops some silently).
 """
 
 from __future__ import annotations
