@@ -222,13 +222,20 @@ def test_a_scheduler_address_without_a_dask_scheduler_is_one_line_and_leaves_no_
 
 
 @pytest.mark.unit
-def test_a_closed_stdout_ends_a_tool_without_a_traceback():
-    manifold = subprocess.Popen([str(BIN / 'softleg-manifold')], env=_env(),
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    manifold.stdout.readline()   # `softleg-manifold | head -1`
-    manifold.stdout.close()
-    assert manifold.wait(timeout=LONG) == 1   # Python's status on EPIPE
-    assert manifold.stderr.read() == b''
+@pytest.mark.parametrize('argv', [['softleg-manifold'], ['softleg-urdf'],
+                                  ['softleg-rollout', '--duration', '0.1']])
+def test_a_closed_stdout_ends_a_tool_without_a_traceback(argv):
+    # `softleg-manifold | head -2` once the reader is gone: a pipe without a reader from the
+    # start, so that every write fails (EPIPE), however fast the tool is
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        tool = subprocess.run([str(BIN / argv[0]), *argv[1:]], env=_env(), stdout=write,
+                              stderr=subprocess.PIPE, timeout=LONG)
+    finally:
+        os.close(write)
+    assert tool.returncode == 1, tool.stderr   # Python's status on EPIPE
+    assert tool.stderr == b''
 
 
 @pytest.mark.unit
