@@ -208,7 +208,7 @@ def test_help_of_a_node_prints_its_parameters_and_starts_nothing(tmp_path, capsy
 # ----------------------------------------------------------------- replay of a by-hand bag
 
 
-def test_replay_of_a_bag_without_parameters_needs_a_params_file(tmp_path, capsys):
+def test_replay_of_a_bag_without_parameters_says_so_and_takes_a_params_file(tmp_path, capsys):
     from softleg_control.bags.recording import BagWriter
     from softleg_control.tools.analyze_cli import main
     from softleg_sim.tools.experiment_cli import run_headless
@@ -224,14 +224,15 @@ def test_replay_of_a_bag_without_parameters_needs_a_params_file(tmp_path, capsys
             topics = {c.topic: bag.add_topic(c.topic, c.msgtype) for c in reader.connections}
             for connection, stamp, raw in reader.messages():
                 topics[connection.topic].write(raw, stamp)
-    assert main([str(tmp_path / 'by_hand'), '--replay']) == 1   # no guess of the parameters
+    assert main([str(tmp_path / 'by_hand'), '--replay']) == 3   # config kp 400: not the run
     err = capsys.readouterr().err
-    assert err.startswith('softleg-analyze: error: --replay: by_hand stores no controller '
-                          'parameters (recorded by hand?)') and err.count('\n') == 1, err
+    assert err.startswith('softleg-analyze: note: by_hand stores no controller parameters '
+                          "(recorded by hand?): replayed with the config's") and \
+        err.count('\n') == 1, err
     params = tmp_path / 'ran.yaml'
     params.write_text(CONFIG.read_text().replace('kp: 400.0', 'kp: 300.0'))
     assert main([str(tmp_path / 'by_hand'), '--replay', '--params-file', str(params)]) == 0
-    assert 'warning' not in capsys.readouterr().err
+    assert 'stores no controller parameters' not in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------- Ctrl-C

@@ -17,8 +17,7 @@ at the ground-truth body state), the largest deviation of each other body coordi
 manifold, the other linear modes' share of the energy, the smallest foot normal force and the
 slip; its JSON entry holds the same (``robot: quadruped``).
 
-Exit status: 0; 1 if a bag cannot be read (or ``--replay`` of a bag that stores no controller
-parameters lacks ``--params-file``); 3 if ``--replay`` finds a command not reproduced.
+Exit status: 0; 1 if a bag cannot be read; 3 if ``--replay`` finds a command not reproduced.
 """
 
 from __future__ import annotations
@@ -42,7 +41,7 @@ from softleg_control.bags.analysis import (
 )
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import controller_from_parameters
-from softleg_control.errors import ConfigError, RecordingError, SoftlegError
+from softleg_control.errors import RecordingError, SoftlegError
 from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_file, output_folder
 
@@ -177,18 +176,16 @@ def bag_paths(paths: Sequence[Path]) -> list[Path]:
 def _controller_factory(params_file: str | None, run):
     """The replay's controller from ``--params-file`` (None: the run's stored parameters).
 
-    Raises
-    ------
-    ConfigError
-        For a bag without stored controller parameters (recorded by hand) and no
-        ``--params-file``: a replay with guessed parameters would report a mismatch that is
-        the guess's.
+    ``--replay`` does not need ``--params-file``: a bag without stored controller parameters
+    (recorded by hand) is replayed with the config's, and a note says so, since a mismatch
+    may then be the parameters'.
     """
     if params_file is None:
         if 'controller' not in run.parameters:
-            raise ConfigError(f'--replay: {run.name} stores no controller parameters '
-                              '(recorded by hand?): give the ones the controller ran with by '
-                              '--params-file FILE')
+            print(f'softleg-analyze: note: {run.name} stores no controller parameters '
+                  f'(recorded by hand?): replayed with the config\'s ({config_file()}); '
+                  '--params-file FILE gives the ones the controller ran with',
+                  file=sys.stderr)
         return None
     params = load_parameters(config_file(params_file), 'softleg_controller')
     params.setdefault('joint_names', list(run.joint_names))
@@ -211,8 +208,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="report each node's last /diagnostics status (its deadline totals: "
                              'fresh, late, missing commands, command age, wall lag, ...)')
     parser.add_argument('--params-file', metavar='FILE', default=None,
-                        help='the controller\'s parameter file, which --replay needs for '
-                             'bags that store none (recorded by hand)')
+                        help='--replay: the controller\'s parameter file for bags that '
+                             'store none (recorded by hand; default: the config\'s)')
     parser.add_argument('--joint-names', nargs='+', default=None, metavar='NAME',
                         help="the model's joints in the joint states, in its order (default: "
                              "every joint of the joint states, in theirs)")
