@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from softleg_control.config import config_file
+from softleg_control.ros.node_main import ABORT_MARGIN, EXIT_GRACE
 
 CONFIG = config_file()
 BIN = Path(sys.executable).parent
@@ -97,9 +98,10 @@ def test_a_node_hung_in_its_destruction_holding_the_gil_ends_after_a_signal(sig)
     assert process.stdout.readline().strip() == 'spinning'
     process.send_signal(sig)
     output = _ended(process)
-    assert process.returncode == 1, output
-    # faulthandler's watchdog (no GIL needed): its header, then the stack naming the call
-    assert 'destroying' in output and 'Timeout (0:00:01.900000)!' in output, output
+    # the watchdog process (no GIL needed): its line, then the stacks naming the call
+    assert process.returncode == -signal.SIGABRT, output
+    assert 'destroying' in output and (f'hanging: still running {EXIT_GRACE - ABORT_MARGIN:g} '
+                                       f's after {signal.Signals(sig).name}') in output, output
     assert 'in destroy_node' in output, output
 
 

@@ -9,9 +9,11 @@ in place: they shut the context down under a running callback and raise
 bookkeeping too), which is how a busy node could fail to exit. Whatever the process is doing,
 it ends within :data:`EXIT_GRACE` of the first signal: :data:`WATCH_MARGIN` before it, or at a
 second signal, the watcher prints every thread's stack on stderr and ends the process (status
-1); a hard deadline at :data:`EXIT_GRACE` that needs no GIL (:func:`_arm_hard_deadline`) ends
-it where the watcher cannot run, in a middleware call that holds the GIL. The node's
-destruction without a signal (the simulator's run complete) has the same deadline. An exception
+1); where the watcher cannot run (the main thread holding the GIL in a middleware call), a
+watchdog process forked at start-up (:func:`_watchdog`), which the signal reaches without the
+GIL, aborts it (SIGABRT: ``faulthandler`` prints the stacks) :data:`ABORT_MARGIN` before the
+deadline. The node's destruction without a signal (the simulator's run complete) has the same
+deadline (:func:`_arm_hard_deadline`). An exception
 raised once the context is down (a callback failing on a dead handle) is the expected end of
 a run and swallowed; while the context is up, every failure propagates. The nodes spin an
 ``rclpy.experimental.EventsExecutor`` (:func:`spin_events`) but the recorder, which drains its
@@ -31,14 +33,17 @@ parameter is one line on stderr, ``PROG: error: ...``, and status 2 (:data:`USAG
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import gc
 import os
+import select
 import signal
 import struct
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -59,7 +64,7 @@ from softleg_control.ros.parameters import (
     use_command_line,
 )
 
-__all__ = ['EXIT_GRACE', 'USAGE_STATUS', 'WATCH_MARGIN', 'declared_parameters',
+__all__ = ['ABORT_MARGIN', 'EXIT_GRACE', 'USAGE_STATUS', 'WATCH_MARGIN', 'declared_parameters',
            'hold_cpu_latency', 'run_node', 'spin_events', 'spin_single', 'usage']
 
 
@@ -68,7 +73,12 @@ EXIT_GRACE = 1.9
 
 WATCH_MARGIN = 0.2
 """Time [s] before :data:`EXIT_GRACE` at which the signal watcher ends a lingering process
-itself (naming the signal), ahead of the hard deadline that holds without the GIL."""
+itself (naming the signal), ahead of the watchdog process (:data:`ABORT_MARGIN`), which needs
+neither the GIL nor the node's CPU time."""
+
+ABORT_MARGIN = 0.1
+"""Time [s] before :data:`EXIT_GRACE` at which the watchdog process aborts a lingering node,
+left for its stacks to print and the process to end."""
 
 USAGE_STATUS = 2
 """Exit status of a command line refused before the node runs (argparse's)."""
@@ -123,10 +133,10 @@ def _spin(executor, node: Node, until: Future | None, spin_once: Callable[[Futur
 def _watch_signals(wakeup: int) -> None:
     """Thread: wait for SIGINT / SIGTERM, stop the spin, end the process if it lingers.
 
-    ``wakeup`` is the read end of the pipe Python writes each signal's number to.
+    ``wakeup`` is the read end of the pipe the watchdog (:func:`_watchdog`) passes each
+    signal's number on to.
     """
     first = _next_signal(wakeup)
-    _arm_hard_deadline()
     _stopped.set()
     for wake in list(_stop_requests):
         if not wake.done():
@@ -142,29 +152,90 @@ def _watch_signals(wakeup: int) -> None:
 
 def _next_signal(wakeup: int) -> int:
     while True:
-        number = os.read(wakeup, 1)[0]
-        if number in _SIGNALS:
-            return number
+        read = os.read(wakeup, 1)
+        if not read:   # the watchdog is gone: no signal will come through again
+            threading.Event().wait()
+        if read[0] in _SIGNALS:
+            return read[0]
 
 
-def _handle_signals() -> None:
-    """Main thread: route SIGINT and SIGTERM to :func:`_watch_signals` (nothing raised here)."""
-    wakeup, notify = os.pipe()
+def _handle_signals(name: str) -> None:
+    """Main thread: route SIGINT and SIGTERM to :func:`_watch_signals` (nothing raised here).
+
+    Python's C-level handler writes each signal's number into a pipe without the GIL; a
+    forked watchdog process reads it (:func:`_watchdog`) and passes it on to the watcher
+    thread. Forked before ``rclpy.init``, while the process holds no middleware threads.
+    """
+    wakeup, notify = os.pipe()          # signal numbers from the C-level handler
+    relayed, relay = os.pipe()          # passed on by the watchdog to the watcher thread
+    faulthandler.enable()               # SIGABRT from the watchdog dumps every stack
+    sys.stdout.flush()
+    sys.stderr.flush()
+    parent = os.getpid()
+    if os.fork() == 0:
+        os.close(notify)
+        os.close(relayed)
+        _watchdog(name, parent, wakeup, relay)
+    os.close(wakeup)
+    os.close(relay)
     os.set_blocking(notify, False)
     signal.set_wakeup_fd(notify, warn_on_full_buffer=False)
     for number in _SIGNALS:
         signal.signal(number, lambda *_: None)   # the watcher acts; the main thread goes on
-    threading.Thread(target=_watch_signals, args=(wakeup,), name='signals', daemon=True).start()
+    threading.Thread(target=_watch_signals, args=(relayed,), name='signals',
+                     daemon=True).start()
+
+
+def _watchdog(name: str, parent: int, wakeup: int, relay: int) -> None:
+    """The watchdog process: end ``parent`` within :data:`EXIT_GRACE` of its first signal.
+
+    It needs nothing of the parent's, neither its GIL nor its CPU time: where the parent's
+    main thread holds the GIL inside the middleware (a publish blocked on a dead reliable
+    reader, Fast DDS's participant destruction spinning in ``rcl_node_fini``), no thread of it
+    runs, not even the watcher's timer. :data:`ABORT_MARGIN` before the deadline it prints one
+    line naming the signal, sends SIGABRT (the parent's ``faulthandler`` prints every thread's
+    stack, the main thread's naming the call that hung) and, should that not end it, SIGKILL.
+    It ends with the parent: the end of ``wakeup`` (the parent held its only writing end).
+    Never returns.
+    """
+    signal.set_wakeup_fd(-1)
+    for number in _SIGNALS:
+        signal.signal(number, signal.SIG_IGN)   # a terminal's Ctrl-C reaches it too
+    first, deadline = None, None
+    while True:
+        timeout = None if deadline is None else max(0.0, deadline - time.monotonic())
+        if not select.select([wakeup], [], [], timeout)[0]:
+            break   # the deadline
+        numbers = os.read(wakeup, 64)
+        if not numbers:
+            os._exit(0)   # the parent ended
+        with contextlib.suppress(OSError):
+            os.write(relay, numbers)
+        if first is None and any(n in _SIGNALS for n in numbers):
+            first = next(n for n in numbers if n in _SIGNALS)
+            deadline = time.monotonic() + EXIT_GRACE - ABORT_MARGIN
+    os.write(2, f'{name}: still running {EXIT_GRACE - ABORT_MARGIN:g} s after '
+                f'{signal.Signals(first).name}: '
+                f'ending the process (SIGABRT; its threads follow)\n'.encode())
+    for kill, wait in ((signal.SIGABRT, 1.0), (signal.SIGKILL, 0.0)):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(parent, kill)
+        end = time.monotonic() + wait
+        while select.select([wakeup], [], [], max(0.0, end - time.monotonic()))[0]:
+            if not os.read(wakeup, 64):
+                os._exit(0)   # ended
+    os._exit(0)
 
 
 def _arm_hard_deadline() -> None:
     """End the process :data:`EXIT_GRACE` from now, whatever holds the GIL meanwhile.
 
-    ``faulthandler``'s watchdog is a C thread: it runs while the main thread sits in a call
-    into the middleware that holds the GIL (Fast DDS's participant destruction spinning inside
-    ``rcl_node_fini``, where no Python thread, signal handler or timer runs again). When it
-    fires it prints ``Timeout (0:00:01.900000)!`` and every thread's stack, the main thread's
-    naming the call that hung (``destroy_node``, ``try_shutdown``), and exits with status 1.
+    For the node's destruction without a signal. ``faulthandler``'s watchdog is a C thread: it
+    runs while the main thread sits in a call into the middleware that holds the GIL (Fast
+    DDS's participant destruction spinning inside ``rcl_node_fini``, where no Python thread
+    runs again). When it fires it prints ``Timeout (0:00:01.900000)!`` and every thread's
+    stack, the main thread's naming the call that hung (``destroy_node``, ``try_shutdown``),
+    and exits with status 1.
     """
     faulthandler.dump_traceback_later(EXIT_GRACE, exit=True)
 
@@ -310,7 +381,7 @@ def run_node(name: str, make_node: Callable[..., Node], args: list[str] | None =
         _check_command_line(argv)
         use_command_line(argv)
         if threading.current_thread() is threading.main_thread():
-            _handle_signals()
+            _handle_signals(name)
         use_discovery_profile()
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except (SoftlegError, RuntimeError) as err:   # RuntimeError: rcl's RCLError on bad args
