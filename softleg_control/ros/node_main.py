@@ -71,12 +71,12 @@ __all__ = ['ABORT_MARGIN', 'EXIT_GRACE', 'USAGE_STATUS', 'WATCH_MARGIN', 'declar
 EXIT_GRACE = 1.9
 """Longest time [s, wall clock] from SIGINT or SIGTERM to the end of a node's process."""
 
-WATCH_MARGIN = 0.2
+WATCH_MARGIN = 0.3
 """Time [s] before :data:`EXIT_GRACE` at which the signal watcher ends a lingering process
 itself (naming the signal), ahead of the watchdog process (:data:`ABORT_MARGIN`), which needs
 neither the GIL nor the node's CPU time."""
 
-ABORT_MARGIN = 0.1
+ABORT_MARGIN = 0.2
 """Time [s] before :data:`EXIT_GRACE` at which the watchdog process aborts a lingering node,
 left for its stacks to print and the process to end."""
 
