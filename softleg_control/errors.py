@@ -16,6 +16,7 @@ __all__ = [
     'OutputError',
     'DescriptionError',
     'IdentificationError',
+    'ClusterError',
 ]
 
 
@@ -69,3 +70,7 @@ class DescriptionError(ParameterError):
 
 class IdentificationError(SoftlegError):
     """Bags cannot identify the robot: too short, too little excitation, unphysical fit."""
+
+
+class ClusterError(SoftlegError):
+    """A Dask cluster cannot be reached, or what answers at its address is not one."""

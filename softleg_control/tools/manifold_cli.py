@@ -48,6 +48,7 @@ from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, quadruped_parameters
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_file
 
 __all__ = ['main', 'build_parser', 'report']
@@ -284,9 +285,11 @@ def plot_manifold(path: Path, embedding: Embedding, orbits) -> Path:
     for orbit in orbits:
         axes.plot(orbit.q[orbit.modal], orbit.q_dot[orbit.modal], orbit.q[k], color='black',
                   linewidth=1.2)
-    axes.set_xlabel(f'{modal_name}')
-    axes.set_ylabel(f'{modal_name}_dot')
-    axes.set_zlabel(f'{other}')
+    model = MODELS[embedding.model]
+    modal_unit = model.units[model.coordinates.index(modal_name)]
+    axes.set_xlabel(f'{modal_name} [{modal_unit}]')
+    axes.set_ylabel(f'{modal_name}_dot [{modal_unit}/s]')
+    axes.set_zlabel(f'{other} [{model.units[k]}]')
     axes.set_title(f'Eigenmanifold {other} = X({modal_name}, {modal_name}_dot), order '
                    f'{embedding.order}; exact normal modes in black')
     axes.view_init(elev=25.0, azim=-60.0)
@@ -294,6 +297,7 @@ def plot_manifold(path: Path, embedding: Embedding, orbits) -> Path:
     return path
 
 
+@command
 def main(argv: list[str] | None = None) -> int:
     """Run ``softleg-manifold``; returns the exit status (0 ok, 1 on a softleg error)."""
     args = build_parser().parse_args(argv)

@@ -100,6 +100,7 @@ from softleg_control.bags.visuals import run_visuals
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains, controller_from_parameters
 from softleg_control.errors import ConfigError, SoftlegError
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_folder, write_text
 from softleg_control.topics import (
     BODY_ODOMETRY,
@@ -112,10 +113,17 @@ from softleg_control.topics import (
 from softleg_sim.loop import lockstep, lockstep_blocks, warm_up
 from softleg_sim.simulation import settings_from_parameters
 
-__all__ = ['RunSpec', 'RunOutcome', 'build_specs', 'run_headless', 'run_ros', 'main']
+__all__ = ['DURATIONS', 'RunSpec', 'RunOutcome', 'build_specs', 'parse_set', 'run_headless',
+           'run_ros', 'main']
 
 DEFAULT_ALPHAS = (0.2, 0.3, 0.5, 0.7, 0.9)
 """The paper's alpha values [N m]."""
+
+DURATIONS = {'leg': 15.0, 'quadruped': 35.0}
+"""Default ``--duration`` [s] per robot. The quadruped's slowest mode, sway (period 3.67 s at
+its default amplitude), reaches its target in about 10 s; the analysis's steady state, the last
+third of the run, then spans three of its periods, which its period needs (two upward
+crossings at least)."""
 
 QUADRUPED_AMPLITUDES = {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02}
 """Default ``--amplitude`` of each quadruped mode (x [m], z [m], psi [rad]): the issue's."""
@@ -228,19 +236,22 @@ SHARED_GROUPS = ('leg',)
 """Parameter groups of the ``/**`` section: ``--set leg.NAME=VALUE`` sets every node's."""
 
 
-def _set_value(text: str) -> tuple[tuple[str, ...], str, Any]:
+def _set_value(text: str, option: str = '--set') -> tuple[tuple[str, ...], str, Any]:
     """``(nodes, name, value)`` of a ``--set`` argument (module docstring).
 
     ``controller.NAME=V`` / ``simulator.NAME=V`` set that node's ``NAME``; ``leg.NAME=V`` sets
-    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does.
+    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does. ``option`` is
+    the option named in errors (``softleg-sweep``'s ``--grid``).
     """
     key, sep, value = text.partition('=')
     group, dot, name = key.partition('.')
     if sep and dot and name and group in SHARED_GROUPS:
         return NODE_GROUPS, key, yaml.safe_load(value)
     if not sep or not dot or group not in NODE_GROUPS or not name:
-        raise ConfigError(f'--set {text!r}: expected controller.NAME=VALUE, '
-                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)')
+        close = did_you_mean(group, NODE_GROUPS + SHARED_GROUPS)
+        raise ConfigError(f'{option} {text!r}: expected controller.NAME=VALUE, '
+                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)'
+                          + (close.replace("'?", f".{name}'?") if close and name else close))
     return (group,), name, yaml.safe_load(value)
 
 
@@ -281,7 +292,7 @@ def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> Non
         check_given(*_declared_descriptors(group), params)
 
 
-def _declared_value(node: str, name: str, value: Any) -> Any:
+def _declared_value(node: str, name: str, value: Any, option: str = '--set') -> Any:
     """``value`` of ``--set node.name=value`` as the node takes it.
 
     An integer for a double parameter is that double (``kp=300`` is ``300.0``).
@@ -289,16 +300,39 @@ def _declared_value(node: str, name: str, value: Any) -> Any:
     Raises
     ------
     ConfigError
-        If the node declares no ``name`` (with the closest name it declares).
+        If the node declares no ``name`` (with the closest name it declares) or ``value`` is
+        of another type than the parameter (``alpha=abc``), naming ``option``.
     """
+    from rclpy.parameter import Parameter
+
+    from softleg_control.ros.parameters import wrong_type
+
     declared = _declared(node)
     if name not in declared:
-        raise ConfigError(f'--set {node}.{name}: softleg_{node} has no parameter {name!r}'
+        raise ConfigError(f'{option} {node}.{name}: softleg_{node} has no parameter {name!r}'
                           f'{did_you_mean(name, declared)}')
+    if declared[name] not in (None, []):
+        reason = wrong_type(f'softleg_{node}', name,
+                            Parameter.Type.from_parameter_value(declared[name]), value)
+        if reason:
+            raise ConfigError(f'{option} {node}.{name}={value}: {reason}')
     if isinstance(declared[name], float) and isinstance(value, int) \
             and not isinstance(value, bool):
         return float(value)
     return value
+
+
+def parse_set(text: str, option: str = '--set') -> list[tuple[str, str, Any]]:
+    """``(node, name, value)`` of each node a ``--set`` argument sets, as the node takes it.
+
+    Raises
+    ------
+    ConfigError
+        If ``text`` is malformed, names no parameter or gives a value of the wrong type,
+        naming ``option``.
+    """
+    nodes, name, value = _set_value(text, option)
+    return [(node, name, _declared_value(node, name, value, option)) for node in nodes]
 
 
 def build_specs(args: argparse.Namespace) -> list[RunSpec]:
@@ -320,7 +354,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                        else args.config)
     simulator = load_parameters(path, 'softleg_simulator')
     controller = load_parameters(path, 'softleg_controller')
-    simulator.update(duration=float(args.duration), mode='realtime' if args.realtime
+    duration = DURATIONS[robot] if args.duration is None else args.duration
+    simulator.update(duration=float(duration), mode='realtime' if args.realtime
                      else 'lockstep')
     if args.profile is not None:
         simulator['profile'] = args.profile
@@ -335,11 +370,10 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                           embedding_amplitude=2.0 * float(amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
-        nodes, name, value = _set_value(text)
-        if args.alpha is not None and nodes == ('controller',) and name == 'alpha':
-            raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
-        for node in nodes:
-            params[node][name] = _declared_value(node, name, value)
+        for node, name, value in parse_set(text):
+            if args.alpha is not None and node == 'controller' and name == 'alpha':
+                raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
+            params[node][name] = value
     if args.backend == 'ros':   # stored as run: wait_for_subscribers, lockstep_timeout
         simulator.update(wait_for_subscribers=2, lockstep_timeout=max(
             float(simulator.get('lockstep_timeout', 0.0)), LOCKSTEP_TIMEOUT))
@@ -716,9 +750,10 @@ def _parser() -> argparse.ArgumentParser:
         description='Run the alpha sweep in simulation, record each run, analyse the bags.')
     parser.add_argument('--alpha', type=float, nargs='+', default=list(DEFAULT_ALPHAS),
                         help='energy gains [N m], one run each (default: the paper\'s)')
-    parser.add_argument('--duration', type=float, default=15.0,
-                        help='simulated time per run [s] (default 15; 0: until Ctrl-C, which '
-                             'keeps the finished runs and the closed partial bag)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated time per run [s] (default 15, the quadruped 35; 0: '
+                             'until Ctrl-C, which keeps the finished runs and the closed '
+                             'partial bag)')
     parser.add_argument('--profile', choices=('hardware', 'ideal'), default=None,
                         help="plant effects preset (default the config's: hardware for the "
                              'leg, ideal for the quadruped)')
@@ -773,6 +808,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-experiment``; 0 when every run completes, 1 otherwise."""
     from softleg_control.tools.analyze_cli import format_table
@@ -880,6 +916,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                                      signal.SIGTERM)}
     try:
         interactive = sys.stdout.isatty()  # a live line on a terminal, none in a log
+        over_live = '\r' if interactive else ''   # a log's lines start with their text
         for i, spec in enumerate(specs):
             def progress(t: float, spec: RunSpec = spec, i: int = i) -> None:
                 if interactive:
@@ -892,7 +929,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 outcome = run_headless(spec, out / spec.name, progress, live)
             outcomes.append(outcome)
-            print(f'\r[{i + 1}/{len(specs)}] {spec.name}: {outcome.status}, {outcome.steps} '
+            print(f'{over_live}[{i + 1}/{len(specs)}] {spec.name}: '
+                  f'{outcome.status}, {outcome.steps} '
                   f'steps in {outcome.wall_time:.1f} s wall '
                   f'({spec.duration / outcome.wall_time:.1f}x real time)', flush=True)
             if outcome.lockstep_timeouts:
@@ -962,14 +1000,22 @@ def band_line(metrics: Sequence[Any], lower: float) -> str:
     """One line on the table's model energies ``E(X, Xdot)`` against the band's ``E-`` [J].
 
     Below it in every run is the paper's finding (1): with dissipation, each alpha settles at
-    an energy of its own, short of the band.
+    an energy of its own, short of the band; unless a run is too short to settle (its steady
+    state, the last third, holds no full period: the period is NaN), which the line says then.
     """
     highest = max(m.model_energy_max for m in metrics)
     if highest < lower:
+        short = [m for m in metrics if not math.isfinite(m.period)]
+        if short:
+            return (f'every run stays below E- = {lower:g} J (highest E(X) {highest:.3f} J), '
+                    f'but {len(short)} of {len(metrics)} runs ({short[0].duration:.3g} s) are '
+                    'too short to settle (no full period in their last third): run longer '
+                    '(--duration 15) to compare with the band')
         return (f'every run stays below E- = {lower:g} J (highest E(X) {highest:.3f} J): the '
                 "paper's finding (1), with dissipation no alpha reaches the band")
     reached = [m.label for m in metrics if m.model_energy_max >= lower]
-    return f'E(X) reaches E- = {lower:g} J in {", ".join(reached)} of {len(metrics)} runs'
+    return (f'E(X) reaches E- = {lower:g} J in {len(reached)} of {len(metrics)} runs '
+            f'({", ".join(reached)})')
 
 
 def target_line(metrics: QuadrupedMetrics) -> str:
