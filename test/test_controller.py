@@ -208,6 +208,7 @@ class _FixedReference:
     """An embedding of the leg's swing whose reference leg length is a given value."""
 
     model, mode, modal_equilibrium = 'leg', 'swing', 0.0
+    modal, coordinates = 0, ('theta', 'r')
 
     def __init__(self, r, r_dot):
         self.r, self.r_dot = r, r_dot

@@ -35,8 +35,10 @@ displacement on every joint (the springs alone act), with a :class:`Status` and 
   near the float range, for good); the controller state is unchanged;
 - ``BAD_STAMP``: the stamp equals the previous one (state unchanged) or precedes it (the clock
   jumped back, e.g. a restarted simulator: the filter is seeded again from this sample);
-- ``SINGULAR``: the model's margin to its singularity (the smallest knee bend ``x1 - x2``) is
-  below ``min_knee_bend``, or the model refuses the state; velocities keep being estimated;
+- ``SINGULAR``: the model's margin to its singularity (:meth:`MechanicalModel.margin
+  <softleg_control.models.base.MechanicalModel.margin>`: the smallest knee bend ``x1 - x2`` of
+  softleg's legs, the distance to the joint limits of a description) is below
+  ``min_knee_bend``, or the model refuses the state; velocities keep being estimated;
 - ``BAD_STATE``: the model refuses a derived quantity (e.g. the manifold reference ``X``
   outside the leg's reach).
 
@@ -57,7 +59,7 @@ import enum
 import math
 import operator
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, make_dataclass
+from dataclasses import dataclass, field, fields, make_dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -68,17 +70,18 @@ from softleg_control.control.regulators import (
     REGULATORS,
     AdaptiveLaw,
     energy_target,
+    modal_torques,
     saturate,
 )
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
-from softleg_control.models import MODELS
+from softleg_control.models import model_from_parameters
 from softleg_control.models.base import MechanicalModel
 from softleg_control.validation import check_settings, setting
 
 __all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
            'controller_from_parameters', 'model_from_parameters', 'state_fields',
-           'DEFAULT_EMBEDDING_ORDER', 'DEFAULT_EMBEDDING_AMPLITUDE']
+           'DEFAULT_EMBEDDING_ORDER', 'DEFAULT_EMBEDDING_AMPLITUDE', 'ENERGY_REFERENCES']
 
 DEFAULT_EMBEDDING_ORDER = 4
 """Polynomial order of the embedding fitted at start-up (the paper's)."""
@@ -87,6 +90,9 @@ DEFAULT_EMBEDDING_AMPLITUDE = 0.5
 """Swing amplitude [rad] of the fit domain of the embedding fitted at start-up."""
 
 NAN = math.nan
+
+ENERGY_REFERENCES = ('absolute', 'equilibrium')
+"""Values of ``energy_reference``: the band as energies, or as energies above the equilibrium."""
 
 def state_fields(model: MechanicalModel, modal: int) -> tuple[str, ...]:
     """Names of the controller state message (``~/state``) for ``model`` and its mode.
@@ -118,6 +124,10 @@ class _CommonGains:
     turns it into its parameter descriptor); stricter and cross-field rules are checked in
     ``__post_init__``: ``energy_lower < energy_upper``, ``window_lower < 0 < window_upper``,
     ``velocity_cutoff_hz``, ``max_displacement``, ``state_timeout`` and ``min_knee_bend`` > 0.
+    The ranges are not sized for one robot: what a model declares (its joints' efforts) is
+    checked by :meth:`Controller.check_gains`, and a model's own defaults
+    (:meth:`MechanicalModel.controller_defaults
+    <softleg_control.models.base.MechanicalModel.controller_defaults>`) replace the leg's.
 
     Attributes
     ----------
@@ -126,7 +136,11 @@ class _CommonGains:
     alpha : float
         Energy action gain [N m]: ``tau_theta = alpha * tau_E`` (fixed-gain regulators).
     energy_lower, energy_upper : float
-        Energy band ``[E-, E+]`` [J].
+        Energy band ``[E-, E+]`` [J], any sign: absolute, or from the equilibrium energy
+        (``energy_reference``).
+    energy_reference : str
+        ``absolute`` (the band is energies) or ``equilibrium`` (the band is energies above the
+        model's equilibrium energy, :meth:`MechanicalModel.equilibrium_energy`).
     window_lower, window_upper : float
         Gate on theta [rad] (paper eq. 3), ``window_lower < 0 < window_upper``.
     velocity_cutoff_hz : float
@@ -137,9 +151,11 @@ class _CommonGains:
         A gap between stamps longer than this [s] restarts the velocity filter (the node's
         watchdog uses it too).
     min_knee_bend : float
-        Smallest knee bend ``x1 - x2`` [rad] that gets a command; below it, the safe command.
+        Smallest margin to the model's singularity [rad] that gets a command
+        (:meth:`MechanicalModel.margin`: the knee bend ``x1 - x2`` of softleg's legs); below it,
+        the safe command.
     max_joint_angle : float
-        Largest plausible ``|joint position|`` [rad] (2 pi: the leg's links stay within
+        Largest plausible ``|joint position|`` [rad] (2 pi for the leg: its links stay within
         ``pi + fall angle``); beyond it the measurement is bad input.
     regulator : str
         Name in :data:`softleg_control.control.regulators.REGULATORS`.
@@ -147,22 +163,26 @@ class _CommonGains:
 
     kp: float = setting(400.0, '1/s^2', 0.0, 1e5, 'PD stiffness gain on r - X')
     kd: float = setting(40.0, '1/s', 0.0, 1e4, 'PD damping gain on r_dot - X_dot')
-    alpha: float = setting(0.5, 'N m', 0.0, 10.0, 'energy action gain: tau_theta = alpha tau_E')
-    energy_lower: float = setting(21.0, 'J', 0.0, 1e4, 'lower end E- of the energy band')
-    energy_upper: float = setting(22.0, 'J', 0.0, 1e4, 'upper end E+ of the energy band')
+    alpha: float = setting(0.5, 'N m', 0.0, 1e6, 'energy action gain: tau_theta = alpha tau_E')
+    energy_lower: float = setting(21.0, 'J', -1e12, 1e12, 'lower end E- of the energy band')
+    energy_upper: float = setting(22.0, 'J', -1e12, 1e12, 'upper end E+ of the energy band')
     window_lower: float = setting(-0.1, 'rad', -math.pi, 0.0,
                                 'lower end of the gate on theta (< 0)')
     window_upper: float = setting(0.1, 'rad', 0.0, math.pi, 'upper end of the gate on theta (> 0)')
     velocity_cutoff_hz: float = setting(20.0, 'Hz', 0.0, 1e4,
                                       'cutoff of the high-pass velocity filter (> 0)')
-    max_displacement: float = setting(0.5, 'rad', 0.0, math.pi,
+    max_displacement: float = setting(0.5, 'rad', 0.0, 1e6,
                                     'saturation of each motor displacement (> 0)')
     state_timeout: float = setting(0.1, 's', 0.0, 60.0,
                                  'gap after which the velocity estimate is stale (> 0)')
-    min_knee_bend: float = setting(0.1, 'rad', 0.0, 1.5,
-                                 'smallest knee bend x1 - x2 controlled (> 0); straight leg = 0')
-    max_joint_angle: float = setting(2.0 * math.pi, 'rad', 0.0, 1e3,
+    min_knee_bend: float = setting(0.1, 'rad', 0.0, 1e3,
+                                 'smallest margin to the singularity controlled (> 0): the knee '
+                                 'bend x1 - x2 of a leg (straight = 0), joint limits else')
+    max_joint_angle: float = setting(2.0 * math.pi, 'rad', 0.0, 1e6,
                                      'largest plausible |joint position| (> 0); beyond: bad input')
+    energy_reference: str = field(default='absolute', metadata={
+        'unit': '', 'description': 'the energy band is absolute, or above the equilibrium '
+                                   f'energy: one of {list(ENERGY_REFERENCES)}'})
     regulator: str = field(default='bang_bang', metadata={
         'unit': '', 'description': f'energy regulator, one of {sorted(REGULATORS)}'})
 
@@ -170,6 +190,10 @@ class _CommonGains:
         if not isinstance(self.regulator, str) or self.regulator not in REGULATORS:
             raise ParameterError(
                 f'regulator must be one of {sorted(REGULATORS)}, got {self.regulator!r}')
+        if (not isinstance(self.energy_reference, str)
+                or self.energy_reference not in ENERGY_REFERENCES):
+            raise ParameterError(f'energy_reference must be one of {list(ENERGY_REFERENCES)}, '
+                                 f'got {self.energy_reference!r}')
         check_settings(self)
         for name in ('velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
                      'max_joint_angle'):
@@ -406,10 +430,14 @@ class Controller:
         if embedding.model != model.name:
             raise ParameterError(f'the embedding is for the {embedding.model!r} model, not '
                                  f'{model.name!r}')
+        if model.coordinates[embedding.modal] != embedding.coordinates[0]:
+            raise ParameterError(f'the embedding\'s modal coordinate {embedding.coordinates[0]!r}'
+                                 f' is not the coordinate {embedding.modal} of the model, '
+                                 f'{list(model.coordinates)}')
         self.model = model
         self.embedding = embedding
         self.joint_names = joint_names
-        self.modal = model.modes[embedding.mode]
+        self.modal = embedding.modal
         self._n = len(model.coordinates)
         self._modal_equilibrium = embedding.modal_equilibrium
         self._stiffness = model.joint_stiffness
@@ -422,7 +450,8 @@ class Controller:
         self._estimator = VelocityEstimator(m)
         self._gains = gains if gains is not None else ControllerGains()
         self.check_gains(self._gains)
-        self._regulator = REGULATORS[self._gains.regulator](model=model, mode=embedding.mode)
+        self._active = self._absolute(self._gains)
+        self._regulator = self._new_regulator(self._gains.regulator)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
         self.kernel = model.control_kernel() if compiled and polynomial else None
@@ -430,7 +459,7 @@ class Controller:
         embedding that is not a polynomial :class:`Embedding` runs in Python)."""
         self.tables = embedding.horner_tables() if polynomial else None
         """The embedding's tables the kernel reads."""
-        self.gains_array = self._kernel_gains(self._gains)
+        self.gains_array = self._kernel_gains(self._active)
         """The kernel's view of :attr:`gains` (:func:`.kernels.gains_array`)."""
         self.clock = np.zeros(2, dtype=np.int64)
         """The kernel's ``[t_prev_ns, seeded]``: while :attr:`compiled`, the filter's state
@@ -481,12 +510,25 @@ class Controller:
         if compiled:
             self._to_python()
         if gains.regulator != self._gains.regulator:
-            self._regulator = REGULATORS[gains.regulator](model=self.model,
-                                                          mode=self.embedding.mode)
+            self._regulator = self._new_regulator(gains.regulator)
         self._gains = gains
-        self.gains_array = self._kernel_gains(gains)
+        self._active = self._absolute(gains)
+        self.gains_array = self._kernel_gains(self._active)
         if self.compiled:
             self._to_arrays()
+
+    def _new_regulator(self, name: str):
+        """A fresh law ``name`` for the model and the embedding's mode."""
+        return REGULATORS[name](model=self.model, mode=self.embedding.mode,
+                                modal_coordinate=self.embedding.coordinates[0])
+
+    def _absolute(self, gains: ControllerGains) -> ControllerGains:
+        """``gains`` with an absolute energy band (itself when it is absolute already)."""
+        if gains.energy_reference == 'absolute':
+            return gains
+        rest = self.model.equilibrium_energy()
+        return replace(gains, energy_lower=rest + gains.energy_lower,
+                       energy_upper=rest + gains.energy_upper, energy_reference='absolute')
 
     def _kernel_gains(self, gains: ControllerGains) -> np.ndarray:
         """:attr:`gains_array` of ``gains`` (the adaptive law's target and bound included)."""
@@ -504,22 +546,46 @@ class Controller:
     def check_gains(self, gains: ControllerGains) -> None:
         """Check what ``gains`` need of the model.
 
-        A non-zero ``amplitude_target`` must have a normal mode (its energy is computed here
-        once and cached).
+        Where the model declares its joints' efforts (:attr:`MechanicalModel.effort_limits`),
+        ``alpha`` (and ``alpha_max``) must not ask more than they give on the modal coordinate
+        at the equilibrium (:func:`~.regulators.modal_reach` in torque) and
+        ``max_displacement`` not more than ``effort_i / k_i``. A non-zero
+        ``amplitude_target`` must have a normal mode (its energy is computed here once and
+        cached).
 
         Raises
         ------
         ParameterError
-            If the amplitude target is beyond the family of normal modes (reason in the message).
+            If a setting is beyond the model's efforts, or the amplitude target is beyond the
+            family of normal modes (reason in the message).
         """
+        efforts = self.model.effort_limits
+        if efforts is not None:
+            torque = modal_torques(self.model, self.embedding.mode,
+                                   self.embedding.coordinates[0])
+            for name in ('alpha', 'alpha_max'):
+                value = getattr(gains, name)
+                over = [j for j, (t, e) in enumerate(zip(torque, efforts, strict=True))
+                        if abs(t) * value > e]
+                if over:
+                    j = over[0]
+                    raise ParameterError(
+                        f'{name} = {value!r} N m needs {abs(torque[j]) * value:.6g} N m of joint '
+                        f'{self.joint_names[j]!r}, beyond its effort {efforts[j]!r} N m')
+            for j, (e, k) in enumerate(zip(efforts, self._stiffness, strict=True)):
+                if gains.max_displacement * k > e:
+                    raise ParameterError(
+                        f'max_displacement = {gains.max_displacement!r} rad needs '
+                        f'{gains.max_displacement * k:.6g} N m of joint {self.joint_names[j]!r},'
+                        f' beyond its effort {e!r} N m')
         if gains.amplitude_target != 0.0:
-            energy_target(gains, self.model, self.embedding.mode)
+            energy_target(self._absolute(gains), self.model, self.embedding.mode,
+                          self.embedding.coordinates[0])
 
     def reset(self) -> None:
         """Forget every previous sample (the next step is a first sample) and regulator state."""
         self._estimator.reset()
-        self._regulator = REGULATORS[self._gains.regulator](model=self.model,
-                                                            mode=self.embedding.mode)
+        self._regulator = self._new_regulator(self._gains.regulator)
         self._t_ns = None
         self.clock[:] = 0
         self.memory[:] = 0.0
@@ -649,8 +715,8 @@ class Controller:
         margin = self.model.margin(y)
         if margin < gains.min_knee_bend:
             return self._safe_output(
-                t_ns, Status.SINGULAR, f'knee bend {margin!r} rad is below min_knee_bend '
-                f'{gains.min_knee_bend!r} rad (straight leg at 0)', dt=dt, joint_rates=y_dot)
+                t_ns, Status.SINGULAR, f'{self.model.margin_name} {margin!r} rad is below '
+                f'min_knee_bend {gains.min_knee_bend!r} rad', dt=dt, joint_rates=y_dot)
         try:
             return self._control(y, y_dot, dt, t_ns, gains)
         except SingularStateError as err:
@@ -670,7 +736,7 @@ class Controller:
         X, X_dot = self.embedding.reference(q[modal], q_dot[modal])
         energy = model.energy(X, X_dot)
         tau_E, alpha = self._regulator(energy, q[modal] - self._modal_equilibrium, q_dot[modal],
-                                       dt, gains)
+                                       dt, self._active)
         kp, kd = gains.kp, gains.kd
         accel = [kp * (x_ref - x) + kd * (v_ref - v)
                  for x_ref, x, v_ref, v in zip(X, q, X_dot, q_dot, strict=True)]
@@ -686,30 +752,21 @@ class Controller:
             tau_joints, command != raw)
 
 
-def model_from_parameters(params: Mapping[str, Any]) -> MechanicalModel:
-    """The model named by ``robot`` (default ``leg``) from flat node parameters.
-
-    Raises
-    ------
-    ParameterError
-        If ``robot`` is not in :data:`~softleg_control.models.MODELS` or a model parameter is
-        invalid.
-    """
-    robot = params.get('robot', 'leg')
-    if robot not in MODELS:
-        raise ParameterError(f'robot must be one of {sorted(MODELS)}, got {robot!r}')
-    return MODELS[robot].from_parameters(params)
-
-
-def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True) -> Controller:
+def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True,
+                               model: MechanicalModel | None = None) -> Controller:
     """The controller the node builds, from flat parameters of the ``softleg_controller`` node.
 
     ``params`` as :func:`softleg_control.config.load_parameters` (path, ``'softleg_controller'``)
-    returns them: ``robot`` and its parameters (``leg.*``), ``mode`` (default the model's
-    first), ``joint_names``, the :class:`ControllerGains` fields and ``embedding_file`` (loaded
-    if not empty) or ``embedding_order`` / ``embedding_amplitude`` (fitted); missing keys take
-    the defaults. The headless runner and the replay use this to get the node's controller
-    without ROS; ``compiled`` as :class:`Controller`'s.
+    returns them: ``robot`` and its parameters (``leg.*``) or ``robot_description`` /
+    ``springs_file`` (:func:`~softleg_control.models.model_from_parameters`), ``mode`` (a
+    1-based index in ascending linear frequency or a declared name; empty: the model's
+    default), ``modal_coordinate`` (empty: the mode's own), ``joint_names``, the
+    :class:`ControllerGains` fields (missing ones: the model's
+    :meth:`~softleg_control.models.base.MechanicalModel.controller_defaults`, else the
+    defaults) and ``embedding_file`` (loaded if not empty) or ``embedding_order`` /
+    ``embedding_amplitude`` (fitted). The headless runner and the replay use this to get the
+    node's controller without ROS; ``compiled`` as :class:`Controller`'s; ``model`` the model
+    already built from ``params`` (the node's), else built here.
 
     Raises
     ------
@@ -720,19 +777,24 @@ def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True)
     EmbeddingError
         If the embedding file cannot be read or the fit fails.
     """
-    model = model_from_parameters(params)
-    mode = params.get('mode') or None
-    modal = model.modal_index(mode)
+    if model is None:
+        model = model_from_parameters(params)
+    mode = params.get('mode')
+    coordinate = params.get('modal_coordinate') or None
+    chosen = model.mode(None if mode == '' else mode, coordinate)
     path = params.get('embedding_file', '')
     if path:
         embedding = Embedding.load(path)
-        if not embedding.fitted_for(model) or embedding.mode != model.mode_name(modal):
-            raise ConfigError(f'embedding file {path!r} was fitted for the {embedding.mode} '
-                              f'mode of {embedding.model} {embedding.parameters!r}, not for '
-                              f'the {model.mode_name(modal)} mode of {model!r}')
+        if (not embedding.fitted_for(model) or embedding.mode != chosen.key
+                or embedding.modal != chosen.modal):
+            raise ConfigError(f'embedding file {path!r} was fitted for mode {embedding.mode!r} '
+                              f'(modal coordinate {embedding.coordinates[0]!r}) of '
+                              f'{embedding.model} {embedding.parameters!r}, not for '
+                              f'{chosen.label} (modal coordinate {chosen.coordinate!r}) of '
+                              f'{model!r}')
     else:
         embedding = fit_embedding(model, params.get('embedding_order', DEFAULT_EMBEDDING_ORDER),
                                   params.get('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE),
-                                  mode)
-    return Controller(model, embedding, ControllerGains.from_parameters(params),
-                      params.get('joint_names') or None, compiled)
+                                  chosen.index, chosen.coordinate)
+    gains = ControllerGains.from_parameters({**model.controller_defaults(), **params})
+    return Controller(model, embedding, gains, params.get('joint_names') or None, compiled)

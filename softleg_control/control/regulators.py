@@ -21,8 +21,9 @@ returns a fresh callable ``law(energy, theta, theta_dot, dt, gains) -> (tau_E, a
 (rather than the bare function) lets a law keep state of its own (the adaptive ``alpha``),
 created anew when the controller is reset or the selection changes; returning ``alpha`` lets such
 a law report the gain it used. A factory takes the keywords ``model`` (the controller's
-:class:`~softleg_control.models.base.MechanicalModel`) and ``mode`` (the name of the mode it
-excites); laws that need neither ignore them. ``theta`` is the modal coordinate measured from its
+:class:`~softleg_control.models.base.MechanicalModel`), ``mode`` (the mode it excites: index or
+declared name) and ``modal_coordinate`` (its modal coordinate's name); laws that need none of
+them ignore them. ``theta`` is the modal coordinate measured from its
 equilibrium value, ``u = x_m - x_m*`` (the swing angle for the massless leg). Adding a
 regulator is one law and one registry entry here; the node's ``regulator`` parameter accepts every
 registered name. A law with parameters of its own declares them as a frozen dataclass of
@@ -94,12 +95,13 @@ from numba import njit
 
 from softleg_control.errors import NormalModeError, ParameterError
 from softleg_control.manifold.normal_modes import nnm_family
-from softleg_control.models import MODELS
+from softleg_control.models import build_model
 from softleg_control.models.base import MechanicalModel
 from softleg_control.validation import setting
 
 __all__ = ['in_window', 'bang_bang', 'continuous', 'saturate', 'adaptive_limit',
-           'adaptive_step', 'modal_reach', 'normal_mode_energy', 'energy_target', 'AdaptiveLaw',
+           'adaptive_step', 'modal_reach', 'modal_torques', 'normal_mode_energy', 'energy_target',
+           'AdaptiveLaw',
            'AdaptiveSettings', 'Regulator', 'RegulatorLaw', 'REGULATORS']
 
 ControllerGains = Any
@@ -195,16 +197,27 @@ def adaptive_limit(alpha_max: float, max_displacement: float, reach: float) -> f
     return min(alpha_max, 0.5 * max_displacement / reach)
 
 
-def modal_reach(model: MechanicalModel, mode: str | None = None) -> float:
-    """Largest ``|tau_i| / k_i`` [rad/(N m)] of a unit generalized force on the modal coordinate.
+def modal_torques(model: MechanicalModel, mode: int | str | None = None,
+                  modal_coordinate: str | None = None) -> tuple[float, ...]:
+    """Joint torques [N m per N m] of a unit generalized force on the modal coordinate.
 
-    Joint torques by the model's map at its equilibrium; ``1 / (2 k)`` for the leg
-    (``J^T (1, 0) = (1/2, 1/2)``).
+    By the model's map at its equilibrium, shape (m,); ``(1/2, 1/2)`` for the leg's swing
+    (``J^T (1, 0)``). ``mode``, ``modal_coordinate`` as
+    :meth:`~softleg_control.models.base.MechanicalModel.mode`.
     """
     q_star = tuple(model.equilibrium())
     unit = [0.0] * len(q_star)
-    unit[model.modal_index(mode)] = 1.0
-    torques = model.joint_torques(q_star, tuple(unit))
+    unit[model.mode(mode, modal_coordinate).modal] = 1.0
+    return tuple(float(t) for t in model.joint_torques(q_star, tuple(unit)))
+
+
+def modal_reach(model: MechanicalModel, mode: int | str | None = None,
+                modal_coordinate: str | None = None) -> float:
+    """Largest ``|tau_i| / k_i`` [rad/(N m)] of a unit generalized force on the modal coordinate.
+
+    :func:`modal_torques` over the joint stiffnesses; ``1 / (2 k)`` for the leg.
+    """
+    torques = modal_torques(model, mode, modal_coordinate)
     return max(abs(t) / k for t, k in zip(torques, model.joint_stiffness, strict=True))
 
 
@@ -255,33 +268,36 @@ def adaptive_step(energy: float, theta: float, theta_dot: float, dt: float, inte
     return tau_e, u, integral
 
 
-def normal_mode_energy(model: MechanicalModel, amplitude: float, mode: str | None = None
-                       ) -> float:
+def normal_mode_energy(model: MechanicalModel, amplitude: float, mode: int | str | None = None,
+                       modal_coordinate: str | None = None) -> float:
     """Energy [J] of the exact normal mode of ``amplitude`` of the model's ``mode``.
 
     By :func:`softleg_control.manifold.normal_modes.nnm_family`; cached per model (kind and
-    parameters), mode and amplitude.
+    parameters), mode, modal coordinate and amplitude.
 
     Raises
     ------
     ParameterError
         If the family of normal modes ends below ``amplitude`` (the reason in the message).
     """
-    return _normal_mode_energy(model.name, model.params, model.mode_name(model.modal_index(mode)),
+    chosen = model.mode(mode, modal_coordinate)
+    return _normal_mode_energy(model.name, model.params, chosen.index, chosen.coordinate,
                                float(amplitude))
 
 
 @functools.lru_cache(maxsize=64)
-def _normal_mode_energy(name: str, params, mode: str, amplitude: float) -> float:
+def _normal_mode_energy(name: str, params, mode: int, coordinate: str, amplitude: float
+                        ) -> float:
     try:
-        return nnm_family(MODELS[name](params), [amplitude], samples=5, mode=mode)[0].energy
+        return nnm_family(build_model(name, params), [amplitude], samples=5, mode=mode,
+                          modal_coordinate=coordinate)[0].energy
     except NormalModeError as err:
         raise ParameterError(f'amplitude_target = {amplitude!r} is unreachable: {err}'
                              ) from None
 
 
 def energy_target(gains: ControllerGains, model: MechanicalModel | None,
-                  mode: str | None = None) -> float:
+                  mode: int | str | None = None, modal_coordinate: str | None = None) -> float:
     """Target energy ``E*`` [J] of the adaptive law.
 
     The band centre ``(E- + E+) / 2`` when ``gains.amplitude_target`` is 0, else the energy of
@@ -297,7 +313,7 @@ def energy_target(gains: ControllerGains, model: MechanicalModel | None,
     if model is None:
         raise ParameterError(f'amplitude_target = {gains.amplitude_target!r} rad needs the '
                              'model to convert it to an energy')
-    return normal_mode_energy(model, gains.amplitude_target, mode)
+    return normal_mode_energy(model, gains.amplitude_target, mode, modal_coordinate)
 
 
 ALPHA_MAX = 10.0
@@ -327,13 +343,13 @@ class AdaptiveSettings:
         normal mode's energy; 0 targets the centre of the energy band.
     """
 
-    alpha_max: float = setting(ALPHA_MAX, 'N m', 0.0, 50.0,
+    alpha_max: float = setting(ALPHA_MAX, 'N m', 0.0, 1e6,
                                'adaptive regulator: bound of |alpha| (also k max_displacement)')
     adaptation_kp: float = setting(ADAPTATION_KP, 'N m/J', 0.0, 1e3,
                                    'adaptive regulator: proportional gain on E* - E')
     adaptation_ki: float = setting(ADAPTATION_KI, 'N m/(J s)', 0.0, 1e3,
                                    'adaptive regulator: integral gain on E* - E')
-    amplitude_target: float = setting(0.0, 'rad', 0.0, 1.5,
+    amplitude_target: float = setting(0.0, 'rad', 0.0, 1e6,
                                       'adaptive regulator: swing amplitude to reach '
                                       '(0 = centre of the energy band)')
 
@@ -349,24 +365,28 @@ class AdaptiveLaw:
     model : MechanicalModel, optional
         The robot (for ``amplitude_target`` and the bound, :func:`modal_reach`); without it
         the bound is ``alpha_max`` alone and only the energy band can be targeted.
-    mode : str, optional
-        The mode excited (default the model's first).
+    mode : int or str, optional
+        The mode excited (index or declared name; default the model's).
+    modal_coordinate : str, optional
+        Its modal coordinate (default the mode's own).
     """
 
-    def __init__(self, model: MechanicalModel | None = None, mode: str | None = None) -> None:
+    def __init__(self, model: MechanicalModel | None = None, mode: int | str | None = None,
+                 modal_coordinate: str | None = None) -> None:
         self.model = model
         self.mode = mode
+        self.modal_coordinate = modal_coordinate
         self.integral = 0.0
         """Integral term ``u_I`` [N m]."""
         self._gains: ControllerGains | None = None
         self._target = math.nan
         self._limit = math.nan
-        self._reach = None if model is None else modal_reach(model, mode)
+        self._reach = None if model is None else modal_reach(model, mode, modal_coordinate)
 
     def target(self, gains: ControllerGains) -> tuple[float, float]:
         """``(E* [J], u_max [N m])`` for ``gains`` (cached while the gains object is the same)."""
         if gains is not self._gains:
-            self._target = energy_target(gains, self.model, self.mode)
+            self._target = energy_target(gains, self.model, self.mode, self.modal_coordinate)
             self._limit = gains.alpha_max if self._reach is None else adaptive_limit(
                 gains.alpha_max, gains.max_displacement, self._reach)
             self._gains = gains
@@ -386,12 +406,14 @@ class AdaptiveLaw:
 class Regulator:
     """A registered energy law: the factory of a fresh law and the law's own settings.
 
-    Calling the record calls the factory: ``REGULATORS[name](model=..., mode=...)``.
+    Calling the record calls the factory: ``REGULATORS[name](model=..., mode=...,
+    modal_coordinate=...)``.
 
     Attributes
     ----------
     factory : callable
-        ``factory(model=None, mode=None) -> law`` (:data:`RegulatorLaw`).
+        ``factory(model=None, mode=None, modal_coordinate=None) -> law``
+        (:data:`RegulatorLaw`).
     settings : type or None
         Frozen dataclass of :func:`~softleg_control.validation.setting` fields, or None.
     """
@@ -399,13 +421,14 @@ class Regulator:
     factory: Callable[..., RegulatorLaw]
     settings: type | None = None
 
-    def __call__(self, model=None, mode: str | None = None) -> RegulatorLaw:
-        """A fresh law for ``model`` and its ``mode``."""
-        return self.factory(model=model, mode=mode)
+    def __call__(self, model=None, mode: int | str | None = None,
+                 modal_coordinate: str | None = None) -> RegulatorLaw:
+        """A fresh law for ``model``, its ``mode`` and the mode's modal coordinate."""
+        return self.factory(model=model, mode=mode, modal_coordinate=modal_coordinate)
 
 
 def _stateless(law: RegulatorLaw) -> Callable[..., RegulatorLaw]:
-    return lambda model=None, mode=None: law
+    return lambda model=None, mode=None, modal_coordinate=None: law
 
 
 REGULATORS: dict[str, Regulator] = {

@@ -1,7 +1,9 @@
 """Eigenmanifold embeddings of any model: polynomial ``(X, Xdot)`` fitted by Galerkin (no ROS).
 
-A mode of a :class:`~softleg_control.models.base.MechanicalModel` has a modal coordinate
-``x_m`` (its index ``m = model.modal_index(mode)``; ``theta`` for the leg's swing). On the mode's
+A mode of a :class:`~softleg_control.models.base.MechanicalModel` (its 1-based index in
+ascending linear frequency, or a name the model declares) has a modal coordinate ``x_m``
+(:meth:`MechanicalModel.mode`: the largest share of its linear shape, or the one asked for;
+``theta`` for the leg's swing). On the mode's
 Eigenmanifold every other coordinate ``q_k`` and its rate are functions of the modal state
 (``docs/MODEL.md`` section 4)::
 
@@ -18,8 +20,8 @@ arguments, ``Xdot_r`` odd in both, the basis of the paper). Without a declared s
 
 - :func:`fit_embedding` fits the polynomials to the invariance conditions in the Galerkin sense
   and returns an :class:`Embedding`, evaluated by the controller at 1 kHz and saved to / loaded
-  from YAML or JSON (``format: softleg-embedding``, ``version: 2``; version-1 files of the leg
-  still load).
+  from YAML or JSON (``format: softleg-embedding``, ``version: 3``; version-1 and -2 files of
+  the built-in robots still load).
 - :func:`x_powers`, :func:`x_dot_powers` list the monomials.
 
 The exact normal modes the polynomials are measured against are in
@@ -39,7 +41,7 @@ import numpy as np
 import yaml
 
 from softleg_control.errors import EmbeddingError, ParameterError, StateError
-from softleg_control.models import MODELS
+from softleg_control.models import model_class
 from softleg_control.models.base import MechanicalModel
 
 __all__ = [
@@ -54,8 +56,8 @@ __all__ = [
 EMBEDDING_FORMAT = 'softleg-embedding'
 """Value of the ``format`` key of a saved embedding."""
 
-EMBEDDING_VERSION = 2
-"""Version of the saved-embedding layout this module writes (it reads 1 and 2)."""
+EMBEDDING_VERSION = 3
+"""Version of the saved-embedding layout this module writes (it reads 1, 2 and 3)."""
 
 _NEWTON_STEPS = 30
 _NEWTON_TOL = 1e-10          # last Newton step on the scaled coefficients [units of q, q_dot]
@@ -165,13 +167,14 @@ class Embedding:
     Attributes
     ----------
     model : str
-        Name of the model in :data:`softleg_control.models.MODELS`.
+        Name of the model (:func:`softleg_control.models.model_class`: built-in or plug-in).
     parameters : dataclass
         The model's parameters (``model.params``) the embedding was fitted for.
-    mode : str
-        Name of the mode.
+    mode : str or int
+        The mode: its declared name, else its 1-based index in ascending linear frequency
+        (:attr:`softleg_control.models.base.Mode.key`).
     coordinates : tuple of str
-        The model's coordinates, the modal one first.
+        The model's coordinates, the modal one first, the others in the model's order.
     modal_equilibrium : float
         ``x_m*``, the modal coordinate at the equilibrium.
     order : int
@@ -189,6 +192,9 @@ class Embedding:
     residual : float
         RMS over the domain (area-weighted) of the invariance conditions,
         ``sqrt(mean(sum_k R_dyn_k^2 + (frequency R_kin_k)^2))`` (:func:`fit_embedding`).
+    modal : int, optional
+        Index of the modal coordinate in the model's ``q``; omitted, the coordinate of the
+        named mode in the model class's ``modes`` (as version-2 files of the built-ins say).
 
     Raises
     ------
@@ -210,26 +216,53 @@ class Embedding:
     x_dot_powers: tuple[tuple[int, int], ...]
     x_dot_coefficients: Mapping[str, tuple[float, ...]]
     residual: float
+    modal: int | None = None
     _tables: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        model_type = MODELS.get(self.model)
-        if model_type is None:
-            raise EmbeddingError(f'embedding model must be one of {sorted(MODELS)}, got '
-                                 f'{self.model!r}')
-        if not isinstance(self.parameters, model_type.Parameters):
+        if not (isinstance(self.model, str) and self.model):
+            raise EmbeddingError(f'embedding model must be a model\'s name, got {self.model!r}')
+        try:
+            model_type = model_class(self.model)
+        except ParameterError:
+            # A model of no registry (a class of the caller's): it fits and saves; loading the
+            # file needs it registered (from_dict).
+            model_type = _Unregistered
+        if model_type is not _Unregistered and not isinstance(self.parameters,
+                                                              model_type.Parameters):
             raise EmbeddingError(f'embedding parameters must be {model_type.Parameters.__name__}'
                                  f', got {self.parameters!r}')
-        if self.mode not in model_type.modes:
-            raise EmbeddingError(f'embedding mode must be one of {list(model_type.modes)}, got '
-                                 f'{self.mode!r}')
-        modal = model_type.modes[self.mode]
-        expected = (model_type.coordinates[modal],) + tuple(
-            c for i, c in enumerate(model_type.coordinates) if i != modal)
-        if tuple(self.coordinates) != expected:
-            raise EmbeddingError(f'embedding coordinates {list(self.coordinates)} must be '
-                                 f'{list(expected)} (the modal one first)')
-        object.__setattr__(self, 'coordinates', expected)
+        named = isinstance(self.mode, str) and (self.mode in model_type.modes or (
+            model_type is _Unregistered and bool(self.mode)))
+        indexed = (isinstance(self.mode, (int, np.integer)) and not isinstance(self.mode, bool)
+                   and self.mode >= 1)
+        if not (named or indexed):
+            raise EmbeddingError(f'embedding mode must be an index >= 1 or one of '
+                                 f'{list(model_type.modes)}, got {self.mode!r}')
+        coordinates = tuple(self.coordinates)
+        if (len(coordinates) < 2 or len(set(coordinates)) != len(coordinates)
+                or not all(isinstance(c, str) and c for c in coordinates)):
+            raise EmbeddingError(f'embedding coordinates must be two or more distinct names, '
+                                 f'got {list(coordinates)}')
+        object.__setattr__(self, 'coordinates', coordinates)
+        modal = self.modal
+        if modal is None:
+            declared = getattr(model_type, 'coordinates', None)
+            if not named or not isinstance(declared, tuple):
+                raise EmbeddingError(f'embedding modal: the index of the modal coordinate '
+                                     f'{coordinates[0]!r} in the model\'s coordinates is needed '
+                                     f'for the {self.mode!r} mode of {self.model!r}')
+            modal = model_type.modes[self.mode]
+            expected = (declared[modal],) + tuple(c for i, c in enumerate(declared) if i != modal)
+            if coordinates != expected:
+                raise EmbeddingError(f'embedding coordinates {list(coordinates)} must be '
+                                     f'{list(expected)} (the modal one first)')
+        if (isinstance(modal, bool) or not isinstance(modal, (int, np.integer))
+                or not 0 <= modal < len(coordinates)):
+            raise EmbeddingError(f'embedding modal must be an index in 0 .. '
+                                 f'{len(coordinates) - 1}, got {modal!r}')
+        object.__setattr__(self, 'modal', int(modal))
+        object.__setattr__(self, 'mode', self.mode if named else int(self.mode))
         try:
             order = _check_order(self.order)
         except ParameterError as err:
@@ -255,8 +288,8 @@ class Embedding:
                                 for c in self.coordinates[1:]))
         # coordinates[1:] is the model's order without the modal coordinate: per entry
         # (index in q, X rows, Xdot rows).
-        indices = [i for i in range(len(expected)) if i != modal]
-        object.__setattr__(self, '_tables', (modal, len(expected), tuple(
+        indices = [i for i in range(len(coordinates)) if i != self.modal]
+        object.__setattr__(self, '_tables', (self.modal, len(coordinates), tuple(
             zip(indices, *tables, strict=True))))
 
     def _powers(self, name: str, offset: int) -> tuple[tuple[int, int], ...]:
@@ -389,6 +422,7 @@ class Embedding:
             'model': self.model,
             'parameters': asdict(self.parameters),
             'mode': self.mode,
+            'modal': self.modal,
             'coordinates': list(self.coordinates),
             'modal_equilibrium': self.modal_equilibrium,
             'order': self.order,
@@ -403,7 +437,9 @@ class Embedding:
 
     @classmethod
     def from_dict(cls, data: Any) -> Embedding:
-        """Embedding from :meth:`to_dict` output (version 2) or a version-1 leg file, validated.
+        """Embedding from :meth:`to_dict` output, validated.
+
+        Version 3, or a version-2 file of a built-in robot, or a version-1 leg file.
 
         Raises
         ------
@@ -429,10 +465,10 @@ class Embedding:
             raise EmbeddingError(f'embedding keys: missing {missing}, unknown {unknown}')
         if version == 1:
             data = _from_version_1(data)
-        model_type = MODELS.get(data['model'])
-        if model_type is None:
-            raise EmbeddingError(f'embedding model must be one of {sorted(MODELS)}, got '
-                                 f'{data["model"]!r}')
+        try:
+            model_type = model_class(data['model'])
+        except ParameterError as err:
+            raise EmbeddingError(f'embedding {err}') from None
         parameters = data['parameters']
         if not isinstance(parameters, dict):
             raise EmbeddingError(f'embedding parameters must be a mapping, got {parameters!r}')
@@ -441,6 +477,7 @@ class Embedding:
         except (TypeError, ParameterError) as err:
             raise EmbeddingError(f'embedding parameters: {err}') from None
         return cls(model=data['model'], parameters=parameters, mode=data['mode'],
+                   modal=data.get('modal'),
                    coordinates=tuple(data['coordinates']),
                    modal_equilibrium=data['modal_equilibrium'], order=data['order'],
                    amplitude=data['amplitude'], frequency=data['frequency'],
@@ -492,8 +529,18 @@ class Embedding:
             raise EmbeddingError(f'{str(path)!r}: {err}') from None
 
     def fitted_for(self, model: MechanicalModel) -> bool:
-        """Whether the embedding belongs to ``model`` (same kind, same parameters)."""
-        return self.model == model.name and self.parameters == model.params
+        """Whether the embedding belongs to ``model`` (same kind, parameters, coordinates)."""
+        names = tuple(model.coordinates)
+        return (self.model == model.name and self.parameters == model.params
+                and len(names) == len(self.coordinates)
+                and names[self.modal] == self.coordinates[0]
+                and tuple(c for c in names if c != self.coordinates[0]) == self.coordinates[1:])
+
+
+class _Unregistered:
+    """Stands for the class of a model no registry knows (:class:`Embedding` checks less)."""
+
+    modes: dict[str, int] = {}
 
 
 _SAVED_KEYS = {
@@ -502,6 +549,9 @@ _SAVED_KEYS = {
     2: ('format', 'version', 'model', 'parameters', 'mode', 'coordinates', 'modal_equilibrium',
         'order', 'amplitude', 'frequency', 'residual', 'x_powers', 'x_coefficients',
         'x_dot_powers', 'x_dot_coefficients'),
+    3: ('format', 'version', 'model', 'parameters', 'mode', 'modal', 'coordinates',
+        'modal_equilibrium', 'order', 'amplitude', 'frequency', 'residual', 'x_powers',
+        'x_coefficients', 'x_dot_powers', 'x_dot_coefficients'),
 }
 
 
@@ -571,7 +621,8 @@ def _basis(powers, u, v, scale_u: float, scale_v: float):
 
 
 def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5,
-                  mode: str | None = None) -> Embedding:
+                  mode: int | str | None = None, modal_coordinate: str | None = None
+                  ) -> Embedding:
     """Fit the polynomial embedding of a mode's Eigenmanifold in the Galerkin sense.
 
     Unknowns: the coefficients of every non-modal ``X_k`` and ``Xdot_k`` on their bases
@@ -597,7 +648,8 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
     (x_m_dot / (omega A))^j``), until the step is below 1e-10. The Jacobian is exact in the
     embedding and uses central differences (step 1e-7) of the model's accelerations in each
     non-modal ``q_k`` and ``q_k_dot``. Continuation in the order, orders 2, 4, ..., each seeded
-    from the previous, the first from the linear solution ``X = q*``, ``Xdot = 0``; if that fails
+    from the previous, the first from the linear mode (``X_k = q*_k + s_k u``,
+    ``Xdot_k = s_k x_m_dot``, ``s_k = v_k / v_m`` of the shape ``v``); if that fails
     (Newton diverges or an iterate reaches a singular state), continuation in the amplitude as
     well, bisecting the amplitude step down to ``A / 64``.
 
@@ -609,8 +661,12 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
         Total polynomial degree, even, >= 2.
     amplitude : float
         Amplitude ``A`` of the fit domain, > 0 (units of the modal coordinate).
-    mode : str, optional
-        Name of the mode (``model.modes``; default the first, the leg's ``swing``).
+    mode : int or str, optional
+        The mode: its 1-based index in ascending linear frequency or a declared name (default
+        the model's first declared name, the leg's ``swing``, else 1;
+        :meth:`~softleg_control.models.base.MechanicalModel.mode`).
+    modal_coordinate : str, optional
+        Name of the modal coordinate; default the mode's own (largest share of its shape).
 
     Returns
     -------
@@ -620,7 +676,7 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
     ------
     ParameterError
         If ``order`` is odd, below 2 or not an integer, ``amplitude`` is not > 0, or the mode
-        is unknown.
+        or the modal coordinate is unknown.
     EmbeddingError
         If the continuation cannot reach the amplitude (the domain is too large for this model:
         the polynomial reaches a singular state, or the manifold folds near an internal
@@ -628,16 +684,18 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
     """
     order = _check_order(order)
     amplitude = _check_positive('embedding amplitude', amplitude)
-    modal = model.modal_index(mode)
-    mode = model.mode_name(modal)
-    omega = model.linear_frequency(mode)
+    chosen = model.mode(mode, modal_coordinate)
+    modal, omega = chosen.modal, chosen.frequency
     q_star = model.equilibrium()
     parities = _parities(model, modal)
     problem = _Galerkin(model, modal, q_star, omega, parities)
     # Continuation: in the order (each stage seeded by the previous one's polynomials on the
-    # shared monomials, the first by the linear solution X = q*), and, when a domain is too
-    # large to reach that way, in the amplitude (bisecting the step, down to A / 64).
-    seed = {k: {(0, 0): float(q_star[k])} for k in parities}
+    # shared monomials, the first by the linear mode X_k = q*_k + s_k u, Xdot_k = s_k x_m_dot
+    # with s_k = v_k / v_m the shape's slope), and, when a domain is too large to reach that
+    # way, in the amplitude (bisecting the step, down to A / 64).
+    slope = chosen.shape / chosen.shape[modal]
+    seed = {k: {(0, 0): float(q_star[k]), (1, 0): float(slope[k]), (0, 1): float(slope[k])}
+            for k in parities}
     seed_order, reached, step = 0, 0.0, amplitude
     while reached < amplitude:
         target = min(amplitude, reached + step)
@@ -650,7 +708,7 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
             if step < amplitude / _AMPLITUDE_BISECTIONS:
                 unit = model.units[modal]
                 raise EmbeddingError(
-                    f'cannot fit an order-{order} embedding of the {mode} mode over amplitude '
+                    f'cannot fit an order-{order} embedding of {chosen.label} over amplitude '
                     f'{amplitude!r} {unit} (reached {reached:.4g} {unit}): at {target:.4g} '
                     f'{unit} {err}') from None
             continue
@@ -661,7 +719,7 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
     x_union = tuple(p for p in x_powers(order, None) if any(p in b[0] for b in bases))
     xd_union = tuple(p for p in x_dot_powers(order, None) if any(p in b[1] for b in bases))
     return Embedding(
-        model=model.name, parameters=model.params, mode=mode,
+        model=model.name, parameters=model.params, mode=chosen.key,
         coordinates=(names[modal],) + tuple(names[k] for k in parities),
         modal_equilibrium=float(q_star[modal]), order=order, amplitude=amplitude,
         frequency=omega, x_powers=x_union,
@@ -670,7 +728,7 @@ def fit_embedding(model: MechanicalModel, order: int = 4, amplitude: float = 0.5
         x_dot_powers=xd_union,
         x_dot_coefficients={names[k]: tuple(seed[k].get(p, 0.0) for p in xd_union)
                             for k in parities},
-        residual=rms)
+        residual=rms, modal=modal)
 
 
 class _Galerkin:

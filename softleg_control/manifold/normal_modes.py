@@ -46,7 +46,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from softleg_control.errors import NormalModeError, ParameterError, StateError
-from softleg_control.models.base import MechanicalModel
+from softleg_control.models.base import MechanicalModel, Mode
 
 __all__ = ['NormalMode', 'OrbitDeviation', 'embedding_error', 'nnm_family']
 
@@ -58,9 +58,9 @@ _NEWTON_TOL = 1e-12          # last Newton step [units of q] of an exact (reques
 _BRANCH_TOL = 1e-10          # last corrector step [units of q] of a point on the branch
 _JACOBIAN_STEP = 1e-7        # forward-difference step of F [units of q]
 _VARIATIONAL_STEP = 1e-5     # central-difference step of Df, times max(1, |x_i|)
-_START_AMPLITUDE = 1e-2      # first amplitude of a branch [units of q_m]
-_MAX_STEP = 0.05             # largest arclength step in z [units of q]
-_MIN_STEP = 1e-4             # smallest arclength step before the family counts as ended
+_START_AMPLITUDE = 0.02      # first amplitude of a branch [mode scale]
+_MAX_STEP = 0.1              # largest arclength step in z [mode scale]
+_MIN_STEP = 2e-4             # smallest arclength step before the family counts as ended
 _MAX_BRANCH_STEPS = 400      # continuation steps before giving up
 _NATURAL_SLOPE = 0.5         # |dA/ds| above which a step may land on a target amplitude
 _SINGULAR_MARGIN = 1e-3      # MechanicalModel.margin [rad] at which an orbit is refused
@@ -187,39 +187,68 @@ class _FamilyEnd(Exception):
 class _Shooter:
     """The shooting problem ``F(A, u) = 0`` of one mode of one model.
 
+    The unknowns are scaled by the mode's own scale (:meth:`scaled`), so that the steps,
+    tolerances and the step budget of the continuation do not depend on the units a model is
+    written in.
+
     Parameters
     ----------
     model : MechanicalModel
         The model.
-    modal : int
-        Index of the modal coordinate.
+    mode : Mode
+        The mode and its modal coordinate (:meth:`MechanicalModel.mode`).
     use_symmetry : bool
         Use the quarter orbit where the model declares a reflection flipping ``q_m``.
+    reach : float
+        The largest amplitude requested [units of q_m], > 0: the mode's scale.
     """
 
-    def __init__(self, model: MechanicalModel, modal: int, use_symmetry: bool) -> None:
+    def __init__(self, model: MechanicalModel, mode: Mode, use_symmetry: bool,
+                 reach: float) -> None:
         self.model = model
-        self.modal = modal
+        modal = self.modal = mode.modal
         self.n = len(model.coordinates)
         self.others = [k for k in range(self.n) if k != modal]
         self.q_star = np.asarray(model.equilibrium(), dtype=float)
         signs = model.symmetry
         self.signs = (np.asarray(signs, dtype=float)
                       if use_symmetry and signs is not None and signs[modal] == -1 else None)
-        modes = model.linear_modes()
-        name = model.mode_name(modal)
-        column = modes.shapes[:, modes.names.index(name)]
+        column = mode.shape
         self.slope = column[self.others] / column[modal]
-        self.omega = modes.frequency(name)
-        self.omega_max = float(np.max(modes.frequencies))
+        self.omega = mode.frequency
+        self.omega_max = float(np.max(model.linear_modes().frequencies))
         self.limit = _TIME_LIMIT * 2.0 * math.pi / self.omega
-        self.name = name
+        self.name = mode.label
         self.unit = model.units[modal]
+        # The mode's scale: the requested reach on the modal coordinate (a power of two, so that
+        # scaled amplitudes are exact), on each other coordinate the displacement that stores
+        # as much potential energy, sqrt(K_mm / K_kk) times as much (K the stiffness at q*).
+        stiffness = np.diag(model.stiffness_matrix())
+        reach = 2.0 ** round(math.log2(reach))
+        scale = reach * np.sqrt(stiffness[modal] / stiffness)
+        self.scale = np.concatenate([[reach], scale[self.others]])
+        """Scale of each unknown ``z = (A, u)`` [units of q]: ``z = z* + scale * zeta``."""
+        self.origin = np.concatenate([[0.0], self.q_star[self.others]])
+
+    def scaled(self, z: np.ndarray) -> np.ndarray:
+        """``zeta = (z - z*) / scale`` of ``z = (A, u)``, ``z* = (0, u*)`` (dimensionless)."""
+        return (z - self.origin) / self.scale
+
+    def unscaled(self, zeta: np.ndarray) -> np.ndarray:
+        """``z = (A, u)`` of the scaled unknowns ``zeta`` (:meth:`scaled` reversed)."""
+        return self.origin + self.scale * zeta
+
+    def size(self, zeta: np.ndarray) -> np.ndarray:
+        """``max(1, |z_j| / scale_j)``, shape (n,): the magnitude steps are relative to."""
+        z = self.unscaled(zeta)
+        z[0] += self.q_star[self.modal]
+        return np.maximum(1.0, np.abs(z) / self.scale)
 
     # -------------------------------------------------------------- one segment
 
-    def start(self, z: np.ndarray) -> np.ndarray:
-        """The state at rest at the turning point of ``z = (A, u)``, shape (2 n,)."""
+    def start(self, zeta: np.ndarray) -> np.ndarray:
+        """The state at rest at the turning point of ``zeta`` (scaled ``(A, u)``), (2 n,)."""
+        z = self.unscaled(zeta)
         q = np.empty(self.n)
         q[self.modal] = self.q_star[self.modal] + z[0]
         q[self.others] = z[1:]
@@ -312,18 +341,19 @@ class _Shooter:
                         y[n:][self.others])
 
     def jacobian(self, z: np.ndarray, f0: np.ndarray) -> np.ndarray:
-        """``dF/dz`` by forward differences, shape (n - 1, n)."""
+        """``dF/dzeta`` by forward differences, shape (n - 1, n)."""
         jac = np.empty((self.n - 1, self.n))
+        steps = _JACOBIAN_STEP * self.size(z)
         for j in range(self.n):
-            h = _JACOBIAN_STEP * max(1.0, abs(z[j]))
             dz = z.copy()
-            dz[j] += h
-            jac[:, j] = (self.residual(dz) - f0) / h
+            dz[j] += steps[j]
+            jac[:, j] = (self.residual(dz) - f0) / steps[j]
         return jac
 
     def linear_guess(self, amplitude: float) -> np.ndarray:
-        """``z`` on the linear mode at ``amplitude``, shape (n,)."""
-        return np.concatenate([[amplitude], self.q_star[self.others] + amplitude * self.slope])
+        """Scaled ``zeta`` on the linear mode at ``amplitude`` (scaled too), shape (n,)."""
+        z = np.concatenate([[amplitude], amplitude * self.slope]) * self.scale[0]
+        return np.concatenate([[amplitude], z[1:] / self.scale[1:]])
 
     # -------------------------------------------------------------- correctors
 
@@ -361,12 +391,13 @@ class _Shooter:
             if gap > reach:
                 raise _FamilyEnd(f'Newton lands {gap:.3g} from the prediction (allowed '
                                  f'{reach:.3g}): another branch')
-            if np.max(np.abs(step)) <= tol * max(1.0, float(np.max(np.abs(z)))):
+            if np.all(np.abs(step) <= tol * self.size(z)):
                 return z, jac, iteration
             f_new = self.residual(z)
             jac = jac + np.outer(f_new - f - jac @ step, step) / (step @ step)
             f = f_new
-        raise _FamilyEnd(f'Newton did not converge near amplitude {z_pred[0]:.6g} {self.unit} '
+        raise _FamilyEnd(f'Newton did not converge near amplitude '
+                         f'{z_pred[0] * self.scale[0]:.6g} {self.unit} '
                          f'(last step {np.max(np.abs(step)):.3g})')
 
     # -------------------------------------------------------------- the orbit record
@@ -444,7 +475,8 @@ class _Shooter:
         rest = rest[np.lexsort((np.abs(rest), np.angle(rest)))]
         energy = float(self.model.energy(tuple(q_turn), (0.0,) * n))
         return NormalMode(
-            amplitude=float(z[0]), energy=energy, period=period, q_turn=q_turn, q_far=q_far,
+            amplitude=float(z[0] * self.scale[0]), energy=energy, period=period, q_turn=q_turn,
+            q_far=q_far,
             floquet=np.concatenate([trivial, rest]),
             stable=bool(np.all(np.abs(rest) <= 1.0 + _UNIT_CIRCLE_TOL)),
             coordinates=tuple(self.model.coordinates), modal=self.modal, t=t, q=x[:n],
@@ -462,13 +494,16 @@ def _null_vector(jac: np.ndarray, previous: np.ndarray) -> np.ndarray:
 def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
     """Continue one side of the family (the sign of ``targets``) and solve each target.
 
-    From the linear mode at ``A0 = +-0.01`` (or the smallest target), secant predictor and
-    Newton-Broyden corrector: where the branch runs along the amplitude (``|dA/ds| >= 0.5``)
-    and the next target lies within the step, the step lands on it (amplitude fixed, solved
-    to 1e-12); elsewhere (near folds) a pseudo-arclength step, any target it crosses then
-    solved at fixed amplitude from the interpolated branch. Steps grow by 1.5 up to 0.05 when
-    Newton is quick, halve when it fails (the Jacobian refreshed by finite differences); below
-    1e-4 the family has ended.
+    In the scaled unknowns ``zeta`` (:meth:`_Shooter.scaled`: lengths in units of the mode's
+    scale ``S``, the largest requested amplitude rounded to a power of two). From the linear
+    mode at ``A0 = +-0.02 S`` (or the smallest target), secant predictor and Newton-Broyden
+    corrector: where the branch runs along the amplitude (``|dA/ds| >= 0.5``) and the next
+    target lies within the step, the step lands on it (amplitude fixed, solved to 1e-12);
+    elsewhere (near folds) a pseudo-arclength step, any target it crosses then solved at fixed
+    amplitude from the interpolated branch. Steps grow by 1.5 up to 0.1 S when Newton is
+    quick, halve when it fails (the Jacobian refreshed by finite differences); below 2e-4 S the
+    family has ended. So the reach of a family within its 400 steps does not depend on the
+    units the model is written in.
 
     Parameters
     ----------
@@ -480,13 +515,16 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
     Returns
     -------
     dict
-        Target amplitude -> solved ``z = (A, u)``.
+        Target amplitude -> its solution ``zeta`` (scaled, :meth:`_Shooter.scaled`).
 
     Raises
     ------
     NormalModeError
         If the branch ends (or the step budget runs out) before a target is crossed.
     """
+    # Continued in the scaled unknowns (_Shooter.scaled): amplitudes over the mode's scale.
+    physical = {t / shooter.scale[0]: t for t in targets}
+    targets = list(physical)
     side = 1.0 if targets[0] > 0.0 else -1.0
     a0 = side * min(_START_AMPLITUDE, abs(targets[0]))
     fixed = np.eye(shooter.n)[0]
@@ -495,9 +533,9 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
         jac = shooter.jacobian(z, shooter.residual(z))
         z, jac, _ = shooter.correct(z, jac, fixed, _NEWTON_TOL, _MAX_STEP)
     except _FamilyEnd as err:
-        raise NormalModeError(f'no {shooter.name} normal mode near the equilibrium (amplitude '
-                              f'{a0:.3g} {shooter.unit}): {err}') from None
-    tangent = _null_vector(jac, np.concatenate([[side], side * shooter.slope]))
+        raise NormalModeError(f'no normal mode of {shooter.name} near the equilibrium (amplitude '
+                              f'{a0 * shooter.scale[0]:.3g} {shooter.unit}): {err}') from None
+    tangent = _null_vector(jac, shooter.linear_guess(side))
     solved: dict[float, np.ndarray] = {}
     pending = list(targets)
     if pending[0] == a0:
@@ -506,7 +544,7 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
     ds = _MAX_STEP
     for _ in range(_MAX_BRANCH_STEPS):
         if not pending:
-            return solved
+            return {physical[t]: z for t, z in solved.items()}
         ahead = pending[0] - z[0]
         natural = abs(tangent[0]) >= _NATURAL_SLOPE and 0.0 < ahead / (ds * tangent[0]) <= 1.0
         try:
@@ -525,7 +563,8 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
         except _FamilyEnd as err:
             ds *= 0.5
             if ds < _MIN_STEP:
-                raise _family_error(shooter, pending[0], reached, fold, str(err)) from None
+                raise _family_error(shooter, physical[pending[0]], reached, fold,
+                                    str(err)) from None
             try:
                 # A fresh Jacobian and its tangent: the secant lags where the branch turns.
                 jac = shooter.jacobian(z, shooter.residual(z))
@@ -542,7 +581,7 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
         z, tangent = z_new, secant
         if iterations <= 3:
             ds = min(_MAX_STEP, 1.5 * ds)
-    raise _family_error(shooter, pending[0], reached, fold,
+    raise _family_error(shooter, physical[pending[0]], reached, fold,
                         f'{_MAX_BRANCH_STEPS} continuation steps did not reach it')
 
 
@@ -560,15 +599,18 @@ def _solve_crossed(shooter: _Shooter, z: np.ndarray, z_new: np.ndarray, jac: np.
 
 def _family_error(shooter: _Shooter, target: float, reached: float, fold, why: str
                   ) -> NormalModeError:
+    """The error of a branch that ends: ``reached`` and ``fold`` scaled, ``target`` not."""
     unit = shooter.unit
+    reached *= shooter.scale[0]
     where = ''
     if fold is not None:
+        fold = shooter.unscaled(fold)
         turn = ', '.join(f'{shooter.model.coordinates[k]} = {v:.6g}'
                          for k, v in zip(shooter.others, fold[1:], strict=True))
         where = (f' (its amplitude first folds back at {fold[0]:.6g} {unit}, {turn}, and the '
                  f'branch goes on)')
     return NormalModeError(
-        f'no {shooter.name} normal mode of amplitude {target!r} {unit}: the family ends after '
+        f'{shooter.name}: no normal mode of amplitude {target!r} {unit}: the family ends after '
         f'{math.copysign(reached, target):.6g} {unit}{where}; {why}')
 
 
@@ -581,8 +623,9 @@ def _check_amplitude(value) -> float:
     return value
 
 
-def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257, mode: str | None = None,
-               use_symmetry: bool = True) -> list[NormalMode]:
+def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257,
+               mode: int | str | None = None, use_symmetry: bool = True,
+               modal_coordinate: str | None = None) -> list[NormalMode]:
     """Exact normal modes (brake orbits) of ``model`` of the given signed amplitudes.
 
     Each orbit starts at rest at ``q_m = q*_m + A`` (``A`` the amplitude, ``q*`` the
@@ -601,11 +644,16 @@ def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257, mode: str
         Signed amplitudes ``A`` [units of the modal coordinate, rad for the leg], nonzero.
     samples : int
         Samples per orbit over one period (endpoints included), >= 5.
-    mode : str, optional
-        Name of the mode (:attr:`MechanicalModel.modes`); default the model's first.
+    mode : int or str, optional
+        The mode: its 1-based index in ascending linear frequency, or a name the model declares
+        (:attr:`MechanicalModel.modes`); default the model's first declared name, else 1
+        (:meth:`MechanicalModel.mode`).
     use_symmetry : bool
         Use the quarter orbit where :attr:`MechanicalModel.symmetry` flips the modal
         coordinate (same orbits, half the integration); False forces the general path.
+    modal_coordinate : str, optional
+        Name of the coordinate the amplitudes are measured on; default the mode's own (the
+        largest share of its linear shape, :class:`~softleg_control.models.base.LinearModes`).
 
     Returns
     -------
@@ -615,7 +663,8 @@ def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257, mode: str
     Raises
     ------
     ParameterError
-        If an amplitude is not finite and nonzero, ``samples`` < 5 or the mode is unknown.
+        If an amplitude is not finite and nonzero, ``samples`` < 5, or the mode or the modal
+        coordinate is unknown.
     NormalModeError
         If the family ends (a knee straightens, the orbit falls, Newton fails) or folds back
         below a requested amplitude; the message names the amplitude and the largest one the
@@ -624,7 +673,10 @@ def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257, mode: str
     amplitudes = [_check_amplitude(a) for a in np.ravel(np.asarray(amplitudes, dtype=object))]
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 5:
         raise ParameterError(f'samples must be an integer >= 5, got {samples!r}')
-    shooter = _Shooter(model, model.modal_index(mode), use_symmetry)
+    if not amplitudes:
+        return []
+    shooter = _Shooter(model, model.mode(mode, modal_coordinate), use_symmetry,
+                       max(map(abs, amplitudes)))
     solved: dict[float, np.ndarray] = {}
     for side in (1.0, -1.0):
         targets = sorted({a for a in amplitudes if side * a > 0.0}, key=abs)
@@ -633,7 +685,7 @@ def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257, mode: str
     try:
         orbits = {a: shooter.orbit(z, int(samples)) for a, z in solved.items()}
     except _FamilyEnd as err:
-        raise NormalModeError(f'a solved {shooter.name} normal mode failed to integrate: {err}'
+        raise NormalModeError(f'a solved normal mode of {shooter.name} failed to integrate: {err}'
                               ) from None
     return [orbits[a] for a in amplitudes]
 

@@ -56,42 +56,157 @@ from scipy.optimize import root
 
 from softleg_control.errors import ParameterError
 
-__all__ = ['MechanicalModel', 'LinearModes']
+__all__ = ['MechanicalModel', 'LinearModes', 'Mode']
 
 _EQUILIBRIUM_TOL = 1e-14     # scipy.optimize.root xtol (relative step)
 _STIFFNESS_STEP = 1e-3       # finite-difference step of the stiffness, times the coordinate scale
+_SHARE_TIE = 1e-9            # modal shares closer than this are a tie (resolved by order)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LinearModes:
-    """The linearization at the equilibrium: ``K v = omega^2 M v``.
+    """The linearization at the equilibrium: ``K v = omega^2 M v``, modes by 1-based index.
+
+    Mode ``N`` is the ``N``-th in ascending linear frequency (``N = 1 .. n``). A name a model
+    declares (:attr:`MechanicalModel.modes`: name -> the coordinate the mode moves) is an alias
+    of an index: names are assigned in declaration order, each to the mode, not yet claimed, in
+    which its coordinate has the largest share (ties by order), so two names never share a mode.
 
     Attributes
     ----------
     frequencies : ndarray
         Angular frequencies ``omega`` [rad/s], ascending, shape (n,).
     shapes : ndarray
-        Mode shapes as columns, ``M``-orthonormal, shape (n, n) (units of ``q``).
+        Mode shapes as columns, ``M``-orthonormal (``V^T M V = 1``), shape (n, n) (units of
+        ``q``).
+    shares : ndarray
+        ``shares[i, j] = |(M v_j)_i (v_j)_i|``, the share of coordinate ``i`` in mode ``j``,
+        shape (n, n) (dimensionless). ``sum_i (M v)_i v_i = v^T M v = 1`` and
+        ``sum_j (M v_j)_i (v_j)_i = (M V V^T)_ii = 1``: each column and each row sums to 1
+        (when no product is negative), so a share is a fraction of the mode's kinetic energy,
+        invariant under a change of units of any coordinate (unlike ``|v_i|``).
     names : tuple of str
-        Name of each mode (``MechanicalModel.modes``: the mode whose modal coordinate dominates
-        the shape), '' where no name claims it.
+        Declared name of each mode, '' where no name claims it.
+    modal : tuple of int
+        Index in ``q`` of each mode's modal coordinate: the declared coordinate of a named mode,
+        else the coordinate of the largest share (ties by order).
     """
 
     frequencies: np.ndarray
     shapes: np.ndarray
+    shares: np.ndarray
     names: tuple[str, ...]
+    modal: tuple[int, ...]
 
-    def frequency(self, mode: str) -> float:
-        """Angular frequency [rad/s] of the named mode.
+    @classmethod
+    def of(cls, omega, shapes, mass, declared: Mapping[str, int]) -> LinearModes:
+        """The record of frequencies and ``M``-orthonormal shapes (in any order).
+
+        Parameters
+        ----------
+        omega : array
+            Angular frequencies [rad/s], shape (n,).
+        shapes : array
+            Shapes as columns, shape (n, n).
+        mass : array
+            ``M(q*)``, shape (n, n).
+        declared : mapping
+            :attr:`MechanicalModel.modes`.
+        """
+        omega = np.asarray(omega, dtype=float)
+        order = np.argsort(omega, kind='stable')
+        shapes = np.asarray(shapes, dtype=float)[:, order]
+        shares = np.abs((np.asarray(mass, dtype=float) @ shapes) * shapes)
+        names = [''] * len(order)
+        modal = [_largest(column, range(len(column))) for column in shares.T]
+        for name, coordinate in declared.items():
+            free = [j for j in range(len(order)) if not names[j]]
+            if not free:
+                break
+            j = _largest(shares[coordinate], free)
+            names[j], modal[j] = name, coordinate
+        return cls(omega[order], shapes, shares, tuple(names), tuple(modal))
+
+    def index(self, mode: int | str | None) -> int:
+        """1-based index of ``mode``: an index (int, or its digits as text) or a declared name.
+
+        None is the default: the first declared name's mode, else 1.
 
         Raises
         ------
         ParameterError
-            If no linear mode carries that name.
+            If ``mode`` is no index in ``1 .. n`` and no declared name.
         """
-        if mode not in self.names:
-            raise ParameterError(f'no linear mode named {mode!r}; modes: {list(self.names)}')
-        return float(self.frequencies[self.names.index(mode)])
+        n = len(self.frequencies)
+        if mode is None:
+            named = [j for j, name in enumerate(self.names) if name]
+            return 1 + (named[0] if named else 0)
+        if isinstance(mode, str) and mode.strip().isdigit():
+            mode = int(mode)
+        if isinstance(mode, (int, np.integer)) and not isinstance(mode, bool):
+            if 1 <= mode <= n:
+                return int(mode)
+        elif isinstance(mode, str) and mode and mode in self.names:
+            return self.names.index(mode) + 1
+        choices = ', '.join(f'{j + 1}' + (f' ({name})' if name else '')
+                            for j, name in enumerate(self.names))
+        raise ParameterError(f'no mode {mode!r}: a mode is an index 1 .. {n} in ascending linear '
+                             f'frequency or a declared name; modes: {choices}')
+
+    def frequency(self, mode: int | str | None = None) -> float:
+        """Angular frequency [rad/s] of ``mode`` (:meth:`index`).
+
+        Raises
+        ------
+        ParameterError
+            If the mode is unknown.
+        """
+        return float(self.frequencies[self.index(mode) - 1])
+
+
+def _largest(values, candidates) -> int:
+    """The first of ``candidates`` whose value is the largest (to :data:`_SHARE_TIE`)."""
+    candidates = list(candidates)
+    top = max(values[j] for j in candidates)
+    return next(j for j in candidates if values[j] >= top - _SHARE_TIE)
+
+
+@dataclass(frozen=True, eq=False)
+class Mode:
+    """One linear mode chosen for the engine or the controller (:meth:`MechanicalModel.mode`).
+
+    Attributes
+    ----------
+    index : int
+        1-based index in ascending linear frequency.
+    name : str
+        Its declared name, '' if none.
+    modal : int
+        Index in ``q`` of the modal coordinate (the coordinate the amplitude is measured on).
+    coordinate : str
+        Name of the modal coordinate.
+    frequency : float
+        Linear angular frequency [rad/s].
+    shape : ndarray
+        The ``M``-orthonormal linear shape, shape (n,).
+    """
+
+    index: int
+    name: str
+    modal: int
+    coordinate: str
+    frequency: float
+    shape: np.ndarray
+
+    @property
+    def label(self) -> str:
+        """``the <name> mode``, else ``mode N``: how messages call the mode."""
+        return f'the {self.name} mode' if self.name else f'mode {self.index}'
+
+    @property
+    def key(self) -> int | str:
+        """The name, else the index: how an embedding file records the mode."""
+        return self.name or self.index
 
 
 class MechanicalModel(ABC):
@@ -102,7 +217,7 @@ class MechanicalModel(ABC):
     coordinates: ClassVar[tuple[str, ...]]
     units: ClassVar[tuple[str, ...]]
     joints: ClassVar[tuple[str, ...]]
-    modes: ClassVar[dict[str, int]]
+    modes: ClassVar[dict[str, int]] = {}
     params: Any
 
     _equilibrium: np.ndarray | None = None
@@ -160,6 +275,23 @@ class MechanicalModel(ABC):
     @abstractmethod
     def rest_guess(self) -> np.ndarray:
         """Starting point of the equilibrium search, shape (n,)."""
+
+    margin_name: ClassVar[str] = 'margin to the singularity'
+    """What :meth:`margin` measures, for messages (``knee bend`` for softleg's legs)."""
+
+    effort_limits: tuple[float, ...] | None = None
+    """Largest torque of each joint [N m], shape (m,), where the robot declares them (a
+    description's ``<limit effort>``), else None: the controller's action and displacement
+    bounds are checked against them."""
+
+    def controller_defaults(self) -> dict[str, Any]:
+        """Controller settings sized for this model (``ControllerGains`` field -> value).
+
+        The settings a node or the headless runner is not given take these values; empty (the
+        base class, the leg) keeps the defaults of ``ControllerGains``. A description returns,
+        e.g., a ``max_joint_angle`` beyond its joint limits.
+        """
+        return {}
 
     def control_kernel(self) -> tuple[Any, np.ndarray] | None:
         """The model's compiled control step and its constants, or None (Python only).
@@ -252,7 +384,7 @@ class MechanicalModel(ABC):
         return 0.5 * (stiffness + stiffness.T)
 
     def linear_modes(self) -> LinearModes:
-        """Linear modes at the equilibrium (:class:`LinearModes`); cached.
+        """Linear modes at the equilibrium (:class:`LinearModes`), ascending; cached.
 
         Raises
         ------
@@ -267,35 +399,58 @@ class MechanicalModel(ABC):
                 raise ParameterError(
                     f'{self.name}: the equilibrium is unstable, omega^2 = {omega_sq[0]!r} '
                     f'rad^2/s^2 in the mode {shapes[:, 0].tolist()}')
-            names = []
-            for column in shapes.T:
-                dominant = int(np.argmax(np.abs(column)))
-                names.append(next((name for name, i in self.modes.items() if i == dominant),
-                                  ''))
-            self._linear_modes = LinearModes(np.sqrt(omega_sq), shapes, tuple(names))
+            self._linear_modes = LinearModes.of(np.sqrt(omega_sq), shapes, mass, self.modes)
         return self._linear_modes
 
-    def modal_index(self, mode: str | None = None) -> int:
-        """Index in ``q`` of the modal coordinate of ``mode`` (default: the first of ``modes``).
+    def mode(self, mode: int | str | None = None, modal_coordinate: str | None = None) -> Mode:
+        """The linear mode ``mode`` with its modal coordinate (:class:`Mode`).
+
+        Parameters
+        ----------
+        mode : int or str, optional
+            Index in ascending linear frequency (``1 .. n``, an int or its digits) or a name of
+            :attr:`modes`; None: the first declared name's mode, else 1.
+        modal_coordinate : str, optional
+            Name of the coordinate to measure the mode's amplitude on; default the mode's
+            own (:attr:`LinearModes.modal`). It must move in the linear mode.
+
+        Raises
+        ------
+        ParameterError
+            If the mode or the coordinate is unknown, or the coordinate does not move in the
+            mode (the shape's entry is zero).
+        """
+        modes = self.linear_modes()
+        index = modes.index(mode)
+        shape = modes.shapes[:, index - 1]
+        modal = modes.modal[index - 1]
+        if modal_coordinate is not None:
+            if modal_coordinate not in self.coordinates:
+                raise ParameterError(f'modal_coordinate must be one of '
+                                     f'{list(self.coordinates)}, got {modal_coordinate!r}')
+            modal = self.coordinates.index(modal_coordinate)
+            if not modes.shares[modal, index - 1] > _SHARE_TIE:
+                raise ParameterError(
+                    f'modal_coordinate {modal_coordinate!r} does not move in mode {index} '
+                    f'(share {modes.shares[modal, index - 1]:.3g} of the shape '
+                    f'{shape.tolist()}): its amplitude cannot name the mode')
+        return Mode(index, modes.names[index - 1], modal, self.coordinates[modal],
+                    float(modes.frequencies[index - 1]), shape)
+
+    def modal_index(self, mode: int | str | None = None) -> int:
+        """Index in ``q`` of the modal coordinate of ``mode`` (:meth:`mode`).
 
         Raises
         ------
         ParameterError
             If the mode is unknown.
         """
-        if mode is None:
-            mode = next(iter(self.modes))
-        if mode not in self.modes:
-            raise ParameterError(f'{self.name} has no mode {mode!r}; modes: {list(self.modes)}')
-        return self.modes[mode]
+        return self.mode(mode).modal
 
     def mode_name(self, modal: int) -> str:
-        """Name of the mode whose modal coordinate is ``q[modal]``."""
-        return next(name for name, i in self.modes.items() if i == modal)
+        """Declared name of the mode whose modal coordinate is ``q[modal]`` ('' if none)."""
+        return next((name for name, i in self.modes.items() if i == modal), '')
 
-    def linear_frequency(self, mode: str | None = None) -> float:
-        """Angular frequency [rad/s] of the linear mode named ``mode`` (default the first)."""
-        if mode is None:
-            mode = next(iter(self.modes))
+    def linear_frequency(self, mode: int | str | None = None) -> float:
+        """Angular frequency [rad/s] of the linear mode ``mode`` (:meth:`mode`)."""
         return self.linear_modes().frequency(mode)
-

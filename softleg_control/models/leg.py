@@ -263,6 +263,7 @@ class LegModel(MechanicalModel):
     units = ('rad', 'm')
     joints = ('joint1', 'joint2')
     modes = {'swing': 0, 'radial': 1}
+    margin_name = 'knee bend'
 
     def __init__(self, params: LegParameters | None = None) -> None:
         self.params = params if params is not None else LegParameters()
@@ -620,9 +621,11 @@ class LegModel(MechanicalModel):
             return super().linear_modes()
         if self._linear_modes is None:
             root_m = math.sqrt(p.mass)
-            shapes = np.diag([1.0 / (root_m * self.equilibrium_radius()), 1.0 / root_m])
-            self._linear_modes = LinearModes(np.array(self._closed_form_frequencies()),
-                                             shapes, ('swing', 'radial'))
+            r = self.equilibrium_radius()
+            shapes = np.diag([1.0 / (root_m * r), 1.0 / root_m])
+            self._linear_modes = LinearModes.of(
+                self._closed_form_frequencies(), shapes,
+                np.diag([p.mass * r * r, p.mass]), self.modes)
         return self._linear_modes
 
     def linear_frequencies(self) -> tuple[float, float]:

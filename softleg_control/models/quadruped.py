@@ -191,6 +191,7 @@ class QuadrupedModel(MechanicalModel):
     units = ('m', 'm', 'rad')
     joints = tuple(f'{leg}_joint{i}' for leg in LEG_NAMES for i in (1, 2))
     modes = {'sway': 0, 'heave': 1, 'pitch': 2}
+    margin_name = 'knee bend'
 
     def __init__(self, params: QuadrupedParameters | None = None) -> None:
         self.params = params if params is not None else QuadrupedParameters()

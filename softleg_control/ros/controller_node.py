@@ -1,7 +1,12 @@
 """ROS 2 node ``softleg_controller``: joint states in, motor displacement commands out.
 
-A thin shell around :class:`softleg_control.control.controller.Controller` for any model of
-the registry (parameter ``robot``, default ``leg``) and one of its modes (``mode``): every joint
+A thin shell around :class:`softleg_control.control.controller.Controller` for any model: one
+of the registry (parameter ``robot``, default ``leg``: a built-in or a ``softleg.models``
+plug-in, :func:`softleg_control.models.model_class`) or the robot of a description
+(``robot_description``, a URDF/MJCF text or file as ros2_control's, with ``springs_file``), and
+one of its modes (``mode``: the 1-based index in ascending linear frequency, an integer, or a
+name the model declares; ``modal_coordinate`` chooses the coordinate its amplitude is measured
+on). Every joint
 state received is handed, with its header stamp in integer nanoseconds, to
 :meth:`Controller.step_joint_state` in the subscription callback, which then publishes the
 command and the controller state. All per-step logic (validation, ``dt``, estimation, laws,
@@ -89,7 +94,8 @@ from softleg_control.control.controller import (
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ParameterError
-from softleg_control.models import MODELS
+from softleg_control.models import available_models, model_from_parameters
+from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
@@ -133,10 +139,10 @@ class ControllerNode(CheckedParameters, Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self._declare_parameters()
+        model = self._declare_parameters()
         self.refuse_undeclared()
         values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
-        self.controller = controller_from_parameters(values)
+        self.controller = controller_from_parameters(values, model=model)
         gains = self.controller.gains
         embedding = self.controller.embedding
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -164,7 +170,8 @@ class ControllerNode(CheckedParameters, Node):
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
         self.get_logger().info(
-            f'controlling the {embedding.mode} mode of the {self.controller.model.name} '
+            f'controlling mode {embedding.mode!r} (modal coordinate {embedding.coordinates[0]}) '
+            f'of the {self.controller.model.name} '
             f'through {list(self.controller.joint_names)} with the {gains.regulator} regulator '
             f'(alpha {gains.alpha} N m, band [{gains.energy_lower}, {gains.energy_upper}] J, '
             f'window [{gains.window_lower}, {gains.window_upper}], kp {gains.kp} 1/s^2, kd '
@@ -173,23 +180,44 @@ class ControllerNode(CheckedParameters, Node):
 
     # ----------------------------------------------------------------- parameters
 
-    def _declare_parameters(self) -> None:
+    def _declare_parameters(self) -> MechanicalModel:
+        """Declare every parameter; returns the model they describe (built once, here).
+
+        The model is built as soon as its parameters are declared, so that the joint names'
+        and the gains' defaults are its own (:meth:`MechanicalModel.controller_defaults`).
+        """
         declare_leg_parameters(self.declare_parameter)
         declare_quadruped_parameters(self.declare_parameter)
-        robot = self.declare_parameter('robot', 'leg', text_descriptor(
-            'the model controlled', constraints=f'one of {sorted(MODELS)}')).value
-        model = MODELS.get(robot, MODELS['leg'])
-        self.declare_parameter('mode', '', text_descriptor(
-            'the mode excited (empty: the model\'s first)',
-            constraints=f'{robot}: one of {list(model.modes)}'))
+        self.declare_parameter('robot', 'leg', text_descriptor(
+            'the model controlled (a built-in or a softleg.models plug-in)',
+            constraints=f'one of {available_models()}'))
+        self.declare_parameter('robot_description', '', text_descriptor(
+            'URDF or MJCF of the robot (text or file, as ros2_control\'s); not empty: the model '
+            'is built from it and robot is not used'))
+        self.declare_parameter('springs_file', '', text_descriptor(
+            'springs YAML of robot_description (empty: the springs in the description)'))
+        model = model_from_parameters(
+            {name: p.value for name, p in self.get_parameters_by_prefix('').items()})
+        modes = model.linear_modes()
+        choices = ', '.join(f'{j + 1}' + (f' ({name})' if name else '')
+                            for j, name in enumerate(modes.names))
+        self.declare_parameter('mode', '', ParameterDescriptor(
+            description='the mode excited: its 1-based index in ascending linear frequency (an '
+                        'integer) or a declared name; empty: the model\'s default',
+            read_only=True, dynamic_typing=True, additional_constraints=f'one of {choices}'))
+        self.declare_parameter('modal_coordinate', '', text_descriptor(
+            'coordinate the mode\'s amplitude is measured on (empty: the mode\'s own)',
+            constraints=f'one of {list(model.coordinates)}'))
         self.declare_parameter('joint_names', list(model.joints), text_descriptor(
             f'names of the model\'s joints in the joint states, in its order {model.joints}'))
-        defaults = ControllerGains()
+        defaults = ControllerGains(**model.controller_defaults())
         for spec in fields(ControllerGains):
             meta = spec.metadata
             if spec.name == 'regulator':
                 descriptor = text_descriptor(meta['description'], read_only=False,
-                                   constraints=f'one of {sorted(REGULATORS)}')
+                                             constraints=f'one of {sorted(REGULATORS)}')
+            elif 'range' not in meta:
+                descriptor = text_descriptor(meta['description'], read_only=False)
             else:
                 descriptor = double_descriptor(meta['description'], meta['unit'], *meta['range'])
             self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
@@ -200,8 +228,8 @@ class ControllerNode(CheckedParameters, Node):
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
         self.declare_parameter(
             'embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, double_descriptor(
-                'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
-                0.0, 1.5, read_only=True))
+                'amplitude of the fit domain of the embedding fitted at start-up (units of the '
+                'modal coordinate)', '', 0.0, 1e6, read_only=True))
         self.declare_parameter('max_state_age', 0.0, double_descriptor(
             'a joint state older than this by the node clock gets the safe command (0: no check)',
             's', 0.0, 60.0))
@@ -211,6 +239,7 @@ class ControllerNode(CheckedParameters, Node):
         self.declare_parameter(
             'command_topic', COMMANDS,
             text_descriptor('motor displacements published (Float64MultiArray) [rad]'))
+        return model
 
     def _candidate_gains(self, parameters: list[Parameter]) -> ControllerGains:
         changes = {p.name: p.value for p in parameters if p.name in _GAIN_NAMES}
