@@ -179,7 +179,7 @@ def _saved(emb, tmp_path, edit, suffix='.yaml'):
 
 
 @pytest.mark.parametrize('edit, match', [
-    (lambda d: d.update(version=3), 'unknown embedding version 3'),
+    (lambda d: d.update(version=4), 'unknown embedding version 4'),
     (lambda d: d.update(format='other'), 'not a softleg embedding'),
     (lambda d: d['x_coefficients']['r'].pop(), '6 monomials need 6 coefficients, got 5'),
     (lambda d: d['x_dot_coefficients']['r'].__setitem__(1, math.nan), 'finite'),
@@ -187,7 +187,9 @@ def _saved(emb, tmp_path, edit, suffix='.yaml'):
     (lambda d: d['x_coefficients'].update(z=[0.0] * 6), 'must map each of'),
     (lambda d: d['x_coefficients'].pop('r'), 'must map each of'),   # a coordinate missing
     (lambda d: d.update(model='tripod'), 'model must be one of'),
-    (lambda d: d.update(mode='heave'), 'mode must be one of'),
+    (lambda d: d.update(mode='heave'), r"mode must be an index >= 1 or one of \['swing', "),
+    (lambda d: d.update(mode=0), 'mode must be an index >= 1'),
+    (lambda d: d.update(modal=2), r'modal must be an index in 0 \.\. 1, got 2'),
     (lambda d: d.update(coordinates=['r', 'theta']), 'the modal one first'),
     (lambda d: d.update(modal_equilibrium=math.inf), 'modal_equilibrium'),
     (lambda d: d['x_powers'].__setitem__(1, [1, 1]), 'j even'),
@@ -480,7 +482,8 @@ def test_link_mass_embedding_round_trips_through_a_file(link_embeddings, tmp_pat
     loaded = Embedding.load(emb.save(tmp_path / 'link.json'))
     assert loaded == emb
     data = json.loads((tmp_path / 'link.json').read_text())
-    assert data['version'] == 2 and data['coordinates'] == ['theta', 'r']
+    assert data['version'] == 3 and data['coordinates'] == ['theta', 'r']
+    assert (data['mode'], data['modal']) == ('swing', 0)
     assert data['parameters']['link_mass'] == 0.15
 
 

@@ -44,17 +44,29 @@ def test_json_is_the_same_report_machine_readable(capsys):
                           '--amplitudes', '0.3')
     assert status == 0
     data = json.loads(out)
-    assert set(data) >= {'config', 'leg', 'mode', 'equilibrium', 'linear_frequencies',
-                         'embedding', 'normal_modes'}
-    assert data['leg'] == LegParameters().__dict__
-    assert data['mode'] == 'swing'
-    assert data['equilibrium']['theta'] == 0.0
+    # the fixed interface (issue 19), the same for every robot
+    assert set(data) >= {'coordinates', 'equilibrium', 'linear_modes', 'mode',
+                         'modal_coordinate', 'normal_modes'}
+    assert data['coordinates'] == ['theta', 'r'] and data['model'] == 'leg'
+    assert data['parameters'] == LegParameters().__dict__
+    assert (data['mode'], data['modal_coordinate']) == (1, 'theta')
+    assert data['equilibrium']['coordinates']['theta'] == 0.0
+    assert data['equilibrium']['energy'] == pytest.approx(19.7634, abs=5e-5)
+    swing, radial = data['linear_modes']
+    assert (swing['name'], radial['name']) == ('swing', 'radial')
+    assert swing['frequency'] == pytest.approx(4.9082, abs=5e-5)
+    assert radial['frequency'] == pytest.approx(12.667, abs=5e-4)
+    # M-orthonormal: m r*^2 v_theta^2 = 1, the radial entry 0 (massless links decouple)
+    assert swing['shape']['theta'] == pytest.approx(1 / (3.0 ** 0.5 * 0.652716), rel=1e-5)
+    assert swing['shape']['r'] == 0.0
     (mode,) = data['normal_modes']
+    assert set(mode) >= {'amplitude', 'turn', 'far', 'period', 'energy', 'floquet'}
+    assert mode['amplitude'] == mode['turn']['theta'] - data['equilibrium']['coordinates'][
+        'theta'] == 0.3
+    assert mode['far']['theta'] == pytest.approx(-0.3, abs=1e-12)
     # docs/MODEL.md section 3: 21.15495 J, 1.291888 s.
-    assert mode['amplitude'] == mode['theta_turn'] == 0.3
     assert mode['energy'] == pytest.approx(21.15495, abs=5e-5)
     assert mode['period'] == pytest.approx(1.291888, abs=5e-7)
-    assert mode['theta_far'] == pytest.approx(-0.3, abs=1e-12)
     emb = Embedding.from_dict(data['embedding'])
     assert emb == fit_embedding(LegModel(), order=2, amplitude=0.4)
     assert mode['x_error'] > 0.0 and mode['x_dot_error'] > 0.0
@@ -71,18 +83,21 @@ def test_link_masses_and_signed_amplitudes(capsys):
                           '--amplitudes', '0.2935821503', '-0.3064178497')
     assert status == 0
     data = json.loads(out)
-    assert data['leg'] == LegParameters(link_mass=0.15, link_inertia=0.0015).__dict__
-    assert data['equilibrium']['theta'] == pytest.approx(0.0064179, abs=1e-7)
+    assert data['parameters'] == LegParameters(link_mass=0.15, link_inertia=0.0015).__dict__
+    theta_star = data['equilibrium']['coordinates']['theta']
+    assert theta_star == pytest.approx(0.0064179, abs=1e-7)
     plus, minus = data['normal_modes']
     assert plus['amplitude'] == 0.2935821503 and minus['amplitude'] == -0.3064178497
-    assert plus['theta_turn'] == pytest.approx(0.3, abs=1e-9)
-    assert minus['theta_turn'] == pytest.approx(-0.3, abs=1e-9)
+    assert plus['turn']['theta'] == pytest.approx(0.3, abs=1e-9)
+    assert minus['turn']['theta'] == pytest.approx(-0.3, abs=1e-9)
+    for mode in (plus, minus):   # amplitude = turn[modal] - equilibrium[modal], signed
+        assert mode['amplitude'] == pytest.approx(mode['turn']['theta'] - theta_star, abs=1e-15)
     for mode, (r_turn, period, energy, far) in ((plus, (0.647624, 1.32758, 22.0207, -0.28800)),
                                                 (minus, (0.651225, 1.32837, 22.1292, 0.31198))):
-        assert mode['r_turn'] == pytest.approx(r_turn, abs=5e-7)
+        assert mode['turn']['r'] == pytest.approx(r_turn, abs=5e-7)
         assert mode['period'] == pytest.approx(period, abs=5e-6)
         assert mode['energy'] == pytest.approx(energy, abs=5e-5)
-        assert mode['theta_far'] == pytest.approx(far, abs=5e-6)
+        assert mode['far']['theta'] == pytest.approx(far, abs=5e-6)
 
 
 def test_radial_mode(capsys):
@@ -92,7 +107,8 @@ def test_radial_mode(capsys):
     assert status == 0
     data = json.loads(out)
     (mode,) = data['normal_modes']
-    assert data['mode'] == 'radial' and mode['theta_turn'] == pytest.approx(0.0, abs=1e-12)
+    assert (data['mode'], data['modal_coordinate']) == (2, 'r')
+    assert mode['turn']['theta'] == pytest.approx(0.0, abs=1e-12)
     assert mode['period'] == pytest.approx(0.49601, abs=5e-5)
 
 
@@ -107,9 +123,9 @@ def test_config_file_and_flags_set_the_leg(capsys, tmp_path):
     data = json.loads(out)
     # mass from /**, gravity from the controller's section, stiffness from the flag.
     expected = LegParameters(mass=2.5, stiffness=30.0, gravity=9.8)
-    assert data['leg'] == expected.__dict__
+    assert data['parameters'] == expected.__dict__
     assert data['config'] == str(config)
-    assert data['equilibrium']['radius'] == LegModel(expected).equilibrium_radius()
+    assert data['equilibrium']['coordinates']['r'] == LegModel(expected).equilibrium_radius()
 
 
 def test_save_and_plot_write_their_files(capsys, tmp_path):
@@ -128,7 +144,11 @@ def test_save_and_plot_write_their_files(capsys, tmp_path):
     (['--order', '3'], 'order must be an even integer >= 2, got 3'),
     (['--mass', '-1.0'], 'leg.mass must be > 0'),
     (['--amplitude', 'nan'], 'amplitude must be finite'),
-    (['--amplitudes', '0.9'], 'no swing normal mode of amplitude 0.9 rad'),
+    (['--amplitudes', '0.9'], 'the swing mode: no normal mode of amplitude 0.9 rad'),
+    (['--mode', '3'], "no mode 3: a mode is an index 1 .. 2 in ascending linear frequency or "
+                      "a declared name; modes: 1 (swing), 2 (radial)"),
+    (['--modal-coordinate', 'r'], "modal_coordinate 'r' does not move in mode 1"),
+    (['--robot', 'hexapod'], "model must be one of ['leg', 'quadruped'"),
     (['--amplitudes', '0.0'], 'amplitude must be finite and nonzero, got 0.0'),
     (['--link-mass', '-0.1'], 'leg.link_mass must be >= 0'),
     (['--config', '/nonexistent/leg.yaml'], "config file '/nonexistent/leg.yaml' does not exist"),

@@ -10,6 +10,7 @@ Jacobian.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import textwrap
@@ -284,3 +285,28 @@ def test_unknown_and_broken_models_are_named(plugin):
     data = fit_embedding(KerschenPeeters(), order=2, amplitude=0.2).to_dict()
     with pytest.raises(EmbeddingError, match="model must be one of .*got 'kerschen'"):
         Embedding.from_dict(data)
+
+
+def test_manifold_tool_reports_a_plugin_model_by_index(plugin, capsys):
+    from softleg_control.tools.manifold_cli import main
+
+    assert main(['--robot', 'user_robot', '--mode', '2', '--modal-coordinate', 'x2', '--order',
+                 '2', '--amplitude', '0.3', '--amplitudes', '0.3', '-0.2', '--json']) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data['coordinates'] == ['x1', 'x2'] and data['model'] == 'user_robot'
+    assert (data['mode'], data['modal_coordinate']) == (2, 'x2')
+    assert data['equilibrium']['energy'] == pytest.approx(0.0, abs=1e-12)
+    # unit masses: omega = 1 and sqrt(3) rad/s, shapes (1, 1) / sqrt(2) and (-1, 1) / sqrt(2)
+    slow, fast = data['linear_modes']
+    assert (slow['frequency'], fast['frequency']) == (pytest.approx(1.0, rel=1e-12),
+                                                      pytest.approx(math.sqrt(3.0), rel=1e-12))
+    # each shape signed positive on its own modal coordinate (x1: the shares tie)
+    assert fast['shape']['x1'] == pytest.approx(-fast['shape']['x2']) == pytest.approx(
+        math.sqrt(0.5), rel=1e-9)
+    plus, minus = data['normal_modes']
+    for entry, amplitude in ((plus, 0.3), (minus, -0.2)):
+        assert entry['amplitude'] == entry['turn']['x2'] - data['equilibrium']['coordinates'][
+            'x2'] == amplitude
+        assert entry['turn']['x1'] * amplitude < 0.0 and len(entry['floquet']) == 4
+        # the far turning point is the mirror image (the system is odd: V(-q) = V(q))
+        assert entry['far']['x2'] == pytest.approx(-amplitude, rel=1e-9)

@@ -108,7 +108,7 @@ def test_each_law_owns_its_settings_and_the_gains_compose_them():
     for name in own:
         assert gains[name].metadata == next(
             spec.metadata for spec in fields(AdaptiveSettings) if spec.name == name)
-    with pytest.raises(ParameterError, match=r'alpha_max must be in \[0.0, 50.0\] N m'):
-        ControllerGains(alpha_max=60.0)
+    with pytest.raises(ParameterError, match=r'alpha_max must be in \[0.0, 1000000.0\] N m'):
+        ControllerGains(alpha_max=2e6)
     with pytest.raises(ParameterError, match='regulator must be one of'):
         ControllerGains(regulator=['adaptive'])

@@ -246,21 +246,23 @@ class Embedding:
                                  f'got {list(coordinates)}')
         object.__setattr__(self, 'coordinates', coordinates)
         modal = self.modal
+        # Coordinates the model class declares (the built-ins; a description's are its own).
+        declared = getattr(model_type, 'coordinates', None)
         if modal is None:
-            declared = getattr(model_type, 'coordinates', None)
             if not named or not isinstance(declared, tuple):
                 raise EmbeddingError(f'embedding modal: the index of the modal coordinate '
                                      f'{coordinates[0]!r} in the model\'s coordinates is needed '
                                      f'for the {self.mode!r} mode of {self.model!r}')
             modal = model_type.modes[self.mode]
-            expected = (declared[modal],) + tuple(c for i, c in enumerate(declared) if i != modal)
-            if coordinates != expected:
-                raise EmbeddingError(f'embedding coordinates {list(coordinates)} must be '
-                                     f'{list(expected)} (the modal one first)')
         if (isinstance(modal, bool) or not isinstance(modal, (int, np.integer))
                 or not 0 <= modal < len(coordinates)):
             raise EmbeddingError(f'embedding modal must be an index in 0 .. '
                                  f'{len(coordinates) - 1}, got {modal!r}')
+        if isinstance(declared, tuple) and len(declared) == len(coordinates):
+            expected = (declared[modal],) + tuple(c for i, c in enumerate(declared) if i != modal)
+            if coordinates != expected:
+                raise EmbeddingError(f'embedding coordinates {list(coordinates)} must be '
+                                     f'{list(expected)} (the modal one first)')
         object.__setattr__(self, 'modal', int(modal))
         object.__setattr__(self, 'mode', self.mode if named else int(self.mode))
         try:

@@ -90,6 +90,8 @@ class LinearModes:
     modal : tuple of int
         Index in ``q`` of each mode's modal coordinate: the declared coordinate of a named mode,
         else the coordinate of the largest share (ties by order).
+    default : int
+        1-based index of the default mode: the first declared name's, else 1.
     """
 
     frequencies: np.ndarray
@@ -97,6 +99,7 @@ class LinearModes:
     shares: np.ndarray
     names: tuple[str, ...]
     modal: tuple[int, ...]
+    default: int = 1
 
     @classmethod
     def of(cls, omega, shapes, mass, declared: Mapping[str, int]) -> LinearModes:
@@ -125,12 +128,14 @@ class LinearModes:
                 break
             j = _largest(shares[coordinate], free)
             names[j], modal[j] = name, coordinate
-        return cls(omega[order], shapes, shares, tuple(names), tuple(modal))
+        first = next(iter(declared), None)
+        default = names.index(first) + 1 if first in names else 1
+        return cls(omega[order], shapes, shares, tuple(names), tuple(modal), default)
 
     def index(self, mode: int | str | None) -> int:
         """1-based index of ``mode``: an index (int, or its digits as text) or a declared name.
 
-        None is the default: the first declared name's mode, else 1.
+        None is :attr:`default`: the first declared name's mode, else 1.
 
         Raises
         ------
@@ -139,8 +144,7 @@ class LinearModes:
         """
         n = len(self.frequencies)
         if mode is None:
-            named = [j for j, name in enumerate(self.names) if name]
-            return 1 + (named[0] if named else 0)
+            return self.default
         if isinstance(mode, str) and mode.strip().isdigit():
             mode = int(mode)
         if isinstance(mode, (int, np.integer)) and not isinstance(mode, bool):

@@ -1,16 +1,20 @@
-"""``softleg-manifold``: fit the Eigenmanifold embedding of a leg and check it on the exact modes.
+"""``softleg-manifold``: a mode's Eigenmanifold embedding of any robot, checked on exact orbits.
 
-Reads the leg from a softleg parameter file (the ``leg.*`` parameters the controller sees:
-``/**`` merged with the ``softleg_controller`` section), lets flags override single values,
-fits the Galerkin embedding of a mode (``--mode``, default ``swing``), computes the exact normal
-modes of a list of signed amplitudes and prints a report: linear frequencies, equilibrium,
+Reads the robot from a softleg parameter file (the parameters the controller sees: ``/**``
+merged with the ``softleg_controller`` section; ``--robot`` a built-in, ``leg`` or
+``quadruped``, or a ``softleg.models`` plug-in), lets flags override the leg's values, fits the
+Galerkin embedding of a mode (``--mode``: the 1-based index in ascending linear frequency or a
+declared name; default the robot's first name, the leg's ``swing``, else 1), computes the exact
+normal modes of a list of signed amplitudes and prints a report: equilibrium, linear modes,
 embedding coefficients, and a table of amplitude / turning points / energy / period / embedding
-error / Floquet stability. ``--json`` prints the same as JSON, ``--save`` writes the embedding
-for the controller, ``--plot`` draws the manifold with the orbits on it.
+error / Floquet stability. ``--json`` prints the same as JSON (:func:`report`: the same keys
+for every robot), ``--save`` writes the embedding for the controller, ``--plot`` draws the
+manifold with the orbits on it.
 
-A mode's amplitude ``A`` is measured from the equilibrium: its turning point is
-``theta* + A`` (``docs/MODEL.md`` section 8); with link masses the leg leans (``theta* != 0``),
-so the report gives both ``amplitude`` and ``theta_turn``.
+A mode's amplitude ``A`` is measured on its modal coordinate (``--modal-coordinate``; default
+the largest share of the mode's linear shape, a declared name's own coordinate) from the
+equilibrium: its turning point is ``q*_m + A`` (``docs/MODEL.md`` section 8); with link masses
+the leg leans (``theta* != 0``), so the report gives both ``amplitude`` and the turning point.
 
 Examples::
 
@@ -18,13 +22,10 @@ Examples::
     softleg-manifold --order 6 --amplitude 0.6 --amplitudes -0.3 0.1 0.3 0.5 --json
     softleg-manifold --link-mass 0.15 --link-inertia 0.0015 --amplitudes 0.2936 -0.3064
     softleg-manifold --stiffness 30.0 --save runs/embedding.yaml --plot runs/manifold.png
-    softleg-manifold --robot quadruped --mode pitch --amplitudes 0.01 0.02 --json
+    softleg-manifold --robot quadruped --mode 3 --amplitudes 0.01 0.02 --json
 
-``--robot quadruped`` (``docs/MODEL.md`` section 9) reads ``leg.*`` and ``quadruped.*``; its
-report (:func:`model_report`) names the body coordinates: ``equilibrium`` {``x``, ``z``,
-``psi``, ``energy``}, ``linear_frequencies`` {``sway``, ``heave``, ``pitch``}, per orbit the
-turning points ``x_turn``, ``z_turn``, ``psi_turn``, ``x_far`` ... The mode's default fit
-domain and amplitudes are :data:`QUADRUPED_DEFAULTS`.
+The quadruped (``docs/MODEL.md`` section 9) reads ``leg.*`` and ``quadruped.*``; its modes'
+default fit domains and amplitudes are :data:`QUADRUPED_DEFAULTS`.
 """
 
 from __future__ import annotations
@@ -39,14 +40,13 @@ from typing import Any
 
 import numpy as np
 
-from softleg_control.config import config_file, leg_parameters, load_parameters
+from softleg_control.config import config_file, load_parameters
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.manifold.normal_modes import embedding_error, nnm_family
-from softleg_control.models import MODELS
-from softleg_control.models.base import MechanicalModel
-from softleg_control.models.leg import LegModel, LegParameters
-from softleg_control.models.quadruped import QuadrupedModel, quadruped_parameters
+from softleg_control.models import model_from_parameters
+from softleg_control.models.base import MechanicalModel, Mode
+from softleg_control.models.leg import LegParameters
 from softleg_control.tools.output import output_file
 
 __all__ = ['main', 'build_parser', 'report']
@@ -60,6 +60,8 @@ DEFAULT_FIT_AMPLITUDE = 0.5
 QUADRUPED_DEFAULTS = {'sway': (0.1, (0.02, 0.05, 0.08)), 'heave': (0.02, (0.005, 0.01, 0.02)),
                       'pitch': (0.04, (0.01, 0.02, 0.04))}
 """Quadruped mode -> (fit-domain amplitude, table amplitudes) [m, or rad for pitch]."""
+GENERIC_DEFAULTS = (0.1, (0.02, 0.05, 0.1))
+"""Fit-domain and table amplitudes of the other robots [units of the modal coordinate]."""
 _UNITS = {'mass': 'kg', 'link_length': 'm', 'stiffness': 'N m/rad', 'rest_knee_angle': 'rad',
           'gravity': 'm/s^2', 'link_mass': 'kg', 'link_inertia': 'kg m^2'}
 
@@ -67,8 +69,8 @@ _UNITS = {'mass': 'kg', 'link_length': 'm', 'stiffness': 'N m/rad', 'rest_knee_a
 def build_parser() -> argparse.ArgumentParser:
     """Command-line parser of ``softleg-manifold``."""
     parser = argparse.ArgumentParser(
-        prog=PROG, description='Fit the swing Eigenmanifold embedding of the leg and compare it '
-                               'with the exact normal modes.')
+        prog=PROG, description='Fit the Eigenmanifold embedding of a mode of a robot and compare '
+                               'it with the exact normal modes.')
     parser.add_argument('--config', metavar='FILE', default='softleg.yaml',
                         help='ROS 2 parameter file with leg.* (default: the installed '
                              'softleg.yaml)')
@@ -76,26 +78,33 @@ def build_parser() -> argparse.ArgumentParser:
     for field in fields(LegParameters):
         leg.add_argument(f'--{field.name.replace("_", "-")}', type=float, metavar='VALUE',
                          dest=field.name, help=f'leg.{field.name} [{_UNITS[field.name]}]')
-    parser.add_argument('--robot', choices=sorted(MODELS), default='leg',
-                        help='the model (default leg)')
-    parser.add_argument('--mode', choices=list(dict.fromkeys(
-                            m for model in MODELS.values() for m in model.modes)), default=None,
-                        help="normal mode (default the robot's first: swing, sway)")
+    parser.add_argument('--robot', default='leg',
+                        help='the model: a built-in (leg, quadruped) or a softleg.models plug-in '
+                             '(default leg)')
+    parser.add_argument('--mode', default=None,
+                        help="the mode: its 1-based index in ascending linear frequency, or a "
+                             "name the robot declares (leg: swing, radial; quadruped: sway, "
+                             "heave, pitch); default the robot's first name, else 1")
+    parser.add_argument('--modal-coordinate', metavar='NAME', default=None,
+                        help="coordinate the amplitudes are measured on (default the mode's "
+                             'own: the largest share of its linear shape)')
     parser.add_argument('--order', type=int, default=4, help='polynomial order, even >= 2 '
                                                              '(default 4)')
     parser.add_argument('--amplitude', type=float, default=None,
-                        help='amplitude of the fit domain [rad, or m for the radial mode] '
-                             '(default 0.5; quadruped: sway 0.1, heave 0.02, pitch 0.04)')
+                        help='amplitude of the fit domain [units of the modal coordinate] '
+                             '(default: leg 0.5; quadruped: sway 0.1, heave 0.02, pitch 0.04; '
+                             'other robots 0.1)')
     parser.add_argument('--amplitudes', type=float, nargs='+', metavar='A', default=None,
                         help='signed amplitudes of the exact normal modes in the table, from '
-                             'the equilibrium [rad, or m] (default 0.1 0.2 0.3 0.4 0.5; '
-                             'quadruped: QUADRUPED_DEFAULTS)')
+                             'the equilibrium [units of the modal coordinate] (default: leg 0.1 '
+                             '0.2 0.3 0.4 0.5; quadruped: QUADRUPED_DEFAULTS; other robots 0.02 '
+                             '0.05 0.1)')
     parser.add_argument('--json', action='store_true', help='print the report as JSON')
     parser.add_argument('--save', metavar='FILE', type=Path,
                         help='write the embedding to FILE (.yaml, .yml or .json)')
     parser.add_argument('--plot', metavar='FILE', type=Path,
-                        help='draw the manifold r = X(theta, theta_dot) with the exact orbits '
-                             '(PNG)')
+                        help='draw the manifold of the first non-modal coordinate with the exact '
+                             'orbits (PNG)')
     return parser
 
 
@@ -109,99 +118,66 @@ def _parameters(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     return params, str(path)
 
 
-def _mode_entry(orbit, deviation) -> dict[str, Any]:
-    """One normal mode's JSON entry.
+def _model(args: argparse.Namespace, params: dict[str, Any]) -> MechanicalModel:
+    """The model the tool works on, from the flags and the parameter file."""
+    return model_from_parameters({**params, 'robot': args.robot})
 
-    Amplitude, turning and far points by coordinate, energy, period, Floquet multipliers
-    ``[re, im]``, stability and the embedding's deviation from the orbit.
+
+def _defaults(model: MechanicalModel, mode: Mode) -> tuple[float, tuple[float, ...]]:
+    """Default fit-domain amplitude and table amplitudes of a mode [units of its coordinate]."""
+    if model.name == 'leg':
+        return DEFAULT_FIT_AMPLITUDE, DEFAULT_AMPLITUDES
+    if model.name == 'quadruped' and mode.name in QUADRUPED_DEFAULTS:
+        return QUADRUPED_DEFAULTS[mode.name]
+    return GENERIC_DEFAULTS
+
+
+def _by_name(model: MechanicalModel, values) -> dict[str, float]:
+    return {name: float(v) for name, v in zip(model.coordinates, values, strict=True)}
+
+
+def report(model: MechanicalModel, mode: Mode, embedding: Embedding, orbits,
+           config: str | None = None) -> dict[str, Any]:
+    """Machine-readable report (what ``--json`` prints), the same keys for every robot.
+
+    ``coordinates`` (names of ``q``), ``equilibrium`` (``coordinates``: name -> value,
+    ``energy`` [J]), ``linear_modes`` (ascending: ``frequency`` [rad/s], ``shape``: name ->
+    entry of the ``M``-orthonormal shape, signed so that the modal coordinate's is positive, and
+    ``name``, the declared alias or ''), ``mode`` (1-based index), ``modal_coordinate`` (name),
+    ``normal_modes`` (per orbit: ``amplitude`` = ``turn[modal] - equilibrium[modal]`` (signed),
+    ``turn`` (name -> value at the turning point, every rate zero), ``far`` (half a period
+    later), ``period`` [s], ``energy`` [J], ``floquet`` (the ``2 n`` multipliers as ``[re,
+    im]``, the trivial pair first), ``stable``, ``x_error``, ``x_dot_error`` (the embedding's
+    largest deviation along the orbit, units of ``q`` and per second)); and ``model``,
+    ``parameters``, ``config`` (file read, or None), ``embedding`` (:meth:`Embedding.to_dict`).
     """
-    entry = {'amplitude': orbit.amplitude}
-    for suffix, point in (('turn', orbit.q_turn), ('far', orbit.q_far)):
-        entry.update({f'{name}_{suffix}': float(v)
-                      for name, v in zip(orbit.coordinates, point, strict=True)})
-    entry.update(energy=orbit.energy, period=orbit.period,
-                 floquet=[[float(mu.real), float(mu.imag)] for mu in orbit.floquet],
-                 stable=orbit.stable, x_error=deviation.x_error,
-                 x_dot_error=deviation.x_dot_error)
-    return entry
-
-
-def model_report(model: MechanicalModel, embedding: Embedding, orbits,
-                 config: str | None = None) -> dict[str, Any]:
-    """Machine-readable report of a model other than the leg (the quadruped's ``--json``).
-
-    Keys: ``config``, ``robot``, ``parameters`` (the model's, nested), ``mode``,
-    ``equilibrium`` (each coordinate by name [m or rad], ``energy`` [J]),
-    ``linear_frequencies`` (each mode by name [rad/s]), ``embedding``, ``normal_modes`` (per
-    orbit ``amplitude``, ``<coordinate>_turn``, ``<coordinate>_far``, ``energy``, ``period``,
-    ``floquet``, ``stable``, ``x_error``, ``x_dot_error`` as in :func:`report`).
-    """
-    equilibrium = dict(zip(model.coordinates, map(float, model.equilibrium()), strict=True))
     linear = model.linear_modes()
-    modes = [_mode_entry(orbit, dev)
-             for orbit, dev in zip(orbits, embedding_error(embedding, orbits), strict=True)]
+    shapes = []
+    for j in range(len(linear.frequencies)):
+        column = linear.shapes[:, j]
+        sign = -1.0 if column[linear.modal[j]] < 0.0 else 1.0
+        shapes.append({'frequency': float(linear.frequencies[j]), 'name': linear.names[j],
+                       'shape': _by_name(model, sign * column)})
+    modes = []
+    for orbit, deviation in zip(orbits, embedding_error(embedding, orbits), strict=True):
+        modes.append({
+            'amplitude': orbit.amplitude, 'turn': _by_name(model, orbit.q_turn),
+            'far': _by_name(model, orbit.q_far), 'period': orbit.period, 'energy': orbit.energy,
+            'floquet': [[float(mu.real), float(mu.imag)] for mu in orbit.floquet],
+            'stable': orbit.stable, 'x_error': deviation.x_error,
+            'x_dot_error': deviation.x_dot_error})
     return {
-        'config': config,
-        'robot': model.name,
-        'parameters': asdict(model.params),
-        'mode': embedding.mode,
-        'equilibrium': {**equilibrium, 'energy': model.equilibrium_energy()},
-        'linear_frequencies': {name: linear.frequency(name) for name in model.modes},
-        'embedding': embedding.to_dict(),
-        'normal_modes': modes,
-    }
-
-
-def _model_text(data: dict[str, Any]) -> str:
-    """Text form of :func:`model_report`."""
-    model = MODELS[data['robot']]
-    units = dict(zip(model.coordinates, model.units, strict=True))
-    emb = data['embedding']
-    names = model.coordinates
-    lines = [f'softleg Eigenmanifold: {data["robot"]}', f'config: {data["config"]}',
-             'equilibrium: ' + ', '.join(f'{n}* = {data["equilibrium"][n]:.6f} {units[n]}'
-                                         for n in names)
-             + f', energy {data["equilibrium"]["energy"]:.4f} J',
-             'linear frequencies: ' + ', '.join(f'{n} {w:.5g} rad/s' for n, w in
-                                                data['linear_frequencies'].items()),
-             f'{data["mode"]} embedding: order {emb["order"]}, fit amplitude '
-             f'{emb["amplitude"]:g} {units[emb["coordinates"][0]]}, residual '
-             f'{emb["residual"]:.3e}', '',
-             f'exact {data["mode"]} normal modes and the embedding error along them:',
-             '  ' + '  '.join(f'{n + "_turn":>10}' for n in names)
-             + f'  {"energy [J]":>10}  {"period [s]":>10}  {"max|X-q|":>9}  stable']
-    lines += ['  ' + '  '.join(f'{m[n + "_turn"]:10.6f}' for n in names)
-              + f'  {m["energy"]:10.4f}  {m["period"]:10.6f}  {m["x_error"]:9.2e}  '
-              f'{"yes" if m["stable"] else "no"}' for m in data['normal_modes']]
-    return '\n'.join(lines)
-
-
-def report(model: LegModel, embedding: Embedding, orbits, config: str | None = None
-           ) -> dict[str, Any]:
-    """Machine-readable report (what ``--json`` prints).
-
-    Keys: ``config`` (file read, or None), ``leg`` (parameters), ``mode``, ``equilibrium``
-    (``theta`` [rad], ``radius`` [m], ``energy`` [J]), ``linear_frequencies`` (``swing``,
-    ``radial`` [rad/s]), ``embedding`` (:meth:`Embedding.to_dict`), ``normal_modes`` (one entry
-    per orbit: ``amplitude`` [rad or m], ``theta_turn`` [rad], ``r_turn`` [m] (the turning
-    point), ``theta_far``, ``r_far`` (the far turning point), ``energy`` [J], ``period`` [s],
-    ``floquet`` (the four multipliers as ``[re, im]``, the trivial pair first), ``stable``,
-    ``x_error``, ``x_dot_error`` (the embedding's largest deviation along the orbit, [m] and
-    [m/s] for the swing mode)).
-    """
-    swing, radial = model.linear_frequencies()
-    theta_star, r_star = model.equilibrium()
-    deviations = embedding_error(embedding, orbits)
-    modes = [_mode_entry(orbit, dev) for orbit, dev in zip(orbits, deviations, strict=True)]
-    return {
-        'config': config,
-        'leg': asdict(model.params),
-        'mode': embedding.mode,
-        'equilibrium': {'theta': float(theta_star), 'radius': float(r_star),
+        'coordinates': list(model.coordinates),
+        'equilibrium': {'coordinates': _by_name(model, model.equilibrium()),
                         'energy': model.equilibrium_energy()},
-        'linear_frequencies': {'swing': swing, 'radial': radial},
-        'embedding': embedding.to_dict(),
+        'linear_modes': shapes,
+        'mode': mode.index,
+        'modal_coordinate': mode.coordinate,
         'normal_modes': modes,
+        'model': model.name,
+        'parameters': asdict(model.params),
+        'config': config,
+        'embedding': embedding.to_dict(),
     }
 
 
@@ -211,43 +187,52 @@ def _monomial(modal: str, i: int, j: int) -> str:
     return ' '.join(parts) or '1'
 
 
-def _text(data: dict[str, Any]) -> str:
-    leg = data['leg']
+def _text(data: dict[str, Any], units: dict[str, str]) -> str:
+    """Text form of :func:`report` (``units``: coordinate name -> unit)."""
+    names = data['coordinates']
     eq = data['equilibrium']
-    freq = data['linear_frequencies']
     emb = data['embedding']
     modal, *others = emb['coordinates']
-    units = dict(zip(LegModel.coordinates, LegModel.units, strict=True))
+    chosen = data['linear_modes'][data['mode'] - 1]
+    title = chosen['name'] or f'mode {data["mode"]}'
+    parameters = ', '.join(f'{k} {v:g} {_UNITS.get(k, "")}'.rstrip() for k, v in
+                           data['parameters'].items() if isinstance(v, (int, float)))
     lines = [
-        'softleg Eigenmanifold',
+        f'softleg Eigenmanifold: {data["model"]}',
         f'config: {data["config"]}',
-        'leg: ' + ', '.join(f'{name} {leg[name]:g} {_UNITS[name]}' for name in _UNITS),
-        f'equilibrium: theta* = {eq["theta"]:.7f} rad, r* = {eq["radius"]:.6f} m, energy '
-        f'{eq["energy"]:.4f} J',
-        f'linear frequencies: swing {freq["swing"]:.5f} rad/s (period '
-        f'{2 * math.pi / freq["swing"]:.5f} s), radial {freq["radial"]:.5f} rad/s (period '
-        f'{2 * math.pi / freq["radial"]:.5f} s)',
+        f'parameters: {parameters}',
+        'equilibrium: ' + ', '.join(f'{n}* = {eq["coordinates"][n]:.7f} {units[n]}'
+                                    if units[n] == 'rad' else
+                                    f'{n}* = {eq["coordinates"][n]:.6f} {units[n]}'
+                                    for n in names) + f', energy {eq["energy"]:.4f} J',
+        'linear frequencies: ' + ', '.join(
+            f'{j + 1}{" " + m["name"] if m["name"] else ""} {m["frequency"]:.5f} rad/s (period '
+            f'{2 * math.pi / m["frequency"]:.5f} s)' for j, m in enumerate(data['linear_modes'])),
+        f'mode {data["mode"]} ({title}), modal coordinate {data["modal_coordinate"]}',
         '',
-        f'{data["mode"]} embedding: order {emb["order"]}, Galerkin fit over the ellipse u^2 + '
+        f'{title} embedding: order {emb["order"]}, Galerkin fit over the ellipse u^2 + '
         f'({modal}_dot / {emb["frequency"]:.4f})^2 <= {emb["amplitude"]:g}^2 with u = {modal} - '
         f'{emb["modal_equilibrium"]:.7g} {units[modal]}, residual {emb["residual"]:.3e}',
     ]
     for name in others:
-        for title, powers, values in (
+        for label, powers, values in (
                 (f'{name} [{units[name]}] =', emb['x_powers'], emb['x_coefficients'][name]),
                 (f'{name}_dot [{units[name]}/s] =', emb['x_dot_powers'],
                  emb['x_dot_coefficients'][name])):
-            lines.append(f'  {title}')
+            lines.append(f'  {label}')
             lines += [f'    {c:+.6e}  {_monomial(modal, i, j)}'
                       for (i, j), c in zip(powers, values, strict=True) if c != 0.0]
-    lines += ['', f'exact {data["mode"]} normal modes and the embedding error along them:',
-              f'  {"amplitude":>9}  {"theta_turn":>10}  {"r_turn":>8}  {"theta_far":>9}  '
-              f'{"energy":>9}  {"period":>8}  {"max|X-q|":>9}  {"max|Xdot-q_dot|":>15}  stable',
-              f'  {"":>9}  {"[rad]":>10}  {"[m]":>8}  {"[rad]":>9}  {"[J]":>9}  {"[s]":>8}  '
-              f'{"[mm]":>9}  {"[mm/s]":>15}']
-    lines += [f'  {m["amplitude"]:9.4f}  {m["theta_turn"]:10.5f}  {m["r_turn"]:8.5f}  '
-              f'{m["theta_far"]:9.5f}  {m["energy"]:9.4f}  {m["period"]:8.5f}  '
-              f'{1e3 * m["x_error"]:9.4f}  {1e3 * m["x_dot_error"]:15.4f}  '
+    lines += ['', f'exact {title} normal modes and the embedding error along them:',
+              f'  {"amplitude":>9}  ' + '  '.join(f'{n + "_turn":>10}' for n in names)
+              + f'  {modal + "_far":>10}  {"energy":>9}  {"period":>8}  {"max|X-q|":>9}  '
+              f'{"max|Xdot-q_dot|":>15}  stable',
+              f'  {"[" + units[modal] + "]":>9}  '
+              + '  '.join(f'{"[" + units[n] + "]":>10}' for n in names)
+              + f'  {"[" + units[modal] + "]":>10}  {"[J]":>9}  {"[s]":>8}  {"[q]":>9}  '
+              f'{"[q/s]":>15}']
+    lines += [f'  {m["amplitude"]:9.4f}  ' + '  '.join(f'{m["turn"][n]:10.5f}' for n in names)
+              + f'  {m["far"][modal]:10.5f}  {m["energy"]:9.4f}  {m["period"]:8.5f}  '
+              f'{m["x_error"]:9.2e}  {m["x_dot_error"]:15.2e}  '
               f'{"yes" if m["stable"] else "no"}'
               for m in data['normal_modes']]
     return '\n'.join(lines)
@@ -263,7 +248,7 @@ def plot_manifold(path: Path, embedding: Embedding, orbits) -> Path:
     from matplotlib.figure import Figure
 
     modal_name, other = embedding.coordinates[:2]
-    k = MODELS[embedding.model].coordinates.index(other)
+    k = 1 if embedding.modal == 0 else 0    # the first non-modal coordinate, in q
     radius, angle = np.meshgrid(np.linspace(0.0, 1.0, 30), np.linspace(0.0, 2 * math.pi, 73))
     x_m = embedding.modal_equilibrium + embedding.amplitude * radius * np.cos(angle)
     x_m_dot = embedding.frequency * embedding.amplitude * radius * np.sin(angle)
@@ -290,17 +275,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         params, config = _parameters(args)
-        if args.robot == 'leg':
-            model = LegModel(leg_parameters(params))
-            fit, amplitudes = DEFAULT_FIT_AMPLITUDE, DEFAULT_AMPLITUDES
-        else:
-            model = QuadrupedModel(quadruped_parameters(params))
-            fit, amplitudes = QUADRUPED_DEFAULTS[model.mode_name(model.modal_index(args.mode))]
+        model = _model(args, params)
+        mode = model.mode(args.mode, args.modal_coordinate)
+        fit, amplitudes = _defaults(model, mode)
         embedding = fit_embedding(model, order=args.order, amplitude=args.amplitude or fit,
-                                  mode=args.mode)
-        orbits = nnm_family(model, args.amplitudes or amplitudes, mode=args.mode)
-        data = (report(model, embedding, orbits, config) if args.robot == 'leg'
-                else model_report(model, embedding, orbits, config))
+                                  mode=mode.index, modal_coordinate=mode.coordinate)
+        orbits = nnm_family(model, args.amplitudes or amplitudes, mode=mode.index,
+                            modal_coordinate=mode.coordinate)
+        data = report(model, mode, embedding, orbits, config)
         if args.save is not None:
             data['saved'] = str(embedding.save(output_file(args.save)))
         if args.plot is not None:
@@ -311,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(data, indent=2))
     else:
-        print(_text(data) if args.robot == 'leg' else _model_text(data))
+        print(_text(data, dict(zip(model.coordinates, model.units, strict=True))))
         for key, what in (('saved', 'embedding written to'), ('plot', 'plot written to')):
             if key in data:
                 print(f'{what} {data[key]}')
