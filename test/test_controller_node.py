@@ -411,6 +411,76 @@ def test_bad_quadruped_body_refused_at_start_up(ros_context, name, value, error,
                        parameter_overrides=QUADRUPED + [Parameter(name, value=value)])
 
 
+def test_mode_is_an_index_or_a_name(ros_context):
+    # ascending linear frequency: the leg's 2 is its radial mode (12.667 rad/s), named alias
+    for value, key in ((2, 'radial'), ('radial', 'radial'), (1, 'swing')):
+        node = ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter('mode', value=value), Parameter('embedding_amplitude', value=0.01)])
+        try:
+            assert node.controller.embedding.mode == key
+            assert node.controller.embedding.coordinates[0] == ('r' if key == 'radial'
+                                                                 else 'theta')
+        finally:
+            node.destroy_node()
+    with pytest.raises(ParameterError, match=r"no mode 3: .*modes: 1 \(swing\), 2 \(radial\)"):
+        ControllerNode(context=ros_context, parameter_overrides=[Parameter('mode', value=3)])
+
+
+def test_energy_band_from_the_equilibrium_set_live(harness_factory, model):
+    h = harness_factory()
+    result = h.node.set_parameters_atomically([
+        Parameter('energy_reference', value='equilibrium'),
+        Parameter('energy_lower', value=1.0), Parameter('energy_upper', value=2.0)])
+    assert result.successful
+    rest = model.equilibrium_energy()          # 19.763 J
+    assert h.node.controller.gains_array[3:5].tolist() == [rest + 1.0, rest + 2.0]
+    [bad] = h.node.set_parameters([Parameter('energy_reference', value='zero')])
+    assert not bad.successful and 'energy_reference must be one of' in bad.reason
+
+
+PENDULUM_URDF = """<?xml version="1.0"?>
+<robot name="pendulum">
+  <link name="base"/>
+  <link name="upper">
+    <inertial><origin xyz="0 0 -0.5"/><mass value="1.0"/>
+      <inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <link name="lower">
+    <inertial><origin xyz="0 0 -0.5"/><mass value="1.0"/>
+      <inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0 0 -0.5"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <gazebo reference="shoulder"><springStiffness>15</springStiffness>
+    <springReference>0</springReference></gazebo>
+  <gazebo reference="elbow"><springStiffness>5</springStiffness>
+    <springReference>0</springReference></gazebo>
+</robot>
+"""
+
+
+def test_robot_description_builds_the_model(ros_context, tmp_path):
+    description = pytest.importorskip('softleg_control.models.description')
+    expected = description.load_description(PENDULUM_URDF)
+    for source in (PENDULUM_URDF, str(tmp_path / 'pendulum.urdf')):
+        (tmp_path / 'pendulum.urdf').write_text(PENDULUM_URDF)
+        node = ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter('robot_description', value=source), Parameter('mode', value=2),
+            Parameter('embedding_amplitude', value=0.05), Parameter('energy_lower', value=-1e3),
+            Parameter('energy_upper', value=-1e2)])
+        try:
+            model = node.controller.model
+            assert model.coordinates == expected.coordinates
+            assert node.controller.joint_names == tuple(expected.joints)
+            assert model.linear_frequency(2) == expected.linear_frequency(2)
+            assert node.controller.embedding.mode == 2
+        finally:
+            node.destroy_node()
+
+
 def test_embedding_from_file_must_fit_the_leg(ros_context, tmp_path, model, embedding):
     path = embedding.save(tmp_path / 'manifold.yaml')
     node = ControllerNode(context=ros_context,
