@@ -10,10 +10,11 @@ measured and actuated through ``m`` series-elastic joints ``y``. A new robot is 
 so ``theta, r = q`` unpacks; floats or broadcast arrays in every entry):
 
 1. ``name`` (registry key), ``coordinates`` (names of ``q``, shape ``(n,)``), ``units`` (their
-   units), ``joints`` (default joint names, shape ``(m,)``), ``modes`` (mode name -> index of
-   its modal coordinate, the dominant coordinate of its linear mode; the first is the default)
-   and ``params`` (an instance of the frozen dataclass ``Parameters``, hashable: the model's
-   identity in saved files);
+   units), ``joints`` (default joint names, shape ``(m,)``), ``modes`` (optional aliases, name
+   -> index of the coordinate the named mode moves; the first is the default mode; empty: modes
+   by index only, :class:`LinearModes`) and ``params`` (an instance of the frozen dataclass
+   ``Parameters``, hashable: the model's identity in saved files; ``Model(params)`` builds the
+   model and ``Parameters(**dataclasses.asdict(params))`` rebuilds ``params``);
 2. ``symmetry``: ``None``, or the signs ``s`` of a reflection ``q - q* -> s (q - q*)`` that maps
    the equations of motion onto themselves (declared, never assumed: the engine uses it to halve
    its bases and quadratures only where the model says so);
@@ -35,12 +36,18 @@ so ``theta, r = q`` unpacks; floats or broadcast arrays in every entry):
 8. :meth:`rest_guess` ``() -> (n,)``: a start for the equilibrium search.
 
 Optionally, :meth:`control_kernel`: the model's compiled control step (the leg's:
-:mod:`softleg_control.models.leg_kernels`), which the controller runs on every sample it can.
+:mod:`softleg_control.models.leg_kernels`), which the controller runs on every sample it can;
+:attr:`effort_limits` (the joints' efforts, which bound the controller's action and
+displacement), :meth:`controller_defaults` (controller settings sized for the robot) and
+:attr:`margin_name` (what :meth:`margin` measures). ``docs/MODEL.md`` section 11 lists the
+shapes each method really receives from the engine and the controller.
 
 From these the base class derives the rest numerically: :meth:`kinetic_energy`,
 :meth:`energy`, :meth:`state_derivative`, :meth:`equilibrium` (a root of ``q_ddot(q, 0) = 0``,
-never assumed) and :meth:`linear_modes` (``K v = omega^2 M v`` with ``K`` the stiffness at the
-equilibrium). Subclasses may override any of them with a closed form (tested equal).
+never assumed), :meth:`linear_modes` (``K v = omega^2 M v`` with ``K`` the stiffness at the
+equilibrium, ascending: mode ``N`` is the ``N``-th) and :meth:`mode` (a mode by index or alias,
+with its modal coordinate). Subclasses may override any of them with a closed form (tested
+equal).
 """
 
 from __future__ import annotations
