@@ -23,7 +23,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from softleg_control.control.controller import Controller, ControllerGains, Status
+from softleg_control.control.controller import (
+    ENERGY_REFERENCES,
+    Controller,
+    ControllerGains,
+    Status,
+)
 from softleg_control.control.kernels import LAWS
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
@@ -153,8 +158,9 @@ def valid_gains_kwargs(draw, amplitudes=None):
     """Keyword arguments of a valid :class:`ControllerGains` (every field drawn)."""
     kwargs = {}
     for name in GAIN_FIELDS:
-        if name in ('regulator', 'energy_lower', 'energy_upper', 'amplitude_target'):
-            continue
+        if name in ('regulator', 'energy_lower', 'energy_upper', 'amplitude_target',
+                    'energy_reference'):
+            continue   # drawn below, or (energy_reference) the default absolute band
         kwargs[name] = draw(valid_value(name))
     low = draw(st.floats(0.0, 1e4, exclude_max=True))
     kwargs['energy_lower'] = low
@@ -466,6 +472,9 @@ def out_of_range(name):
 
 def invalid_value(name):
     """Values gain ``name`` refuses on its own (whatever the other fields)."""
+    if name == 'energy_reference':
+        return st.one_of(st.text(max_size=12).filter(lambda s: s not in ENERGY_REFERENCES),
+                         st.sampled_from([None, 0, 'Absolute', ['absolute']]))
     if name == 'regulator':
         return st.one_of(st.text(max_size=12).filter(lambda s: s not in REGULATORS),
                          st.sampled_from([None, 0, 1.5, b'bang_bang', 'Bang_bang',

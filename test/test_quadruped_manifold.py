@@ -99,16 +99,18 @@ def test_cli_json_has_the_fixed_keys(capsys):
     assert main(['--robot', 'quadruped', '--mode', 'heave', '--amplitudes', '0.01',
                  '--json']) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data['robot'] == 'quadruped' and data['mode'] == 'heave'
-    eq = data['equilibrium']
-    assert set(eq) == {'x', 'z', 'psi', 'energy'}
+    # heave is the second mode in ascending frequency, its modal coordinate z
+    assert data['model'] == 'quadruped' and (data['mode'], data['modal_coordinate']) == (2, 'z')
+    assert data['coordinates'] == ['x', 'z', 'psi']
+    eq = data['equilibrium']['coordinates']
     assert eq['z'] == pytest.approx(0.652716, abs=5e-7)
-    assert eq['energy'] == pytest.approx(79.0537, abs=5e-5)
+    assert data['equilibrium']['energy'] == pytest.approx(79.0537, abs=5e-5)
     assert eq['x'] == pytest.approx(0.0, abs=1e-12) and eq['psi'] == pytest.approx(0.0, abs=1e-12)
-    freq = data['linear_frequencies']
-    assert list(freq) == ['sway', 'heave', 'pitch']
-    assert [freq[m] for m in freq] == pytest.approx([1.7500, 12.667, 30.891], abs=5e-4)
+    modes = data['linear_modes']
+    assert [m['name'] for m in modes] == ['sway', 'heave', 'pitch']
+    assert [m['frequency'] for m in modes] == pytest.approx([1.7500, 12.667, 30.891], abs=5e-4)
     (orbit,) = data['normal_modes']
-    assert orbit['z_turn'] == pytest.approx(eq['z'] + 0.01, abs=1e-12)
+    assert orbit['turn']['z'] == pytest.approx(eq['z'] + 0.01, abs=1e-12)
+    assert orbit['amplitude'] == 0.01
     assert len(orbit['floquet']) == 6 and orbit['stable'] is True
     assert Embedding.from_dict(data['embedding']).mode == 'heave'
