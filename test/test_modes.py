@@ -116,7 +116,7 @@ def test_double_pendulum_modes_by_index_match_the_hand_linearization():
     model = ElasticDoublePendulum()
     expected = pendulum_frequencies(model.params)   # 4.446568, 14.788781 rad/s
     modes = model.linear_modes()
-    np.testing.assert_allclose(modes.frequencies, expected, rtol=1e-9)
+    np.testing.assert_allclose(modes.frequencies, expected, rtol=1e-12)   # stiffness by FD
     assert modes.names == ('', '') and model.mode().index == 1
     assert model.linear_frequency(2) == model.linear_frequency('2') == modes.frequencies[1]
     # each mode's modal coordinate: the largest share |(M v)_i v_i| (0.699 against 0.301)
@@ -167,12 +167,16 @@ def test_kerschen_in_phase_orbits_agree_with_a_poincare_section(amplitude):
     orbit, = nnm_family(KerschenPeeters(), [amplitude], mode=1, samples=9)
     x2, half, end = poincare_orbit(amplitude, orbit.q_turn[1] * (1 + 1e-6))
     assert orbit.q_turn[0] == amplitude
+    # both solve to ~1e-13 in the turning point (Newton 1e-12 on DOP853 at rtol 1e-12 against
+    # a secant on LSODA at rtol 1e-13): seen 1e-12 relative, periods 1.5e-13
     assert orbit.q_turn[1] == pytest.approx(x2, rel=1e-11, abs=1e-12)
-    assert orbit.period == pytest.approx(2.0 * half, rel=1e-11)
-    np.testing.assert_allclose(orbit.q_far, end[:2], rtol=1e-10, atol=1e-11)
+    assert orbit.period == pytest.approx(2.0 * half, rel=1e-12)
+    np.testing.assert_allclose(orbit.q_far, end[:2], rtol=1e-11, atol=1e-11)
+    # the engine's monodromy composed by time reversal from RK4 over half a period against a
+    # whole period of LSODA: seen 1e-9
     np.testing.assert_allclose(nontrivial(orbit.floquet),
                                nontrivial(kerschen_multipliers(amplitude, x2, 2.0 * half)),
-                               atol=1e-6)
+                               atol=1e-8)
 
 
 # Amplitudes of the in-phase orbits of energy 40.973 J and 40.978 J (the independent solver
