@@ -482,12 +482,17 @@ def test_softleg_manifold_reads_a_description_and_its_springs(tmp_path):
     assert done.returncode == 0, done.stderr
     data = json.loads(done.stdout)
     hand = ThreeLink()
-    equilibrium = [data['equilibrium'][name] for name in ('j1', 'j2', 'j3')]
+    names = ('j1', 'j2', 'j3')
+    assert data['coordinates'] == list(names) and data['mode'] == 1
+    equilibrium = [data['equilibrium']['coordinates'][name] for name in names]
     np.testing.assert_allclose(equilibrium, hand.equilibrium(), rtol=0, atol=1e-6)
-    np.testing.assert_allclose(list(data['linear_frequencies'].values()), hand.frequencies(),
-                               rtol=1e-5)
+    np.testing.assert_allclose([m['frequency'] for m in data['linear_modes']],
+                               hand.frequencies(), rtol=1e-5)
     (orbit,) = data['normal_modes']
-    turn = np.array([orbit[f'{name}_turn'] for name in ('j1', 'j2', 'j3')])
+    modal = data['modal_coordinate']
+    assert math.isclose(orbit['turn'][modal] - data['equilibrium']['coordinates'][modal],
+                        orbit['amplitude'], abs_tol=1e-12)
+    turn = np.array([orbit['turn'][name] for name in names])
     path = solve_ivp(lambda _, s: np.concatenate([s[3:], hand.acceleration(s[:3], s[3:])]),
                      (0.0, orbit['period'] / 2), np.concatenate([turn, np.zeros(3)]),
                      rtol=1e-12, atol=1e-12)

@@ -148,7 +148,7 @@ def test_save_and_plot_write_their_files(capsys, tmp_path):
     (['--mode', '3'], "no mode 3: a mode is an index 1 .. 2 in ascending linear frequency or "
                       "a declared name; modes: 1 (swing), 2 (radial)"),
     (['--modal-coordinate', 'r'], "modal_coordinate 'r' does not move in mode 1"),
-    (['--robot', 'hexapod'], "model must be one of ['leg', 'quadruped'"),
+    (['--robot', 'hexapod'], "model must be one of ['description', 'leg', 'quadruped'"),
     (['--amplitudes', '0.0'], 'amplitude must be finite and nonzero, got 0.0'),
     (['--link-mass', '-0.1'], 'leg.link_mass must be >= 0'),
     (['--config', '/nonexistent/leg.yaml'], "config file '/nonexistent/leg.yaml' does not exist"),
