@@ -1,10 +1,40 @@
-"""Build script of the softleg ROS 2 package (ament_python)."""
+"""Build script of the softleg ROS 2 package (ament_python).
+
+A plain ``pip install softleg`` is what a robot needs to run the controller node: numpy, scipy
+and PyYAML (rclpy and the message packages come from the ROS install, or in a venv from
+``requirements/ros-pypi.txt``). Everything else is an extra, imported only where it is used:
+
+- ``fast``: numba, the compiled control step (without it the controller runs the same step in
+  Python);
+- ``sim``: the simulator and the headless runs: mujoco (the quadruped and the ``mujoco`` engine)
+  and numba (the native engine, the compiled loops: without it they run as Python, far slower
+  than real time);
+- ``analysis``: bags, figures and animations: rosbags, mcap, matplotlib, pillow;
+- ``sweep``: ``softleg-sweep``'s Dask scheduler: dask, distributed;
+- ``live``: the Foxglove live view: foxglove-sdk;
+- ``all``: every extra (``make venv`` installs the pinned set of ``requirements/base.txt``).
+
+The ROS executables of CONVENTIONS section 7 (``ros2 run softleg controller|simulator|
+recorder``) are the wrapper scripts of ``resource/lib``, installed as data files into
+``lib/softleg`` of a colcon install; a venv gets only the ``softleg-*`` console scripts, so no
+generic ``controller`` lands on its PATH.
+"""
 
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'softleg'
+
+EXTRAS = {
+    'fast': ['numba'],
+    'sim': ['mujoco', 'numba'],
+    'analysis': ['rosbags', 'mcap', 'matplotlib', 'pillow'],
+    'sweep': ['dask', 'distributed'],
+    'live': ['foxglove-sdk'],
+}
+EXTRAS['all'] = sorted({name for names in EXTRAS.values() for name in names})
+EXTRAS['test'] = ['pytest']
 
 setup(
     name=PACKAGE,
@@ -16,22 +46,17 @@ setup(
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.xml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.xml')),
+        (f'lib/{PACKAGE}', sorted(glob('resource/lib/*'))),
     ],
-    install_requires=['setuptools', 'numpy', 'scipy', 'PyYAML', 'rosbags', 'mcap', 'matplotlib',
-                      'dask', 'distributed', 'numba', 'foxglove-sdk', 'pillow'],
+    install_requires=['setuptools', 'numpy', 'scipy', 'PyYAML'],
+    extras_require=EXTRAS,
     zip_safe=True,
     maintainer='softleg developers',
     maintainer_email='softleg@example.com',
     description='Eigenmanifold control of a 2-DoF articulated soft leg (ROS 2 Jazzy).',
     license='Apache-2.0',
-    extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            # ROS executables (`ros2 run softleg <name>`)
-            'controller = softleg_control.ros.controller_node:main',
-            'simulator = softleg_sim.ros.simulator_node:main',
-            'recorder = softleg_control.ros.recorder_node:main',
-            # the same entry points under venv-friendly names
             'softleg-controller = softleg_control.ros.controller_node:main',
             'softleg-simulator = softleg_sim.ros.simulator_node:main',
             'softleg-record = softleg_control.ros.recorder_node:main',

@@ -14,6 +14,7 @@ __all__ = [
     'FallError',
     'CommandError',
     'OutputError',
+    'MissingExtraError',
 ]
 
 
@@ -59,3 +60,7 @@ class NormalModeError(SoftlegError):
 
 class OutputError(SoftlegError):
     """An output path cannot be used: a file where a folder is wanted, or the reverse."""
+
+
+class MissingExtraError(SoftlegError, ImportError):
+    """An optional library a feature needs is not installed (the message names the extra)."""

@@ -26,10 +26,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
 
 from softleg_control.control.kernels import DONE
 from softleg_control.errors import CommandError, StateError
+from softleg_control.jit import njit
 from softleg_control.models.leg_kernels import COMMAND, control_step
 from softleg_sim.engines.native import JointPlant, rk4_substep
 from softleg_sim.simulation import KNEE_BEND_LIMIT, JointMeasurement, Simulation

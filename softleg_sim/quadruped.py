@@ -41,7 +41,6 @@ from softleg_control.errors import (
     StateError,
 )
 from softleg_control.models.quadruped import LEG_NAMES, QuadrupedModel, QuadrupedParameters
-from softleg_sim.engines.mujoco import MujocoQuadruped
 from softleg_sim.engines.native import PlantEffects
 from softleg_sim.simulation import KNEE_BEND_LIMIT, SteppingCore, checked_command
 
@@ -219,6 +218,8 @@ class QuadrupedSimulation(SteppingCore):
                 f'the quadruped cannot stand on links of {links.link_mass!r} kg: {err} (set '
                 'effects.lower_link_mass / effects.upper_link_mass to 0.0 or use the ideal '
                 'profile)') from None
+        from softleg_sim.engines.mujoco import MujocoQuadruped
+
         previous = getattr(self, 'plant', None)
         self.plant = MujocoQuadruped(self.model.params, effects)
         self._substeps = max(1, math.ceil(self.dt / self.max_substep - 1e-9))

@@ -44,7 +44,6 @@ from softleg_control.models.quadruped import (
     QuadrupedParameters,
     quadruped_parameters,
 )
-from softleg_sim.engines.mujoco import MujocoLeg
 from softleg_sim.engines.native import JointPlant, PlantEffects
 from softleg_sim.profiles import load_profile, override_effects
 
@@ -279,7 +278,9 @@ class Simulation(SteppingCore):
 
     def set_effects(self, effects: PlantEffects) -> None:
         """Change the plant effects from the next step on (e.g. schedule a push)."""
-        plant = MujocoLeg if self.engine == 'mujoco' else JointPlant
+        plant = JointPlant
+        if self.engine == 'mujoco':
+            from softleg_sim.engines.mujoco import MujocoLeg as plant
         self.plant = plant(self.model.params, effects)
         self._substeps = self.plant.substeps(self.dt, self.max_substep)
 

@@ -71,6 +71,7 @@ from softleg_control.control.regulators import (
     saturate,
 )
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
+from softleg_control.jit import NUMBA
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.models import MODELS
 from softleg_control.models.base import MechanicalModel
@@ -385,8 +386,8 @@ class Controller:
         Names of the model's joints, in its joint order, for :meth:`step_joint_state`; the
         model's defaults when omitted.
     compiled : bool
-        Whether to run the model's compiled control step where it has one (module docstring);
-        False: the Python code alone.
+        Whether to run the model's compiled control step where it has one and numba is
+        installed (module docstring); False: the Python code alone.
 
     Raises
     ------
@@ -425,7 +426,7 @@ class Controller:
         self._regulator = REGULATORS[self._gains.regulator](model=model, mode=embedding.mode)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
-        self.kernel = model.control_kernel() if compiled and polynomial else None
+        self.kernel = model.control_kernel() if compiled and polynomial and NUMBA else None
         """``(step, constants)`` of the model's compiled step, or None (:meth:`step`; an
         embedding that is not a polynomial :class:`Embedding` runs in Python)."""
         self.tables = embedding.horner_tables() if polynomial else None

@@ -37,9 +37,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from softleg_control.control.regulators import adaptive_step, bang_bang, saturate
+from softleg_control.jit import njit
 
 __all__ = ['GAINS', 'LAWS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices',
            'views', 'start', 'screen', 'estimate', 'reference', 'energy_action',

@@ -90,9 +90,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from numba import njit
-
 from softleg_control.errors import NormalModeError, ParameterError
+from softleg_control.jit import njit
 from softleg_control.manifold.normal_modes import nnm_family
 from softleg_control.models import MODELS
 from softleg_control.models.base import MechanicalModel

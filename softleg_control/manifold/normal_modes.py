@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from softleg_control.errors import NormalModeError, ParameterError, StateError
 from softleg_control.models.base import MechanicalModel
@@ -249,6 +248,8 @@ class _Shooter:
             If the orbit leaves the valid states, nears a singularity, is not pulled back
             toward the equilibrium, or does not end within two linear periods.
         """
+        from scipy.integrate import solve_ivp
+
         model, m, n = self.model, self.modal, self.n
         side = 1.0 if z[0] > 0.0 else -1.0
         y0 = self.start(z)

@@ -51,8 +51,6 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-import scipy.linalg
-from scipy.optimize import root
 
 from softleg_control.errors import ParameterError
 
@@ -203,6 +201,8 @@ class MechanicalModel(ABC):
             If no equilibrium is found (the springs cannot carry the robot).
         """
         if self._equilibrium is None:
+            from scipy.optimize import root
+
             guess = np.asarray(self.rest_guess(), dtype=float)
             zero = np.zeros_like(guess)
 
@@ -260,6 +260,8 @@ class MechanicalModel(ABC):
             If the equilibrium is unstable (some ``omega^2 <= 0``).
         """
         if self._linear_modes is None:
+            import scipy.linalg
+
             q0 = tuple(self.equilibrium())
             mass = np.asarray(self.mass_matrix(q0), dtype=float)
             omega_sq, shapes = scipy.linalg.eigh(self.stiffness_matrix(), mass)

@@ -46,7 +46,6 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
 from softleg_control.models.base import LinearModes, MechanicalModel
@@ -590,6 +589,8 @@ class LegModel(MechanicalModel):
             raise ParameterError(
                 f'the leg has no upright equilibrium: stiffness {self.params.stiffness!r} N m/rad '
                 f'cannot carry mass {self.params.mass!r} kg')
+        from scipy.optimize import brentq
+
         i = signs[0]
         return float(brentq(self._radial_balance, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
 

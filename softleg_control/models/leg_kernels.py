@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from softleg_control.control.kernels import (
     DECLINED,
@@ -27,6 +26,7 @@ from softleg_control.control.kernels import (
     start,
     views,
 )
+from softleg_control.jit import njit
 
 __all__ = ['constants', 'control_step', 'COMMAND']
 

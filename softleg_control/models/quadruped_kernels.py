@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from softleg_control.control.kernels import (
     DECLINED,
@@ -29,6 +28,7 @@ from softleg_control.control.kernels import (
     start,
     views,
 )
+from softleg_control.jit import njit
 
 __all__ = ['constants', 'hypot', 'from_joints', 'energy', 'mass_matrix', 'joint_torques',
            'margin', 'control_step']

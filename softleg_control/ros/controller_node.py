@@ -28,8 +28,8 @@ controller answers the newest state instead of a backlog of stale ones (lossless
 where one state is in flight at a time); the publishers keep the last :data:`PUBLISHER_DEPTH`.
 
 Serialized messages: the joint states are taken as CDR bytes and decoded by
-:class:`~softleg_control.bags.recording.JointStateDecoder`, the command and the state published
-as the bytes of :class:`~softleg_control.bags.recording.MessageEncoder` (no rclpy message is
+:class:`~softleg_control.bags.codec.JointStateDecoder`, the command and the state published
+as the bytes of :class:`~softleg_control.bags.codec.MessageEncoder` (no rclpy message is
 built per state; the state's names are encoded once). A joint state that does not decode (a
 raw publisher's garbage) is answered with the safe command and an error log.
 
@@ -77,7 +77,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.recording import JointStateDecoder, MessageEncoder
+from softleg_control.bags.codec import JointStateDecoder, MessageEncoder
 from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
@@ -99,6 +99,7 @@ from softleg_control.ros.parameters import (
     double_descriptor,
     text_descriptor,
 )
+from softleg_control.ros.typestore import RclpyTypestore
 from softleg_control.topics import COMMANDS, JOINT_STATES
 
 __all__ = ['NODE_NAME', 'ControllerNode', 'main']
@@ -143,7 +144,7 @@ class ControllerNode(CheckedParameters, Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
 
         self._safe = [0.0] * len(self.controller.joint_names)
-        self._encode = MessageEncoder()
+        self._encode = MessageEncoder(RclpyTypestore())
         self._decode = JointStateDecoder(self._encode.typestore)
         # the encoder builds (and checks) a message shape's layout at its first use: 40 ms
         self._encode.float64_array(self._safe)

@@ -60,13 +60,15 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from softleg_control.errors import ParameterError
+from softleg_control.extras import require
 from softleg_control.models.leg import LINK_CENTRE, LegParameters
 from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, QuadrupedParameters
 from softleg_sim.engines.native import PlantEffects
+
+mujoco = require('mujoco', 'the MuJoCo engine')
 
 __all__ = ['MIN_LINK_MASS', 'MIN_LINK_INERTIA', 'FOOT_RADIUS', 'CONTACT_TIMECONST',
            'CONTACT_IMPEDANCE', 'CONTACT_FRICTION_DAMPING', 'MAX_TIMESTEP', 'FLOOR_PRELOAD',

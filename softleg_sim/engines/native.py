@@ -51,9 +51,9 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from numba import njit
 
 from softleg_control.errors import ParameterError
+from softleg_control.jit import njit
 from softleg_control.models.leg import LegBody, LegParameters
 from softleg_control.validation import finite_parameter
 

@@ -120,7 +120,7 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.recording import MessageEncoder
+from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
@@ -137,6 +137,7 @@ from softleg_control.ros.parameters import (
     double_descriptor,
     text_descriptor,
 )
+from softleg_control.ros.typestore import RclpyTypestore
 from softleg_control.topics import BODY_ODOMETRY, CLOCK, COMMANDS, FOOT_CONTACTS, JOINT_STATES
 from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
 from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
@@ -248,7 +249,8 @@ class SimulatorNode(CheckedParameters, Node):
 
         settings = self.settings
         self._joint_names = tuple(settings.joint_names)
-        self._encode = MessageEncoder()   # CDR bytes published: no rclpy message per state
+        # CDR bytes published: no rclpy message per state
+        self._encode = MessageEncoder(RclpyTypestore())
         zeros = [0.0] * len(self._joint_names)   # position, velocity, effort per joint
         self._encode.joint_state(0, self._joint_names, zeros, zeros, zeros)   # layout built now
         self._clock_msg = ClockMessage()
