@@ -14,7 +14,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 export PATH := $(BIN):$(PATH)
 
-.PHONY: all venv demo test lint pytest colcon-test bench report clean faults soak mutation
+.PHONY: all venv demo test lint pytest colcon-test bench report clean faults soak mutation \
+	controller-venv
 
 all: test
 
@@ -26,6 +27,25 @@ $(STAMP): requirements/base.txt requirements/dev.txt requirements/ros-pypi.txt s
 	touch $(STAMP)
 
 venv: $(STAMP)
+
+# A robot's install, outside `make test` (a few minutes, ~PyPI downloads): a fresh venv with the
+# controller alone (`pip install .` without extras, the pinned versions of requirements/base.txt,
+# plus the ROS wheels), its size, no generic command names in its bin/, then its
+# softleg-controller against the full venv's lockstep simulator (test/test_controller_only.py).
+CONTROLLER_VENV := $(CURDIR)/.controller-venv
+controller-venv: $(STAMP)
+	rm -rf $(CONTROLLER_VENV)
+	$(PYTHON) -m venv $(CONTROLLER_VENV)
+	$(CONTROLLER_VENV)/bin/pip install --quiet --upgrade 'pip<26'
+	$(CONTROLLER_VENV)/bin/pip install --quiet -c requirements/base.txt \
+	    -r requirements/ros-pypi.txt .
+	@! ls $(CONTROLLER_VENV)/bin | grep -Ex 'controller|simulator|recorder'
+	@$(CONTROLLER_VENV)/bin/pip list --format=freeze | grep -Ei \
+	    '^(numba|llvmlite|mujoco|rosbags|mcap|matplotlib|pillow|dask|distributed|foxglove-sdk)=' \
+	    && exit 1 || true
+	du -sh $(CONTROLLER_VENV)
+	SOFTLEG_CONTROLLER_VENV=$(CONTROLLER_VENV) $(BIN)/python -m pytest -q -rs \
+	    test/test_controller_only.py
 
 # The main job: the paper's alpha sweep on the simulated hardware, three ROS nodes in lockstep,
 # one MCAP bag per alpha, a summary table, summary.json and the paper's figures in $(OUT).
@@ -96,4 +116,4 @@ soak: $(STAMP)
 	$(BIN)/python test/soak.py --duration 600
 
 clean:
-	rm -rf $(VENV) $(COLCON_DIR) build install log
+	rm -rf $(VENV) $(CONTROLLER_VENV) $(COLCON_DIR) build install log
