@@ -22,8 +22,8 @@ process hears (``time.monotonic``), best of ``--runs``:
 For the controllers and the bare node this process publishes a joint state of the leg at rest
 every :data:`PERIOD` (stamps 1 ms apart) until the command comes; for the simulators it answers
 each joint state with a zero command. The ratio is each target's best over the bare node's
-best in the same run; the number of modules each target imports before it spins
-(``python -X importtime``, one line per module) is printed beside it.
+best in the same run; the number of modules each target imported by then (one more run
+under ``python -X importtime``, one line per module) is printed beside it.
 """
 
 from __future__ import annotations
@@ -127,8 +127,13 @@ class Driver:
         self.state = rest_state()
         self.runs = 0
 
-    def time_one(self, code: str, ros_args: list[str], answers: bool) -> float:
-        """Seconds from exec to the first message heard from the process ``code`` starts."""
+    def time_one(self, code: str, ros_args: list[str], answers: bool,
+                 python_options: tuple[str, ...] = ()) -> tuple[float, str]:
+        """Seconds from exec to the first message heard from the process ``code`` starts.
+
+        Also returns what the process wrote on stderr (``python_options`` such as
+        ``-X importtime`` go before ``-c``).
+        """
         self.runs += 1
         prefix = f'/bench_startup_{os.getpid()}_{self.runs}'
         states, commands = prefix + JOINT_STATES, prefix + COMMANDS
@@ -149,16 +154,18 @@ class Driver:
                 command_pub.publish(zero)
             publisher = command_pub
             subscription = node.create_subscription(JointState, states, on_state, 10)
-        argv = [sys.executable, '-c', code, '--ros-args', '-r', f'{JOINT_STATES}:={states}',
-                '-r', f'{COMMANDS}:={commands}', *ros_args]
+        argv = [sys.executable, *python_options, '-c', code, '--ros-args',
+                '-r', f'{JOINT_STATES}:={states}', '-r', f'{COMMANDS}:={commands}', *ros_args]
+        errors = tempfile.TemporaryFile('w+')
         start = time.monotonic()
-        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=errors)
         k = 0
         try:
             while not first:
                 if process.poll() is not None:
-                    raise RuntimeError(f'{argv[2][:40]!r}... exited with {process.returncode}: '
-                                       f'{process.stderr.read().decode()[-500:]}')
+                    errors.seek(0)
+                    raise RuntimeError(f'{code[:40]!r}... exited with {process.returncode}: '
+                                       f'{errors.read()[-500:]}')
                 if time.monotonic() - start > TIMEOUT:
                     raise RuntimeError(f'no answer within {TIMEOUT} s')
                 if answers:
@@ -167,7 +174,7 @@ class Driver:
                         k * 1_000_000, 1_000_000_000)
                     state_pub.publish(self.state)
                 self.executor.spin_once(timeout_sec=PERIOD)
-            return first[0] - start
+            seconds = first[0] - start
         finally:
             process.send_signal(signal.SIGINT)
             try:
@@ -177,22 +184,15 @@ class Driver:
                 process.wait()
             node.destroy_publisher(publisher)
             node.destroy_subscription(subscription)
+        errors.seek(0)
+        with errors:
+            return seconds, errors.read()
 
 
-def module_count(code: str, ros_args: list[str]) -> int:
-    """Modules imported by ``code`` up to its spin: ``-X importtime`` lines of ``--help``.
-
-    ``--help`` of a node imports everything its module imports, then prints the usage without
-    starting (the bare node has no help: its imports are counted by running them alone).
-    """
-    if 'rclpy.init()' in code:
-        code = code[:code.index('rclpy.init()')]
-        argv = [sys.executable, '-X', 'importtime', '-c', code]
-    else:
-        argv = [sys.executable, '-X', 'importtime', '-c', code, '--help']
-    result = subprocess.run(argv, capture_output=True, text=True, timeout=TIMEOUT)
-    return sum(line.startswith('import time:') and '|' in line and 'cumulative' not in line
-               for line in result.stderr.splitlines())
+def module_count(importtime: str) -> int:
+    """Modules a process imported: the lines of its ``-X importtime`` report (stderr)."""
+    return sum(line.startswith('import time:') and 'cumulative' not in line
+               for line in importtime.splitlines())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -213,9 +213,10 @@ def main(argv: list[str] | None = None) -> int:
         driver = Driver()
         best: dict[str, float] = {}
         for name, (code, ros_args, answers) in chosen.items():
-            times = [driver.time_one(code, ros_args, answers) for _ in range(args.runs)]
+            times = [driver.time_one(code, ros_args, answers)[0] for _ in range(args.runs)]
             best[name] = min(times)
-            modules = module_count(code, ros_args)
+            _, report = driver.time_one(code, ros_args, answers, ('-X', 'importtime'))
+            modules = module_count(report)
             median = sorted(times)[len(times) // 2]
             print(f'{name:20s} best {best[name]:6.3f} s  median {median:6.3f} s  '
                   f'modules {modules:5d}', flush=True)

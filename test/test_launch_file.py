@@ -9,8 +9,8 @@ by its node and the parameter file reads as that node's.
 
 from __future__ import annotations
 
+import ast
 import importlib
-import importlib.metadata
 import os
 import re
 import xml.etree.ElementTree as ET
@@ -45,9 +45,16 @@ def _source_path(text: str) -> Path:
 
 
 def _executables() -> dict[str, str]:
-    """The package's executables (console scripts): name -> ``module:function``."""
-    entry_points = importlib.metadata.distribution(PACKAGE).entry_points
-    return {ep.name: ep.value for ep in entry_points if ep.group == 'console_scripts'}
+    """The package's ROS executables: name -> ``module:main`` of each wrapper.
+
+    The wrappers of ``resource/lib`` (installed to lib/softleg), each importing ``main``.
+    """
+    executables = {}
+    for wrapper in sorted((ROOT / 'resource' / 'lib').iterdir()):
+        imports = [node for node in ast.walk(ast.parse(wrapper.read_text()))
+                   if isinstance(node, ast.ImportFrom) and node.names[0].name == 'main']
+        executables[wrapper.name] = f'{imports[0].module}:main'
+    return executables
 
 
 def test_every_node_is_an_executable_of_the_package_running_the_node_named():
