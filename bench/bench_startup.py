@@ -19,7 +19,9 @@ process hears (``time.monotonic``), best of ``--runs``:
 - ``simulator-lockstep``: its defaults (lockstep: the first state once this process's
   subscription and publisher are matched, then :data:`START_SETTLE` more).
 
-For the controllers and the bare node this process publishes a joint state of the leg at rest
+Every process, this one too, runs with the nodes' Fast DDS discovery profile
+(:func:`~softleg_control.ros.node_main.use_discovery_profile`), so discovery is the same for
+all. For the controllers and the bare node this process publishes a joint state of the leg at rest
 every :data:`PERIOD` (stamps 1 ms apart) until the command comes; for the simulators it answers
 each joint state with a zero command. The ratio is each target's best over the bare node's
 best in the same run; the number of modules each target imported by then (one more run
@@ -46,6 +48,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from softleg_control.ros.node_main import use_discovery_profile  # noqa: E402
 from softleg_control.topics import COMMANDS, JOINT_STATES  # noqa: E402
 from softleg_sim.ros.simulator_node import START_SETTLE  # noqa: E402
 
@@ -200,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--runs', type=int, default=5, help='runs per target (best kept)')
     parser.add_argument('--only', default='', help='comma-separated target names')
     args = parser.parse_args(argv)
+    use_discovery_profile()   # the nodes' Fast DDS profile, for this process and the bare node
     rclpy.init()
     with tempfile.TemporaryDirectory() as tmp:
         from softleg_control.manifold.embedding import fit_embedding

@@ -22,8 +22,6 @@ from pathlib import Path
 import pytest
 from ros_helpers import spin_until
 
-pytestmark = pytest.mark.ros
-
 BLOCKED = ('numba', 'llvmlite', 'rosbags', 'mcap', 'matplotlib', 'mujoco', 'dask',
            'distributed', 'foxglove', 'PIL')
 
@@ -70,6 +68,7 @@ def _controller_command() -> tuple[list[str], dict[str, str]]:
     return [f'{venv}/bin/python', '-c', BOOTSTRAP, *CONTROLLER_ARGS], env
 
 
+@pytest.mark.ros
 def test_the_controller_answers_the_simulator_without_the_extras(ros_context, tmp_path):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -120,3 +119,18 @@ def test_the_controller_answers_the_simulator_without_the_extras(ros_context, tm
     fresh = re.search(r'(\d+) (?:ticks|steps): (\d+) (?:fresh|commands answered)', sim_output)
     assert fresh is not None and int(fresh[2]) == round(1000 * DURATION), sim_output
     assert commands and max(abs(d) for command in commands for d in command) > 0.0, commands
+
+
+@pytest.mark.unit
+def test_a_missing_extra_is_one_error_naming_it(monkeypatch):
+    from softleg_control.errors import MissingExtraError
+    from softleg_control.extras import require
+
+    monkeypatch.setitem(sys.modules, 'mujoco', None)   # import mujoco now fails
+    with pytest.raises(MissingExtraError) as err:
+        require('mujoco', 'the MuJoCo engine')
+    assert str(err.value) == 'the MuJoCo engine needs mujoco: pip install softleg[sim]'
+    assert isinstance(err.value, ImportError)
+    monkeypatch.setitem(sys.modules, 'rosbags.typesys', None)
+    with pytest.raises(MissingExtraError, match=r'needs rosbags: pip install softleg\[analysis\]'):
+        require('rosbags.typesys', 'a rosbags typestore (bags)')
