@@ -17,6 +17,7 @@ __all__ = [
     'DescriptionError',
     'IdentificationError',
     'ClusterError',
+    'MissingExtraError',
 ]
 
 
@@ -74,3 +75,7 @@ class IdentificationError(SoftlegError):
 
 class ClusterError(SoftlegError):
     """A Dask cluster cannot be reached, or what answers at its address is not one."""
+
+
+class MissingExtraError(SoftlegError, ImportError):
+    """An optional library a feature needs is not installed (the message names the extra)."""

@@ -91,9 +91,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from numba import njit
-
 from softleg_control.errors import NormalModeError, ParameterError
+from softleg_control.jit import njit
 from softleg_control.manifold.normal_modes import nnm_family
 from softleg_control.models import build_model
 from softleg_control.models.base import MechanicalModel
