@@ -3,7 +3,8 @@
 numba's ``cache=True`` keys a cached function on its own file only, so a kernel that inlines a
 function of another file (the leg's control step inlines :mod:`softleg_control.control.kernels`)
 would keep running the old code after that other file changed. Here the cache folder is named
-by a hash of every softleg source file that uses numba: any edit to one of them gives a new,
+by a hash of every softleg source file that uses numba (directly, or through
+:mod:`softleg_control.jit`): any edit to one of them gives a new,
 empty folder, and every kernel is compiled afresh from the current sources.
 """
 
@@ -26,7 +27,7 @@ def use_source_keyed_cache() -> Path:
     ``BASE`` is ``$NUMBA_CACHE_DIR`` when the user set it (an inherited ``softleg-<hash>``
     folder's parent otherwise), else ``$XDG_CACHE_HOME/softleg`` (``~/.cache/softleg``).
     ``<hash>`` is the SHA-256 of the path and bytes of every ``.py`` file of
-    :data:`_PACKAGES` that mentions numba. Must run before the first ``@njit(cache=True)``
+    :data:`_PACKAGES` that mentions numba or imports :mod:`softleg_control.jit`. Must run before the first ``@njit(cache=True)``
     decorator: the package's ``__init__`` calls it.
     """
     root = Path(__file__).resolve().parent.parent
@@ -34,7 +35,7 @@ def use_source_keyed_cache() -> Path:
     for package in _PACKAGES:
         for path in sorted((root / package).rglob('*.py')):
             data = path.read_bytes()
-            if b'numba' in data:
+            if b'numba' in data or b'softleg_control.jit' in data:
                 digest.update(str(path.relative_to(root)).encode() + b'\0' + data + b'\0')
     key = f'softleg-{digest.hexdigest()[:16]}'
     given = os.environ.get('NUMBA_CACHE_DIR')
