@@ -1,5 +1,11 @@
 """Shared test set-up: markers, a private DDS domain per run, one rclpy context per test.
 
+Fixtures shared by the modules, each built once per session (models and embeddings are
+immutable): ``leg_model``, the default leg of docs/MODEL.md section 3; ``links_model``, the leg
+with the link masses of section 8, whose facts are known; ``quadruped_model``, the soft quadruped
+of section 9; ``embedding``, the default leg's. ``model`` is the one a module tests: the default
+leg, or the robot its ``robot`` marker names (``pytestmark = pytest.mark.robot('quadruped')``).
+
 Markers (registered in pyproject.toml): a test or module marked ``ros`` spins real rclpy nodes or
 talks DDS (in this process or through console scripts) and asserts nothing about wall-clock time;
 ``realtime`` marks wall-clock behaviour, run by ``make realtime`` and left out of ``make test``.
@@ -13,6 +19,7 @@ import os
 
 import pytest
 
+from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.ros.node_main import use_discovery_profile
 
 # Set before any test imports rclpy: a domain of its own for this pytest process (0..232 are
@@ -24,6 +31,8 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 use_discovery_profile()
 
 KINDS = ('unit', 'ros', 'realtime')
+LINKS = LegParameters(link_mass=0.15, link_inertia=0.0015)
+"""Link masses [kg] and inertias [kg m^2] of docs/MODEL.md section 8 (the facts quoted there)."""
 
 
 def pytest_collection_modifyitems(config, items):
@@ -34,6 +43,41 @@ def pytest_collection_modifyitems(config, items):
         if 'ros_context' in getattr(item, 'fixturenames', ()):
             raise pytest.UsageError(f'{item.nodeid} takes ros_context: mark it ros or realtime')
         item.add_marker(pytest.mark.unit)
+
+
+@pytest.fixture(scope='session')
+def leg_model() -> LegModel:
+    """The default leg (docs/MODEL.md section 3: massless links)."""
+    return LegModel()
+
+
+@pytest.fixture(scope='session')
+def links_model() -> LegModel:
+    """The leg with the link masses :data:`LINKS` (docs/MODEL.md section 8)."""
+    return LegModel(LINKS)
+
+
+@pytest.fixture(scope='session')
+def quadruped_model():
+    """The soft quadruped with its default parameters (docs/MODEL.md section 9)."""
+    from softleg_control.models.quadruped import QuadrupedModel
+
+    return QuadrupedModel()
+
+
+@pytest.fixture(scope='module')
+def model(request):
+    """The model of the module's robot: marker ``robot`` (``leg`` unless marked otherwise)."""
+    marker = request.node.get_closest_marker('robot')
+    return request.getfixturevalue(f'{marker.args[0] if marker else "leg"}_model')
+
+
+@pytest.fixture(scope='session')
+def embedding(leg_model):
+    """The default leg's embedding: order 4, fitted over swings of 0.5 rad."""
+    from softleg_control.eigenmanifold import fit_embedding
+
+    return fit_embedding(leg_model, order=4, amplitude=0.5)
 
 
 @pytest.fixture

@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -35,15 +36,26 @@ STARTED = 'publishing the state at t = 0'
 """What the simulator logs when it publishes its first state."""
 
 
-def start_script(executable: str, *ros_args: str, env=None) -> subprocess.Popen:
+def start_script(executable: str, *ros_args: str, env=None,
+                 exit_grace: float | None = None) -> subprocess.Popen:
     """Start the console script ``executable`` of this environment on the config's parameters.
 
     ``config/softleg.yaml`` then ``ros_args``; stdout and stderr together on one text pipe.
+    ``exit_grace`` [s]: the script's own ``main`` runs (through ``python -c``) with this
+    :data:`~softleg_control.ros.node_main.EXIT_GRACE`, so that a clean shutdown slowed down by
+    a loaded machine is not cut short by the deadline (tests of the shutdown, not of its time).
     """
     path = Path(sys.executable).with_name(executable)
     assert path.is_file(), f'{executable} is not installed beside {sys.executable}'
+    command = [str(path)]
+    if exit_grace is not None:
+        (entry,) = entry_points(group='console_scripts', name=executable)
+        command = [sys.executable, '-c', (
+            'import sys; from softleg_control.ros import node_main; '
+            f'node_main.EXIT_GRACE = {float(exit_grace)!r}; '
+            f'from {entry.module} import {entry.attr}; sys.exit({entry.attr}())')]
     return subprocess.Popen(
-        [str(path), '--ros-args', '--params-file', str(CONFIG), *ros_args],
+        [*command, '--ros-args', '--params-file', str(CONFIG), *ros_args],
         env=env or os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         text=True)
 

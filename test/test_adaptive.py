@@ -42,11 +42,6 @@ def step(energy=21.0, theta=0.0, theta_dot=1.0, dt=1e-3, integral=0.0, target=21
     return adaptive_step(energy, theta, theta_dot, dt, integral, target, limit, kp, ki, *WINDOW)
 
 
-@pytest.fixture(scope='module')
-def model():
-    return LegModel()
-
-
 # ----------------------------------------------------------------- the law, branch by branch
 
 

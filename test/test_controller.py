@@ -22,16 +22,6 @@ from softleg_control.models.leg import LegModel, LegParameters
 MS = 1_000_000   # [ns]
 
 
-@pytest.fixture(scope='module')
-def model():
-    return LegModel()
-
-
-@pytest.fixture(scope='module')
-def embedding(model):
-    return fit_embedding(model, order=4, amplitude=0.5)
-
-
 def joints(model, theta, r):
     return model.polar_to_joint(theta, r)
 
@@ -45,20 +35,15 @@ LINK_LEG = LegParameters(link_mass=0.15, link_inertia=0.0015)
 
 
 @pytest.fixture(scope='module')
-def link_model():
-    return LegModel(LINK_LEG)
-
-
-@pytest.fixture(scope='module')
-def link_embedding(link_model):
-    return fit_embedding(link_model, order=4, amplitude=0.5)
+def link_embedding(links_model):
+    return fit_embedding(links_model, order=4, amplitude=0.5)
 
 
 @pytest.mark.parametrize('links', [False, True])
 def test_step_matches_the_matrix_form_of_the_laws(request, links):
     # Paper eq. 2 with the model's full mass matrix: for the link-mass leg M_q has the
     # off-diagonal M_tr = (M22 - M11) / (2 s), so the PD term on r alone also pushes theta.
-    model = request.getfixturevalue('link_model' if links else 'model')
+    model = request.getfixturevalue('links_model' if links else 'model')
     embedding = request.getfixturevalue('link_embedding' if links else 'embedding')
     theta_star = model.equilibrium()[0]
     # Two samples 1 ms apart; the estimator's second output is (1 - a) (x - x0) / dt.
@@ -445,7 +430,7 @@ def _swing_on_the_link_leg(controller, manifold, seconds=20.0):
 
 
 def test_knowing_the_links_follows_the_true_manifold_at_a_fraction_of_the_actuation(
-        model, embedding, link_model):
+        model, embedding, links_model):
     # The paper's efficiency claim, measured: the controller that knows the links (its model
     # and manifold are the simulated leg's) stays on the leg's natural manifold and barely
     # acts; the one that assumes massless links forces the leg onto the massless manifold
@@ -457,10 +442,10 @@ def test_knowing_the_links_follows_the_true_manifold_at_a_fraction_of_the_actuat
     # the straight leg (r_turn 0.670 m at +0.45 rad, 0.577 m at -0.5 rad) and an order-4
     # polynomial over 0.5 rad misses the 0.3 rad orbits by 3 mm (test_eigenmanifold).
     # Measured: 0.18 mm vs 2.4 mm RMS from the true manifold, commands 0.43 vs 5.0 mrad RMS.
-    shift = link_model.equilibrium_energy() - model.equilibrium_energy()
+    shift = links_model.equilibrium_energy() - model.equilibrium_energy()
     gains = ControllerGains(energy_lower=21.0 + shift, energy_upper=22.0 + shift)
-    truth = fit_embedding(link_model, order=6, amplitude=0.35)
-    informed = Controller(link_model, fit_embedding(link_model, order=4, amplitude=0.35), gains)
+    truth = fit_embedding(links_model, order=6, amplitude=0.35)
+    informed = Controller(links_model, fit_embedding(links_model, order=4, amplitude=0.35), gains)
     known = _swing_on_the_link_leg(informed, truth)
     unknown = _swing_on_the_link_leg(Controller(model, embedding), truth)
     assert known[0] <= 0.3e-3 < 2e-3 < unknown[0]

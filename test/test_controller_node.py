@@ -161,16 +161,6 @@ def harness_factory(ros_context):
         harness.close()
 
 
-@pytest.fixture(scope='module')
-def model():
-    return LegModel()
-
-
-@pytest.fixture(scope='module')
-def embedding(model):
-    return fit_embedding(model, 4, 0.5)
-
-
 def state_values(msg):
     return dict(zip(msg.name, msg.position, strict=True))
 

@@ -24,11 +24,6 @@ from softleg_control.models.quadruped import QuadrupedModel
 
 
 @pytest.fixture(scope='module')
-def model():
-    return LegModel(LegParameters())
-
-
-@pytest.fixture(scope='module')
 def embeddings(model):
     return {order: fit_embedding(model, order=order, amplitude=0.5) for order in (2, 4, 6)}
 
@@ -381,13 +376,8 @@ FIRST_RELEASE_ORDER_4 = {
 
 
 @pytest.fixture(scope='module')
-def link_leg():
-    return LegModel(LegParameters(link_mass=0.15, link_inertia=0.0015))
-
-
-@pytest.fixture(scope='module')
-def link_embeddings(link_leg):
-    return {order: fit_embedding(link_leg, order=order, amplitude=0.35) for order in (2, 4, 6)}
+def link_embeddings(links_model):
+    return {order: fit_embedding(links_model, order=order, amplitude=0.35) for order in (2, 4, 6)}
 
 
 def test_massless_leg_keeps_the_first_release_coefficients(embeddings):
@@ -430,12 +420,12 @@ def test_reference_is_the_full_vector_in_model_order(embeddings):
 
 
 def test_link_masses_give_an_asymmetric_basis_centred_on_the_leaning_equilibrium(
-        link_leg, link_embeddings):
+        links_model, link_embeddings):
     # No declared symmetry: every power of u = theta - theta* is fitted, and the odd ones are
     # not zero; the polynomial is centred on theta* = 0.0064179 rad (docs/MODEL.md section 8).
     emb = link_embeddings[4]
-    assert link_leg.symmetry is None
-    assert emb.modal_equilibrium == link_leg.equilibrium()[0]
+    assert links_model.symmetry is None
+    assert emb.modal_equilibrium == links_model.equilibrium()[0]
     assert (1, 0) in emb.x_powers and (0, 1) in emb.x_dot_powers
     odd = [c for (i, _), c in zip(emb.x_powers, emb.x_coefficients['r'], strict=True) if i % 2]
     assert min(abs(c) for c in odd) > 1e-4
@@ -461,7 +451,7 @@ def _deviation_of_the_flow(model, emb, theta0, periods=1.0):
     return float(np.max(np.abs(emb(theta, theta_dot)[0] - r)))
 
 
-def test_link_mass_manifold_is_nearly_invariant_and_improves_with_order(link_leg,
+def test_link_mass_manifold_is_nearly_invariant_and_improves_with_order(links_model,
                                                                         link_embeddings):
     # Independent of the fit: integrate the model from a state on the polynomial surface and
     # measure how far the leg leaves it; both turning directions, since the manifold is
@@ -469,7 +459,7 @@ def test_link_mass_manifold_is_nearly_invariant_and_improves_with_order(link_leg
     residuals = [link_embeddings[order].residual for order in (2, 4, 6)]
     assert residuals[0] > 2.0 * residuals[1] > 4.0 * residuals[2] > 0.0
     for theta0 in (-0.25, 0.25):
-        dev = {order: _deviation_of_the_flow(link_leg, link_embeddings[order], theta0)
+        dev = {order: _deviation_of_the_flow(links_model, link_embeddings[order], theta0)
                for order in (2, 4)}
         assert dev[4] < 1e-3
         assert dev[2] > 2.0 * dev[4]
@@ -484,13 +474,13 @@ def test_link_mass_embedding_round_trips_through_a_file(link_embeddings, tmp_pat
     assert data['parameters']['link_mass'] == 0.15
 
 
-def test_link_mass_embedding_is_within_a_millimetre_of_the_exact_orbits(link_leg,
+def test_link_mass_embedding_is_within_a_millimetre_of_the_exact_orbits(links_model,
                                                                        link_embeddings):
     # Orders 2, 4, 6 fitted over 0.35 rad about theta*; exact orbits through the turning
     # points theta = +-0.1, +-0.2, +-0.3 rad (amplitude A = theta_turn - theta*). Measured:
     # order 2 up to 1.34 mm, order 4 up to 0.21 mm, order 6 up to 0.04 mm.
-    theta_star = link_leg.equilibrium()[0]
-    orbits = nnm_family(link_leg, [turn - theta_star for turn in
+    theta_star = links_model.equilibrium()[0]
+    orbits = nnm_family(links_model, [turn - theta_star for turn in
                                    (0.1, 0.2, 0.3, -0.1, -0.2, -0.3)])
     worst = {order: max(d.x_error for d in embedding_error(emb, orbits))
              for order, emb in link_embeddings.items()}

@@ -12,11 +12,6 @@ from softleg_control.models.base import MechanicalModel
 from softleg_control.models.leg import LegModel, LegParameters, leg_parameters
 
 
-@pytest.fixture(scope='module')
-def model():
-    return LegModel(LegParameters())
-
-
 def test_default_leg_reproduces_the_reference_facts(model):
     # Independent computation quoted in docs/MODEL.md section 3, to 5 significant digits:
     # half a unit of the last quoted digit.
@@ -165,17 +160,12 @@ def test_non_finite_states_raise(model, call):
 
 # --------------------------------------------------------------------------- link masses
 
-@pytest.fixture(scope='module')
-def link_leg():
-    return LegModel(LegParameters(link_mass=0.15, link_inertia=0.0015))
-
-
-def test_link_mass_leg_reproduces_the_reference_facts(link_leg):
+def test_link_mass_leg_reproduces_the_reference_facts(links_model):
     # docs/MODEL.md section 8 (independent computation), 5 significant digits.
-    theta, r = link_leg.equilibrium()
-    swing, radial = link_leg.linear_frequencies()
+    theta, r = links_model.equilibrium()
+    swing, radial = links_model.linear_frequencies()
     assert r == pytest.approx(0.64949, abs=5e-6)
-    assert link_leg.equilibrium_energy() == pytest.approx(20.7210, abs=5e-5)
+    assert links_model.equilibrium_energy() == pytest.approx(20.7210, abs=5e-5)
     assert swing == pytest.approx(4.7789, abs=5e-5)
     assert radial == pytest.approx(11.628, abs=5e-4)
     # theta* = 0.00641785 rad: quoted as 0.0064179, the 5-digit rounding of the 6-digit value
@@ -184,40 +174,40 @@ def test_link_mass_leg_reproduces_the_reference_facts(link_leg):
     assert theta == pytest.approx(0.00641785, abs=5e-9)
 
 
-def test_link_mass_equilibrium_is_the_decoupled_joint_space_root(link_leg):
+def test_link_mass_equilibrium_is_the_decoupled_joint_space_root(links_model):
     # At rest the joint-space potential V = G1 cos x1 + G2 cos x2 + k/2 ((x1 - phi0/2)^2 +
     # (x2 + phi0/2)^2) has a gradient whose components depend on one angle each:
     # k (x1 - phi0/2) = G1 sin x1 and k (x2 + phi0/2) = G2 sin x2, two scalar roots (Brent),
     # independent of the 2-D root the model finds in polar coordinates.
     from scipy.optimize import brentq
-    p, body = link_leg.params, link_leg.body
+    p, body = links_model.params, links_model.body
     half = 0.5 * p.rest_knee_bend
     x1 = brentq(lambda x: p.stiffness * (x - half) - body.gravity_1 * math.sin(x), 0.3, 1.5,
                 xtol=1e-16, rtol=1e-15)
     x2 = brentq(lambda x: p.stiffness * (x + half) - body.gravity_2 * math.sin(x), -1.5, -0.1,
                 xtol=1e-16, rtol=1e-15)
-    theta, r = link_leg.equilibrium()
+    theta, r = links_model.equilibrium()
     assert theta == pytest.approx(0.5 * (x1 + x2), abs=1e-15)
     assert r == pytest.approx(2.0 * p.link_length * math.cos(0.5 * (x1 - x2)), abs=1e-15)
 
 
-def test_link_mass_polar_mass_matrix_is_the_joint_space_one_transformed(link_leg):
+def test_link_mass_polar_mass_matrix_is_the_joint_space_one_transformed(links_model):
     # M_q = G^T M_x G with G = dx/dq = [[1, -1/(2 s)], [1, 1/(2 s)]], s = sqrt(b^2 - r^2/4),
     # M_x = [[M11, h cos phi], [h cos phi, M22]] (docs/MODEL.md section 8).
-    p, body = link_leg.params, link_leg.body
+    p, body = links_model.params, links_model.body
     rng = np.random.default_rng(7)
     theta = rng.uniform(-0.5, 0.5, 20)
     r = rng.uniform(0.3, 0.69, 20)
     s = np.sqrt(p.link_length ** 2 - r ** 2 / 4)
-    x1, x2 = link_leg.polar_to_joint(theta, r)
+    x1, x2 = links_model.polar_to_joint(theta, r)
     for i in range(20):
         h_cos = body.h * math.cos(x1[i] - x2[i])
         mass_x = np.array([[body.m11, h_cos], [h_cos, body.m22]])
         g = np.array([[1.0, -0.5 / s[i]], [1.0, 0.5 / s[i]]])
-        np.testing.assert_allclose(link_leg.mass_matrix((theta[i], r[i])), g.T @ mass_x @ g,
+        np.testing.assert_allclose(links_model.mass_matrix((theta[i], r[i])), g.T @ mass_x @ g,
                                    rtol=1e-13)
     # The links break the theta -> -theta symmetry: M_tr = (M22 - M11) / (2 s) != 0.
-    assert link_leg.symmetry is None and LegModel().symmetry == (-1, 1)
+    assert links_model.symmetry is None and LegModel().symmetry == (-1, 1)
 
 
 def test_a_model_declares_no_symmetry_unless_it_says_so():
@@ -254,7 +244,7 @@ def test_an_equilibrium_search_that_breaks_down_is_a_parameter_error():
         Broken(LegParameters(link_mass=0.15, link_inertia=0.0015)).equilibrium()
 
 
-def test_an_unstable_equilibrium_is_refused_with_its_mode(link_leg):
+def test_an_unstable_equilibrium_is_refused_with_its_mode(links_model):
     # the base class's linear modes (the link-mass leg has no closed form): flipping the sign
     # of K_theta_theta makes the swing mode unstable while the radial mode stays stable, and
     # the lowest omega^2 of K v = omega^2 M v (computed here) is the one refused
@@ -264,7 +254,7 @@ def test_an_unstable_equilibrium_is_refused_with_its_mode(link_leg):
             stiffness[0, 0] = -stiffness[0, 0]
             return stiffness
 
-    leg = Unstable(link_leg.params)
+    leg = Unstable(links_model.params)
     mass = np.asarray(leg.mass_matrix(tuple(leg.equilibrium())), dtype=float)
     omega_sq = scipy.linalg.eigh(leg.stiffness_matrix(), mass, eigvals_only=True)
     assert omega_sq[0] < 0.0 < omega_sq[1]
@@ -314,15 +304,15 @@ def test_massless_leg_follows_the_papers_polar_equations():
     np.testing.assert_allclose(got[1], r_ddot, rtol=1e-11, atol=1e-11)
 
 
-def test_link_mass_leg_conserves_energy_and_maps_joints_both_ways(link_leg):
-    state0 = [0.25, link_leg.equilibrium_radius() + 0.01, 0.3, -0.05]
-    sol = solve_ivp(lambda t, s: link_leg.state_derivative(s), (0.0, 10.0), state0,
+def test_link_mass_leg_conserves_energy_and_maps_joints_both_ways(links_model):
+    state0 = [0.25, links_model.equilibrium_radius() + 0.01, 0.3, -0.05]
+    sol = solve_ivp(lambda t, s: links_model.state_derivative(s), (0.0, 10.0), state0,
                     method='DOP853', rtol=1e-12, atol=1e-12, dense_output=True)
     theta, r, theta_dot, r_dot = sol.sol(np.linspace(0.0, 10.0, 1001))
-    energy = link_leg.energy((theta, r), (theta_dot, r_dot))
+    energy = links_model.energy((theta, r), (theta_dot, r_dot))
     assert np.max(np.abs(energy - energy[0])) / energy[0] < 1e-9
-    y, y_dot = link_leg.to_joints((theta, r), (theta_dot, r_dot))
-    q, q_dot = link_leg.from_joints(y, y_dot)
+    y, y_dot = links_model.to_joints((theta, r), (theta_dot, r_dot))
+    q, q_dot = links_model.from_joints(y, y_dot)
     np.testing.assert_allclose(q, (theta, r), atol=1e-14)
     np.testing.assert_allclose(q_dot, (theta_dot, r_dot), atol=1e-12)
 
@@ -409,11 +399,11 @@ def test_flat_leg_parameters_take_the_leg_keys_and_refuse_unknown_ones():
         leg_parameters({'leg.masse': 4.0})
 
 
-def test_polar_mass_matrix_of_arrays_stacks_the_points_first(link_leg):
+def test_polar_mass_matrix_of_arrays_stacks_the_points_first(links_model):
     # shape (..., 2, 2): entry [i] is the matrix of point i, as the scalar call gives it
     theta, r = np.array([-0.2, 0.1, 0.3]), np.array([0.45, 0.6, 0.68])
-    matrices = link_leg.mass_matrix((theta, r))
+    matrices = links_model.mass_matrix((theta, r))
     assert matrices.shape == (3, 2, 2)
     for i in range(3):
-        np.testing.assert_allclose(matrices[i], link_leg.mass_matrix((float(theta[i]),
+        np.testing.assert_allclose(matrices[i], links_model.mass_matrix((float(theta[i]),
                                                                       float(r[i]))), rtol=1e-15)

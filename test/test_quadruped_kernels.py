@@ -21,9 +21,7 @@ OUTPUTS = ('status', 'command', 'dt', 'joint_rates', 'q', 'q_dot', 'X', 'X_dot',
            'tau_E', 'alpha', 'tau_q', 'tau_joints', 'saturated')
 
 
-@pytest.fixture(scope='module')
-def model():
-    return QuadrupedModel()
+pytestmark = pytest.mark.robot('quadruped')
 
 
 def _bits(value):

@@ -23,9 +23,7 @@ from softleg_control.tools.manifold_cli import main
 MODES = {'sway': (0.1, 0.05, 1e-4), 'heave': (0.02, 0.01, 1e-12), 'pitch': (0.04, 0.02, 5e-6)}
 
 
-@pytest.fixture(scope='module')
-def model():
-    return MODELS['quadruped']()
+pytestmark = pytest.mark.robot('quadruped')
 
 
 @pytest.fixture(scope='module')

@@ -22,9 +22,7 @@ from softleg_control.models.quadruped import (
 LINKS = LegParameters(link_mass=0.05, link_inertia=5e-4)
 
 
-@pytest.fixture(scope='module')
-def model():
-    return QuadrupedModel()
+pytestmark = pytest.mark.robot('quadruped')
 
 
 @pytest.fixture(scope='module')

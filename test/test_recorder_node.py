@@ -1,4 +1,10 @@
-"""The recorder node with real rclpy: no message lost at 1 kHz, clean close on signals, kills."""
+"""The recorder node with real rclpy: no message lost, clean close on signals, kills.
+
+The publishing tests run at two paces: ``blocks`` (``make test``) publishes :data:`BLOCK` samples
+at once and waits until the recorder holds them before the next block, so a loaded machine makes
+the run slower, never lossy; ``1khz`` (marker ``realtime``) publishes one sample per millisecond
+of wall time, where the recorder must keep up.
+"""
 
 from __future__ import annotations
 
@@ -26,6 +32,13 @@ pytestmark = pytest.mark.ros
 
 RECORDER = str(Path(sys.executable).parent / 'softleg-record')
 STORE = jazzy_typestore()
+BLOCK = 100
+"""Samples published before the recorder must hold them (pace ``blocks``): far below the
+publishers' and the recorder's history of 1000 messages, none can be overwritten unread."""
+TIMEOUT = 120.0
+"""[s] wall clock, a guard only: the longest wait for the recorder to catch up on a busy machine.
+"""
+PACES = ['blocks', pytest.param('1khz', marks=pytest.mark.realtime)]
 
 
 # Sample i is stamped i ms + 123.457 us: neither whole milliseconds nor whole microseconds, so
@@ -49,21 +62,38 @@ def joint_state(i: int):
     return msg
 
 
-def publish_at_1khz(publisher, make, n: int, executor=None) -> None:
-    """Publish ``make(i)`` for i < n at 1 kHz wall time (spinning ``executor`` in between).
+def publish_paced(publisher, make, n: int, pace: str, held, executor=None) -> None:
+    """Publish ``make(i)`` for i < n on ``publisher`` at ``pace`` (spinning ``executor``).
 
-    With a recorder in this process, spinning between messages plays the recorder's own
-    process: it must keep up, or its queue of ``qos_depth`` messages overflows.
+    ``1khz``: one sample per millisecond of wall time; with a recorder in this process, spinning
+    between messages plays the recorder's own process: it must keep up, or its queue of
+    ``qos_depth`` messages overflows. ``blocks``: :data:`BLOCK` samples at once, then wait until
+    ``held()``, the samples the recorder holds, reaches them (no wall-clock demand).
     """
     start = time.monotonic()
     for i in range(n):
         publisher.publish(make(i))
+        if pace == 'blocks':
+            if (i + 1) % BLOCK == 0 or i + 1 == n:
+                wait_until(lambda i=i: held() > i, executor)
+            continue
         deadline = start + (i + 1) * 1e-3
         while (delay := deadline - time.monotonic()) > 0:
             if executor is None:
                 time.sleep(delay)
             else:
                 executor.spin_once(timeout_sec=delay)
+
+
+def wait_until(condition, executor=None) -> None:
+    """Spin ``executor`` (or sleep) until ``condition()``; fails after :data:`TIMEOUT`."""
+    if executor is not None:
+        assert spin_until(executor, condition, TIMEOUT), 'the recorder did not catch up'
+        return
+    deadline = time.monotonic() + TIMEOUT
+    while not condition():
+        assert time.monotonic() < deadline, 'the recorder did not catch up'
+        time.sleep(0.05)
 
 
 def bag_counts(path: Path) -> tuple[dict[str, int], dict[str, int]]:
@@ -89,7 +119,8 @@ def visual_counts(n: int) -> dict[str, int]:
     return {'/robot_description': 1, '/tf': -(-n * 1_000_000 // TF_PERIOD_NS)}
 
 
-def test_records_every_message_of_a_1khz_run(ros_context, tmp_path):
+@pytest.mark.parametrize('pace', PACES)
+def test_records_every_message_of_a_1khz_run(ros_context, tmp_path, pace):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -108,7 +139,7 @@ def test_records_every_message_of_a_1khz_run(ros_context, tmp_path):
     try:
         joints = source.create_publisher(JointState, '/joint_states', 1000)
         clock = source.create_publisher(Clock, '/clock', 1000)
-        wait_for_matching(executor, [joints, clock], timeout=20.0)
+        wait_for_matching(executor, [joints, clock], timeout=TIMEOUT)
 
         def both(i):
             msg = Clock()
@@ -117,9 +148,10 @@ def test_records_every_message_of_a_1khz_run(ros_context, tmp_path):
             return joint_state(i)
 
         n = 2000  # 2 s at 1 kHz on each of two topics
-        publish_at_1khz(joints, both, n, executor)
+        publish_paced(joints, both, n, pace, lambda: min(recorder.counts['/joint_states'],
+                                                         recorder.counts['/clock']), executor)
         assert spin_until(executor, lambda: recorder.counts['/joint_states'] == n
-                          and recorder.counts['/clock'] == n, timeout=30.0), recorder.counts
+                          and recorder.counts['/clock'] == n, timeout=TIMEOUT), recorder.counts
         executor.spin_once(timeout_sec=0.2)  # nothing beyond n may arrive
     finally:
         executor.remove_node(recorder)
@@ -147,7 +179,8 @@ def quadruped_pose(i: int) -> tuple[tuple[float, float, float], list[float]]:
     return q, y
 
 
-def test_writes_the_quadruped_description_and_tf_from_odometry(ros_context, tmp_path):
+@pytest.mark.parametrize('pace', PACES)
+def test_writes_the_quadruped_description_and_tf_from_odometry(ros_context, tmp_path, pace):
     # a quadruped run's recorder: /tf pairs each joint state with the /body/odometry of its
     # stamp, whichever arrives first; every frame is where the URDF's forward kinematics
     # (yourdfpy) and the model's geometry put it
@@ -179,7 +212,7 @@ def test_writes_the_quadruped_description_and_tf_from_odometry(ros_context, tmp_
     try:
         joints = source.create_publisher(JointState, '/joint_states', 1000)
         odometry = source.create_publisher(Odometry, '/body/odometry', 1000)
-        wait_for_matching(executor, [joints, odometry], timeout=20.0)
+        wait_for_matching(executor, [joints, odometry], timeout=TIMEOUT)
 
         def both(i):
             q, y = quadruped_pose(i)
@@ -196,14 +229,16 @@ def test_writes_the_quadruped_description_and_tf_from_odometry(ros_context, tmp_
             (odometry if first is odo else joints).publish(first)
             return second
 
-        class Either:   # publish_at_1khz's publisher: the second message of sample i
+        class Either:   # publish_paced's publisher: the second message of sample i
             @staticmethod
             def publish(msg):
                 (odometry if isinstance(msg, Odometry) else joints).publish(msg)
 
-        publish_at_1khz(Either, both, n, executor)
+        publish_paced(Either, both, n, pace, lambda: min(recorder.counts['/joint_states'],
+                                                         recorder.counts['/body/odometry']),
+                      executor)
         assert spin_until(executor, lambda: recorder.counts['/joint_states'] == n
-                          and recorder.counts['/body/odometry'] == n, timeout=30.0), \
+                          and recorder.counts['/body/odometry'] == n, timeout=TIMEOUT), \
             recorder.counts
     finally:
         executor.remove_node(recorder)
@@ -327,11 +362,11 @@ def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
     try:
         assert recorder.pending_topics == ['/notes']  # unknown type: not subscribed yet
         notes = source.create_publisher(String, '/notes', 10)
-        assert spin_until(executor, lambda: not recorder.pending_topics, timeout=20.0)
-        wait_for_matching(executor, [notes], timeout=20.0)
+        assert spin_until(executor, lambda: not recorder.pending_topics, timeout=TIMEOUT)
+        wait_for_matching(executor, [notes], timeout=TIMEOUT)
         for text in ('one', 'two', 'three'):
             notes.publish(String(data=text))
-        assert spin_until(executor, lambda: recorder.counts['/notes'] == 3, timeout=20.0)
+        assert spin_until(executor, lambda: recorder.counts['/notes'] == 3, timeout=TIMEOUT)
     finally:
         recorder.destroy_node()
         source.destroy_node()
@@ -348,31 +383,42 @@ def start_recorder(path: Path, *params: str) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def flushed_stamps(mcap: Path) -> list[int]:
-    """Log times of the joint states on disk in a recorder's .mcap (open or killed)."""
-    stamps = []
+def flushed(mcap: Path) -> dict[str, list[int]]:
+    """Log times per topic of the messages on disk in a recorder's .mcap (open or killed)."""
+    stamps: dict[str, list[int]] = {}
     if not mcap.exists():
         return stamps
     with mcap.open('rb') as stream:
         try:
             for _, channel, message in NonSeekingReader(stream).iter_messages(
                     log_time_order=False):
-                if channel.topic == '/joint_states':
-                    stamps.append(message.log_time)
+                stamps.setdefault(channel.topic, []).append(message.log_time)
         except McapError:
             pass  # no summary yet: the file ends after the last flushed chunk (or inside one)
     return stamps
 
 
-def wait_until_flushed(mcap: Path, n: int, timeout: float = 30.0) -> None:
+def flushed_stamps(mcap: Path) -> list[int]:
+    """Log times of the joint states on disk in a recorder's .mcap (open or killed)."""
+    return flushed(mcap).get('/joint_states', [])
+
+
+def flushed_samples(mcap: Path, topics=('/joint_states',)) -> int:
+    """Samples on disk: the fewest messages of any of ``topics`` in the recorder's .mcap."""
+    stamps = flushed(mcap)
+    return min(len(stamps.get(topic, ())) for topic in topics)
+
+
+def wait_until_flushed(mcap: Path, n: int) -> None:
     """Wait until the subprocess has written n joint states to disk (a loaded machine lags)."""
-    deadline = time.monotonic() + timeout
-    while len(flushed_stamps(mcap)) < n and time.monotonic() < deadline:
-        time.sleep(0.1)
+    wait_until(lambda: len(flushed_stamps(mcap)) >= n)
 
 
-def publish_to_subprocess(ros_context, n: int) -> None:
-    """Wait for the recorder subprocess to match, publish n joint states at 1 kHz."""
+def publish_to_subprocess(ros_context, n: int, pace: str, mcap: Path) -> None:
+    """Wait for the recorder subprocess to match, publish n joint states at ``pace``.
+
+    The recorder writes them to ``mcap``, which the pace ``blocks`` reads back.
+    """
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
@@ -382,23 +428,24 @@ def publish_to_subprocess(ros_context, n: int) -> None:
     executor.add_node(source)
     try:
         joints = source.create_publisher(JointState, '/joint_states', 1000)
-        wait_for_matching(executor, [joints], timeout=30.0)
-        publish_at_1khz(joints, joint_state, n)
+        wait_for_matching(executor, [joints], timeout=TIMEOUT)
+        publish_paced(joints, joint_state, n, pace, lambda: flushed_samples(mcap))
         spin_until(executor, lambda: False, timeout=0.2)  # the reliable writer resends if need be
     finally:
         source.destroy_node()
 
 
+@pytest.mark.parametrize('pace', PACES)
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
-def test_console_script_closes_the_bag_on_a_signal(ros_context, tmp_path, signum):
+def test_console_script_closes_the_bag_on_a_signal(ros_context, tmp_path, signum, pace):
     path = tmp_path / 'run'
     process = start_recorder(path, 'flush_period:=0.1')
     try:
         n = 1000
-        publish_to_subprocess(ros_context, n)
+        publish_to_subprocess(ros_context, n, pace, path / 'run.mcap')
         wait_until_flushed(path / 'run.mcap', n)  # all received: what the signal must keep
         process.send_signal(signum)
-        output, _ = process.communicate(timeout=30)
+        output, _ = process.communicate(timeout=TIMEOUT)
     finally:
         process.kill()
     assert process.returncode == 0, output
@@ -407,15 +454,16 @@ def test_console_script_closes_the_bag_on_a_signal(ros_context, tmp_path, signum
     assert meta == read == {'/joint_states': n} | visual_counts(n)
 
 
-def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path):
+@pytest.mark.parametrize('pace', PACES)
+def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path, pace):
     path = tmp_path / 'run'
     process = start_recorder(path, 'flush_period:=0.1')
     try:
         n = 500
-        publish_to_subprocess(ros_context, n)
+        publish_to_subprocess(ros_context, n, pace, path / 'run.mcap')
         wait_until_flushed(path / 'run.mcap', n)  # a flush after the last message
         process.send_signal(signal.SIGKILL)
-        process.communicate(timeout=30)
+        process.communicate(timeout=TIMEOUT)
     finally:
         process.kill()
     assert not (path / 'metadata.yaml').exists()  # no clean close
@@ -431,7 +479,9 @@ def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path):
     assert meta == read == {'/joint_states': n} | visual_counts(n)
 
 
-def test_records_every_message_of_three_1khz_topics_across_processes(ros_context, tmp_path):
+@pytest.mark.parametrize('pace', PACES)
+def test_records_every_message_of_three_1khz_topics_across_processes(ros_context, tmp_path,
+                                                                     pace):
     # "1 kHz, no loss" across processes on several topics: the recorder subprocess (its own
     # executor, its own DDS participant) takes the joint states, the clock and the commands,
     # 2000 of each at 1 kHz (6000 messages in 2 s); a SIGINT then closes the bag
@@ -453,7 +503,7 @@ def test_records_every_message_of_three_1khz_topics_across_processes(ros_context
         joints = source.create_publisher(JointState, '/joint_states', 1000)
         clock = source.create_publisher(Clock, '/clock', 1000)
         commands = source.create_publisher(Float64MultiArray, COMMANDS, 1000)
-        wait_for_matching(executor, [joints, clock, commands], timeout=30.0)
+        wait_for_matching(executor, [joints, clock, commands], timeout=TIMEOUT)
 
         def three(i):
             msg = Clock()
@@ -462,11 +512,13 @@ def test_records_every_message_of_three_1khz_topics_across_processes(ros_context
             commands.publish(Float64MultiArray(data=[0.01 * i, -0.01 * i]))
             return joint_state(i)
 
-        publish_at_1khz(joints, three, n)
+        publish_paced(joints, three, n, pace,
+                      lambda: flushed_samples(path / 'run.mcap', ('/joint_states', '/clock',
+                                                                  COMMANDS)))
         spin_until(executor, lambda: False, timeout=0.2)  # the reliable writers resend if need be
         wait_until_flushed(path / 'run.mcap', n)
         process.send_signal(signal.SIGINT)
-        output, _ = process.communicate(timeout=30)
+        output, _ = process.communicate(timeout=TIMEOUT)
     finally:
         process.kill()
         source.destroy_node()
