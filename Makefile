@@ -14,7 +14,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 export PATH := $(BIN):$(PATH)
 
-.PHONY: all venv demo test lint pytest colcon-test bench report clean realtime faults soak mutation
+.PHONY: all venv demo test lint pytest colcon-test bench report clean realtime fuzz faults soak \
+	mutation
 
 all: test
 
@@ -54,8 +55,11 @@ lint: $(STAMP)
 
 # Every test but the wall-clock ones (markers in pyproject.toml: unit, ros, realtime): ROS tests
 # run in lockstep or wait on conditions, so a busy machine makes them slower, never failing.
+# Bytecode writing on: pytest then keeps its assertion-rewritten modules (the tests' and the
+# plugins', hypothesis's whole package among them) instead of rewriting them at every collection.
+PYTEST := env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest
 pytest: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not realtime"
+	$(PYTEST) -q -m "not realtime"
 
 # The package as ROS users get it: colcon build, then colcon test of the install-layout checks
 # and the launch file. The venv prefix on AMENT_PREFIX_PATH is rclpy's, not a workspace to chain
@@ -79,7 +83,12 @@ test: lint pytest colcon-test
 # watchdog, the README's three commands in every start order, shutdown of a busy realtime loop,
 # the short fault scenarios and the 60 s soak. A few minutes; they need a quiet machine.
 realtime: $(STAMP)
-	$(BIN)/python -m pytest -q -rs -m realtime
+	$(PYTEST) -q -rs -m realtime
+
+# The controller core's property tests with every property's full count of examples (`make test`
+# runs a third of them): about three times test_fuzz_controller's share of `make test`.
+fuzz: $(STAMP)
+	SOFTLEG_FUZZ=full $(PYTEST) -q test/test_fuzz_controller.py
 
 # Mutation testing (cosmic-ray) of the maths modules and the plant, outside `make test`: hours
 # on two cores (docs/MUTATION.md). On a copy of the committed tree, niced; sessions resume.
@@ -97,7 +106,7 @@ bench: $(STAMP)
 # the soak. Figures printed. Realtime, three processes under SCHED_FIFO where allowed: a few
 # minutes.
 faults: $(STAMP)
-	SOFTLEG_FAULTS=1 $(BIN)/python -m pytest -q -s -rs test/test_faults.py test/test_soak.py
+	SOFTLEG_FAULTS=1 $(PYTEST) -q -s -rs test/test_faults.py test/test_soak.py
 
 # 10 minutes realtime with the three processes: RSS growth, loss in the bag, /diagnostics,
 # simulated against wall time (test/soak.py; exit status 1 if a target is missed).

@@ -30,6 +30,7 @@ from softleg_control.errors import ConfigError, ParameterError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
+from softleg_control.ros import controller_node
 from softleg_control.ros.controller_node import NODE_NAME, ControllerNode
 
 pytestmark = pytest.mark.ros
@@ -250,7 +251,9 @@ def test_undecodable_joint_state_gets_the_safe_command_and_control_resumes(harne
     assert h.send(['joint1', 'joint2'], [x1, x2], t_ns) != (0.0, 0.0)
 
 
-def test_error_log_is_throttled(harness_factory, model):
+def test_error_log_is_throttled(harness_factory, model, monkeypatch):
+    # an hour's LOG_PERIOD: the 20 messages fall within it however slow a loaded machine is
+    monkeypatch.setattr(controller_node, 'LOG_PERIOD', 3600.0)
     h = harness_factory()
     x = model.polar_to_joint(0.0, model.equilibrium_radius())
     h.send(['joint1', 'joint2'], x, 0)
@@ -263,7 +266,7 @@ def test_error_log_is_throttled(harness_factory, model):
 
 def test_watchdog_publishes_the_safe_command_once_when_joint_states_stop(harness_factory,
                                                                          model):
-    timeout = 0.5   # [s]
+    timeout = 1.0   # [s] of wall time: longer than a loaded machine stalls this process
     h = harness_factory([Parameter('state_timeout', value=timeout)])
     # No joint state yet: the watchdog is not armed.
     h.spin(2 * timeout)

@@ -16,6 +16,7 @@ each property ran is printed at the end of the module (``-s`` not needed).
 from __future__ import annotations
 
 import math
+import os
 from collections import Counter
 from dataclasses import asdict, fields
 
@@ -34,6 +35,13 @@ settings.register_profile(
     'softleg-fuzz', derandomize=True, database=None, deadline=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 FUZZ = settings.get_profile('softleg-fuzz')
+FULL = os.environ.get('SOFTLEG_FUZZ') == 'full'
+"""Every property's full count of examples (``make fuzz``); ``make test`` runs a third of them."""
+
+
+def examples(count: int) -> int:
+    """Examples of a property: ``count`` with :data:`FULL`, a third of it otherwise."""
+    return count if FULL else count // 3
 
 MS = 1_000_000                       # [ns]
 JOINTS = ('joint1', 'joint2')
@@ -308,7 +316,7 @@ start_stamps = st.one_of(st.just(0), st.sampled_from(STAMP_EXTREMES[:8]),
 # ----------------------------------------------------------------------------- properties
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=examples(250))
 @given(gains=stream_gains(), start_ns=start_stamps, stream=events)
 def test_any_joint_state_stream_gives_bounded_finite_commands_and_the_expected_status(
         leg, gains, start_ns, stream):
@@ -331,7 +339,7 @@ def test_any_joint_state_stream_gives_bounded_finite_commands_and_the_expected_s
                 assert ('clock jumped back' in out.reason) is seeds, out.reason
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=examples(250))
 @given(gains=stream_gains(), start_ns=start_stamps, stream=events)
 def test_the_compiled_step_is_the_python_step_bit_for_bit(leg, gains, start_ns, stream):
     # The compiled step (softleg_control.control.kernels, the leg's in models/leg_kernels.py)
@@ -354,7 +362,7 @@ def test_the_compiled_step_is_the_python_step_bit_for_bit(leg, gains, start_ns, 
         assert repr(out) == repr(python.step_joint_state(names, positions, t_ns))
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=examples(250))
 @given(gains=stream_gains(), start_ns=start_stamps, stream=events)
 def test_dropped_messages_leave_the_state_unchanged(leg, gains, start_ns, stream):
     # BAD_INPUT and a repeated stamp leave the state unchanged: a controller that never saw
@@ -378,7 +386,7 @@ def test_dropped_messages_leave_the_state_unchanged(leg, gains, start_ns, stream
         assert same_output(out, expected), (out, expected)
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=examples(250))
 @given(gains=stream_gains(STATELESS), start_ns=start_stamps, stream=events)
 def test_a_restarted_filter_forgets_everything_before(leg, gains, start_ns, stream):
     # FIRST_SAMPLE, a clock jump back and STALE seed the filter from the sample: from there on
@@ -406,7 +414,7 @@ def test_a_restarted_filter_forgets_everything_before(leg, gains, start_ns, stre
             assert same_output(out, expected), (out, expected)
 
 
-@settings(FUZZ, max_examples=150)
+@settings(FUZZ, max_examples=examples(150))
 @given(gains=stream_gains(), bad=st.lists(st.one_of(malformed_event, good_bad_stamp_event
                                                     .filter(lambda e: e[1][0] == 'repeat')),
                                           min_size=1, max_size=10))
@@ -443,7 +451,7 @@ def test_good_swing_after_dropped_messages_is_controlled_normally(leg, gains, ba
 # ----------------------------------------------------------------------------- gains
 
 
-@settings(FUZZ, max_examples=400)
+@settings(FUZZ, max_examples=examples(400))
 @given(kwargs=valid_gains_kwargs())
 def test_valid_gains_construct(kwargs):
     CASES['valid gains construct'] += 1
@@ -477,7 +485,7 @@ def invalid_value(name):
     return st.one_of(values)
 
 
-@settings(FUZZ, max_examples=400)
+@settings(FUZZ, max_examples=examples(400))
 @given(data=st.data(), kwargs=valid_gains_kwargs(), name=st.sampled_from(list(GAIN_FIELDS)))
 def test_invalid_gain_raises_parameter_error_naming_it(data, kwargs, name):
     CASES['invalid gain: ParameterError naming it'] += 1
@@ -487,7 +495,7 @@ def test_invalid_gain_raises_parameter_error_naming_it(data, kwargs, name):
     assert str(err.value).startswith(f'{name} must '), str(err.value)
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=examples(200))
 @given(kwargs=valid_gains_kwargs(), low=st.floats(0.0, 1e4), below=st.floats(0.0, 1e4))
 def test_empty_energy_band_raises_naming_both_ends(kwargs, low, below):
     CASES['E- >= E+: ParameterError naming both'] += 1
