@@ -11,26 +11,15 @@ from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.manifold.normal_modes import embedding_error, nnm_family
 from softleg_control.models.leg import LegModel, LegParameters
 
-LINKS = LegParameters(link_mass=0.15, link_inertia=0.0015)
 FOLDING = LegParameters(stiffness=12.0, rest_knee_angle=2.5)
 
 
 @pytest.fixture(scope='module')
-def massless():
-    return LegModel()
-
-
-@pytest.fixture(scope='module')
-def links():
-    return LegModel(LINKS)
-
-
-@pytest.fixture(scope='module')
-def link_modes(links):
+def link_modes(links_model):
     # docs/MODEL.md section 8 names the modes by their turning points theta = +-0.3 rad: the
     # amplitudes are A = +-0.3 - theta* (theta* = 0.0064179 rad).
-    theta_star = links.equilibrium()[0]
-    return nnm_family(links, [0.3 - theta_star, -0.3 - theta_star])
+    theta_star = links_model.equilibrium()[0]
+    return nnm_family(links_model, [0.3 - theta_star, -0.3 - theta_star])
 
 
 def _integrate(model, orbit, duration, **kwargs):
@@ -41,9 +30,9 @@ def _integrate(model, orbit, duration, **kwargs):
 
 # --------------------------------------------------------------------------- facts
 
-def test_massless_leg_reproduces_the_reference_mode(massless):
+def test_massless_leg_reproduces_the_reference_mode(leg_model):
     # docs/MODEL.md section 3: the 0.3 rad mode has 21.15495 J and period 1.291888 s.
-    (orbit,) = nnm_family(massless, [0.3])
+    (orbit,) = nnm_family(leg_model, [0.3])
     assert orbit.amplitude == 0.3 and orbit.theta_turn == 0.3
     assert orbit.energy == pytest.approx(21.15495, abs=5e-5)
     assert orbit.period == pytest.approx(1.291888, abs=5e-7)
@@ -52,10 +41,10 @@ def test_massless_leg_reproduces_the_reference_mode(massless):
     assert orbit.r_far == pytest.approx(orbit.r_turn, abs=1e-12)
 
 
-def test_link_mass_leg_reproduces_the_reference_modes(links, link_modes):
+def test_link_mass_leg_reproduces_the_reference_modes(links_model, link_modes):
     # docs/MODEL.md section 8, to the digits given there (theta* = 0.00641785 rad here: the
     # reference's 0.0064179 to 6e-8).
-    assert links.equilibrium()[0] == pytest.approx(0.0064179, abs=1e-7)
+    assert links_model.equilibrium()[0] == pytest.approx(0.0064179, abs=1e-7)
     plus, minus = link_modes
     assert plus.theta_turn == pytest.approx(0.3, abs=1e-15)
     assert plus.r_turn == pytest.approx(0.647624, abs=5e-7)
@@ -69,17 +58,17 @@ def test_link_mass_leg_reproduces_the_reference_modes(links, link_modes):
     assert minus.theta_far == pytest.approx(0.31198, abs=5e-6)
 
 
-def test_amplitude_is_measured_from_the_leaning_equilibrium(links):
+def test_amplitude_is_measured_from_the_leaning_equilibrium(links_model):
     # A = +0.3 rad is the turning point theta = 0.3064 rad, not the reference mode: its
     # r_turn 0.64772 m is 1e-4 m above the fact's 0.647624 m.
-    (orbit,) = nnm_family(links, [0.3], samples=5)
-    assert orbit.theta_turn == pytest.approx(0.3 + links.equilibrium()[0], abs=1e-15)
+    (orbit,) = nnm_family(links_model, [0.3], samples=5)
+    assert orbit.theta_turn == pytest.approx(0.3 + links_model.equilibrium()[0], abs=1e-15)
     assert orbit.r_turn == pytest.approx(0.647722, abs=5e-6)
 
 
 # --------------------------------------------------------------------------- exact orbits
 
-@pytest.mark.parametrize('leg', ['massless', 'links'])
+@pytest.mark.parametrize('leg', ['leg_model', 'links_model'], ids=['massless', 'links'])
 def test_orbits_close_and_are_the_integrated_trajectory(request, leg):
     # One full period from the turning point by an independent integration (no symmetry used)
     # returns to the start to 1e-8, and passes through every sample.
@@ -98,10 +87,10 @@ def test_orbits_close_and_are_the_integrated_trajectory(request, leg):
         np.testing.assert_allclose(energy, orbit.energy, rtol=0.0, atol=1e-9)
 
 
-def test_quarter_orbit_shortcut_agrees_with_the_general_path(massless):
+def test_quarter_orbit_shortcut_agrees_with_the_general_path(leg_model):
     amplitudes = [0.1, 0.45, -0.25]
-    quick = nnm_family(massless, amplitudes, samples=17)
-    general = nnm_family(massless, amplitudes, samples=17, use_symmetry=False)
+    quick = nnm_family(leg_model, amplitudes, samples=17)
+    general = nnm_family(leg_model, amplitudes, samples=17, use_symmetry=False)
     for a, b in zip(quick, general, strict=True):
         # Both solve the same orbit to 1e-12 in the turning point.
         assert a.r_turn == pytest.approx(b.r_turn, abs=1e-11)
@@ -113,8 +102,8 @@ def test_quarter_orbit_shortcut_agrees_with_the_general_path(massless):
         np.testing.assert_allclose(a.floquet[2:], b.floquet[2:], atol=1e-7)
 
 
-def test_negative_amplitude_is_the_mirror_mode_of_the_symmetric_leg(massless):
-    plus, minus = nnm_family(massless, [0.35, -0.35], samples=9)
+def test_negative_amplitude_is_the_mirror_mode_of_the_symmetric_leg(leg_model):
+    plus, minus = nnm_family(leg_model, [0.35, -0.35], samples=9)
     assert minus.theta_turn == -0.35 and minus.r_turn == pytest.approx(plus.r_turn, abs=1e-11)
     np.testing.assert_allclose(minus.theta, -plus.theta, atol=1e-9)
     np.testing.assert_allclose(minus.r, plus.r, atol=1e-9)
@@ -128,19 +117,19 @@ def test_link_masses_break_the_mirror(link_modes):
     assert abs(plus.theta_far) < 0.3 < abs(minus.theta_far)
 
 
-def test_radial_mode_is_a_mode_too(massless):
+def test_radial_mode_is_a_mode_too(leg_model):
     # The massless leg's radial mode keeps theta = 0 (the reflection maps it onto itself) and
     # tends to the linear radial period at small amplitude (O(A^2): A = 1 mm).
-    (orbit,) = nnm_family(massless, [0.001], mode='radial', samples=9)
-    _, radial = massless.linear_frequencies()
+    (orbit,) = nnm_family(leg_model, [0.001], mode='radial', samples=9)
+    _, radial = leg_model.linear_frequencies()
     assert orbit.coordinates == ('theta', 'r') and orbit.modal == 1
     assert orbit.r_turn == pytest.approx(0.0, abs=1e-12)        # the first non-modal: theta
     np.testing.assert_allclose(orbit.theta, 0.0, atol=1e-12)
     assert orbit.period == pytest.approx(2.0 * math.pi / radial, rel=1e-4)
 
 
-def test_record_exposes_coordinates_by_name(massless):
-    (orbit,) = nnm_family(massless, [0.2], samples=9)
+def test_record_exposes_coordinates_by_name(leg_model):
+    (orbit,) = nnm_family(leg_model, [0.2], samples=9)
     np.testing.assert_array_equal(orbit.theta, orbit.q[0])
     np.testing.assert_array_equal(orbit.r_dot, orbit.q_dot[1])
     assert orbit.t.shape == (9,) and orbit.q.shape == orbit.q_dot.shape == (2, 9)
@@ -169,21 +158,21 @@ def test_family_is_continued_past_its_folds():
         nnm_family(model, [0.84])
 
 
-def test_regulator_call_and_request_order_still_work(massless):
-    orbits = nnm_family(massless, [0.3, 0.1, 0.3], 5)
+def test_regulator_call_and_request_order_still_work(leg_model):
+    orbits = nnm_family(leg_model, [0.3, 0.1, 0.3], 5)
     assert [o.amplitude for o in orbits] == [0.3, 0.1, 0.3]
     assert orbits[0].energy == orbits[2].energy
 
 
 @pytest.mark.parametrize('amplitudes', [[0.1, 0.0], [math.nan], [math.inf], ['x'], [True]])
-def test_bad_amplitudes_are_a_parameter_error(massless, amplitudes):
+def test_bad_amplitudes_are_a_parameter_error(leg_model, amplitudes):
     with pytest.raises(ParameterError, match='amplitude'):
-        nnm_family(massless, amplitudes)
+        nnm_family(leg_model, amplitudes)
 
 
-def test_unknown_mode_is_a_parameter_error(massless):
+def test_unknown_mode_is_a_parameter_error(leg_model):
     with pytest.raises(ParameterError, match="no mode 'heave'"):
-        nnm_family(massless, [0.1], mode='heave')
+        nnm_family(leg_model, [0.1], mode='heave')
 
 
 # --------------------------------------------------------------------------- Floquet
@@ -202,7 +191,7 @@ def _monodromy_by_differences(model, orbit, h=1e-6):
     return np.array(columns).T
 
 
-@pytest.mark.parametrize('leg', ['massless', 'links'])
+@pytest.mark.parametrize('leg', ['leg_model', 'links_model'], ids=['massless', 'links'])
 def test_floquet_multipliers_of_the_conservative_family(request, leg):
     model = request.getfixturevalue(leg)
     for orbit in nnm_family(model, [0.1, 0.3, -0.4], samples=5):
@@ -222,8 +211,8 @@ def test_floquet_multipliers_of_the_conservative_family(request, leg):
 
 # --------------------------------------------------------------------------- embedding error
 
-def test_embedding_error_of_the_link_mass_leg(links, link_modes):
-    emb = fit_embedding(links, order=4, amplitude=0.5)
+def test_embedding_error_of_the_link_mass_leg(links_model, link_modes):
+    emb = fit_embedding(links_model, order=4, amplitude=0.5)
     deviations = embedding_error(emb, link_modes)
     for orbit, dev in zip(link_modes, deviations, strict=True):
         r, r_dot = emb(orbit.theta, orbit.theta_dot)
