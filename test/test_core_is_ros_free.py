@@ -3,8 +3,6 @@
 import subprocess
 import sys
 
-import pytest
-
 CORE_MODULES = [
     'softleg_control.models.leg',
     'softleg_control.config',
@@ -28,8 +26,19 @@ CORE_MODULES = [
 ]
 
 
-@pytest.mark.parametrize('module', CORE_MODULES)
-def test_core_module_does_not_import_rclpy(module):
-    code = f'import sys, {module}; print("rclpy" in sys.modules)'
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == 'False', f'{module} imports rclpy'
+# One interpreter imports the modules in turn and names the first after which rclpy is loaded:
+# imports only add to sys.modules, so none pulls rclpy in if the last leaves it out.
+CHECK = """
+import importlib, sys
+for module in sys.argv[1:]:
+    importlib.import_module(module)
+    if 'rclpy' in sys.modules:
+        print(module)
+        break
+"""
+
+
+def test_no_core_module_imports_rclpy():
+    out = subprocess.run([sys.executable, '-c', CHECK, *CORE_MODULES], capture_output=True,
+                         text=True, check=True)
+    assert out.stdout.strip() == '', f'{out.stdout.strip()} imports rclpy'
