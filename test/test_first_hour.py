@@ -244,7 +244,7 @@ def test_ctrl_c_of_the_experiment_keeps_what_finished(tmp_path, backend):
     env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 7) % 200))
     command = [sys.executable, '-m', 'softleg_sim.tools.experiment_cli', '--backend', backend,
                '--alpha', '0.2', '0.5', '0.9', '--duration', '20' if backend == 'headless'
-               else '10', '--out', str(out), '--no-figures']
+               else '4', '--out', str(out), '--no-figures']
     sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                              text=True)
     for line in sweep.stdout:   # wait for the first run to end, then press Ctrl-C

@@ -65,8 +65,9 @@ def test_the_stream_carries_the_description_and_the_transforms(tmp_path):
             outcome=run_headless(run, tmp_path / 'bag', live=view)))
         thread.start()
         try:
+            # the server leaves the client's close frame unanswered: wait 1 s for it, not 10
             with connect(f'ws://127.0.0.1:{view.port}', subprotocols=[SUBPROTOCOL],
-                         open_timeout=WAIT) as ws:
+                         open_timeout=WAIT, close_timeout=1.0) as ws:
                 assert ws.subprotocol == SUBPROTOCOL
                 channels = {}
                 while {'/robot_description', '/tf'} - set(channels):
