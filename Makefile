@@ -56,7 +56,7 @@ lint: $(STAMP)
 # Every test but the wall-clock ones (markers in pyproject.toml: unit, ros, realtime): ROS tests
 # run in lockstep or wait on conditions, so a busy machine makes them slower, never failing.
 # Bytecode writing on: pytest then keeps its assertion-rewritten modules (the tests' and the
-# plugins', hypothesis's whole package among them) instead of rewriting them at every collection.
+# plugins', hypothesis's among them) instead of rewriting them at every collection.
 PYTEST := env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest
 pytest: $(STAMP)
 	$(PYTEST) -q -m "not realtime"
