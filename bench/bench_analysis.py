@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from softleg_control.bags.analysis import analyze, load_run
-from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
 from softleg_control.models.leg import LegModel
 
 TARGET = 100_000  # [messages/s]

@@ -32,14 +32,8 @@ from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from softleg_control.bags.recording import (
-    BAG_VERSION,
-    KNOWN_TOPICS,
-    BagWriter,
-    MessageEncoder,
-    jazzy_typestore,
-    recording_qos,
-)
+from softleg_control.bags.cdr import MessageEncoder, jazzy_typestore
+from softleg_control.bags.recording import BAG_VERSION, KNOWN_TOPICS, BagWriter, recording_qos
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.control.controller import controller_from_parameters
 from softleg_sim.loop import lockstep, lockstep_blocks

@@ -27,7 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
 
 TARGET = 20_000  # [messages/s]
 NAMES = ('joint1', 'joint2')

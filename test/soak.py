@@ -112,7 +112,7 @@ def _bag(bag: Path, controller_log: str) -> dict:
     from rosbags.highlevel import AnyReader
 
     from softleg_control.bags.analysis import load_run
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.cdr import jazzy_typestore
 
     run = load_run(bag)
     store = jazzy_typestore()

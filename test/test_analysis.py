@@ -21,14 +21,13 @@ from softleg_control.bags.analysis import (
     write_figures,
     zero_crossings,
 )
-from softleg_control.bags.recording import (
-    KNOWN_TOPICS,
-    BagWriter,
+from softleg_control.bags.cdr import (
     JointStateDecoder,
     MessageEncoder,
     decode_float64_array,
     jazzy_typestore,
 )
+from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
 from softleg_control.control.controller import Controller, ControllerGains
 from softleg_control.errors import RecordingError
 from softleg_control.manifold.embedding import fit_embedding

@@ -92,7 +92,7 @@ def test_a_damaged_bag_is_one_line(good_bag, tmp_path, capsys, damage, expected)
 
 def test_a_joint_state_topic_of_another_type_is_refused(tmp_path, capsys):
     # It used to be decoded as a JointState anyway (struct.error)
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.cdr import jazzy_typestore
 
     store = jazzy_typestore()
     text = store.types['std_msgs/msg/String'](data='not a joint state')

@@ -16,7 +16,7 @@ import yourdfpy
 from rosbags.highlevel import AnyReader
 
 from softleg_control.bags.analysis import load_run, true_energy_series
-from softleg_control.bags.recording import jazzy_typestore
+from softleg_control.bags.cdr import jazzy_typestore
 from softleg_control.bags.visuals import ENERGY_FIELDS, TF_PERIOD_NS, VISUAL_TOPICS
 from softleg_control.config import leg_parameters
 from softleg_control.description.urdf import LEG_LINKS, Transform, leg_urdf
@@ -174,7 +174,8 @@ def test_the_odometry_pairing_takes_either_order_and_stays_bounded(tmp_path):
     # odometry never comes wait at most PAIRING_LIMIT.
     import math
 
-    from softleg_control.bags.recording import BagWriter, MessageEncoder
+    from softleg_control.bags.cdr import MessageEncoder
+    from softleg_control.bags.recording import BagWriter
     from softleg_control.bags.visuals import PAIRING_LIMIT, run_visuals
     from softleg_control.description.quadruped import JOINT_NAMES
 

@@ -255,7 +255,8 @@ def per_message_bag(spec, path):
     topics, ``/joint_states``, the visual topics, the command and the controller state at each
     step, each message encoded on its own (``MessageEncoder``, ``BagVisuals.joint_state``).
     """
-    from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+    from softleg_control.bags.cdr import MessageEncoder
+    from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
     from softleg_control.bags.visuals import run_visuals
     from softleg_control.control.controller import controller_from_parameters
     from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values

@@ -240,7 +240,7 @@ def _motors(bag) -> tuple[np.ndarray, np.ndarray]:
     """
     from rosbags.highlevel import AnyReader
 
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.cdr import jazzy_typestore
     from softleg_control.models.leg import LegModel
 
     leg = LegModel().params
@@ -394,7 +394,7 @@ def _all_messages(bag) -> dict[str, int]:
     """Every message of ``bag`` deserialized (raises on a corrupt one); counts per topic."""
     from rosbags.highlevel import AnyReader
 
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.cdr import jazzy_typestore
 
     store = jazzy_typestore()
     counts: dict[str, int] = {}

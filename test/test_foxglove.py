@@ -17,8 +17,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 from websockets.sync.client import connect
 
+from softleg_control.bags.cdr import jazzy_typestore
 from softleg_control.bags.live import SUBPROTOCOL, LiveView
-from softleg_control.bags.recording import jazzy_typestore
 from softleg_control.bags.visuals import ENERGY_FIELDS
 from softleg_control.description.urdf import LEG_LINKS, leg_urdf
 from softleg_control.models.leg import LegParameters

@@ -26,7 +26,7 @@ from softleg_control.bags.analysis import (
     run_embedding,
     run_model,
 )
-from softleg_control.bags.recording import jazzy_typestore
+from softleg_control.bags.cdr import jazzy_typestore
 from softleg_control.models.quadruped import LEG_NAMES
 from softleg_control.tools.analyze_cli import main as analyze_main
 from softleg_sim.tools.experiment_cli import main as experiment_main

@@ -18,7 +18,8 @@ from mcap.reader import NonSeekingReader
 from ros_helpers import spin_until, wait_for_matching
 from rosbags.highlevel import AnyReader
 
-from softleg_control.bags.recording import jazzy_typestore, recover
+from softleg_control.bags.cdr import jazzy_typestore
+from softleg_control.bags.recording import recover
 from softleg_control.description.urdf import Transform
 from softleg_control.errors import RecordingError
 

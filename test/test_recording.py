@@ -12,15 +12,8 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from rosbags.highlevel import AnyReader
 
-from softleg_control.bags.recording import (
-    KNOWN_TOPICS,
-    BagWriter,
-    jazzy_typestore,
-    leading_stamp,
-    recording_qos,
-    recover,
-    starts_with_stamp,
-)
+from softleg_control.bags.cdr import jazzy_typestore, leading_stamp, starts_with_stamp
+from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, recording_qos, recover
 from softleg_control.errors import RecordingError
 
 STORE = jazzy_typestore()
@@ -216,7 +209,7 @@ def test_flushed_messages_survive_an_unclosed_file(tmp_path):
     (('a',), (1, 1, 0)), (('theta', 'r', 'theta_dot', 'X_dot', 'status'), (5, 0, 0))])
 @pytest.mark.parametrize('frame_id', ['', 'base_link'])
 def test_message_encoder_layouts_equal_rosbags_serialization(names, lengths, frame_id):
-    from softleg_control.bags.recording import MessageEncoder
+    from softleg_control.bags.cdr import MessageEncoder
 
     encoder = MessageEncoder()
     arrays = [[0.1 * (i + 1) + j for i in range(n)] for j, n in enumerate(lengths)]
@@ -291,7 +284,7 @@ def test_block_writes_are_message_writes_byte_for_byte(tmp_path, storage):
     # against write_at of each message in the merged order. SQLite (and a tap) go message by
     # message through write_at.
     from softleg_control.bags.blocks import FixedLayout
-    from softleg_control.bags.recording import MessageEncoder
+    from softleg_control.bags.cdr import MessageEncoder
 
     encoder = MessageEncoder()
     names = [f'q{i}' for i in range(40)]
@@ -350,7 +343,7 @@ def test_block_writes_are_message_writes_byte_for_byte(tmp_path, storage):
 
 def test_fixed_layouts_equal_their_encoders_and_refuse_shapes_they_cannot_hold():
     from softleg_control.bags.blocks import FixedLayout
-    from softleg_control.bags.recording import MessageEncoder
+    from softleg_control.bags.cdr import MessageEncoder
 
     encoder = MessageEncoder()
     layout = FixedLayout(lambda t, v: encoder.joint_state(t, ['a', 'b'], v[:2], v[2:], ()), 4)

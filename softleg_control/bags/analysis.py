@@ -61,12 +61,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from softleg_control.bags.recording import (
-    KNOWN_TOPICS,
-    JointStateDecoder,
-    decode_float64_array,
-    jazzy_typestore,
-)
+from softleg_control.bags.cdr import JointStateDecoder, decode_float64_array, jazzy_typestore
+from softleg_control.bags.recording import KNOWN_TOPICS
 from softleg_control.errors import RecordingError
 from softleg_control.models.base import MechanicalModel
 from softleg_control.topics import (

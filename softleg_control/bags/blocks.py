@@ -3,7 +3,7 @@
 A run's topics keep one shape from message to message (the same names, array lengths and
 strings), so their CDR bytes differ only in the stamp and in the doubles. A
 :class:`FixedLayout` takes that shape from the per-message encoder itself
-(:class:`~softleg_control.bags.recording.MessageEncoder`,
+(:class:`~softleg_control.bags.cdr.MessageEncoder`,
 :class:`~softleg_control.bags.visuals.VisualEncoder`): it encodes one probe message whose stamp
 and doubles are distinct marker values, finds where each marker landed, and checks the result
 on a second message against the encoder. :meth:`FixedLayout.encode` then fills a block of

@@ -49,12 +49,8 @@ from rosbags.interfaces import QosDurability
 from rosbags.typesys.store import Typestore
 
 from softleg_control.bags.blocks import FixedLayout
-from softleg_control.bags.recording import (
-    BagWriter,
-    MessageEncoder,
-    leading_stamp,
-    recording_qos,
-)
+from softleg_control.bags.cdr import MessageEncoder, leading_stamp
+from softleg_control.bags.recording import BagWriter, recording_qos
 from softleg_control.description.urdf import Transform, leg_urdf, transform_values, transforms
 from softleg_control.errors import RecordingError
 from softleg_control.models.leg import LegParameters

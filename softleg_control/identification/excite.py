@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
+from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
 from softleg_control.errors import StateError
 from softleg_control.identification.excitation import (
     Excitation,

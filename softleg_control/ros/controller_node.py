@@ -28,8 +28,8 @@ controller answers the newest state instead of a backlog of stale ones (lossless
 where one state is in flight at a time); the publishers keep the last :data:`PUBLISHER_DEPTH`.
 
 Serialized messages: the joint states are taken as CDR bytes and decoded by
-:class:`~softleg_control.bags.recording.JointStateDecoder`, the command and the state published
-as the bytes of :class:`~softleg_control.bags.recording.MessageEncoder` (no rclpy message is
+:class:`~softleg_control.bags.cdr.JointStateDecoder`, the command and the state published
+as the bytes of :class:`~softleg_control.bags.cdr.MessageEncoder` (no rclpy message is
 built per state; the state's names are encoded once). A joint state that does not decode (a
 raw publisher's garbage) is answered with the safe command and an error log.
 
@@ -77,7 +77,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.recording import JointStateDecoder, MessageEncoder
+from softleg_control.bags.cdr import JointStateDecoder, MessageEncoder
 from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,

@@ -120,7 +120,7 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.recording import MessageEncoder
+from softleg_control.bags.cdr import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher

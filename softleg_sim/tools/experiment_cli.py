@@ -86,13 +86,13 @@ from softleg_control.bags.analysis import (
     write_figures,
 )
 from softleg_control.bags.blocks import FixedLayout
+from softleg_control.bags.cdr import MessageEncoder
 from softleg_control.bags.live import DEFAULT_PORT
 from softleg_control.bags.recording import (
     DEFAULT_TOPICS,
     KNOWN_TOPICS,
     QUADRUPED_TOPICS,
     BagWriter,
-    MessageEncoder,
     bag_files,
     remove_bag,
 )
