@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from softleg_control.bags.analysis import analyze, load_run
 from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.leg_metrics import analyze
+from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
 from softleg_control.models.leg import LegModel
 

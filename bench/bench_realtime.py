@@ -61,8 +61,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from softleg_control.bags.analysis import decode_float64_array, load_diagnostics  # noqa: E402
-from softleg_control.bags.cdr import jazzy_typestore  # noqa: E402
+from softleg_control.bags.cdr import decode_float64_array, jazzy_typestore  # noqa: E402
+from softleg_control.bags.reading import load_diagnostics  # noqa: E402
 from softleg_control.ros.node_main import hold_cpu_latency  # noqa: E402
 
 CONFIG = ROOT / 'config' / 'softleg.yaml'

@@ -24,8 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from report.paper_report import replace_between
-from softleg_control.bags.analysis import analyze, load_body, load_run, run_label
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
+from softleg_control.bags.leg_metrics import analyze
+from softleg_control.bags.reading import load_body, load_run
+from softleg_control.bags.runs import run_label
 from softleg_control.errors import SoftlegError
 
 __all__ = ['BEGIN', 'END', 'animation_section', 'quadruped_paragraph', 'main']

@@ -40,13 +40,10 @@ from pathlib import Path
 import numpy as np
 
 from report.paper_report import replace_between
-from softleg_control.bags.analysis import (
-    analyze,
-    load_run,
-    state_series,
-    steady_mask,
-    zero_crossings,
-)
+from softleg_control.bags.leg_metrics import analyze
+from softleg_control.bags.reading import load_run
+from softleg_control.bags.runs import state_series
+from softleg_control.bags.signals import steady_mask, zero_crossings
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.manifold.normal_modes import nnm_family

@@ -25,13 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from softleg_control.bags.analysis import (
-    controller_parameters,
-    load_run,
-    run_model,
-    state_series,
-    zero_crossings,
-)
+from softleg_control.bags.reading import load_run
+from softleg_control.bags.runs import controller_parameters, run_model, state_series
+from softleg_control.bags.signals import zero_crossings
 from softleg_control.errors import SoftlegError
 
 BEGIN = '<!-- paper:begin -->'

@@ -44,16 +44,9 @@ from pathlib import Path
 import numpy as np
 
 from report.paper_report import replace_between
-from softleg_control.bags.analysis import (
-    controller_parameters,
-    load_body,
-    load_run,
-    manifold_deviation,
-    run_embedding,
-    run_model,
-    turning_points,
-    upward_period,
-)
+from softleg_control.bags.reading import load_body, load_run
+from softleg_control.bags.runs import controller_parameters, run_embedding, run_model
+from softleg_control.bags.signals import manifold_deviation, turning_points, upward_period
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.normal_modes import nnm_family
 from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING

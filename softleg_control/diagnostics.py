@@ -3,7 +3,7 @@
 The simulator and the controller feed these counters with wall-clock times in integer
 nanoseconds (``time.monotonic_ns``) and publish their :meth:`key_values` as one
 ``diagnostic_msgs/DiagnosticStatus`` each (:mod:`softleg_control.ros.diagnostics`); the
-analysis reads them back from a bag (:func:`softleg_control.bags.analysis.load_diagnostics`).
+analysis reads them back from a bag (:func:`softleg_control.bags.reading.load_diagnostics`).
 
 The simulator's view (:class:`LoopStatistics`), per state it publishes:
 

@@ -111,8 +111,8 @@ def _rss(samples: dict, warm_up: float) -> dict:
 def _bag(bag: Path, controller_log: str) -> dict:
     from rosbags.highlevel import AnyReader
 
-    from softleg_control.bags.analysis import load_run
     from softleg_control.bags.cdr import jazzy_typestore
+    from softleg_control.bags.reading import load_run
 
     run = load_run(bag)
     store = jazzy_typestore()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from softleg_control.bags.analysis import swing_metrics
+from softleg_control.bags.signals import swing_metrics
 from softleg_control.control.controller import Controller, ControllerGains
 from softleg_control.control.regulators import (
     REGULATORS,

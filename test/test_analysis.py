@@ -8,26 +8,24 @@ import math
 import numpy as np
 import pytest
 
-from softleg_control.bags.analysis import (
-    CUSTOM_KEYS,
-    analyze,
-    half_cycle_peaks,
-    injected_energy,
-    load_run,
-    replay,
-    run_parameters,
-    swing_metrics,
-    tracking_error,
-    write_figures,
-    zero_crossings,
-)
 from softleg_control.bags.cdr import (
     JointStateDecoder,
     MessageEncoder,
     decode_float64_array,
     jazzy_typestore,
 )
+from softleg_control.bags.figures import write_figures
+from softleg_control.bags.leg_metrics import analyze
+from softleg_control.bags.reading import CUSTOM_KEYS, load_run, run_parameters
 from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
+from softleg_control.bags.replay import replay
+from softleg_control.bags.signals import (
+    half_cycle_peaks,
+    injected_energy,
+    swing_metrics,
+    tracking_error,
+    zero_crossings,
+)
 from softleg_control.control.controller import Controller, ControllerGains
 from softleg_control.errors import RecordingError
 from softleg_control.manifold.embedding import fit_embedding

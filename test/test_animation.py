@@ -9,8 +9,8 @@ import pytest
 from matplotlib import animation as mpl_animation
 from PIL import Image
 
-from softleg_control.bags.analysis import load_run
 from softleg_control.bags.animation import LegScene, animate, frame_times, still_strip
+from softleg_control.bags.reading import load_run
 from softleg_control.errors import RecordingError
 from softleg_control.models.leg import LegModel
 from softleg_control.tools.analyze_cli import main as analyze
@@ -117,8 +117,8 @@ def test_a_quadruped_frame_draws_the_body_pose_and_the_legs(quadruped_bag):
     # The drawn feet against MuJoCo's own foot centres (/feet/contacts: geom_xpos, its forward
     # kinematics of the same state, independent of the drawing's geometry): 2e-16 m measured;
     # the hips at the odometry pose and the links of length b to 1e-12 m.
-    from softleg_control.bags.analysis import load_body
     from softleg_control.bags.animation import QuadrupedScene
+    from softleg_control.bags.reading import load_body
     from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES
 
     run, body = load_run(quadruped_bag), load_body(quadruped_bag)
@@ -150,7 +150,7 @@ def test_a_quadruped_frame_draws_the_body_pose_and_the_legs(quadruped_bag):
 
 
 def test_the_cli_animates_a_quadruped_bag(quadruped_bag, tmp_path, capsys):
-    from softleg_control.bags.analysis import load_body
+    from softleg_control.bags.reading import load_body
 
     target = tmp_path / 'quadruped.gif'
     assert analyze([str(quadruped_bag), '--animate', str(target), '--fps', '20']) == 0

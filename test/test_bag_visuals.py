@@ -15,8 +15,9 @@ import pytest
 import yourdfpy
 from rosbags.highlevel import AnyReader
 
-from softleg_control.bags.analysis import load_run, true_energy_series
 from softleg_control.bags.cdr import jazzy_typestore
+from softleg_control.bags.leg_metrics import true_energy_series
+from softleg_control.bags.reading import load_run
 from softleg_control.bags.visuals import ENERGY_FIELDS, TF_PERIOD_NS, VISUAL_TOPICS
 from softleg_control.config import leg_parameters
 from softleg_control.description.urdf import LEG_LINKS, Transform, leg_urdf

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from softleg_control.bags.analysis import load_run
+from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import BagWriter, recover, remove_bag
 from softleg_control.errors import OutputError, RecordingError
 from softleg_control.tools.output import write_text

@@ -165,7 +165,7 @@ def test_a_bags_diagnostics_are_read_back_and_tabled(tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from rclpy.serialization import serialize_message
 
-    from softleg_control.bags.analysis import load_diagnostics
+    from softleg_control.bags.reading import load_diagnostics
     from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
     from softleg_control.tools.analyze_cli import format_diagnostics
     from softleg_control.topics import DIAGNOSTICS

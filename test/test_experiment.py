@@ -11,7 +11,8 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from softleg_control.bags.analysis import CUSTOM_KEYS, load_run, replay
+from softleg_control.bags.reading import CUSTOM_KEYS, load_run
+from softleg_control.bags.replay import replay
 from softleg_control.errors import FallError
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_sim.engines.native import PlantEffects

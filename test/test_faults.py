@@ -37,7 +37,7 @@ from fault_tools import (
     wait_for_line,
 )
 
-from softleg_control.bags.analysis import load_diagnostics, load_run
+from softleg_control.bags.reading import load_diagnostics, load_run
 from softleg_control.bags.recording import recover
 
 pytestmark = pytest.mark.realtime

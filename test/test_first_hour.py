@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from softleg_control.bags.analysis import load_run, replay
+from softleg_control.bags.reading import load_run
+from softleg_control.bags.replay import replay
 from softleg_control.config import config_file, did_you_mean, load_parameters
 from softleg_control.errors import ConfigError, OutputError, ParameterError
 from softleg_control.tools.output import output_file, output_folder
@@ -303,7 +304,7 @@ def test_options_that_would_be_ignored_are_refused(capsys, argv, message):
 
 
 def test_the_line_under_the_table_compares_every_energy_with_the_band(tmp_path):
-    from softleg_control.bags.analysis import analyze
+    from softleg_control.bags.leg_metrics import analyze
     from softleg_sim.tools.experiment_cli import band_line, run_headless
 
     (spec,) = _specs('--duration', '0.2')

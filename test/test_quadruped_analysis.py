@@ -16,17 +16,12 @@ import pytest
 from rosbags.highlevel import AnyReader
 from test_analysis import write_synthetic_bag
 
-from softleg_control.bags.analysis import (
-    analyze_bag,
-    analyze_quadruped,
-    load_body,
-    load_run,
-    manifold_deviation,
-    mode_contamination,
-    run_embedding,
-    run_model,
-)
+from softleg_control.bags.analysis import analyze_bag
 from softleg_control.bags.cdr import jazzy_typestore
+from softleg_control.bags.quadruped_metrics import analyze_quadruped
+from softleg_control.bags.reading import load_body, load_run
+from softleg_control.bags.runs import run_embedding, run_model
+from softleg_control.bags.signals import manifold_deviation, mode_contamination
 from softleg_control.models.quadruped import LEG_NAMES
 from softleg_control.tools.analyze_cli import main as analyze_main
 from softleg_sim.tools.experiment_cli import main as experiment_main

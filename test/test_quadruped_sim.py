@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from softleg_control.bags.analysis import load_body, load_run, replay
+from softleg_control.bags.reading import load_body, load_run
+from softleg_control.bags.replay import replay
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.errors import CommandError, ParameterError
 from softleg_control.models.quadruped import QuadrupedModel

@@ -22,7 +22,7 @@ from ros_helpers import spin_until
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.analysis import load_diagnostics, load_run
+from softleg_control.bags.reading import load_diagnostics, load_run
 from softleg_control.models.leg import LegModel
 from softleg_control.topics import COMMANDS, DIAGNOSTICS, JOINT_STATES
 from softleg_sim.ros.simulator_node import SimulatorNode

@@ -18,7 +18,7 @@ up):
 Each frame of the quadruped (:class:`QuadrupedScene`) shows, side on:
 
 - the body, a bar from the hind hips to the front hips, at its true pose ``(x, z, psi)``
-  (``/body/odometry``, :func:`~softleg_control.bags.analysis.load_body`), and each leg's two
+  (``/body/odometry``, :func:`~softleg_control.bags.reading.load_body`), and each leg's two
   links from the recorded spring angles ``y`` (``/joint_states``) at the absolute angles
   ``x = y - psi`` (``docs/MODEL.md`` sec. 9: the knee ``b (sin x2, cos x2)`` below the hip,
   the foot ``b (sin x1, cos x1)`` below the knee); left legs solid, right legs (which move
@@ -42,14 +42,9 @@ from pathlib import Path
 
 import numpy as np
 
-from softleg_control.bags.analysis import (
-    BodySeries,
-    Run,
-    controller_parameters,
-    run_label,
-    run_model,
-    true_energy_series,
-)
+from softleg_control.bags.leg_metrics import true_energy_series
+from softleg_control.bags.reading import BodySeries, Run
+from softleg_control.bags.runs import controller_parameters, run_label, run_model
 from softleg_control.errors import RecordingError
 
 __all__ = ['AnimationResult', 'LegScene', 'QuadrupedScene', 'animate', 'frame_times',
@@ -284,7 +279,7 @@ class QuadrupedScene(_Scene):
     run : Run
         A run of the quadruped (``robot: quadruped``) with the controller state.
     body : BodySeries
-        The run's ``/body/odometry`` (:func:`~softleg_control.bags.analysis.load_body`).
+        The run's ``/body/odometry`` (:func:`~softleg_control.bags.reading.load_body`).
     size : tuple of float
         Figure size [inch].
     speed : float
@@ -418,7 +413,7 @@ def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0
     dpi : float
         Pixels per inch of ``size`` [inch].
     body : BodySeries, optional
-        The body pose of a quadruped run (:func:`~softleg_control.bags.analysis.load_body`).
+        The body pose of a quadruped run (:func:`~softleg_control.bags.reading.load_body`).
 
     Raises
     ------

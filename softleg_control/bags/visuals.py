@@ -22,7 +22,7 @@ guessed:
 ``/softleg/energy`` (optional, :class:`EnergyOverlay`)
     A ``sensor_msgs/msg/JointState`` whose ``name`` is :data:`ENERGY_FIELDS` and ``position``
     their values [J]: the simulated robot's true mechanical energy of the joint state
-    (:func:`softleg_control.bags.analysis.true_energy`, the analysis's definition) and the
+    (:func:`softleg_control.bags.leg_metrics.true_energy`, the analysis's definition) and the
     controller's energy band ``[E-, E+]``, at the ``/tf`` stamps; so a Foxglove plot shows
     both energies against the band (Foxglove's plot has no reference lines).
 
@@ -333,7 +333,7 @@ class BagVisuals:
         if self._not_due(leading_stamp(data)):
             return
         if self._decode is None:
-            from softleg_control.bags.analysis import JointStateDecoder
+            from softleg_control.bags.cdr import JointStateDecoder
 
             self._decode = JointStateDecoder(self.encoder.typestore)
         stamp, names, position, velocity, _ = self._decode(data)
@@ -353,13 +353,13 @@ class BagVisuals:
     def odometry_cdr(self, data: bytes | memoryview) -> None:
         """Take one serialized ``nav_msgs/Odometry`` (``/body/odometry``): a body pose (``body``).
 
-        The pose (:func:`~softleg_control.bags.analysis.odometry_pose`) goes with the joint
+        The pose (:func:`~softleg_control.bags.reading.odometry_pose`) goes with the joint
         state of its stamp (:meth:`joint_state_cdr`); one stamped before the next ``/tf`` is not
         decoded.
         """
         if self._not_due(leading_stamp(data)):
             return
-        from softleg_control.bags.analysis import odometry_pose
+        from softleg_control.bags.reading import odometry_pose
 
         msg = self.encoder.typestore.deserialize_cdr(bytes(data), 'nav_msgs/msg/Odometry')
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -426,7 +426,7 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
                           joint_names=QUADRUPED_JOINTS, body=True, **kwargs)
     if robot != 'leg':
         return None
-    from softleg_control.bags.analysis import true_energy
+    from softleg_control.bags.leg_metrics import true_energy
     from softleg_control.control.controller import ControllerGains
 
     leg = leg_parameters(dict(simulator))

@@ -1,7 +1,7 @@
 """``softleg-identify BAG [BAG ...] --out FILE [--report]``: the leg's parameters from its bags.
 
 Each bag's joint angles and motor commands (``/joint_states``, the command topic; read without
-ROS by :func:`~softleg_control.bags.analysis.load_run`) go into the least-squares fit of
+ROS by :func:`~softleg_control.bags.reading.load_run`) go into the least-squares fit of
 :mod:`softleg_control.identification.fit`. The prior, whose body mass, link length and
 gravity are taken as known, is the controller's leg of ``--config`` (``config/softleg.yaml`` by
 default).
@@ -54,7 +54,7 @@ def recording_of_bag(path: Path) -> Recording:
     IdentificationError
         If it holds no commands or its samples are not uniformly spaced.
     """
-    from softleg_control.bags.analysis import load_run
+    from softleg_control.bags.reading import load_run
     from softleg_control.errors import IdentificationError
 
     run = load_run(path)

@@ -70,7 +70,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
-from softleg_control.bags.analysis import JOINT_STATES, run_parameters
+from softleg_control.bags.reading import run_parameters
 from softleg_control.bags.recording import (
     DEFAULT_TOPICS,
     KNOWN_TOPICS,
@@ -89,7 +89,7 @@ from softleg_control.ros.parameters import (
     declare_quadruped_parameters,
     text_descriptor,
 )
-from softleg_control.topics import BODY_ODOMETRY, DIAGNOSTICS
+from softleg_control.topics import BODY_ODOMETRY, DIAGNOSTICS, JOINT_STATES
 
 __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 

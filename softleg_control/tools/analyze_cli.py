@@ -10,7 +10,7 @@ Examples::
     softleg-analyze runs/quadruped/heave/heave_0.01   # the quadruped's table (below)
 
 A quadruped bag (its controller's ``robot: quadruped``) gets the quadruped's table,
-:func:`~softleg_control.bags.analysis.analyze_quadruped` on its ``/body/odometry`` and
+:func:`~softleg_control.bags.quadruped_metrics.analyze_quadruped` on its ``/body/odometry`` and
 ``/feet/contacts``: the amplitude of the mode's dominant coordinate about the equilibrium (m or
 rad), the period and the exact normal mode's, the model energy ``E(X)``, the true one (the model
 at the ground-truth body state), the largest deviation of each other body coordinate from the
@@ -29,16 +29,12 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from softleg_control.bags.analysis import (
-    QuadrupedMetrics,
-    RunMetrics,
-    analyze_bag,
-    load_body,
-    load_diagnostics,
-    load_run,
-    replay,
-    write_figures,
-)
+from softleg_control.bags.analysis import analyze_bag
+from softleg_control.bags.figures import write_figures
+from softleg_control.bags.leg_metrics import RunMetrics
+from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
+from softleg_control.bags.reading import load_body, load_diagnostics, load_run
+from softleg_control.bags.replay import replay
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.errors import RecordingError, SoftlegError

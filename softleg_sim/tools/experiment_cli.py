@@ -42,9 +42,9 @@ normal mode of amplitude ``A`` (x [m] for sway, z [m] for heave, psi [rad] for p
 controller.amplitude_target=0.0`` with the band and the fit domain by ``--set``), the
 embedding fitted over twice ``A``. Its bag also holds ``/body/odometry`` and
 ``/feet/contacts``, from which its table and ``summary.json`` entry come
-(:func:`~softleg_control.bags.analysis.analyze_quadruped`: amplitude about the equilibrium,
-period and the exact one, energies, distance to the manifold, the other modes' share, foot
-normal force, slip) with one line on the amplitude against ``A``.
+(:func:`~softleg_control.bags.quadruped_metrics.analyze_quadruped`: amplitude about the
+equilibrium, period and the exact one, energies, distance to the manifold, the other modes'
+share, foot normal force, slip) with one line on the amplitude against ``A``.
 
 Output safety: each run's bag directory is made by that run (``os.mkdir``; a name taken, even
 by another process meanwhile, is refused and left alone), ``summary.json`` and the figures are
@@ -78,16 +78,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from softleg_control.bags.analysis import (
-    CUSTOM_KEYS,
-    QuadrupedMetrics,
-    analyze_bag,
-    load_run,
-    write_figures,
-)
+from softleg_control.bags.analysis import analyze_bag
 from softleg_control.bags.blocks import FixedLayout
 from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.figures import write_figures
 from softleg_control.bags.live import DEFAULT_PORT
+from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
+from softleg_control.bags.reading import CUSTOM_KEYS, load_run
 from softleg_control.bags.recording import (
     DEFAULT_TOPICS,
     KNOWN_TOPICS,

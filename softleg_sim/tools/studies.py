@@ -6,7 +6,7 @@ Each study runs the headless closed loop (:func:`closed_loop`): the controller c
 run them (:func:`softleg_sim.loop.lockstep`: measure at ``t_k``, control, hold the command over
 ``[t_k, t_k+1)``), with the parameters of ``config/softleg.yaml`` and the ``hardware`` profile.
 No bags are written: the studies keep the arrays they need and compute their metrics on them,
-reusing :mod:`softleg_control.bags.analysis` (crossings, half-cycle peaks, swing amplitude,
+reusing :mod:`softleg_control.bags.signals` (crossings, half-cycle peaks, swing amplitude,
 injected energy).
 
 Studies (``softleg-experiment --study NAME --out DIR [--report REPORT.md]``):
@@ -38,8 +38,8 @@ Definitions
   d_i_dot dt`` [J], computed from the simulator's energy balance: plant energy at the end minus
   at the start plus the energy dissipated (no push in this study); energy action work:
   ``int theta_dot tau_theta dt``
-  (:func:`softleg_control.bags.analysis.injected_energy`);
-- amplitude: :func:`softleg_control.bags.analysis.swing_metrics` of the true ``theta`` (median of
+  (:func:`softleg_control.bags.signals.injected_energy`);
+- amplitude: :func:`softleg_control.bags.signals.swing_metrics` of the true ``theta`` (median of
   the half-cycle peaks over the last third of the run);
 - recovery time: from the start of the push to the first swing (half the peak-to-peak of two
   consecutive half cycles, :func:`cycle_amplitudes`) from which every later one is within 5 %
@@ -61,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from softleg_control.bags.analysis import (
+from softleg_control.bags.signals import (
     half_cycle_peaks,
     injected_energy,
     swing_metrics,

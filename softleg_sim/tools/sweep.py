@@ -3,7 +3,7 @@
 ``softleg-sweep --grid KEY=V1,V2,... [--grid ...] --out DIR`` runs every combination of the
 grids' values as one headless run of ``softleg-experiment``
 (:func:`softleg_sim.tools.experiment_cli.run_headless`, bag included) and analyses it
-(:func:`softleg_control.bags.analysis.analyze`). Keys are those of ``softleg-experiment --set``
+(:func:`softleg_control.bags.leg_metrics.analyze`). Keys are those of ``softleg-experiment --set``
 (``controller.alpha``, ``simulator.effects.damping``, ``leg.stiffness`` for both nodes, ...),
 values in YAML syntax; the runs are built by the experiment's own
 :func:`~softleg_sim.tools.experiment_cli.build_specs`, so a grid point is exactly the run of
@@ -31,7 +31,7 @@ Output
     ``status`` (``complete``, why the simulation stopped, or ``failed: ERROR`` for a run that
     raised: reported, written without metrics, retried by the next sweep on ``DIR``),
     ``steps``, ``wall_time`` [s] and the metric fields of ``summary.json``
-    (:class:`~softleg_control.bags.analysis.RunMetrics`: ``amplitude``, ``model_energy_mean``,
+    (:class:`~softleg_control.bags.leg_metrics.RunMetrics`: ``amplitude``, ``model_energy_mean``,
     ``true_energy_mean``, ...; floats written exactly, ``nan`` where not available).
 ``DIR/figures/heatmap_METRIC.png``
     For a grid of two keys: :data:`HEATMAP_METRICS` over the two keys.
@@ -58,7 +58,8 @@ from typing import Any
 
 import yaml
 
-from softleg_control.bags.analysis import RunMetrics, analyze, load_run
+from softleg_control.bags.leg_metrics import RunMetrics, analyze
+from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import remove_bag
 from softleg_control.errors import ConfigError, SoftlegError
 from softleg_control.tools.output import replacing, write_text
