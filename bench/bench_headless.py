@@ -1,6 +1,6 @@
 """Where the time of ``softleg-experiment --backend headless`` goes (target: >= 50x real time).
 
-1. The real-time factor of one run, :func:`softleg_sim.tools.experiment_cli.run_headless`
+1. The real-time factor of one run, :func:`softleg_sim.experiment.headless.run_headless`
    (alpha 0.5, hardware profile, :data:`DURATION` s simulated / wall time, bag and visual
    topics included), median of :data:`REPEATS` in this process (the first run of a process also
    loads numba's compiled code: printed apart), and the same run as a fresh process
@@ -11,7 +11,7 @@
    (:func:`softleg_sim.loop.lockstep`) with the compiled control step and with the Python one
    (``Controller(..., compiled=False)``), the simulator's ``step`` and the controller's
    ``step_joint_state`` (compiled, Python) and ``state_values`` alone; the recording as
-   ``run_headless`` does it (``_BlockRecorder``: encoding and writing the blocks, visual topics
+   ``run_headless`` does it (``BlockRecorder``: encoding and writing the blocks, visual topics
    included) and, for comparison, one message at a time (``MessageEncoder``, ``BagWriter``'s
    batches against rosbags' per-message ``Writer.write``, ``BagVisuals.joint_state``).
 
@@ -36,14 +36,11 @@ from softleg_control.bags.cdr import MessageEncoder, jazzy_typestore
 from softleg_control.bags.recording import BAG_VERSION, KNOWN_TOPICS, BagWriter, recording_qos
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.control.controller import controller_from_parameters
+from softleg_sim.experiment.headless import BLOCK_STEPS, run_headless
+from softleg_sim.experiment.recorder import BlockRecorder
+from softleg_sim.experiment.runs import build_specs
 from softleg_sim.loop import lockstep, lockstep_blocks
 from softleg_sim.simulation import settings_from_parameters
-from softleg_sim.tools.experiment_cli import (
-    BLOCK_STEPS,
-    _BlockRecorder,
-    build_specs,
-    run_headless,
-)
 
 DURATION = 15.0  # [s] simulated
 REPEATS = 3
@@ -105,7 +102,7 @@ def parts(directory: Path) -> dict[str, float]:
         lambda: [control.state_values(out) for out in outputs], PART_STEPS)
     rows = blocks()
     with BagWriter(directory / 'blocks') as bag:
-        recorder = _BlockRecorder(bag, spec, names, control, False)
+        recorder = BlockRecorder(bag, spec, names, control, False)
         recorder.add_block(rows[0])
         recorder.write()   # the layouts are built once per run: not per step
 

@@ -95,7 +95,8 @@ def node_rate(directory: Path, n: int = 20_000, burst: int = 500) -> float:
 def headless_rtf(directory: Path, repeats: int = 3) -> float:
     import argparse
 
-    from softleg_sim.tools.experiment_cli import build_specs, run_headless
+    from softleg_sim.experiment.headless import run_headless
+    from softleg_sim.experiment.runs import build_specs
 
     args = argparse.Namespace(config='softleg.yaml', duration=15.0, realtime=False,
                               profile='hardware', seed=None, set=[], alpha=[0.5],
@@ -128,7 +129,8 @@ def fixed_costs(directory: Path, repeats: int = 15) -> dict[str, float]:
     import argparse
 
     from softleg_control.bags.visuals import run_visuals
-    from softleg_sim.tools.experiment_cli import build_specs, run_headless
+    from softleg_sim.experiment.headless import run_headless
+    from softleg_sim.experiment.runs import build_specs
 
     args = argparse.Namespace(config='softleg.yaml', duration=0.001, realtime=False,
                               profile='hardware', seed=None, set=[], alpha=[0.5],

@@ -22,7 +22,9 @@ from softleg_control.errors import EmbeddingError, ParameterError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.models.leg import LegModel
 from softleg_control.tools.analyze_cli import main as analyze
-from softleg_sim.tools.experiment_cli import _parser, build_specs, run_headless
+from softleg_sim.experiment.headless import run_headless
+from softleg_sim.experiment.runs import build_specs
+from softleg_sim.tools.experiment_cli import _parser
 from softleg_sim.tools.experiment_cli import main as experiment
 
 ROOT = Path(__file__).resolve().parent.parent

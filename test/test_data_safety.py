@@ -23,8 +23,10 @@ from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import BagWriter, recover, remove_bag
 from softleg_control.errors import OutputError, RecordingError
 from softleg_control.tools.output import write_text
+from softleg_sim.experiment.headless import run_headless
+from softleg_sim.experiment.runs import build_specs
 from softleg_sim.tools import experiment_cli
-from softleg_sim.tools.experiment_cli import _parser, build_specs, main, run_headless
+from softleg_sim.tools.experiment_cli import _parser, main
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -16,9 +16,10 @@ from softleg_control.bags.replay import replay
 from softleg_control.errors import FallError
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_sim.engines.native import PlantEffects
+from softleg_sim.experiment.runs import build_specs
 from softleg_sim.loop import lockstep, lockstep_blocks
 from softleg_sim.simulation import Simulation, joint_state_from_polar
-from softleg_sim.tools.experiment_cli import _parser, build_specs, main
+from softleg_sim.tools.experiment_cli import _parser, main
 
 
 def bag_counts(path):
@@ -317,21 +318,21 @@ def test_headless_blocks_write_the_bytes_of_one_message_at_a_time(tmp_path, robo
     # The leg: 2201 steps, hardware profile (noise, NaN state values at the first sample), in
     # blocks of 1000 (and the 201 left) across the 1 MiB chunks (three of them); the quadruped
     # with its body topics. The block path's MCAP file and metadata equal the per-message ones.
-    from softleg_sim.tools import experiment_cli
+    from softleg_sim.experiment import headless
 
     args = ['--duration', str(duration), '--backend', 'headless']
     args += ['--robot', 'quadruped'] if robot == 'quadruped' else ['--alpha', '0.5']
     (spec,) = build_specs(_parser().parse_args(args))
-    experiment_cli.run_headless(spec, tmp_path / 'blocks')
+    headless.run_headless(spec, tmp_path / 'blocks')
     per_message_bag(spec, tmp_path / 'single')
     for name in ('blocks.mcap', 'metadata.yaml'):
         reference = (tmp_path / 'single' / name.replace('blocks', 'single')).read_bytes()
         assert (tmp_path / 'blocks' / name).read_bytes() == reference.replace(
             b'single', b'blocks'), name
     if robot == 'leg':   # the live view's blocks, message by message to the tap: the same bag
-        monkeypatch.setattr(experiment_cli, 'LIVE_BLOCK_STEPS', 7)
+        monkeypatch.setattr(headless, 'LIVE_BLOCK_STEPS', 7)
         tap = Tap()
-        experiment_cli.run_headless(spec, tmp_path / 'stream', live=tap)
+        headless.run_headless(spec, tmp_path / 'stream', live=tap)
         assert (tmp_path / 'stream' / 'stream.mcap').read_bytes() == (
             tmp_path / 'blocks' / 'blocks.mcap').read_bytes().replace(b'blocks', b'stream')
         with open(tmp_path / 'stream' / 'stream.mcap', 'rb') as stream:
@@ -346,20 +347,20 @@ def test_a_stopped_headless_run_writes_the_steps_of_its_last_block(tmp_path, mon
     # every topic up to t = 1.999 s, and Interrupted says where it stopped (t = 2.0 s).
     import signal
 
-    from softleg_sim.tools import experiment_cli
+    from softleg_sim.experiment import headless
 
     def stopping(*args, **kwargs):
         for rows in lockstep_blocks(*args, **kwargs):
             if 1_500_000_000 in rows.t_ns:
-                experiment_cli.STOP.signal = signal.SIGINT
+                headless.STOP.signal = signal.SIGINT
             yield rows
 
-    monkeypatch.setattr(experiment_cli, 'lockstep_blocks', stopping)
-    monkeypatch.setattr(experiment_cli.STOP, 'signal', 0)
+    monkeypatch.setattr(headless, 'lockstep_blocks', stopping)
+    monkeypatch.setattr(headless.STOP, 'signal', 0)
     (spec,) = build_specs(_parser().parse_args(['--duration', '3', '--backend', 'headless',
                                                 '--alpha', '0.5']))
-    with pytest.raises(experiment_cli.Interrupted, match='interrupted at t = 2.0 s'):
-        experiment_cli.run_headless(spec, tmp_path / 'stopped')
+    with pytest.raises(headless.Interrupted, match='interrupted at t = 2.0 s'):
+        headless.run_headless(spec, tmp_path / 'stopped')
     counts = bag_counts(tmp_path / 'stopped')
     assert {counts[t] for t in ('/clock', '/joint_states', '/softleg_controller/state',
                                 '/motor_displacement_controller/commands')} == {2000}

@@ -104,7 +104,8 @@ def test_the_recorder_takes_the_shared_section_but_not_a_typo(ros_context, tmp_p
 
 
 def _specs(*extra: str):
-    from softleg_sim.tools.experiment_cli import _parser, build_specs
+    from softleg_sim.experiment.runs import build_specs
+    from softleg_sim.tools.experiment_cli import _parser
 
     return build_specs(_parser().parse_args(['--backend', 'headless', '--alpha', '0.5',
                                              *extra]))
@@ -138,7 +139,8 @@ def test_an_integer_for_a_double_is_that_double(ros_context):
 
 
 def test_the_ros_sweep_stores_the_lockstep_timeout_it_runs_with():
-    from softleg_sim.tools.experiment_cli import LOCKSTEP_TIMEOUT, _parser, build_specs
+    from softleg_sim.experiment.runs import LOCKSTEP_TIMEOUT, build_specs
+    from softleg_sim.tools.experiment_cli import _parser
 
     (spec,) = build_specs(_parser().parse_args(['--alpha', '0.5']))
     stored = json.loads(spec.custom_data()['softleg.simulator'])
@@ -215,7 +217,7 @@ def test_help_of_a_node_prints_its_parameters_and_starts_nothing(tmp_path, capsy
 def test_replay_of_a_bag_without_parameters_says_so_and_takes_a_params_file(tmp_path, capsys):
     from softleg_control.bags.recording import BagWriter
     from softleg_control.tools.analyze_cli import main
-    from softleg_sim.tools.experiment_cli import run_headless
+    from softleg_sim.experiment.headless import run_headless
 
     (spec,) = _specs('--duration', '0.1', '--set', 'controller.kp=300.0')
     run_headless(spec, tmp_path / 'bag')
@@ -305,7 +307,8 @@ def test_options_that_would_be_ignored_are_refused(capsys, argv, message):
 
 def test_the_line_under_the_table_compares_every_energy_with_the_band(tmp_path):
     from softleg_control.bags.leg_metrics import analyze
-    from softleg_sim.tools.experiment_cli import band_line, run_headless
+    from softleg_sim.experiment.headless import run_headless
+    from softleg_sim.tools.experiment_cli import band_line
 
     (spec,) = _specs('--duration', '0.2')
     run_headless(spec, tmp_path / 'bag')

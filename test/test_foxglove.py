@@ -22,7 +22,9 @@ from softleg_control.bags.live import SUBPROTOCOL, LiveView
 from softleg_control.bags.visuals import ENERGY_FIELDS
 from softleg_control.description.urdf import LEG_LINKS, leg_urdf
 from softleg_control.models.leg import LegParameters
-from softleg_sim.tools.experiment_cli import _parser, build_specs, main, run_headless
+from softleg_sim.experiment.headless import run_headless
+from softleg_sim.experiment.runs import build_specs
+from softleg_sim.tools.experiment_cli import _parser, main
 
 WAIT = 30.0  # s, bound of every wait
 UNKNOWN = re.compile(r'Unknown channel ID: (\d+)')

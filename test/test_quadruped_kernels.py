@@ -13,9 +13,9 @@ from softleg_control.models import quadruped_kernels as qk
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
 from softleg_sim.engines.native import PlantEffects
+from softleg_sim.experiment.runs import QUADRUPED_AMPLITUDES
 from softleg_sim.loop import lockstep
 from softleg_sim.quadruped import QuadrupedSimulation
-from softleg_sim.tools.experiment_cli import QUADRUPED_AMPLITUDES
 
 OUTPUTS = ('status', 'command', 'dt', 'joint_rates', 'q', 'q_dot', 'X', 'X_dot', 'energy',
            'tau_E', 'alpha', 'tau_q', 'tau_joints', 'saturated')

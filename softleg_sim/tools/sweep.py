@@ -2,11 +2,11 @@
 
 ``softleg-sweep --grid KEY=V1,V2,... [--grid ...] --out DIR`` runs every combination of the
 grids' values as one headless run of ``softleg-experiment``
-(:func:`softleg_sim.tools.experiment_cli.run_headless`, bag included) and analyses it
+(:func:`softleg_sim.experiment.headless.run_headless`, bag included) and analyses it
 (:func:`softleg_control.bags.leg_metrics.analyze`). Keys are those of ``softleg-experiment --set``
 (``controller.alpha``, ``simulator.effects.damping``, ``leg.stiffness`` for both nodes, ...),
 values in YAML syntax; the runs are built by the experiment's own
-:func:`~softleg_sim.tools.experiment_cli.build_specs`, so a grid point is exactly the run of
+:func:`~softleg_sim.experiment.runs.build_specs`, so a grid point is exactly the run of
 ``softleg-experiment --backend headless --set KEY=V ...`` (without ``--alpha``: the
 controller's ``alpha`` of the config and the sets).
 
@@ -63,8 +63,9 @@ from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import remove_bag
 from softleg_control.errors import ConfigError, SoftlegError
 from softleg_control.tools.output import replacing, write_text
+from softleg_sim.experiment.headless import run_headless
+from softleg_sim.experiment.runs import RunSpec, build_specs
 from softleg_sim.loop import warm_up
-from softleg_sim.tools.experiment_cli import RunSpec, build_specs, run_headless
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
            'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',

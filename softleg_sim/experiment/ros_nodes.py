@@ -1,0 +1,154 @@
+"""One run with the three ROS 2 nodes in this process, talking over DDS.
+
+:class:`~softleg_sim.ros.simulator_node.SimulatorNode`,
+:class:`~softleg_control.ros.controller_node.ControllerNode` and the recorder
+(:class:`~softleg_control.ros.recorder_node.Recorder`) spin in one
+``rclpy.experimental.EventsExecutor`` (a faster lockstep than the ``SingleThreadedExecutor``),
+talking over DDS as separate processes would. Order: recorder, then controller (its command and
+state publishers matched with the recorder), then the simulator (it publishes ``t = 0`` once the
+controller and the recorder subscribe to ``/joint_states``). Lockstep by default; the
+simulator's ``mode: realtime`` paces it by the wall clock. The run ends when the simulator
+reports the end and the recorder holds a command and a controller state for every joint state.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from softleg_control.bags.recording import DEFAULT_TOPICS, QUADRUPED_TOPICS
+from softleg_control.errors import SoftlegError
+from softleg_control.topics import CLOCK, COMMANDS, CONTROLLER_STATE, JOINT_STATES
+from softleg_sim.experiment.runs import STOP, Interrupted, RunOutcome, RunSpec
+
+__all__ = ['run_ros']
+
+def _overrides(flat: dict[str, Any]):
+    from rclpy.parameter import Parameter
+
+    return [Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+            for name, value in flat.items()]
+
+
+def run_ros(spec: RunSpec, path: Path, context=None,
+            progress: Callable[[float], None] = lambda t: None,
+            timeout: float = 60.0) -> RunOutcome:
+    """Simulate and record one run with the three ROS nodes (see the module docstring).
+
+    Parameters
+    ----------
+    spec : RunSpec
+    path : Path
+        Bag directory to create.
+    context : rclpy.Context, optional
+        An initialized context for the nodes (the default context otherwise).
+    timeout : float
+        Wall time [s] allowed for the nodes to match and, after that, between two joint states.
+
+    Raises
+    ------
+    SoftlegError
+        If the nodes do not match, the run stalls or the recorder misses messages.
+    """
+    from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
+
+    from softleg_control.ros.controller_node import ControllerNode
+    from softleg_control.ros.recorder_node import Recorder
+    from softleg_sim.ros.simulator_node import COMPLETE, SimulatorNode
+
+    start = time.perf_counter()
+    custom = [f'{key}={value}' for key, value in spec.custom_data().items()]
+    topics = list(DEFAULT_TOPICS) + (list(QUADRUPED_TOPICS) if spec.simulator.get('robot')
+                                     == 'quadruped' else [])
+    nodes = [Recorder(context=context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('custom_data', value=custom),
+        Parameter('use_sim_time', value=True), Parameter('topics', value=topics)])]
+    executor = EventsExecutor(context=context)
+    recorder = nodes[0]
+    try:
+        # the watchdog of the controller runs in simulated time: no spurious safe command
+        nodes.append(ControllerNode(context=context, parameter_overrides=_overrides(
+            dict(spec.controller, use_sim_time=True))))
+        _spin_until(executor, nodes, lambda: all(recorder.publisher_count(t) > 0
+                                                 for t in (COMMANDS, CONTROLLER_STATE)),
+                    timeout, 'the controller and the recorder did not match')
+        # it publishes t = 0 once the controller and the recorder subscribe to its states
+        # (wait_for_subscribers = 2, set by build_specs with the raised lockstep_timeout)
+        simulator = SimulatorNode(context=context, parameter_overrides=_overrides(
+            spec.simulator))
+        nodes.append(simulator)
+        for node in nodes:
+            executor.add_node(node)
+        rate = float(spec.simulator.get('rate', 1000.0))
+        last, last_change = -1, time.monotonic()
+        while not simulator.finished.done():
+            executor.spin_until_future_complete(simulator.finished, timeout_sec=0.05)
+            count = recorder.counts[JOINT_STATES]
+            if count != last:
+                if count // 1000 != last // 1000:
+                    progress(count / rate)
+                last, last_change = count, time.monotonic()
+            elif time.monotonic() - last_change > timeout:
+                raise SoftlegError(f'{spec.name}: no joint state for {timeout} s')
+            if STOP.is_set():
+                raise Interrupted(spec.name, count / rate)
+            if recorder.failed.done():   # the bag cannot be written: the run stops
+                raise SoftlegError(f'{spec.name}: {recorder.failed.result()}')
+        result = simulator.finished.result()
+        status = 'complete' if result == COMPLETE else str(result)
+
+        # a complete run published the states t_0 .. t_N, each with its /clock
+        published = simulator.sim.step_index + 1 if status == 'complete' else None
+
+        def answered() -> bool:
+            counts = recorder.counts
+            if not counts[JOINT_STATES] == counts[COMMANDS] == counts[CONTROLLER_STATE]:
+                return False
+            return published is None or counts[JOINT_STATES] == counts[CLOCK] == published
+
+        _spin_until(executor, nodes, answered, 10.0,
+                    f'{spec.name}: the recorder holds {recorder.counts} of {published} '
+                    'published states')
+        _spin_quiet(executor, recorder, 0.2)
+    except BaseException:
+        _destroy(executor, nodes)
+        if not any(recorder.counts.values()):
+            recorder.bag.remove()   # a failed start leaves no empty bag
+        raise
+    _destroy(executor, nodes)
+    return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status,
+                      simulator.timeouts)
+
+
+def _destroy(executor, nodes) -> None:
+    for node in reversed(nodes):
+        if node in executor.get_nodes():
+            executor.remove_node(node)
+        node.destroy_node()  # the recorder closes its bag
+
+
+def _spin_until(executor, nodes, predicate, timeout: float, what: str) -> None:
+    for node in nodes:
+        if node not in executor.get_nodes():
+            executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise SoftlegError(f'{what} within {timeout} s')
+        if STOP.is_set():
+            raise Interrupted(what, 0.0)
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _spin_quiet(executor, recorder, quiet: float) -> None:
+    """Spin until no message arrived for ``quiet`` [s] (nothing left in flight)."""
+    total = sum(recorder.counts.values())
+    deadline = time.monotonic() + quiet
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        now = sum(recorder.counts.values())
+        if now != total:
+            total, deadline = now, time.monotonic() + quiet

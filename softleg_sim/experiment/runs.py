@@ -1,0 +1,286 @@
+"""The runs of a sweep: their parameters from the config and the overrides, and how they end.
+
+Parameters come from ``config/softleg.yaml`` (``config/quadruped.yaml`` for the quadruped);
+the sweep's own options override them, and ``--set controller.kp=300`` /
+``--set simulator.initial.theta=0.1`` any other (values in YAML syntax). ``--set
+leg.link_mass=0.15`` sets the leg of both nodes (the ``/**`` section: the controller knows the
+links), ``--set simulator.leg.link_mass=0.15`` the simulated leg's only (links unknown to the
+controller). What the nodes would refuse is refused before any run starts
+(:func:`check_as_nodes`), whichever runner runs it.
+
+A run in progress stops at its next step when :data:`STOP` is set (the CLI's signal handler),
+raising :class:`Interrupted`; a finished run returns its :class:`RunOutcome`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+
+from softleg_control.bags.reading import CUSTOM_KEYS
+from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
+from softleg_control.control.controller import ControllerGains
+from softleg_control.errors import ConfigError, SoftlegError
+from softleg_sim.simulation import settings_from_parameters
+
+__all__ = [
+    'QUADRUPED_AMPLITUDES',
+    'LOCKSTEP_TIMEOUT',
+    'RunSpec',
+    'RunOutcome',
+    'StopRequest',
+    'STOP',
+    'Interrupted',
+    'check_as_nodes',
+    'build_specs',
+]
+
+QUADRUPED_AMPLITUDES = {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02}
+"""Default ``--amplitude`` of each quadruped mode (x [m], z [m], psi [rad]): the issue's."""
+
+
+LOCKSTEP_TIMEOUT = 30.0
+"""Shortest ``lockstep_timeout`` [s] of the experiment's simulator. Past it the simulator steps
+without the command, which breaks determinism; with every node in one process the command only
+comes late when the machine stalls, so the experiment waits rather than diverge (its own stall
+detection, ``run_ros(timeout=...)``, still ends a dead run)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of the sweep: its bag name and the flat parameters of both nodes.
+
+    Attributes
+    ----------
+    name : str
+        Bag directory name (``alpha_0.5``).
+    alpha : float
+        Energy gain [N m].
+    simulator, controller : dict
+        Flat parameters (``leg.*`` included) of ``softleg_simulator`` / ``softleg_controller``.
+    backend : str
+        ``ros`` or ``headless``.
+    """
+
+    name: str
+    alpha: float
+    simulator: dict[str, Any]
+    controller: dict[str, Any]
+    backend: str
+
+    @property
+    def duration(self) -> float:
+        """Simulated time of the run [s]."""
+        return float(self.simulator['duration'])
+
+    def custom_data(self) -> dict[str, str]:
+        """The run's parameters for the bag's ``metadata.yaml`` (read back by the analysis)."""
+        leg = leg_parameters(self.simulator)
+        run = {'alpha': self.alpha, 'duration': self.duration, 'backend': self.backend,
+               'robot': self.simulator.get('robot', 'leg'),
+               'profile': self.simulator.get('profile'), 'seed': self.simulator.get('seed'),
+               'mode': self.simulator.get('mode')}
+        return {CUSTOM_KEYS['leg']: json.dumps({f: getattr(leg, f)
+                                                for f in leg.__dataclass_fields__}),
+                CUSTOM_KEYS['controller']: json.dumps(self.controller),
+                CUSTOM_KEYS['simulator']: json.dumps(self.simulator),
+                CUSTOM_KEYS['run']: json.dumps(run)}
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run ended.
+
+    Attributes
+    ----------
+    steps : int
+        Joint states recorded.
+    wall_time : float
+        Wall time of the run [s] (start of the nodes or loop to the closed bag).
+    status : str
+        ``complete``, or why the simulation stopped (fall, singularity).
+    lockstep_timeouts : int
+        Steps the lockstep simulator took without the command (0: deterministic).
+    """
+
+    steps: int
+    wall_time: float
+    status: str
+    lockstep_timeouts: int = 0
+
+
+class StopRequest:
+    """The signal (SIGINT, SIGTERM) that asked a sweep to stop, 0 while none did.
+
+    The run in progress stops at its next step, its bag is closed (or removed when it holds
+    nothing) and :class:`Interrupted` is raised.
+    """
+
+    def __init__(self) -> None:
+        self.signal = 0
+
+    def is_set(self) -> bool:
+        """Whether a stop was asked for."""
+        return self.signal != 0
+
+
+STOP = StopRequest()
+"""The sweep's stop request, set by its signal handler."""
+
+
+class Interrupted(SoftlegError):
+    """A run stopped by :data:`STOP` (Ctrl-C, SIGTERM).
+
+    ``time`` is the simulated time the run reached [s].
+    """
+
+    def __init__(self, name: str, time: float) -> None:
+        super().__init__(f'{name} interrupted at t = {time:.1f} s')
+        self.time = time
+
+
+NODE_GROUPS = ('controller', 'simulator')
+"""The nodes ``--set GROUP.NAME=VALUE`` addresses by name."""
+
+
+SHARED_GROUPS = ('leg',)
+"""Parameter groups of the ``/**`` section: ``--set leg.NAME=VALUE`` sets every node's."""
+
+
+def _set_value(text: str) -> tuple[tuple[str, ...], str, Any]:
+    """``(nodes, name, value)`` of a ``--set`` argument (module docstring).
+
+    ``controller.NAME=V`` / ``simulator.NAME=V`` set that node's ``NAME``; ``leg.NAME=V`` sets
+    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does.
+    """
+    key, sep, value = text.partition('=')
+    group, dot, name = key.partition('.')
+    if sep and dot and name and group in SHARED_GROUPS:
+        return NODE_GROUPS, key, yaml.safe_load(value)
+    if not sep or not dot or group not in NODE_GROUPS or not name:
+        raise ConfigError(f'--set {text!r}: expected controller.NAME=VALUE, '
+                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)')
+    return (group,), name, yaml.safe_load(value)
+
+
+@functools.cache
+def _declared_descriptors(node: str) -> tuple[str, dict[str, tuple[Any, Any]]]:
+    """The node name and ``{parameter: (default, descriptor)}`` of ``node``, as it declares.
+
+    ``node`` is ``controller`` or ``simulator``; the node itself is built once (its one list).
+    """
+    from softleg_control.ros.node_main import declared_descriptors
+
+    if node == 'controller':
+        from softleg_control.ros.controller_node import ControllerNode as make_node
+    else:
+        from softleg_sim.ros.simulator_node import SimulatorNode as make_node
+    return declared_descriptors(make_node)
+
+
+def _declared(node: str) -> dict[str, Any]:
+    """Defaults of the parameters the node of ``--set node.NAME`` declares."""
+    return {name: default for name, (default, _) in _declared_descriptors(node)[1].items()}
+
+
+def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> None:
+    """Refuse what the nodes would refuse of these parameters (``--backend headless`` too).
+
+    The nodes' own checks (:func:`~softleg_control.ros.parameters.check_given` on their
+    declarations): an unknown name, a wrong type, a value out of its range.
+
+    Raises
+    ------
+    ParameterError
+        Naming the node, the parameter and the value.
+    """
+    from softleg_control.ros.parameters import check_given
+
+    for group, params in (('simulator', simulator), ('controller', controller)):
+        check_given(*_declared_descriptors(group), params)
+
+
+def _declared_value(node: str, name: str, value: Any) -> Any:
+    """``value`` of ``--set node.name=value`` as the node takes it.
+
+    An integer for a double parameter is that double (``kp=300`` is ``300.0``).
+
+    Raises
+    ------
+    ConfigError
+        If the node declares no ``name`` (with the closest name it declares).
+    """
+    declared = _declared(node)
+    if name not in declared:
+        raise ConfigError(f'--set {node}.{name}: softleg_{node} has no parameter {name!r}'
+                          f'{did_you_mean(name, declared)}')
+    if isinstance(declared[name], float) and isinstance(value, int) \
+            and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def build_specs(args: argparse.Namespace) -> list[RunSpec]:
+    """The runs of the sweep from the config file and the command line.
+
+    One run per ``args.alpha``; ``args.alpha = None`` gives the one run at the controller's
+    ``alpha`` of the config and the ``--set`` overrides (``softleg-sweep``'s runs).
+
+    Raises
+    ------
+    ConfigError
+        If the config cannot be read or a ``--set`` is malformed.
+    SoftlegError
+        If the resulting simulator or controller parameters are invalid.
+    """
+    robot = getattr(args, 'robot', 'leg')
+    quadruped = robot == 'quadruped'
+    path = config_file('quadruped.yaml' if quadruped and args.config == 'softleg.yaml'
+                       else args.config)
+    simulator = load_parameters(path, 'softleg_simulator')
+    controller = load_parameters(path, 'softleg_controller')
+    simulator.update(duration=float(args.duration), mode='realtime' if args.realtime
+                     else 'lockstep')
+    if args.profile is not None:
+        simulator['profile'] = args.profile
+    if args.seed is not None:
+        simulator['seed'] = args.seed
+    if quadruped:
+        mode = args.mode or controller.get('mode') or 'sway'
+        amplitude = QUADRUPED_AMPLITUDES.get(mode) if args.amplitude is None else args.amplitude
+        simulator.update(robot=robot, engine='mujoco')
+        controller.update(robot=robot, mode=mode)
+        controller.update(regulator='adaptive', amplitude_target=float(amplitude),
+                          embedding_amplitude=2.0 * float(amplitude))
+    params = {'controller': controller, 'simulator': simulator}
+    for text in args.set:
+        nodes, name, value = _set_value(text)
+        if args.alpha is not None and nodes == ('controller',) and name == 'alpha':
+            raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
+        for node in nodes:
+            params[node][name] = _declared_value(node, name, value)
+    if args.backend == 'ros':   # stored as run: wait_for_subscribers, lockstep_timeout
+        simulator.update(wait_for_subscribers=2, lockstep_timeout=max(
+            float(simulator.get('lockstep_timeout', 0.0)), LOCKSTEP_TIMEOUT))
+    settings_from_parameters(simulator)  # validate once, before any run starts
+    leg_parameters(controller)
+    if quadruped:
+        ControllerGains.from_parameters(controller)
+        check_as_nodes(simulator, controller)
+        name = f'{controller["mode"]}_{controller.get("amplitude_target", 0.0):g}'
+        return [RunSpec(name, float(controller.get('alpha', 0.0)), dict(simulator),
+                        dict(controller), args.backend)]
+    specs = []
+    # no --alpha (args.alpha None, softleg-sweep): the one run at the controller's own alpha
+    for alpha in args.alpha if args.alpha is not None else [controller['alpha']]:
+        params = dict(controller, alpha=float(alpha))
+        ControllerGains.from_parameters(params)  # validate before any run starts
+        check_as_nodes(simulator, params)   # what the nodes refuse, the headless backend too
+        specs.append(RunSpec(f'alpha_{alpha:g}', float(alpha), dict(simulator), params,
+                             args.backend))
+    return specs
