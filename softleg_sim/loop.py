@@ -32,7 +32,8 @@ from softleg_control.control.kernels import DONE
 from softleg_control.errors import CommandError, StateError
 from softleg_control.models.leg_kernels import COMMAND, control_step
 from softleg_sim.engines.native import JointPlant, rk4_substep
-from softleg_sim.simulation import KNEE_BEND_LIMIT, JointMeasurement, Simulation
+from softleg_sim.simulation import JointMeasurement, Simulation
+from softleg_sim.stepping import KNEE_BEND_LIMIT
 
 if TYPE_CHECKING:
     from softleg_control.control.controller import Controller, ControllerOutput

@@ -43,7 +43,7 @@ from softleg_control.errors import (
 from softleg_control.models.quadruped import LEG_NAMES, QuadrupedModel, QuadrupedParameters
 from softleg_sim.engines.mujoco import MujocoQuadruped
 from softleg_sim.engines.native import PlantEffects
-from softleg_sim.simulation import KNEE_BEND_LIMIT, SteppingCore, checked_command
+from softleg_sim.stepping import KNEE_BEND_LIMIT, SteppingCore, checked_command
 
 __all__ = ['MIN_LINK_MASS', 'MIN_LINK_INERTIA', 'QuadrupedMeasurement', 'QuadrupedSimulation',
            'FOOT_FIELDS', 'body_odometry', 'foot_values', 'plant_effects']

@@ -140,14 +140,8 @@ from softleg_control.ros.parameters import (
 from softleg_control.topics import BODY_ODOMETRY, CLOCK, COMMANDS, FOOT_CONTACTS, JOINT_STATES
 from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
 from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
-from softleg_sim.simulation import (
-    DEFAULTS,
-    ENGINES,
-    MODES,
-    ROBOTS,
-    checked_command,
-    settings_from_parameters,
-)
+from softleg_sim.simulation import DEFAULTS, ENGINES, MODES, ROBOTS, settings_from_parameters
+from softleg_sim.stepping import checked_command
 
 __all__ = ['NODE_NAME', 'COMPLETE', 'SimulatorNode', 'main']
 

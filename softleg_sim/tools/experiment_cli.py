@@ -459,3 +459,7 @@ def _stop(number: int, frame) -> None:
     if STOP.is_set():
         raise KeyboardInterrupt
     STOP.signal = number
+
+
+if __name__ == '__main__':
+    sys.exit(main())
