@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.codec import MessageEncoder
 from softleg_control.bags.leg_metrics import analyze
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter

@@ -29,6 +29,7 @@ from softleg_control.bags.leg_metrics import analyze
 from softleg_control.bags.reading import load_body, load_run
 from softleg_control.bags.runs import run_label
 from softleg_control.errors import SoftlegError
+from softleg_control.tools.cli import command
 
 __all__ = ['BEGIN', 'END', 'animation_section', 'quadruped_paragraph', 'main']
 
@@ -87,6 +88,7 @@ mode prescribes, its estimate of the mode's own); the time and the model energy.
 """
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the animation, the strip and the section; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m report.animation_report',

@@ -29,6 +29,7 @@ from softleg_control.bags.reading import load_run
 from softleg_control.bags.runs import controller_parameters, run_model, state_series
 from softleg_control.bags.signals import zero_crossings
 from softleg_control.errors import SoftlegError
+from softleg_control.tools.cli import command
 
 BEGIN = '<!-- paper:begin -->'
 END = '<!-- paper:end -->'
@@ -256,6 +257,7 @@ def replace_section(text: str, section: str) -> str:
     return replace_between(text, BEGIN, END, section)
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the paper section of the report; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m report.paper_report',

@@ -49,6 +49,7 @@ from softleg_control.bags.runs import controller_parameters, run_embedding, run_
 from softleg_control.bags.signals import manifold_deviation, turning_points, upward_period
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.normal_modes import nnm_family
+from softleg_control.tools.cli import command
 from softleg_sim.engines.mujoco import CONTACT_FRICTION_DAMPING
 
 BEGIN = '<!-- quadruped:begin -->'
@@ -401,6 +402,7 @@ def _scaled(value: float, name: str) -> str:
     return f'{1e3 * value:.3f} {unit}'
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the three modes, write the section and the figures; returns the exit status."""
     parser = argparse.ArgumentParser(prog='python -m report.quadruped_report',

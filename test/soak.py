@@ -111,7 +111,7 @@ def _rss(samples: dict, warm_up: float) -> dict:
 def _bag(bag: Path, controller_log: str) -> dict:
     from rosbags.highlevel import AnyReader
 
-    from softleg_control.bags.cdr import jazzy_typestore
+    from softleg_control.bags.codec import jazzy_typestore
     from softleg_control.bags.reading import load_run
 
     run = load_run(bag)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from softleg_control.bags.cdr import (
+from softleg_control.bags.codec import (
     JointStateDecoder,
     MessageEncoder,
     decode_float64_array,

@@ -15,7 +15,7 @@ import pytest
 import yourdfpy
 from rosbags.highlevel import AnyReader
 
-from softleg_control.bags.cdr import jazzy_typestore
+from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.leg_metrics import true_energy_series
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.visuals import ENERGY_FIELDS, TF_PERIOD_NS, VISUAL_TOPICS
@@ -175,7 +175,7 @@ def test_the_odometry_pairing_takes_either_order_and_stays_bounded(tmp_path):
     # odometry never comes wait at most PAIRING_LIMIT.
     import math
 
-    from softleg_control.bags.cdr import MessageEncoder
+    from softleg_control.bags.codec import MessageEncoder
     from softleg_control.bags.recording import BagWriter
     from softleg_control.bags.visuals import PAIRING_LIMIT, run_visuals
     from softleg_control.description.quadruped import JOINT_NAMES

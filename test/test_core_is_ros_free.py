@@ -14,7 +14,7 @@ CORE_MODULES = [
     'softleg_control.control.estimation',
     'softleg_control.control.regulators',
     'softleg_control.control.controller',
-    'softleg_control.bags.cdr',
+    'softleg_control.bags.codec',
     'softleg_control.bags.recording',
     'softleg_control.bags.analysis',
     'softleg_control.bags.replay',

@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -179,7 +180,7 @@ def test_rollout_writes_into_a_missing_folder_and_survives_a_closed_pipe(tmp_pat
                                stderr=subprocess.PIPE)
     rollout.stdout.readline()
     rollout.stdout.close()
-    assert rollout.wait() == 0
+    assert rollout.wait() == 1   # Python's status on EPIPE (softleg_control.tools.cli)
     assert rollout.stderr.read() == b''
 
 
@@ -231,11 +232,14 @@ def test_replay_of_a_bag_without_parameters_says_so_and_takes_a_params_file(tmp_
             for connection, stamp, raw in reader.messages():
                 topics[connection.topic].write(raw, stamp)
     assert main([str(tmp_path / 'by_hand'), '--replay']) == 3   # config kp 400: not the run
-    assert 'stores no controller parameters (recorded by hand?)' in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith('softleg-analyze: note: by_hand stores no controller parameters '
+                          "(recorded by hand?): replayed with the config's") and \
+        err.count('\n') == 1, err
     params = tmp_path / 'ran.yaml'
     params.write_text(CONFIG.read_text().replace('kp: 400.0', 'kp: 300.0'))
     assert main([str(tmp_path / 'by_hand'), '--replay', '--params-file', str(params)]) == 0
-    assert 'warning' not in capsys.readouterr().err
+    assert 'stores no controller parameters' not in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------- Ctrl-C
@@ -314,6 +318,9 @@ def test_the_line_under_the_table_compares_every_energy_with_the_band(tmp_path):
     run_headless(spec, tmp_path / 'bag')
     metrics = [analyze(load_run(tmp_path / 'bag'))]
     highest = metrics[0].model_energy_max
-    assert "the paper's finding (1)" in band_line(metrics, highest + 1.0)
-    assert band_line(metrics, highest) == (f'E(X) reaches E- = {highest:g} J in '
-                                           f'{metrics[0].label} of 1 runs')
+    # 0.2 s hold no full swing period (1.3 s): too short for the paper's finding
+    assert 'too short to settle' in band_line(metrics, highest + 1.0)
+    settled = [replace(metrics[0], period=1.29)]
+    assert "the paper's finding (1)" in band_line(settled, highest + 1.0)
+    assert band_line(metrics, highest) == (f'E(X) reaches E- = {highest:g} J in 1 of 1 runs '
+                                           f'({metrics[0].label})')

@@ -17,7 +17,7 @@ from rosbags.highlevel import AnyReader
 from test_analysis import write_synthetic_bag
 
 from softleg_control.bags.analysis import analyze_bag
-from softleg_control.bags.cdr import jazzy_typestore
+from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.quadruped_metrics import analyze_quadruped
 from softleg_control.bags.reading import load_body, load_run
 from softleg_control.bags.runs import run_embedding, run_model

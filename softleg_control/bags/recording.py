@@ -6,8 +6,7 @@ Every connection carries the full message definition (``ros2msg``, from the rosb
 typestore), its RIHS01 type hash and the offered QoS profile; ``metadata.yaml`` carries the
 message counts.
 
-Messages are written as the serialized CDR bytes they arrived in (no decode, no re-encode;
-the codec that makes and reads such bytes without ROS is :mod:`softleg_control.bags.cdr`).
+Messages are written as the serialized CDR bytes they arrived in (no decode, no re-encode).
 On MCAP storage :class:`BagWriter` collects them and writes them into rosbags' pending chunk in
 batches of :data:`WRITE_BATCH` (:meth:`BagWriter.write_raw`), or a block of many topics at once
 (:meth:`BagWriter.write_block`), and closes the chunks itself: the same records, chunks and
@@ -83,7 +82,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import PendingChunk
 from rosbags.typesys.store import Typestore
 
-from softleg_control.bags.cdr import jazzy_typestore, leading_stamp, starts_with_stamp
+from softleg_control.bags.codec import _HEADER, _TIME, jazzy_typestore
 from softleg_control.bags.metadata import dump_yaml
 from softleg_control.errors import RecordingError
 from softleg_control.tools.output import write_failure as _write_failure
@@ -106,6 +105,8 @@ __all__ = [
     'BagWriter',
     'TopicWriter',
     'recording_qos',
+    'starts_with_stamp',
+    'leading_stamp',
     'recover',
     'bag_files',
     'remove_bag',
@@ -176,6 +177,8 @@ _CHUNK_INDEX_END = struct.Struct('<QIQQ')
 """Chunk Index record after its offsets: message index length, compression (the empty
 string's length), compressed and uncompressed size [bytes]."""
 
+_STAMP = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
 _UNSPECIFIED = QosTime(0, 0)  # the RMW's "default" duration: no deadline, lifespan, lease
 
 
@@ -229,6 +232,46 @@ def recording_qos(depth: int = 1000) -> Qos:
         liveliness_lease_duration=_UNSPECIFIED,
         avoid_ros_namespace_conventions=False,
     )
+
+
+def starts_with_stamp(typestore: Typestore, msgtype: str) -> bool:
+    """Whether the CDR encoding of ``msgtype`` starts with a ``builtin_interfaces/Time``.
+
+    True for a Time itself, for types whose first field is a ``std_msgs/Header`` (whose first
+    field is its stamp) and, recursively, for types whose first field starts with a stamp.
+    """
+    while msgtype != _TIME:
+        if msgtype == _HEADER:
+            return True
+        try:
+            _, fields = typestore.fielddefs[msgtype]
+        except KeyError:
+            raise RecordingError(f'message type {msgtype!r} is not in the typestore') from None
+        if not fields:
+            return False
+        _, (nodetype, desc) = fields[0]
+        if nodetype.name != 'NAME':
+            return False
+        msgtype = desc
+    return True
+
+
+def leading_stamp(data: bytes | memoryview) -> int | None:
+    """The time stamp [ns] at the start of a serialized stamped message, or None.
+
+    ``data`` is a CDR message (4-byte encapsulation header, then ``int32 sec, uint32 nanosec``)
+    of a type for which :func:`starts_with_stamp` holds. None for an encapsulation other than
+    plain CDR (little- or big-endian) or a message too short to hold a stamp.
+    """
+    if len(data) < 12 or data[0] != 0:
+        return None
+    if data[1] == 1:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+    elif data[1] == 0:
+        sec, nanosec = _STAMP_BE.unpack_from(data, 4)
+    else:
+        return None
+    return sec * 1_000_000_000 + nanosec
 
 
 class TopicWriter:

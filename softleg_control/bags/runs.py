@@ -80,9 +80,22 @@ def run_controller(run: Run):
 
 
 def run_label(run: Run) -> str:
-    """``alpha = ... N m`` when the run's alpha is known, else the bag name."""
-    alpha = run.parameters.get('run', {}).get('alpha',
-                                              run.parameters.get('controller', {}).get('alpha'))
+    """The run's energy law as its figures and tables name it; the bag name when unknown.
+
+    ``alpha = 0.5 N m`` for the laws of gain ``alpha``; the adaptive law (which has none) by
+    its target: ``sway x 0.05 m (adaptive)``, or ``adaptive, band [21.0, 22.0] J``.
+    """
+    controller = run.parameters.get('controller', {})
+    if controller.get('regulator') == 'adaptive':
+        target = float(controller.get('amplitude_target', 0.0))
+        if target > 0.0:
+            model = run_model(run)
+            m = model.modal_index(controller.get('mode'))
+            return (f'{model.mode_name(m)} {model.coordinates[m]} {target:g} {model.units[m]} '
+                    '(adaptive)')
+        return (f'adaptive, band [{controller.get("energy_lower")}, '
+                f'{controller.get("energy_upper")}] J')
+    alpha = run.parameters.get('run', {}).get('alpha', controller.get('alpha'))
     return f'alpha = {alpha} N m' if alpha is not None else run.name
 
 

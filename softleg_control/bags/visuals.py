@@ -49,8 +49,8 @@ from rosbags.interfaces import QosDurability
 from rosbags.typesys.store import Typestore
 
 from softleg_control.bags.blocks import FixedLayout
-from softleg_control.bags.cdr import MessageEncoder, leading_stamp
-from softleg_control.bags.recording import BagWriter, recording_qos
+from softleg_control.bags.codec import MessageEncoder
+from softleg_control.bags.recording import BagWriter, leading_stamp, recording_qos
 from softleg_control.description.urdf import Transform, leg_urdf, transform_values, transforms
 from softleg_control.errors import RecordingError
 from softleg_control.models.leg import LegParameters
@@ -333,7 +333,7 @@ class BagVisuals:
         if self._not_due(leading_stamp(data)):
             return
         if self._decode is None:
-            from softleg_control.bags.cdr import JointStateDecoder
+            from softleg_control.bags.codec import JointStateDecoder
 
             self._decode = JointStateDecoder(self.encoder.typestore)
         stamp, names, position, velocity, _ = self._decode(data)

@@ -38,6 +38,7 @@ from softleg_control.bags.replay import replay
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.errors import RecordingError, SoftlegError
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_file, output_folder, write_text
 
 __all__ = ['main', 'format_table', 'format_diagnostics']
@@ -171,14 +172,16 @@ def bag_paths(paths: Sequence[Path]) -> list[Path]:
 def _controller_factory(params_file: str | None, run):
     """The replay's controller from ``--params-file`` (None: the run's stored parameters).
 
-    A bag without stored controller parameters (recorded by hand) and no ``--params-file`` is
-    replayed with the config's, and a warning says so: a mismatch may be the guess.
+    ``--replay`` does not need ``--params-file``: a bag without stored controller parameters
+    (recorded by hand) is replayed with the config's, and a note says so, since a mismatch
+    may then be the parameters'.
     """
     if params_file is None:
         if 'controller' not in run.parameters:
-            print(f'softleg-analyze: warning: {run.name} stores no controller parameters '
-                  '(recorded by hand?): replayed with the config\'s; give the ones the '
-                  'controller ran with by --params-file', file=sys.stderr)
+            print(f'softleg-analyze: note: {run.name} stores no controller parameters '
+                  f'(recorded by hand?): replayed with the config\'s ({config_file()}); '
+                  '--params-file FILE gives the ones the controller ran with',
+                  file=sys.stderr)
         return None
     params = load_parameters(config_file(params_file), 'softleg_controller')
     params.setdefault('joint_names', list(run.joint_names))
@@ -201,8 +204,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="report each node's last /diagnostics status (its deadline totals: "
                              'fresh, late, missing commands, command age, wall lag, ...)')
     parser.add_argument('--params-file', metavar='FILE', default=None,
-                        help='--replay: the controller\'s parameter file, for bags that store '
-                             'none (recorded by hand)')
+                        help='--replay: the controller\'s parameter file for bags that '
+                             'store none (recorded by hand; default: the config\'s)')
     parser.add_argument('--joint-names', nargs='+', default=None, metavar='NAME',
                         help="the model's joints in the joint states, in its order (default: "
                              "every joint of the joint states, in theirs)")
@@ -223,6 +226,7 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-analyze``."""
     args = _parser().parse_args(argv)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from softleg_control.bags.blocks import FixedLayout
-from softleg_control.bags.cdr import MessageEncoder
+from softleg_control.bags.codec import MessageEncoder
 from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.topics import (

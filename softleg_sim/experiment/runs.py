@@ -29,6 +29,7 @@ from softleg_control.errors import ConfigError, SoftlegError
 from softleg_sim.simulation import settings_from_parameters
 
 __all__ = [
+    'DURATIONS',
     'QUADRUPED_AMPLITUDES',
     'LOCKSTEP_TIMEOUT',
     'RunSpec',
@@ -38,7 +39,14 @@ __all__ = [
     'Interrupted',
     'check_as_nodes',
     'build_specs',
+    'parse_set',
 ]
+
+DURATIONS = {'leg': 15.0, 'quadruped': 35.0}
+"""Default ``--duration`` [s] per robot. The quadruped's slowest mode, sway (period 3.67 s at
+its default amplitude), reaches its target in about 10 s; the analysis's steady state, the last
+third of the run, then spans three of its periods, which its period needs (two upward
+crossings at least)."""
 
 QUADRUPED_AMPLITUDES = {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02}
 """Default ``--amplitude`` of each quadruped mode (x [m], z [m], psi [rad]): the issue's."""
@@ -152,19 +160,22 @@ SHARED_GROUPS = ('leg',)
 """Parameter groups of the ``/**`` section: ``--set leg.NAME=VALUE`` sets every node's."""
 
 
-def _set_value(text: str) -> tuple[tuple[str, ...], str, Any]:
+def _set_value(text: str, option: str = '--set') -> tuple[tuple[str, ...], str, Any]:
     """``(nodes, name, value)`` of a ``--set`` argument (module docstring).
 
     ``controller.NAME=V`` / ``simulator.NAME=V`` set that node's ``NAME``; ``leg.NAME=V`` sets
-    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does.
+    ``leg.NAME`` of both, as the ``/**`` section of the parameter file does. ``option`` is
+    the option named in errors (``softleg-sweep``'s ``--grid``).
     """
     key, sep, value = text.partition('=')
     group, dot, name = key.partition('.')
     if sep and dot and name and group in SHARED_GROUPS:
         return NODE_GROUPS, key, yaml.safe_load(value)
     if not sep or not dot or group not in NODE_GROUPS or not name:
-        raise ConfigError(f'--set {text!r}: expected controller.NAME=VALUE, '
-                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)')
+        close = did_you_mean(group, NODE_GROUPS + SHARED_GROUPS)
+        raise ConfigError(f'{option} {text!r}: expected controller.NAME=VALUE, '
+                          'simulator.NAME=VALUE or leg.NAME=VALUE (both nodes)'
+                          + (close.replace("'?", f".{name}'?") if close and name else close))
     return (group,), name, yaml.safe_load(value)
 
 
@@ -205,7 +216,7 @@ def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> Non
         check_given(*_declared_descriptors(group), params)
 
 
-def _declared_value(node: str, name: str, value: Any) -> Any:
+def _declared_value(node: str, name: str, value: Any, option: str = '--set') -> Any:
     """``value`` of ``--set node.name=value`` as the node takes it.
 
     An integer for a double parameter is that double (``kp=300`` is ``300.0``).
@@ -213,16 +224,39 @@ def _declared_value(node: str, name: str, value: Any) -> Any:
     Raises
     ------
     ConfigError
-        If the node declares no ``name`` (with the closest name it declares).
+        If the node declares no ``name`` (with the closest name it declares) or ``value`` is
+        of another type than the parameter (``alpha=abc``), naming ``option``.
     """
+    from rclpy.parameter import Parameter
+
+    from softleg_control.ros.parameters import wrong_type
+
     declared = _declared(node)
     if name not in declared:
-        raise ConfigError(f'--set {node}.{name}: softleg_{node} has no parameter {name!r}'
+        raise ConfigError(f'{option} {node}.{name}: softleg_{node} has no parameter {name!r}'
                           f'{did_you_mean(name, declared)}')
+    if declared[name] not in (None, []):
+        reason = wrong_type(f'softleg_{node}', name,
+                            Parameter.Type.from_parameter_value(declared[name]), value)
+        if reason:
+            raise ConfigError(f'{option} {node}.{name}={value}: {reason}')
     if isinstance(declared[name], float) and isinstance(value, int) \
             and not isinstance(value, bool):
         return float(value)
     return value
+
+
+def parse_set(text: str, option: str = '--set') -> list[tuple[str, str, Any]]:
+    """``(node, name, value)`` of each node a ``--set`` argument sets, as the node takes it.
+
+    Raises
+    ------
+    ConfigError
+        If ``text`` is malformed, names no parameter or gives a value of the wrong type,
+        naming ``option``.
+    """
+    nodes, name, value = _set_value(text, option)
+    return [(node, name, _declared_value(node, name, value, option)) for node in nodes]
 
 
 def build_specs(args: argparse.Namespace) -> list[RunSpec]:
@@ -244,7 +278,8 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                        else args.config)
     simulator = load_parameters(path, 'softleg_simulator')
     controller = load_parameters(path, 'softleg_controller')
-    simulator.update(duration=float(args.duration), mode='realtime' if args.realtime
+    duration = DURATIONS[robot] if args.duration is None else args.duration
+    simulator.update(duration=float(duration), mode='realtime' if args.realtime
                      else 'lockstep')
     if args.profile is not None:
         simulator['profile'] = args.profile
@@ -259,11 +294,10 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                           embedding_amplitude=2.0 * float(amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
-        nodes, name, value = _set_value(text)
-        if args.alpha is not None and nodes == ('controller',) and name == 'alpha':
-            raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
-        for node in nodes:
-            params[node][name] = _declared_value(node, name, value)
+        for node, name, value in parse_set(text):
+            if args.alpha is not None and node == 'controller' and name == 'alpha':
+                raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
+            params[node][name] = value
     if args.backend == 'ros':   # stored as run: wait_for_subscribers, lockstep_timeout
         simulator.update(wait_for_subscribers=2, lockstep_timeout=max(
             float(simulator.get('lockstep_timeout', 0.0)), LOCKSTEP_TIMEOUT))

@@ -69,6 +69,7 @@ from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import bag_files, remove_bag
 from softleg_control.errors import SoftlegError
+from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_folder, write_text
 from softleg_sim.experiment.headless import run_headless
 from softleg_sim.experiment.ros_nodes import run_ros
@@ -103,9 +104,10 @@ def _parser() -> argparse.ArgumentParser:
         description='Run the alpha sweep in simulation, record each run, analyse the bags.')
     parser.add_argument('--alpha', type=float, nargs='+', default=list(DEFAULT_ALPHAS),
                         help='energy gains [N m], one run each (default: the paper\'s)')
-    parser.add_argument('--duration', type=float, default=15.0,
-                        help='simulated time per run [s] (default 15; 0: until Ctrl-C, which '
-                             'keeps the finished runs and the closed partial bag)')
+    parser.add_argument('--duration', type=float, default=None,
+                        help='simulated time per run [s] (default 15, the quadruped 35; 0: '
+                             'until Ctrl-C, which keeps the finished runs and the closed '
+                             'partial bag)')
     parser.add_argument('--profile', choices=('hardware', 'ideal'), default=None,
                         help="plant effects preset (default the config's: hardware for the "
                              'leg, ideal for the quadruped)')
@@ -164,6 +166,7 @@ class _Refused(Exception):
     """What the sweep refuses before any run: the message goes to stderr, exit status 2."""
 
 
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-experiment``; 0 when every run completes, 1 otherwise."""
     parser = _parser()
@@ -346,6 +349,7 @@ def _run_specs(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path, co
                                                                      signal.SIGTERM)}
     try:
         interactive = sys.stdout.isatty()  # a live line on a terminal, none in a log
+        over_live = '\r' if interactive else ''   # a log's lines start with their text
         for i, spec in enumerate(specs):
             def progress(t: float, spec: RunSpec = spec, i: int = i) -> None:
                 if interactive:
@@ -358,7 +362,8 @@ def _run_specs(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path, co
             else:
                 outcome = run_headless(spec, out / spec.name, progress, live)
             outcomes.append(outcome)
-            print(f'\r[{i + 1}/{len(specs)}] {spec.name}: {outcome.status}, {outcome.steps} '
+            print(f'{over_live}[{i + 1}/{len(specs)}] {spec.name}: '
+                  f'{outcome.status}, {outcome.steps} '
                   f'steps in {outcome.wall_time:.1f} s wall '
                   f'({spec.duration / outcome.wall_time:.1f}x real time)', flush=True)
             if outcome.lockstep_timeouts:
@@ -432,14 +437,22 @@ def band_line(metrics: Sequence[Any], lower: float) -> str:
     """One line on the table's model energies ``E(X, Xdot)`` against the band's ``E-`` [J].
 
     Below it in every run is the paper's finding (1): with dissipation, each alpha settles at
-    an energy of its own, short of the band.
+    an energy of its own, short of the band; unless a run is too short to settle (its steady
+    state, the last third, holds no full period: the period is NaN), which the line says then.
     """
     highest = max(m.model_energy_max for m in metrics)
     if highest < lower:
+        short = [m for m in metrics if not math.isfinite(m.period)]
+        if short:
+            return (f'every run stays below E- = {lower:g} J (highest E(X) {highest:.3f} J), '
+                    f'but {len(short)} of {len(metrics)} runs ({short[0].duration:.3g} s) are '
+                    'too short to settle (no full period in their last third): run longer '
+                    '(--duration 15) to compare with the band')
         return (f'every run stays below E- = {lower:g} J (highest E(X) {highest:.3f} J): the '
                 "paper's finding (1), with dissipation no alpha reaches the band")
     reached = [m.label for m in metrics if m.model_energy_max >= lower]
-    return f'E(X) reaches E- = {lower:g} J in {", ".join(reached)} of {len(metrics)} runs'
+    return (f'E(X) reaches E- = {lower:g} J in {len(reached)} of {len(metrics)} runs '
+            f'({", ".join(reached)})')
 
 
 def target_line(metrics: QuadrupedMetrics) -> str:

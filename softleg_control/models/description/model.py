@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize
 
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
-from softleg_control.models.base import LinearModes, MechanicalModel
+from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description.read import (
     INERTIA_BOUND,
     JOINT_UNITS,
@@ -35,20 +34,12 @@ _UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unre
 # ----------------------------------------------------------------------- the model
 
 
-class _IndexModes:
-    """``modes`` of a description: none on the class, the modes by index on an instance."""
-
-    def __get__(self, instance, owner) -> dict[str, int]:
-        return {} if instance is None else instance._index_modes()
-
-
 class DescriptionModel(MechanicalModel):
     """A robot description as a mechanical model (module docstring).
 
-    Coordinates, units and joints are the description's (instance attributes); the modes are
-    named by their 1-based index in ascending linear frequency (``'1'``, ``'2'`` ...), the
-    modal coordinate of each the one with the largest share ``|v_i (M v)_i|`` of its
-    mass-normalised shape ``v`` (ties: the first).
+    Coordinates, units and joints are the description's (instance attributes). A description
+    names no modes: they are chosen by their 1-based index in ascending linear frequency
+    (:meth:`MechanicalModel.mode`).
 
     Parameters
     ----------
@@ -63,7 +54,7 @@ class DescriptionModel(MechanicalModel):
 
     name = 'description'
     Parameters = DescriptionParameters
-    modes = _IndexModes()
+    margin_name = 'distance to a joint limit'
 
     def __init__(self, params: DescriptionParameters) -> None:
         import mujoco
@@ -78,7 +69,6 @@ class DescriptionModel(MechanicalModel):
         self.joints = tuple(s.name for s in robot.springs)
         self._data = mujoco.MjData(robot.model)
         self._floating = robot.legs.size > 0
-        self._modes: dict[str, int] | None = None
         if not self._floating:
             self._pinv = np.linalg.pinv(robot.spring_matrix)
             self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
@@ -164,37 +154,34 @@ class DescriptionModel(MechanicalModel):
         result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
         return result.x if result.fun < _UNREACHABLE else start
 
-    # ------------------------------------------------------------------ modes by index
+    # ------------------------------------------------------------------ controller bounds
 
-    def _index_modes(self) -> dict[str, int]:
-        """``'1'``, ``'2'`` ... (ascending linear frequency) -> index of the modal coordinate."""
-        if self._modes is None:
-            self._modes = {}
-            try:
-                modes = MechanicalModel.linear_modes(self)
-            except BaseException:
-                self._modes = None
-                raise
-            mass = np.asarray(self.mass_matrix(tuple(self.equilibrium())), dtype=float)
-            modal = [int(np.argmax(np.abs(v * (mass @ v)))) for v in modes.shapes.T]
-            names = tuple(str(i + 1) for i in range(len(modal)))
-            self._modes = dict(zip(names, modal, strict=True))
-            self._linear_modes = replace(modes, names=names)
-        return self._modes
+    @property
+    def effort_limits(self) -> tuple[float, ...] | None:
+        """Each spring's largest torque [N m], shape (m,): its joint's ``<limit effort>``.
 
-    def linear_modes(self) -> LinearModes:
-        """Linear modes, named ``'1'``, ``'2'`` ... in ascending frequency."""
-        self._index_modes()
-        return self._linear_modes
+        Defined where every spring acts on one joint with a finite effort; None otherwise (a
+        spring over several joints has no single effort to take).
+        """
+        joints = self.robot.joints
+        efforts = []
+        for row in self.robot.spring_matrix:
+            spanned = np.flatnonzero(row)
+            if spanned.size != 1 or not math.isfinite(joints[spanned[0]].effort):
+                return None
+            efforts.append(float(joints[spanned[0]].effort / abs(row[spanned[0]])))
+        return tuple(efforts)
 
-    def mode_name(self, modal: int) -> str:
-        """Name of the lowest mode whose modal coordinate is ``q[modal]``."""
-        for name, index in self.modes.items():
-            if index == modal:
-                return name
-        raise DescriptionError(f'no mode has {self.coordinates[modal]!r} as its modal '
-                               f'coordinate; modal coordinates: '
-                               f'{[self.coordinates[i] for i in self.modes.values()]}')
+    def controller_defaults(self) -> dict[str, Any]:
+        """``max_joint_angle`` [rad] beyond every spring angle the joint limits allow.
+
+        A spring's angle ``y_i = sum_j c_ij q_j`` stays within ``sum_j |c_ij| max(|lower_j|,
+        |upper_j|)``; the controller's garbage bound is the largest of these (at least the
+        default 2 pi). Joints without limits keep the default.
+        """
+        reach = np.array([max(abs(j.lower), abs(j.upper)) for j in self.robot.joints])
+        bound = float(np.max(np.abs(self.robot.spring_matrix) @ reach))
+        return {'max_joint_angle': max(2.0 * math.pi, bound)} if math.isfinite(bound) else {}
 
     # ------------------------------------------------------------------ validation
 

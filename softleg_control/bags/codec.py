@@ -1,12 +1,16 @@
-"""CDR bytes of softleg's messages without ROS: the codec the nodes use per message.
+"""CDR bytes of softleg's messages without a middleware: the encoder and decoders the nodes use.
 
-:class:`MessageEncoder` writes the joint states, commands, clock and odometry the nodes publish
-(the controller and simulator put its bytes on the wire, the headless experiment into bags);
-:class:`JointStateDecoder` and :func:`decode_float64_array` read joint states and commands back
-(the controller per message, the analysis per bag). Both agree with rosbags' typestore
-(``serialize_cdr`` / ``deserialize_cdr``) and fall back to it for what they do not lay out
-themselves. :func:`leading_stamp` and :func:`starts_with_stamp` find the time stamp a bag writer
-files a message under.
+The nodes publish and take serialized messages (no rclpy message built per state), the
+headless experiment writes the same bytes into its bags. Each message shape gets a ``struct``
+layout built from the CDR rules and checked once against a reference serializer, a
+*typestore*: any object with ``types`` (type name -> message class, built with keywords),
+``serialize_cdr(msg, typename)`` and ``deserialize_cdr(data, typename)``. That is rosbags'
+(:func:`jazzy_typestore`, ``pip install softleg[analysis]``) for bags, or rclpy's own
+serializer behind the same interface (:class:`softleg_control.ros.typestore.RclpyTypestore`)
+in the nodes, which then need neither rosbags nor mcap. The layouts write zero padding: the
+bytes equal rosbags' ``serialize_cdr``, and what rclpy puts on the wire up to padding bytes
+(rclpy leaves them uninitialized), so a layout is checked by decoding its bytes with the
+reference, not by comparing bytes.
 """
 
 from __future__ import annotations
@@ -15,78 +19,36 @@ import functools
 import struct
 import weakref
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
-from rosbags.typesys.store import Typestore
 
-from softleg_control.errors import RecordingError
+from softleg_control.extras import require
 
-__all__ = [
-    'MessageEncoder',
-    'JointStateDecoder',
-    'decode_float64_array',
-    'jazzy_typestore',
-    'starts_with_stamp',
-    'leading_stamp',
-]
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
+
+__all__ = ['MessageEncoder', 'JointStateDecoder', 'decode_float64_array', 'jazzy_typestore']
 
 _TIME = 'builtin_interfaces/msg/Time'
 _HEADER = 'std_msgs/msg/Header'
-_STAMP = struct.Struct('<iI')
-_STAMP_BE = struct.Struct('>iI')
-_CDR_LE = b'\x00\x01\x00\x00'  # encapsulation header: plain CDR, little-endian
+_JOINT_STATE = 'sensor_msgs/msg/JointState'
+_ARRAY = 'std_msgs/msg/Float64MultiArray'
 
 
 @functools.cache
 def jazzy_typestore() -> Typestore:
     """The rosbags typestore of ROS 2 Jazzy's standard messages, one shared by the process.
 
-    The typestore compiles a type's serializer at its first use and keeps it: shared, a process
-    compiles each type once, not once per bag. Types are not registered into it (a caller with
-    types of its own makes its own ``get_typestore``).
+    The typestore compiles a type's serializer at its first use (about 30 ms for a run's types)
+    and keeps it: shared, a process compiles each type once, not once per bag. Types are not
+    registered into it (a caller with types of its own makes its own ``get_typestore``).
     """
-    return get_typestore(Stores.ROS2_JAZZY)
+    typesys = require('rosbags.typesys', 'a rosbags typestore (bags)')
+    return typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
 
 
-def starts_with_stamp(typestore: Typestore, msgtype: str) -> bool:
-    """Whether the CDR encoding of ``msgtype`` starts with a ``builtin_interfaces/Time``.
-
-    True for a Time itself, for types whose first field is a ``std_msgs/Header`` (whose first
-    field is its stamp) and, recursively, for types whose first field starts with a stamp.
-    """
-    while msgtype != _TIME:
-        if msgtype == _HEADER:
-            return True
-        try:
-            _, fields = typestore.fielddefs[msgtype]
-        except KeyError:
-            raise RecordingError(f'message type {msgtype!r} is not in the typestore') from None
-        if not fields:
-            return False
-        _, (nodetype, desc) = fields[0]
-        if nodetype.name != 'NAME':
-            return False
-        msgtype = desc
-    return True
-
-
-def leading_stamp(data: bytes | memoryview) -> int | None:
-    """The time stamp [ns] at the start of a serialized stamped message, or None.
-
-    ``data`` is a CDR message (4-byte encapsulation header, then ``int32 sec, uint32 nanosec``)
-    of a type for which :func:`starts_with_stamp` holds. None for an encapsulation other than
-    plain CDR (little- or big-endian) or a message too short to hold a stamp.
-    """
-    if len(data) < 12 or data[0] != 0:
-        return None
-    if data[1] == 1:
-        sec, nanosec = _STAMP.unpack_from(data, 4)
-    elif data[1] == 0:
-        sec, nanosec = _STAMP_BE.unpack_from(data, 4)
-    else:
-        return None
-    return sec * 1_000_000_000 + nanosec
+_CDR_LE = b'\x00\x01\x00\x00'  # encapsulation header: plain CDR, little-endian
 
 
 def _pad(pos: int, size: int) -> int:
@@ -110,12 +72,12 @@ _ENCODER_LAYOUTS: weakref.WeakKeyDictionary[
 class MessageEncoder:
     """CDR bytes of softleg's messages (no ROS), equal to rosbags' ``serialize_cdr``.
 
-    What the nodes publish, for writers that do not go through DDS (the headless experiment,
-    tests). Each message shape (names, array lengths) gets a ``struct`` layout, built once and
-    checked against the typestore's ``serialize_cdr`` of the same content before use; a shape
-    whose layout disagrees is serialized by the typestore (:data:`_ENCODER_LAYOUTS`: once per
-    typestore). The bytes equal what rclpy puts on the wire up to padding bytes (rclpy leaves
-    them uninitialized, rosbags writes zeros).
+    What the nodes publish, and what writers that do not go through DDS write (the headless
+    experiment, tests). Each message shape (names, array lengths) gets a ``struct`` layout,
+    built once and checked before use: the typestore must decode its bytes of a sample to that
+    sample; a shape whose layout fails is serialized by the typestore (:data:`_ENCODER_LAYOUTS`:
+    once per typestore). ``typestore``: rosbags' :func:`jazzy_typestore` when omitted (module
+    docstring).
     """
 
     def __init__(self, typestore: Typestore | None = None) -> None:
@@ -123,9 +85,9 @@ class MessageEncoder:
         types = self.typestore.types
         self._time = types[_TIME]
         self._header = types[_HEADER]
-        self._joint_state = types['sensor_msgs/msg/JointState']
+        self._joint_state = types[_JOINT_STATE]
         self._clock = types['rosgraph_msgs/msg/Clock']
-        self._array = types['std_msgs/msg/Float64MultiArray']
+        self._array = types[_ARRAY]
         self._layout = types['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0)
         self._joint_layouts, self._array_layouts = _ENCODER_LAYOUTS.setdefault(self.typestore,
                                                                              ({}, {}))
@@ -141,7 +103,7 @@ class MessageEncoder:
             position=np.asarray(position, dtype=np.float64),
             velocity=np.asarray(velocity, dtype=np.float64),
             effort=np.asarray(effort, dtype=np.float64))
-        return bytes(self.typestore.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+        return bytes(self.typestore.serialize_cdr(msg, _JOINT_STATE))
 
     def _joint_layout(self, key: tuple) -> tuple[struct.Struct, bytes] | None:
         frame_id, names, lengths = key
@@ -170,7 +132,10 @@ class MessageEncoder:
         layout = struct.Struct(fmt)
         sample = [[0.5 + i + 10 * j for i in range(n)] for j, n in enumerate(lengths)]
         fast = _CDR_LE + layout.pack(1, 2, bytes(middle), *_flat_arrays(sample))
-        if fast != self._typestore_joint_state(1_000_000_002, names, *sample, frame_id):
+        msg = self.typestore.deserialize_cdr(fast, _JOINT_STATE)
+        decoded = ((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.header.frame_id,
+                   tuple(msg.name), [list(msg.position), list(msg.velocity), list(msg.effort)])
+        if decoded != ((1, 2), frame_id, tuple(names), sample):
             return None
         return layout, bytes(middle)
 
@@ -222,13 +187,14 @@ class MessageEncoder:
 
     def _typestore_array(self, data) -> bytes:
         msg = self._array(layout=self._layout, data=np.asarray(data, dtype=np.float64))
-        return bytes(self.typestore.serialize_cdr(msg, 'std_msgs/msg/Float64MultiArray'))
+        return bytes(self.typestore.serialize_cdr(msg, _ARRAY))
 
     def _array_layout(self, count: int) -> struct.Struct | None:
         # dim sequence (empty), data_offset, data count at payload offset 8, doubles at 16
         layout = struct.Struct(f'<III4x{count}d' if count else '<III')
         sample = [0.25 + i for i in range(count)]
-        if _CDR_LE + layout.pack(0, 0, count, *sample) != self._typestore_array(sample):
+        msg = self.typestore.deserialize_cdr(_CDR_LE + layout.pack(0, 0, count, *sample), _ARRAY)
+        if (list(msg.layout.dim), msg.layout.data_offset, list(msg.data)) != ([], 0, sample):
             return None
         return layout
 
@@ -262,7 +228,7 @@ class JointStateDecoder:
     def __call__(self, raw) -> tuple[int, tuple[str, ...], tuple, tuple, tuple]:
         """``(stamp [ns], names, position, velocity, effort)`` of one serialized message."""
         if raw[0] != 0 or raw[1] != 1:
-            msg = self._typestore.deserialize_cdr(bytes(raw), 'sensor_msgs/msg/JointState')
+            msg = self._typestore.deserialize_cdr(bytes(raw), _JOINT_STATE)
             stamp = msg.header.stamp
             return (stamp.sec * 1_000_000_000 + stamp.nanosec, tuple(msg.name),
                     tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
@@ -303,7 +269,7 @@ def decode_float64_array(raw, typestore) -> tuple[float, ...]:
     Little-endian CDR is read with ``struct``, anything else by the typestore.
     """
     if raw[0] != 0 or raw[1] != 1:
-        msg = typestore.deserialize_cdr(bytes(raw), 'std_msgs/msg/Float64MultiArray')
+        msg = typestore.deserialize_cdr(bytes(raw), _ARRAY)
         return tuple(msg.data)
     (dims,) = _UNPACK_U32(raw, 4)
     pos = 8
@@ -332,3 +298,5 @@ def _flat_arrays(arrays) -> list:
         flat.append(len(values))
         flat.extend(values)
     return flat
+
+
