@@ -13,11 +13,11 @@ from rclpy.parameter import Parameter
 
 from softleg_control.bags.signals import swing_metrics
 from softleg_control.control.controller import Controller, ControllerGains
+from softleg_control.control.laws import adaptive_step
 from softleg_control.control.regulators import (
     REGULATORS,
     AdaptiveLaw,
     adaptive_limit,
-    adaptive_step,
     energy_target,
     modal_reach,
     normal_mode_energy,

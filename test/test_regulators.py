@@ -5,13 +5,8 @@ import itertools
 import pytest
 
 from softleg_control.control.controller import ControllerGains
-from softleg_control.control.regulators import (
-    REGULATORS,
-    bang_bang,
-    continuous,
-    in_window,
-    saturate,
-)
+from softleg_control.control.laws import bang_bang, continuous, in_window, saturate
+from softleg_control.control.regulators import REGULATORS
 
 BAND = (21.0, 22.0)      # [J]
 WINDOW = (-0.1, 0.1)     # [rad]

@@ -66,12 +66,12 @@ import numpy as np
 
 from softleg_control.control import kernels
 from softleg_control.control.estimation import VelocityEstimator
+from softleg_control.control.laws import saturate
 from softleg_control.control.regulators import (
     REGULATORS,
     AdaptiveLaw,
     energy_target,
     modal_torques,
-    saturate,
 )
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.jit import NUMBA

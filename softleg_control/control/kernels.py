@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from softleg_control.control.regulators import adaptive_step, bang_bang, saturate
+from softleg_control.control.laws import adaptive_step, bang_bang, saturate
 from softleg_control.jit import njit
 
 __all__ = ['GAINS', 'LAWS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices',
@@ -199,8 +199,8 @@ def reference(tables, modal, modal_equilibrium, x_m, x_m_dot, X, X_dot):
 def energy_action(gains, memory, energy, theta, theta_dot, dt):
     """``(tau_E, alpha [N m], integral [N m])`` of the law: the regulators' own functions.
 
-    ``bang_bang`` (:func:`.regulators.bang_bang`, ``alpha`` the gain) or ``adaptive``
-    (:func:`.regulators.adaptive_step` on the integral in ``memory[-1]``); ``integral`` is the
+    ``bang_bang`` (:func:`.laws.bang_bang`, ``alpha`` the gain) or ``adaptive``
+    (:func:`.laws.adaptive_step` on the integral in ``memory[-1]``); ``integral`` is the
     law's state after the step (unchanged for ``bang_bang``), for :func:`commit`.
     """
     if gains[LAW] == 1.0:

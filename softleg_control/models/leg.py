@@ -49,13 +49,10 @@ import numpy as np
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
 from softleg_control.models.base import LinearModes, MechanicalModel
+from softleg_control.models.knee import MIN_KNEE_BEND
 from softleg_control.validation import finite_parameter
 
-__all__ = ['LegParameters', 'LegBody', 'LegModel', 'MIN_KNEE_BEND', 'LINK_CENTRE',
-           'leg_parameters']
-
-MIN_KNEE_BEND = 1e-6
-"""Smallest knee bend ``phi`` [rad] the model accepts; ``phi = 0`` is the straight leg."""
+__all__ = ['LegParameters', 'LegBody', 'LegModel', 'LINK_CENTRE', 'leg_parameters']
 
 LINK_CENTRE = 0.5
 """Position of each link's centre of mass along the link, as a fraction of ``b`` (uniform bar)."""
@@ -285,9 +282,9 @@ class LegModel(MechanicalModel):
 
     def control_kernel(self):
         """The compiled control step of :mod:`softleg_control.models.leg_kernels`."""
-        from softleg_control.models import leg_kernels
+        from softleg_control.models.leg_kernels import constants, control_step
 
-        return leg_kernels.control_step, leg_kernels.constants(self)
+        return control_step, constants(self)
 
     @property
     def joint_stiffness(self) -> tuple[float, float]:

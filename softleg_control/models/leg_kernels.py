@@ -27,6 +27,7 @@ from softleg_control.control.kernels import (
     views,
 )
 from softleg_control.jit import njit
+from softleg_control.models.knee import MIN_KNEE_BEND
 
 __all__ = ['constants', 'control_step', 'COMMAND']
 
@@ -42,11 +43,9 @@ def constants(model) -> np.ndarray:
 
     ``[b, r_max, M11, M22, h, G1, G2, k, rest1, rest2, MIN_KNEE_BEND]`` (read-only float64).
     """
-    from softleg_control.models.leg import MIN_KNEE_BEND as bend
-
     body = model.body
     values = np.array([model.params.link_length, model._r_max, body.m11, body.m22, body.h,
-                       body.gravity_1, body.gravity_2, body.stiffness, *body.rest, bend],
+                       body.gravity_1, body.gravity_2, body.stiffness, *body.rest, MIN_KNEE_BEND],
                       dtype=np.float64)
     values.flags.writeable = False
     return values

@@ -62,9 +62,9 @@ import numpy as np
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
 from softleg_control.models.base import MechanicalModel
+from softleg_control.models.knee import MIN_KNEE_BEND
 from softleg_control.models.leg import (
     LINK_CENTRE,
-    MIN_KNEE_BEND,
     LegModel,
     LegParameters,
     _backend,
@@ -246,9 +246,9 @@ class QuadrupedModel(MechanicalModel):
         """
         if not self._massless:
             return None
-        from softleg_control.models import quadruped_kernels
+        from softleg_control.models.quadruped_kernels import constants, control_step
 
-        return quadruped_kernels.control_step, quadruped_kernels.constants(self)
+        return control_step, constants(self)
 
     @property
     def joint_stiffness(self) -> tuple[float, ...]:
