@@ -47,22 +47,32 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     if not runs:
         return []
-    written = []
     model = run_model(runs[0])
     embedding = run_embedding(runs[0])
     series = [state_series(run, model) for run in runs]
+    written = _mode_figures(model, embedding, runs, series, directory)
+    if hasattr(model, 'body_position'):
+        written.append(_path_figure(model, runs, series, directory))
+    written.append(_manifold_figure(model, embedding, runs, series, directory))
+    written.append(_energy_figure(model, runs, directory))
+    return written
+
+
+def _mode_figures(model, embedding, runs: Sequence[Run], series, directory: Path) -> list[Path]:
+    """``fig4_<run>.png`` of each run: the mode and its manifold over time (Fig. 4)."""
+    import matplotlib.pyplot as plt
+
     modal = series[0].modal
     names, units = model.coordinates, model.units
     modal_name, modal_unit = names[modal], units[modal]
     others = [i for i in range(len(names)) if i != modal]
-    rate_label = f'{modal_name}_dot [{modal_unit}/s]'
 
+    written = []
     for run, state in zip(runs, series, strict=True):
         fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(10, 2.5 * len(names)))
         axes[0].plot(run.t, state.q[modal], lw=0.8)
@@ -82,23 +92,39 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
         axes[-1].set_xlabel('t [s]')
         axes[0].set_title(f'{run_label(run)}: the mode and its manifold')
         written.append(_save(fig, directory / f'fig4_{run.name}.png'))
+    return written
 
-    if hasattr(model, 'body_position'):
-        # one row per run on shared axes: the arcs nest (same circle, other amplitudes), and
-        # the body moves far less up than sideways, so an equal aspect would flatten them
-        fig, axes = plt.subplots(len(runs), 1, sharex=True, sharey=True, squeeze=False,
-                                 figsize=(7, 1.2 + 1.3 * len(runs)))
-        for ax, run, state, color in zip(axes[:, 0], runs, series, _colors(len(runs)),
-                                         strict=True):
-            steady = steady_mask(run.t)
-            px, py = model.body_position(*(q[steady] for q in state.q))
-            ax.plot(px, py, lw=1.0, color=color)
-            ax.set_ylabel('y [m]')
-            ax.text(0.01, 0.9, run_label(run), transform=ax.transAxes, va='top',
-                    fontsize='small')
-        axes[-1, 0].set_xlabel('x [m]')
-        axes[0, 0].set_title('body path (steady state), one run per row')
-        written.append(_save(fig, directory / 'fig5a_cartesian.png'))
+
+def _path_figure(model, runs: Sequence[Run], series, directory: Path) -> Path:
+    """``fig5a_cartesian.png``: the body's path in the sagittal plane (Fig. 5a)."""
+    import matplotlib.pyplot as plt
+
+    # one row per run on shared axes: the arcs nest (same circle, other amplitudes), and
+    # the body moves far less up than sideways, so an equal aspect would flatten them
+    fig, axes = plt.subplots(len(runs), 1, sharex=True, sharey=True, squeeze=False,
+                             figsize=(7, 1.2 + 1.3 * len(runs)))
+    for ax, run, state, color in zip(axes[:, 0], runs, series, _colors(len(runs)),
+                                     strict=True):
+        steady = steady_mask(run.t)
+        px, py = model.body_position(*(q[steady] for q in state.q))
+        ax.plot(px, py, lw=1.0, color=color)
+        ax.set_ylabel('y [m]')
+        ax.text(0.01, 0.9, run_label(run), transform=ax.transAxes, va='top',
+                fontsize='small')
+    axes[-1, 0].set_xlabel('x [m]')
+    axes[0, 0].set_title('body path (steady state), one run per row')
+    return _save(fig, directory / 'fig5a_cartesian.png')
+
+
+def _manifold_figure(model, embedding, runs: Sequence[Run], series, directory: Path) -> Path:
+    """``fig5b_manifold.png``: the steady trajectories on the Eigenmanifold (Fig. 5b)."""
+    import matplotlib.pyplot as plt
+
+    modal = series[0].modal
+    names, units = model.coordinates, model.units
+    modal_name, modal_unit = names[modal], units[modal]
+    others = [i for i in range(len(names)) if i != modal]
+    rate_label = f'{modal_name}_dot [{modal_unit}/s]'
 
     fig = plt.figure(figsize=(9, 6.5))
     # drawn in call order, the trajectories over the surface (mplot3d would sort them under it)
@@ -126,7 +152,12 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
     ax.set_zlabel(f'{names[first]} [{units[first]}]')
     ax.set_title('steady trajectories on the Eigenmanifold (grey)')
     ax.legend(loc='upper left', bbox_to_anchor=(1.08, 1.0), fontsize='small')
-    written.append(_save(fig, directory / 'fig5b_manifold.png'))
+    return _save(fig, directory / 'fig5b_manifold.png')
+
+
+def _energy_figure(model, runs: Sequence[Run], directory: Path) -> Path:
+    """``energy.png``: model and true energy over time with the band ``[E-, E+]``."""
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(10, 4))
     drawn = ['model energy E(X, Xdot)']
@@ -148,8 +179,7 @@ def write_figures(runs: Sequence[Run], directory: str | Path) -> list[Path]:
     ax.set_ylabel('energy [J]')
     ax.set_title(', '.join(drawn[:-1]) + ' and ' + drawn[-1] if len(drawn) > 1 else drawn[0])
     ax.legend(loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize='x-small')  # off the data
-    written.append(_save(fig, directory / 'energy.png'))
-    return written
+    return _save(fig, directory / 'energy.png')
 
 
 def _state_on(run: Run, name: str) -> np.ndarray:
