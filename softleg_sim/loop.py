@@ -31,7 +31,14 @@ from softleg_control.control.kernels import DONE
 from softleg_control.errors import CommandError, StateError
 from softleg_control.jit import njit
 from softleg_control.models.leg_kernels import COMMAND, control_step
-from softleg_sim.engines.native import JointPlant, rk4_substep
+from softleg_sim.engines.native import (
+    MOTOR_TIME_CONSTANT,
+    REST_1,
+    REST_2,
+    STIFFNESS,
+    JointPlant,
+    rk4_substep,
+)
 from softleg_sim.simulation import JointMeasurement, Simulation
 from softleg_sim.stepping import KNEE_BEND_LIMIT
 
@@ -281,7 +288,7 @@ def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fa
             break
         x1, x2, v1, v2, d1, d2, w = (state[0], state[1], state[2], state[3], state[4],
                                      state[5], state[6])
-        if not plant[13]:
+        if not plant[MOTOR_TIME_CONSTANT]:
             d1, d2 = c1, c2
         t = k * dt
         ok = True
@@ -317,7 +324,7 @@ def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fa
         if resolution:
             p1 = resolution * math.floor(p1 / resolution + 0.5)
             p2 = resolution * math.floor(p2 / resolution + 0.5)
-        stiffness, rest1, rest2 = plant[0], plant[1], plant[2]
+        stiffness, rest1, rest2 = plant[STIFFNESS], plant[REST_1], plant[REST_2]
         measured[0], measured[1], measured[2], measured[3] = p1, p2, v1, v2
         measured[4] = stiffness * (d1 - (x1 - rest1))
         measured[5] = stiffness * (d2 - (x2 - rest2))

@@ -56,7 +56,8 @@ from softleg_control.jit import njit
 from softleg_control.models.leg import LegBody, LegParameters
 from softleg_control.validation import finite_parameter
 
-__all__ = ['PlantEffects', 'JointPlant', 'rk4_substep']
+__all__ = ['PlantEffects', 'JointPlant', 'rk4_substep', 'STIFFNESS', 'REST_1', 'REST_2',
+           'MOTOR_TIME_CONSTANT']
 
 
 @dataclass(frozen=True)
@@ -130,13 +131,18 @@ class PlantEffects:
         return self.push_time + self.push_duration
 
 
+(STIFFNESS, REST_1, REST_2, H, M11, M22, GRAVITY_1, GRAVITY_2, DAMPING, FRICTION, FRICTION_SPEED,
+ PUSH_X, PUSH_Y, MOTOR_TIME_CONSTANT, MOTOR_RATE_LIMIT) = range(15)
+"""Places in :attr:`JointPlant.constants` (the compiled rates and the block loop read them)."""
+
+
 @njit(cache=True)
 def _jit_rates(p, pushed, x1, x2, v1, v2, d1, d2, c1, c2):
     """:meth:`JointPlant.rates` on the constants ``p`` of :meth:`JointPlant.constants`."""
-    k, rest1, rest2, h, m11, m22, gravity_1, gravity_2 = p[0], p[1], p[2], p[3], p[4], p[5], \
-        p[6], p[7]
-    damping, friction, friction_speed, push_x, push_y, lag, limit = p[8], p[9], p[10], p[11], \
-        p[12], p[13], p[14]
+    k, rest1, rest2, h = p[STIFFNESS], p[REST_1], p[REST_2], p[H]
+    m11, m22, gravity_1, gravity_2 = p[M11], p[M22], p[GRAVITY_1], p[GRAVITY_2]
+    damping, friction, friction_speed = p[DAMPING], p[FRICTION], p[FRICTION_SPEED]
+    push_x, push_y, lag, limit = p[PUSH_X], p[PUSH_Y], p[MOTOR_TIME_CONSTANT], p[MOTOR_RATE_LIMIT]
     s1 = math.sin(x1)
     s2 = math.sin(x2)
     phi = x1 - x2
