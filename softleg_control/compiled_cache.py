@@ -27,8 +27,8 @@ def use_source_keyed_cache() -> Path:
     ``BASE`` is ``$NUMBA_CACHE_DIR`` when the user set it (an inherited ``softleg-<hash>``
     folder's parent otherwise), else ``$XDG_CACHE_HOME/softleg`` (``~/.cache/softleg``).
     ``<hash>`` is the SHA-256 of the path and bytes of every ``.py`` file of
-    :data:`_PACKAGES` that mentions numba or imports :mod:`softleg_control.jit`. Must run before the first ``@njit(cache=True)``
-    decorator: the package's ``__init__`` calls it.
+    :data:`_PACKAGES` that mentions numba or imports :mod:`softleg_control.jit`. Must run
+    before the first ``@njit(cache=True)`` decorator: the package's ``__init__`` calls it.
     """
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()

@@ -22,7 +22,9 @@ from softleg_control.errors import EmbeddingError, ParameterError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.models.leg import LegModel
 from softleg_control.tools.analyze_cli import main as analyze
-from softleg_sim.tools.experiment_cli import _parser, build_specs, run_headless
+from softleg_sim.experiment.headless import run_headless
+from softleg_sim.experiment.runs import build_specs
+from softleg_sim.tools.experiment_cli import _parser
 from softleg_sim.tools.experiment_cli import main as experiment
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -92,7 +94,7 @@ def test_a_damaged_bag_is_one_line(good_bag, tmp_path, capsys, damage, expected)
 
 def test_a_joint_state_topic_of_another_type_is_refused(tmp_path, capsys):
     # It used to be decoded as a JointState anyway (struct.error)
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.codec import jazzy_typestore
 
     store = jazzy_typestore()
     text = store.types['std_msgs/msg/String'](data='not a joint state')

@@ -37,7 +37,7 @@ from fault_tools import (
     wait_for_line,
 )
 
-from softleg_control.bags.analysis import load_diagnostics, load_run
+from softleg_control.bags.reading import load_diagnostics, load_run
 from softleg_control.bags.recording import recover
 
 pytestmark = pytest.mark.realtime
@@ -240,7 +240,7 @@ def _motors(bag) -> tuple[np.ndarray, np.ndarray]:
     """
     from rosbags.highlevel import AnyReader
 
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.codec import jazzy_typestore
     from softleg_control.models.leg import LegModel
 
     leg = LegModel().params
@@ -394,7 +394,7 @@ def _all_messages(bag) -> dict[str, int]:
     """Every message of ``bag`` deserialized (raises on a corrupt one); counts per topic."""
     from rosbags.highlevel import AnyReader
 
-    from softleg_control.bags.recording import jazzy_typestore
+    from softleg_control.bags.codec import jazzy_typestore
 
     store = jazzy_typestore()
     counts: dict[str, int] = {}

@@ -308,10 +308,10 @@ def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state():
 
     import numpy as np
 
-    from softleg_control.bags.analysis import STEADY_FRACTION, upward_period
+    from softleg_control.bags.signals import STEADY_FRACTION, upward_period
     from softleg_control.manifold.normal_modes import nnm_family
     from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
-    from softleg_sim.tools.experiment_cli import DURATIONS, build_specs
+    from softleg_sim.experiment.runs import DURATIONS, build_specs
 
     args = argparse.Namespace(config='softleg.yaml', duration=None, realtime=False,
                               profile=None, seed=None, set=[], alpha=None, backend='headless',
@@ -338,7 +338,7 @@ def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state():
 def test_labels_name_the_runs_law():
     from types import SimpleNamespace
 
-    from softleg_control.bags.analysis import run_label
+    from softleg_control.bags.runs import run_label
 
     def run(**controller):
         return SimpleNamespace(name='bag', parameters={'controller': controller})
@@ -374,8 +374,10 @@ def test_the_energy_figure_says_what_it_draws(tmp_path):
 
     import matplotlib.pyplot as plt
 
-    from softleg_control.bags.analysis import load_run, write_figures
-    from softleg_sim.tools.experiment_cli import build_specs, run_headless
+    from softleg_control.bags.figures import write_figures
+    from softleg_control.bags.reading import load_run
+    from softleg_sim.experiment.headless import run_headless
+    from softleg_sim.experiment.runs import build_specs
 
     args = argparse.Namespace(config='softleg.yaml', duration=0.3, realtime=False,
                               profile='ideal', seed=None, set=[], alpha=[0.5],

@@ -82,14 +82,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import PendingChunk
 from rosbags.typesys.store import Typestore
 
-from softleg_control.bags.codec import (
-    _HEADER,
-    _TIME,
-    JointStateDecoder,
-    MessageEncoder,
-    decode_float64_array,
-    jazzy_typestore,
-)
+from softleg_control.bags.codec import _HEADER, _TIME, jazzy_typestore
 from softleg_control.bags.metadata import dump_yaml
 from softleg_control.errors import RecordingError
 from softleg_control.tools.output import write_failure as _write_failure
@@ -111,10 +104,6 @@ __all__ = [
     'STORAGES',
     'BagWriter',
     'TopicWriter',
-    'MessageEncoder',
-    'JointStateDecoder',
-    'decode_float64_array',
-    'jazzy_typestore',
     'recording_qos',
     'starts_with_stamp',
     'leading_stamp',
