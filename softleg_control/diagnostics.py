@@ -115,6 +115,9 @@ class LoopReport:
         Lateness of the latest state [ms]; negative when ahead of the wall clock (lockstep).
     command_timeouts : int
         Times the command watchdog applied the safe command.
+    starved_periods : int
+        Periods stepped with the safe command because they were stepped too long after their
+        end (the simulator starved of CPU: the commands in force answer states the leg left).
     """
 
     ticks: int
@@ -131,6 +134,7 @@ class LoopReport:
     wall_time_s: float
     wall_lag_ms: float
     command_timeouts: int
+    starved_periods: int = 0
 
     @property
     def fresh_share(self) -> float:
@@ -150,7 +154,8 @@ class LoopReport:
                 f'{self.command_age_p99_ms:.3f} ms, max {self.command_age_max_ms:.3f} ms; tick '
                 f'lateness p99 {self.tick_lateness_p99_ms:.3f} ms, {self.overruns} overruns; '
                 f'simulated {self.sim_time_s:.3f} s in {self.wall_time_s:.3f} s of wall time '
-                f'(lag {self.wall_lag_ms:.3f} ms); {self.command_timeouts} command timeouts')
+                f'(lag {self.wall_lag_ms:.3f} ms); {self.command_timeouts} command timeouts; '
+                f'{self.starved_periods} starved periods')
 
 
 class LoopStatistics:
@@ -177,6 +182,8 @@ class LoopStatistics:
         self.fresh = 0
         self.late = 0
         self.command_timeouts = 0
+        self.starved_periods = 0
+        """Periods stepped with the safe command, starved (:class:`LoopReport`)."""
         self.overruns = 0
         self.age = DurationHistogram()
         self.lateness = DurationHistogram()
@@ -241,7 +248,8 @@ class LoopStatistics:
             tick_lateness_p99_ms=self.lateness.quantile(0.99) * _MS,
             overruns=self.overruns, sim_time_s=self._sim_ns * 1e-9,
             wall_time_s=(wall_ns - start) * 1e-9 if self.ticks else 0.0,
-            wall_lag_ms=self._lag_ns * _MS, command_timeouts=self.command_timeouts)
+            wall_lag_ms=self._lag_ns * _MS, command_timeouts=self.command_timeouts,
+            starved_periods=self.starved_periods)
 
 
 @dataclass(frozen=True)
@@ -265,6 +273,10 @@ class StateReport:
         States answered with the safe command (a status other than OK / first sample).
     watchdog_timeouts : int
         Safe commands sent because no joint state came for ``state_timeout``.
+    stale_states : int
+        States answered with the safe command because they came too late (older than
+        ``max_state_age`` by the node clock: the controller or the network starved); counted
+        in ``safe_commands`` too.
     """
 
     states: int
@@ -276,6 +288,7 @@ class StateReport:
     latency_max_ms: float
     safe_commands: int
     watchdog_timeouts: int
+    stale_states: int = 0
 
     def key_values(self) -> list[tuple[str, str]]:
         """``(key, value)`` pairs of every field, in field order, as ``/diagnostics`` holds."""
@@ -286,7 +299,8 @@ class StateReport:
         return (f'{self.states} states ({self.dropped_states} dropped), latency p50 '
                 f'{self.latency_p50_ms:.3f} ms, p99 {self.latency_p99_ms:.3f} ms, max '
                 f'{self.latency_max_ms:.3f} ms; state age p99 {self.state_age_p99_ms:.3f} ms; '
-                f'{self.safe_commands} safe commands, {self.watchdog_timeouts} watchdog timeouts')
+                f'{self.safe_commands} safe commands ({self.stale_states} for late states), '
+                f'{self.watchdog_timeouts} watchdog timeouts')
 
 
 class StateStatistics:
@@ -297,6 +311,7 @@ class StateStatistics:
         self.dropped = 0
         self.safe_commands = 0
         self.watchdog_timeouts = 0
+        self.stale_states = 0
         self.age = DurationHistogram()
         self.latency = DurationHistogram(resolution_ns=1_000, limit_ns=100_000_000)
         self._last_stamp: int | None = None
@@ -329,7 +344,8 @@ class StateStatistics:
             latency_p50_ms=latency.quantile(0.5) * _MS,
             latency_p99_ms=latency.quantile(0.99) * _MS,
             latency_max_ms=latency.max_ns * _MS if latency.count else math.nan,
-            safe_commands=self.safe_commands, watchdog_timeouts=self.watchdog_timeouts)
+            safe_commands=self.safe_commands, watchdog_timeouts=self.watchdog_timeouts,
+            stale_states=self.stale_states)
 
 
 def _text(value) -> str:

@@ -499,6 +499,9 @@ class SimulatorSettings:
         The quadruped (``leg.*``, ``quadruped.*``) when ``robot`` is ``'quadruped'``.
     command_timeout : float
         Wall time without a command after which the realtime node applies the safe command [s].
+    max_lag : float
+        Wall time past its end after which the realtime node steps a period with the safe
+        command (the node starved: commands in force answer states the leg has left) [s].
     """
 
     leg: LegParameters
@@ -519,6 +522,7 @@ class SimulatorSettings:
     engine: str = 'native'
     quadruped: QuadrupedParameters | None = None
     command_timeout: float = 0.1
+    max_lag: float = 0.02
 
     def initial_state(self) -> tuple[float, float, float, float]:
         """Initial joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s]."""
@@ -560,6 +564,7 @@ DEFAULTS: dict[str, Any] = {
     'duration': 0.0,
     'lockstep_timeout': 0.5,
     'command_timeout': 0.1,
+    'max_lag': 0.02,
     'displacement_limit': 1.0,
     'fall_angle': 1.2,
     'max_substep': 1e-3,
@@ -607,12 +612,12 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     mode = p['mode']
     if mode not in MODES:
         raise ParameterError(f'mode must be one of {MODES}, got {mode!r}')
-    for name in ('duration', 'lockstep_timeout', 'command_timeout'):
+    for name in ('duration', 'lockstep_timeout', 'command_timeout', 'max_lag'):
         value = p[name]
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value) or value < 0.0:
             raise ParameterError(f'{name} must be a finite number >= 0 s, got {value!r}')
-    for name in ('lockstep_timeout', 'command_timeout'):
+    for name in ('lockstep_timeout', 'command_timeout', 'max_lag'):
         if p[name] == 0.0:
             raise ParameterError(f'{name} must be > 0 s, got 0.0')
     names = tuple(p['joint_names'])
@@ -633,7 +638,8 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
         lockstep_timeout=float(p['lockstep_timeout']),
         displacement_limit=p['displacement_limit'], fall_angle=p['fall_angle'],
         max_substep=p['max_substep'], joint_names=names, robot=robot, engine=engine,
-        quadruped=quadruped, command_timeout=float(p['command_timeout']))
+        quadruped=quadruped, command_timeout=float(p['command_timeout']),
+        max_lag=float(p['max_lag']))
     try:
         settings.simulation()
     except (StateError, CommandError) as err:

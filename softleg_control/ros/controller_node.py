@@ -36,17 +36,20 @@ raw publisher's garbage) is answered with the safe command and an error log.
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
 ``states``, ``dropped_states``, ``latency_p50_ms``, ``latency_p99_ms``, ``state_age_p99_ms``,
-``safe_commands``, ``watchdog_timeouts``, ...); level WARN once a state was dropped or a safe
-command sent. The totals are logged when the node ends.
+``safe_commands``, ``watchdog_timeouts``, ``stale_states``, ...); level WARN once a state was
+dropped or a safe command sent, ERROR while states come too late (below; and for
+:data:`STALE_HOLD` after the last). The totals are logged when the node ends.
 
 Late states: a joint state older than ``max_state_age`` [s] by the node clock (under
 ``use_sim_time`` the newest ``/clock``, straight from the simulator: its age is the time the
 state spent on the way, a lossy, late network's delay included) is answered with the safe
 command, status ``STALE`` (a command computed from it would act too late to control the leg:
-with 10 ms each way the PD on ``r`` drove the leg singular), and not handed to the core (its
-next sample may then restart the velocity filter). ``0`` (the node's default; the config sets
-it) judges no age. A command carries no stamp, so a delay on the command path alone is not
-seen here: the simulator's watchdog catches its silence, not its lateness.
+with 10 ms each way the PD on ``r`` drove the leg singular), counted in ``stale_states``, and
+not handed to the core (its next sample may then restart the velocity filter). A starved
+controller (a computer too busy to run it) so leaves the leg passive until it keeps up again.
+``0`` (the node's default; the config sets it) judges no age. A command carries no stamp, so
+a delay on the command path alone is not seen here: the simulator's watchdog catches its
+silence, not its lateness.
 
 Watchdog: a timer of period ``state_timeout`` restarted by every joint state; when it expires
 (no joint state for ``state_timeout``) the node publishes the safe command once and logs an
@@ -90,7 +93,7 @@ from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ParameterError
 from softleg_control.models import MODELS
-from softleg_control.ros.diagnostics import OK, WARN, DiagnosticsPublisher
+from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -112,6 +115,10 @@ PUBLISHER_DEPTH = 10
 """History [messages] of the command and state publishers: 10, as the simulator's (see
 :data:`softleg_sim.ros.simulator_node.PUBLISHER_DEPTH`: a deeper one stalled the publisher ~2 s
 after a reliable subscriber was SIGKILLed)."""
+
+STALE_HOLD = 1.0
+"""Time [s, wall clock] ``/diagnostics`` stays ERROR after the last late state: one publication
+(1 Hz) at least reports each episode."""
 
 _GAIN_NAMES = tuple(spec.name for spec in fields(ControllerGains))
 
@@ -163,6 +170,7 @@ class ControllerNode(CheckedParameters, Node):
         self._last_log: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
+        self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
         self.get_logger().info(
             f'controlling the {embedding.mode} mode of the {self.controller.model.name} '
             f'through {list(self.controller.joint_names)} with the {gains.regulator} regulator '
@@ -252,6 +260,8 @@ class ControllerNode(CheckedParameters, Node):
             return
         now_ns = self.get_clock().now().nanoseconds
         if self._max_age_ns and now_ns - stamp_ns > self._max_age_ns:
+            self.statistics.stale_states += 1
+            self._stale_ns = time.monotonic_ns()
             out = ControllerOutput(
                 stamp_ns, Status.STALE, f'state {(now_ns - stamp_ns) * 1e-6:.3f} ms old by the '
                 f'node clock, beyond max_state_age {self._max_age_ns * 1e-9:g} s: too late to '
@@ -282,6 +292,9 @@ class ControllerNode(CheckedParameters, Node):
     def _diagnostic_status(self):
         report = self.statistics.report()
         troubled = report.dropped_states or report.safe_commands or report.watchdog_timeouts
+        if time.monotonic_ns() - self._stale_ns < STALE_HOLD * 1e9:
+            return (ERROR, f'late states: {report.stale_states} older than max_state_age '
+                           'answered with the safe command', report.key_values())
         return (WARN if troubled else OK,
                 f'{report.states} states, latency p99 {report.latency_p99_ms:.3f} ms',
                 report.key_values())

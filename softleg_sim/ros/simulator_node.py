@@ -61,9 +61,23 @@ Stepping (``mode``)
     on a period that ended before it came). Command watchdog, as a hardware interface has: a
     period that ends more than ``command_timeout`` after the newest command's arrival (the
     first state's, before any) steps with the safe command (zero displacements); an error is
-    logged once and the next command resumes control. So after a stall of the simulator
-    itself (SIGSTOP, a starved process) the catch-up steps the periods the controller never
-    saw as the leg lived them: the last command held for ``command_timeout``, then the safe
+    logged once and the next command resumes control.
+
+    Starvation (the node itself stalled: SIGSTOP, a computer too busy to run it): a period
+    stepped more than ``max_lag`` after its end ``w_k+1`` steps with the safe command, whatever
+    command is in force (it answers a state the leg has left; held over a backlog it drives
+    the leg where no controller looked), and the commands that arrived for it are discarded.
+    The leg lives those periods passive, springs at rest, as hardware whose driver cannot keep
+    up is left by its motor firmware: the physics does not wait, so the clock is not
+    re-anchored (simulated time keeps following the wall clock). Their states are not
+    published, as a starved driver's sensors are not read in time: nobody could act on them,
+    and publishing a backlog takes the CPU that catching up needs (a step is far cheaper than a
+    publication). The bag has a gap there; the state at ``duration`` is published still. Each
+    such period counts in ``starved_periods``; ``/diagnostics`` says ERROR while they last (and
+    :data:`STARVED_HOLD` after the last); the log says when starvation begins and when the
+    node caught up (both throttled). After it the safe command holds until the next command,
+    the watchdog's ``command_timeout`` counted from the first period in time. So a stall is
+    stepped as the leg lived it: the last command for at most ``max_lag``, then the safe
     command. A command that arrives when the newest state out is already more than
     ``command_timeout`` overdue (``w_k`` of that state) answers a state the leg has long
     left: it is dropped with a warning (:attr:`SimulatorNode.stale_commands`). A command
@@ -81,7 +95,8 @@ stamped with the simulated time) holds one status ``softleg_simulator`` whose ke
 the run's deadline totals so far (:class:`softleg_control.diagnostics.LoopReport`: ``ticks``,
 ``fresh_commands``, ``late_commands``, ``missing_commands``, ``command_age_p50_ms``,
 ``command_age_p99_ms``, ``wall_lag_ms``, ``command_timeouts``, ...); level WARN when more
-than 1 % of the commands were late or missing, ERROR while the watchdog holds the safe command.
+than 1 % of the commands were late or missing, ERROR while the watchdog holds the safe command
+or the node starves (``starved_periods``, above).
 The totals are logged, and published once more, when the run ends.
 
 End of a run: when the simulated time reaches ``duration`` (> 0) the node stops stepping and
@@ -182,6 +197,10 @@ MAX_CATCH_UP = 100
 WARN_SHARE = 0.01
 """Share of late or missing commands above which ``/diagnostics`` warns."""
 
+STARVED_HOLD = 1.0
+"""Time [s, wall clock] ``/diagnostics`` stays ERROR after the last starved period: one
+publication (1 Hz) at least reports each episode."""
+
 
 _EFFECTS = {   # effects.<field>: (unit, low, high, description)
     'damping': ('N m s/rad', 0.0, 100.0, 'viscous damping of each joint'),
@@ -203,8 +222,8 @@ _EFFECTS = {   # effects.<field>: (unit, low, high, description)
     'push_duration': ('s', 0.0, 1e9, 'duration of the push (0 = no push)'),
 }
 
-_RUNTIME = ('duration', 'lockstep_timeout', 'command_timeout', 'displacement_limit',
-            'fall_angle')
+_RUNTIME = ('duration', 'lockstep_timeout', 'command_timeout', 'max_lag',
+            'displacement_limit', 'fall_angle')
 """Parameters besides ``effects.*`` that may change while the node runs."""
 
 
@@ -273,6 +292,8 @@ class SimulatorNode(CheckedParameters, Node):
         self._command_ns = 0    # realtime: arrival of the command in force [ns, monotonic]
         self._pending: deque[tuple[int, tuple[float, ...]]] = deque()   # (arrival, command)
         self._commandless = False   # realtime: the watchdog holds the safe command
+        self._starved = False       # realtime: the last period stepped was starved
+        self._starved_ns = -(1 << 62)   # wall time of the last starved period [ns, monotonic]
         if settings.mode == 'lockstep':
             self._timeout = self.create_timer(settings.lockstep_timeout, self._on_timeout,
                                               clock=steady, autostart=False)
@@ -349,6 +370,9 @@ class SimulatorNode(CheckedParameters, Node):
         self._declare('command_timeout', DEFAULTS['command_timeout'], double_descriptor(
             'realtime: wall time without a command after which the safe command (zero '
             'displacements) is applied (> 0)', 's', 0.0, 3600.0))
+        self._declare('max_lag', DEFAULTS['max_lag'], double_descriptor(
+            'realtime: a period stepped more than this after its end (the node starved) steps '
+            'with the safe command (> 0)', 's', 0.0, 3600.0))
         self._declare('cpu_latency_us', -1, ParameterDescriptor(
             description='hold the machine\'s CPU wake-up latency within this [us] while the node '
                         'runs (/dev/cpu_dma_latency; 0: idle CPUs do not halt; needs write '
@@ -517,24 +541,60 @@ class SimulatorNode(CheckedParameters, Node):
         now = time.monotonic_ns()
         period = self.sim.period_ns
         due = (now - self._start_ns + period // 4) // period - self.sim.step_index
-        if due * period > round(self.settings.command_timeout * 1e9):
+        max_lag = round(self.settings.max_lag * 1e9)
+        if due * period > max_lag:
             self.get_logger().warning(
                 f'{due} periods behind the wall clock at t = {self.sim.time:.6f} s: catching up '
-                f'(at most {MAX_CATCH_UP} per tick) with the commands the motors held',
+                f'(at most {MAX_CATCH_UP} per tick), the periods more than max_lag = '
+                f'{self.settings.max_lag} s late with the safe command',
                 throttle_duration_sec=LOG_PERIOD)
         for _ in range(min(due, MAX_CATCH_UP)):
             if self.finished.done():
                 return
-            self._hold_command()
-            self._advance()
+            starved = now - self._wall_ns(self.sim.step_index + 1) > max_lag
+            if starved:
+                self._starve(now)
+            else:
+                if self._starved:
+                    self._fed()
+                self._hold_command()
+            self._advance(publish=not starved)
 
-    def _advance(self) -> None:
+    def _starve(self, now: int) -> None:
+        """Realtime: the next period is stepped late (module docstring): the safe command."""
+        end_ns = self._wall_ns(self.sim.step_index + 1)
+        while self._pending and self._pending[0][0] <= end_ns:
+            self._pending.popleft()   # answers to states the leg has left
+        safe = [0.0] * len(self.sim.command)
+        self.sim.set_command(safe)
+        self.deadlines.starved_periods += 1
+        self._starved_ns = now
+        if not self._starved:
+            self._starved = True
+            self.get_logger().error(
+                f'starved at t = {self.sim.time:.6f} s: stepping the periods more than max_lag '
+                f'= {self.settings.max_lag} s late with the safe command {safe} (the commands in '
+                f'force answer states the leg has left; {self.deadlines.starved_periods} '
+                f'starved periods so far)', throttle_duration_sec=LOG_PERIOD)
+
+    def _fed(self) -> None:
+        """Realtime: the first period in time after starvation; the controller may answer."""
+        self._starved = False
+        self._command_ns = max(self._command_ns, self._wall_ns(self.sim.step_index))
+        self.get_logger().warning(
+            f'caught up at t = {self.sim.time:.6f} s ({self.deadlines.starved_periods} starved '
+            'periods so far): the safe command holds until the next command',
+            throttle_duration_sec=LOG_PERIOD)
+
+    def _advance(self, publish: bool = True) -> None:
+        """Step one period; publish its state if ``publish`` or the run ends with it."""
         try:
             self.sim.step()
         except StateError as err:
             self._end(str(err))
             return
-        self._publish()
+        if publish or self.sim.reached(self.settings.duration):
+            self._publish()
 
     def _publish(self) -> None:
         measurement = self.sim.measure()
@@ -603,8 +663,12 @@ class SimulatorNode(CheckedParameters, Node):
         report = self.deadlines.report(time.monotonic_ns())
         closed = max(report.ticks - 1, 1)
         share = (report.late_commands + report.missing_commands) / closed
-        level = ERROR if self._commandless else WARN if share > WARN_SHARE else OK
-        message = ('safe command: no command for command_timeout' if self._commandless else
+        starved = time.monotonic_ns() - self._starved_ns < STARVED_HOLD * 1e9
+        level = (ERROR if self._commandless or starved else WARN if share > WARN_SHARE
+                 else OK)
+        message = (f'starved: {report.starved_periods} periods stepped more than max_lag late '
+                   'with the safe command' if starved else
+                   'safe command: no command for command_timeout' if self._commandless else
                    f'{100 * report.fresh_share:.2f} % fresh commands' if report.ticks > 1
                    else 'waiting for the first state' if not self._started else 'running')
         return level, message, report.key_values()
