@@ -122,7 +122,8 @@ def _check_controller_restart(r: dict, kill_at: float, whole_bag: bool) -> None:
     # (the harness itself may be late under load: its kill instant, not the planned one;
     # simulated time follows the wall clock, the log polling adds up to a few 10 ms: generous)
     assert r['killed'] >= kill_at and r['killed'] - 0.1 <= r['t_kill'] <= r['killed'] + 0.5
-    assert r['logs']['simulator'].count(RESUMED) == int(r['simulator']['command_timeouts']) >= 1
+    # (logs throttled: one line per second at most)
+    assert int(r['simulator']['command_timeouts']) >= 1 and RESUMED in r['logs']['simulator']
     # the new controller: its first state is a first sample, then it controls (a stall of more
     # than state_timeout on these cores restarts its filter: STALE), never a bad status
     assert r['status'][r['first']] == FIRST_SAMPLE
@@ -261,8 +262,8 @@ def simulator_stall(work, stop_at: float, stall: float, after: float) -> dict:
 
     The loop's three processes; the run lasts ``stop_at + stall + after`` s of simulated time
     (the simulator catches up with the wall clock after the stall). Returns the logs' instants
-    [s, simulated time] (behind: the first tick after the stall; safe: the watchdog; resumed:
-    the first command acted on), the bag's motors and controller states.
+    [s, simulated time] (behind: the first tick after the stall; safe: the first starved
+    period), the bag's motors and controller states.
     """
     import signal
 
@@ -290,60 +291,56 @@ def simulator_stall(work, stop_at: float, stall: float, after: float) -> dict:
     return {'run': run, 'simulator': simulator, 'controller': controller,
             't_ns': t_ns, 'motors': motors,
             't_behind': _logged_time(simulator, 'periods behind the wall clock'),
-            't_safe': _logged_time(simulator, 'no command for command_timeout'),
-            't_resumed': _logged_time(simulator, RESUMED),
+            't_safe': _logged_time(simulator, 'starved at'),
             'command_timeouts': int(simulator.split(' command timeouts')[0].split('; ')[-1])}
 
 
 def _check_simulator_stall(r: dict, stall: float) -> None:
     sim, run = r['simulator'], r['run']
-    t_behind, t_safe, t_resumed = r['t_behind'], r['t_safe'], r['t_resumed']
+    t_behind, t_safe = r['t_behind'], r['t_safe']
     t = run.state_t_ns * 1e-9
     status, energy = run.state['status'], run.state['energy']
+    stamps, motors = r['t_ns'] * 1e-9, r['motors']
+    gap = int(np.argmax(np.diff(stamps)))   # the periods stepped starved: not published
+    resumed = gap + 1 + int(np.flatnonzero(np.abs(motors[gap + 1:]).max(axis=1) > 0)[0])
+    t_resumed = stamps[resumed]
     after = np.flatnonzero(t > t_behind)[0]   # the controller's first state after the stall
     band = band_entry(t[after:], energy[after:])
     print(f'\nsimulator SIGSTOPped at t = {t_behind:.3f} s for {stall:g} s: the motors held '
           f'the last command {t_safe - t_behind:.3f} s, then the safe command to t = '
-          f'{t_resumed:.3f} s (the catch-up ended {t_resumed - t_behind - stall:.3f} s of '
-          f'simulated time after the SIGCONT); the controller\'s first state after it t = '
-          f'{t[after]:.3f} s, {int((status[after:] == STALE).sum())} STALE, energy '
+          f'{t_resumed:.3f} s; states from {stamps[gap]:.3f} to {stamps[gap + 1]:.3f} s not '
+          f'published (starved); the controller\'s first state after it t = {t[after]:.3f} s, '
+          f'{int((status[after:] == STALE).sum())} STALE, energy '
           f'{np.nanmin(energy[after:]):.3f} .. {np.nanmax(energy[after:]):.3f} J after it, in the '
           f'band from t = {band:.3f} s to the end; '
           f'{sim.count("command dropped")} stale-command warning(s), simulator '
-          f'{r["command_timeouts"]} command timeout')
-    # one watchdog timeout, one resumption, in this order
-    assert r['command_timeouts'] == 1 == sim.count(RESUMED), sim
-    assert t_behind < t_safe < t_resumed
-    # the motors held the last command for command_timeout = 0.1 s from its arrival: the
-    # answer to a state at most a few ms before the last one out (a controller late by up to
-    # 20 ms under load: generous), at the latest the SIGSTOP, which may come up to a period (+
-    # a tick's lateness, 1 ms here) after the next state was due; the watchdog's line names the
-    # state before the first safe period
-    assert 0.08 <= round(t_safe - t_behind, 6) <= 0.1 + 0.002, (t_behind, t_safe)
-    # the stall lasted `stall` of wall time, so of simulated time: the safe command reaches
-    # past it (the catch-up steps it), and the first command acted on comes after it
-    assert t_resumed >= t_behind + stall
-    # what the bag holds of it (a burst of 100 states at a time may overrun the recorder's
-    # reliable history of 10): the held command, then exactly zero displacements
-    stamps, motors = r['t_ns'] * 1e-9, r['motors']
-    held = (stamps > t_behind + 0.0005) & (stamps <= t_safe + 0.0005)
-    safe = (stamps > t_safe + 0.0005) & (stamps <= t_resumed + 0.0005)
-    # (the period after the last state out may still step with the command before the newest)
-    held[np.flatnonzero(held)[:1]] = False
-    assert held.any() and safe.sum() >= 10, (held.sum(), safe.sum())
-    assert np.abs(motors[held] - motors[held][-1]).max() < 1e-9
-    assert np.abs(motors[safe]).max() < 1e-9
-    # control resumed: the controller saw some of the catch-up's states (a gap of more than
-    # state_timeout between two of them restarts its filter: STALE), then controlled
+          f'{r["command_timeouts"]} command timeout(s)')
+    # one starvation, logged at its first period: the motors held the last command for at
+    # most max_lag = 0.01 s (config) past the period the stall began in (the SIGSTOP may come
+    # up to a period, + a tick's lateness, after the next state was due), then the safe command
+    assert sim.count('starved at') == 1, sim
+    assert 0.0 <= round(t_safe - t_behind, 6) <= 0.01 + 0.002, (t_behind, t_safe)
+    # the starved periods' states are not published: a gap of the stall less max_lag (the
+    # periods within max_lag of the wall clock are stepped in time, published, safe)
+    assert stamps[gap] <= t_safe + 0.0005 and stamps[gap + 1] - stamps[gap] >= stall - 0.011
+    assert np.abs(motors[gap + 1]).max() == 0.0
+    # what the bag holds before the gap: the held command (the period after the last state
+    # out may still step with the command before the newest)
+    held = (stamps > t_behind + 0.0015) & (stamps <= stamps[gap])
+    if held.any():
+        assert np.abs(motors[held] - motors[held][-1]).max() < 1e-9
+    # control resumed: the controller saw the states after the gap (the gap, more than
+    # state_timeout, restarts its filter: STALE; its watchdog may fire on the jump of /clock),
+    # then controlled
+    assert t_resumed >= t_behind + stall - 0.011
     assert set(status[after:]) <= {OK, STALE} and (status[after:] == OK).mean() > 0.99
-    assert r['controller'].count('WATCHDOG') == 0   # /clock stopped with the plant: no timeout
     # no fall, the band held to the end (the ideal profile: the passive leg keeps its energy)
     assert band - t_resumed <= 1.0 and BAND[0] <= np.nanmin(energy[after:]), band
     assert np.nanmax(energy[after:]) <= BAND[1]
     assert np.isfinite(run.command).all() and np.abs(run.command).max() <= MAX_DISPLACEMENT
 
 
-def test_a_stalled_simulator_catches_up_as_the_motors_lived_it(tmp_path):
+def test_a_stalled_simulator_steps_the_late_periods_passive(tmp_path):
     r = simulator_stall(tmp_path, stop_at=1.5, stall=1.0, after=2.5)
     _check_simulator_stall(r, 1.0)
 

@@ -61,7 +61,7 @@ Stepping (``mode``)
     on a period that ended before it came). Command watchdog, as a hardware interface has: a
     period that ends more than ``command_timeout`` after the newest command's arrival (the
     first state's, before any) steps with the safe command (zero displacements); an error is
-    logged once and the next command resumes control.
+    logged (throttled) and the next command resumes control.
 
     Starvation (the node itself stalled: SIGSTOP, a computer too busy to run it): a period
     stepped more than ``max_lag`` after its end ``w_k+1`` steps with the safe command, whatever
@@ -513,7 +513,7 @@ class SimulatorNode(CheckedParameters, Node):
         if arrived and self._commandless:
             self._commandless = False
             self.get_logger().info(f'command received: control resumed at t = '
-                                   f'{self.sim.time:.6f} s')
+                                   f'{self.sim.time:.6f} s', throttle_duration_sec=LOG_PERIOD)
         timeout_ns = round(self.settings.command_timeout * 1e9)
         if not self._commandless and end_ns - self._command_ns > timeout_ns:
             self._commandless = True
@@ -523,7 +523,8 @@ class SimulatorNode(CheckedParameters, Node):
             self.get_logger().error(
                 f'no command for command_timeout = {self.settings.command_timeout} s at t = '
                 f'{self.sim.time:.6f} s: applying the safe command {safe} until the next one '
-                f'({self.deadlines.command_timeouts} timeouts so far)')
+                f'({self.deadlines.command_timeouts} timeouts so far)',
+                throttle_duration_sec=LOG_PERIOD)
 
     def _on_timeout(self) -> None:
         if not self._waiting:
