@@ -320,10 +320,10 @@ def _check_simulator_stall(r: dict, stall: float) -> None:
     # up to a period, + a tick's lateness, after the next state was due), then the safe command
     assert sim.count('starved at') == 1, sim
     assert 0.0 <= round(t_safe - t_behind, 6) <= 0.01 + 0.002, (t_behind, t_safe)
-    # the starved periods' states are not published: a gap of the stall less max_lag (the
-    # periods within max_lag of the wall clock are stepped in time, published, safe)
-    assert stamps[gap] <= t_safe + 0.0005 and stamps[gap + 1] - stamps[gap] >= stall - 0.011
-    assert np.abs(motors[gap + 1]).max() == 0.0
+    # the periods stepped more than MAX_CATCH_UP = 100 periods late publish no state: a gap
+    # of the stall less 0.1 s; the states after it were stepped with the safe command
+    assert stamps[gap] <= t_safe + 0.0005 and stamps[gap + 1] - stamps[gap] >= stall - 0.101
+    assert np.abs(motors[gap + 1:gap + 50]).max() < 1e-9
     # what the bag holds before the gap: the held command (the period after the last state
     # out may still step with the command before the newest)
     held = (stamps > t_behind + 0.0015) & (stamps <= stamps[gap])
@@ -332,7 +332,7 @@ def _check_simulator_stall(r: dict, stall: float) -> None:
     # control resumed: the controller saw the states after the gap (the gap, more than
     # state_timeout, restarts its filter: STALE; its watchdog may fire on the jump of /clock),
     # then controlled
-    assert t_resumed >= t_behind + stall - 0.011
+    assert t_resumed >= t_behind + stall - 0.011   # the last max_lag in time, safe
     assert set(status[after:]) <= {OK, STALE} and (status[after:] == OK).mean() > 0.99
     # no fall, the band held to the end (the ideal profile: the passive leg keeps its energy)
     assert band - t_resumed <= 1.0 and BAND[0] <= np.nanmin(energy[after:]), band

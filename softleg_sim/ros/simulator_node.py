@@ -64,15 +64,17 @@ Stepping (``mode``)
     logged (throttled) and the next command resumes control.
 
     Starvation (the node itself stalled: SIGSTOP, a computer too busy to run it): a period
-    stepped more than ``max_lag`` after its end ``w_k+1`` steps with the safe command, whatever
+    stepped more than ``max_lag`` (and more than a period) after its end ``w_k+1`` steps with
+    the safe command, whatever
     command is in force (it answers a state the leg has left; held over a backlog it drives
     the leg where no controller looked), and the commands that arrived for it are discarded.
     The leg lives those periods passive, springs at rest, as hardware whose driver cannot keep
     up is left by its motor firmware: the physics does not wait, so the clock is not
-    re-anchored (simulated time keeps following the wall clock). Their states are not
-    published, as a starved driver's sensors are not read in time: nobody could act on them,
-    and publishing a backlog takes the CPU that catching up needs (a step is far cheaper than a
-    publication). The bag has a gap there; the state at ``duration`` is published still. Each
+    re-anchored (simulated time keeps following the wall clock). A period stepped more than
+    :data:`MAX_CATCH_UP` periods late does not publish its state, as a starved driver's
+    sensors are not read in time: nobody could act on it, and publishing a long backlog takes
+    the CPU that catching up needs (a step is far cheaper than a publication). The bag has a
+    gap there; the state at ``duration`` is published still. Each
     such period counts in ``starved_periods``; ``/diagnostics`` says ERROR while they last (and
     :data:`STARVED_HOLD` after the last); the log says when starvation begins and when the
     node caught up (both throttled). After it the safe command holds until the next command,
@@ -552,14 +554,14 @@ class SimulatorNode(CheckedParameters, Node):
         for _ in range(min(due, MAX_CATCH_UP)):
             if self.finished.done():
                 return
-            starved = now - self._wall_ns(self.sim.step_index + 1) > max_lag
-            if starved:
+            late = now - self._wall_ns(self.sim.step_index + 1)
+            if late > max(max_lag, period):
                 self._starve(now)
             else:
                 if self._starved:
                     self._fed()
                 self._hold_command()
-            self._advance(publish=not starved)
+            self._advance(publish=late <= MAX_CATCH_UP * period)
 
     def _starve(self, now: int) -> None:
         """Realtime: the next period is stepped late (module docstring): the safe command."""

@@ -1,0 +1,99 @@
+"""Controller restarts: how often a SIGKILLed and restarted controller reconnects.
+
+``python bench/bench_reconnect.py [--restarts 70] [--timeout 30] [--env KEY=VALUE ...]``
+
+A realtime simulator (1 kHz, ``config/softleg.yaml``, ``SCHED_FIFO`` where allowed) and a
+controller; then ``--restarts`` times: SIGKILL the controller, start a new one, and wait up to
+``--timeout`` s of wall time for the simulator's ``command received: control resumed`` (its
+watchdog applied the safe command at the kill; a command arrives only once the new controller
+got joint states, one command per state), i.e. both directions of the loop reconnected.
+``--env`` sets variables of every process (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``,
+``FASTRTPS_DEFAULT_PROFILES_FILE=...``). Prints each restart, the reconnected count out of
+``--restarts``, the time to reconnect (p50, max) and the Fast DDS shared-memory segments the
+processes map (``/dev/shm/fastrtps_*``), then the load (``os.getloadavg``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+
+from fault_tools import LOOP, PLANT, STARTED, Processes, realtime_simulator  # noqa: E402
+
+RESUMED = 'command received: control resumed'
+
+
+def shm_mapped(pids) -> int:
+    """Fast DDS shared-memory files (``/dev/shm/fastrtps_*``) mapped by the processes ``pids``."""
+    names = set()
+    for pid in pids:
+        try:
+            maps = Path(f'/proc/{pid}/maps').read_text()
+        except OSError:
+            continue
+        names.update(line.split()[-1] for line in maps.splitlines() if '/dev/shm/fastrtps' in line)
+    return len(names)
+
+
+def wait_count(processes: Processes, name: str, text: str, count: int, timeout: float) -> bool:
+    """Poll the log of ``name`` every 20 ms until ``text`` occurs ``count`` times."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if processes.log(name).count(text) >= count:
+            return True
+        if processes[name].poll() is not None:
+            return False
+        time.sleep(0.02)
+    return False
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--restarts', type=int, default=70)
+    parser.add_argument('--timeout', type=float, default=30.0)
+    parser.add_argument('--env', action='append', default=[], metavar='KEY=VALUE')
+    args = parser.parse_args()
+    env = dict(os.environ)
+    env.update(item.split('=', 1) for item in args.env)
+    reconnected, times = 0, []
+    with tempfile.TemporaryDirectory() as work, Processes(Path(work), env) as p:
+        p.start('controller0', 'softleg-controller', fifo=LOOP)
+        p.start('simulator', 'softleg-simulator', *realtime_simulator(0.0, wait=1), fifo=PLANT)
+        deadline = time.monotonic() + 120
+        while STARTED not in p.log('simulator') and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert STARTED in p.log('simulator'), p.log('simulator')
+        time.sleep(1.0)
+        segments = shm_mapped(x.pid for x in p.processes.values())
+        for k in range(1, args.restarts + 1):
+            count = p.log('simulator').count(RESUMED)
+            p.kill(f'controller{k - 1}')
+            time.sleep(0.2)   # the simulator's watchdog (command_timeout) applies the safe command
+            start = time.monotonic()
+            p.start(f'controller{k}', 'softleg-controller', fifo=LOOP)
+            ok = wait_count(p, 'simulator', RESUMED, count + 1, args.timeout)
+            took = time.monotonic() - start
+            reconnected += ok
+            if ok:
+                times.append(took)
+            print(f'restart {k}: {"reconnected" if ok else "NOT reconnected"} after {took:.2f} s',
+                  flush=True)
+            if p['simulator'].poll() is not None:
+                print(p.log('simulator')[-2000:])
+                break
+    print(f'reconnected {reconnected} of {args.restarts}; time to reconnect p50 '
+          f'{statistics.median(times) if times else float("nan"):.2f} s, max '
+          f'{max(times) if times else float("nan"):.2f} s; shared-memory files mapped by the loop '
+          f'{segments}; env {args.env or "-"}; load {os.getloadavg()}')
+    return 0 if reconnected == args.restarts else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
