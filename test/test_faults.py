@@ -320,9 +320,9 @@ def _check_simulator_stall(r: dict, stall: float) -> None:
     # up to a period, + a tick's lateness, after the next state was due), then the safe command
     assert sim.count('starved at') == 1, sim
     assert 0.0 <= round(t_safe - t_behind, 6) <= 0.01 + 0.002, (t_behind, t_safe)
-    # the periods stepped more than MAX_CATCH_UP = 100 periods late publish no state: a gap
-    # of the stall less 0.1 s; the states after it were stepped with the safe command
-    assert stamps[gap] <= t_safe + 0.0005 and stamps[gap + 1] - stamps[gap] >= stall - 0.101
+    # the periods stepped more than PUBLISH_BACKLOG = 0.5 s late publish no state: a gap of
+    # the stall less 0.5 s; the states after it were stepped with the safe command
+    assert stamps[gap] <= t_safe + 0.0005 and stamps[gap + 1] - stamps[gap] >= stall - 0.501
     assert np.abs(motors[gap + 1:gap + 50]).max() < 1e-9
     # what the bag holds before the gap: the held command (the period after the last state
     # out may still step with the command before the newest)

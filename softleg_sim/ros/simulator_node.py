@@ -71,10 +71,10 @@ Stepping (``mode``)
     The leg lives those periods passive, springs at rest, as hardware whose driver cannot keep
     up is left by its motor firmware: the physics does not wait, so the clock is not
     re-anchored (simulated time keeps following the wall clock). A period stepped more than
-    :data:`MAX_CATCH_UP` periods late does not publish its state, as a starved driver's
-    sensors are not read in time: nobody could act on it, and publishing a long backlog takes
-    the CPU that catching up needs (a step is far cheaper than a publication). The bag has a
-    gap there; the state at ``duration`` is published still. Each
+    :data:`PUBLISH_BACKLOG` late does not publish its state, as a starved driver's sensors
+    are not read in time: nobody could act on it, and publishing a long backlog takes the CPU
+    that catching up needs (a step is far cheaper than a publication). The bag has a gap
+    there; the state at ``duration`` is published still. Each
     such period counts in ``starved_periods``; ``/diagnostics`` says ERROR while they last (and
     :data:`STARVED_HOLD` after the last); the log says when starvation begins and when the
     node caught up (both throttled). After it the safe command holds until the next command,
@@ -198,6 +198,9 @@ MAX_CATCH_UP = 100
 
 WARN_SHARE = 0.01
 """Share of late or missing commands above which ``/diagnostics`` warns."""
+
+PUBLISH_BACKLOG = 0.5
+"""Lateness [s, wall clock] beyond which a stepped period publishes no state (starvation)."""
 
 STARVED_HOLD = 1.0
 """Time [s, wall clock] ``/diagnostics`` stays ERROR after the last starved period: one
@@ -561,7 +564,7 @@ class SimulatorNode(CheckedParameters, Node):
                 if self._starved:
                     self._fed()
                 self._hold_command()
-            self._advance(publish=late <= MAX_CATCH_UP * period)
+            self._advance(publish=late <= PUBLISH_BACKLOG * 1e9)
 
     def _starve(self, now: int) -> None:
         """Realtime: the next period is stepped late (module docstring): the safe command."""
