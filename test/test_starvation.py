@@ -104,12 +104,14 @@ def _motors(bag) -> tuple[np.ndarray, np.ndarray]:
 def controlled_share(t: np.ndarray, motors: np.ndarray, low: float, high: float) -> float:
     """Share of the states stamped in ``[low, high)`` [s] stepped on a controller's command.
 
-    On the ideal profile a state's motors are the command held over the period before it:
-    exactly zero for the safe command (starved, watchdog, STALE answers), the controller's
-    PD and bang-bang terms otherwise (never exactly zero on a moving leg). NaN if none.
+    On the ideal profile a state's motors are the command held over the period before it,
+    from its spring torques (to 1e-16 rad): zero for the safe command (starved, watchdog,
+    STALE answers), the controller's PD and bang-bang terms otherwise (beyond 1e-9 rad on a
+    moving leg). NaN if none.
     """
     inside = (t >= low) & (t < high)
-    return float(np.mean(np.abs(motors[inside]).max(axis=1) > 0.0)) if inside.any() else np.nan
+    controlled = np.abs(motors[inside]).max(axis=1) > 1e-9
+    return float(np.mean(controlled)) if inside.any() else np.nan
 
 
 def figures(r: dict) -> dict:
