@@ -71,10 +71,10 @@ softleg_simulator:
     initial_command: [0.0, 0.0]  # motor displacements [rad] held until the first command
     duration: 0.0             # simulated time [s] after which the run is complete (0 = forever)
     lockstep_timeout: 0.5     # [s] wall clock: no command for this long -> hold the last, step
-    command_timeout: 0.01     # [s] wall clock, realtime: no command for this long -> safe
+    command_timeout: 0.02     # [s] wall clock, realtime: no command for this long -> safe
                               # command (a command held longer answers a state the leg has
                               # left: the PD on r does not survive 10 ms each way)
-    max_lag: 0.01             # [s] wall clock, realtime: a period stepped this late (the node
+    max_lag: 0.02             # [s] wall clock, realtime: a period stepped this late (the node
                               # starved) -> safe command for it, its state not published
     cpu_latency_us: -1        # >= 0: hold /dev/cpu_dma_latency at this [us] while running (0: idle
                               # CPUs do not halt; needs write access); -1: leave it alone

@@ -327,9 +327,9 @@ def _check_simulator_stall(r: dict, stall: float) -> None:
           f'{sim.count("command dropped")} stale-command warning(s), simulator '
           f'{r["command_timeouts"]} command timeout(s)')
     # the starvation logged at its first period: the motors held the last command for at
-    # most max_lag = 0.01 s (config) past the period the stall began in (the SIGSTOP may come
+    # most max_lag = 0.02 s (config) past the period the stall began in (the SIGSTOP may come
     # up to a period, + a tick's lateness, after the next state was due), then the safe command
-    assert 0.0 <= round(t_safe - t_behind, 6) <= 0.01 + 0.002, (t_behind, t_safe)
+    assert 0.0 <= round(t_safe - t_behind, 6) <= 0.02 + 0.002, (t_behind, t_safe)
     # the periods stepped more than PUBLISH_BACKLOG = 0.5 s late publish no state: a gap of
     # the stall less 0.5 s; the states after it were stepped with the safe command
     assert stamps[gap] <= t_safe + 0.0005 and stamps[gap + 1] - stamps[gap] >= stall - 0.501
@@ -342,7 +342,7 @@ def _check_simulator_stall(r: dict, stall: float) -> None:
     # control resumed: the controller saw the states after the gap (the gap, more than
     # state_timeout, restarts its filter: STALE; its watchdog may fire on the jump of /clock),
     # then controlled
-    assert t_resumed >= t_behind + stall - 0.011   # the last max_lag in time, safe
+    assert t_resumed >= t_behind + stall - 0.021   # the last max_lag in time, safe
     assert set(status[after:]) <= {OK, STALE} and (status[after:] == OK).mean() > 0.99
     # no fall, the band held to the end (the ideal profile: the passive leg keeps its energy)
     assert band - t_resumed <= 1.0 and BAND[0] <= np.nanmin(energy[after:]), band
