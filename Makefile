@@ -95,10 +95,11 @@ bench: $(STAMP)
 # Faults across processes (controller SIGKILLed at 3 s, simulator restarted, recorder SIGKILLed
 # at 20 random instants, the loss / delay grid through test/relay.py) and the 60 s soak: the long
 # versions of test/test_faults.py with the short ones (`make realtime` runs the short ones) and
-# the soak. Figures printed. Realtime, three processes under SCHED_FIFO where allowed: a few
-# minutes.
+# the soak, and the loop starved by CPU hogs at normal priority (test/test_starvation.py).
+# Figures printed. Realtime, three processes under SCHED_FIFO where allowed: a few minutes.
 faults: $(STAMP)
-	SOFTLEG_FAULTS=1 $(BIN)/python -m pytest -q -s -rs test/test_faults.py test/test_soak.py
+	SOFTLEG_FAULTS=1 $(BIN)/python -m pytest -q -s -rs test/test_faults.py test/test_starvation.py \
+	    test/test_soak.py
 
 # 10 minutes realtime with the three processes: RSS growth, loss in the bag, /diagnostics,
 # simulated against wall time (test/soak.py; exit status 1 if a target is missed).

@@ -153,10 +153,16 @@ def test_a_starved_loop_leaves_the_leg_passive_says_so_and_recovers(tmp_path):
     starved = [t for ms in f['errors'].values() for t, m in ms
                if m.startswith(('starved', 'late states'))]
     assert any(r['start'] <= t <= r['end'] + 1.0 for t in starved), f['errors']
-    # control back within RECOVERY s of the hogs' end
-    assert f['recovery'] <= RECOVERY, f
-    # the band held after it (ideal profile: the passive leg keeps its energy; E from the
-    # controller's states, NaN where it answered with the safe command)
+    # the band held after the hogs (ideal profile: the passive leg keeps its energy; E from
+    # the controller's states, NaN where it answered with the safe command)
     after = run.state_t_ns * 1e-9 > r['end']
     energy = run.state['energy'][after]
-    assert BAND[0] - 0.1 <= np.nanmin(energy) and np.nanmax(energy) <= BAND[1] + 0.1
+    energy = energy[np.isfinite(energy)]
+    assert energy.size and BAND[0] - 0.1 <= energy.min() and energy.max() <= BAND[1] + 0.1
+    # control back within RECOVERY s of the hogs' end, judged against the control the loop
+    # had before them: a machine that starves the loop without hogs leaves nothing to judge
+    if not f['before'] >= 0.5:
+        pytest.skip(f'the loop at normal priority was starved before the hogs already '
+                    f'({100 * f["before"]:.1f} % of the states controlled, load '
+                    f'{os.getloadavg()[0]:.1f}): recovery not judged')
+    assert f['recovery'] <= RECOVERY, f
