@@ -16,6 +16,8 @@ __all__ = [
     'OutputError',
     'DescriptionError',
     'IdentificationError',
+    'ClusterError',
+    'MissingExtraError',
 ]
 
 
@@ -69,3 +71,11 @@ class DescriptionError(ParameterError):
 
 class IdentificationError(SoftlegError):
     """Bags cannot identify the robot: too short, too little excitation, unphysical fit."""
+
+
+class ClusterError(SoftlegError):
+    """A Dask cluster cannot be reached, or what answers at its address is not one."""
+
+
+class MissingExtraError(SoftlegError, ImportError):
+    """An optional library a feature needs is not installed (the message names the extra)."""

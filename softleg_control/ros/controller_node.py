@@ -1,7 +1,12 @@
 """ROS 2 node ``softleg_controller``: joint states in, motor displacement commands out.
 
-A thin shell around :class:`softleg_control.control.controller.Controller` for any model of
-the registry (parameter ``robot``, default ``leg``) and one of its modes (``mode``): every joint
+A thin shell around :class:`softleg_control.control.controller.Controller` for any model: one
+of the registry (parameter ``robot``, default ``leg``: a built-in or a ``softleg.models``
+plug-in, :func:`softleg_control.models.model_class`) or the robot of a description
+(``robot_description``, a URDF/MJCF text or file as ros2_control's, with ``springs_file``), and
+one of its modes (``mode``: the 1-based index in ascending linear frequency, an integer, or a
+name the model declares; ``modal_coordinate`` chooses the coordinate its amplitude is measured
+on). Every joint
 state received is handed, with its header stamp in integer nanoseconds, to
 :meth:`Controller.step_joint_state` in the subscription callback, which then publishes the
 command and the controller state. All per-step logic (validation, ``dt``, estimation, laws,
@@ -28,8 +33,8 @@ controller answers the newest state instead of a backlog of stale ones (lossless
 where one state is in flight at a time); the publishers keep the last :data:`PUBLISHER_DEPTH`.
 
 Serialized messages: the joint states are taken as CDR bytes and decoded by
-:class:`~softleg_control.bags.recording.JointStateDecoder`, the command and the state published
-as the bytes of :class:`~softleg_control.bags.recording.MessageEncoder` (no rclpy message is
+:class:`~softleg_control.bags.codec.JointStateDecoder`, the command and the state published
+as the bytes of :class:`~softleg_control.bags.codec.MessageEncoder` (no rclpy message is
 built per state; the state's names are encoded once). A joint state that does not decode (a
 raw publisher's garbage) is answered with the safe command and an error log.
 
@@ -80,7 +85,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.recording import JointStateDecoder, MessageEncoder
+from softleg_control.bags.codec import JointStateDecoder, MessageEncoder
 from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
@@ -92,7 +97,8 @@ from softleg_control.control.controller import (
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ParameterError
-from softleg_control.models import MODELS
+from softleg_control.models import available_models, model_from_parameters
+from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
@@ -102,6 +108,7 @@ from softleg_control.ros.parameters import (
     double_descriptor,
     text_descriptor,
 )
+from softleg_control.ros.typestore import RclpyTypestore
 from softleg_control.topics import COMMANDS, JOINT_STATES
 
 __all__ = ['NODE_NAME', 'ControllerNode', 'main']
@@ -140,17 +147,17 @@ class ControllerNode(CheckedParameters, Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        self._declare_parameters()
+        model = self._declare_parameters()
         self.refuse_undeclared()
         values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
-        self.controller = controller_from_parameters(values)
+        self.controller = controller_from_parameters(values, model=model)
         gains = self.controller.gains
         embedding = self.controller.embedding
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
         self._safe = [0.0] * len(self.controller.joint_names)
-        self._encode = MessageEncoder()
+        self._encode = MessageEncoder(RclpyTypestore())
         self._decode = JointStateDecoder(self._encode.typestore)
         # the encoder builds (and checks) a message shape's layout at its first use: 40 ms
         self._encode.float64_array(self._safe)
@@ -172,7 +179,8 @@ class ControllerNode(CheckedParameters, Node):
         self._last_status = Status.OK
         self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
         self.get_logger().info(
-            f'controlling the {embedding.mode} mode of the {self.controller.model.name} '
+            f'controlling mode {embedding.mode!r} (modal coordinate {embedding.coordinates[0]}) '
+            f'of the {self.controller.model.name} '
             f'through {list(self.controller.joint_names)} with the {gains.regulator} regulator '
             f'(alpha {gains.alpha} N m, band [{gains.energy_lower}, {gains.energy_upper}] J, '
             f'window [{gains.window_lower}, {gains.window_upper}], kp {gains.kp} 1/s^2, kd '
@@ -181,23 +189,44 @@ class ControllerNode(CheckedParameters, Node):
 
     # ----------------------------------------------------------------- parameters
 
-    def _declare_parameters(self) -> None:
+    def _declare_parameters(self) -> MechanicalModel:
+        """Declare every parameter; returns the model they describe (built once, here).
+
+        The model is built as soon as its parameters are declared, so that the joint names'
+        and the gains' defaults are its own (:meth:`MechanicalModel.controller_defaults`).
+        """
         declare_leg_parameters(self.declare_parameter)
         declare_quadruped_parameters(self.declare_parameter)
-        robot = self.declare_parameter('robot', 'leg', text_descriptor(
-            'the model controlled', constraints=f'one of {sorted(MODELS)}')).value
-        model = MODELS.get(robot, MODELS['leg'])
-        self.declare_parameter('mode', '', text_descriptor(
-            'the mode excited (empty: the model\'s first)',
-            constraints=f'{robot}: one of {list(model.modes)}'))
+        self.declare_parameter('robot', 'leg', text_descriptor(
+            'the model controlled (a built-in or a softleg.models plug-in)',
+            constraints=f'one of {available_models()}'))
+        self.declare_parameter('robot_description', '', text_descriptor(
+            'URDF or MJCF of the robot (text or file, as ros2_control\'s); not empty: the model '
+            'is built from it and robot is not used'))
+        self.declare_parameter('springs_file', '', text_descriptor(
+            'springs YAML of robot_description (empty: the springs in the description)'))
+        model = model_from_parameters(
+            {name: p.value for name, p in self.get_parameters_by_prefix('').items()})
+        modes = model.linear_modes()
+        choices = ', '.join(f'{j + 1}' + (f' ({name})' if name else '')
+                            for j, name in enumerate(modes.names))
+        self.declare_parameter('mode', '', ParameterDescriptor(
+            description='the mode excited: its 1-based index in ascending linear frequency (an '
+                        'integer) or a declared name; empty: the model\'s default',
+            read_only=True, dynamic_typing=True, additional_constraints=f'one of {choices}'))
+        self.declare_parameter('modal_coordinate', '', text_descriptor(
+            'coordinate the mode\'s amplitude is measured on (empty: the mode\'s own)',
+            constraints=f'one of {list(model.coordinates)}'))
         self.declare_parameter('joint_names', list(model.joints), text_descriptor(
             f'names of the model\'s joints in the joint states, in its order {model.joints}'))
-        defaults = ControllerGains()
+        defaults = ControllerGains(**model.controller_defaults())
         for spec in fields(ControllerGains):
             meta = spec.metadata
             if spec.name == 'regulator':
                 descriptor = text_descriptor(meta['description'], read_only=False,
-                                   constraints=f'one of {sorted(REGULATORS)}')
+                                             constraints=f'one of {sorted(REGULATORS)}')
+            elif 'range' not in meta:
+                descriptor = text_descriptor(meta['description'], read_only=False)
             else:
                 descriptor = double_descriptor(meta['description'], meta['unit'], *meta['range'])
             self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
@@ -208,8 +237,8 @@ class ControllerNode(CheckedParameters, Node):
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
         self.declare_parameter(
             'embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, double_descriptor(
-                'swing amplitude of the fit domain of the embedding fitted at start-up', 'rad',
-                0.0, 1.5, read_only=True))
+                'amplitude of the fit domain of the embedding fitted at start-up (units of the '
+                'modal coordinate)', '', 0.0, 1e6, read_only=True))
         self.declare_parameter('max_state_age', 0.0, double_descriptor(
             'a joint state older than this by the node clock gets the safe command (0: no check)',
             's', 0.0, 60.0))
@@ -219,6 +248,7 @@ class ControllerNode(CheckedParameters, Node):
         self.declare_parameter(
             'command_topic', COMMANDS,
             text_descriptor('motor displacements published (Float64MultiArray) [rad]'))
+        return model
 
     def _candidate_gains(self, parameters: list[Parameter]) -> ControllerGains:
         changes = {p.name: p.value for p in parameters if p.name in _GAIN_NAMES}

@@ -45,10 +45,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import functools
 import itertools
 import json
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -60,14 +62,15 @@ import yaml
 
 from softleg_control.bags.analysis import RunMetrics, analyze, load_run
 from softleg_control.bags.recording import remove_bag
-from softleg_control.errors import ConfigError, SoftlegError
+from softleg_control.errors import ClusterError, ConfigError, SoftlegError
+from softleg_control.tools.cli import command, fail
 from softleg_control.tools.output import replacing, write_text
 from softleg_sim.loop import warm_up
-from softleg_sim.tools.experiment_cli import RunSpec, build_specs, run_headless
+from softleg_sim.tools.experiment_cli import RunSpec, build_specs, parse_set, run_headless
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
-           'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',
-           'write_results', 'write_heatmaps', 'main']
+           'check_grid', 'point_spec', 'run_point', 'dask_client', 'run_tasks', 'run_sweep',
+           'write_results', 'write_heatmaps', 'key_label', 'text_colour', 'main']
 
 METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunMetrics)
                                        if f.name not in ('name', 'label'))
@@ -76,9 +79,15 @@ METRIC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunMetrics)
 RUN_FIELDS = ('name', 'status', 'steps', 'wall_time')
 """Columns of ``results.csv`` between the grid keys and the metrics."""
 
+PROG = 'softleg-sweep'
+
 HEATMAP_METRICS = ('amplitude', 'model_energy_mean', 'true_energy_mean', 'tracking_rms',
                    'energy_injected')
 """Metrics drawn as heat maps for a two-key grid."""
+
+METRIC_UNITS = {'amplitude': 'rad', 'model_energy_mean': 'J', 'true_energy_mean': 'J',
+                'tracking_rms': 'm', 'energy_injected': 'J'}
+"""Unit of each of :data:`HEATMAP_METRICS` (the leg's: the swing angle, the leg length)."""
 
 FAILED = 'failed'
 """Start of the status of a run that raised."""
@@ -191,6 +200,12 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     timeout : float
         Wall time [s] allowed to connect and for the workers to join.
 
+    Raises
+    ------
+    ClusterError
+        If nothing, or no Dask scheduler, answers at ``scheduler``, or its workers do not join
+        within ``timeout``.
+
     Every worker there loads the compiled loop once before the first task
     (:func:`softleg_sim.loop.warm_up`: numba's set-up, 0.3-0.6 s per process), as
     ``softleg-experiment`` does before its runs.
@@ -198,8 +213,17 @@ def dask_client(scheduler: str | None = None, workers: int | None = None,
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, timeout=timeout) as client:
-            client.wait_for_workers(workers or 1, timeout=timeout)
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except Exception as err:   # whatever answered (or did not) is no Dask scheduler
+            raise ClusterError(f'--scheduler {scheduler}: no Dask scheduler there '
+                               f'({type(err).__name__}: {err})') from err
+        with client:
+            try:
+                client.wait_for_workers(workers or 1, timeout=timeout)
+            except TimeoutError as err:
+                raise ClusterError(f'--scheduler {scheduler}: fewer than {workers or 1} '
+                                   f'workers joined within {timeout:g} s') from err
             client.run(warm_up)
             yield client
         return
@@ -352,6 +376,15 @@ def write_results(path: Path, grid: Sequence[tuple[str, Sequence[str]]],
     return Path(path)
 
 
+def text_colour(rgba: Sequence[float]) -> str:
+    """Black on a light cell colour ``rgba`` (components in [0, 1]), white on a dark one.
+
+    Light: a perceived luminance (ITU-R BT.601 weights) above one half.
+    """
+    red, green, blue = rgba[:3]
+    return 'k' if 0.299 * red + 0.587 * green + 0.114 * blue > 0.5 else 'w'
+
+
 def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
                    points: Sequence[GridPoint], rows: Sequence[dict[str, Any]]) -> list[Path]:
     """One heat map per :data:`HEATMAP_METRICS` of a two-key grid (failed runs blank)."""
@@ -377,13 +410,15 @@ def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
                           cmap='viridis')
         ax.set_xticks(range(len(col_values)), col_values)
         ax.set_yticks(range(len(row_values)), row_values)
-        ax.set_xlabel(col_key)
-        ax.set_ylabel(row_key)
+        ax.set_xlabel(key_label(col_key))
+        ax.set_ylabel(key_label(row_key))
         for (r, c), value in np.ndenumerate(table):
             if math.isfinite(value):
-                ax.text(c, r, f'{value:.3g}', ha='center', va='center', color='w', fontsize=8)
-        fig.colorbar(image, ax=ax, label=metric)
-        ax.set_title(metric)
+                ax.text(c, r, f'{value:.3g}', ha='center', va='center', fontsize=8,
+                        color=text_colour(image.cmap(image.norm(value))))
+        label = f'{metric} [{METRIC_UNITS[metric]}]'
+        fig.colorbar(image, ax=ax, label=label)
+        ax.set_title(label)
         fig.tight_layout()
         path = directory / f'heatmap_{metric}.png'
         try:
@@ -395,9 +430,34 @@ def write_heatmaps(directory: Path, grid: Sequence[tuple[str, Sequence[str]]],
     return written
 
 
+@functools.cache
+def _units(node: str) -> dict[str, str]:
+    """``{parameter: unit}`` of the node of ``--set node.NAME`` (its descriptions' ``[unit]``)."""
+    from softleg_control.ros.node_main import declared_parameters
+
+    if node == 'controller':
+        from softleg_control.ros.controller_node import ControllerNode as make_node
+    else:
+        from softleg_sim.ros.simulator_node import SimulatorNode as make_node
+    units = {}
+    for name, (_, description) in declared_parameters(make_node)[1].items():
+        found = re.search(r"\[([^]'\[]+)\]$", description)   # a unit, not a list of choices
+        if found:
+            units[name] = found.group(1)
+    return units
+
+
+def key_label(key: str) -> str:
+    """Axis label of a grid key, with the parameter's unit: ``controller.alpha [N m]``."""
+    group, _, name = key.partition('.')
+    unit = _units('simulator' if group == 'simulator' else 'controller').get(
+        key if group == 'leg' else name)
+    return f'{key} [{unit}]' if unit else key
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='softleg-sweep',
+        prog=PROG,
         description='Headless experiment runs over a parameter grid, as Dask tasks.')
     parser.add_argument('--grid', action='append', default=[], metavar='KEY=V1,V2,...',
                         required=True,
@@ -426,19 +486,35 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def check_grid(grid: Sequence[tuple[str, Sequence[str]]]) -> None:
+    """Refuse a grid key or value ``softleg-experiment --set`` would refuse, naming ``--grid``.
+
+    Raises
+    ------
+    ConfigError
+        A key that is no parameter (``controler.alpha``: the name meant), a value of the
+        wrong type (``controller.alpha=abc``) or not YAML.
+    """
+    for key, values in grid:
+        for value in values:
+            try:
+                parse_set(f'{key}={value}', option='--grid')
+            except yaml.YAMLError as err:
+                raise ConfigError(f'--grid {key}={value}: not a YAML value '
+                                  f'({" ".join(str(err).split())})') from err
+
+
+@command
 def main(argv: Sequence[str] | None = None) -> int:
     """Console script ``softleg-sweep`` (module docstring)."""
     args = _parser().parse_args(argv)
     try:
         grid = parse_grid(args.grid)
-        for _, values in grid:
-            for value in values:
-                yaml.safe_load(value)  # as --set parses it
+        check_grid(grid)
         if args.workers is not None and args.workers < 1:
             raise ConfigError(f'--workers must be >= 1, got {args.workers}')
-    except (SoftlegError, yaml.YAMLError) as err:
-        print(f'softleg-sweep: {err}', file=sys.stderr)
-        return 2
+    except SoftlegError as err:
+        fail(PROG, err)
     points = grid_points(grid)
     specs: list[RunSpec | SoftlegError] = []
     for point in points:
@@ -446,12 +522,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             specs.append(point_spec(point, duration=args.duration, config=args.config,
                                     profile=args.profile, seed=args.seed, sets=args.set))
         except ConfigError as err:  # a malformed key or file: nothing to run
-            print(f'softleg-sweep: {err}', file=sys.stderr)
-            return 2
+            fail(PROG, err)
         except SoftlegError as err:  # an invalid value: that run fails, the others go on
             specs.append(err)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = args.out   # created by run_sweep, once the cluster is up
     start = time.perf_counter()
     todo = [point for point, spec in zip(points, specs, strict=True)
             if isinstance(spec, RunSpec) and not _result_path(out, point.name).exists()]
@@ -463,11 +537,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows = run_sweep(points, specs, out, client,
                              echo=lambda text: print(text, flush=True))
     except (OSError, TimeoutError) as err:
-        print(f'softleg-sweep: the Dask cluster: {err}', file=sys.stderr)
-        return 1
+        fail(PROG, f'the Dask cluster: {err}', status=1)
+    except ClusterError as err:
+        fail(PROG, err, status=1)
     except SoftlegError as err:   # a run's result that cannot be written (a full disk)
-        print(f'softleg-sweep: {err}', file=sys.stderr)
-        return 1
+        fail(PROG, err, status=1)
     try:
         path = write_results(out / 'results.csv', grid, points, rows)
         failed = [row['name'] for row in rows if row['status'].startswith(FAILED)]
@@ -477,8 +551,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             for figure in write_heatmaps(out / 'figures', grid, points, rows):
                 print(f'wrote {figure}')
     except SoftlegError as err:   # a full disk: the results of each run are kept in OUT
-        print(f'softleg-sweep: {err}', file=sys.stderr)
-        return 1
+        fail(PROG, err, status=1)
     return 0 if all(row['status'] == 'complete' for row in rows) else 1
 
 
