@@ -42,7 +42,7 @@ from softleg_control.bags.analysis import (
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.errors import RecordingError, SoftlegError
-from softleg_control.tools.cli import command
+from softleg_control.tools.cli import command, progress
 from softleg_control.tools.output import output_file, output_folder, write_text
 
 __all__ = ['main', 'format_table', 'format_diagnostics']
@@ -60,6 +60,8 @@ _COLUMNS = (  # header, attribute, scale, format
     ('{c}-X max [m{u}]', 'tracking_max', 1e3, '{:.3f}'),
     ('E in [J]', 'energy_injected', 1.0, '{:.3f}'),
 )
+
+PROG = 'softleg-analyze'
 
 
 def _cell(value, scale, fmt: str) -> str:
@@ -194,7 +196,7 @@ def _controller_factory(params_file: str | None, run):
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog='softleg-analyze', description='Metrics, figures and replay of softleg bags.')
+        prog=PROG, description='Metrics, figures and replay of softleg bags.')
     parser.add_argument('bags', nargs='+', type=Path, metavar='BAG',
                         help='bag directories (metadata.yaml + .mcap)')
     parser.add_argument('--json', metavar='FILE',
@@ -236,11 +238,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         paths = bag_paths(args.bags)
+        progress(PROG, f'reading and analysing {len(paths)} bag{"s" * (len(paths) != 1)}')
         runs = [load_run(path, joint_names=args.joint_names) for path in paths]
         metrics = [analyze_bag(path, run) for path, run in zip(paths, runs, strict=True)]
+        if args.replay:
+            progress(PROG, 'replaying the controller on the recorded states')
         replays = [replay(run, _controller_factory(args.params_file, run))
                    for run in runs] if args.replay else []
         statuses = [load_diagnostics(path) for path in args.bags] if args.diagnostics else []
+        if args.figures:
+            progress(PROG, f'drawing the figures into {args.figures}')
         figures = write_figures(runs, output_folder(args.figures)) if args.figures else []
         if args.animate is not None:
             from softleg_control.bags.animation import animate

@@ -7,6 +7,10 @@
   (``softleg-manifold | head -2``), the script ends as Python's documentation recommends
   (``signal`` module, "Note on SIGPIPE"): stdout pointed at ``/dev/null`` so that the
   interpreter's last flush does not fail again, and status 1, Python's own on ``EPIPE``.
+- :func:`progress` says on stderr what a long step is doing (``PROG: MESSAGE ...``), only when
+  stderr is a terminal: a person waiting sees it, a pipe or a log stays as it was, and stdout
+  (a report, JSON) is never touched.
+- :func:`warn` prints ``PROG: warning: MESSAGE`` (one line) on stderr, always.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import sys
 from collections.abc import Callable
 from typing import NoReturn
 
-__all__ = ['USAGE_STATUS', 'command', 'fail', 'one_line']
+__all__ = ['USAGE_STATUS', 'command', 'fail', 'one_line', 'progress', 'warn']
 
 USAGE_STATUS = 2
 """Exit status of a refused command line (argparse's)."""
@@ -41,6 +45,17 @@ def fail(prog: str, message: object, status: int = USAGE_STATUS) -> NoReturn:
     """
     print(f'{prog}: error: {one_line(message)}', file=sys.stderr, flush=True)
     raise SystemExit(status)
+
+
+def progress(prog: str, message: object) -> None:
+    """Print ``PROG: MESSAGE ...`` on stderr before a long step, when stderr is a terminal."""
+    if sys.stderr.isatty():
+        print(f'{prog}: {one_line(message)} ...', file=sys.stderr, flush=True)
+
+
+def warn(prog: str, message: object) -> None:
+    """Print ``PROG: warning: MESSAGE`` (one line) on stderr."""
+    print(f'{prog}: warning: {one_line(message)}', file=sys.stderr, flush=True)
 
 
 def command(main: Callable[..., int]) -> Callable[..., int]:

@@ -24,6 +24,11 @@ Examples::
     softleg-manifold --stiffness 30.0 --save runs/embedding.yaml --plot runs/manifold.png
     softleg-manifold --robot quadruped --mode 3 --amplitudes 0.01 0.02 --json
 
+A poor fit is reported on stderr, one line ``softleg-manifold: warning: ...`` (:func:`poor_fit`):
+when along an exact orbit inside the fit domain the embedding's largest deviation exceeds
+:data:`POOR_FIT` of the orbit's own excursion in the coordinates the embedding predicts. The long
+steps (the fit, the exact orbits) are announced on stderr when it is a terminal.
+
 The quadruped (``docs/MODEL.md`` section 9) reads ``leg.*`` and ``quadruped.*``; its modes'
 default fit domains and amplitudes are :data:`QUADRUPED_DEFAULTS`.
 """
@@ -47,10 +52,10 @@ from softleg_control.manifold.normal_modes import embedding_error, nnm_family
 from softleg_control.models import model_from_parameters
 from softleg_control.models.base import MechanicalModel, Mode
 from softleg_control.models.leg import LegParameters
-from softleg_control.tools.cli import command
+from softleg_control.tools.cli import command, progress, warn
 from softleg_control.tools.output import output_file
 
-__all__ = ['main', 'build_parser', 'report']
+__all__ = ['POOR_FIT', 'main', 'build_parser', 'poor_fit', 'report']
 
 PROG = 'softleg-manifold'
 NODE_NAME = 'softleg_controller'
@@ -63,6 +68,10 @@ QUADRUPED_DEFAULTS = {'sway': (0.1, (0.02, 0.05, 0.08)), 'heave': (0.02, (0.005,
 """Quadruped mode -> (fit-domain amplitude, table amplitudes) [m, or rad for pitch]."""
 GENERIC_DEFAULTS = (0.1, (0.02, 0.05, 0.1))
 """Fit-domain and table amplitudes of the other robots [units of the modal coordinate]."""
+POOR_FIT = 0.25
+"""Largest deviation of a good embedding along an exact orbit, as a fraction of the orbit's
+excursion (max - min) in the non-modal coordinates: a fit whose error is a quarter of the motion
+it predicts does not describe that motion."""
 _UNITS = {'mass': 'kg', 'link_length': 'm', 'stiffness': 'N m/rad', 'rest_knee_angle': 'rad',
           'gravity': 'm/s^2', 'link_mass': 'kg', 'link_inertia': 'kg m^2'}
 
@@ -192,6 +201,36 @@ def report(model: MechanicalModel, mode: Mode, embedding: Embedding, orbits,
     }
 
 
+def poor_fit(model: MechanicalModel, embedding: Embedding, orbits) -> str | None:
+    """Why the fit is poor (one line naming the worst orbit, its error and what to try), or None.
+
+    Only orbits inside the fit domain (``|A| <= embedding.amplitude``) count. An orbit's
+    excursion is the largest ``max - min`` of its non-modal coordinates along it [units of
+    q], floored at ``1e-6`` of the modal coordinate's, so that coordinates a symmetry keeps
+    still do not turn rounding into a warning.
+    """
+    worst = None
+    for orbit, deviation in zip(orbits, embedding_error(embedding, orbits), strict=True):
+        if abs(orbit.amplitude) > embedding.amplitude:
+            continue
+        others = [k for k in range(len(orbit.coordinates)) if k != orbit.modal]
+        size = max(float(np.max(np.ptp(orbit.q[others], axis=1))),
+                   1e-6 * float(np.ptp(orbit.q[orbit.modal])))
+        ratio = deviation.x_error / size
+        if ratio > POOR_FIT and (worst is None or ratio > worst[0]):
+            worst = (ratio, orbit.amplitude, deviation.x_error, size, others)
+    if worst is None:
+        return None
+    ratio, amplitude, error, size, others = worst
+    units = {model.units[k] for k in others}
+    unit = f' {units.pop()}' if len(units) == 1 else ''
+    return (f'poor fit (order {embedding.order}, amplitude {embedding.amplitude:g}, Galerkin '
+            f'residual {embedding.residual:.3g}): along the exact orbit of amplitude '
+            f'{amplitude:g} the embedding is off by {error:.3g}{unit} ({ratio:.0%} of the '
+            f"orbit's excursion {size:.3g}{unit}, above {POOR_FIT:.0%}); try a smaller "
+            f'--amplitude or the default order')
+
+
 def _monomial(modal: str, i: int, j: int) -> str:
     parts = [f'{name}^{power}' if power > 1 else name
              for name, power in (('u', i), (f'{modal}_dot', j)) if power]
@@ -293,11 +332,18 @@ def main(argv: list[str] | None = None) -> int:
         model = _model(args, params)
         mode = model.mode(args.mode, args.modal_coordinate)
         fit, amplitudes = _defaults(model, mode)
+        amplitudes = args.amplitudes or amplitudes
+        progress(PROG, f'fitting the {mode.name or f"mode {mode.index}"} embedding of the '
+                       f'{model.name} (order {args.order})')
         embedding = fit_embedding(model, order=args.order, amplitude=args.amplitude or fit,
                                   mode=mode.index, modal_coordinate=mode.coordinate)
-        orbits = nnm_family(model, args.amplitudes or amplitudes, mode=mode.index,
+        progress(PROG, f'computing {len(amplitudes)} exact normal modes')
+        orbits = nnm_family(model, amplitudes, mode=mode.index,
                             modal_coordinate=mode.coordinate)
         data = report(model, mode, embedding, orbits, config)
+        why = poor_fit(model, embedding, orbits)
+        if why is not None:
+            warn(PROG, why)
         if args.save is not None:
             data['saved'] = str(embedding.save(output_file(args.save)))
         if args.plot is not None:
