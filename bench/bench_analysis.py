@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import verdict
 
 from softleg_control.bags.analysis import analyze, load_run
 from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
@@ -66,10 +67,10 @@ def main() -> int:
     read = statistics.median(reads)
     rate = total / read
     print(f'load_run: {total:,} messages in {read:.3f} s = {rate:,.0f} messages/s '
-          f'(target >= {TARGET:,})')
+          f'(target >= {TARGET:,}) {verdict.verdict(rate >= TARGET)}')
     print(f'analyze: {statistics.median(analyses) * 1e3:.1f} ms per 15 s run')
     return 0 if rate >= TARGET else 1
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -30,6 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import verdict
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from softleg_control.bags.recording import (
@@ -199,7 +199,7 @@ def main() -> int:
         first, rtf = real_time_factors(Path(tmp))
         print(f'headless experiment, one {DURATION:g} s run with its bag: {rtf:.1f}x real time '
               f'(target >= {TARGET:g}; {1e3 / rtf:.1f} us per 1 ms step; the first run of the '
-              f'process {first:.1f}x; load average {os.getloadavg()[0]:.1f})')
+              f'process {first:.1f}x) {verdict.verdict(rtf >= TARGET)}')
         cli, wall = fresh_process(Path(tmp))
         print(f'  softleg-experiment as a new process: its run {cli:.1f}x real time, the '
               f'process {wall:.1f} s wall (imports, the fit, the summary)')
@@ -209,4 +209,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))

@@ -14,6 +14,7 @@ import sys
 import time
 
 import numpy as np
+import verdict
 
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.manifold.normal_modes import nnm_family
@@ -60,11 +61,11 @@ def main() -> int:
         passed = value <= target
         ok &= passed
         print(f'{name:42s} {1e3 * value:9.2f} ms   target <= {1e3 * target:g} ms  '
-              f'{"ok" if passed else "MISSED"}')
+              f'{verdict.verdict(passed)}')
     print(f'{"embedding(theta, theta_dot), floats":42s} {1e6 * call:9.2f} us')
     print(f'{"embedding(theta, theta_dot), 1000 points":42s} {1e6 * array_call:9.2f} us')
     return 0 if ok else 1
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))

@@ -33,6 +33,8 @@ import subprocess
 import sys
 import time
 
+import verdict
+
 from softleg_control.control.controller import Controller
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel
@@ -108,7 +110,12 @@ def in_process(duration: float, profile: bool = False, events: bool = False):
         if profiler:
             profiler.disable()
         wall = time.perf_counter() - start
-        assert sim.finished.done() and sim.timeouts == 0, 'lockstep run did not complete'
+        if not sim.finished.done() or sim.timeouts:
+            raise RuntimeError(
+                f'lockstep run of {duration:g} s did not complete within '
+                f'{10 * duration + 30:g} s of wall time ({sim.timeouts} command timeouts)'
+                if not sim.finished.done() else
+                f'lockstep run of {duration:g} s had {sim.timeouts} command timeouts')
         executor.remove_node(sim)
         executor.remove_node(controller)
         sim.destroy_node()
@@ -190,12 +197,12 @@ def main() -> int:
 
     def report(name, value, unit, target=None):
         nonlocal ok
-        verdict = ''
+        word = ''
         if target is not None:
             passed = value >= target
             ok &= passed
-            verdict = f'target >= {target:g}  {"ok" if passed else "MISSED"}'
-        print(f'{name:58s} {value:12,.2f} {unit:8s} {verdict}', flush=True)
+            word = f'target >= {target:g}  {verdict.verdict(passed)}'
+        print(f'{name:58s} {value:12,.2f} {unit:8s} {word}', flush=True)
 
     for profile in ('ideal', 'hardware'):
         report(f'JointPlant.advance RK4, {profile}', rk4_steps_per_second(profile), 'steps/s',
@@ -220,4 +227,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import verdict
 
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
@@ -176,8 +177,8 @@ def main() -> int:
     print(f'controller step on the quadruped: {step_us:.1f} us (median, compiled); '
           f'{python_us:.0f} us (Python)')
     print(f'closed loop, cores only: {factor:.2f}x real time (target {HEADLESS_TARGET:g}x; CPU '
-          f'time {cpu_factor:.2f}x); the leg\'s in the same run: {leg:.2f}x (ratio '
-          f'{factor / leg:.2f})')
+          f'time {cpu_factor:.2f}x) {verdict.verdict(factor >= HEADLESS_TARGET)}; the leg\'s in '
+          f'the same run: {leg:.2f}x (ratio {factor / leg:.2f})')
     print(f'closed loop, cores only, the Python controller step: {python:.2f}x (CPU time '
           f'{cpu_python:.2f}x)')
     for name, part in parts.items():
@@ -185,7 +186,7 @@ def main() -> int:
               + ' + '.join(f'{key} {value:.1f}' for key, value in part.items()))
     print(f'softleg-experiment headless: {headless[0]:.2f}x whole run, {headless[1]:.2f}x loop')
     print(f'softleg-experiment ros lockstep: {ros[0]:.2f}x whole run, {ros[1]:.2f}x loop '
-          f'(target {ROS_TARGET:g}x)')
+          f'(target {ROS_TARGET:g}x) {verdict.verdict(ros[1] >= ROS_TARGET)}')
     print(load())
     missed = [name for name, value, target in (('headless', factor, HEADLESS_TARGET),
                                                ('ros', ros[1], ROS_TARGET)) if value < target]
@@ -195,4 +196,4 @@ def main() -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))

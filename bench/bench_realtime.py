@@ -57,6 +57,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import verdict
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -237,7 +238,8 @@ def _wall_time(log: str, duration: float) -> dict:
         elif 'run complete' in match.group(2):
             end = float(match.group(1))
     if start is None or end is None:
-        raise RuntimeError(f'the simulator did not complete its run:\n{log[-3000:]}')
+        raise RuntimeError(f'the simulator did not complete its {duration:g} s run (no "run '
+                           f'complete" in its log)\n{log[-3000:]}')
     wall = end - start
     return {'wall_s': wall, 'wall_per_sim': wall / duration}
 
@@ -316,7 +318,7 @@ def report(result: dict, duration: float) -> bool:
     met = {'fresh >= 99 %': fresh >= 0.99,
            'command age p99 <= 1 ms': float(sim['command_age_p99_ms']) <= 1.0,
            'simulated time within 0.5 % of wall time': abs(sim_wall - 1) <= 0.005}
-    print('  targets: ' + ', '.join(f'{k} {"ok" if v else "MISSED"}' for k, v in met.items()))
+    print('  targets: ' + ', '.join(f'{k} {verdict.verdict(v)}' for k, v in met.items()))
     return all(met.values())
 
 
@@ -356,4 +358,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))

@@ -27,6 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import verdict
+
 from softleg_control.bags.recording import KNOWN_TOPICS, BagWriter, MessageEncoder
 
 TARGET = 20_000  # [messages/s]
@@ -158,7 +160,8 @@ def fixed_costs(directory: Path, repeats: int = 15) -> dict[str, float]:
 def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         writer = writer_rate(Path(tmp))
-        print(f'BagWriter, JointState to MCAP: {writer:,.0f} messages/s (target >= {TARGET:,})')
+        print(f'BagWriter, JointState to MCAP: {writer:,.0f} messages/s (target >= {TARGET:,}) '
+              f'{verdict.verdict(writer >= TARGET)}')
         node = node_rate(Path(tmp))
         print(f'recorder node, in-process publisher: {node:,.0f} messages/s')
         rtf = headless_rtf(Path(tmp))
@@ -175,4 +178,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(verdict.run(lambda: main(sys.argv[1:])))

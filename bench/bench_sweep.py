@@ -18,6 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import verdict
+
 from softleg_sim.tools.sweep import dask_client, grid_points, parse_grid, point_spec, run_sweep
 
 GRID = ['controller.alpha=0.3,0.5,0.7,0.9', 'simulator.effects.damping=0.01,0.02']
@@ -51,9 +53,9 @@ def main() -> int:
     best = min(ones) / min(twos)
     print(f'sweep speedup, 2 workers over 1: {best:.2f}x of the best times '
           f'({min(ones):.2f} / {min(twos):.2f} s), median of the pairs {median:.2f}x '
-          f'(target >= {TARGET})')
+          f'(target >= {TARGET}) {verdict.verdict(best >= TARGET)}')
     return 0 if best >= TARGET else 1
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))
