@@ -12,7 +12,10 @@ Usage: ``python bench/bench_adaptive.py``.
 from __future__ import annotations
 
 import math
+import sys
 import timeit
+
+import verdict
 
 from softleg_control.control.controller import Controller, ControllerGains
 from softleg_control.control.regulators import REGULATORS, normal_mode_energy
@@ -59,4 +62,4 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(verdict.run(main))

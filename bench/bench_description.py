@@ -23,11 +23,13 @@ import argparse
 import json
 import math
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+import verdict
 
 from softleg_control.control.controller import Controller, Status
 from softleg_control.description.quadruped import quadruped_urdf
@@ -162,4 +164,4 @@ def main() -> None:
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(verdict.run(main))

@@ -25,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
 
+import verdict  # noqa: E402
 from fault_tools import LOOP, PLANT, STARTED, Processes, realtime_simulator  # noqa: E402
 
 RESUMED = 'command received: control resumed'
@@ -69,7 +70,8 @@ def main() -> int:
         deadline = time.monotonic() + 120
         while STARTED not in p.log('simulator') and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert STARTED in p.log('simulator'), p.log('simulator')
+        if STARTED not in p.log('simulator'):
+            raise RuntimeError(f'the simulator did not start in 120 s\n{p.log("simulator")}')
         time.sleep(1.0)
         segments = shm_mapped(x.pid for x in p.processes.values())
         for k in range(1, args.restarts + 1):
@@ -91,9 +93,11 @@ def main() -> int:
     print(f'reconnected {reconnected} of {args.restarts}; time to reconnect p50 '
           f'{statistics.median(times) if times else float("nan"):.2f} s, max '
           f'{max(times) if times else float("nan"):.2f} s; shared-memory files mapped by the loop '
-          f'{segments}; env {args.env or "-"}; load {os.getloadavg()}')
-    return 0 if reconnected == args.restarts else 1
+          f'{segments}; env {args.env or "-"}')
+    passed = reconnected == args.restarts
+    print(f'target: all {args.restarts} reconnected  {verdict.verdict(passed)}')
+    return 0 if passed else verdict.MISSED
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(verdict.run(main))
