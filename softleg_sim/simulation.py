@@ -18,7 +18,9 @@ Simulated time is kept as an integer number of nanoseconds, ``t_ns = k * period_
 Engines (``engine``): ``native`` (:class:`~softleg_sim.engines.native.JointPlant`) or ``mujoco``
 (:class:`~softleg_sim.engines.mujoco.MujocoLeg`, the same interface). Robots (``robot``): the
 leg, or the quadruped on MuJoCo (:class:`softleg_sim.quadruped.QuadrupedSimulation`, the same
-stepping protocol, :class:`softleg_sim.stepping.SteppingCore`), which
+stepping protocol, :class:`softleg_sim.stepping.SteppingCore`), or any fixed-base robot given
+by its description (``robot_description``, a URDF/MJCF text or file, with ``springs_file``) on
+MuJoCo (:class:`softleg_sim.description.DescriptionSimulation`), which
 :meth:`SimulatorSettings.simulation` builds from the same settings.
 """
 
@@ -39,6 +41,7 @@ from softleg_control.errors import (
     SingularStateError,
     StateError,
 )
+from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import (
     QuadrupedModel,
@@ -379,9 +382,9 @@ class SimulatorSettings:
     joint_names : tuple of str
         Joint names on ``/joint_states`` (the quadruped's eight of ``docs/MODEL.md`` section 9).
     robot : str
-        ``'leg'`` or ``'quadruped'``.
+        ``'leg'``, ``'quadruped'``, or ``'description'`` (``robot_description`` given).
     engine : str
-        ``'native'`` or ``'mujoco'``.
+        ``'native'`` or ``'mujoco'`` (a description runs on ``mujoco``).
     quadruped : QuadrupedParameters or None
         The quadruped (``leg.*``, ``quadruped.*``) when ``robot`` is ``'quadruped'``.
     command_timeout : float
@@ -389,6 +392,8 @@ class SimulatorSettings:
     max_lag : float
         Wall time past its end after which the realtime node steps a period with the safe
         command (the node starved: commands in force answer states the leg has left) [s].
+    description : DescriptionModel or None
+        The robot of ``robot_description`` (and ``springs_file``) when given.
     """
 
     leg: LegParameters
@@ -410,6 +415,7 @@ class SimulatorSettings:
     quadruped: QuadrupedParameters | None = None
     command_timeout: float = 0.1
     max_lag: float = 0.02
+    description: DescriptionModel | None = None
 
     def initial_state(self) -> tuple[float, float, float, float]:
         """Initial joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s]."""
@@ -422,8 +428,17 @@ class SimulatorSettings:
     def simulation(self) -> Simulation:
         """A fresh :class:`Simulation` (or ``QuadrupedSimulation``) of these settings at t = 0.
 
-        The quadruped starts at rest at its equilibrium (``initial.*`` are the leg's).
+        The quadruped and a description start at rest at their equilibrium (``initial.*``
+        are the leg's).
         """
+        if self.description is not None:
+            from softleg_sim.description import DescriptionSimulation
+
+            return DescriptionSimulation(self.description, self.effects, self.rate, self.seed,
+                                         self.initial_command,
+                                         displacement_limit=self.displacement_limit,
+                                         fall_angle=self.fall_angle,
+                                         max_substep=self.max_substep)
         if self.robot == 'quadruped':
             return QuadrupedSimulation(self.quadruped, self.effects, self.rate, self.seed,
                                        self.initial_command,
@@ -455,6 +470,8 @@ DEFAULTS: dict[str, Any] = {
     'fall_angle': 1.2,
     'max_substep': 1e-3,
     'joint_names': ['joint1', 'joint2'],
+    'robot_description': '',
+    'springs_file': '',
 }
 """Defaults of the simulator settings (the node's parameter defaults; ``config/softleg.yaml``
 repeats them)."""
@@ -469,7 +486,11 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     ``/**`` ones of other nodes, ``use_sim_time``, ...) are ignored. For ``robot:
     quadruped`` also ``quadruped.*``; ``engine`` must be ``mujoco``, and the defaults
     ``joint_names`` and ``initial_command`` (the leg's two) stand for the model's eight joints
-    and eight zero displacements.
+    and eight zero displacements. A non-empty ``robot_description`` (URDF/MJCF text or path,
+    with ``springs_file``: :func:`~softleg_control.models.description.load_description`)
+    simulates that robot on MuJoCo instead (``robot`` and ``engine`` aside); the default
+    ``joint_names`` and ``initial_command`` stand for its springs' names and zeros, the
+    default ``profile`` for ``ideal`` (the description carries its damping and friction).
 
     Raises
     ------
@@ -480,7 +501,17 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     """
     p = {**DEFAULTS, **params}
     robot, engine = p['robot'], p['engine']
-    if robot not in ROBOTS:
+    description = None
+    if p['robot_description']:
+        description = load_description(p['robot_description'], p['springs_file'] or None)
+        robot, engine = DescriptionModel.name, 'mujoco'
+        if p['profile'] == DEFAULTS['profile']:
+            p['profile'] = 'ideal'
+        for name, value in (('joint_names', list(description.joints)),
+                            ('initial_command', [0.0] * len(description.joints))):
+            if list(p[name]) == DEFAULTS[name]:
+                p[name] = value
+    elif robot not in ROBOTS:
         raise ParameterError(f'robot must be one of {ROBOTS}, got {robot!r}')
     if engine not in ENGINES:
         raise ParameterError(f'engine must be one of {ENGINES}, got {engine!r}')
@@ -507,7 +538,8 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
         if p[name] == 0.0:
             raise ParameterError(f'{name} must be > 0 s, got 0.0')
     names = tuple(p['joint_names'])
-    count = 8 if robot == 'quadruped' else 2
+    count = (len(description.joints) if description is not None
+             else 8 if robot == 'quadruped' else 2)
     if len(names) != count or not all(isinstance(n, str) and n for n in names) \
             or len(set(names)) != count:
         raise ParameterError(f'joint_names must be {count} distinct names, got {list(names)!r}')
@@ -525,7 +557,7 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
         displacement_limit=p['displacement_limit'], fall_angle=p['fall_angle'],
         max_substep=p['max_substep'], joint_names=names, robot=robot, engine=engine,
         quadruped=quadruped, command_timeout=float(p['command_timeout']),
-        max_lag=float(p['max_lag']))
+        max_lag=float(p['max_lag']), description=description)
     try:
         settings.simulation()
     except (StateError, CommandError) as err:

@@ -25,7 +25,8 @@ if TYPE_CHECKING:
     import mujoco
 
 __all__ = ['NAMESPACE', 'MASS_BOUND', 'INERTIA_BOUND', 'DEFAULT_GRAVITY', 'JOINT_UNITS',
-           'Spring', 'Joint', 'DescriptionParameters', 'Robot', 'compile_robot', 'read_text']
+           'Spring', 'Joint', 'DescriptionParameters', 'Robot', 'compile_robot', 'mujoco_source',
+           'read_text']
 
 NAMESPACE = 'https://softleg.dev/description'
 """XML namespace of the softleg extension elements in a URDF (prefix ``softleg``)."""
@@ -450,6 +451,24 @@ def compile_robot(params: DescriptionParameters) -> Robot:
                    base, legs, tuple(feet_ids), targets, rest)
     _check_rank(robot)
     return robot
+
+
+def mujoco_source(params: DescriptionParameters) -> str:
+    """The text MuJoCo compiles of a description (a simulator builds its plant from it).
+
+    The URDF with the loader's compiler options (and without the softleg and Gazebo
+    elements), or the MJCF as it is.
+
+    Raises
+    ------
+    DescriptionError
+        If the description is not XML.
+    """
+    try:
+        root = ET.fromstring(params.description)
+    except ET.ParseError as err:
+        raise DescriptionError(f'robot description is not XML: {err}') from None
+    return _parse_urdf(root).mujoco_xml if root.tag == 'robot' else params.description
 
 
 def _base_and_legs(model, ids, feet, names) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,203 @@
+"""Any fixed-base robot description simulated in discrete time on MuJoCo (no ROS, no code).
+
+The description's counterpart of :class:`softleg_sim.simulation.Simulation`, with the same
+stepping protocol (``measure()`` / ``set_command()`` / ``step()``, ``reached``,
+``termination``), so the simulator node and the headless loop (:func:`softleg_sim.loop.lockstep`)
+drive it as they drive the leg::
+
+    sim = DescriptionSimulation(load_description('robot.urdf'), PlantEffects(), rate=1000.0)
+    while not sim.reached(duration):
+        m = sim.measure()                  # spring angles y at t_k, by the springs' names
+        sim.step(controller(m))            # one displacement per spring, held over [t_k, t_k + dt)
+
+The plant is :class:`softleg_sim.engines.description.MujocoDescription` (the description's
+bodies, its springs with the motor displacement as their reference shift, its joints' damping
+and friction, MuJoCo's RK4), started at rest at the model's equilibrium unless an initial state
+is given. The measurement is what ``/joint_states`` carries: the spring angles ``y = C q``
+[rad] (with the profile's sensor noise and quantization), their true rates [rad/s] and the
+spring torques ``k (q0 + d - y)`` [N m].
+
+Of the profile's effects only the sensors' (``position_noise``, ``encoder_resolution``) apply:
+the description carries its own damping and friction, and a profile's link masses, motor
+dynamics and push name the leg's parts; a profile that sets them is refused in one line.
+
+The run ends (:attr:`DescriptionSimulation.termination`) when a joint reaches one of its
+position limits (:meth:`~softleg_control.models.description.DescriptionModel.check`) or the
+integration blows up.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import fields
+
+import numpy as np
+
+from softleg_control.errors import ParameterError, SingularStateError, StateError
+from softleg_control.models.description import DescriptionModel
+from softleg_sim.engines.native import PlantEffects
+from softleg_sim.simulation import JointMeasurement
+from softleg_sim.stepping import SteppingCore, checked_command
+
+__all__ = ['SENSOR_EFFECTS', 'DescriptionSimulation']
+
+SENSOR_EFFECTS = ('position_noise', 'encoder_resolution')
+"""The profile's effects a description simulation applies (module docstring)."""
+
+
+def _check_effects(effects: PlantEffects) -> None:
+    default = PlantEffects()
+    other = [f.name for f in fields(PlantEffects) if f.name not in SENSOR_EFFECTS
+             and getattr(effects, f.name) != getattr(default, f.name)]
+    if other:
+        raise ParameterError(f'effects {other} are not simulated for a robot description (its '
+                             'damping and friction come from the description): use profile '
+                             'ideal, or set effects.position_noise / effects.encoder_resolution '
+                             'only')
+
+
+class DescriptionSimulation(SteppingCore):
+    """One run of a fixed-base description on MuJoCo, stepped one control period at a time.
+
+    Parameters
+    ----------
+    model : DescriptionModel
+        The robot (a fixed base).
+    effects : PlantEffects
+        Sensor effects (module docstring).
+    rate : float
+        Control rate [Hz]; the period is ``period_ns = round(1e9 / rate)`` ns.
+    seed : int
+        Seed of the sensor noise generator.
+    initial_command : sequence of float, optional
+        One displacement per spring [rad] held until the first command (zero when omitted).
+    initial_state : pair of sequences, optional
+        ``(q, q_dot)`` at ``t = 0`` [rad or m, rad/s or m/s], shape (n,) each; at rest at the
+        equilibrium when omitted.
+    displacement_limit : float
+        Largest accepted ``|d_i|`` [rad], > 0.
+    fall_angle : float
+        Kept for the stepping protocol [rad] (a fixed base does not fall: the joint limits end
+        a run).
+    max_substep : float
+        Longest MuJoCo RK4 step [s], > 0.
+
+    Raises
+    ------
+    ParameterError
+        If a parameter is out of range, the description has a floating base, or the profile
+        sets effects other than the sensors'.
+    StateError
+        If the initial state is malformed or at a joint limit.
+    CommandError
+        If the initial command is not acceptable.
+    """
+
+    def __init__(self, model: DescriptionModel, effects: PlantEffects, rate: float,
+                 seed: int = 0, initial_command: Sequence[float] | None = None,
+                 initial_state: tuple[Sequence[float], Sequence[float]] | None = None, *,
+                 displacement_limit: float = 1.0, fall_angle: float = 1.2,
+                 max_substep: float = 1e-3) -> None:
+        from softleg_sim.engines.description import MujocoDescription
+
+        _check_effects(effects)
+        self._start(rate, seed, max_substep, displacement_limit, fall_angle)
+        self.model = model
+        self.effects = effects
+        self.plant = MujocoDescription(model)
+        self._count = len(model.joints)
+        self._command = (0.0,) * self._count
+        self.set_command(self._command if initial_command is None else initial_command)
+        self._substeps = self.plant.substeps(self.dt, self.max_substep)
+        self.step_index = 0
+        """Number of steps taken ``k``; the simulated time is ``k * period_ns``."""
+        self.termination: StateError | None = None
+        """The error that ended the run (a joint limit, a blow-up), None while it runs."""
+        if initial_state is None:
+            q, q_dot = model.equilibrium(), np.zeros(len(model.coordinates))
+        else:
+            q, q_dot = (np.array(v, dtype=float) for v in initial_state)
+            model.check(q)
+            if q_dot.shape != q.shape or not np.all(np.isfinite(q_dot)):
+                raise StateError(f'initial rates must be {q.size} finite numbers, got '
+                                 f'{q_dot.tolist()!r}')
+        self.plant.set_motor(self._command)
+        self.plant.reset(q, q_dot)
+        self._measurement = self._measure()
+
+    @property
+    def substeps(self) -> int:
+        """MuJoCo RK4 steps per control period."""
+        return self._substeps
+
+    @property
+    def state(self) -> tuple[float, ...]:
+        """True state ``(q, q_dot)`` flat [rad or m, rad/s or m/s], shape (2 n,)."""
+        return tuple(self.plant.q.tolist() + self.plant.q_dot.tolist())
+
+    @property
+    def motor(self) -> tuple[float, ...]:
+        """Motor positions [rad], one per spring (the held command: ideal motors)."""
+        return tuple(self.plant.motor.tolist())
+
+    def energy(self) -> float:
+        """Mechanical energy of the plant (springs at the motor positions) [J]."""
+        return self.plant.energy()
+
+    def set_command(self, command: Sequence[float]) -> None:
+        """Validate and hold one displacement per spring [rad] from the next step on.
+
+        Raises
+        ------
+        CommandError
+            If the command does not have one finite entry per spring within the displacement
+            limit; the last good command stays in force.
+        """
+        self._command = checked_command(command, self._count, self._displacement_limit)
+
+    def step(self, command: Sequence[float] | None = None) -> JointMeasurement:
+        """Advance one control period with ``command`` (or the held one) and measure.
+
+        Raises
+        ------
+        CommandError
+            If ``command`` is rejected (nothing is stepped).
+        SingularStateError
+            If a joint reaches a position limit or the state blows up: the run ends (the
+            state stays where the step left it) and every later ``step`` raises the same error.
+        """
+        if self.termination is not None:
+            raise self.termination
+        if command is not None:
+            self.set_command(command)
+        self.plant.set_motor(self._command)
+        self.plant.advance(self.dt / self._substeps, self._substeps)
+        try:
+            self._check()
+        except StateError as err:
+            self.termination = SingularStateError(
+                f'run ended in the step from t = {self.time:.6f} s (step {self.step_index}): '
+                f'{err}')
+            raise self.termination from err
+        self.step_index += 1
+        self._measurement = self._measure()
+        return self._measurement
+
+    def _check(self) -> None:
+        q, q_dot = self.plant.q, self.plant.q_dot
+        if not math.isfinite(float(np.sum(q) + np.sum(q_dot))):
+            raise StateError('the integration blew up (non-finite state)')
+        self.model.check(q)
+
+    def _measure(self) -> JointMeasurement:
+        y, y_dot = self.plant.spring_angles()
+        effort = self.plant.spring_torque(y)
+        e = self.effects
+        position = y
+        if e.position_noise:
+            position = position + e.position_noise * self._rng.standard_normal(y.size)
+        if e.encoder_resolution:
+            position = e.encoder_resolution * np.floor(position / e.encoder_resolution + 0.5)
+        return JointMeasurement(self.t_ns, tuple(position.tolist()), tuple(y_dot.tolist()),
+                                tuple(effort.tolist()))

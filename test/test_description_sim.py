@@ -1,0 +1,161 @@
+"""Any fixed-base description simulated on MuJoCo (``softleg_sim.description``).
+
+The robot is the planar 3-link chain of ``test_description_model`` (its URDF written there by
+hand, not shipped). Truth is independent of the plant: energy conservation with no damping
+(tolerance from RK4's error at the step used), the free swing's period against the linear mode
+frequency of the :class:`DescriptionModel` (``linear_modes``), and one damped, driven
+trajectory against the model's own dynamics integrated by scipy.
+"""
+
+import math
+import re
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from test_description_model import DAMPING, three_link_urdf
+
+from softleg_control.description.quadruped import quadruped_urdf
+from softleg_control.errors import CommandError, ParameterError, SingularStateError
+from softleg_control.models.description import load_description
+from softleg_sim.description import DescriptionSimulation
+from softleg_sim.engines.native import PlantEffects
+from softleg_sim.simulation import settings_from_parameters
+
+pytestmark = pytest.mark.unit
+
+H = 1e-3   # the default control period and RK4 step [s]
+
+
+def undamped() -> str:
+    """The 3-link URDF without its <dynamics> (no damping, no friction)."""
+    return re.sub(r'<dynamics[^>]*/>', '', three_link_urdf())
+
+
+def viscous() -> str:
+    """The 3-link URDF with its damping and no dry friction (a smooth right-hand side)."""
+    return three_link_urdf().replace(' friction="0.1"', ' friction="0"')
+
+
+@pytest.fixture(scope='module')
+def free():
+    return load_description(undamped())
+
+
+def test_energy_is_conserved_without_damping(free):
+    # RK4 on a linear oscillator of frequency w multiplies its energy by |R(i w h)|^2
+    # = 1 - (w h)^6 / 72 + O((w h)^8) per step: over N steps the oscillation energy E - E*
+    # loses at most N (w h)^6 / 72 of itself, with w the stiffest linear mode's (the bound
+    # for all of the energy in that mode; 5.8e-6 J here, the drift seen 8e-8 J).
+    q0 = free.equilibrium()
+    sim = DescriptionSimulation(free, PlantEffects(), 1.0 / H, initial_state=(q0 + 0.05,
+                                                                              np.zeros(3)))
+    start, rest = sim.energy(), free.equilibrium_energy()
+    assert start == pytest.approx(free.energy(q0 + 0.05, np.zeros(3)), rel=1e-12)
+    energies = []
+    while not sim.reached(2.0):
+        sim.step()
+        energies.append(sim.energy())
+    w = free.linear_modes().frequencies[-1]
+    bound = len(energies) * (w * H) ** 6 / 72.0 * (start - rest)
+    assert np.max(np.abs(np.array(energies) - start)) < bound
+
+
+def test_a_small_free_swing_has_the_linear_modes_period(free):
+    # Start at q* + eps * shape_1 at rest: the first mode alone, at amplitude eps = 1e-3 rad.
+    # Its period differs from 2 pi / w_1 by O(eps^2) (the nonlinearity, ~1e-6 relative) and by
+    # RK4's phase error (w_1 h)^4 / 120 = 6e-8; the upward crossings are interpolated
+    # linearly (error ~ (w_1 h)^2 / 8 of a step, 1e-8 s). Tolerance 1e-5 relative.
+    modes = free.linear_modes()
+    w1, shape = modes.frequencies[0], np.asarray(modes.shapes)[:, 0]
+    shape = shape / np.max(np.abs(shape))
+    q0 = free.equilibrium()
+    sim = DescriptionSimulation(free, PlantEffects(), 1.0 / H,
+                                initial_state=(q0 + 1e-3 * shape, np.zeros(3)))
+    t, u = [], []
+    m = int(np.argmax(np.abs(shape)))
+    while not sim.reached(5.0):
+        sim.step()
+        t.append(sim.time)
+        u.append(sim.state[m] - q0[m])
+    t, u = np.array(t), np.array(u)
+    up = np.flatnonzero((u[:-1] < 0.0) & (u[1:] >= 0.0))
+    crossings = t[up] + (t[up + 1] - t[up]) * (-u[up]) / (u[up + 1] - u[up])
+    period = (crossings[-1] - crossings[0]) / (len(crossings) - 1)
+    assert len(crossings) >= 5
+    assert period == pytest.approx(2.0 * math.pi / w1, rel=1e-5)
+
+
+def test_a_damped_driven_trajectory_is_the_models_dynamics():
+    # The model is conservative; the plant adds the joints' viscous damping D (URDF
+    # <dynamics damping>) and the displacement d of each spring shifts its reference:
+    #   M q_ddot = Q(q, q_dot) + C^T K d - D q_dot
+    # integrated by scipy (DOP853, rtol = atol = 1e-12) from the model's acceleration with
+    # those forces as tau. RK4 at h = 2.5e-4 s: global error ~ t w^5 h^4 |q| / 120 (w the
+    # stiffest mode, 122 rad/s; |q| 0.1 rad) = 1e-6 rad over 1 s: tolerance 2e-6 rad.
+    model = load_description(viscous())
+    q0 = model.equilibrium() + np.array([0.1, -0.05, 0.08])
+    v0 = np.array([0.2, 0.0, -0.3])
+    d = np.array([0.05, -0.04, 0.03])
+    sim = DescriptionSimulation(model, PlantEffects(), 1.0 / H, initial_command=d,
+                                initial_state=(q0, v0), max_substep=2.5e-4)
+    times, states = [], []
+    while not sim.reached(1.0):
+        sim.step()
+        times.append(sim.time)
+        states.append(sim.state)
+    c, k = model.spring_matrix, np.array(model.joint_stiffness)
+    drive = c.T @ (k * d)
+    damping = np.array(DAMPING)
+
+    def rhs(_, s):
+        q, q_dot = s[:3], s[3:]
+        return np.concatenate([q_dot, model.acceleration(q, q_dot, drive - damping * q_dot)])
+
+    truth = solve_ivp(rhs, (0.0, times[-1]), np.concatenate([q0, v0]), method='DOP853',
+                      t_eval=times, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.array(states)[:, :3], truth.y[:3].T, rtol=0, atol=2e-6)
+    # the damping did work: the motion is not the conservative one's
+    assert abs(sim.energy() - model.energy(q0, v0)) > 1e-3
+
+
+def test_the_measurement_is_the_springs_angles_by_name(free):
+    settings = settings_from_parameters({'robot_description': undamped()})
+    sim = settings.simulation()
+    assert isinstance(sim, DescriptionSimulation)
+    m = sim.measure()
+    y = free.spring_matrix @ free.equilibrium()
+    np.testing.assert_allclose(m.position, y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m.effort, np.array(free.joint_stiffness)
+                               * (free.robot.reference - y), rtol=0, atol=1e-9)
+    assert settings.profile == 'ideal'
+    assert settings.joint_names == free.joints == ('j1', 'j2', 'j3')
+    assert settings.engine == 'mujoco'
+    with pytest.raises(CommandError, match='3 entries'):
+        sim.step((0.0, 0.0))
+
+
+def test_a_joint_limit_ends_the_run(free):
+    # Thrown at the 2.5 rad limit: the run ends with one error, every later step the same.
+    q0 = free.equilibrium()
+    q0[2] = 2.45
+    sim = DescriptionSimulation(free, PlantEffects(), 1.0 / H,
+                                initial_state=(q0, np.array([0.0, 0.0, 100.0])))
+    with pytest.raises(SingularStateError, match='limit'):
+        while not sim.reached(1.0):
+            sim.step()
+    with pytest.raises(SingularStateError):
+        sim.step()
+
+
+@pytest.mark.parametrize('params, message', [
+    ({'robot_description': quadruped_urdf()},
+     'floating bases do not run in simulation yet'),
+    ({'robot_description': undamped(), 'effects.damping': 0.1},
+     r"effects \['damping'\] are not simulated for a robot description"),
+    ({'robot_description': undamped(), 'joint_names': ['a', 'b']}, 'must be 3 distinct'),
+])
+def test_what_a_description_simulation_refuses_is_one_line(params, message):
+    with pytest.raises(ParameterError, match=message) as err:
+        settings_from_parameters(params)
+    assert '\n' not in str(err.value)
