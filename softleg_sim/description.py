@@ -145,6 +145,17 @@ class DescriptionSimulation(SteppingCore):
         """Mechanical energy of the plant (springs at the motor positions) [J]."""
         return self.plant.energy()
 
+    def set_effects(self, effects: PlantEffects) -> None:
+        """Change the sensor effects from the next measurement on (module docstring).
+
+        Raises
+        ------
+        ParameterError
+            If ``effects`` sets others than the sensors'.
+        """
+        _check_effects(effects)
+        self.effects = effects
+
     def set_command(self, command: Sequence[float]) -> None:
         """Validate and hold one displacement per spring [rad] from the next step on.
 

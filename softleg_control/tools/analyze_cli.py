@@ -30,6 +30,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from softleg_control.bags.analysis import analyze_bag
+from softleg_control.bags.description_metrics import DescriptionMetrics
 from softleg_control.bags.figures import write_figures
 from softleg_control.bags.leg_metrics import RunMetrics
 from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
@@ -95,19 +96,37 @@ _QUADRUPED_COLUMNS: tuple[tuple[str, Callable[[QuadrupedMetrics], str]], ...] = 
 )
 """The quadruped's table (:class:`QuadrupedMetrics`): header, cell of a run."""
 
+_DESCRIPTION_COLUMNS: tuple[tuple[str, Callable[[DescriptionMetrics], str]], ...] = (
+    ('run', lambda m: m.label),
+    ('amp', lambda m: f'{_cell(m.amplitude_reached, 1.0, "{:.5f}")} {m.unit}'),
+    ('period [s]', lambda m: _cell(m.period, 1.0, '{:.4f}')),
+    ('exact [s]', lambda m: _cell(m.period_exact, 1.0, '{:.4f}')),
+    ('E(X) mean [J]', lambda m: _cell(m.model_energy_mean, 1.0, '{:.4f}')),
+    ('E [J]', lambda m: _cell(m.energy, 1.0, '{:.4f}')),
+    ('E exact [J]', lambda m: _cell(m.energy_exact, 1.0, '{:.4f}')),
+    ('off manifold (max)', lambda m: _per_name(
+        m.deviations, lambda name, value: _milli(value, m.units[name]))),
+    ('other modes [%]', lambda m: _per_name(
+        m.contamination, lambda name, value: _cell(value, 100.0, '{:.2g}'))),
+)
+"""A robot description's table (:class:`DescriptionMetrics`): header, cell of a run."""
 
-def format_table(metrics: Sequence[RunMetrics] | Sequence[QuadrupedMetrics],
+
+def format_table(metrics: Sequence[RunMetrics] | Sequence[QuadrupedMetrics]
+                 | Sequence[DescriptionMetrics],
                  extra: Sequence[Sequence[str]] = (),
                  extra_header: Sequence[str] = ()) -> str:
     """A plain-text table of ``metrics``, one row per run (``-``: not available).
 
-    The leg's columns for :class:`RunMetrics`, the quadruped's for :class:`QuadrupedMetrics`
-    (one kind per table).
+    The leg's columns for :class:`RunMetrics`, the quadruped's for :class:`QuadrupedMetrics`,
+    a description's for :class:`DescriptionMetrics` (one kind per table).
     """
     first = metrics[0] if metrics else None
-    if isinstance(first, QuadrupedMetrics):
-        header = [name for name, _ in _QUADRUPED_COLUMNS] + list(extra_header)
-        rows = [[cell(m) for _, cell in _QUADRUPED_COLUMNS] for m in metrics]
+    columns = {QuadrupedMetrics: _QUADRUPED_COLUMNS,
+               DescriptionMetrics: _DESCRIPTION_COLUMNS}.get(type(first))
+    if columns is not None:
+        header = [name for name, _ in columns] + list(extra_header)
+        rows = [[cell(m) for _, cell in columns] for m in metrics]
     else:
         tracked = {'c': first.tracking_coordinate, 'u': first.tracking_unit} if first else {
             'c': 'q', 'u': ''}

@@ -102,8 +102,7 @@ class MujocoDescription:
             raise ParameterError(f'the description pins feet {feet}: floating bases do not '
                                  'run in simulation yet (only fixed-base descriptions)')
         self.description = model
-        self.spec = description_spec(model)
-        self.model = self.spec.compile()
+        self.model = description_spec(model).compile()   # (an MjSpec does not copy: not kept)
         self.data = mujoco.MjData(self.model)
         m = self.model
         names = [j.name for j in robot.joints]

@@ -60,7 +60,9 @@ def run_headless(spec: RunSpec, path: Path,
     bag = BagWriter(path, custom_data=spec.custom_data(), tap=live).open()
     try:
         with bag:
-            recorder = BlockRecorder(bag, spec, names, controller, settings.robot != 'leg')
+            # a robot with a free body measures its pose too (/body/odometry, /feet/contacts)
+            recorder = BlockRecorder(bag, spec, names, controller,
+                                     hasattr(sim.measure(), 'body'))
             try:
                 if settings.robot == 'leg':
                     for rows in lockstep_blocks(sim, controller, names, settings.duration,

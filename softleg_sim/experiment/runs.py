@@ -1,6 +1,7 @@
 """The runs of a sweep: their parameters from the config and the overrides, and how they end.
 
-Parameters come from ``config/softleg.yaml`` (``config/quadruped.yaml`` for the quadruped);
+Parameters come from ``config/softleg.yaml`` (``config/quadruped.yaml`` for the quadruped,
+``config/description.yaml`` for a robot description: :data:`ROBOT_CONFIGS`);
 the sweep's own options override them, and ``--set controller.kp=300`` /
 ``--set simulator.initial.theta=0.1`` any other (values in YAML syntax). ``--set
 leg.link_mass=0.15`` sets the leg of both nodes (the ``/**`` section: the controller knows the
@@ -26,10 +27,12 @@ from softleg_control.bags.reading import CUSTOM_KEYS
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains
 from softleg_control.errors import ConfigError, SoftlegError
+from softleg_control.models import model_from_parameters
 from softleg_sim.simulation import settings_from_parameters
 
 __all__ = [
     'DURATIONS',
+    'ROBOT_CONFIGS',
     'QUADRUPED_AMPLITUDES',
     'LOCKSTEP_TIMEOUT',
     'RunSpec',
@@ -42,11 +45,14 @@ __all__ = [
     'parse_set',
 ]
 
-DURATIONS = {'leg': 15.0, 'quadruped': 35.0}
+DURATIONS = {'leg': 15.0, 'quadruped': 35.0, 'description': 15.0}
 """Default ``--duration`` [s] per robot. The quadruped's slowest mode, sway (period 3.67 s at
 its default amplitude), reaches its target in about 10 s; the analysis's steady state, the last
 third of the run, then spans three of its periods, which its period needs (two upward
-crossings at least)."""
+crossings at least). A description (``--robot-description``) runs as long as the leg."""
+
+ROBOT_CONFIGS = {'quadruped': 'quadruped.yaml', 'description': 'description.yaml'}
+"""The parameter file of each robot but the leg (``softleg.yaml``) unless ``--config``."""
 
 QUADRUPED_AMPLITUDES = {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02}
 """Default ``--amplitude`` of each quadruped mode (x [m], z [m], psi [rad]): the issue's."""
@@ -272,9 +278,10 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     SoftlegError
         If the resulting simulator or controller parameters are invalid.
     """
-    robot = getattr(args, 'robot', 'leg')
+    description = getattr(args, 'robot_description', None)
+    robot = 'description' if description is not None else getattr(args, 'robot', 'leg')
     quadruped = robot == 'quadruped'
-    path = config_file('quadruped.yaml' if quadruped and args.config == 'softleg.yaml'
+    path = config_file(ROBOT_CONFIGS.get(robot, args.config) if args.config == 'softleg.yaml'
                        else args.config)
     simulator = load_parameters(path, 'softleg_simulator')
     controller = load_parameters(path, 'softleg_controller')
@@ -292,6 +299,13 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
         controller.update(robot=robot, mode=mode)
         controller.update(regulator='adaptive', amplitude_target=float(amplitude),
                           embedding_amplitude=2.0 * float(amplitude))
+    if description is not None:
+        robot_params = {'robot': robot, 'robot_description': str(description),
+                        'springs_file': '' if args.springs is None else str(args.springs)}
+        simulator.update(robot_params)
+        controller.update(robot_params, mode=str(args.mode or ''), regulator='adaptive',
+                          amplitude_target=float(args.amplitude),
+                          embedding_amplitude=2.0 * float(args.amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
         for node, name, value in parse_set(text):
@@ -303,10 +317,12 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
             float(simulator.get('lockstep_timeout', 0.0)), LOCKSTEP_TIMEOUT))
     settings_from_parameters(simulator)  # validate once, before any run starts
     leg_parameters(controller)
-    if quadruped:
+    if description is not None:   # the description and its mode, refused before any run
+        model_from_parameters(controller).mode(controller['mode'] or None)
+    if quadruped or description is not None:
         ControllerGains.from_parameters(controller)
         check_as_nodes(simulator, controller)
-        name = f'{controller["mode"]}_{controller.get("amplitude_target", 0.0):g}'
+        name = f'{controller["mode"] or "mode"}_{controller.get("amplitude_target", 0.0):g}'
         return [RunSpec(name, float(controller.get('alpha', 0.0)), dict(simulator),
                         dict(controller), args.backend)]
     specs = []

@@ -29,6 +29,14 @@ the floor's force on the foot, and ``<leg>_x``, ``<leg>_z`` [m], the foot centre
 ``position``; :data:`softleg_control.topics.FOOT_CONTACTS`). ``robot`` and ``engine`` (the leg
 on ``native`` or ``mujoco``) are read-only.
 
+Any fixed-base robot given by its description (``robot_description``, a URDF/MJCF text or
+file, with ``springs_file``; read-only; :class:`softleg_sim.description.DescriptionSimulation`
+on MuJoCo, ``robot`` and ``engine`` not used): the joint states carry its springs (``name``
+their names unless ``joint_names`` says otherwise, ``position`` the spring angles, ``velocity``
+their true rates, ``effort`` the spring torques), the commands one displacement per spring.
+The profile defaults to ``ideal`` (the description carries its damping and friction; only the
+sensor effects apply).
+
 QoS: reliable, volatile, keep last 10 (a lockstep run must not lose a message; the
 publishers' depth is :data:`PUBLISHER_DEPTH`).
 
@@ -328,8 +336,15 @@ class SimulatorNode(CheckedParameters, Node):
             'physics engine', constraints=f'one of {ENGINES}', read_only=True))
         declare_leg_parameters(self._declare)
         declare_quadruped_parameters(self._declare)
+        described = self._declare('robot_description', DEFAULTS['robot_description'],
+                                  text_descriptor(
+            'URDF or MJCF of the robot (text or file, as ros2_control\'s); not empty: that '
+            'robot on MuJoCo, robot and engine not used')).value
+        self._declare('springs_file', DEFAULTS['springs_file'], text_descriptor(
+            'springs YAML of robot_description (empty: the springs in the description)'))
         self._declare('joint_names', DEFAULTS['joint_names'], text_descriptor(
-            'names of the joints (x1: lower link, x2: upper link) on the joint states'))
+            'names of the joints on the joint states (the leg: x1 lower link, x2 upper link; '
+            'a description: its springs\' names by default)'))
         self._declare('joint_state_topic', JOINT_STATES,
                       text_descriptor('joint states published (sensor_msgs/JointState)'))
         self._declare('command_topic', COMMANDS,
@@ -342,8 +357,9 @@ class SimulatorNode(CheckedParameters, Node):
         self._declare('seed', DEFAULTS['seed'], ParameterDescriptor(
             description='seed of the position sensor noise', read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=2 ** 31 - 1, step=1)]))
-        profile = self._declare('profile', DEFAULTS['profile'], text_descriptor(
-            'effects preset, config/profile_<name>.yaml', constraints='ideal | hardware')).value
+        profile = self._declare('profile', 'ideal' if described else DEFAULTS['profile'],
+                                text_descriptor('effects preset, config/profile_<name>.yaml',
+                                                constraints='ideal | hardware')).value
         preset = load_profile(profile)
         for name in EFFECT_NAMES:
             unit, low, high, description = _EFFECTS[name]

@@ -63,6 +63,8 @@ from pathlib import Path
 from typing import Any
 
 from softleg_control.bags.analysis import analyze_bag
+from softleg_control.bags.description_metrics import DescriptionMetrics
+from softleg_control.bags.description_metrics import target_line as description_line
 from softleg_control.bags.figures import write_figures
 from softleg_control.bags.live import DEFAULT_PORT
 from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
@@ -90,7 +92,7 @@ DEFAULT_ALPHAS = (0.2, 0.3, 0.5, 0.7, 0.9)
 
 
 SWEEP_ONLY = ('alpha', 'duration', 'profile', 'seed', 'backend', 'realtime', 'set', 'no_figures',
-              'robot', 'mode', 'amplitude', 'live', 'excite')
+              'robot', 'robot_description', 'springs', 'mode', 'amplitude', 'live', 'excite')
 """Options of the sweep that ``--study`` refuses (the studies fix their own runs)."""
 
 
@@ -114,13 +116,22 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--robot', choices=('leg', 'quadruped'), default='leg',
                         help='the robot (default leg; quadruped: one run of --mode at '
                              '--amplitude on MuJoCo)')
-    parser.add_argument('--mode', choices=tuple(QUADRUPED_AMPLITUDES), default=None,
-                        help="--robot quadruped: the mode excited (default the config's, "
-                             'sway)')
+    parser.add_argument('--robot-description', type=Path, default=None, metavar='FILE',
+                        help='instead of --robot: the robot of this URDF/MJCF (fixed base), one '
+                             'run of --mode at --amplitude on MuJoCo (config/description.yaml)')
+    parser.add_argument('--springs', type=Path, default=None, metavar='FILE',
+                        help='--robot-description: its springs YAML (default: the springs in '
+                             'the description)')
+    parser.add_argument('--mode', default=None,
+                        help="--robot quadruped: the mode excited, one of "
+                             f"{', '.join(QUADRUPED_AMPLITUDES)} (default the config's, sway); "
+                             '--robot-description: its 1-based index in ascending linear '
+                             "frequency or a declared name (default the model's)")
     parser.add_argument('--amplitude', type=float, default=None,
                         help='--robot quadruped: amplitude target of the dominant coordinate '
                              '[m, rad for pitch], > 0 (default sway 0.05, heave 0.01, pitch '
-                             '0.02)')
+                             '0.02); --robot-description (needed): of the modal coordinate '
+                             'about the equilibrium [rad or m]')
     parser.add_argument('--seed', type=int, default=None, help='sensor noise seed')
     parser.add_argument('--backend', choices=('ros', 'headless'), default='ros',
                         help='ROS nodes (default) or one Python loop without DDS')
@@ -174,6 +185,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     _check_options(parser, args)
     if args.study:
         return _studies(args)
+    if args.excite is not None and args.robot_description is not None:
+        parser.error('--excite: the leg only, not --robot-description')
     if args.excite is not None:
         from softleg_control.identification.excite import experiment_excite
 
@@ -250,8 +263,21 @@ def _sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 def _check_sweep_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Refuse options that do not go together in a sweep (``parser.error``, :class:`_Refused`)."""
-    if args.robot != 'quadruped' and (args.mode is not None or args.amplitude is not None):
-        parser.error('--mode and --amplitude: only with --robot quadruped')
+    described = args.robot_description is not None
+    if described and args.robot != 'leg':
+        parser.error('--robot-description: the robot is the description\'s, not --robot')
+    if args.springs is not None and not described:
+        parser.error('--springs: only with --robot-description')
+    if described and args.amplitude is None:
+        parser.error('--robot-description needs --amplitude (the target of the mode\'s modal '
+                     'coordinate about the equilibrium)')
+    if args.robot != 'quadruped' and not described and (args.mode is not None
+                                                        or args.amplitude is not None):
+        parser.error('--mode and --amplitude: only with --robot quadruped or '
+                     '--robot-description')
+    if args.robot == 'quadruped' and args.mode not in (None, *QUADRUPED_AMPLITUDES):
+        parser.error(f'--mode {args.mode}: the quadruped\'s modes are '
+                     f'{", ".join(QUADRUPED_AMPLITUDES)}')
     if args.amplitude is not None and not args.amplitude > 0.0:
         parser.error(f'--amplitude must be > 0, got {args.amplitude:g} (the target of the '
                      "mode's dominant coordinate; for an energy band: --set "
@@ -409,6 +435,8 @@ def _report(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path,
         print(format_table(metrics))
         if isinstance(metrics[0], QuadrupedMetrics):
             print('\n'.join(target_line(m) for m in metrics))
+        elif isinstance(metrics[0], DescriptionMetrics):
+            print('\n'.join(description_line(m) for m in metrics))
         else:
             print(band_line(metrics, float(specs[0].controller.get('energy_lower', math.nan))))
     summary = {

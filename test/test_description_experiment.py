@@ -1,0 +1,142 @@
+"""A robot given only as a description runs end to end: the simulator node and the experiment.
+
+The robot is the planar 3-link chain of ``test_description_model`` (its URDF written there by
+hand, not shipped), with its viscous joint damping and, so that the default controller
+settings fit, efforts of 50 N m (the hand-written URDF's 2 to 6 N m bound ``alpha_max`` and
+``k max_displacement`` below the defaults, which the controller refuses in one line).
+"""
+
+import json
+import re
+
+import numpy as np
+import pytest
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from ros_helpers import spin_until
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from test_description_sim import viscous
+
+from softleg_control.bags.reading import load_run
+from softleg_control.control.controller import controller_from_parameters
+from softleg_control.models.description import load_description
+from softleg_control.ros.controller_node import ControllerNode
+from softleg_sim.loop import lockstep
+from softleg_sim.ros.simulator_node import COMPLETE, SimulatorNode
+from softleg_sim.simulation import settings_from_parameters
+from softleg_sim.tools.experiment_cli import main
+
+COMMANDS = '/motor_displacement_controller/commands'
+
+
+@pytest.fixture(scope='module')
+def urdf(tmp_path_factory):
+    path = tmp_path_factory.mktemp('robot') / 'three_link.urdf'
+    path.write_text(re.sub(r'effort="[^"]*"', 'effort="50"', viscous()))
+    return path
+
+
+class Listener(Node):
+    """Keeps every joint state and command it hears."""
+
+    def __init__(self, context):
+        super().__init__('description_listener', context=context)
+        self.states: list[JointState] = []
+        self.commands: list[tuple[float, ...]] = []
+        self.create_subscription(JointState, '/joint_states', self.states.append, 10)
+        self.create_subscription(Float64MultiArray, COMMANDS,
+                                 lambda m: self.commands.append(tuple(m.data)), 10)
+
+
+@pytest.mark.ros
+def test_the_simulator_node_runs_a_description_in_lockstep_with_the_controller(ros_context,
+                                                                               urdf):
+    # Simulator and controller nodes given only robot_description: /joint_states carries the
+    # description's joints, the controller answers every state, and the joint states and
+    # commands are the headless loop's to the bit (same cores, same order: 1e-12).
+    controller = {'robot_description': str(urdf), 'mode': '1', 'regulator': 'adaptive',
+                  'amplitude_target': 0.1, 'embedding_amplitude': 0.2}
+    simulator = {'robot_description': str(urdf), 'duration': 0.2, 'wait_for_subscribers': 2,
+                 'lockstep_timeout': 30.0}
+    executor = SingleThreadedExecutor(context=ros_context)
+    nodes = [Listener(ros_context),
+             ControllerNode(context=ros_context, parameter_overrides=[
+                 Parameter(k, value=v) for k, v in controller.items()]
+                 + [Parameter('use_sim_time', value=True)])]   # its watchdog on /clock
+    nodes.append(SimulatorNode(context=ros_context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in simulator.items()]))
+    listener, sim_node = nodes[0], nodes[2]
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        assert sim_node.settings.profile == 'ideal'
+        spin_until(executor, lambda: sim_node.finished.done(), timeout=60.0)
+        assert sim_node.finished.result() == COMPLETE
+        spin_until(executor, lambda: len(listener.commands) == 201, timeout=10.0)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        executor.shutdown()
+    assert sim_node.timeouts == 0
+    assert len(listener.states) == 201      # t_0 .. t_200 at 1 kHz
+    assert all(list(s.name) == ['j1', 'j2', 'j3'] for s in listener.states)
+    headless = list(lockstep(settings_from_parameters(simulator).simulation(),
+                             controller_from_parameters(controller), ('j1', 'j2', 'j3'), 0.2))
+    np.testing.assert_allclose([s.position for s in listener.states],
+                               [s.measurement.position for s in headless], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(listener.commands, [s.output.command for s in headless],
+                               rtol=0, atol=1e-12)
+    assert np.abs(listener.commands).max() > 1e-3   # the controller acted
+
+
+def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, urdf):
+    # softleg-experiment --robot-description FILE --mode 1 --amplitude 0.1 from rest at the
+    # equilibrium, 8 s. The adaptive law brings the energy to the exact normal mode's of
+    # amplitude 0.1 rad on j1 (4.4515 J; its period 0.6757 s) within about 3 s, the PD keeps
+    # j2, j3 on the embedding (fitted over 0.2 rad). Measured over the last third: amplitude
+    # 0.0995 rad, period 0.669 s (-1.0 %: the PD and the push on a damped chain), 0.85 mrad
+    # from the embedding, energy 4.4524 J. Tolerances: amplitude 2 %, period 2 %, energy 0.5 %,
+    # distance 2 mrad.
+    out = tmp_path / 'out'
+    assert main(['--robot-description', str(urdf), '--mode', '1', '--amplitude', '0.1',
+                 '--backend', 'headless', '--duration', '8', '--out', str(out)]) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    (run,) = summary['runs']
+    assert run['robot'] == 'description' and run['status'] == 'complete'
+    assert run['coordinate'] == 'j1' and run['unit'] == 'rad' and run['mode'] == 1
+    assert run['period_exact'] == pytest.approx(0.6757, abs=1e-4)
+    assert run['energy_exact'] == pytest.approx(4.4515, abs=1e-4)
+    assert run['amplitude_reached'] == pytest.approx(0.1, rel=0.02)
+    assert run['period'] == pytest.approx(run['period_exact'], rel=0.02)
+    assert run['energy'] == pytest.approx(run['energy_exact'], rel=0.005)
+    assert 0.0 < run['manifold_distance'] < 2e-3
+    bag = load_run(out / '1_0.1')
+    assert bag.joint_names == ('j1', 'j2', 'j3') and bag.position.shape == (8001, 3)
+    assert bag.command.shape == (8001, 3)
+    model = load_description(str(urdf))
+    # the bag's states are the description's: at rest at its equilibrium at t = 0
+    np.testing.assert_allclose(bag.position[0], model.spring_matrix @ model.equilibrium(),
+                               rtol=0, atol=1e-12)
+    assert sorted(p.name for p in (out / 'figures').glob('*.png'))
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--amplitude', '0.1', '--robot', 'quadruped'], "the robot is the description's"),
+    ([], 'needs --amplitude'),
+    (['--amplitude', '0.1', '--mode', '7'], 'mode'),
+])
+def test_what_the_experiment_refuses_of_a_description_is_one_line(tmp_path, urdf, capsys,
+                                                                   argv, message):
+    # Refused before any run (status 2, as argparse's errors): nothing written.
+    out = tmp_path / 'out'
+    try:
+        code = main(['--robot-description', str(urdf), '--backend', 'headless',
+                     '--duration', '1', '--out', str(out), *argv])
+    except SystemExit as exit_:
+        code = exit_.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1]
+    assert not (out / 'summary.json').exists()
