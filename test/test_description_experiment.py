@@ -140,3 +140,19 @@ def test_what_the_experiment_refuses_of_a_description_is_one_line(tmp_path, urdf
     err = capsys.readouterr().err.strip().splitlines()
     assert message in err[-1]
     assert not (out / 'summary.json').exists()
+
+
+@pytest.mark.ros
+def test_the_ros_experiment_of_a_description_records_the_headless_runs_states(tmp_path, urdf):
+    # The three nodes in lockstep for 0.3 s: t_0 .. t_300 recorded on every topic, the joint
+    # states and commands the headless backend's to 1e-12 (the same cores in the same order).
+    common = ['--robot-description', str(urdf), '--mode', '1', '--amplitude', '0.1',
+              '--duration', '0.3', '--no-figures']
+    assert main(common + ['--backend', 'headless', '--out', str(tmp_path / 'headless')]) == 0
+    assert main(common + ['--backend', 'ros', '--out', str(tmp_path / 'ros')]) == 0
+    summary = json.loads((tmp_path / 'ros' / 'summary.json').read_text())
+    assert summary['runs'][0]['lockstep_timeouts'] == 0
+    ros, headless = (load_run(tmp_path / b / '1_0.1') for b in ('ros', 'headless'))
+    assert ros.joint_names == ('j1', 'j2', 'j3') and ros.command.shape == (301, 3)
+    np.testing.assert_allclose(ros.position, headless.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.command, headless.command, rtol=0, atol=1e-12)
