@@ -119,6 +119,32 @@ def test_a_damped_driven_trajectory_is_the_models_dynamics():
     assert abs(sim.energy() - model.energy(q0, v0)) > 1e-3
 
 
+def test_dry_friction_of_the_description_dissipates_and_stops_the_swing():
+    # The joints' <dynamics friction="0.1"> alone (damping removed): MuJoCo's frictionloss, a
+    # friction force of magnitude at most f_j, so the energy never rises and what it loses is
+    # at most the Coulomb work sum_j f_j sum_k |q_j(t_k+1) - q_j(t_k)| (the path at 1 kHz;
+    # exact Coulomb friction would take all of it, MuJoCo's soft constraint takes 89 % here).
+    # Without friction the same swing keeps its energy (the test above); with it the chain is
+    # at rest within 3 s (joint rates 5e-5 rad/s measured).
+    model = load_description(re.sub(r'damping="[^"]*"', 'damping="0"', three_link_urdf()))
+    assert model.friction == {'j1': 0.1, 'j2': 0.1, 'j3': 0.1}
+    q0 = model.equilibrium()
+    sim = DescriptionSimulation(model, PlantEffects(), 1.0 / H,
+                                initial_state=(q0 + np.array([0.05, 0.0, 0.0]), np.zeros(3)))
+    friction = np.array([0.1, 0.1, 0.1])
+    energies, work, q = [sim.energy()], 0.0, np.array(sim.state[:3])
+    while not sim.reached(3.0):
+        sim.step()
+        q_next = np.array(sim.state[:3])
+        work += float(friction @ np.abs(q_next - q))
+        q = q_next
+        energies.append(sim.energy())
+    lost = energies[0] - energies[-1]
+    assert np.max(np.diff(energies)) < 1e-9
+    assert 0.85 * work < lost <= work
+    assert np.max(np.abs(sim.state[3:])) < 1e-3
+
+
 def test_the_measurement_is_the_springs_angles_by_name(free):
     settings = settings_from_parameters({'robot_description': undamped()})
     sim = settings.simulation()
@@ -133,6 +159,21 @@ def test_the_measurement_is_the_springs_angles_by_name(free):
     assert settings.engine == 'mujoco'
     with pytest.raises(CommandError, match='3 entries'):
         sim.step((0.0, 0.0))
+
+
+def test_only_the_sensor_effects_change_live(free):
+    # Quantization to 1e-3 rad from the next measurement on (the spring angles rounded to the
+    # encoder's grid); the leg's other effects are refused and leave the sensors as they were.
+    sim = DescriptionSimulation(free, PlantEffects(), 1.0 / H)
+    y = free.spring_matrix @ free.equilibrium()
+    sim.set_effects(PlantEffects(encoder_resolution=1e-3))
+    m = sim.step()
+    np.testing.assert_allclose(m.position, np.round(np.array(sim.state[:3]) / 1e-3) * 1e-3,
+                               rtol=0, atol=1e-15)
+    assert np.max(np.abs(np.array(m.position) - y)) > 1e-6   # y is off the grid
+    with pytest.raises(ParameterError, match=r"effects \['motor_time_constant'\]"):
+        sim.set_effects(PlantEffects(motor_time_constant=0.01))
+    assert sim.effects == PlantEffects(encoder_resolution=1e-3)
 
 
 def test_a_joint_limit_ends_the_run(free):
