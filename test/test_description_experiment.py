@@ -96,9 +96,9 @@ def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, u
     # equilibrium, 8 s. The adaptive law brings the energy to the exact normal mode's of
     # amplitude 0.1 rad on j1 (4.4515 J; its period 0.6757 s) within about 3 s, the PD keeps
     # j2, j3 on the embedding (fitted over 0.2 rad). Measured over the last third: amplitude
-    # 0.0995 rad, period 0.669 s (-1.0 %: the PD and the push on a damped chain), 0.85 mrad
-    # from the embedding, energy 4.4524 J. Tolerances: amplitude 2 %, period 2 %, energy 0.5 %,
-    # distance 2 mrad.
+    # 0.09988 rad, period 0.6719 s (-0.56 %: mostly the 50 Hz velocity filter's lag in
+    # X(q_m, q_m_dot), config/description.yaml), 0.73 mrad from the embedding, energy
+    # 4.4523 J. Tolerances: amplitude 1 %, period 1 %, energy 0.1 %, distance 1.5 mrad.
     out = tmp_path / 'out'
     assert main(['--robot-description', str(urdf), '--mode', '1', '--amplitude', '0.1',
                  '--backend', 'headless', '--duration', '8', '--out', str(out)]) == 0
@@ -108,10 +108,10 @@ def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, u
     assert run['coordinate'] == 'j1' and run['unit'] == 'rad' and run['mode'] == 1
     assert run['period_exact'] == pytest.approx(0.6757, abs=1e-4)
     assert run['energy_exact'] == pytest.approx(4.4515, abs=1e-4)
-    assert run['amplitude_reached'] == pytest.approx(0.1, rel=0.02)
-    assert run['period'] == pytest.approx(run['period_exact'], rel=0.02)
-    assert run['energy'] == pytest.approx(run['energy_exact'], rel=0.005)
-    assert 0.0 < run['manifold_distance'] < 2e-3
+    assert run['amplitude_reached'] == pytest.approx(0.1, rel=0.01)
+    assert run['period'] == pytest.approx(run['period_exact'], rel=0.01)
+    assert run['energy'] == pytest.approx(run['energy_exact'], rel=1e-3)
+    assert 0.0 < run['manifold_distance'] < 1.5e-3
     bag = load_run(out / '1_0.1')
     assert bag.joint_names == ('j1', 'j2', 'j3') and bag.position.shape == (8001, 3)
     assert bag.command.shape == (8001, 3)
