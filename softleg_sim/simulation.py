@@ -511,6 +511,9 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
                             ('initial_command', [0.0] * len(description.joints))):
             if list(p[name]) == DEFAULTS[name]:
                 p[name] = value
+    elif robot == DescriptionModel.name:
+        raise ParameterError(f'robot {robot!r} needs robot_description (a URDF/MJCF text or '
+                             'file)')
     elif robot not in ROBOTS:
         raise ParameterError(f'robot must be one of {ROBOTS}, got {robot!r}')
     if engine not in ENGINES:

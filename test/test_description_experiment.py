@@ -23,6 +23,7 @@ from softleg_control.bags.reading import load_run
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.models.description import load_description
 from softleg_control.ros.controller_node import ControllerNode
+from softleg_control.tools.analyze_cli import main as analyze
 from softleg_sim.loop import lockstep
 from softleg_sim.ros.simulator_node import COMPLETE, SimulatorNode
 from softleg_sim.simulation import settings_from_parameters
@@ -91,7 +92,7 @@ def test_the_simulator_node_runs_a_description_in_lockstep_with_the_controller(r
     assert np.abs(listener.commands).max() > 1e-3   # the controller acted
 
 
-def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, urdf):
+def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, urdf, capsys):
     # softleg-experiment --robot-description FILE --mode 1 --amplitude 0.1 from rest at the
     # equilibrium, 8 s. The adaptive law brings the energy to the exact normal mode's of
     # amplitude 0.1 rad on j1 (4.4515 J; its period 0.6757 s) within about 3 s, the PD keeps
@@ -120,6 +121,12 @@ def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, u
     np.testing.assert_allclose(bag.position[0], model.spring_matrix @ model.equilibrium(),
                                rtol=0, atol=1e-12)
     assert sorted(p.name for p in (out / 'figures').glob('*.png'))
+    # softleg-analyze of the bag: the description's table, the other modes by 1-based index
+    capsys.readouterr()
+    assert analyze([str(out / '1_0.1')]) == 0
+    table = capsys.readouterr().out
+    assert 'mode 1 j1 0.1 rad' in table and 'j2 ' in table and 'j3 ' in table
+    assert 'mode 2 ' in table and 'mode 3 ' in table
 
 
 @pytest.mark.parametrize('argv, message', [

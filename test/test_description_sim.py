@@ -195,6 +195,7 @@ def test_a_joint_limit_ends_the_run(free):
     ({'robot_description': undamped(), 'effects.damping': 0.1},
      r"effects \['damping'\] are not simulated for a robot description"),
     ({'robot_description': undamped(), 'joint_names': ['a', 'b']}, 'must be 3 distinct'),
+    ({'robot': 'description'}, "robot 'description' needs robot_description"),
 ])
 def test_what_a_description_simulation_refuses_is_one_line(params, message):
     with pytest.raises(ParameterError, match=message) as err:

@@ -84,7 +84,8 @@ class DescriptionMetrics:
     deviations : dict of str to float
         Each non-modal coordinate's largest distance from the embedding (its unit).
     contamination : dict of str to float
-        The other linear modes' share of the oscillation energy, by mode name.
+        The other linear modes' share of the oscillation energy, by mode name (``mode N``,
+        1-based, for a mode without one).
     """
 
     name: str
@@ -158,9 +159,10 @@ def analyze_description(run: Run, model: MechanicalModel | None = None,
     model_stats = steady_stats(te, model_energy)
     energy = float(np.mean(model.energy(q, q_dot))) if q.shape[1] else math.nan
     deviations = manifold_deviation(model, embedding, q, q_dot, m)
-    contamination = mode_contamination(model, q, q_dot)
-    own = model.linear_modes().names[chosen.index - 1] or f'mode {chosen.index - 1}'
-    contamination.pop(own, None)
+    shares = list(mode_contamination(model, q, q_dot).values())   # in mode order
+    contamination = {name or f'mode {j + 1}': share for j, (name, share)
+                     in enumerate(zip(model.linear_modes().names, shares, strict=True))
+                     if j != chosen.index - 1}
     unit = model.units[m]
     return DescriptionMetrics(
         name=run.name,

@@ -294,7 +294,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         item['diagnostics'] = {name: samples[-1][1] for name, samples in runs.items()}
     if args.json != '-':
         kinds = [[i for i, m in enumerate(metrics) if isinstance(m, kind)]
-                 for kind in (RunMetrics, QuadrupedMetrics)]
+                 for kind in (RunMetrics, QuadrupedMetrics, DescriptionMetrics)]
         print('\n\n'.join(format_table([metrics[i] for i in rows],
                                         [extra[i] for i in rows] if extra else (), extra_header)
                            for rows in kinds if rows))

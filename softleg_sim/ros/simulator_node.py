@@ -319,12 +319,15 @@ class SimulatorNode(CheckedParameters, Node):
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
                                                  lambda: self._clock_msg.clock)
         leg, effects = settings.leg, settings.effects
+        robot = (f'robot {settings.description!r}, joints {list(self._joint_names)}'
+                 if settings.description is not None else
+                 f'links {leg.link_mass:g} kg, {leg.link_inertia:g} kg m^2 each (leg.link_*), '
+                 f'plus unmodelled {effects.lower_link_mass:g} / {effects.upper_link_mass:g} '
+                 'kg (profile)')
         self.get_logger().info(
             f'{settings.mode} at {settings.rate:g} Hz, profile {settings.profile!r}, seed '
             f'{settings.seed}, {self.sim.substeps} RK4 substep(s) per period, duration '
-            f'{settings.duration:g} s (0 = forever); links {leg.link_mass:g} kg, '
-            f'{leg.link_inertia:g} kg m^2 each (leg.link_*), plus unmodelled '
-            f'{effects.lower_link_mass:g} / {effects.upper_link_mass:g} kg (profile)')
+            f'{settings.duration:g} s (0 = forever); {robot}')
 
     # ----------------------------------------------------------------- parameters
 

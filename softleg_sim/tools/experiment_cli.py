@@ -36,6 +36,17 @@ instead, ``--set controller.amplitude_target=0.0`` with the band and the fit dom
 equilibrium, period and the exact one, energies, distance to the manifold, the other modes'
 share, foot normal force, slip) with one line on the amplitude against ``A``.
 
+``--robot-description FILE [--springs FILE] --mode N --amplitude A`` runs any fixed-base robot
+given by its description instead (a URDF/MJCF with springs: no code; parameters from
+``config/description.yaml`` unless ``--config``): one run ``N_A`` on MuJoCo
+(:class:`~softleg_sim.description.DescriptionSimulation`) from rest at its equilibrium, mode
+``N`` (1-based index in ascending linear frequency, or a declared name; default the model's),
+the adaptive law targeting the exact normal mode of amplitude ``A`` of the modal coordinate
+(its unit), the embedding fitted over twice ``A``. Its table and ``summary.json`` entry
+(:func:`~softleg_control.bags.description_metrics.analyze_description`: ``amplitude_reached``,
+``period``, ``period_exact``, ``manifold_distance``, ``energy``, ...) come from its joint
+states, with one line on them against the exact normal mode.
+
 Output safety: each run's bag directory is made by that run (``os.mkdir``; a name taken, even
 by another process meanwhile, is refused and left alone), ``summary.json`` and the figures are
 written to temporary names and renamed, and an earlier sweep's summary and figures stay until
