@@ -27,6 +27,15 @@ Each frame of the quadruped (:class:`QuadrupedScene`) shows, side on:
   coordinate ``c`` it prescribes, its estimate of ``c`` for the mode's own;
 - the simulated time, the playback speed and the controller's model energy.
 
+Each frame of a robot given by its description (:class:`ChainScene`, any chain: the run's
+``robot_description``) shows, side on (the description's ``x`` to the right, ``z`` up):
+
+- every link as a segment from its parent's frame to its own (its joint), a leaf link on to
+  twice its centre of mass (the far end of a uniform rod), from MuJoCo's forward kinematics of
+  the recorded joint angles
+  (:meth:`~softleg_control.models.description.DescriptionModel.link_poses`);
+- the simulated time, the playback speed and the controller's model energy when recorded.
+
 Frame ``k`` shows simulated time ``start + k speed / fps``: ``speed = 1`` is real time. Files:
 ``.gif`` through matplotlib's ``PillowWriter`` (Pillow), ``.mp4`` through its ``FFMpegWriter``
 where an ``ffmpeg`` executable is on ``PATH`` (else a :class:`RecordingError` says so).
@@ -47,7 +56,7 @@ from softleg_control.bags.reading import BodySeries, Run
 from softleg_control.bags.runs import controller_parameters, run_label, run_model
 from softleg_control.errors import RecordingError
 
-__all__ = ['AnimationResult', 'LegScene', 'QuadrupedScene', 'animate', 'frame_times',
+__all__ = ['AnimationResult', 'ChainScene', 'LegScene', 'QuadrupedScene', 'animate', 'frame_times',
            'still_strip']
 
 FORMATS = ('.gif', '.mp4')
@@ -393,8 +402,115 @@ class QuadrupedScene(_Scene):
                              f'E = {state["energy"][j]:.3f} J')
 
 
+class ChainScene(_Scene):
+    """Any robot description's figure (module docstring); :meth:`draw` shows time ``t``.
+
+    Parameters
+    ----------
+    run : Run
+        A run whose simulator parameters carry ``robot_description`` (and ``springs_file``).
+    size : tuple of float
+        Figure size [inch].
+    speed : float
+        Shown next to the time.
+
+    Raises
+    ------
+    RecordingError
+        If the run has no description or lacks one of its joints.
+    """
+
+    def __init__(self, run: Run, size: tuple[float, float] = SIZE,
+                 speed: float = 1.0) -> None:
+        import matplotlib.pyplot as plt
+
+        from softleg_control.models import model_from_parameters
+
+        simulator = run.parameters.get('simulator', {})
+        if not simulator.get('robot_description'):
+            raise RecordingError(f'{run.name!r}: the chain scene draws a robot description, '
+                                 'this bag has none (simulator robot_description)')
+        self.model = model = model_from_parameters(simulator)
+        missing = [n for n in model.joints if n not in run.joint_names]
+        if missing:
+            raise RecordingError(f'{run.name!r}: no joint state of {missing}')
+        self.run = run
+        self._columns = [run.joint_names.index(n) for n in model.joints]
+        parents = model.link_parents
+        # the bones: parent to child frames apart (a rigid distance: at the first state as ever)
+        first, _ = model.from_joints(run.position[0, self._columns],
+                                     np.zeros(len(self._columns)))
+        rest, _ = model.link_poses(np.asarray(first, dtype=float))
+        self._bones = [(parent, link) for link, parent in enumerate(parents)
+                       if parent >= 0 and np.linalg.norm(rest[link] - rest[parent]) > 1e-9]
+        self._tips = {i: 2.0 * centre for i, centre in enumerate(model.link_centres)
+                      if i not in parents}
+        self._state_t = (run.state_t_ns - run.t_ns[0]) * 1e-9
+        self._energy = run.state.get('energy')
+        self.speed = speed
+        # the extent of every drawn point over (up to) 200 frames of the run
+        drawn = [self.segments(float(t)) for t in np.linspace(run.t[0], run.t[-1], 200)]
+        extent = np.concatenate(drawn).reshape(-1, 2)
+        low, high = extent.min(axis=0), extent.max(axis=0)
+        pad = 0.1 * float(max(high - low)) + 1e-3
+        low, high = low - pad, high + pad
+
+        self.figure = fig = plt.figure(figsize=size, dpi=100)
+        ax = fig.add_axes((0.02, 0.02, 0.96, 0.96))
+        ax.set_aspect('equal')
+        ax.set_xlim(low[0], high[0])
+        ax.set_ylim(low[1], high[1])
+        ax.axis('off')
+        self._links = [ax.plot([], [], 'o-', color=_LINK, lw=4, ms=5, solid_capstyle='round')[0]
+                       for _ in drawn[0]]
+        self._clock = ax.text(low[0] + 0.02 * (high[0] - low[0]), high[1], '', fontsize=8,
+                              va='top', family='monospace')
+        ax.text(high[0], high[1], run_label(run), fontsize=7, va='top', ha='right')
+
+    def segments(self, t: float) -> np.ndarray:
+        """The drawn segments ``(segments, 2, 2)`` [m] (side view ``x, z``) at time ``t`` [s].
+
+        A parent's frame to each child's apart from it (the parent link's body, up to the
+        child's joint), then each leaf link's frame to twice its centre of mass.
+        """
+        i = int(_nearest(self.run.t, np.array([t]))[0])
+        model = self.model
+        q, _ = model.from_joints(self.run.position[i, self._columns],
+                                 np.zeros(len(self._columns)))
+        positions, rotations = model.link_poses(np.asarray(q, dtype=float))
+        segments = [(positions[parent], positions[link]) for parent, link in self._bones]
+        segments += [(positions[leaf], positions[leaf] + _rotate(rotations[leaf], tip))
+                     for leaf, tip in self._tips.items()]
+        return np.array(segments)[:, :, [0, 2]]
+
+    def draw(self, t: float) -> None:
+        """Update the artists to simulated time ``t`` [s] (the samples at or before it)."""
+        segments = self.segments(t)
+        for segment, line in zip(segments, self._links, strict=True):
+            line.set_data(segment[:, 0], segment[:, 1])
+        text = f't = {t:5.2f} s (x{self.speed:g})'
+        if self._energy is not None and len(self._energy):
+            j = int(_nearest(self._state_t, np.array([t]))[0])
+            text += f'\nE = {self._energy[j]:.4f} J'
+        self._clock.set_text(text)
+
+
+def _rotate(quaternion: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``vector`` turned by the unit ``quaternion`` ``(w, x, y, z)``."""
+    import mujoco
+
+    out = np.zeros(3)
+    mujoco.mju_rotVecQuat(out, np.asarray(vector, dtype=float), quaternion)
+    return out
+
+
 def _scene(run: Run, body: BodySeries | None, size: tuple[float, float], speed: float = 1.0):
-    """The scene of ``run``'s robot: :class:`QuadrupedScene` (with ``body``), else the leg's."""
+    """The scene of ``run``'s robot: :class:`ChainScene`, :class:`QuadrupedScene` or the leg's.
+
+    A description's chain when the run has one, the quadruped (with ``body``), else the leg.
+    """
+    if run.parameters.get('simulator', {}).get('robot_description'):
+        return ChainScene(run, size, speed)
     if run.parameters.get('simulator', {}).get('robot', 'leg') != 'quadruped':
         return LegScene(run, size, speed)
     if body is None:

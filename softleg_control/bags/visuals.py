@@ -11,8 +11,10 @@ guessed:
     :mod:`softleg_control.description.quadruped`, in a quadruped run's bags, whose ``/tf``
     then runs ``odom -> base_link -> legs -> feet`` from the joint states and the body pose:
     the experiment's ``(x, z, psi)``, the recorder's ``/body/odometry`` of the joint state's
-    stamp), once, at the first joint state's stamp, with a transient-local offered QoS
-    (``ros2 bag play`` then latches it, as ``robot_state_publisher`` does).
+    stamp; a robot description's own text, its ``/tf`` every link in its parent's frame
+    (:mod:`softleg_control.description.frames`)), once, at the first joint state's stamp,
+    with a transient-local offered QoS (``ros2 bag play`` then latches it, as
+    ``robot_state_publisher`` does).
 ``/tf``
     ``foot -> lower_link -> upper_link -> body``
     (:func:`softleg_control.description.urdf.transforms`) of the recorded joint angles ``x1, x2``,
@@ -104,13 +106,13 @@ class EnergyOverlay:
     Attributes
     ----------
     energy : callable
-        ``energy(x1, x2, x1_dot, x2_dot) -> E`` [rad, rad/s -> J], the robot's true mechanical
-        energy of a joint state, numpy-vectorized (:meth:`BagVisuals.block` passes arrays).
+        ``energy(position, velocity) -> E`` of joint states [rad, rad/s] (n, joints) -> (n,)
+        [J]: the robot's true mechanical energy.
     band : tuple of float
         The controller's energy band ``(E-, E+)`` [J].
     """
 
-    energy: Callable[[float, float, float, float], float]
+    energy: Callable[[np.ndarray, np.ndarray], np.ndarray]
     band: tuple[float, float]
 
 
@@ -181,7 +183,8 @@ class BagVisuals:
         ``chain(position, body) -> transforms`` of a joint state's positions [rad] and, for a
         robot with a free body, its pose ``(x, z, psi)`` [m, m, rad] (None for the leg).
     energy : EnergyOverlay, optional
-        Writes ``/softleg/energy`` when given (the leg's: ``position`` is ``x1, x2``).
+        Writes ``/softleg/energy`` when given (of the positions and rates of
+        ``joint_names``).
     tf_period_ns : int
         Shortest interval between two ``/tf`` messages [ns], >= 0 (0: every joint state).
     joint_names : sequence of str
@@ -245,9 +248,9 @@ class BagVisuals:
         self._tf.write_at(tf.tobytes(), t_ns)
         if self._energy_topic is not None:
             lower, upper = self._overlay.band
-            x1, x2 = position[0], position[1]
-            true = (self._overlay.energy(x1, x2, velocity[0], velocity[1])
-                    if len(velocity) >= 2 else float('nan'))
+            true = (float(self._overlay.energy(np.array([position], dtype=float),
+                                               np.array([velocity], dtype=float))[0])
+                    if len(velocity) == len(position) else float('nan'))
             self._energy_topic.write_at(self.encoder.energy(t_ns, (true, lower, upper)), t_ns)
 
     def block(self, t_ns: np.ndarray, position: np.ndarray, velocity: np.ndarray,
@@ -282,10 +285,8 @@ class BagVisuals:
                 self._energy_layout = FixedLayout(self.encoder.energy, len(ENERGY_FIELDS))
             rows = np.empty((len(picked), len(ENERGY_FIELDS)))
             rows[:, 1:] = self._overlay.band
-            if velocity.shape[1] >= 2:
-                rates = velocity[picked]
-                rows[:, 0] = self._overlay.energy(position[:, 0], position[:, 1], rates[:, 0],
-                                                  rates[:, 1])
+            if velocity.shape[1] == position.shape[1]:
+                rows[:, 0] = self._overlay.energy(position, velocity[picked])
             else:
                 rows[:, 0] = math.nan
             blocks.append((self._energy_topic, stamps, self._energy_layout.encode(stamps, rows)))
@@ -405,10 +406,16 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
     :func:`~softleg_control.description.quadruped.quadruped_transforms`, which need the body
     pose next to the joint states: only ``with_body`` (the caller passes ``body`` to
     :meth:`BagVisuals.joint_state`, or feeds :meth:`BagVisuals.odometry_cdr` next to
-    :meth:`BagVisuals.joint_state_cdr`), else None. ``kwargs`` go to :class:`BagVisuals`.
+    :meth:`BagVisuals.joint_state_cdr`), else None. A robot description
+    (``robot_description``, text or path, and ``springs_file``): the description itself and
+    :func:`~softleg_control.description.frames.description_transforms` of the spring angles;
+    with ``controller`` also ``/softleg/energy`` (the model's energy at zero motor
+    displacement: the simulated robot's). ``kwargs`` go to :class:`BagVisuals`.
     """
     from softleg_control.config import leg_parameters
 
+    if simulator.get('robot_description'):
+        return _description_visuals(bag, simulator, controller, **kwargs)
     robot = simulator.get('robot', 'leg')
     if robot == 'quadruped':
         if not with_body:
@@ -433,7 +440,32 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
     overlay = None
     if controller is not None:
         gains = ControllerGains.from_parameters(dict(controller))
-        overlay = EnergyOverlay(true_energy(simulator), (gains.energy_lower, gains.energy_upper))
+        true = true_energy(simulator)
+        overlay = EnergyOverlay(lambda x, v: true(x[:, 0], x[:, 1], v[:, 0], v[:, 1]),
+                                (gains.energy_lower, gains.energy_upper))
     return BagVisuals(bag, leg_urdf(leg), lambda x, _: transforms(leg, x[0], x[1]),
                       energy=overlay,
                       chain_values=lambda x, _: transform_values(leg, x[:, 0], x[:, 1]), **kwargs)
+
+
+def _description_visuals(bag: BagWriter, simulator: Mapping[str, Any],
+                         controller: Mapping[str, Any] | None, **kwargs) -> BagVisuals:
+    """:func:`run_visuals` of a robot description (``robot_description``, ``springs_file``)."""
+    from softleg_control.control.controller import ControllerGains
+    from softleg_control.description.frames import description_transforms
+    from softleg_control.models import model_from_parameters
+
+    model = model_from_parameters(simulator)
+    overlay = None
+    if controller is not None:
+        gains = ControllerGains.from_parameters(dict(controller))
+
+        def energy(y: np.ndarray, y_dot: np.ndarray) -> np.ndarray:
+            q, q_dot = model.from_joints(y.T, y_dot.T)
+            return np.asarray(model.energy(q, q_dot), dtype=float)
+
+        rest = model.equilibrium_energy() if gains.energy_reference == 'equilibrium' else 0.0
+        overlay = EnergyOverlay(energy, (rest + gains.energy_lower, rest + gains.energy_upper))
+    return BagVisuals(bag, model.params.description,
+                      lambda y, _: description_transforms(model, y), energy=overlay,
+                      joint_names=model.joints, **kwargs)

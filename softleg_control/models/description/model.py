@@ -299,6 +299,41 @@ class DescriptionModel(MechanicalModel):
         a[robot.legs] = a_legs
         return joints, a
 
+    @property
+    def links(self) -> tuple[str, ...]:
+        """The description's links, root first (MuJoCo's bodies but its world)."""
+        model = self.robot.model
+        return tuple(model.body(b).name for b in range(1, model.nbody))
+
+    @property
+    def link_parents(self) -> tuple[int, ...]:
+        """Each link's parent, an index into :attr:`links` (-1: on the world, a root)."""
+        return tuple(int(p) - 1 for p in self.robot.model.body_parentid[1:])
+
+    @property
+    def link_centres(self) -> np.ndarray:
+        """Each link's centre of mass in its own frame [m], shape (links, 3)."""
+        return self.robot.model.body_ipos[1:].copy()
+
+    def link_poses(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Each link's frame in the world at coordinates ``q`` (n,): ``(positions, rotations)``.
+
+        Positions [m] shape (links, 3), rotations unit quaternions ``(w, x, y, z)`` shape
+        (links, 4), in :attr:`links` order: MuJoCo's forward kinematics of every joint
+        (a floating base's legs by :meth:`_all_joints`). A URDF link's frame is its joint's
+        origin; the root link's is the world's.
+        """
+        import mujoco
+        q = self._vectors('coordinates q', q, len(self.coordinates))
+        if q.ndim != 1:
+            raise StateError(f'link poses take one state, got coordinates of shape {q.shape}')
+        self.check(q)
+        robot = self.robot
+        data = self._data
+        data.qpos[robot.qpos] = self._all_joints(q)
+        mujoco.mj_kinematics(robot.model, data)
+        return data.xpos[1:].copy(), data.xquat[1:].copy()
+
     def to_joints(self, q, q_dot):
         """Spring angles and rates ``(y [rad], y_dot [rad/s])``, each shape (m, ...)."""
         n = len(self.coordinates)
