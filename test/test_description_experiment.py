@@ -15,10 +15,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_helpers import spin_until
+from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from test_description_sim import viscous
 
+from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.reading import load_run
 from softleg_control.control.controller import controller_from_parameters
 from softleg_control.models.description import load_description
@@ -121,6 +123,16 @@ def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, u
     np.testing.assert_allclose(bag.position[0], model.spring_matrix @ model.equilibrium(),
                                rtol=0, atol=1e-12)
     assert sorted(p.name for p in (out / 'figures').glob('*.png'))
+    # the viewer's topics are the description's: its own text once, its links on /tf
+    with AnyReader([out / '1_0.1'], default_typestore=jazzy_typestore()) as reader:
+        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw
+                 in reader.messages([c for c in reader.connections
+                                     if c.topic == '/robot_description'])]
+        tf = next(reader.deserialize(raw, c.msgtype) for c, _, raw
+                  in reader.messages([c for c in reader.connections if c.topic == '/tf']))
+    assert texts == [urdf.read_text()]
+    assert [(t.header.frame_id, t.child_frame_id) for t in tf.transforms] == [
+        ('ground', 'link1'), ('link1', 'link2'), ('link2', 'link3')]
     # softleg-analyze of the bag: the description's table, the other modes by 1-based index
     capsys.readouterr()
     assert analyze([str(out / '1_0.1')]) == 0
