@@ -86,37 +86,62 @@ def test_a_small_free_swing_has_the_linear_modes_period(free):
     assert period == pytest.approx(2.0 * math.pi / w1, rel=1e-5)
 
 
-def test_a_damped_driven_trajectory_is_the_models_dynamics():
+ABSOLUTE_SPRINGS = """springs:
+  - {name: a1, stiffness: 30.0, reference: 0.1, joints: {j1: 1.0}}
+  - {name: a2, stiffness: 20.0, reference: 0.05, joints: {j1: 1.0, j2: 1.0}}
+  - {name: a3, stiffness: 10.0, reference: 0.25, joints: {j1: 1.0, j2: 1.0, j3: 1.0}}
+"""
+"""Springs YAML on the links' absolute angles (``C`` lower-triangular ones, not ``I``)."""
+
+
+@pytest.mark.parametrize('springs', ['per joint', 'absolute angles'])
+def test_a_damped_driven_trajectory_is_the_models_dynamics(tmp_path, springs):
     # The model is conservative; the plant adds the joints' viscous damping D (URDF
     # <dynamics damping>) and the displacement d of each spring shifts its reference:
     #   M q_ddot = Q(q, q_dot) + C^T K d - D q_dot
     # integrated by scipy (DOP853, rtol = atol = 1e-12) from the model's acceleration with
-    # those forces as tau. RK4 at h = 2.5e-4 s: global error ~ t w^5 h^4 |q| / 120 (w the
-    # stiffest mode, 122 rad/s; |q| 0.1 rad) = 1e-6 rad over 1 s: tolerance 2e-6 rad.
-    model = load_description(viscous())
+    # those forces as tau; springs on each joint (Gazebo's, C = I) or on the absolute angles
+    # (a springs YAML, C lower-triangular: the plant's tendons). The plant is RK4 on these
+    # very equations iff its error falls as h^4: measured 2.3e-7 / 9.0e-10 rad (per joint) and
+    # 3.2e-8 / 1.2e-10 rad (absolute) at h = 1 / 0.25 ms over 1 s, ratios 256 and 256. So:
+    # the ratio within [128, 512] and the error at 0.25 ms below 5e-9 rad.
+    if springs == 'per joint':
+        model = load_description(viscous())
+    else:
+        urdf, yaml_file = tmp_path / 'bare.urdf', tmp_path / 'springs.yaml'
+        urdf.write_text(three_link_urdf(springs=False).replace(' friction="0.1"',
+                                                               ' friction="0"'))
+        yaml_file.write_text(ABSOLUTE_SPRINGS)
+        model = load_description(urdf, yaml_file)
+        assert model.joints == ('a1', 'a2', 'a3')
+        np.testing.assert_array_equal(model.spring_matrix, np.tril(np.ones((3, 3))))
     q0 = model.equilibrium() + np.array([0.1, -0.05, 0.08])
     v0 = np.array([0.2, 0.0, -0.3])
     d = np.array([0.05, -0.04, 0.03])
-    sim = DescriptionSimulation(model, PlantEffects(), 1.0 / H, initial_command=d,
-                                initial_state=(q0, v0), max_substep=2.5e-4)
-    times, states = [], []
-    while not sim.reached(1.0):
-        sim.step()
-        times.append(sim.time)
-        states.append(sim.state)
-    c, k = model.spring_matrix, np.array(model.joint_stiffness)
-    drive = c.T @ (k * d)
+    drive = model.spring_matrix.T @ (np.array(model.joint_stiffness) * d)
     damping = np.array(DAMPING)
 
     def rhs(_, s):
         q, q_dot = s[:3], s[3:]
         return np.concatenate([q_dot, model.acceleration(q, q_dot, drive - damping * q_dot)])
 
-    truth = solve_ivp(rhs, (0.0, times[-1]), np.concatenate([q0, v0]), method='DOP853',
-                      t_eval=times, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(np.array(states)[:, :3], truth.y[:3].T, rtol=0, atol=2e-6)
-    # the damping did work: the motion is not the conservative one's
-    assert abs(sim.energy() - model.energy(q0, v0)) > 1e-3
+    errors = []
+    for h in (1e-3, 2.5e-4):
+        sim = DescriptionSimulation(model, PlantEffects(), 1.0 / H, initial_command=d,
+                                    initial_state=(q0, v0), max_substep=h)
+        start = sim.energy()   # springs at the held motor positions: conservative but for D
+        times, states = [], []
+        while not sim.reached(1.0):
+            sim.step()
+            times.append(sim.time)
+            states.append(sim.state)
+        truth = solve_ivp(rhs, (0.0, times[-1]), np.concatenate([q0, v0]), method='DOP853',
+                          t_eval=times, rtol=1e-12, atol=1e-12)
+        errors.append(float(np.max(np.abs(np.array(states)[:, :3] - truth.y[:3].T))))
+    assert 128.0 < errors[0] / errors[1] < 512.0
+    assert errors[1] < 5e-9
+    # the damping did work (MuJoCo's energy with the motors held falls, > 1 mJ in 1 s)
+    assert sim.energy() < start - 1e-3
 
 
 def test_dry_friction_of_the_description_dissipates_and_stops_the_swing():
