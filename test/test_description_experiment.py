@@ -18,7 +18,8 @@ from ros_helpers import spin_until
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from test_description_sim import viscous
+from test_description_model import three_link_urdf
+from test_description_sim import ABSOLUTE_SPRINGS, viscous
 
 from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.reading import load_run
@@ -139,6 +140,25 @@ def test_softleg_experiment_holds_a_descriptions_first_mode_headless(tmp_path, u
     table = capsys.readouterr().out
     assert 'mode 1 j1 0.1 rad' in table and 'j2 ' in table and 'j3 ' in table
     assert 'mode 2 ' in table and 'mode 3 ' in table
+
+
+def test_the_experiment_takes_the_springs_from_a_yaml(tmp_path):
+    # A spring-less URDF and its springs YAML (on the links' absolute angles): the run's
+    # joint states are the springs' a1..a3, the spring angles y = C q of the equilibrium at t_0.
+    urdf, springs = tmp_path / 'bare.urdf', tmp_path / 'springs.yaml'
+    urdf.write_text(re.sub(r'effort="[^"]*"', 'effort="50"', three_link_urdf(springs=False)))
+    springs.write_text(ABSOLUTE_SPRINGS)
+    out = tmp_path / 'out'
+    assert main(['--robot-description', str(urdf), '--springs', str(springs), '--mode', '1',
+                 '--amplitude', '0.02', '--backend', 'headless', '--duration', '0.5',
+                 '--no-figures', '--out', str(out)]) == 0
+    (run,) = json.loads((out / 'summary.json').read_text())['runs']
+    assert run['status'] == 'complete' and run['coordinate'] in ('j1', 'j2', 'j3')
+    bag = load_run(out / '1_0.02')
+    assert bag.joint_names == ('a1', 'a2', 'a3') and bag.position.shape == (501, 3)
+    model = load_description(urdf, springs)
+    np.testing.assert_allclose(bag.position[0], model.spring_matrix @ model.equilibrium(),
+                               rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize('argv, message', [
