@@ -489,8 +489,8 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     and eight zero displacements. A non-empty ``robot_description`` (URDF/MJCF text or path,
     with ``springs_file``: :func:`~softleg_control.models.description.load_description`)
     simulates that robot on MuJoCo instead (``robot`` and ``engine`` aside); the default
-    ``joint_names`` and ``initial_command`` stand for its springs' names and zeros, the
-    default ``profile`` for ``ideal`` (the description carries its damping and friction).
+    ``joint_names`` and ``initial_command`` stand for its springs' names and zeros, and
+    ``profile`` not given is ``ideal`` (the description carries its damping and friction).
 
     Raises
     ------
@@ -505,7 +505,7 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     if p['robot_description']:
         description = load_description(p['robot_description'], p['springs_file'] or None)
         robot, engine = DescriptionModel.name, 'mujoco'
-        if p['profile'] == DEFAULTS['profile']:
+        if 'profile' not in params:
             p['profile'] = 'ideal'
         for name, value in (('joint_names', list(description.joints)),
                             ('initial_command', [0.0] * len(description.joints))):

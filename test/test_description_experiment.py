@@ -161,10 +161,28 @@ def test_the_experiment_takes_the_springs_from_a_yaml(tmp_path):
                                rtol=0, atol=1e-12)
 
 
+def test_the_runs_parameters_name_the_description_and_the_models_default_mode(urdf):
+    # No --mode: the model's default (mode 1, no names declared) is named in the run and in
+    # the controller's parameters; both nodes get the description, the profile is ideal.
+    from softleg_sim.experiment.runs import build_specs
+    from softleg_sim.tools.experiment_cli import _parser
+
+    (spec,) = build_specs(_parser().parse_args(['--robot-description', str(urdf),
+                                                '--amplitude', '0.1']))
+    assert spec.name == '1_0.1' and spec.duration == 15.0
+    assert spec.controller['mode'] == '1' and spec.controller['amplitude_target'] == 0.1
+    assert spec.controller['embedding_amplitude'] == 0.2
+    for params in (spec.simulator, spec.controller):
+        assert params['robot_description'] == str(urdf) and params['springs_file'] == ''
+    assert spec.simulator['profile'] == 'ideal'
+
+
 @pytest.mark.parametrize('argv, message', [
     (['--amplitude', '0.1', '--robot', 'quadruped'], "the robot is the description's"),
     ([], 'needs --amplitude'),
     (['--amplitude', '0.1', '--mode', '7'], 'mode'),
+    (['--amplitude', '0.1', '--profile', 'hardware'],
+     'are not simulated for a robot description'),
 ])
 def test_what_the_experiment_refuses_of_a_description_is_one_line(tmp_path, urdf, capsys,
                                                                    argv, message):

@@ -318,11 +318,12 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     settings_from_parameters(simulator)  # validate once, before any run starts
     leg_parameters(controller)
     if description is not None:   # the description and its mode, refused before any run
-        model_from_parameters(controller).mode(controller['mode'] or None)
+        chosen = model_from_parameters(controller).mode(controller['mode'] or None)
+        controller['mode'] = chosen.name or str(chosen.index)   # the model's default named
     if quadruped or description is not None:
         ControllerGains.from_parameters(controller)
         check_as_nodes(simulator, controller)
-        name = f'{controller["mode"] or "mode"}_{controller.get("amplitude_target", 0.0):g}'
+        name = f'{controller["mode"]}_{controller.get("amplitude_target", 0.0):g}'
         return [RunSpec(name, float(controller.get('alpha', 0.0)), dict(simulator),
                         dict(controller), args.backend)]
     specs = []
