@@ -13,14 +13,16 @@ import re
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from test_description_model import DAMPING, three_link_urdf
+from test_description_model import DAMPING, MASSIVE, three_link_urdf
 
 from softleg_control.description.quadruped import quadruped_urdf
+from softleg_control.description.urdf import leg_urdf
 from softleg_control.errors import CommandError, ParameterError, SingularStateError
 from softleg_control.models.description import load_description
+from softleg_control.models.leg import LegParameters
 from softleg_sim.description import DescriptionSimulation
 from softleg_sim.engines.native import PlantEffects
-from softleg_sim.simulation import settings_from_parameters
+from softleg_sim.simulation import Simulation, settings_from_parameters
 
 pytestmark = pytest.mark.unit
 
@@ -142,6 +144,29 @@ def test_a_damped_driven_trajectory_is_the_models_dynamics(tmp_path, springs):
     assert errors[1] < 5e-9
     # the damping did work (MuJoCo's energy with the motors held falls, > 1 mJ in 1 s)
     assert sim.energy() < start - 1e-3
+
+
+@pytest.mark.parametrize('params', [LegParameters(), MASSIVE], ids=['massless', 'links'])
+def test_the_legs_description_simulates_as_the_native_leg_engine(params):
+    # Two engines, one robot: the leg's URDF (softleg-urdf's, its springs on the absolute
+    # link angles) on MuJoCo against the native joint-space plant of the closed-form leg,
+    # both RK4 at 1 ms, from the same state under the same driven commands for 3 s. The
+    # description's massless links weigh MASS_BOUND (a relative change ~1e-10): they agree
+    # to 1.9e-11 rad (massless) / 6.9e-12 rad (links) measured; tolerance 1e-10 rad.
+    model = load_description(leg_urdf(params))
+    native = Simulation(params, PlantEffects(), 1.0 / H)
+    q, q_dot = model.from_joints(np.array(native.state[:2]), np.array(native.state[2:]))
+    sim = DescriptionSimulation(model, PlantEffects(), 1.0 / H, initial_state=(q, q_dot))
+    worst, start, swing = 0.0, np.array(native.state[:2]), 0.0
+    for k in range(3000):
+        t = k * H
+        command = (0.05 * math.sin(6.0 * t), -0.03 * math.cos(4.0 * t))
+        a, b = native.step(command), sim.step(command)
+        worst = max(worst, float(np.max(np.abs(np.subtract(a.position, b.position)))))
+        np.testing.assert_allclose(b.effort, a.effort, rtol=0, atol=1e-8)
+        swing = max(swing, float(np.max(np.abs(np.array(a.position) - start))))
+    assert worst < 1e-10
+    assert swing > 0.05   # it moved: the driven leg swings by more than 0.05 rad
 
 
 def test_dry_friction_of_the_description_dissipates_and_stops_the_swing():
