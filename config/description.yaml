@@ -31,7 +31,8 @@ softleg_controller:
 
 # Simulator: the description on MuJoCo (softleg_sim.description), from rest at its equilibrium;
 # its joints' damping and friction are the description's <dynamics>. Profile ideal: of the
-# effects only the sensors' (effects.position_noise, effects.encoder_resolution) apply.
+# effects only effects.damping (on each spring angle), effects.position_noise and
+# effects.encoder_resolution apply.
 softleg_simulator:
   ros__parameters:
     robot: description

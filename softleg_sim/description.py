@@ -17,9 +17,11 @@ is given. The measurement is what ``/joint_states`` carries: the spring angles `
 [rad] (with the profile's sensor noise and quantization), their true rates [rad/s] and the
 spring torques ``k (q0 + d - y)`` [N m].
 
-Of the profile's effects only the sensors' (``position_noise``, ``encoder_resolution``) apply:
-the description carries its own damping and friction, and a profile's link masses, motor
-dynamics and push name the leg's parts; a profile that sets them is refused in one line.
+Of the profile's effects the sensors' (``position_noise``, ``encoder_resolution``) apply, and
+``damping`` as viscous damping on each spring angle (:data:`EFFECTS`; the leg's joints are its
+springs), on top of the description's own joint damping and friction. A profile's link masses
+and push name the leg's parts, its smoothed Coulomb friction and motor dynamics are not
+simulated on MuJoCo: a profile that sets them is refused in one line.
 
 The run ends (:attr:`DescriptionSimulation.termination`) when a joint reaches one of its
 position limits (:meth:`~softleg_control.models.description.DescriptionModel.check`) or the
@@ -40,21 +42,20 @@ from softleg_sim.engines.native import PlantEffects
 from softleg_sim.simulation import JointMeasurement
 from softleg_sim.stepping import SteppingCore, checked_command
 
-__all__ = ['SENSOR_EFFECTS', 'DescriptionSimulation']
+__all__ = ['EFFECTS', 'DescriptionSimulation']
 
-SENSOR_EFFECTS = ('position_noise', 'encoder_resolution')
+EFFECTS = ('damping', 'position_noise', 'encoder_resolution')
 """The profile's effects a description simulation applies (module docstring)."""
 
 
 def _check_effects(effects: PlantEffects) -> None:
     default = PlantEffects()
-    other = [f.name for f in fields(PlantEffects) if f.name not in SENSOR_EFFECTS
+    other = [f.name for f in fields(PlantEffects) if f.name not in EFFECTS
              and getattr(effects, f.name) != getattr(default, f.name)]
     if other:
         raise ParameterError(f'effects {other} are not simulated for a robot description (its '
-                             'damping and friction come from the description): use profile '
-                             'ideal, or set effects.position_noise / effects.encoder_resolution '
-                             'only')
+                             'friction comes from the description): use profile ideal, setting '
+                             f'only {", ".join(f"effects.{name}" for name in EFFECTS)}')
 
 
 class DescriptionSimulation(SteppingCore):
@@ -65,7 +66,7 @@ class DescriptionSimulation(SteppingCore):
     model : DescriptionModel
         The robot (a fixed base).
     effects : PlantEffects
-        Sensor effects (module docstring).
+        The sensors' effects and the springs' damping (module docstring).
     rate : float
         Control rate [Hz]; the period is ``period_ns = round(1e9 / rate)`` ns.
     seed : int
@@ -87,7 +88,7 @@ class DescriptionSimulation(SteppingCore):
     ------
     ParameterError
         If a parameter is out of range, the description has a floating base, or the profile
-        sets effects other than the sensors'.
+        sets effects other than :data:`EFFECTS`.
     StateError
         If the initial state is malformed or at a joint limit.
     CommandError
@@ -106,6 +107,7 @@ class DescriptionSimulation(SteppingCore):
         self.model = model
         self.effects = effects
         self.plant = MujocoDescription(model)
+        self.plant.set_spring_damping(effects.damping)
         self._count = len(model.joints)
         self._command = (0.0,) * self._count
         self.set_command(self._command if initial_command is None else initial_command)
@@ -146,15 +148,16 @@ class DescriptionSimulation(SteppingCore):
         return self.plant.energy()
 
     def set_effects(self, effects: PlantEffects) -> None:
-        """Change the sensor effects from the next measurement on (module docstring).
+        """Change the effects from the next step on (module docstring; the state carries over).
 
         Raises
         ------
         ParameterError
-            If ``effects`` sets others than the sensors'.
+            If ``effects`` sets others than :data:`EFFECTS`.
         """
         _check_effects(effects)
         self.effects = effects
+        self.plant.set_spring_damping(effects.damping)
 
     def set_command(self, command: Sequence[float]) -> None:
         """Validate and hold one displacement per spring [rad] from the next step on.

@@ -216,19 +216,21 @@ def test_the_ros_experiment_of_a_description_records_the_headless_runs_states(tm
 
 
 @pytest.mark.ros
-def test_the_simulator_node_changes_a_descriptions_sensors_live_and_refuses_the_rest(
+def test_the_simulator_node_changes_a_descriptions_effects_live_and_refuses_the_rest(
         ros_context, urdf):
-    # effects.encoder_resolution is taken from the next step on; effects.damping (the leg's:
-    # a description's damping is its <dynamics>) is refused with the reason, nothing changed.
+    # effects.encoder_resolution is taken from the next step on; effects.coulomb_friction
+    # (the leg's smoothed friction: a description's is its <dynamics>) is refused with the
+    # reason, nothing changed.
     node = SimulatorNode(context=ros_context, parameter_overrides=[
         Parameter('robot_description', value=str(urdf))])
     try:
         assert node.settings.joint_names == ('j1', 'j2', 'j3')
         (ok,) = node.set_parameters([Parameter('effects.encoder_resolution', value=1e-3)])
         assert ok.successful and node.sim.effects.encoder_resolution == 1e-3
-        (refused,) = node.set_parameters([Parameter('effects.damping', value=0.1)])
+        (refused,) = node.set_parameters([Parameter('effects.coulomb_friction', value=0.1)])
         assert not refused.successful
-        assert "effects ['damping'] are not simulated for a robot description" in refused.reason
-        assert node.sim.effects.damping == 0.0
+        assert ("effects ['coulomb_friction'] are not simulated for a robot description"
+                in refused.reason)
+        assert node.sim.effects.coulomb_friction == 0.0
     finally:
         node.destroy_node()

@@ -146,17 +146,20 @@ def test_a_damped_driven_trajectory_is_the_models_dynamics(tmp_path, springs):
     assert sim.energy() < start - 1e-3
 
 
-@pytest.mark.parametrize('params', [LegParameters(), MASSIVE], ids=['massless', 'links'])
-def test_the_legs_description_simulates_as_the_native_leg_engine(params):
+@pytest.mark.parametrize('params, effects', [
+    (LegParameters(), PlantEffects()), (MASSIVE, PlantEffects()),
+    (LegParameters(), PlantEffects(damping=0.19))], ids=['massless', 'links', 'damped'])
+def test_the_legs_description_simulates_as_the_native_leg_engine(params, effects):
     # Two engines, one robot: the leg's URDF (softleg-urdf's, its springs on the absolute
     # link angles) on MuJoCo against the native joint-space plant of the closed-form leg,
-    # both RK4 at 1 ms, from the same state under the same driven commands for 3 s. The
-    # description's massless links weigh MASS_BOUND (a relative change ~1e-10): they agree
-    # to 1.9e-11 rad (massless) / 6.9e-12 rad (links) measured; tolerance 1e-10 rad.
+    # both RK4 at 1 ms, from the same state under the same driven commands for 3 s; the
+    # hardware profile's damping 0.19 N m s/rad on the springs' angles (the leg's joints) in
+    # both. The description's massless links weigh MASS_BOUND (a relative change ~1e-10):
+    # they agree to 1.9e-11 rad (massless) / 6.9e-12 rad (links) measured; tolerance 1e-10.
     model = load_description(leg_urdf(params))
-    native = Simulation(params, PlantEffects(), 1.0 / H)
+    native = Simulation(params, effects, 1.0 / H)
     q, q_dot = model.from_joints(np.array(native.state[:2]), np.array(native.state[2:]))
-    sim = DescriptionSimulation(model, PlantEffects(), 1.0 / H, initial_state=(q, q_dot))
+    sim = DescriptionSimulation(model, effects, 1.0 / H, initial_state=(q, q_dot))
     worst, start, swing = 0.0, np.array(native.state[:2]), 0.0
     for k in range(3000):
         t = k * H
@@ -242,8 +245,8 @@ def test_a_joint_limit_ends_the_run(free):
 @pytest.mark.parametrize('params, message', [
     ({'robot_description': quadruped_urdf()},
      'floating bases do not run in simulation yet'),
-    ({'robot_description': undamped(), 'effects.damping': 0.1},
-     r"effects \['damping'\] are not simulated for a robot description"),
+    ({'robot_description': undamped(), 'effects.coulomb_friction': 0.1},
+     r"effects \['coulomb_friction'\] are not simulated for a robot description"),
     ({'robot_description': undamped(), 'joint_names': ['a', 'b']}, 'must be 3 distinct'),
     ({'robot': 'description'}, "robot 'description' needs robot_description"),
 ])

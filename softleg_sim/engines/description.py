@@ -13,6 +13,9 @@ its rigid bodies are the model's; on top of them it adds what the model leaves o
 - each joint's viscous damping [N m s/rad] and dry friction [N m] of the description (URDF
   ``<dynamics damping friction>``, MJCF ``damping``/``frictionloss``), MuJoCo's ``damping``
   and ``frictionloss`` (exact Coulomb, a constraint);
+- the profile's viscous damping ``c_v`` [N m s/rad] on each spring angle, the tendon's
+  ``damping`` (the force ``-c_v C^T C q_dot``: as the leg's ``effects.damping`` on its joints,
+  which are its springs; :meth:`MujocoDescription.set_spring_damping`);
 - gravity along -z, MuJoCo's RK4 integrator.
 
 Contacts, joint limits and equality constraints stay off, as in the model (a fixed base has no
@@ -122,6 +125,10 @@ class MujocoDescription:
 
     def __repr__(self) -> str:
         return f'MujocoDescription({self.description!r})'
+
+    def set_spring_damping(self, damping: float) -> None:
+        """Viscous damping ``c_v`` [N m s/rad] >= 0 on every spring angle, from the next step."""
+        self.model.tendon_damping[self._tendons] = damping
 
     def set_motor(self, displacement: Sequence[float]) -> None:
         """Hold the motor displacements ``d`` [rad], shape (m,): spring lengths ``q0 + d``."""

@@ -34,8 +34,9 @@ file, with ``springs_file``; read-only; :class:`softleg_sim.description.Descript
 on MuJoCo, ``robot`` and ``engine`` not used): the joint states carry its springs (``name``
 their names unless ``joint_names`` says otherwise, ``position`` the spring angles, ``velocity``
 their true rates, ``effort`` the spring torques), the commands one displacement per spring.
-The profile defaults to ``ideal`` (the description carries its damping and friction; only the
-sensor effects apply).
+The profile defaults to ``ideal`` (the description carries its damping and friction; of the
+effects only ``damping``, on each spring angle, and the sensors' apply:
+:data:`softleg_sim.description.EFFECTS`).
 
 QoS: reliable, volatile, keep last 10 (a lockstep run must not lose a message; the
 publishers' depth is :data:`PUBLISHER_DEPTH`).
