@@ -32,6 +32,9 @@ CORE_MODULES = [
     'softleg_sim.engines.native',
     'softleg_sim.profiles',
     'softleg_sim.simulation',
+    'softleg_sim.description',
+    'softleg_sim.engines.description',
+    'softleg_control.bags.description_metrics',
     'softleg_sim.tools.rollout_cli',
     'softleg_sim.tools.studies',
 ]
