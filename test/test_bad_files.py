@@ -124,7 +124,7 @@ def test_a_binary_parameter_file_is_one_line_in_the_tools_and_a_node(tmp_path, c
     done = subprocess.run([sys.executable, '-m', 'softleg_control.ros.controller_node',
                            '--ros-args', '--params-file', str(binary)], cwd=ROOT,
                           capture_output=True, text=True, timeout=120, check=False)
-    assert done.returncode == 1
+    assert done.returncode == 2   # a refused file: the usage status, as the tools'
     assert 'Traceback' not in done.stderr
     assert [line for line in done.stderr.splitlines() if 'is not a text file' in line]
 

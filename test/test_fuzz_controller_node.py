@@ -39,7 +39,7 @@ from test_fuzz_controller import (
     valid_value,
 )
 
-from softleg_control.control.controller import Controller, Status
+from softleg_control.control.controller import ENERGY_REFERENCES, Controller, Status
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
 from softleg_control.ros.controller_node import NODE_NAME, ControllerNode
@@ -237,12 +237,14 @@ def test_random_joint_states_over_dds_get_the_cores_bounded_commands(live, strea
 READ_ONLY = {'leg.mass': st.floats(0.1, 10.0), 'embedding_order': st.just(6),
              'robot': st.just('leg'), 'joint_state_topic': st.just('/other'),
              'joint_names': st.just(['a', 'b'])}
-DOUBLE_GAINS = [name for name in GAIN_FIELDS if name != 'regulator']
+CHOICES = {'regulator': sorted(REGULATORS), 'energy_reference': list(ENERGY_REFERENCES)}
+"""The string gains and their values; every other gain is a double."""
+DOUBLE_GAINS = [name for name in GAIN_FIELDS if name not in CHOICES]
 
 
 def valid_live_value(name):
-    if name == 'regulator':
-        return st.sampled_from(sorted(REGULATORS))
+    if name in CHOICES:
+        return st.sampled_from(CHOICES[name])
     if name == 'state_timeout':
         return st.floats(MIN_STATE_TIMEOUT, 60.0)
     if name == 'amplitude_target':
@@ -251,7 +253,7 @@ def valid_live_value(name):
 
 
 def wrong_type(name):
-    if name == 'regulator':
+    if name in CHOICES:
         return st.sampled_from([1, 2.5, True, [1.0]])
     return st.sampled_from([1, 0, True, 'high', [1.0]])
 
@@ -272,12 +274,12 @@ def parameter_change(draw):
     if kind == 'wrong_type':
         return name, draw(wrong_type(name)), kind
     value = draw(invalid_value(name).filter(
-        lambda v: isinstance(v, str) if name == 'regulator' else isinstance(v, float)))
+        lambda v: isinstance(v, str) if name in CHOICES else isinstance(v, float)))
     return name, value, kind
 
 
 def type_ok(name, value):
-    if name == 'regulator':
+    if name in CHOICES:
         return isinstance(value, str)
     return isinstance(value, float)
 

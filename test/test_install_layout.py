@@ -64,7 +64,7 @@ def test_a_venv_gets_only_the_softleg_console_scripts(tmp_path):
     scripts = set(entry_points['console_scripts'])
     assert scripts == {'softleg-controller', 'softleg-simulator', 'softleg-record',
                        'softleg-manifold', 'softleg-rollout', 'softleg-experiment',
-                       'softleg-analyze', 'softleg-urdf', 'softleg-sweep'}
+                       'softleg-analyze', 'softleg-urdf', 'softleg-sweep', 'softleg-identify'}
     for exe in EXECUTABLES:
         wrapper = ROOT / 'resource' / 'lib' / exe
         assert os.access(wrapper, os.X_OK), exe

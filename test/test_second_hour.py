@@ -387,8 +387,9 @@ def test_the_energy_figure_says_what_it_draws(tmp_path):
     titles = []
     real_savefig = plt.Figure.savefig
 
-    def savefig(fig, path, *a, **k):
-        titles.append((Path(path).name, [ax.get_title() for ax in fig.axes]))
+    def savefig(fig, path, *a, **k):   # written as .NAME.PID.tmp.png, renamed to NAME.png
+        stem = Path(path).name.split('.')[1]
+        titles.append((f'{stem}{Path(path).suffix}', [ax.get_title() for ax in fig.axes]))
         return real_savefig(fig, path, *a, **k)
 
     plt.Figure.savefig = savefig

@@ -182,10 +182,13 @@ class CheckedParameters:
         ------
         ParameterError
             If the override is of another type than ``value`` (:func:`wrong_type`), where
-            rclpy's own exception names neither the node nor the value's type in words.
+            rclpy's own exception names neither the node nor the value's type in words; a
+            descriptor with ``dynamic_typing`` takes any type (its node checks the value).
         """
         override = self._parameter_overrides.get(name)
-        if override is not None and value not in (None, []) and not ignore_override:
+        dynamic = descriptor is not None and descriptor.dynamic_typing
+        if override is not None and value not in (None, []) and not ignore_override \
+                and not dynamic:
             reason = wrong_type(self.get_name(), name, Parameter.Type.from_parameter_value(value),
                                 override.value)
             if reason:
