@@ -366,3 +366,22 @@ def test_a_stopped_headless_run_writes_the_steps_of_its_last_block(tmp_path, mon
                                 '/motor_displacement_controller/commands')} == {2000}
     assert counts['/tf'] == 200 and counts['/robot_description'] == 1
     assert load_run(tmp_path / 'stopped').t_ns[-1] == 1_999_000_000
+
+
+@pytest.mark.ros
+def test_a_realtime_run_completes_and_counts_what_the_loop_lost(tmp_path, capfd):
+    # --realtime on whatever machine runs the suite: the three nodes in one process, paced by
+    # the wall clock, may miss deadlines (a busy machine, no real-time priority); the run
+    # still completes, with the analysis, and summary.json counts what was lost: the
+    # recorder's joint states and the lost ones are every published one (t_0 .. t_300), each
+    # recorded state answered or counted unanswered, and a warning line says so when any was.
+    assert main(['--realtime', '--alpha', '0.5', '--duration', '0.3', '--no-figures',
+                 '--out', str(tmp_path)]) == 0
+    (run,) = json.loads((tmp_path / 'summary.json').read_text())['runs']
+    assert run['status'] == 'complete'
+    assert run['steps'] + run['lost_states'] == 301
+    recorded = load_run(tmp_path / 'alpha_0.5')
+    assert len(recorded.t_ns) == run['steps']
+    assert len(recorded.command) == run['steps'] - run['unanswered'] > 0
+    warned = 'the realtime loop lost' in capfd.readouterr().err
+    assert warned == bool(run['lost_states'] or run['unanswered'])

@@ -7,8 +7,13 @@
 talking over DDS as separate processes would. Order: recorder, then controller (its command and
 state publishers matched with the recorder), then the simulator (it publishes ``t = 0`` once the
 controller and the recorder subscribe to ``/joint_states``). Lockstep by default; the
-simulator's ``mode: realtime`` paces it by the wall clock. The run ends when the simulator
-reports the end and the recorder holds a command and a controller state for every joint state.
+simulator's ``mode: realtime`` paces it by the wall clock. A lockstep run ends when the
+simulator reports the end and the recorder holds a command and a controller state for every
+joint state. A realtime run is what the loop lived: it ends with whatever the recorder holds
+once nothing more arrives, the lost joint states and the ones the controller did not answer
+counted (:class:`~softleg_sim.experiment.runs.RunOutcome`): three nodes in one process without
+real-time priority miss the 1 kHz deadlines on a busy machine, which is a measurement of the
+run, not a failure of the experiment.
 """
 
 from __future__ import annotations
@@ -109,18 +114,24 @@ def run_ros(spec: RunSpec, path: Path, context=None,
                 return False
             return published is None or counts[JOINT_STATES] == counts[CLOCK] == published
 
-        _spin_until(executor, nodes, answered, 10.0,
-                    f'{spec.name}: the recorder holds {recorder.counts} of {published} '
-                    'published states')
-        _spin_quiet(executor, recorder, 0.2)
+        if spec.simulator.get('mode') == 'realtime':
+            _spin_quiet(executor, recorder, 0.5)
+        else:
+            _spin_until(executor, nodes, answered, 10.0,
+                        f'{spec.name}: the recorder holds {recorder.counts} of {published} '
+                        'published states')
+            _spin_quiet(executor, recorder, 0.2)
     except BaseException:
         _destroy(executor, nodes)
         if not any(recorder.counts.values()):
             recorder.bag.remove()   # a failed start leaves no empty bag
         raise
     _destroy(executor, nodes)
-    return RunOutcome(recorder.counts[JOINT_STATES], time.perf_counter() - start, status,
-                      simulator.timeouts)
+    counts = recorder.counts
+    lost = 0 if published is None else max(published - counts[JOINT_STATES], 0)
+    return RunOutcome(counts[JOINT_STATES], time.perf_counter() - start, status,
+                      simulator.timeouts, lost,
+                      max(counts[JOINT_STATES] - counts[COMMANDS], 0))
 
 
 def _destroy(executor, nodes) -> None:

@@ -114,12 +114,18 @@ class RunOutcome:
         ``complete``, or why the simulation stopped (fall, singularity).
     lockstep_timeouts : int
         Steps the lockstep simulator took without the command (0: deterministic).
+    lost_states : int
+        A realtime run's published joint states the recorder does not hold.
+    unanswered : int
+        A realtime run's recorded joint states without a recorded command.
     """
 
     steps: int
     wall_time: float
     status: str
     lockstep_timeouts: int = 0
+    lost_states: int = 0
+    unanswered: int = 0
 
 
 class StopRequest:

@@ -369,6 +369,13 @@ def _run_specs(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path, co
             if outcome.lockstep_timeouts:
                 print(f'warning: {outcome.lockstep_timeouts} lockstep timeouts: the run is not '
                       'deterministic', file=sys.stderr)
+            if outcome.lost_states or outcome.unanswered:
+                print(f'warning: {spec.name}: the realtime loop lost '
+                      f'{outcome.lost_states} joint states and left {outcome.unanswered} of '
+                      f'{outcome.steps} unanswered (load {os.getloadavg()[0]:.1f} on '
+                      f'{os.cpu_count()} CPUs): three nodes in one process without real-time '
+                      'priority miss 1 kHz deadlines; README "In real time" runs them as '
+                      'processes under chrt -f', file=sys.stderr)
     except Interrupted as err:
         interrupted = {'run': specs[len(outcomes)].name, 'time': err.time,
                        'signal': signal.Signals(STOP.signal).name}
@@ -416,7 +423,8 @@ def _report(args: argparse.Namespace, specs: Sequence[RunSpec], out: Path,
         'profile': specs[0].simulator.get('profile'), 'duration': specs[0].duration,
         'sweep_wall_time': sweep_wall,
         'runs': [dict(m.to_dict(), bag=str(out / s.name), status=o.status, steps=o.steps,
-                      wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts)
+                      wall_time=o.wall_time, lockstep_timeouts=o.lockstep_timeouts,
+                      lost_states=o.lost_states, unanswered=o.unanswered)
                  for m, s, o in zip(metrics, finished, outcomes, strict=True)],
         'interrupted': interrupted,
         'not_run': [s.name for s in specs[len(outcomes) + (interrupted is not None):]],
