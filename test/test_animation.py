@@ -158,7 +158,7 @@ def test_the_cli_animates_a_quadruped_bag(quadruped_bag, tmp_path, capsys):
     with Image.open(target) as image:
         assert image.n_frames == 3 and image.info['duration'] == 50
     run = load_run(quadruped_bag)
-    with pytest.raises(RecordingError, match='drawn at its /body/odometry pose'):
+    with pytest.raises(RecordingError, match='draws the body at its /body/odometry pose'):
         animate(run, tmp_path / 'no_body.gif')
     strip = still_strip(run, tmp_path / 'strip.png', [0.0, 0.1], dpi=DPI,
                         body=load_body(quadruped_bag))

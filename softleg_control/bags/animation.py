@@ -55,9 +55,10 @@ from softleg_control.bags.leg_metrics import true_energy_series
 from softleg_control.bags.reading import BodySeries, Run
 from softleg_control.bags.runs import controller_parameters, run_label, run_model
 from softleg_control.errors import RecordingError
+from softleg_control.models import companion, robot_class
 
-__all__ = ['AnimationResult', 'ChainScene', 'LegScene', 'QuadrupedScene', 'animate', 'frame_times',
-           'still_strip']
+__all__ = ['AnimationResult', 'ChainScene', 'LegScene', 'QuadrupedScene', 'animate',
+           'frame_times', 'scene_class', 'still_strip']
 
 FORMATS = ('.gif', '.mp4')
 """File types :func:`animate` writes."""
@@ -138,9 +139,21 @@ def _zigzag(centre, radius: float, a0: float, a1: float, teeth: int = 7) -> np.n
 
 
 class _Scene(ABC):
-    """What every robot's scene shares: its matplotlib ``figure``, the frame, the release."""
+    """What every robot's scene shares: its matplotlib ``figure``, the frame, the release.
+
+    A robot names its scene in its model's ``companions`` (``scene``); :attr:`needs_body`
+    scenes take the run's body pose (:func:`~softleg_control.bags.reading.load_body`).
+    """
 
     figure: object
+    needs_body: bool = False
+
+    def _check_robot(self, run: Run) -> None:
+        """Refuse a run of another robot than the one this scene draws."""
+        cls = robot_class(run.parameters.get('simulator', {}))
+        if scene_class(run) is not type(self):
+            raise RecordingError(f'{run.name!r}: {type(self).__name__} draws another robot, '
+                                 f'this bag is of robot {cls.name!r}')
 
     @abstractmethod
     def draw(self, t: float) -> None:
@@ -184,10 +197,8 @@ class LegScene(_Scene):
         from softleg_control.config import leg_parameters
         from softleg_control.control.controller import ControllerGains
 
+        self._check_robot(run)
         simulator = run.parameters.get('simulator', {})
-        if simulator.get('robot', 'leg') != 'leg':
-            raise RecordingError(f'{run.name!r}: the animation draws the leg, this bag is of '
-                                 f'robot {simulator.get("robot")!r}')
         missing = [name for name in ('theta', 'X_r', 'energy') if name not in run.state]
         if missing:
             raise RecordingError(f'{run.name!r}: no controller state {missing} to draw the '
@@ -307,6 +318,8 @@ class QuadrupedScene(_Scene):
         If the run is not the quadruped's, lacks a joint or the controller state.
     """
 
+    needs_body = True
+
     def __init__(self, run: Run, body: BodySeries, size: tuple[float, float] = SIZE,
                  speed: float = 1.0) -> None:
         import matplotlib.pyplot as plt
@@ -314,10 +327,8 @@ class QuadrupedScene(_Scene):
         from softleg_control.description.quadruped import JOINT_NAMES
         from softleg_control.models.quadruped import LEG_NAMES, LEG_SIDES, quadruped_parameters
 
+        self._check_robot(run)
         simulator = run.parameters.get('simulator', {})
-        if simulator.get('robot') != 'quadruped':
-            raise RecordingError(f'{run.name!r}: the quadruped scene draws the quadruped, this '
-                                 f'bag is of robot {simulator.get("robot", "leg")!r}')
         missing = [n for n in JOINT_NAMES if n not in run.joint_names]
         missing += [n for n in ('x', 'z', 'psi', 'energy') if n not in run.state]
         if missing:
@@ -426,10 +437,8 @@ class ChainScene(_Scene):
 
         from softleg_control.models import model_from_parameters
 
+        self._check_robot(run)
         simulator = run.parameters.get('simulator', {})
-        if not simulator.get('robot_description'):
-            raise RecordingError(f'{run.name!r}: the chain scene draws a robot description, '
-                                 'this bag has none (simulator robot_description)')
         self.model = model = model_from_parameters(simulator)
         missing = [n for n in model.joints if n not in run.joint_names]
         if missing:
@@ -504,19 +513,31 @@ def _rotate(quaternion: np.ndarray, vector: np.ndarray) -> np.ndarray:
     return out
 
 
-def _scene(run: Run, body: BodySeries | None, size: tuple[float, float], speed: float = 1.0):
-    """The scene of ``run``'s robot: :class:`ChainScene`, :class:`QuadrupedScene` or the leg's.
+def scene_class(run: Run) -> type[_Scene]:
+    """The scene class of ``run``'s robot (its model's ``scene`` companion).
 
-    A description's chain when the run has one, the quadruped (with ``body``), else the leg.
+    Raises
+    ------
+    RecordingError
+        If the robot has no scene (a plug-in model that names none).
     """
-    if run.parameters.get('simulator', {}).get('robot_description'):
-        return ChainScene(run, size, speed)
-    if run.parameters.get('simulator', {}).get('robot', 'leg') != 'quadruped':
-        return LegScene(run, size, speed)
+    cls = robot_class(run.parameters.get('simulator', {}))
+    scene = companion(cls, 'scene')
+    if scene is None:
+        raise RecordingError(f'{run.name!r}: robot {cls.name!r} has no scene to draw (its '
+                             "model's companions name no 'scene')")
+    return scene
+
+
+def _scene(run: Run, body: BodySeries | None, size: tuple[float, float], speed: float = 1.0):
+    """The scene of ``run``'s robot (:func:`scene_class`), with ``body`` where it needs one."""
+    scene = scene_class(run)
+    if not scene.needs_body:
+        return scene(run, size, speed)
     if body is None:
-        raise RecordingError(f'{run.name!r}: the quadruped is drawn at its /body/odometry pose; '
-                             'pass body (load_body of the bag)')
-    return QuadrupedScene(run, body, size, speed)
+        raise RecordingError(f'{run.name!r}: {scene.__name__} draws the body at its '
+                             '/body/odometry pose; pass body (load_body of the bag)')
+    return scene(run, body, size, speed)
 
 
 def animate(run: Run, path: str | Path, *, speed: float = 1.0, fps: float = 15.0,

@@ -70,6 +70,9 @@ __all__ = [
     'VisualEncoder',
     'BagVisuals',
     'run_visuals',
+    'leg_visuals',
+    'quadruped_visuals',
+    'description_visuals',
     'description_qos',
 ]
 
@@ -400,40 +403,32 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
                 with_body: bool = False, **kwargs) -> BagVisuals | None:
     """:class:`BagVisuals` of a run from its node parameters (as in the bag's ``custom_data``).
 
-    The leg (``simulator``'s ``leg.*``): its URDF and :func:`transforms`; with ``controller``
-    also ``/softleg/energy`` (the simulated robot's true energy, the controller's band). The
-    quadruped (``robot: quadruped``, ``quadruped.*``): its URDF and
-    :func:`~softleg_control.description.quadruped.quadruped_transforms`, which need the body
-    pose next to the joint states: only ``with_body`` (the caller passes ``body`` to
-    :meth:`BagVisuals.joint_state`, or feeds :meth:`BagVisuals.odometry_cdr` next to
-    :meth:`BagVisuals.joint_state_cdr`), else None. A robot description
-    (``robot_description``, text or path, and ``springs_file``): the description itself and
-    :func:`~softleg_control.description.frames.description_transforms` of the spring angles;
-    with ``controller`` also ``/softleg/energy`` (the model's energy at zero motor
-    displacement: the simulated robot's). ``kwargs`` go to :class:`BagVisuals`.
+    The robot's own ``visuals`` (:func:`softleg_control.models.companion` of
+    :func:`~softleg_control.models.robot_class`: :func:`leg_visuals`,
+    :func:`quadruped_visuals`, :func:`description_visuals`, a plug-in's), or None for a robot
+    without. ``with_body``: the caller passes the body pose (``body`` of
+    :meth:`BagVisuals.joint_state`, or :meth:`BagVisuals.odometry_cdr` next to
+    :meth:`BagVisuals.joint_state_cdr`), which a robot with a free body needs for its ``/tf``.
+    ``kwargs`` go to :class:`BagVisuals`.
     """
-    from softleg_control.config import leg_parameters
+    from softleg_control.models import companion, robot_class
 
-    if simulator.get('robot_description'):
-        return _description_visuals(bag, simulator, controller, **kwargs)
-    robot = simulator.get('robot', 'leg')
-    if robot == 'quadruped':
-        if not with_body:
-            return None
-        from softleg_control.description.quadruped import JOINT_NAMES as QUADRUPED_JOINTS
-        from softleg_control.description.quadruped import (
-            quadruped_transforms,
-            quadruped_urdf,
-        )
-        from softleg_control.models.quadruped import quadruped_parameters
-
-        body = quadruped_parameters(dict(simulator))
-        return BagVisuals(bag, quadruped_urdf(body),
-                          lambda y, q: quadruped_transforms(body, q, y),
-                          joint_names=QUADRUPED_JOINTS, body=True, **kwargs)
-    if robot != 'leg':
+    visuals = companion(robot_class(simulator), 'visuals')
+    if visuals is None:
         return None
+    return visuals(bag, simulator, controller, with_body=with_body, **kwargs)
+
+
+def leg_visuals(bag: BagWriter, simulator: Mapping[str, Any],
+                controller: Mapping[str, Any] | None, *, with_body: bool,
+                **kwargs) -> BagVisuals:
+    """The leg's visuals (:func:`run_visuals`).
+
+    Its URDF of ``simulator``'s ``leg.*`` and :func:`transforms`; with ``controller`` also
+    ``/softleg/energy`` (the simulated robot's true energy, the controller's band).
+    """
     from softleg_control.bags.leg_metrics import true_energy
+    from softleg_control.config import leg_parameters
     from softleg_control.control.controller import ControllerGains
 
     leg = leg_parameters(dict(simulator))
@@ -448,9 +443,36 @@ def run_visuals(bag: BagWriter, simulator: Mapping[str, Any],
                       chain_values=lambda x, _: transform_values(leg, x[:, 0], x[:, 1]), **kwargs)
 
 
-def _description_visuals(bag: BagWriter, simulator: Mapping[str, Any],
-                         controller: Mapping[str, Any] | None, **kwargs) -> BagVisuals:
-    """:func:`run_visuals` of a robot description (``robot_description``, ``springs_file``)."""
+def quadruped_visuals(bag: BagWriter, simulator: Mapping[str, Any],
+                      controller: Mapping[str, Any] | None, *, with_body: bool,
+                      **kwargs) -> BagVisuals | None:
+    """The quadruped's visuals (:func:`run_visuals`), or None without ``with_body``.
+
+    Its URDF of ``quadruped.*`` and
+    :func:`~softleg_control.description.quadruped.quadruped_transforms`, which need the body
+    pose next to the joint states.
+    """
+    if not with_body:
+        return None
+    from softleg_control.description.quadruped import JOINT_NAMES as QUADRUPED_JOINTS
+    from softleg_control.description.quadruped import quadruped_transforms, quadruped_urdf
+    from softleg_control.models.quadruped import quadruped_parameters
+
+    body = quadruped_parameters(dict(simulator))
+    return BagVisuals(bag, quadruped_urdf(body), lambda y, q: quadruped_transforms(body, q, y),
+                      joint_names=QUADRUPED_JOINTS, body=True, **kwargs)
+
+
+def description_visuals(bag: BagWriter, simulator: Mapping[str, Any],
+                        controller: Mapping[str, Any] | None, *, with_body: bool,
+                        **kwargs) -> BagVisuals:
+    """A robot description's visuals (:func:`run_visuals`).
+
+    The description itself (``robot_description``, text or path, and ``springs_file``) and
+    :func:`~softleg_control.description.frames.description_transforms` of the spring angles;
+    with ``controller`` also ``/softleg/energy`` (the model's energy at zero motor
+    displacement: the simulated robot's).
+    """
     from softleg_control.control.controller import ControllerGains
     from softleg_control.description.frames import description_transforms
     from softleg_control.models import model_from_parameters

@@ -11,12 +11,15 @@ outside the tree register through the entry-point group :data:`ENTRY_POINT_GROUP
 
 and :func:`model_class` finds them beside the built-ins (a built-in name wins). Every node, tool
 and file reader resolves a model's name through :func:`model_class` and rebuilds a model from its
-name and parameters through :func:`build_model`.
+name and parameters through :func:`build_model`; the layers above find the robot of a run's
+parameters through :func:`robot_class` and its parts (visuals, scene, metrics) through
+:func:`companion`, never by its name.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from importlib import import_module
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -26,8 +29,8 @@ from softleg_control.models.description import DescriptionModel
 from softleg_control.models.leg import LegModel
 from softleg_control.models.quadruped import QuadrupedModel
 
-__all__ = ['MODELS', 'ENTRY_POINT_GROUP', 'available_models', 'model_class', 'build_model',
-           'model_from_parameters']
+__all__ = ['MODELS', 'DEFAULT_ROBOT', 'ENTRY_POINT_GROUP', 'available_models', 'model_class',
+           'build_model', 'model_from_parameters', 'robot_class', 'companion']
 
 MODELS: dict[str, type[MechanicalModel]] = {
     'leg': LegModel,
@@ -35,6 +38,9 @@ MODELS: dict[str, type[MechanicalModel]] = {
     'description': DescriptionModel,
 }
 """Built-in model name -> :class:`~softleg_control.models.base.MechanicalModel` subclass."""
+
+DEFAULT_ROBOT = 'leg'
+"""The ``robot`` of parameters that name none (the paper's leg)."""
 
 ENTRY_POINT_GROUP = 'softleg.models'
 """Entry-point group of the models of other packages (name -> MechanicalModel subclass)."""
@@ -111,4 +117,39 @@ def model_from_parameters(params: Mapping[str, Any]) -> MechanicalModel:
         from softleg_control.models.description import load_description
 
         return load_description(description, springs=params.get('springs_file') or None)
-    return model_class(params.get('robot', 'leg')).from_parameters(params)
+    return model_class(params.get('robot', DEFAULT_ROBOT)).from_parameters(params)
+
+
+def robot_class(params: Mapping[str, Any]) -> type[MechanicalModel]:
+    """The model class of the robot that flat node parameters describe (no model is built).
+
+    A description's (:class:`DescriptionModel`) when ``robot_description`` is set, else the
+    class of ``robot`` (default :data:`DEFAULT_ROBOT`).
+
+    Raises
+    ------
+    ParameterError
+        If ``robot`` names no model.
+    """
+    if params.get('robot_description'):
+        return DescriptionModel
+    return model_class(params.get('robot', DEFAULT_ROBOT))
+
+
+def companion(cls: type[MechanicalModel], kind: str) -> Any:
+    """The part ``kind`` of a robot (:attr:`MechanicalModel.companions`), or None if it has none.
+
+    Raises
+    ------
+    ParameterError
+        If the declared ``module:attribute`` cannot be imported (one line naming it).
+    """
+    target = cls.companions.get(kind)
+    if target is None:
+        return None
+    module, _, attribute = target.partition(':')
+    try:
+        return getattr(import_module(module), attribute)
+    except (ImportError, AttributeError) as err:
+        raise ParameterError(f'model {cls.name!r}: its {kind} {target!r} cannot be loaded: '
+                             f'{type(err).__name__}: {err}') from None

@@ -39,8 +39,16 @@ Optionally, :meth:`control_kernel`: the model's compiled control step (the leg's
 :mod:`softleg_control.models.leg_kernels`), which the controller runs on every sample it can;
 :attr:`effort_limits` (the joints' efforts, which bound the controller's action and
 displacement), :meth:`controller_defaults` (controller settings sized for the robot) and
-:attr:`margin_name` (what :meth:`margin` measures). ``docs/MODEL.md`` section 11 lists the
-shapes each method really receives from the engine and the controller.
+:attr:`margin_name` (what :meth:`margin` measures), and :attr:`companions`: where the layers
+above the maths find the robot's own parts, ``kind -> 'module:attribute'``, imported only when
+used (:func:`softleg_control.models.companion`): ``visuals`` (the bag's description, ``/tf``
+and energy overlay: ``visuals(bag, simulator, controller, *, with_body, **kwargs)``, see
+:func:`softleg_control.bags.visuals.run_visuals`), ``scene`` (the animation's drawing, a
+:class:`softleg_control.bags.animation` scene class) and ``metrics`` (a bag's metrics,
+``metrics(path, run)``, see :func:`softleg_control.bags.analysis.analyze_bag`) and ``urdf``
+(the robot's generated description, ``urdf(params, name=...)``, ``softleg-urdf``); a plug-in model
+brings its own, and a layer says in one line when a robot has none. ``docs/MODEL.md`` section
+11 lists the shapes each method really receives from the engine and the controller.
 
 From these the base class derives the rest numerically: :meth:`kinetic_energy`,
 :meth:`energy`, :meth:`state_derivative`, :meth:`equilibrium` (a root of ``q_ddot(q, 0) = 0``,
@@ -227,6 +235,7 @@ class MechanicalModel(ABC):
     units: ClassVar[tuple[str, ...]]
     joints: ClassVar[tuple[str, ...]]
     modes: ClassVar[dict[str, int]] = {}
+    companions: ClassVar[Mapping[str, str]] = {}
     params: Any
 
     _equilibrium: np.ndarray | None = None
@@ -301,6 +310,14 @@ class MechanicalModel(ABC):
         e.g., a ``max_joint_angle`` beyond its joint limits.
         """
         return {}
+
+    def survey_amplitudes(self, mode: Mode) -> tuple[float, tuple[float, ...]]:
+        """Default fit-domain amplitude and table amplitudes of ``mode`` (``softleg-manifold``).
+
+        In units of the mode's modal coordinate, from the equilibrium; the base class's suit a
+        joint-angle coordinate of small swings (0.1 rad; 0.02, 0.05, 0.1 rad).
+        """
+        return 0.1, (0.02, 0.05, 0.1)
 
     def control_kernel(self) -> tuple[Any, np.ndarray] | None:
         """The model's compiled control step and its constants, or None (Python only).

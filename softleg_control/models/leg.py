@@ -259,6 +259,10 @@ class LegModel(MechanicalModel):
     units = ('rad', 'm')
     joints = ('joint1', 'joint2')
     modes = {'swing': 0, 'radial': 1}
+    companions = {'visuals': 'softleg_control.bags.visuals:leg_visuals',
+                  'scene': 'softleg_control.bags.animation:LegScene',
+                  'urdf': 'softleg_control.description.urdf:leg_urdf',
+                  'metrics': 'softleg_control.bags.leg_metrics:bag_metrics'}
     margin_name = 'knee bend'
 
     def __init__(self, params: LegParameters | None = None) -> None:
@@ -323,6 +327,10 @@ class LegModel(MechanicalModel):
         theta, r = q
         _finite('swing angle theta', theta, _backend(theta))
         self.check_radius(r)
+
+    def survey_amplitudes(self, mode) -> tuple[float, tuple[float, ...]]:
+        """The paper's swing range: the fit to 0.5 rad, the table 0.1 .. 0.5 rad (any mode)."""
+        return 0.5, (0.1, 0.2, 0.3, 0.4, 0.5)
 
     def margin(self, y) -> float:
         """Knee bend ``x1 - x2`` [rad] of joint angles ``y = (x1, x2)``: 0 is the straight leg."""

@@ -191,6 +191,10 @@ class QuadrupedModel(MechanicalModel):
     units = ('m', 'm', 'rad')
     joints = tuple(f'{leg}_joint{i}' for leg in LEG_NAMES for i in (1, 2))
     modes = {'sway': 0, 'heave': 1, 'pitch': 2}
+    companions = {'visuals': 'softleg_control.bags.visuals:quadruped_visuals',
+                  'scene': 'softleg_control.bags.animation:QuadrupedScene',
+                  'urdf': 'softleg_control.description.quadruped:quadruped_urdf',
+                  'metrics': 'softleg_control.bags.quadruped_metrics:bag_metrics'}
     margin_name = 'knee bend'
 
     def __init__(self, params: QuadrupedParameters | None = None) -> None:
@@ -425,6 +429,12 @@ class QuadrupedModel(MechanicalModel):
             If a leg's knee bend is below ``MIN_KNEE_BEND`` or its knee fully folded.
         """
         self._hip_vectors(*self._coordinates(q))
+
+    def survey_amplitudes(self, mode) -> tuple[float, tuple[float, ...]]:
+        """Each named mode's range [m, rad for pitch]; another mode the base class's."""
+        ranges = {'sway': (0.1, (0.02, 0.05, 0.08)), 'heave': (0.02, (0.005, 0.01, 0.02)),
+                  'pitch': (0.04, (0.01, 0.02, 0.04))}
+        return ranges.get(mode.name) or super().survey_amplitudes(mode)
 
     def margin(self, y) -> float:
         """Smallest knee bend ``y1 - y2 = x1 - x2`` [rad] of the four legs (0: a straight leg)."""

@@ -246,14 +246,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             progress(PROG, f'drawing the figures into {args.figures}')
         figures = write_figures(runs, output_folder(args.figures)) if args.figures else []
         if args.animate is not None:
-            from softleg_control.bags.animation import animate
+            from softleg_control.bags.animation import animate, scene_class
 
             if len(runs) != 1:
                 raise RecordingError(f'--animate draws one bag, got {len(runs)}')
-            quadruped = runs[0].parameters.get('simulator', {}).get('robot') == 'quadruped'
             movie = animate(runs[0], output_file(args.animate), speed=args.speed,
                             fps=args.fps, start=args.start, duration=args.length,
-                            body=load_body(paths[0]) if quadruped else None)
+                            body=load_body(paths[0]) if scene_class(runs[0]).needs_body
+                            else None)
             print(f'wrote {movie.path}: {movie.frames} frames at {movie.fps:g} fps '
                   f'(x{movie.speed:g}), {movie.size / 1024:.0f} KiB in '
                   f'{movie.render_time:.1f} s', file=sys.stderr)

@@ -29,8 +29,9 @@ when along an exact orbit inside the fit domain the embedding's largest deviatio
 :data:`POOR_FIT` of the orbit's own excursion in the coordinates the embedding predicts. The long
 steps (the fit, the exact orbits) are announced on stderr when it is a terminal.
 
-The quadruped (``docs/MODEL.md`` section 9) reads ``leg.*`` and ``quadruped.*``; its modes'
-default fit domains and amplitudes are :data:`QUADRUPED_DEFAULTS`.
+The quadruped (``docs/MODEL.md`` section 9) reads ``leg.*`` and ``quadruped.*``. Each robot's
+default fit domain and table amplitudes are its model's
+(:meth:`~softleg_control.models.base.MechanicalModel.survey_amplitudes`).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ from softleg_control.config import config_file, load_parameters
 from softleg_control.errors import SoftlegError
 from softleg_control.manifold.embedding import Embedding, fit_embedding
 from softleg_control.manifold.normal_modes import embedding_error, nnm_family
-from softleg_control.models import model_from_parameters
+from softleg_control.models import DEFAULT_ROBOT, model_from_parameters
 from softleg_control.models.base import MechanicalModel, Mode
 from softleg_control.models.leg import LegParameters
 from softleg_control.tools.cli import command, progress, warn
@@ -61,13 +62,6 @@ PROG = 'softleg-manifold'
 NODE_NAME = 'softleg_controller'
 """Node section whose ``leg.*`` parameters the tool reads (the leg the controller sees)."""
 
-DEFAULT_AMPLITUDES = (0.1, 0.2, 0.3, 0.4, 0.5)
-DEFAULT_FIT_AMPLITUDE = 0.5
-QUADRUPED_DEFAULTS = {'sway': (0.1, (0.02, 0.05, 0.08)), 'heave': (0.02, (0.005, 0.01, 0.02)),
-                      'pitch': (0.04, (0.01, 0.02, 0.04))}
-"""Quadruped mode -> (fit-domain amplitude, table amplitudes) [m, or rad for pitch]."""
-GENERIC_DEFAULTS = (0.1, (0.02, 0.05, 0.1))
-"""Fit-domain and table amplitudes of the other robots [units of the modal coordinate]."""
 POOR_FIT = 0.25
 """Largest deviation of a good embedding along an exact orbit, as a fraction of the orbit's
 excursion (max - min) in the non-modal coordinates: a fit whose error is a quarter of the motion
@@ -88,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     for field in fields(LegParameters):
         leg.add_argument(f'--{field.name.replace("_", "-")}', type=float, metavar='VALUE',
                          dest=field.name, help=f'leg.{field.name} [{_UNITS[field.name]}]')
-    parser.add_argument('--robot', default='leg',
+    parser.add_argument('--robot', default=DEFAULT_ROBOT,
                         help='the model: a built-in (leg, quadruped) or a softleg.models plug-in '
                              '(default leg)')
     parser.add_argument('--mode', default=None,
@@ -113,8 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--amplitudes', type=float, nargs='+', metavar='A', default=None,
                         help='signed amplitudes of the exact normal modes in the table, from '
                              'the equilibrium [units of the modal coordinate] (default: leg 0.1 '
-                             '0.2 0.3 0.4 0.5; quadruped: QUADRUPED_DEFAULTS; other robots 0.02 '
-                             '0.05 0.1)')
+                             '0.2 0.3 0.4 0.5; quadruped: sway 0.02 0.05 0.08, heave 0.005 0.01 '
+                             '0.02, pitch 0.01 0.02 0.04; other robots 0.02 0.05 0.1)')
     parser.add_argument('--json', action='store_true', help='print the report as JSON')
     parser.add_argument('--save', metavar='FILE', type=Path,
                         help='write the embedding to FILE (.yaml, .yml or .json)')
@@ -141,15 +135,6 @@ def _model(args: argparse.Namespace, params: dict[str, Any]) -> MechanicalModel:
 
         return load_description(args.robot_description, args.springs)
     return model_from_parameters({**params, 'robot': args.robot})
-
-
-def _defaults(model: MechanicalModel, mode: Mode) -> tuple[float, tuple[float, ...]]:
-    """Default fit-domain amplitude and table amplitudes of a mode [units of its coordinate]."""
-    if model.name == 'leg':
-        return DEFAULT_FIT_AMPLITUDE, DEFAULT_AMPLITUDES
-    if model.name == 'quadruped' and mode.name in QUADRUPED_DEFAULTS:
-        return QUADRUPED_DEFAULTS[mode.name]
-    return GENERIC_DEFAULTS
 
 
 def _by_name(model: MechanicalModel, values) -> dict[str, float]:
@@ -331,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
             config = str(args.robot_description)
         model = _model(args, params)
         mode = model.mode(args.mode, args.modal_coordinate)
-        fit, amplitudes = _defaults(model, mode)
+        fit, amplitudes = model.survey_amplitudes(mode)
         amplitudes = args.amplitudes or amplitudes
         progress(PROG, f'fitting the {mode.name or f"mode {mode.index}"} embedding of the '
                        f'{model.name} (order {args.order})')

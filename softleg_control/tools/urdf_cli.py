@@ -28,10 +28,9 @@ from dataclasses import fields
 from pathlib import Path
 
 from softleg_control.config import config_file, load_parameters
-from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.description.tentacle import tentacle_urdf
-from softleg_control.description.urdf import leg_urdf
 from softleg_control.errors import OutputError, ParameterError, SoftlegError
+from softleg_control.models import DEFAULT_ROBOT, MODELS, companion, model_class
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import quadruped_parameters
 from softleg_control.tools.cli import command
@@ -42,8 +41,8 @@ PROG = 'softleg-urdf'
 NODE_NAME = 'softleg_simulator'
 """Node section whose parameters the tool reads (the robot the simulator moves)."""
 
-ROBOTS = ('leg', 'quadruped')
-"""Robots the tool describes (the simulator's ``robot`` parameter)."""
+ROBOTS = tuple(name for name, cls in MODELS.items() if 'urdf' in cls.companions)
+"""Robots the tool describes (the simulator's ``robot``): the models with a ``urdf`` part."""
 
 _UNITS = {'mass': 'kg', 'link_length': 'm', 'stiffness': 'N m/rad', 'rest_knee_angle': 'rad',
           'gravity': 'm/s^2', 'link_mass': 'kg', 'link_inertia': 'kg m^2'}
@@ -101,13 +100,12 @@ def urdf(args: argparse.Namespace) -> str:
                                  'one robot')
         gravity = quadruped_parameters(params).leg.gravity
         return tentacle_urdf(args.tentacle, gravity, name=args.name or 'softleg_tentacle')
-    robot = args.robot or params.get('robot', 'leg')
+    robot = args.robot or params.get('robot', DEFAULT_ROBOT)
     if robot not in ROBOTS:
         raise ParameterError(f'robot must be one of {list(ROBOTS)}, got {robot!r}')
-    body = quadruped_parameters(params)
-    if robot == 'leg':
-        return leg_urdf(body.leg, name=args.name or 'softleg')
-    return quadruped_urdf(body, name=args.name or 'softleg_quadruped')
+    cls = model_class(robot)
+    named = {'name': args.name} if args.name else {}
+    return companion(cls, 'urdf')(cls.from_parameters(params).params, **named)
 
 
 @command

@@ -55,6 +55,8 @@ class DescriptionModel(MechanicalModel):
     name = 'description'
     Parameters = DescriptionParameters
     margin_name = 'distance to a joint limit'
+    companions = {'visuals': 'softleg_control.bags.visuals:description_visuals',
+                  'scene': 'softleg_control.bags.animation:ChainScene'}
 
     def __init__(self, params: DescriptionParameters) -> None:
         import mujoco

@@ -1,0 +1,54 @@
+"""The layers above the maths find a robot's parts through its model, never by its name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softleg_control.bags.animation import ChainScene, LegScene, QuadrupedScene, scene_class
+from softleg_control.bags.reading import Run
+from softleg_control.bags.visuals import description_visuals, leg_visuals, quadruped_visuals
+from softleg_control.errors import ParameterError, RecordingError
+from softleg_control.models import companion, robot_class
+from softleg_control.models.description import DescriptionModel
+from softleg_control.models.leg import LegModel
+from softleg_control.models.quadruped import QuadrupedModel
+
+
+def run_of(simulator):
+    t = np.arange(3) * 1_000_000
+    return Run('r', t, np.zeros((3, 2)), np.zeros((3, 2)), t, np.zeros((3, 2)), t, {},
+               ('a', 'b'), {'simulator': simulator})
+
+
+def test_the_robot_of_parameters_and_its_parts():
+    assert robot_class({}) is LegModel   # the default robot
+    assert robot_class({'robot': 'quadruped'}) is QuadrupedModel
+    assert robot_class({'robot': 'quadruped', 'robot_description': '<robot/>'}) \
+        is DescriptionModel   # a description wins over the name
+    assert [companion(c, 'visuals') for c in (LegModel, QuadrupedModel, DescriptionModel)] \
+        == [leg_visuals, quadruped_visuals, description_visuals]
+    assert [scene_class(run_of(s)) for s in ({}, {'robot': 'quadruped'},
+                                             {'robot_description': 'x.urdf'})] \
+        == [LegScene, QuadrupedScene, ChainScene]
+    assert QuadrupedScene.needs_body and not LegScene.needs_body
+    with pytest.raises(ParameterError, match="model must be one of .*, got 'tentacle'"):
+        robot_class({'robot': 'tentacle'})
+
+
+def test_a_model_without_a_part_or_with_a_broken_one_says_so():
+    class Bare(LegModel):   # a plug-in with no scene of its own
+        name = 'bare'
+        companions = {'visuals': 'softleg_control.bags.nowhere:visuals'}
+
+    assert companion(Bare, 'scene') is None
+    with pytest.raises(ParameterError, match="model 'bare': its visuals "
+                       "'softleg_control.bags.nowhere:visuals' cannot be loaded: "
+                       'ModuleNotFoundError'):
+        companion(Bare, 'visuals')
+
+
+def test_a_scene_refuses_another_robots_run():
+    with pytest.raises(RecordingError, match="LegScene draws another robot, this bag is of "
+                       "robot 'quadruped'"):
+        LegScene(run_of({'robot': 'quadruped'}))
