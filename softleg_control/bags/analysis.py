@@ -11,41 +11,31 @@ the replay (:mod:`~softleg_control.bags.replay`) and the figures
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from pathlib import Path
-from types import MappingProxyType
 
-from softleg_control.bags import description_metrics, leg_metrics, quadruped_metrics
+from softleg_control.bags import leg_metrics
 from softleg_control.bags.description_metrics import DescriptionMetrics
 from softleg_control.bags.leg_metrics import RunMetrics
 from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
 from softleg_control.bags.reading import Run, load_run
 from softleg_control.bags.runs import controller_parameters
+from softleg_control.models import companion, robot_class
 
-__all__ = ['ROBOT_METRICS', 'analyze_bag']
+__all__ = ['analyze_bag']
 
 Metrics = RunMetrics | QuadrupedMetrics | DescriptionMetrics
 
-ROBOT_METRICS: Mapping[str, Callable[[Path, Run], Metrics]] = MappingProxyType({
-    quadruped_metrics.ROBOT: quadruped_metrics.bag_metrics,
-    description_metrics.ROBOT: description_metrics.bag_metrics})
-"""Robots (the controller's ``robot``) with metrics of their own: ``bag_metrics(path, run)``.
-
-Every other robot's runs are measured on their joint states
-(:func:`softleg_control.bags.leg_metrics.bag_metrics`).
-"""
-
 
 def analyze_bag(path: str | Path, run: Run | None = None) -> Metrics:
-    """The metrics of one bag: those of its controller's robot (:data:`ROBOT_METRICS`).
+    """The metrics of one bag: those of its controller's robot.
 
-    A controller given a ``robot_description`` ran the description's model, whatever its
-    ``robot``.
+    The robot's ``metrics`` part (:func:`softleg_control.models.companion` of the controller
+    parameters' :func:`~softleg_control.models.robot_class`: a description's when the
+    controller was given a ``robot_description``); a robot without its own is measured on its
+    joint states (:func:`softleg_control.bags.leg_metrics.bag_metrics`).
 
     ``run`` is the bag's :func:`~softleg_control.bags.reading.load_run` if already read.
     """
     run = run if run is not None else load_run(path)
-    params = controller_parameters(run)
-    robot = description_metrics.ROBOT if params.get('robot_description') else params.get('robot')
-    metrics = ROBOT_METRICS.get(robot, leg_metrics.bag_metrics)
-    return metrics(path, run)
+    metrics = companion(robot_class(controller_parameters(run)), 'metrics')
+    return (metrics or leg_metrics.bag_metrics)(path, run)

@@ -56,7 +56,8 @@ class DescriptionModel(MechanicalModel):
     Parameters = DescriptionParameters
     margin_name = 'distance to a joint limit'
     companions = {'visuals': 'softleg_control.bags.visuals:description_visuals',
-                  'scene': 'softleg_control.bags.animation:ChainScene'}
+                  'scene': 'softleg_control.bags.animation:ChainScene',
+                  'metrics': 'softleg_control.bags.description_metrics:bag_metrics'}
 
     def __init__(self, params: DescriptionParameters) -> None:
         import mujoco
