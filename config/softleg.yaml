@@ -45,7 +45,7 @@ softleg_controller:
     max_joint_angle: 6.283185307179586  # [rad] |joint position| beyond this -> bad input
     embedding_file: ''        # Eigenmanifold file (softleg-manifold); '' = fit at start-up
     embedding_order: 4        # polynomial order of the fit at start-up (paper: 4)
-    embedding_amplitude: 0.5  # swing amplitude [rad] of the fit domain
+    embedding_amplitude: 0.0  # fit domain [rad]; 0 = 1.3 x the swing of the band's E+ (0.494 rad)
     joint_state_topic: /joint_states
     command_topic: /motor_displacement_controller/commands
 

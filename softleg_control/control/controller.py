@@ -72,6 +72,7 @@ from softleg_control.control.regulators import (
     AdaptiveLaw,
     energy_target,
     modal_torques,
+    normal_mode_reach,
 )
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.jit import NUMBA
@@ -82,13 +83,27 @@ from softleg_control.validation import check_settings, setting
 
 __all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
            'controller_from_parameters', 'model_from_parameters', 'state_fields',
-           'DEFAULT_EMBEDDING_ORDER', 'DEFAULT_EMBEDDING_AMPLITUDE', 'ENERGY_REFERENCES']
+           'DEFAULT_EMBEDDING_ORDER', 'DEFAULT_EMBEDDING_AMPLITUDE', 'DOMAIN_MARGIN',
+           'ENERGY_REFERENCES', 'absolute_band', 'task_domain']
 
 DEFAULT_EMBEDDING_ORDER = 4
 """Polynomial order of the embedding fitted at start-up (the paper's)."""
 
-DEFAULT_EMBEDDING_AMPLITUDE = 0.5
-"""Swing amplitude [rad] of the fit domain of the embedding fitted at start-up."""
+DEFAULT_EMBEDDING_AMPLITUDE = 0.0
+"""Amplitude of the fit domain of the embedding fitted at start-up (units of the modal
+coordinate); 0 = from the task (:func:`task_domain`)."""
+
+DOMAIN_MARGIN = 1.3
+"""Fit domain over the swing the task asks for (:func:`task_domain`), dimensionless.
+
+The swing exceeds the band's: the bang-bang law injects up to ``alpha (window_upper -
+window_lower)`` per gate pass after ``E`` has crossed ``E-`` (0.18 J at alpha 0.9 N m, 8 % of
+the default leg's 2.2 J above rest at ``E+``: 4 % in amplitude), the start and pushes leave the
+manifold, and the PD term acts on the reference the polynomial gives there. 1.3 leaves room for
+these (1.69 times the energy above rest) and keeps the domain near the swing, where the
+polynomial is most accurate: the paper leg's band ``[21, 22] J`` reaches 0.380 rad, a 0.494 rad
+domain (the former fixed 0.5 rad); the leg with 0.15 kg links 0.292 rad, a 0.380 rad domain
+(0.5 rad bent its order-4 polynomial 0.4 mm off its orbits)."""
 
 NAN = math.nan
 
@@ -524,12 +539,8 @@ class Controller:
                                 modal_coordinate=self.embedding.coordinates[0])
 
     def _absolute(self, gains: ControllerGains) -> ControllerGains:
-        """``gains`` with an absolute energy band (itself when it is absolute already)."""
-        if gains.energy_reference == 'absolute':
-            return gains
-        rest = self.model.equilibrium_energy()
-        return replace(gains, energy_lower=rest + gains.energy_lower,
-                       energy_upper=rest + gains.energy_upper, energy_reference='absolute')
+        """:func:`absolute_band` of ``gains`` for the controller's model."""
+        return absolute_band(gains, self.model)
 
     def _kernel_gains(self, gains: ControllerGains) -> np.ndarray:
         """:attr:`gains_array` of ``gains`` (the adaptive law's target and bound included)."""
@@ -753,6 +764,44 @@ class Controller:
             tau_joints, command != raw)
 
 
+def absolute_band(gains: ControllerGains, model: MechanicalModel) -> ControllerGains:
+    """``gains`` with an absolute energy band [J] (itself when it is absolute already)."""
+    if gains.energy_reference == 'absolute':
+        return gains
+    rest = model.equilibrium_energy()
+    return replace(gains, energy_lower=rest + gains.energy_lower,
+                   energy_upper=rest + gains.energy_upper, energy_reference='absolute')
+
+
+def task_domain(model: MechanicalModel, gains: ControllerGains, mode: int | str | None = None,
+                modal_coordinate: str | None = None) -> float:
+    """Fit domain amplitude ``A`` (units of the modal coordinate) of the swing ``gains`` ask for.
+
+    ``A = DOMAIN_MARGIN * s``, :data:`DOMAIN_MARGIN` above the task's swing ``s``: the
+    ``amplitude_target`` when it is not 0 and the regulator targets it (the law has such a
+    setting, ``adaptive``), else the reach of the exact normal mode whose energy is the band's
+    upper end ``E+`` (:func:`~softleg_control.control.regulators.normal_mode_reach`: the larger
+    turning point from the equilibrium, ``energy_reference`` applied).
+
+    Raises
+    ------
+    ParameterError
+        If ``E+`` is not above the model's equilibrium energy or has no normal mode (set the
+        domain explicitly then, ``embedding_amplitude``).
+    """
+    settings = REGULATORS[gains.regulator].settings
+    if gains.amplitude_target != 0.0 and settings is not None and any(
+            spec.name == 'amplitude_target' for spec in fields(settings)):
+        return DOMAIN_MARGIN * gains.amplitude_target
+    upper = absolute_band(gains, model).energy_upper
+    try:
+        swing = normal_mode_reach(model, upper, mode, modal_coordinate)
+    except ParameterError as err:
+        raise ParameterError(f'no fit domain from the energy band (set embedding_amplitude): '
+                             f'{err}') from None
+    return DOMAIN_MARGIN * swing
+
+
 def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True,
                                model: MechanicalModel | None = None) -> Controller:
     """The controller the node builds, from flat parameters of the ``softleg_controller`` node.
@@ -765,14 +814,16 @@ def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True,
     :class:`ControllerGains` fields (missing ones: the model's
     :meth:`~softleg_control.models.base.MechanicalModel.controller_defaults`, else the
     defaults) and ``embedding_file`` (loaded if not empty) or ``embedding_order`` /
-    ``embedding_amplitude`` (fitted). The headless runner and the replay use this to get the
-    node's controller without ROS; ``compiled`` as :class:`Controller`'s; ``model`` the model
-    already built from ``params`` (the node's), else built here.
+    ``embedding_amplitude`` (fitted; 0 or missing: :func:`task_domain` of the gains). The
+    headless runner and the replay use this to get the node's controller without ROS;
+    ``compiled`` as :class:`Controller`'s; ``model`` the model already built from ``params``
+    (the node's), else built here.
 
     Raises
     ------
     ParameterError
-        If a model parameter, the mode or a gain is invalid.
+        If a model parameter, the mode or a gain is invalid, or the fit domain cannot come from
+        the task (:func:`task_domain`).
     ConfigError
         If the embedding file was fitted for another model or mode.
     EmbeddingError
@@ -783,6 +834,7 @@ def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True,
     mode = params.get('mode')
     coordinate = params.get('modal_coordinate') or None
     chosen = model.mode(None if mode == '' else mode, coordinate)
+    gains = ControllerGains.from_parameters({**model.controller_defaults(), **params})
     path = params.get('embedding_file', '')
     if path:
         embedding = Embedding.load(path)
@@ -794,8 +846,9 @@ def controller_from_parameters(params: Mapping[str, Any], compiled: bool = True,
                               f'{chosen.label} (modal coordinate {chosen.coordinate!r}) of '
                               f'{model!r}')
     else:
+        amplitude = params.get('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE)
+        if amplitude == 0.0:
+            amplitude = task_domain(model, gains, chosen.index, chosen.coordinate)
         embedding = fit_embedding(model, params.get('embedding_order', DEFAULT_EMBEDDING_ORDER),
-                                  params.get('embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE),
-                                  chosen.index, chosen.coordinate)
-    gains = ControllerGains.from_parameters({**model.controller_defaults(), **params})
+                                  amplitude, chosen.index, chosen.coordinate)
     return Controller(model, embedding, gains, params.get('joint_names') or None, compiled)

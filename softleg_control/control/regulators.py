@@ -91,8 +91,8 @@ from softleg_control.models.base import MechanicalModel
 from softleg_control.validation import setting
 
 __all__ = ['adaptive_limit', 'modal_reach', 'modal_torques', 'normal_mode_energy',
-           'energy_target', 'AdaptiveLaw', 'AdaptiveSettings', 'Regulator', 'RegulatorLaw',
-           'REGULATORS']
+           'normal_mode_reach', 'energy_target', 'AdaptiveLaw', 'AdaptiveSettings', 'Regulator',
+           'RegulatorLaw', 'REGULATORS']
 
 ControllerGains = Any
 """The controller's gains (:class:`~softleg_control.control.controller.ControllerGains`): the
@@ -175,6 +175,56 @@ def _normal_mode_energy(name: str, params, mode: int, coordinate: str, amplitude
     except NormalModeError as err:
         raise ParameterError(f'amplitude_target = {amplitude!r} is unreachable: {err}'
                              ) from None
+
+
+def normal_mode_reach(model: MechanicalModel, energy: float, mode: int | str | None = None,
+                      modal_coordinate: str | None = None) -> float:
+    """Largest ``|x_m - x_m*|`` (modal coordinate's units) of the exact normal mode of ``energy``.
+
+    The orbit of energy ``energy`` [J] (absolute) of the model's ``mode``: the larger of its two
+    turning points' distances from the equilibrium (they differ where the mode is asymmetric,
+    e.g. the leg with link masses). Found by iterating on the amplitude ``A`` of
+    :func:`~softleg_control.manifold.normal_modes.nnm_family`: from the linear mode's
+    ``A = |v_m| sqrt(2 (E - E*)) / omega`` (``v`` the ``M``-orthonormal shape), each step scales
+    ``A`` by ``sqrt((E - E*) / (E(A) - E*))``, until ``E(A)`` is within ``1e-4 (E - E*)`` of
+    ``energy`` (at most 12 steps; the swing modes take 2 to 3). Cached per model (kind and
+    parameters), mode, modal coordinate and energy.
+
+    Raises
+    ------
+    ParameterError
+        If ``energy`` is not above the equilibrium energy ``E*`` (no swing), or the family of
+        normal modes ends before it (the reason in the message), or the iteration stalls.
+    """
+    chosen = model.mode(mode, modal_coordinate)
+    return _normal_mode_reach(model.name, model.params, chosen.index, chosen.coordinate,
+                              float(energy))
+
+
+@functools.lru_cache(maxsize=64)
+def _normal_mode_reach(name: str, params, mode: int, coordinate: str, energy: float) -> float:
+    model = build_model(name, params)
+    chosen = model.mode(mode, coordinate)
+    rest = model.equilibrium_energy()
+    rise = energy - rest
+    if not rise > 0.0:
+        raise ParameterError(f'energy {energy!r} J is not above the equilibrium energy '
+                             f'{rest:.6g} J of {chosen.label}: no swing to fit over')
+    amplitude = abs(chosen.shape[chosen.modal]) * math.sqrt(2.0 * rise) / chosen.frequency
+    for _ in range(12):
+        try:
+            orbit = nnm_family(model, [amplitude], samples=5, mode=mode,
+                               modal_coordinate=coordinate)[0]
+        except NormalModeError as err:
+            raise ParameterError(f'energy {energy!r} J has no normal mode of {chosen.label}: '
+                                 f'{err}') from None
+        if abs(orbit.energy - energy) <= 1e-4 * rise:
+            far = orbit.modal_far - float(model.equilibrium()[chosen.modal])
+            return max(abs(amplitude), abs(far))
+        amplitude *= math.sqrt(rise / (orbit.energy - rest))
+    raise ParameterError(f'energy {energy!r} J: the normal modes of {chosen.label} did not '
+                         f'converge to it (last amplitude {amplitude:.6g}, energy '
+                         f'{orbit.energy:.6g} J)')
 
 
 def energy_target(gains: ControllerGains, model: MechanicalModel | None,
