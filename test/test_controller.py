@@ -8,15 +8,19 @@ import pytest
 
 from softleg_control.config import config_file, load_parameters
 from softleg_control.control.controller import (
+    DOMAIN_MARGIN,
     Controller,
     ControllerGains,
     Status,
     controller_from_parameters,
     select_joints,
+    task_domain,
 )
 from softleg_control.control.estimation import high_pass_pole
+from softleg_control.control.regulators import normal_mode_reach
 from softleg_control.errors import ConfigError, ParameterError, StateError
 from softleg_control.manifold.embedding import fit_embedding
+from softleg_control.manifold.normal_modes import nnm_family
 from softleg_control.models.leg import LegModel, LegParameters
 
 MS = 1_000_000   # [ns]
@@ -298,13 +302,57 @@ def test_controller_from_parameters_is_the_nodes_controller(model, embedding, tm
     assert controller.gains == ControllerGains()
     assert controller.model.params == model.params
     assert controller.joint_names == ('joint1', 'joint2')
-    assert controller.embedding == embedding             # fitted: order 4 over 0.5 rad
+    # fitted: order 4 over the task's domain (embedding_amplitude 0), test_task_domain_*
+    assert params['embedding_amplitude'] == 0.0
+    assert controller.embedding == fit_embedding(model, 4, task_domain(model, ControllerGains()))
+    assert controller_from_parameters({**params, 'embedding_amplitude': 0.5}).embedding == \
+        embedding
     path = embedding.save(tmp_path / 'manifold.json')
     assert controller_from_parameters({**params, 'embedding_file': str(path)}).embedding == \
         embedding
     with pytest.raises(ConfigError, match='fitted for'):
         controller_from_parameters({**params, 'embedding_file': str(path), 'leg.mass': 3.1})
 
+
+
+def test_task_domain_is_the_margin_over_the_swing_of_the_band(model):
+    # The default band [21, 22] J (absolute): the exact swing normal mode of E+ = 22 J reaches
+    # s = normal_mode_reach(22 J) (0.380 rad; between 0.3 rad at 21.155 J, docs/MODEL.md
+    # section 3, and the family's end near 0.5 rad); the orbit of that amplitude has 22 J to
+    # the reach's stop (1e-4 of E+ - E* = 2.24 J). Domain 1.3 s = 0.494 rad.
+    gains = ControllerGains()
+    swing = normal_mode_reach(model, 22.0)
+    assert 0.3 < swing < 0.45
+    assert nnm_family(model, [swing], samples=5)[0].energy == pytest.approx(22.0, abs=2.3e-4)
+    assert task_domain(model, gains) == DOMAIN_MARGIN * swing == pytest.approx(0.494, abs=1e-3)
+    # The band above the equilibrium: E+ = E* + 2.2366 J is the same 22 J.
+    relative = replace(gains, energy_reference='equilibrium',
+                       energy_lower=21.0 - model.equilibrium_energy(),
+                       energy_upper=22.0 - model.equilibrium_energy())
+    assert task_domain(model, relative) == pytest.approx(task_domain(model, gains), abs=1e-9)
+
+
+def test_task_domain_of_an_amplitude_target_only_where_the_law_targets_it(model):
+    target = replace(ControllerGains(), amplitude_target=0.2)
+    assert task_domain(model, replace(target, regulator='adaptive')) == DOMAIN_MARGIN * 0.2
+    # bang_bang has no such setting: the band's swing, as without a target
+    assert task_domain(model, target) == task_domain(model, ControllerGains())
+    # adaptive without a target aims at the band: the band's swing
+    assert task_domain(model, replace(ControllerGains(), regulator='adaptive')) == \
+        task_domain(model, ControllerGains())
+
+
+def test_task_domain_refuses_a_band_without_swing(model):
+    below = replace(ControllerGains(), energy_lower=18.0, energy_upper=19.0)   # E* 19.763 J
+    with pytest.raises(ParameterError, match=r'no fit domain from the energy band \(set '
+                       r'embedding_amplitude\).*not above the equilibrium energy'):
+        task_domain(model, below)
+    params = {**load_parameters(config_file(), 'softleg_controller'),
+              'energy_lower': 18.0, 'energy_upper': 19.0}
+    with pytest.raises(ParameterError, match='set embedding_amplitude'):
+        controller_from_parameters(params)
+    assert controller_from_parameters({**params, 'embedding_amplitude': 0.3}
+                                      ).embedding.amplitude == 0.3
 
 def test_select_joints_in_any_order_with_extras():
     names = ['extra', 'joint2', 'joint1']
@@ -454,6 +502,25 @@ def test_knowing_the_links_follows_the_true_manifold_at_a_fraction_of_the_actuat
     # Both hold the simulated leg at the same true energy (same swing) within 0.1 J.
     assert known[2] == pytest.approx(unknown[2], abs=0.1)
 
+
+
+def test_link_leg_with_the_defaults_stays_within_0_3_mm_of_its_true_manifold():
+    # Issue 20 item 4. The node's defaults on the link-mass leg: the band [21, 22] J is a swing
+    # of 0.292 rad there (E* 20.721 J), the task's domain 1.3 x that = 0.380 rad. The former
+    # fixed 0.5 rad bent the order-4 polynomial towards the straight leg (test above): the
+    # closed loop ran 0.39 mm from the true manifold (order 6 over 0.35 rad). Measured here:
+    # 0.158 mm with the task's domain, 0.389 mm with 0.5 rad (full simulator: BENCHMARKS.md).
+    params = {**load_parameters(config_file(), 'softleg_controller'),
+              'leg.link_mass': LINK_LEG.link_mass, 'leg.link_inertia': LINK_LEG.link_inertia}
+    plant = LegModel(LINK_LEG)
+    truth = fit_embedding(plant, order=6, amplitude=0.35)
+    controller = controller_from_parameters(params)
+    assert controller.embedding.amplitude == pytest.approx(
+        DOMAIN_MARGIN * normal_mode_reach(plant, 22.0), rel=1e-12)
+    assert controller.embedding.amplitude == pytest.approx(0.380, abs=1e-3)
+    assert _swing_on_the_link_leg(controller, truth)[0] <= 0.2e-3
+    fixed = controller_from_parameters({**params, 'embedding_amplitude': 0.5})
+    assert _swing_on_the_link_leg(fixed, truth)[0] > 0.3e-3
 
 @pytest.mark.parametrize('mode', ['swing', 'radial'])
 def test_state_values_are_the_named_values_of_every_kind_of_step(model, mode):

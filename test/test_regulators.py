@@ -6,7 +6,9 @@ import pytest
 
 from softleg_control.control.controller import ControllerGains
 from softleg_control.control.laws import bang_bang, continuous, in_window, saturate
-from softleg_control.control.regulators import REGULATORS
+from softleg_control.control.regulators import REGULATORS, normal_mode_reach
+from softleg_control.errors import ParameterError
+from softleg_control.manifold.normal_modes import nnm_family
 
 BAND = (21.0, 22.0)      # [J]
 WINDOW = (-0.1, 0.1)     # [rad]
@@ -107,3 +109,30 @@ def test_each_law_owns_its_settings_and_the_gains_compose_them():
         ControllerGains(alpha_max=2e6)
     with pytest.raises(ParameterError, match='regulator must be one of'):
         ControllerGains(regulator=['adaptive'])
+
+
+def test_normal_mode_reach_of_the_documented_swing(leg_model):
+    # docs/MODEL.md section 3 (independent computation): the swing normal mode of amplitude
+    # 0.3 rad has energy 21.155 J. Its reach is that amplitude again: the rounding of the
+    # energy (5e-4 J) over dE/dA = 2 (E - E*) / A = 2 * 1.392 / 0.3 = 9.3 J/rad is 5e-5 rad,
+    # the iteration's stop (1e-4 of E - E* in energy, half that in amplitude) 2e-5 rad.
+    assert normal_mode_reach(leg_model, 21.155) == pytest.approx(0.3, abs=1e-4)
+
+
+def test_normal_mode_reach_is_the_farther_turning_point_of_an_asymmetric_mode(links_model):
+    # The link-mass leg leans: its normal mode through theta* + 0.25 rad turns back at a
+    # point not opposite (measured: 0.7 mrad farther, both signs); the reach of that orbit's
+    # energy is the farther of the two from theta* (to the iteration's 2e-5 relative: 5e-6
+    # rad), not the amplitude it was named by.
+    theta_star = float(links_model.equilibrium()[0])
+    for amplitude in (0.25, -0.25):
+        orbit = nnm_family(links_model, [amplitude], samples=5)[0]
+        far = abs(orbit.modal_far - theta_star)
+        assert abs(far - 0.25) > 5e-4                        # asymmetric indeed
+        assert normal_mode_reach(links_model, orbit.energy) == pytest.approx(
+            max(0.25, far), abs=1e-5)
+
+
+def test_normal_mode_reach_refuses_an_energy_without_swing(leg_model):
+    with pytest.raises(ParameterError, match='not above the equilibrium energy 19.76'):
+        normal_mode_reach(leg_model, 19.0)
