@@ -1,0 +1,139 @@
+"""Very high dimension: the soft tentacle of n links, from its description, against n.
+
+For each ``n`` (default 2, 5, 10, 20, 50) the tentacle of ``softleg-urdf --tentacle n``
+(:func:`~softleg_control.description.tentacle.tentacle_urdf`), its first mode:
+
+1. ``load_description``: the URDF compiled into a model (MuJoCo);
+2. ``equilibrium()``: the upright rest pose (root of ``q_ddot(q, 0) = 0``);
+3. ``linear_modes()``: the stiffness matrix by differences and the generalized eigenproblem;
+4. ``fit_embedding(order 4)`` of mode 1 over the amplitude ``A`` of ``joint1`` (its modal
+   coordinate) at which the linear mode bends the tip link by :data:`TIP_ANGLE`
+   (``A = TIP_ANGLE |v_1| / |sum_j v_j|``: the same swing of the tip for every ``n``, where a
+   fixed ``A`` would fold a long tentacle over);
+5. ``Controller.step`` (the Python step: a description has no compiled kernel) along the
+   linear mode at ``0.8 A`` over three periods of :data:`STEPS` samples, 1 ms apart; p50, p99;
+6. with ``--family``: ``nnm_family`` of 10 orbits ``A/10 .. A`` (the issue's family; slow, and
+   it may end early, said in one line).
+
+Each part's growth with ``n`` is fitted as ``t = c n^p`` (least squares on ``log t`` against
+``log n``) and printed with the exponent. Targets (issue 20) at ``n = 20``: fit <= 5 s,
+family <= 30 s, step p50 <= 100 us; status 1 when one is missed.
+
+Usage: ``python bench/bench_tentacle.py [--links 2 5 10 20 50] [--family]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import numpy as np
+import verdict
+
+from softleg_control.control.controller import Controller, Status
+from softleg_control.description.tentacle import tentacle_urdf
+from softleg_control.errors import NormalModeError
+from softleg_control.manifold.embedding import fit_embedding
+from softleg_control.manifold.normal_modes import nnm_family
+from softleg_control.models.description import load_description
+
+TIP_ANGLE = 0.1
+"""Tip link's angle [rad] from upright along the linear first mode at the fit amplitude."""
+STEPS = 2000
+"""Controller steps timed per ``n``."""
+ORDER = 4
+"""Polynomial order of the embedding (the paper's)."""
+TARGET_LINKS = 20
+TARGETS = {'fit': 5.0, 'family': 30.0, 'step p50': 100e-6}
+"""Issue 20's targets at :data:`TARGET_LINKS` links [s]."""
+
+
+def timed(function, *args, **kwargs):
+    """``(function(*args, **kwargs), seconds)``."""
+    start = time.perf_counter()
+    value = function(*args, **kwargs)
+    return value, time.perf_counter() - start
+
+
+def step_times(controller: Controller, model, amplitude: float) -> np.ndarray:
+    """Seconds of each of :data:`STEPS` steps along the linear mode 1 at ``0.8 amplitude``."""
+    mode = model.mode(1)
+    shape = mode.shape / mode.shape[mode.modal]
+    rest = model.equilibrium()
+    samples = [tuple((rest + 0.8 * amplitude * math.sin(6.0 * math.pi * i / STEPS) * shape
+                      ).tolist()) for i in range(STEPS + 1)]
+    controller.step(samples[0], 0)
+    times = np.empty(STEPS)
+    clock = time.perf_counter_ns
+    for i in range(1, STEPS + 1):
+        start = clock()
+        out = controller.step(samples[i], i * 1_000_000)
+        times[i - 1] = clock() - start
+        if out.status is not Status.OK:
+            raise RuntimeError(f'tentacle {len(rest)}: step {i}: {out.status.name}: '
+                               f'{out.reason}')
+    return times * 1e-9
+
+
+def measure(links: int, family: bool) -> dict[str, float]:
+    """The parts' times [s] for ``links`` (module docstring), printed as they come."""
+    text = tentacle_urdf(links)
+    model, load = timed(load_description, text)
+    _, equilibrium = timed(model.equilibrium)
+    modes, linear = timed(model.linear_modes)
+    shape = modes.shapes[:, 0]
+    amplitude = TIP_ANGLE * abs(shape[model.mode(1).modal]) / abs(shape.sum())
+    embedding, fit = timed(fit_embedding, model, ORDER, amplitude, 1)
+    steps = step_times(Controller(model, embedding), model, amplitude)
+    row = {'load': load, 'equilibrium': equilibrium, 'linear modes': linear, 'fit': fit,
+           'step p50': float(np.percentile(steps, 50)),
+           'step p99': float(np.percentile(steps, 99))}
+    print(f'n = {links:2d}: omega_1 {modes.frequencies[0]:6.3f} rad/s, A {amplitude:.4f} rad; '
+          f'load {load:6.3f} s, equilibrium {equilibrium:6.3f} s, linear modes {linear:6.3f} s, '
+          f'fit {fit:7.2f} s (residual {embedding.residual:.1e}), step p50 '
+          f'{1e6 * row["step p50"]:6.1f} us p99 {1e6 * row["step p99"]:7.1f} us', flush=True)
+    if family:
+        try:
+            amplitudes = list(np.linspace(0.1, 1.0, 10) * amplitude)
+            _, row['family'] = timed(nnm_family, model, amplitudes, samples=5, mode=1)
+            print(f'        family of 10 orbits {row["family"]:7.1f} s', flush=True)
+        except NormalModeError as err:
+            print(f'        family of 10 orbits: failed: {err}'.split('; ')[0], flush=True)
+    return row
+
+
+def growth(links: list[int], seconds: list[float]) -> tuple[float, float]:
+    """``(c, p)`` of ``t = c n^p`` by least squares on ``log t = log c + p log n``."""
+    p, log_c = np.polyfit(np.log(links), np.log(seconds), 1)
+    return float(math.exp(log_c)), float(p)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--links', type=int, nargs='+', default=[2, 5, 10, 20, 50])
+    parser.add_argument('--family', action='store_true', help='time nnm_family too (part 6)')
+    args = parser.parse_args()
+    load_description(tentacle_urdf(1))   # MuJoCo's import and first compile, not timed
+    rows = {n: measure(n, args.family) for n in args.links}
+    missed = False
+    print('\ngrowth t = c n^p (least squares over the n measured):')
+    for part in ('load', 'equilibrium', 'linear modes', 'fit', 'family', 'step p50', 'step p99'):
+        measured = [n for n in args.links if part in rows[n]]
+        if len(measured) < 2:
+            continue
+        c, p = growth(measured, [rows[n][part] for n in measured])
+        line = f'  {part:12s}: c {c:.3g} s, p {p:.2f}'
+        if part in TARGETS and TARGET_LINKS in measured:
+            value, target = rows[TARGET_LINKS][part], TARGETS[part]
+            passed = value <= target
+            missed |= not passed
+            line += (f'; at n = {TARGET_LINKS}: {value:.3g} s (target <= {target:g} s) '
+                     f'{verdict.verdict(passed)}')
+        print(line)
+    return verdict.MISSED if missed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(verdict.run(main))
