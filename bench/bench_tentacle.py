@@ -11,13 +11,14 @@ For each ``n`` (default 2, 5, 10, 20, 50) the tentacle of ``softleg-urdf --tenta
    (``A = TIP_ANGLE |v_1| / |sum_j v_j|``: the same swing of the tip for every ``n``, where a
    fixed ``A`` would fold a long tentacle over);
 5. ``Controller.step`` (the Python step: a description has no compiled kernel) along the
-   linear mode at ``0.8 A`` over three periods of :data:`STEPS` samples, 1 ms apart; p50, p99;
+   linear mode at ``0.8 A``, three cycles over :data:`STEPS` samples stamped 1 ms apart; p50, p99;
 6. with ``--family``: ``nnm_family`` of 10 orbits ``A/10 .. A`` (the issue's family; slow, and
    it may end early, said in one line).
 
 Each part's growth with ``n`` is fitted as ``t = c n^p`` (least squares on ``log t`` against
-``log n``) and printed with the exponent. Targets (issue 20) at ``n = 20``: fit <= 5 s,
-family <= 30 s, step p50 <= 100 us; status 1 when one is missed.
+``log n``) and printed with the exponent, and the local exponent between the two largest
+``n`` (the growth once the fixed costs no longer count). Targets (issue 20) at ``n = 20``:
+fit <= 5 s, family <= 30 s, step p50 <= 100 us; status 1 when one is missed.
 
 Usage: ``python bench/bench_tentacle.py [--links 2 5 10 20 50] [--family]``.
 """
@@ -124,7 +125,9 @@ def main() -> int:
         if len(measured) < 2:
             continue
         c, p = growth(measured, [rows[n][part] for n in measured])
-        line = f'  {part:12s}: c {c:.3g} s, p {p:.2f}'
+        a, b = measured[-2:]
+        local = math.log(rows[b][part] / rows[a][part]) / math.log(b / a)
+        line = f'  {part:12s}: c {c:.3g} s, p {p:.2f} (from n = {a} to {b}: p {local:.2f})'
         if part in TARGETS and TARGET_LINKS in measured:
             value, target = rows[TARGET_LINKS][part], TARGETS[part]
             passed = value <= target
