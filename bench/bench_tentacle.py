@@ -15,10 +15,12 @@ For each ``n`` (default 2, 5, 10, 20, 50) the tentacle of ``softleg-urdf --tenta
 6. with ``--family``: ``nnm_family`` of 10 orbits ``A/10 .. A`` (the issue's family; slow, and
    it may end early, said in one line).
 
-Each part's growth with ``n`` is fitted as ``t = c n^p`` (least squares on ``log t`` against
-``log n``) and printed with the exponent, and the local exponent between the two largest
-``n`` (the growth once the fixed costs no longer count). Targets (issue 20) at ``n = 20``:
-fit <= 5 s, family <= 30 s, step p50 <= 100 us; status 1 when one is missed.
+Each part is timed in wall and in CPU time of the thread (the machine is shared: the CPU
+time is what the load does not inflate). The growth of each part's CPU time with ``n`` is
+fitted as ``t = c n^p`` (least squares on ``log t`` against ``log n``) and printed with the
+exponent, and the local exponent between the two largest ``n`` (the growth once the fixed
+costs no longer count). Targets (issue 20, wall) at ``n = 20``: fit <= 5 s, family <= 30 s,
+step p50 <= 100 us; status 1 when one is missed.
 
 Usage: ``python bench/bench_tentacle.py [--links 2 5 10 20 50] [--family]``.
 """
@@ -52,34 +54,34 @@ TARGETS = {'fit': 5.0, 'family': 30.0, 'step p50': 100e-6}
 
 
 def timed(function, *args, **kwargs):
-    """``(function(*args, **kwargs), seconds)``."""
-    start = time.perf_counter()
+    """``(function(*args, **kwargs), (wall seconds, CPU seconds of this thread))``."""
+    start, cpu = time.perf_counter(), time.thread_time()
     value = function(*args, **kwargs)
-    return value, time.perf_counter() - start
+    return value, (time.perf_counter() - start, time.thread_time() - cpu)
 
 
 def step_times(controller: Controller, model, amplitude: float) -> np.ndarray:
-    """Seconds of each of :data:`STEPS` steps along the linear mode 1 at ``0.8 amplitude``."""
+    """Wall and CPU seconds of :data:`STEPS` steps along mode 1 at ``0.8 A``, (2, STEPS)."""
     mode = model.mode(1)
     shape = mode.shape / mode.shape[mode.modal]
     rest = model.equilibrium()
     samples = [tuple((rest + 0.8 * amplitude * math.sin(6.0 * math.pi * i / STEPS) * shape
                       ).tolist()) for i in range(STEPS + 1)]
     controller.step(samples[0], 0)
-    times = np.empty(STEPS)
-    clock = time.perf_counter_ns
+    times = np.empty((2, STEPS))
+    clock, cpu = time.perf_counter_ns, time.thread_time_ns
     for i in range(1, STEPS + 1):
-        start = clock()
+        start, used = clock(), cpu()
         out = controller.step(samples[i], i * 1_000_000)
-        times[i - 1] = clock() - start
+        times[:, i - 1] = clock() - start, cpu() - used
         if out.status is not Status.OK:
             raise RuntimeError(f'tentacle {len(rest)}: step {i}: {out.status.name}: '
                                f'{out.reason}')
     return times * 1e-9
 
 
-def measure(links: int, family: bool) -> dict[str, float]:
-    """The parts' times [s] for ``links`` (module docstring), printed as they come."""
+def measure(links: int, family: bool) -> dict[str, tuple[float, float]]:
+    """The parts' ``(wall, CPU)`` times [s] for ``links`` (module docstring), printed."""
     text = tentacle_urdf(links)
     model, load = timed(load_description, text)
     _, equilibrium = timed(model.equilibrium)
@@ -89,20 +91,25 @@ def measure(links: int, family: bool) -> dict[str, float]:
     embedding, fit = timed(fit_embedding, model, ORDER, amplitude, 1)
     steps = step_times(Controller(model, embedding), model, amplitude)
     row = {'load': load, 'equilibrium': equilibrium, 'linear modes': linear, 'fit': fit,
-           'step p50': float(np.percentile(steps, 50)),
-           'step p99': float(np.percentile(steps, 99))}
-    print(f'n = {links:2d}: omega_1 {modes.frequencies[0]:6.3f} rad/s, A {amplitude:.4f} rad; '
-          f'load {load:6.3f} s, equilibrium {equilibrium:6.3f} s, linear modes {linear:6.3f} s, '
-          f'fit {fit:7.2f} s (residual {embedding.residual:.1e}), step p50 '
-          f'{1e6 * row["step p50"]:6.1f} us p99 {1e6 * row["step p99"]:7.1f} us', flush=True)
+           'step p50': tuple(np.percentile(steps, 50, axis=1)),
+           'step p99': tuple(np.percentile(steps, 99, axis=1))}
+    print(f'n = {links:2d}: omega_1 {modes.frequencies[0]:6.3f} rad/s, A {amplitude:.4f} rad, '
+          f'fit residual {embedding.residual:.1e}; wall (CPU):', flush=True)
+    print('        ' + ', '.join(f'{part} {_seconds(*row[part])}' for part in row), flush=True)
     if family:
         try:
             amplitudes = list(np.linspace(0.1, 1.0, 10) * amplitude)
             _, row['family'] = timed(nnm_family, model, amplitudes, samples=5, mode=1)
-            print(f'        family of 10 orbits {row["family"]:7.1f} s', flush=True)
+            print(f'        family of 10 orbits {_seconds(*row["family"])}', flush=True)
         except NormalModeError as err:
             print(f'        family of 10 orbits: failed: {err}'.split('; ')[0], flush=True)
     return row
+
+
+def _seconds(wall: float, cpu: float) -> str:
+    if wall < 1e-3:
+        return f'{1e6 * wall:.1f} us ({1e6 * cpu:.1f})'
+    return f'{wall:.3g} s ({cpu:.3g})'
 
 
 def growth(links: list[int], seconds: list[float]) -> tuple[float, float]:
@@ -119,21 +126,22 @@ def main() -> int:
     load_description(tentacle_urdf(1))   # MuJoCo's import and first compile, not timed
     rows = {n: measure(n, args.family) for n in args.links}
     missed = False
-    print('\ngrowth t = c n^p (least squares over the n measured):')
+    print('\ngrowth of the CPU time, t = c n^p (least squares over the n measured):')
     for part in ('load', 'equilibrium', 'linear modes', 'fit', 'family', 'step p50', 'step p99'):
         measured = [n for n in args.links if part in rows[n]]
         if len(measured) < 2:
             continue
-        c, p = growth(measured, [rows[n][part] for n in measured])
+        cpu = [rows[n][part][1] for n in measured]
+        c, p = growth(measured, cpu)
         a, b = measured[-2:]
-        local = math.log(rows[b][part] / rows[a][part]) / math.log(b / a)
+        local = math.log(cpu[-1] / cpu[-2]) / math.log(b / a)
         line = f'  {part:12s}: c {c:.3g} s, p {p:.2f} (from n = {a} to {b}: p {local:.2f})'
         if part in TARGETS and TARGET_LINKS in measured:
-            value, target = rows[TARGET_LINKS][part], TARGETS[part]
-            passed = value <= target
+            (wall, used), target = rows[TARGET_LINKS][part], TARGETS[part]
+            passed = wall <= target
             missed |= not passed
-            line += (f'; at n = {TARGET_LINKS}: {value:.3g} s (target <= {target:g} s) '
-                     f'{verdict.verdict(passed)}')
+            line += (f'; at n = {TARGET_LINKS}: {_seconds(wall, used)} (target <= '
+                     f'{_seconds(target, target).split(" (")[0]}) {verdict.verdict(passed)}')
         print(line)
     return verdict.MISSED if missed else 0
 

@@ -38,8 +38,8 @@ def test_growth_recovers_a_power_law(bench):
 def test_a_two_link_tentacle_is_measured_part_by_part(bench, capsys):
     row = bench.measure(2, family=False)
     assert set(row) == {'load', 'equilibrium', 'linear modes', 'fit', 'step p50', 'step p99'}
-    assert all(value > 0.0 for value in row.values())
-    assert row['step p50'] <= row['step p99']
+    assert all(wall > 0.0 and cpu > 0.0 for wall, cpu in row.values())   # (wall, CPU) [s]
+    assert all(a <= b for a, b in zip(row['step p50'], row['step p99'], strict=True))
     # Independently: two uniform rods (m 0.05 kg, L 0.1 m) upright, absolute angles
     # theta = T q of the joint angles, T = [[1, 0], [1, 1]]; M = m L^2 [[4/3, 1/2], [1/2, 1/3]]
     # and gravity -m g L diag(3/2, 1/2) in theta; springs k = g m L 2 3 5 / 6 on q.
@@ -53,4 +53,4 @@ def test_a_two_link_tentacle_is_measured_part_by_part(bench, capsys):
     amplitude = 0.1 * abs(v[0]) / abs(v.sum())
     line = capsys.readouterr().out
     assert line.startswith(f'n =  2: omega_1 {np.sqrt(omega_sq[0]):6.3f} rad/s, '
-                           f'A {amplitude:.4f} rad;'), line
+                           f'A {amplitude:.4f} rad,'), line
