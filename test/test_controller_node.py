@@ -24,8 +24,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.config import config_file, leg_parameters, load_parameters
-from softleg_control.control.controller import Controller, ControllerGains, Status
+from softleg_control.config import config_file, load_parameters
+from softleg_control.control.controller import (
+    Controller,
+    ControllerGains,
+    Status,
+    controller_from_parameters,
+)
 from softleg_control.errors import ConfigError, ParameterError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel, LegParameters
@@ -41,8 +46,11 @@ TIMEOUT = 20.0                 # [s] generous: the machine is shared
 # Tests other than the watchdog's keep it out of the way: on a loaded machine a pause of 0.1 s
 # between two test messages would otherwise slip a watchdog command in. The core replica gets
 # the same value (it also sets the gap that restarts the velocity filter).
+# The node fits its embedding over the task's domain (0.494 rad for the default band); these
+# tests pin the `embedding` fixture's 0.5 rad so that the core replica shares its fit.
 GAINS = ControllerGains(state_timeout=30.0)
-OVERRIDES = [Parameter('state_timeout', value=GAINS.state_timeout)]
+OVERRIDES = [Parameter('state_timeout', value=GAINS.state_timeout),
+             Parameter('embedding_amplitude', value=0.5)]
 
 
 def swing(model, n, start_ns=0):
@@ -504,10 +512,8 @@ def test_console_script_with_the_params_file(harness_factory, tmp_path):
         h = harness_factory(node=False)
         params = load_parameters(params_path, NODE_NAME)
         params.update(load_parameters(slow_watchdog, NODE_NAME))
-        model = LegModel(leg_parameters(params))
-        core = Controller(model, fit_embedding(model, params['embedding_order'],
-                                               params['embedding_amplitude']),
-                          ControllerGains.from_parameters(params))
+        core = controller_from_parameters(params)    # the fit over the task's domain
+        model = core.model
         samples = swing(model, 20)
         (x1, x2), t_ns = samples[0]
         assert h.send_until_answered(['joint1', 'joint2'], [x1, x2], t_ns) == core.step(
