@@ -13,6 +13,7 @@ from softleg_control.control.controller import (
     ControllerGains,
     Status,
     controller_from_parameters,
+    model_from_parameters,
     select_joints,
     task_domain,
 )
@@ -353,6 +354,26 @@ def test_task_domain_refuses_a_band_without_swing(model):
         controller_from_parameters(params)
     assert controller_from_parameters({**params, 'embedding_amplitude': 0.3}
                                       ).embedding.amplitude == 0.3
+
+
+def test_task_domain_of_a_robot_description():
+    # The 2-link tentacle from its URDF, its first mode, a band above the equilibrium. The
+    # linear mode (v M-orthonormal) of amplitude A on the modal coordinate stores
+    # E - E* = (omega A / |v_m|)^2 / 2; at A = 0.05 rad the exact mode of that energy reaches
+    # A to the softening, O(A^2) relative (measured 4.6e-6 rad): 5e-5 rad catches any factor.
+    from softleg_control.description.tentacle import tentacle_urdf
+
+    params = {'robot_description': tentacle_urdf(2), 'mode': '1',
+              'energy_reference': 'equilibrium'}
+    model = model_from_parameters(params)
+    mode = model.mode(1)
+    rise = 0.5 * (mode.frequency * 0.05 / abs(mode.shape[mode.modal])) ** 2
+    gains = replace(ControllerGains(), energy_reference='equilibrium', energy_lower=0.5 * rise,
+                    energy_upper=rise)
+    assert task_domain(model, gains, 1) == pytest.approx(DOMAIN_MARGIN * 0.05, abs=5e-5)
+    controller = controller_from_parameters(
+        {**params, 'energy_lower': 0.5 * rise, 'energy_upper': rise}, model=model)
+    assert controller.embedding.amplitude == task_domain(model, gains, 1)
 
 def test_select_joints_in_any_order_with_extras():
     names = ['extra', 'joint2', 'joint1']
