@@ -97,13 +97,11 @@ DOMAIN_MARGIN = 1.3
 """Fit domain over the swing the task asks for (:func:`task_domain`), dimensionless.
 
 The swing exceeds the band's: the bang-bang law injects up to ``alpha (window_upper -
-window_lower)`` per gate pass after ``E`` has crossed ``E-`` (0.18 J at alpha 0.9 N m, 8 % of
-the default leg's 2.2 J above rest at ``E+``: 4 % in amplitude), the start and pushes leave the
-manifold, and the PD term acts on the reference the polynomial gives there. 1.3 leaves room for
-these (1.69 times the energy above rest) and keeps the domain near the swing, where the
-polynomial is most accurate: the paper leg's band ``[21, 22] J`` reaches 0.380 rad, a 0.494 rad
-domain (the former fixed 0.5 rad); the leg with 0.15 kg links 0.292 rad, a 0.380 rad domain
-(0.5 rad bent its order-4 polynomial 0.4 mm off its orbits)."""
+window_lower)`` per gate pass after ``E`` has crossed ``E-``, the start and pushes leave the
+manifold, and the PD term acts on the reference the polynomial gives there. The margin leaves
+room for these and keeps the domain near the swing, where the polynomial is most accurate (a
+fixed domain far beyond the swing bends the polynomial off the orbits the leg runs on:
+``bench/bench_fit_domain.py``)."""
 
 NAN = math.nan
 

@@ -182,13 +182,13 @@ def normal_mode_reach(model: MechanicalModel, energy: float, mode: int | str | N
     """Largest ``|x_m - x_m*|`` (modal coordinate's units) of the exact normal mode of ``energy``.
 
     The orbit of energy ``energy`` [J] (absolute) of the model's ``mode``: the larger of its two
-    turning points' distances from the equilibrium (they differ where the mode is asymmetric,
-    e.g. the leg with link masses). Found by iterating on the amplitude ``A`` of
+    turning points' distances from the equilibrium (they differ where no symmetry of the model
+    flips the modal coordinate). Found by iterating on the amplitude ``A`` of
     :func:`~softleg_control.manifold.normal_modes.nnm_family`: from the linear mode's
     ``A = |v_m| sqrt(2 (E - E*)) / omega`` (``v`` the ``M``-orthonormal shape), each step scales
     ``A`` by ``sqrt((E - E*) / (E(A) - E*))``, until ``E(A)`` is within ``1e-4 (E - E*)`` of
-    ``energy`` (at most 12 steps; the swing modes take 2 to 3). Cached per model (kind and
-    parameters), mode, modal coordinate and energy.
+    ``energy`` (at most 12 steps). Cached per model (kind and parameters), mode, modal
+    coordinate and energy.
 
     Raises
     ------

@@ -89,6 +89,7 @@ from softleg_control.bags.codec import JointStateDecoder, MessageEncoder
 from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
+    DOMAIN_MARGIN,
     ControllerGains,
     ControllerOutput,
     Status,
@@ -238,8 +239,8 @@ class ControllerNode(CheckedParameters, Node):
         self.declare_parameter(
             'embedding_amplitude', DEFAULT_EMBEDDING_AMPLITUDE, double_descriptor(
                 'amplitude of the fit domain of the embedding fitted at start-up (units of the '
-                'modal coordinate); 0: 1.3 x the swing the energy band\'s upper end (or the '
-                'amplitude target) asks for', '', 0.0, 1e6, read_only=True))
+                f'modal coordinate); 0: {DOMAIN_MARGIN:g} x the swing the energy band\'s upper '
+                'end (or the amplitude target) asks for', '', 0.0, 1e6, read_only=True))
         self.declare_parameter('max_state_age', 0.0, double_descriptor(
             'a joint state older than this by the node clock gets the safe command (0: no check)',
             's', 0.0, 60.0))
