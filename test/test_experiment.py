@@ -66,15 +66,15 @@ def test_headless_and_ros_lockstep_record_the_same_run(tmp_path):
 # REPORT.md, the paper's experiment: the hardware sweep at its five alphas, 15 s each (the
 # table's runs were lockstep ROS, which headless equals bit for bit), steady state = the last
 # third. Its amplitude [rad] (4 decimals), t90 [s] (2), r - X rms [mm] (2) and the steady
-# energies E(X, Xdot) of finding (1) [J] (2), each asserted to half its last digit. (The
-# table's "E max" column is older than the current code: 20.736 J printed at alpha 0.9 where
-# the run gives 20.799 J; `make report` rewrites it. Finding (1) on it is asserted below.)
+# energies E(X, Xdot) of finding (1) [J] (2), each asserted to half its last digit; finding (1)
+# on the "E max" column is asserted below. (The fit domain from the task, 0.494 rad for 0.5:
+# t90 6.40 -> 6.41 s at alpha 0.3 and 5.21 -> 5.22 s at 0.9, the rest equal at these digits.)
 HARDWARE_SWEEP = {  # alpha: (amplitude, t90, steady E, rms)
     0.2: (0.1126, 7.75, 19.94, 0.93),
-    0.3: (0.1415, 6.40, 20.04, 0.94),
+    0.3: (0.1415, 6.41, 20.04, 0.94),
     0.5: (0.1835, 5.25, 20.24, 0.95),
     0.7: (0.2174, 5.24, 20.44, 0.97),
-    0.9: (0.2466, 5.21, 20.64, 0.98),
+    0.9: (0.2466, 5.22, 20.64, 0.98),
 }
 
 
