@@ -83,8 +83,10 @@ class DescriptionModel(MechanicalModel):
         dof = robot.dof
         self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
         """Rows and columns of MuJoCo's M in description order (None: the same order)."""
-        self._last_mass: tuple[tuple[float, ...] | None, tuple | None] = (None, None)
-        """``(q, M(q))`` of the last fixed-base float state (:meth:`_fixed_mass_matrix`)."""
+        self._last_mass: tuple[tuple[float, ...] | None, tuple | None, np.ndarray | None] = \
+            (None, None, None)
+        """``(q, M(q), M(q) as an array)`` of the last fixed-base float state
+        (:meth:`_fixed_mass_matrix`)."""
         if not self._floating:
             self._check_moving_mass()
 
@@ -465,7 +467,7 @@ class DescriptionModel(MechanicalModel):
     def _fixed_mass_matrix(self, q: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
         """:meth:`mass_matrix` of one fixed-base state of floats: nested tuples (n, n)."""
         import mujoco
-        last_q, last = self._last_mass
+        last_q, last, _ = self._last_mass
         if q == last_q:
             return last
         robot, data, model = self.robot, self._data, self.robot.model
@@ -473,17 +475,18 @@ class DescriptionModel(MechanicalModel):
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
-        mass = tuple(map(tuple, self._full_mass().tolist()))
-        self._last_mass = (q, mass)
+        array = self._full_mass().copy()
+        mass = tuple(map(tuple, array.tolist()))
+        self._last_mass = (q, mass, array)
         return mass
 
     def kinetic_energy(self, q, q_dot):
         """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (floats for a fixed-base float state)."""
         n = len(self.coordinates)
         if not self._floating and _floats(n, q, q_dot):
-            mass = self._fixed_mass_matrix(tuple(q))
-            return 0.5 * sum(v * sum(m * w for m, w in zip(row, q_dot, strict=True))
-                             for v, row in zip(q_dot, mass, strict=True))
+            self._fixed_mass_matrix(tuple(q))
+            v = np.array(q_dot, dtype=float)
+            return 0.5 * float(v @ self._last_mass[2] @ v)
         return super().kinetic_energy(q, q_dot)
 
     def potential(self, q):
