@@ -101,8 +101,8 @@ def test_excitation_stays_within_its_bounds_and_off_the_modes():
     # the free decay: the motors rest after each segment
     rest = (np.mod(t, excitation.period) >= design.segment)
     assert np.all(d[:, rest] == 0.0)
-    swing = [f for f, _, _ in excitation.swing]
-    knee = [f for f, _, _ in excitation.knee]
+    swing = [f for f, _, _ in excitation.channels[0]]
+    knee = [f for f, _, _ in excitation.channels[1]]
     assert not set(swing) & set(knee)
     for f in swing + knee:
         assert design.band[0] <= f <= design.band[1]

@@ -1,4 +1,4 @@
-"""``softleg-identify BAG [BAG ...] --out FILE [--report]``: the leg's parameters from its bags.
+"""``softleg-identify BAG [BAG ...] --out FILE [--report]``: a robot's parameters from its bags.
 
 Each bag's joint angles and motor commands (``/joint_states``, the command topic; read without
 ROS by :func:`~softleg_control.bags.reading.load_run`) go into the least-squares fit of
@@ -14,6 +14,13 @@ profile's extra links set to zero: the identified leg has them), so that ``softl
 against the prior with their standard errors, the identified model's equilibrium and linear
 frequencies, the fit's quality, and writes the figure of measured against predicted joint
 accelerations (``--figure``, default beside ``--out``).
+
+``--robot-description PRIOR.urdf [--springs FILE]`` identifies that robot instead
+(:class:`~softleg_control.identification.description.DescriptionRegressor`: its links' mass
+scales, springs, joints' damping and friction, the motor lag), the first link's mass taken as
+known (``--link-mass KG``, the prior's by default); the output is the identified URDF
+(:func:`~softleg_control.identification.description.identified_urdf`, springs included), which
+``softleg-manifold`` and ``softleg-experiment`` take as ``--robot-description FILE``.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import numpy as np
 import yaml
 
 from softleg_control.errors import SoftlegError
+from softleg_control.identification.description import DescriptionRegressor
 from softleg_control.identification.fit import (
     CUTOFF_HZ,
     Identification,
@@ -37,7 +45,8 @@ from softleg_control.identification.fit import (
 )
 from softleg_control.models.leg import LegModel, LegParameters
 
-__all__ = ['recording_of_bag', 'parameter_document', 'report_text', 'write_figure', 'main']
+__all__ = ['recording_of_bag', 'parameter_document', 'report_text', 'description_report',
+           'write_figure', 'main']
 
 
 def recording_of_bag(path: Path) -> Recording:
@@ -60,8 +69,8 @@ def recording_of_bag(path: Path) -> Recording:
     run = load_run(path)
     if run.command.shape[0] == 0:
         raise IdentificationError(f'bag {str(path)!r} holds no motor commands')
-    initial = np.asarray(run.parameters.get('simulator', {}).get('initial_command',
-                                                                 [0.0, 0.0]), dtype=float)
+    initial = np.asarray(run.parameters.get('simulator', {}).get(
+        'initial_command', [0.0] * run.command.shape[1]), dtype=float)
     index = np.searchsorted(run.command_t_ns, run.t_ns, side='right') - 1
     command = np.where((index >= 0)[:, None], run.command[np.maximum(index, 0)], initial)
     return Recording(run.name, (run.t_ns - run.t_ns[0]) * 1e-9, run.position, command, initial)
@@ -69,14 +78,15 @@ def recording_of_bag(path: Path) -> Recording:
 
 def parameter_document(result: Identification, sources: Sequence[str]) -> str:
     """The parameter file of ``result`` (module docstring), with a header naming ``sources``."""
-    leg = result.leg
+    leg = result.identified
     values = result.values
     header = [
         f'# Identified by softleg-identify from {", ".join(sources)}.',
         f'# Fit: {result.duration:.1f} s, condition number {result.condition:.1f}, residual '
         f'rms {result.residual_rms:.4g} N m; body mass, link length and gravity from the prior.',
         f'# Per joint: stiffness {values["stiffness_1"]:.5g}, {values["stiffness_2"]:.5g} '
-        f'N m/rad; spring rest offset {result.spring_offset:.3g} rad (not in the model).',
+        f'N m/rad; spring rest offset {LegRegressor.spring_offset(values):.3g} rad (not in the '
+        'model).',
     ]
     effects = {'damping': 0.5 * (values['damping_1'] + values['damping_2']),
                'coulomb_friction': 0.5 * (values['friction_1'] + values['friction_2']),
@@ -144,8 +154,10 @@ def write_figure(result: Identification, path: Path) -> Path:
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
 
-    figure, axes = plt.subplots(2, 2, figsize=(11, 6), gridspec_kw={'width_ratios': [3, 1]})
-    for j in range(result.measured.shape[1]):
+    joints = result.measured.shape[1]
+    figure, axes = plt.subplots(joints, 2, figsize=(11, 3 * joints), squeeze=False,
+                                gridspec_kw={'width_ratios': [3, 1]})
+    for j in range(joints):
         ax = axes[j][0]
         ax.plot(result.t, result.measured[:, j], lw=0.8, label='measured (filtered)')
         ax.plot(result.t, result.predicted[:, j], lw=0.8, ls='--', label='identified model')
@@ -159,7 +171,7 @@ def write_figure(result: Identification, path: Path) -> Path:
         scatter.plot([-span, span], [-span, span], 'k-', lw=0.5)
         scatter.set_xlabel('measured')
         scatter.set_ylabel('predicted')
-    axes[1][0].set_xlabel('t [s]')
+    axes[-1][0].set_xlabel('t [s]')
     figure.suptitle('softleg-identify: joint accelerations, measured against predicted')
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -171,11 +183,13 @@ def write_figure(result: Identification, path: Path) -> Path:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='softleg-identify',
-        description="Identify the leg's physical parameters from recorded bags (joint angles "
-                    'and motor commands) and write them as a parameter file.')
+        description="Identify the leg's (or a description robot's) physical parameters from "
+                    'recorded bags (joint angles and motor commands) and write them as a '
+                    'parameter file (a URDF).')
     parser.add_argument('bags', nargs='+', type=Path, metavar='BAG', help='bag directories')
     parser.add_argument('--out', type=Path, required=True, metavar='FILE',
-                        help='parameter file to write (YAML, the config/softleg.yaml form)')
+                        help='parameter file to write (YAML, the config/softleg.yaml form; '
+                             'with --robot-description the identified URDF)')
     parser.add_argument('--report', action='store_true',
                         help='print identified against prior values and the fit quality, '
                              'and write the figure')
@@ -184,9 +198,87 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--config', default='softleg.yaml', metavar='FILE',
                         help="parameter file of the prior: the controller's leg (its body "
                              'mass, link length and gravity are taken as known)')
+    parser.add_argument('--robot-description', type=Path, default=None, metavar='FILE',
+                        help='the prior: a fixed-base URDF with springs (instead of the leg)')
+    parser.add_argument('--springs', type=Path, default=None, metavar='FILE',
+                        help="--robot-description: its springs YAML")
+    parser.add_argument('--link-mass', type=float, default=None, metavar='KG',
+                        help="--robot-description: the first moving link's weighed mass "
+                             "(default: the prior's)")
     parser.add_argument('--cutoff', type=float, default=CUTOFF_HZ, metavar='HZ',
                         help=f'zero-phase low-pass cut-off [Hz] (default {CUTOFF_HZ:g})')
     return parser
+
+
+def description_report(result: Identification, regressor: DescriptionRegressor) -> str:
+    """A description's identified values against the prior's, its frequencies, the fit."""
+    prior = regressor.prior
+    known: dict[str, float] = {f'mass_scale_{link}': 1.0 for link in regressor.links}
+    for spring in prior.robot.springs:
+        known[f'stiffness_{spring.name}'] = spring.stiffness
+        known[f'spring_moment_{spring.name}'] = spring.stiffness * spring.reference
+    for joint in prior.robot.joints:
+        known[f'damping_{joint.name}'] = joint.damping
+        known[f'friction_{joint.name}'] = joint.friction
+    width = max(len(n) for n in result.names) + 1
+    lines = [f'{"parameter":<{width}} {"prior":>12} {"identified":>12} {"std error":>10}  unit',
+             f'{"mass_scale_" + regressor.links[0]:<{width}} {1.0:>12.6g} '
+             f'{regressor.scale:>12.6g} {"known":>10}  1']
+    for name, unit in zip(result.names, result.units, strict=True):
+        held = ' (held at 0)' if name in result.held else ''
+        lines.append(f'{name:<{width}} {known[name]:>12.6g} {result.values[name]:>12.6g} '
+                     f'{result.errors[name]:>10.2g}  {unit}{held}')
+    lines.append(f'{"motor lag":<{width}} {"":>12} {result.lag:>12.6g} {"":>10}  s')
+    lines.append(f'{"trace M":<{width}} {"":>12} {result.effective_inertia:>12.6g} '
+                 f'{result.effective_inertia_error:>10.2g}  kg m^2 (at the equilibrium)')
+    before = prior.linear_modes().frequencies
+    after = result.model.linear_modes().frequencies
+    for index, (old, new) in enumerate(zip(before, after, strict=True), start=1):
+        lines.append(f'{f"frequency {index}":<{width}} {old:>12.6g} {new:>12.6g} {"":>10}  '
+                     'rad/s')
+    error = result.measured - result.predicted
+    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, condition number '
+                 f'{result.condition:.1f}, residual rms {result.residual_rms:.4g} N m; '
+                 'acceleration rms measured '
+                 + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
+                 + ', error '
+                 + ', '.join(f'{v:.3g}' for v in np.sqrt(np.mean(error ** 2, axis=0)))
+                 + f' rad/s^2 ({", ".join(prior.joints)})')
+    return '\n'.join(lines)
+
+
+def _identify_description(args: argparse.Namespace) -> int:
+    """``softleg-identify --robot-description``: 0 done, 1 identification failed, 2 bad input."""
+    from softleg_control.models.description import load_description
+
+    try:
+        prior = load_description(args.robot_description, args.springs)
+        regressor = DescriptionRegressor(prior, known_mass=args.link_mass)
+        recordings = [recording_of_bag(path) for path in args.bags]
+    except SoftlegError as err:
+        print(f'softleg-identify: {err}', file=sys.stderr)
+        return 2
+    try:
+        result = identify(recordings, regressor, cutoff_hz=args.cutoff)
+    except SoftlegError as err:
+        print(f'softleg-identify: {err}', file=sys.stderr)
+        return 1
+    header = (f'<!-- Identified by softleg-identify from {", ".join(map(str, args.bags))} '
+              f'(prior {args.robot_description}): {result.duration:.1f} s, condition number '
+              f'{result.condition:.1f}, motor lag {result.lag:.3g} s; the mass of '
+              f'{regressor.links[0]} known. -->\n')
+    try:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(header + result.identified)
+    except OSError as err:
+        print(f'softleg-identify: cannot write --out {str(args.out)!r}: {err}', file=sys.stderr)
+        return 2
+    print(f'wrote {args.out}')
+    if args.report:
+        print(description_report(result, regressor))
+        figure = args.figure if args.figure is not None else args.out.with_suffix('.png')
+        print(f'wrote {write_figure(result, figure)}')
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -197,6 +289,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not (math.isfinite(args.cutoff) and args.cutoff > 0.0):
         parser.error(f'--cutoff must be a finite frequency > 0 Hz, got {args.cutoff:g}')
+    if args.robot_description is None and (args.springs is not None
+                                           or args.link_mass is not None):
+        parser.error('--springs and --link-mass: only with --robot-description')
+    if args.robot_description is not None:
+        return _identify_description(args)
     try:
         prior = leg_parameters(load_parameters(config_file(args.config), 'softleg_controller'))
         recordings = [recording_of_bag(path) for path in args.bags]

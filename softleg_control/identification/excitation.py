@@ -1,13 +1,15 @@
-"""A designed motor excitation for identification: multisines in the leg's two modal directions.
+"""A designed motor excitation for identification: multisines along chosen motor directions.
 
-The leg's motors move its swing with their common displacement ``(d1 + d2) / 2`` and its knee
-with their difference ``d1 - d2``. The excitation drives each direction with a multisine of its
-own frequencies (disjoint sets of harmonics of ``1 / segment``, Schroeder phases for a low crest
-factor), so that the swing and the knee responses are uncorrelated and the regression of the
-dynamics is well conditioned. The harmonics near the prior model's linear frequencies are left
-out: the lightly damped leg would resonate to a swing no bound holds. Each segment fades the
-multisine in and out (raised cosine) and then holds the motors still for a free decay, whose
-ring-down carries the damping.
+The motor displacements are ``d = D u``: each channel ``u_c`` is a multisine of its own
+frequencies (disjoint sets of harmonics of ``1 / segment``, Schroeder phases for a low crest
+factor) along its direction, a column of ``D`` (shape (motors, channels)), so that the channels'
+responses are uncorrelated and the regression of the dynamics is well conditioned. Two
+choices: the two-motor default, the common displacement ``(d1 + d2) / 2`` and the difference
+``d1 - d2`` (the leg's swing and knee, :attr:`ExcitationDesign.knee_share` weighing the
+second), and one channel per spring (``D = I``, :func:`spring_directions`: any description).
+The harmonics near the prior model's linear frequencies are left out: the lightly damped robot
+would resonate to a motion no bound holds. Each segment fades the multisine in and out (raised
+cosine) and then holds the motors still for a free decay, whose ring-down carries the damping.
 
 Bounds. The amplitudes are scaled so that over a segment ``|d_i| <= max_displacement`` and the
 motor speed ``|d_i_dot| <= max_speed`` (below the motors' rate limit: the motor then follows the
@@ -23,7 +25,7 @@ import numpy as np
 
 from softleg_control.errors import ParameterError
 
-__all__ = ['ExcitationDesign', 'Excitation', 'design_excitation']
+__all__ = ['ExcitationDesign', 'Excitation', 'design_excitation', 'spring_directions']
 
 SAMPLES_PER_PERIOD = 200
 """Samples per period of the highest harmonic over which the bounds are checked."""
@@ -51,8 +53,8 @@ class ExcitationDesign:
     max_speed : float
         Bound of each motor's speed [rad/s].
     knee_share : float
-        Amplitude of each harmonic of the knee direction ``d1 - d2`` over twice that of the
-        swing direction ``(d1 + d2) / 2``, in (0, 1].
+        Of the two-motor default directions: amplitude of each harmonic of the difference
+        ``d1 - d2`` over twice that of the common ``(d1 + d2) / 2``, in (0, 1].
     avoid : float
         Relative half-width of the band left out around each avoided frequency.
     """
@@ -95,13 +97,15 @@ class Excitation:
     ----------
     design : ExcitationDesign
         What it was designed for.
-    swing, knee : tuple of (frequency [Hz], amplitude [rad], phase [rad])
-        The multisine components of the common ``(d1 + d2) / 2`` and the difference ``d1 - d2``.
+    channels : tuple of tuple of (frequency [Hz], amplitude [rad], phase [rad])
+        The multisine components of each channel ``u_c``.
+    directions : tuple of tuple of float
+        ``D``, shape (motors, channels): the motor displacements are ``d = D u``.
     """
 
     design: ExcitationDesign
-    swing: tuple[tuple[float, float, float], ...]
-    knee: tuple[tuple[float, float, float], ...]
+    channels: tuple[tuple[tuple[float, float, float], ...], ...]
+    directions: tuple[tuple[float, ...], ...]
 
     @property
     def period(self) -> float:
@@ -109,18 +113,17 @@ class Excitation:
         return self.design.segment + self.design.decay
 
     def command(self, t):
-        """Motor displacements ``(d1, d2)`` [rad] at times ``t`` [s] (float or array).
+        """Motor displacements ``d = D u`` [rad] at times ``t`` [s] (float or array).
 
         Returns
         -------
-        ndarray, shape (2,) or (2, n)
+        ndarray, shape (motors,) or (motors, n)
         """
         t = np.asarray(t, dtype=float)
         local = np.mod(t, self.period)
         envelope = self._envelope(local)
-        swing = envelope * _multisine(self.swing, local)
-        knee = envelope * _multisine(self.knee, local)
-        return np.array([swing + 0.5 * knee, swing - 0.5 * knee])
+        u = np.array([envelope * _multisine(c, local) for c in self.channels])
+        return np.tensordot(np.asarray(self.directions), u, axes=1)
 
     def _envelope(self, local):
         d = self.design
@@ -144,13 +147,19 @@ def _components(frequencies: list[float], amplitude: float) -> tuple:
     return tuple((f, amplitude, -math.pi * k * (k - 1) / n) for k, f in enumerate(frequencies))
 
 
+def spring_directions(springs: int) -> tuple[tuple[float, ...], ...]:
+    """One channel per spring: ``D = I``, shape (springs, springs)."""
+    return tuple(tuple(float(i == j) for j in range(springs)) for i in range(springs))
+
+
 def design_excitation(design: ExcitationDesign = ExcitationDesign(),
-                      avoid_hz: tuple[float, ...] = ()) -> Excitation:
+                      avoid_hz: tuple[float, ...] = (),
+                      directions: tuple[tuple[float, ...], ...] | None = None) -> Excitation:
     """The excitation of ``design``, harmonics within ``avoid`` of each of ``avoid_hz`` left out.
 
-    The harmonics of ``1 / segment`` in the band alternate between the swing and the knee
-    direction; the amplitudes are then scaled down to the displacement and speed bounds over a
-    finely sampled segment.
+    The harmonics of ``1 / segment`` in the band are dealt to the channels in turn; the
+    amplitudes (equal over all channels) are then scaled down to the displacement and speed
+    bounds of every motor over a finely sampled segment.
 
     Parameters
     ----------
@@ -158,30 +167,37 @@ def design_excitation(design: ExcitationDesign = ExcitationDesign(),
         The bounds and the timing.
     avoid_hz : tuple of float
         Frequencies [Hz] to keep away from (the prior model's linear modes).
+    directions : tuple of tuple of float, optional
+        ``D``, shape (motors, channels); None: two motors, their common displacement and their
+        difference weighed by ``design.knee_share`` (``((1, s), (1, -s))``).
 
     Raises
     ------
     ParameterError
-        If fewer than two harmonics per direction remain in the band.
+        If fewer than two harmonics per channel remain in the band.
     """
+    if directions is None:
+        directions = ((1.0, design.knee_share), (1.0, -design.knee_share))
+    count = len(directions[0])
     low, high = design.band
     base = 1.0 / design.segment
     harmonics = [k * base for k in range(1, int(high / base) + 1) if k * base >= low]
     kept = [f for f in harmonics
             if all(abs(f - a) > design.avoid * a for a in avoid_hz if a > 0.0)]
-    swing, knee = kept[0::2], kept[1::2]
-    if len(knee) < 2:
+    dealt = [kept[c::count] for c in range(count)]
+    if len(dealt[-1]) < 2:
         raise ParameterError(
             f'excitation band {design.band!r} Hz at a resolution of {base:g} Hz leaves '
-            f'{len(kept)} harmonics away from {avoid_hz!r} Hz: need at least 4 (widen the band '
-            'or lengthen the segment)')
-    trial = Excitation(design, _components(swing, 1.0), _components(knee, design.knee_share
-                                                                     * 2.0))
+            f'{len(kept)} harmonics away from {tuple(round(a, 4) for a in avoid_hz)!r} Hz: '
+            f'need at least {2 * count} for {count} channels (widen the band or lengthen the '
+            'segment)')
+    trial = Excitation(design, tuple(_components(f, 1.0) for f in dealt), tuple(
+        tuple(float(x) for x in row) for row in directions))
     dt = 1.0 / (SAMPLES_PER_PERIOD * high)
     t = np.arange(0.0, design.segment, dt)
     d = trial.command(t)
     peak = float(np.max(np.abs(d)))
     speed = float(np.max(np.abs(np.diff(d, axis=1)))) / dt
     scale = BOUND_MARGIN * min(design.max_displacement / peak, design.max_speed / speed)
-    return Excitation(design, tuple((f, a * scale, p) for f, a, p in trial.swing),
-                      tuple((f, a * scale, p) for f, a, p in trial.knee))
+    return Excitation(design, tuple(tuple((f, a * scale, p) for f, a, p in channel)
+                                    for channel in trial.channels), trial.directions)

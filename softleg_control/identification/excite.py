@@ -1,13 +1,14 @@
 """An excitation run on the simulator, recorded like every run (no ROS).
 
-The simulated leg (``softleg_simulator`` parameters: profile, effects, seed, initial state)
-gets the motor commands of a designed excitation
+The simulated robot (``softleg_simulator`` parameters: profile, effects, seed, initial state;
+the leg, or a description's robot on MuJoCo) gets the motor commands of a designed excitation
 (:func:`~softleg_control.identification.excitation.design_excitation`, harmonics away from the
-prior model's linear frequencies) in the lockstep order of every run: at ``t_k`` the joint state
+prior model's linear frequencies: the leg's along its swing and knee, a description's one
+multisine per spring) in the lockstep order of every run: at ``t_k`` the joint state
 is measured and recorded, the excitation's command for ``t_k`` is recorded and held over
 ``[t_k, t_{k+1})``. The bag holds ``/clock``, ``/joint_states`` and the commands, with the
 run's parameters in its metadata, as ``softleg-experiment``'s bags do; ``softleg-identify``
-reads it. ``softleg-experiment --excite SECONDS`` runs it.
+reads it. ``softleg-experiment --excite SECONDS [--robot-description FILE]`` runs it.
 """
 
 from __future__ import annotations
@@ -27,11 +28,13 @@ from softleg_control.identification.excitation import (
     Excitation,
     ExcitationDesign,
     design_excitation,
+    spring_directions,
 )
+from softleg_control.models.base import MechanicalModel
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.topics import CLOCK, COMMANDS, JOINT_STATES
 
-__all__ = ['ExcitationOutcome', 'prior_excitation', 'run_excitation']
+__all__ = ['ExcitationOutcome', 'prior_excitation', 'spring_excitation', 'run_excitation']
 
 
 @dataclass(frozen=True)
@@ -54,10 +57,22 @@ def prior_excitation(prior: LegParameters, design: ExcitationDesign | None = Non
     return design_excitation(design, tuple(w / (2.0 * np.pi) for w in frequencies))
 
 
+def spring_excitation(prior: MechanicalModel, design: ExcitationDesign | None = None
+                      ) -> Excitation:
+    """One multisine per spring of ``prior`` (any model), away from all its linear frequencies.
+
+    ``design`` None: the default one.
+    """
+    design = design if design is not None else ExcitationDesign()
+    frequencies = prior.linear_modes().frequencies / (2.0 * np.pi)
+    return design_excitation(design, tuple(float(f) for f in frequencies),
+                             spring_directions(len(prior.joints)))
+
+
 def run_excitation(simulator: Mapping[str, Any], excitation: Excitation, duration: float,
                    path: Path, custom_data: Mapping[str, str] | None = None
                    ) -> ExcitationOutcome:
-    """Simulate ``duration`` [s] of ``excitation`` on the leg of ``simulator``, record to ``path``.
+    """Simulate ``duration`` [s] of ``excitation`` on the robot of ``simulator`` to ``path``.
 
     Parameters
     ----------
@@ -115,8 +130,10 @@ def experiment_excite(args, build_specs) -> int:
     """``softleg-experiment --excite SECONDS``: one excitation run to the bag ``OUT/excite``.
 
     The simulator's parameters as the sweep's (``--config``, ``--profile``, ``--seed``,
-    ``--set``); the excitation avoids the linear frequencies of the controller's leg (the
-    prior). Returns the exit status: 0 when the run completes, 1 when the leg fell, 2 on bad
+    ``--set``, ``--robot-description``, ``--springs``); the excitation avoids the linear
+    frequencies of the controller's model (the prior): the leg's
+    (:func:`prior_excitation`), a description's (:func:`spring_excitation`). Returns the exit
+    status: 0 when the run completes, 1 when the robot fell or reached a joint limit, 2 on bad
     input.
     """
     import shutil
@@ -124,20 +141,27 @@ def experiment_excite(args, build_specs) -> int:
 
     from softleg_control.config import leg_parameters
     from softleg_control.errors import SoftlegError
+    from softleg_control.models import model_from_parameters
     from softleg_control.tools.output import output_folder
 
     if not args.excite > 0.0:
         print(f'softleg-experiment: --excite must be > 0 s, got {args.excite:g}',
               file=sys.stderr)
         return 2
-    if args.robot != 'leg':
-        print(f'softleg-experiment: --excite: the leg only, got --robot {args.robot}',
-              file=sys.stderr)
+    described = args.robot_description is not None
+    if args.robot != 'leg' and not described:
+        print(f'softleg-experiment: --excite: the leg or --robot-description, got --robot '
+              f'{args.robot}', file=sys.stderr)
         return 2
     args.duration, args.alpha = args.excite, None
+    if described and args.amplitude is None:
+        args.amplitude = 1.0   # the controller's target, which an excitation run never uses
     try:
         spec = build_specs(args)[0]
-        excitation = prior_excitation(leg_parameters(spec.controller))
+        if described:
+            excitation = spring_excitation(model_from_parameters(spec.controller))
+        else:
+            excitation = prior_excitation(leg_parameters(spec.controller))
         out = output_folder(args.out)
         path = out / 'excite'
         if path.exists() and args.overwrite and (path / 'metadata.yaml').exists():
@@ -148,5 +172,6 @@ def experiment_excite(args, build_specs) -> int:
         print(f'softleg-experiment: --excite: {err}', file=sys.stderr)
         return 2
     print(f'excite: {outcome.status}, {outcome.steps} steps in {outcome.wall_time:.1f} s wall; '
-          f'wrote {path} (softleg-identify {path} --out leg.yaml --report)')
+          f'wrote {path} (softleg-identify {path} --out '
+          f'{"robot.urdf --robot-description PRIOR" if described else "leg.yaml"} --report)')
     return 0 if outcome.status == 'complete' else 1

@@ -6,17 +6,20 @@ central differences for ``x_dot`` and ``x_ddot``; the samples within :data:`EDGE
 (the filter's transients) are dropped. The motors follow the commands ``c(t)`` through a first
 order lag of time constant ``tau`` (the simulator's and the usual position-controlled motor),
 ``d_{k+1} = c_k + (d_k - c_k) exp(-dt / tau)`` for the command ``c_k`` held over
-``[t_k, t_{k+1})``; the motor positions get the same zero-phase filter as the joint angles, so
-both sides of the regression see the same filter.
+``[t_k, t_{k+1})``. Sample ``k``'s equation takes the mean motor position over
+``[t_k - dt/2, t_k + dt/2]``, the window its central differences see (:func:`motor_means`: a
+fast motor's position jumps at ``t_k``, and ``d(t_k)`` alone would delay it by half a sample,
+a bias of the order ``k d_dot dt / 2``); the motor positions get the same zero-phase filter as
+the joint angles, so both sides of the regression see the same filter.
 
 Regression. A robot's equations of motion ``M(x) x_ddot - Q(x, x_dot, d) = 0`` are linear in
 its physical parameters: ``A(x, x_dot, x_ddot, d) p = 0``, one row per joint and sample
 (:class:`Regressor`). Positions and commands alone fix the parameters up to one common scale
 (every mass, stiffness and friction times the same factor moves the robot the same way), so
-one parameter is taken as known, the body mass, weighed (the regressor's ``scale``), and
-the rest solve ``A' p' = -a_scale m``. The actuator lag enters nonlinearly: ``tau`` minimizes
-the residual of the linear fit (:func:`scipy.optimize.minimize_scalar`, separable least
-squares).
+one parameter is taken as known (the regressor's ``scale``: the leg's body mass, weighed; a
+description's first link's mass, the prior's), and the rest solve ``A' p' = -a_scale m``.
+The actuator lag enters nonlinearly: ``tau`` minimizes the residual of the linear fit
+(:func:`scipy.optimize.minimize_scalar`, separable least squares).
 
 Quality. Standard errors from the residual variance and ``(A^T A)^-1``, the variance inflated by
 the filter's correlation of neighbouring samples (``2 f_c`` independent samples per second);
@@ -28,10 +31,10 @@ acceleration power by filtering white noise of that level alike.
 
 The fit is refused (:class:`~softleg_control.errors.IdentificationError`) when the run is
 shorter than :data:`MIN_DURATION`, that share exceeds :data:`MAX_NOISE_SHARE`, the
-regressor's condition number exceeds :data:`MAX_CONDITION`, a stiffness or the effective
-inertia has a relative standard error above :data:`MAX_RELATIVE_ERROR`, or a parameter that
-must be positive is significantly negative (one within :data:`ZERO_SIGMAS` standard errors of
-zero is held at zero and the fit repeated).
+regressor's condition number exceeds :data:`MAX_CONDITION`, a stiffness (a mass scale) or the
+effective inertia has a relative standard error above :data:`MAX_RELATIVE_ERROR`, or a
+parameter that must be positive is significantly negative (one within :data:`ZERO_SIGMAS`
+standard errors of zero is held at zero and the fit repeated).
 """
 
 from __future__ import annotations
@@ -46,10 +49,11 @@ from scipy.optimize import minimize_scalar
 from scipy.signal import butter, filtfilt, lfilter
 
 from softleg_control.errors import IdentificationError
+from softleg_control.models.base import MechanicalModel
 from softleg_control.models.leg import LINK_CENTRE, LegModel, LegParameters
 
 __all__ = ['Recording', 'Regressor', 'LegRegressor', 'Identification', 'identify',
-           'smooth_derivatives', 'motor_positions', 'MIN_DURATION', 'MAX_CONDITION',
+           'smooth_derivatives', 'motor_positions', 'motor_means', 'MIN_DURATION', 'MAX_CONDITION',
            'MAX_RELATIVE_ERROR', 'EDGE', 'CUTOFF_HZ', 'MAX_LAG']
 
 MIN_DURATION = 10.0
@@ -59,7 +63,8 @@ MAX_CONDITION = 1000.0
 """Largest condition number of the column-scaled regressor."""
 
 MAX_RELATIVE_ERROR = 0.005
-"""Largest relative standard error of a stiffness and of the effective swing inertia."""
+"""Largest relative standard error of a bounded parameter (a stiffness, a mass scale) and of
+the effective inertia."""
 
 ZERO_SIGMAS = 3.0
 """A non-negative parameter fitted below zero by fewer standard errors is held at zero."""
@@ -163,29 +168,57 @@ def motor_positions(command: np.ndarray, initial: np.ndarray, dt: float, lag: fl
     return initial + lfilter([0.0, 1.0 - pole], [1.0, -pole], command - initial, axis=0)
 
 
+def motor_means(command: np.ndarray, initial: np.ndarray, dt: float, lag: float):
+    """Mean motor positions [rad] over ``[t_k - dt/2, t_k + dt/2]`` under the lag ``lag`` [s].
+
+    With ``h = dt / 2``, ``d_k`` of :func:`motor_positions` and ``c_{-1} = d_{-1} = d_0``
+    (the motors held before ``t_0``), the exact means of the two halves are
+    ``c_k + (d_k - c_k) (lag / h) (1 - exp(-h / lag))`` and
+    ``c_{k-1} + (d_{k-1} - c_{k-1}) (lag / h) (exp(-h / lag) - exp(-dt / lag))``; an ideal
+    motor (``lag`` 0) gives ``(c_{k-1} + c_k) / 2``.
+
+    Parameters
+    ----------
+    command : ndarray, shape (n, j)
+        Command ``c_k`` held over ``[t_k, t_{k+1})`` [rad].
+    initial : ndarray, shape (j,)
+        Motor positions at ``t_0`` [rad].
+    """
+    d = motor_positions(command, initial, dt, lag)
+    h = 0.5 * dt
+    right = left = 0.0
+    if lag > 0.0:
+        right = lag / h * -math.expm1(-h / lag)
+        left = lag / h * (math.exp(-h / lag) - math.exp(-dt / lag))
+    previous_c = np.vstack([initial, command[:-1]])
+    previous_d = np.vstack([initial, d[:-1]])
+    return 0.5 * (command + (d - command) * right
+                  + previous_c + (previous_d - previous_c) * left)
+
+
 class Regressor(Protocol):
     """What :func:`identify` needs of a robot: its equations of motion, linear in its parameters.
 
     1. ``names``, ``units``: the identified parameters in column order, and their units;
     2. ``positive``: the names that must not be negative (masses, inertias, friction);
-    3. ``stiffnesses``: the names whose relative standard error is bounded;
-    4. ``scale``: the known parameter's value (the body mass [kg]) fixing the common scale;
+    3. ``bounded``: the names whose relative standard error is bounded (stiffnesses, mass
+       scales);
+    4. ``scale``: the known parameter's value fixing the common scale (the leg's body mass
+       [kg], a description's first link mass scale 1);
     5. ``rows(x, v, a, d)``: ``(A, y)`` with ``A @ p = y`` the equations of motion at joint
        angles, rates, accelerations and motor positions (each shape ``(n, j)``), one row per
        joint and sample (shape ``(j n, len(names))`` and ``(j n,)``, [N m]);
     6. ``inertia_coefficients()``: the effective inertia at the prior's equilibrium as
        ``(part, coefficients)``, ``part + coefficients @ p`` [kg m^2];
-    7. ``leg(values, errors)``, ``spring_offset(values)``, ``predicted_acceleration(values, x,
-       v, d)``: the model, the springs' common offset [rad] and the joint accelerations
-       [rad/s^2] of fitted values.
+    7. ``identified(values, errors)``, ``predicted_acceleration(values, x, v, d)``: the robot
+       of fitted values (its parameters and its model) and its joint accelerations [rad/s^2].
     """
 
     names: tuple[str, ...]
     units: tuple[str, ...]
     positive: tuple[str, ...]
-    stiffnesses: tuple[str, ...]
+    bounded: tuple[str, ...]
     scale: float
-    prior: LegParameters
 
     def rows(self, x, v, a, d) -> tuple[np.ndarray, np.ndarray]:
         """Item 5."""
@@ -193,11 +226,9 @@ class Regressor(Protocol):
     def inertia_coefficients(self) -> tuple[float, np.ndarray]:
         """Item 6."""
 
-    def leg(self, values: dict[str, float], errors: dict[str, float]) -> LegParameters:
-        """Item 7: the model of fitted values."""
-
-    def spring_offset(self, values: dict[str, float]) -> float:
-        """Item 7: the springs' common offset [rad]."""
+    def identified(self, values: dict[str, float], errors: dict[str, float]
+                   ) -> tuple[object, MechanicalModel]:
+        """Item 7: the robot of fitted values, ``(parameters, model)``."""
 
     def predicted_acceleration(self, values: dict[str, float], x, v, d) -> np.ndarray:
         """Item 7: the joint accelerations [rad/s^2] of fitted values."""
@@ -235,7 +266,7 @@ class LegRegressor:
              'N m', 'N m')
     positive = ('link_mass', 'link_inertia', 'damping_1', 'damping_2', 'friction_1',
                 'friction_2')
-    stiffnesses = ('stiffness_1', 'stiffness_2')
+    bounded = ('stiffness_1', 'stiffness_2')
 
     def __init__(self, prior: LegParameters, coulomb_speed: float = 0.05) -> None:
         self.prior = prior
@@ -280,18 +311,21 @@ class LegRegressor:
         coefficients[1] = 2.0
         return self.scale * b * b * (2.0 + 2.0 * cos), coefficients
 
-    def leg(self, values: dict[str, float], errors: dict[str, float]) -> LegParameters:
-        """The leg of the fitted values: one stiffness, the rest knee angle, the links."""
+    def identified(self, values: dict[str, float], errors: dict[str, float]
+                   ) -> tuple[LegParameters, LegModel]:
+        """The leg of the fitted values (one stiffness, the rest knee angle, the links)."""
         k1, k2 = values['stiffness_1'], values['stiffness_2']
         w1, w2 = errors['stiffness_1'] ** -2, errors['stiffness_2'] ** -2
         stiffness = (w1 * k1 + w2 * k2) / (w1 + w2)
         bend = values['spring_moment_1'] / k1 - values['spring_moment_2'] / k2
         p = self.prior
-        return LegParameters(mass=p.mass, link_length=p.link_length, stiffness=stiffness,
-                             rest_knee_angle=math.pi - bend, gravity=p.gravity,
-                             link_mass=values['link_mass'], link_inertia=values['link_inertia'])
+        leg = LegParameters(mass=p.mass, link_length=p.link_length, stiffness=stiffness,
+                            rest_knee_angle=math.pi - bend, gravity=p.gravity,
+                            link_mass=values['link_mass'], link_inertia=values['link_inertia'])
+        return leg, LegModel(leg)
 
-    def spring_offset(self, values: dict[str, float]) -> float:
+    @staticmethod
+    def spring_offset(values: dict[str, float]) -> float:
         """Mean of the two springs' rest angles [rad]: 0 for the model's ``(phi0/2, -phi0/2)``.
 
         A sensor offset common to both joints (or springs mounted off their nominal rest) shows
@@ -344,11 +378,13 @@ class Identification:
     duration : float
         Time used [s].
     effective_inertia, effective_inertia_error : float
-        Swing inertia ``M_tt`` at the prior's equilibrium [kg m^2] and its standard error.
-    leg : LegParameters
-        The identified leg (the body mass, link length and gravity the prior's).
-    spring_offset : float
-        Mean rest angle of the springs [rad] (:meth:`LegRegressor.spring_offset`).
+        The regressor's effective inertia at the prior's equilibrium [kg m^2] (the leg's swing
+        inertia ``M_tt``, a description's trace of ``M``) and its standard error.
+    identified : object
+        The identified robot's parameters (:class:`LegParameters` for the leg, the body mass,
+        link length and gravity the prior's; the description text for a description).
+    model : MechanicalModel
+        Its model.
     t, measured, predicted : ndarray
         Sample times [s], shape (n,), and the measured and predicted joint accelerations
         [rad/s^2], shape (n, j), of the first recording (for the figure).
@@ -366,16 +402,11 @@ class Identification:
     duration: float
     effective_inertia: float
     effective_inertia_error: float
-    leg: LegParameters
-    spring_offset: float
+    identified: object
+    model: MechanicalModel
     t: np.ndarray
     measured: np.ndarray
     predicted: np.ndarray
-
-    @property
-    def model(self) -> LegModel:
-        """The identified leg's model."""
-        return LegModel(self.leg)
 
 
 @dataclass(frozen=True, eq=False)
@@ -411,7 +442,7 @@ def _noise_share(p: _Prepared, raw: np.ndarray, cutoff_hz: float) -> np.ndarray:
 def _stack(regressor: Regressor, prepared: Sequence[_Prepared], lag: float, cutoff_hz: float):
     matrices, targets = [], []
     for p in prepared:
-        d = motor_positions(p.command, p.initial, p.dt, lag)
+        d = motor_means(p.command, p.initial, p.dt, lag)
         b, a = butter(4, cutoff_hz * 2.0 * p.dt)
         d = filtfilt(b, a, d, axis=0)
         k = p.keep
@@ -474,8 +505,8 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
         if not math.isfinite(condition) or condition > MAX_CONDITION:
             raise IdentificationError(
                 f'regressor condition number {condition:.3g} > {MAX_CONDITION:g}: the '
-                'excitation is too small or too poor to separate the parameters (excite both '
-                'motors over a wider band, softleg-experiment --excite)')
+                'excitation is too small or too poor to separate the parameters (excite every '
+                'motor over a wider band, softleg-experiment --excite)')
         rows, count = matrix.shape[0], len(free)
         residuals = matrix[:, free] @ solution - target
         independent = rows * min(1.0, 2.0 * cutoff_hz * prepared[0].dt)
@@ -498,12 +529,12 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
                 + ' (must be >= 0): the model does not describe these recordings')
         held += negative
         free = [i for i in free if names[i] not in negative]
-    for name in regressor.stiffnesses:
+    for name in regressor.bounded:
         if values[name] <= 0.0 or errors[name] > MAX_RELATIVE_ERROR * values[name]:
             raise IdentificationError(
                 f'{name} = {values[name]:.4g} +- {errors[name]:.2g}: relative error above '
                 f'{MAX_RELATIVE_ERROR:g}; the excitation is too small (excite longer or wider)')
-    leg = regressor.leg(values, errors)
+    identified, model = regressor.identified(values, errors)
     part, coefficients = regressor.inertia_coefficients()
     inertia = part + float(coefficients @ np.array([values[n] for n in names]))
     index = [names[i] for i in free]
@@ -511,14 +542,15 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
     inertia_error = float(math.sqrt(max(c @ covariance @ c, 0.0)))
     if inertia_error > MAX_RELATIVE_ERROR * inertia:
         raise IdentificationError(
-            f'effective swing inertia {inertia:.4g} +- {inertia_error:.2g} kg m^2: relative '
+            f'effective inertia {inertia:.4g} +- {inertia_error:.2g} kg m^2: relative '
             f'error above {MAX_RELATIVE_ERROR:g}; the excitation is too small')
     first = prepared[0]
     d = filtfilt(*butter(4, cutoff_hz * 2.0 * first.dt),
-                 motor_positions(first.command, first.initial, first.dt, lag), axis=0)
+                 motor_means(first.command, first.initial, first.dt, lag), axis=0)
     k = first.keep
     predicted = regressor.predicted_acceleration(values, first.x[k], first.v[k], d[k])
     return Identification(names, regressor.units, values, errors, tuple(held), lag, condition,
-                          float(np.sqrt(np.mean(residuals ** 2))), rows // 2, duration,
-                          inertia, inertia_error, leg, regressor.spring_offset(values),
-                          first.t[k], first.a[k], predicted)
+                          float(np.sqrt(np.mean(residuals ** 2))),
+                          sum(p.keep.stop - p.keep.start for p in prepared), duration,
+                          inertia, inertia_error, identified, model, first.t[k], first.a[k],
+                          predicted)

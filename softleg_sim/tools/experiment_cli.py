@@ -196,8 +196,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     _check_options(parser, args)
     if args.study:
         return _studies(args)
-    if args.excite is not None and args.robot_description is not None:
-        parser.error('--excite: the leg only, not --robot-description')
     if args.excite is not None:
         from softleg_control.identification.excite import experiment_excite
 
