@@ -166,8 +166,9 @@ def _parser() -> argparse.ArgumentParser:
                         help='replace bags of the same runs left in OUT by an earlier sweep')
     parser.add_argument('--excite', type=float, default=None, metavar='SECONDS',
                         help='instead of the sweep: one run of the identification excitation '
-                             '(softleg_control/identification/excite.py), headless, to the bag '
-                             'OUT/excite for softleg-identify')
+                             '(softleg_control/identification/excite.py; the leg, or the '
+                             '--robot-description robot), headless, to the bag OUT/excite for '
+                             'softleg-identify')
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
                              '(softleg_sim/tools/studies.py); results in OUT/studies.json')
