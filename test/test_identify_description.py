@@ -87,6 +87,34 @@ def test_the_truth_is_what_it_claims(files):
     assert truth.damping == {'joint1': DAMPING, 'joint2': DAMPING, 'joint3': DAMPING}
 
 
+def test_one_multisine_per_spring_within_the_bounds_and_off_the_modes():
+    prior = load_description(tentacle_urdf(3))
+    design = ExcitationDesign(max_displacement=0.1, max_speed=1.5)
+    excitation = spring_excitation(prior, design)
+    modes = prior.linear_modes().frequencies / (2.0 * np.pi)   # 1.33, 10.9, 29.9 Hz
+    sets = [{f for f, _, _ in channel} for channel in excitation.channels]
+    assert len(sets) == 3 and all(len(s) >= 2 for s in sets)
+    assert not (sets[0] & sets[1] or sets[0] & sets[2] or sets[1] & sets[2])
+    for f in set().union(*sets):
+        assert design.band[0] <= f <= design.band[1]
+        assert all(abs(f - m) > design.avoid * m for m in modes)
+    t = np.arange(0.0, 2.0 * excitation.period, 1e-4)
+    d = excitation.command(t)
+    speed = np.abs(np.gradient(d, 1e-4, axis=1)).max()
+    assert d.shape == (3, t.size)
+    assert np.abs(d).max() <= 0.1 and speed <= 1.5
+    # one bound nearly reached (0.995 of it): the amplitudes are as large as allowed
+    assert max(np.abs(d).max() / 0.1, speed / 1.5) > 0.99
+    # the free decays: the motors at rest after each segment
+    assert np.all(d[:, np.mod(t, excitation.period) >= design.segment] == 0.0)
+    # each motor carries its own harmonics alone: the strongest line of spring j is in set j
+    segment = t < design.segment
+    frequencies = np.fft.rfftfreq(int(segment.sum()), 1e-4)
+    for j in range(3):
+        spectrum = np.abs(np.fft.rfft(d[j, segment]))
+        assert min(abs(frequencies[np.argmax(spectrum)] - f) for f in sets[j]) < 0.06
+
+
 def test_a_tentacle_with_perturbed_masses_is_recovered(files, tmp_path, capsys):
     truth_file, prior_file = files
     out = tmp_path / 'runs'
