@@ -46,6 +46,7 @@ setup(
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.xml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.xml')),
+        (f'share/{PACKAGE}/robots', sorted(glob('robots/*.urdf'))),
         (f'lib/{PACKAGE}', sorted(glob('resource/lib/*'))),
     ],
     install_requires=['setuptools', 'numpy', 'scipy', 'PyYAML'],

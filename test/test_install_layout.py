@@ -42,6 +42,10 @@ def test_installed_layout_when_built_with_colcon():
     assert config_dir().resolve() == (prefix / 'share' / 'softleg' / 'config').resolve()
     assert (config_dir() / DISCOVERY_PROFILE).is_file()   # the nodes' Fast DDS profile
     assert (prefix / 'share' / 'softleg' / 'package.xml').is_file()
+    shipped = sorted((ROOT / 'robots').glob('*.urdf'))   # the shipped descriptions
+    assert shipped
+    for robot in shipped:
+        assert (prefix / 'share' / 'softleg' / 'robots' / robot.name).is_file(), robot.name
     for exe in EXECUTABLES:
         assert os.access(prefix / 'lib' / 'softleg' / exe, os.X_OK), exe
         assert not (prefix / 'bin' / exe).exists(), exe   # no generic name on PATH
