@@ -2,11 +2,11 @@
 
 Runs ``softleg-experiment --robot-description robots/tentacle_5.urdf --mode 1 --amplitude A``
 (headless, :data:`DURATION` s, :data:`AMPLITUDE` rad: the shipped five-link tentacle of
-``softleg-urdf --tentacle 5``) and reads the bag: the experiment's own metrics
-(:func:`~softleg_control.bags.description_metrics.analyze_description`: amplitude reached over
-the last third, period against the exact normal mode's, distance from the manifold, energy
-against the exact orbit's) and, from the modal coordinate ``u = q_m - q*_m`` of the joint
-states, the approach (:func:`approach`):
+``softleg-urdf --tentacle 5``) and reads the bag and its ``summary.json``: the experiment's
+own metrics (:func:`~softleg_control.bags.description_metrics.analyze_description`: amplitude
+reached over the last third, period against the exact normal mode's, distance from the
+manifold, energy against the exact orbit's) and, from the modal coordinate ``u = q_m - q*_m``
+of the joint states, the approach (:func:`approach`):
 
 - the seed: the run starts exactly at the equilibrium at rest, zero command; the first joint
   state that leaves it, its time and size (what starts the swing: the adaptive law pushes with
@@ -29,25 +29,27 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from report.paper_report import replace_between
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
-from softleg_control.bags.description_metrics import DescriptionMetrics, analyze_description
+from softleg_control.bags.description_metrics import DescriptionMetrics
 from softleg_control.bags.reading import Run, load_run
 from softleg_control.bags.runs import controller_parameters, run_model, state_series
 from softleg_control.bags.signals import turning_points
 from softleg_control.errors import SoftlegError
 from softleg_control.tools.cli import command
 
-__all__ = ['BEGIN', 'END', 'ROBOT', 'Approach', 'approach', 'run_showcase', 'section', 'main']
+__all__ = ['BEGIN', 'END', 'ROBOT', 'Approach', 'approach', 'run_showcase', 'summary_metrics',
+           'section', 'main']
 
 BEGIN = '<!-- tentacle:begin -->'
 END = '<!-- tentacle:end -->'
@@ -152,6 +154,28 @@ def run_showcase(robot: Path, out: Path, duration: float, amplitude: float,
     return out / f'1_{amplitude:g}'
 
 
+def summary_metrics(bag: Path) -> DescriptionMetrics:
+    """The experiment's metrics of ``bag``, read from its folder's ``summary.json``.
+
+    The experiment measured them when it ran (the exact normal mode is the costly part, tens of
+    seconds for the tentacle): read, not measured again. ``null`` is NaN.
+
+    Raises
+    ------
+    SoftlegError
+        If the summary is missing, unreadable or has no run of that bag.
+    """
+    path = bag.parent / 'summary.json'
+    try:
+        runs = json.loads(path.read_text())['runs']
+        (entry,) = [r for r in runs if r.get('name') == bag.name]
+        values = {f.name: entry[f.name] for f in fields(DescriptionMetrics)}
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise SoftlegError(f'{str(path)!r}: no metrics of run {bag.name!r} ({err})') from err
+    return DescriptionMetrics(**{name: math.nan if value is None else value
+                                 for name, value in values.items()})
+
+
 def _relative(path: Path, report_dir: Path) -> str:
     return Path(os.path.relpath(path, report_dir)).as_posix()
 
@@ -249,7 +273,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                else run_showcase(args.robot, args.out, args.duration, args.amplitude,
                                  args.backend))
         run = load_run(bag)
-        metrics = analyze_description(run)
+        metrics = summary_metrics(bag)
         rise = approach(run)
         movie = strip = None
         times = []
