@@ -241,7 +241,7 @@ The exact values are the normal mode's of amplitude {m.target:g} {unit}
 
 From rest: the run starts exactly at the equilibrium (every joint at 0, at rest, zero motor
 command: a description run has no initial offset). The first joint state off it is at
-t = {rise.seed_time:.3f} s, {rise.seed_size:.1e} rad: the embedding's fit leaves
+t = {rise.seed_time:.3f} s, {rise.seed_size:.1e} {unit}: the embedding's fit leaves
 `X(0, 0)` a round-off from zero, the PD term commands it, and from that motion on the adaptive
 law pushes with `sign({m.coordinate}_dot)` inside the gate (which contains the equilibrium).
 No tiny offset is needed, but the start rests on that round-off: an embedding exact at the
