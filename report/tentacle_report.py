@@ -88,6 +88,9 @@ class Approach:
     ----------
     seed_time, seed_size : float
         The first joint state off the equilibrium: its time and largest ``|q - q*|``.
+    reference_offset : float
+        The controller's first manifold reference off the equilibrium at rest: the largest
+        ``|X_k(0, 0) - q*_k|`` of its first finite state (NaN: none recorded).
     t_90 : float
         The first time ``u >= 0.9 target`` (NaN: never).
     first_peak : float
@@ -99,6 +102,7 @@ class Approach:
 
     seed_time: float
     seed_size: float
+    reference_offset: float
     t_90: float
     first_peak: float
     settled_at: float
@@ -127,9 +131,16 @@ def approach(run: Run, band: float = BAND) -> Approach:
     outside = np.flatnonzero(np.abs(peaks / target - 1.0) > band)
     settled = (math.nan if not peaks.size or (outside.size and outside[-1] == peaks.size - 1)
                else float(times[outside[-1] + 1] if outside.size else times[0]))
+    equilibrium = dict(zip(model.coordinates, model.equilibrium(), strict=True))
+    references = np.array([run.state[f'X_{name}'] - value for name, value in equilibrium.items()
+                           if f'X_{name}' in run.state])
+    finite = np.flatnonzero(np.all(np.isfinite(references), axis=0)) if references.size \
+        else np.empty(0, dtype=int)
     return Approach(
         seed_time=float(run.t[moved[0]]) if moved.size else math.nan,
         seed_size=float(offset[moved[0]]) if moved.size else 0.0,
+        reference_offset=(float(np.max(np.abs(references[:, finite[0]]))) if finite.size
+                          else math.nan),
         t_90=float(run.t[above[0]]) if above.size else math.nan,
         first_peak=float(peaks[0]) if peaks.size else math.nan,
         settled_at=settled)
@@ -242,7 +253,8 @@ The exact values are the normal mode's of amplitude {m.target:g} {unit}
 From rest: the run starts exactly at the equilibrium (every joint at 0, at rest, zero motor
 command: a description run has no initial offset). The first joint state off it is at
 t = {rise.seed_time:.3f} s, {rise.seed_size:.1e} {unit}: the embedding's fit leaves
-`X(0, 0)` a round-off from zero, the PD term commands it, and from that motion on the adaptive
+`X(0, 0)` a round-off from the equilibrium ({rise.reference_offset:.1e} {unit} in the
+controller's first state), the PD term commands it, and from that motion on the adaptive
 law pushes with `sign({m.coordinate}_dot)` inside the gate (which contains the equilibrium).
 No tiny offset is needed, but the start rests on that round-off: an embedding exact at the
 origin, on a plant with no noise, would stay at rest.

@@ -48,17 +48,18 @@ def bag(tmp_path_factory):
 def test_the_first_mode_rises_from_rest_to_its_target(bag):
     # Measured (headless, deterministic): the first state is the equilibrium, exactly 0 on
     # every joint; the first state off it at t = 2 ms is 2.1e-22 rad (the embedding's fit
-    # round-off at the origin, commanded by the PD term); then the adaptive law's push
-    # sign(u_dot) u with u = k_P (E* - E) ~ 2 * 0.015 = 0.03 N m grows the swing: u reaches
-    # 0.09 rad at t = 1.130 s, its first turning point is 0.10618 rad at 1.212 s (+6.2 %),
-    # the next (2.144 s) is outside a 2 s run. Tolerances: the seed below 1e-12 rad (a
-    # round-off, not an offset), t_90 within the first period and a half (1.4 s), the first
-    # peak within 10 % above the target and at least 0.1.
+    # round-off at the origin, 1.08e-18 rad, commanded by the PD term); then the adaptive
+    # law's push alpha sign(u_dot), alpha = k_P (E* - E) ~ 2 * 0.015 = 0.03 N m at first,
+    # grows the swing: u = joint1 reaches 0.09 rad at t = 1.130 s, its first turning point
+    # is 0.10618 rad at 1.212 s (+6.2 %), the next (2.144 s) is beyond a 2 s run.
+    # Tolerances: the seed below 1e-12 rad (a round-off, not an offset), t_90 within one and
+    # a half periods (1.4 s), the first peak within 10 % above the target and at least 0.1.
     run = load_run(bag)
     assert run.joint_names == ('joint1', 'joint2', 'joint3', 'joint4', 'joint5')
     assert np.all(run.position[0] == 0.0) and np.all(run.velocity[0] == 0.0)
     rise = approach(run)
     assert 0.0 < rise.seed_time <= 0.01 and 0.0 < rise.seed_size < 1e-12
+    assert 0.0 < rise.reference_offset < 1e-12   # measured 1.08e-18 rad: X(0, 0) of the fit
     assert 0.9 < rise.t_90 < 1.4
     assert 0.1 <= rise.first_peak < 0.11
     assert math.isnan(rise.settled_at)   # the only turning point is outside the 1 % band
