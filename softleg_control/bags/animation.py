@@ -472,9 +472,9 @@ class ChainScene(_Scene):
         ax.axis('off')
         self._links = [ax.plot([], [], 'o-', color=_LINK, lw=4, ms=5, solid_capstyle='round')[0]
                        for _ in drawn[0]]
-        self._clock = ax.text(low[0] + 0.02 * (high[0] - low[0]), high[1], '', fontsize=8,
-                              va='top', family='monospace')
-        ax.text(high[0], high[1], run_label(run), fontsize=7, va='top', ha='right')
+        # in figure coordinates: an equal-aspect axes of a tall chain is narrow
+        self._clock = fig.text(0.02, 0.97, '', fontsize=8, va='top', family='monospace')
+        fig.text(0.98, 0.97, run_label(run), fontsize=7, va='top', ha='right')
 
     def segments(self, t: float) -> np.ndarray:
         """The drawn segments ``(segments, 2, 2)`` [m] (side view ``x, z``) at time ``t`` [s].

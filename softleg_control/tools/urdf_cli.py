@@ -8,8 +8,9 @@ section), lets flags override single values and prints the URDF of
 :func:`~softleg_control.description.tentacle.tentacle_urdf` to stdout, or writes it to
 ``--out``. The description is complete (springs, gravity and pinned feet in the softleg
 extension): :func:`~softleg_control.models.description.load_description` and
-``softleg-manifold --robot-description`` read it as it is. It is always generated, never
-installed as a file, so it cannot drift from the parameters.
+``softleg-manifold --robot-description`` read it as it is. The leg's and the quadruped's are
+always generated, never installed as files, so they cannot drift from the parameters (the
+shipped ``robots/tentacle_5.urdf`` is this tool's output, held equal to it by a test).
 
 Examples::
 
