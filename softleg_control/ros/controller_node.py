@@ -38,6 +38,15 @@ as the bytes of :class:`~softleg_control.bags.codec.MessageEncoder` (no rclpy me
 built per state; the state's names are encoded once). A joint state that does not decode (a
 raw publisher's garbage) is answered with the safe command and an error log.
 
+One source: the joint states of the first publisher to send are followed; those of a
+second publisher on ``joint_state_topic`` (a second simulator on the domain) are ignored,
+neither answered nor resetting the watchdog, unless ``allow_multiple_publishers``; either way
+the node logs an error naming the topic's publishers and ``/diagnostics`` says ERROR while
+they come (:class:`softleg_control.ros.input_sources.InputSource`; ``foreign_messages``
+counts them). A publisher silent for
+:data:`~softleg_control.ros.input_sources.SOURCE_TIMEOUT` is gone: a restarted simulator
+is followed at once.
+
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
 ``states``, ``dropped_states``, ``latency_p50_ms``, ``latency_p99_ms``, ``state_age_p99_ms``,
@@ -100,6 +109,7 @@ from softleg_control.errors import ParameterError
 from softleg_control.models import available_models, model_from_parameters
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
+from softleg_control.ros.input_sources import InputSource
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -168,6 +178,8 @@ class ControllerNode(CheckedParameters, Node):
         self._state_pub = self.create_publisher(JointState, '~/state', PUBLISHER_DEPTH)
         self._subscription = self.create_subscription(
             JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
+        self._source = InputSource(self, self._subscription.topic_name,
+                                   values['allow_multiple_publishers'])
         self.statistics = StateStatistics()
         """The per-state counters published on ``/diagnostics``."""
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
@@ -242,6 +254,10 @@ class ControllerNode(CheckedParameters, Node):
         self.declare_parameter('max_state_age', 0.0, double_descriptor(
             'a joint state older than this by the node clock gets the safe command (0: no check)',
             's', 0.0, 60.0))
+        self.declare_parameter('allow_multiple_publishers', False, ParameterDescriptor(
+            description='act on the joint states of every publisher of joint_state_topic, '
+                        'not only the first (a second one is reported as ERROR either way)',
+            read_only=True))
         self.declare_parameter(
             'joint_state_topic', JOINT_STATES,
             text_descriptor('joint states subscribed (sensor_msgs/JointState)'))
@@ -276,9 +292,11 @@ class ControllerNode(CheckedParameters, Node):
 
     # ----------------------------------------------------------------- callbacks
 
-    def _on_joint_state(self, raw: bytes) -> None:
+    def _on_joint_state(self, raw: bytes, info: dict) -> None:
         """One serialized joint state (CDR, decoded here: no rclpy message built)."""
         start = time.perf_counter_ns()
+        if not self._source.accept(info):
+            return
         self._watchdog.reset()
         try:
             stamp_ns, names, position, _, _ = self._decode(raw)
@@ -321,13 +339,16 @@ class ControllerNode(CheckedParameters, Node):
 
     def _diagnostic_status(self):
         report = self.statistics.report()
+        values = report.key_values() + self._source.key_values()
         troubled = report.dropped_states or report.safe_commands or report.watchdog_timeouts
+        intruded = self._source.status()
+        if intruded is not None:
+            return ERROR, intruded, values
         if time.monotonic_ns() - self._stale_ns < STALE_HOLD * 1e9:
             return (ERROR, f'late states: {report.stale_states} older than max_state_age '
-                           'answered with the safe command', report.key_values())
+                           'answered with the safe command', values)
         return (WARN if troubled else OK,
-                f'{report.states} states, latency p99 {report.latency_p99_ms:.3f} ms',
-                report.key_values())
+                f'{report.states} states, latency p99 {report.latency_p99_ms:.3f} ms', values)
 
     def destroy_node(self) -> None:
         """Log the totals (:class:`~softleg_control.diagnostics.StateReport`), then destroy."""

@@ -11,6 +11,13 @@ Topics
 ``std_msgs/msg/Float64MultiArray``
     ``data = [d1, d2]`` motor displacements [rad]. A bad command (not two entries, non-finite,
     beyond ``displacement_limit``) is rejected with a throttled error; the last good one holds.
+    One source: the commands of the first publisher to send are followed; those of a second
+    publisher (a ``ros2 topic pub``, another run's controller) are ignored unless
+    ``allow_multiple_publishers``, and either way logged as an error naming the topic's
+    publishers and reported ERROR on ``/diagnostics`` while they come
+    (:class:`softleg_control.ros.input_sources.InputSource`). A controller silent for
+    :data:`~softleg_control.ros.input_sources.SOURCE_TIMEOUT` is gone: a restarted one is
+    followed at once.
 ``joint_state_topic`` (``/joint_states``), ``sensor_msgs/msg/JointState``
     ``name = joint_names``; ``position`` the measured joint angles [rad] (sensor noise and
     quantization of the profile), ``velocity`` the true joint rates [rad/s], ``effort`` the
@@ -141,6 +148,7 @@ from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
+from softleg_control.ros.input_sources import InputSource
 from softleg_control.ros.node_main import (
     CPU_LATENCY_DEVICE,
     hold_cpu_latency,
@@ -283,6 +291,8 @@ class SimulatorNode(CheckedParameters, Node):
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK, PUBLISHER_DEPTH)
         self._command_sub = self.create_subscription(
             Float64MultiArray, self._value('command_topic'), self._on_command, 10)
+        self._source = InputSource(self, self._command_sub.topic_name,
+                                   self.get_parameter('allow_multiple_publishers').value)
         if settings.robot == 'quadruped':
             self._odometry = Odometry()
             self._odometry.header.frame_id, self._odometry.child_frame_id = 'odom', 'base_link'
@@ -334,6 +344,11 @@ class SimulatorNode(CheckedParameters, Node):
                       text_descriptor('joint states published (sensor_msgs/JointState)'))
         self._declare('command_topic', COMMANDS,
                       text_descriptor('motor displacements subscribed (Float64MultiArray) [rad]'))
+        # not a setting of the simulation: declared apart from _declare
+        self.declare_parameter('allow_multiple_publishers', False, ParameterDescriptor(
+            description='act on the commands of every publisher of command_topic, not only '
+                        'the first (a second one is reported as ERROR either way)',
+            read_only=True))
         self._declare('mode', DEFAULTS['mode'], text_descriptor(
             'lockstep: step when the command for the last state arrives; realtime: wall timer',
             constraints=f'one of {list(MODES)}'))
@@ -458,8 +473,8 @@ class SimulatorNode(CheckedParameters, Node):
         if self.settings.mode == 'realtime':
             self._tick_timer.reset()
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        if self.finished.done():
+    def _on_command(self, msg: Float64MultiArray, info: dict) -> None:
+        if self.finished.done() or not self._source.accept(info):
             return
         now = time.monotonic_ns()
         self.deadlines.command_received(now)
@@ -673,6 +688,10 @@ class SimulatorNode(CheckedParameters, Node):
         closed = max(report.ticks - 1, 1)
         share = (report.late_commands + report.missing_commands) / closed
         starved = time.monotonic_ns() - self._starved_ns < STARVED_HOLD * 1e9
+        intruded = self._source.status()
+        values = report.key_values() + self._source.key_values()
+        if intruded is not None:
+            return ERROR, intruded, values
         level = (ERROR if self._commandless or starved else WARN if share > WARN_SHARE
                  else OK)
         message = (f'starved: {report.starved_periods} periods stepped more than max_lag late '
@@ -680,7 +699,7 @@ class SimulatorNode(CheckedParameters, Node):
                    'safe command: no command for command_timeout' if self._commandless else
                    f'{100 * report.fresh_share:.2f} % fresh commands' if report.ticks > 1
                    else 'waiting for the first state' if not self._started else 'running')
-        return level, message, report.key_values()
+        return level, message, values
 
     def _hold_cpu_latency(self, microseconds: int) -> int | None:
         """The PM QoS request of ``cpu_latency_us`` (module docstring), or None."""

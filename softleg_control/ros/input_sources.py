@@ -1,0 +1,101 @@
+"""One source per input topic: a node acts on one publisher's messages and reports any other.
+
+:class:`InputSource` wraps :class:`softleg_control.sources.SourceTracker` for a subscription
+whose callback takes the message info too (rclpy's two-argument callback): the messages of
+the source followed are accepted; those of a second publisher on the topic (a second
+simulator on the domain, a ``ros2 topic pub`` of commands, another run's controller) are
+*foreign*: counted, ignored unless ``allow`` (the node's ``allow_multiple_publishers``),
+logged as an error once per episode naming the topic's publishers (node and GID, from the ROS
+graph), and reported ``ERROR`` on ``/diagnostics`` while they come and for
+:data:`REPORT_HOLD` after the last.
+
+A source silent for :data:`SOURCE_TIMEOUT` is dead: a restarted peer (its new publisher
+numbers its messages from 1 again, a second or more after the old one fell silent) is then
+followed at once.
+"""
+
+from __future__ import annotations
+
+import time
+
+from rclpy.node import Node
+
+from softleg_control.sources import SourceTracker
+
+__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'publishers_text']
+
+SOURCE_TIMEOUT = 0.5
+"""Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
+(process start and discovery), and any input silent this long has fired its node's watchdog
+(``state_timeout``, ``command_timeout``) already."""
+
+REPORT_HOLD = 1.0
+"""Time [s, wall clock] ``/diagnostics`` stays ``ERROR`` after the last foreign message: one
+publication (1 Hz) at least reports each episode."""
+
+UNSUPPORTED = 2**64 - 1
+"""``RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED``: the RMW does not number the messages."""
+
+
+def publishers_text(node: Node, topic: str) -> str:
+    """The publishers of ``topic`` in the ROS graph: ``/node (gid 01.0f....), ...``."""
+    infos = node.get_publishers_info_by_topic(topic)
+    return ', '.join(
+        f'{info.node_namespace.rstrip("/")}/{info.node_name} (gid '
+        f'{".".join(f"{b:02x}" for b in info.endpoint_gid)})' for info in infos) or 'none now'
+
+
+class InputSource:
+    """The source followed on one input topic of ``node`` (see the module docstring).
+
+    Parameters
+    ----------
+    node : Node
+        The subscribing node (its logger and graph).
+    topic : str
+        The topic's resolved name.
+    allow : bool
+        Accept foreign messages too (still reported).
+    """
+
+    def __init__(self, node: Node, topic: str, allow: bool) -> None:
+        self._node = node
+        self.topic = topic
+        self.allow = allow
+        self.tracker = SourceTracker(round(SOURCE_TIMEOUT * 1e9))
+        self._text = ''
+        self._numbered = True
+
+    def accept(self, info: dict) -> bool:
+        """Whether to act on the message of message info ``info`` (rclpy's dict)."""
+        number = info['publication_sequence_number']
+        if number == UNSUPPORTED:
+            if self._numbered:
+                self._numbered = False
+                self._node.get_logger().warning(
+                    f'the RMW does not number the messages of {self.topic}: a second publisher '
+                    'on it cannot be told apart')
+            return True
+        now = time.monotonic_ns()
+        previous = self.tracker.last_foreign_ns
+        if self.tracker.accept(number, now):
+            return True
+        if previous is None or now - previous > REPORT_HOLD * 1e9:
+            self._text = (f'{self.tracker.concurrent} sources on {self.topic}, publishers '
+                          f'{publishers_text(self._node, self.topic)}: '
+                          + ('acting on all of them' if self.allow else
+                             'ignoring all but the first'))
+            self._node.get_logger().error(self._text + ' (allow_multiple_publishers: '
+                                          f'{str(self.allow).lower()})')
+        return self.allow
+
+    def status(self) -> str | None:
+        """The ``/diagnostics`` message while foreign messages come (``ERROR``), else None."""
+        last = self.tracker.last_foreign_ns
+        if last is None or time.monotonic_ns() - last > REPORT_HOLD * 1e9:
+            return None
+        return f'{self._text}; {self.tracker.foreign} foreign messages'
+
+    def key_values(self) -> list[tuple[str, str]]:
+        """``(key, value)`` pairs for ``/diagnostics``: the foreign messages so far."""
+        return [('foreign_messages', str(self.tracker.foreign))]
