@@ -67,7 +67,7 @@ def wait_count(processes: Processes, name: str, text: str, count: int, timeout: 
 
 
 def start_peer(p: Processes, peer: str, k: int) -> None:
-    """Start instance ``k`` of ``peer`` (``controller``: ``controller<k>``, else ``simulator<k>``)."""
+    """Start instance ``k`` of ``peer``, named ``<peer><k>``."""
     if peer == 'controller':
         p.start(f'controller{k}', 'softleg-controller', fifo=LOOP)
     else:

@@ -5,12 +5,14 @@ its own, and the receiver sees the number (rclpy's message info
 ``publication_sequence_number``). rclpy of Jazzy gives a callback no more of the sender: the
 publisher's GID in the message info came after Jazzy (ros2/rclpy#1465). So the messages of one
 topic are split into *sources* by their numbers: a message continues the live source whose last
-number is the largest below its own; a number that no live source is below starts a new one. A
-source is live while its last message is less than ``timeout`` old. Two publishers that send at
-the same rate keep apart (the younger one's counter stays below the elder's); one much faster
-than the other can catch up with it, and from then on their messages may be attributed to each
-other (the count of sources stays right). Lost messages (a subscription keeping the last 1)
-only leave gaps in a source's numbers.
+number is the largest below its own; if no live source is below it, it revives the silent one
+whose last number is the largest below its own (a publisher that paused: its counter went on);
+a number no source is below starts a new one (a new publisher, or a restarted one: its counter
+starts at 1 again). A source is live while its last message is less than ``timeout`` old.
+Two publishers that send at the same rate keep apart (the younger one's counter stays below
+the elder's); one much faster than the other can catch up with it, and from then on their
+messages may be attributed to each other (the count of sources stays right). Lost messages
+(a subscription keeping the last 1) only leave gaps in a source's numbers.
 
 A node acts on the messages of one source: the first to arrive; when it falls silent for
 ``timeout`` (a publisher restarted: its new counter starts at 1) the next source to send
@@ -65,6 +67,8 @@ class SourceTracker:
         self.timeout_ns = int(timeout_ns)
         self.live: list[Source] = []
         """The live sources, oldest first."""
+        self.silent: list[Source] = []
+        """The sources silent for longer than the timeout."""
         self.count = 0
         """Sources seen so far (live or not)."""
         self.followed: Source | None = None
@@ -79,13 +83,21 @@ class SourceTracker:
     def source(self, number: int, now_ns: int) -> Source:
         """The source of the message numbered ``number`` arriving at ``now_ns`` [ns].
 
-        Sources silent for longer than the timeout are dropped first; a message no live source
-        precedes starts a new one.
+        Sources silent for longer than the timeout are set aside first; a message no live
+        source precedes revives a silent one it follows, or else starts a new one.
         """
-        self.live = [s for s in self.live if now_ns - s.last_ns <= self.timeout_ns]
+        live = [s for s in self.live if now_ns - s.last_ns <= self.timeout_ns]
+        if len(live) < len(self.live):
+            self.silent.extend(s for s in self.live if s not in live)
+            self.live = live
         below = [s for s in self.live if s.last_number < number]
+        revived = [s for s in self.silent if s.last_number < number] if not below else []
         if below:
             source = max(below, key=lambda s: s.last_number)
+        elif revived:
+            source = max(revived, key=lambda s: s.last_number)
+            self.silent.remove(source)
+            self.live.append(source)
         else:
             self.count += 1
             source = Source(self.count, number, now_ns, 0, now_ns)

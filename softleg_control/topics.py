@@ -8,7 +8,7 @@ parameters; the experiment, the recorder and the analysis use them by name (the 
 from __future__ import annotations
 
 __all__ = ['CLOCK', 'JOINT_STATES', 'COMMANDS', 'CONTROLLER_STATE', 'DIAGNOSTICS',
-           'BODY_ODOMETRY', 'FOOT_CONTACTS', 'ROBOT_DESCRIPTION', 'TF', 'ENERGY']
+           'BODY_ODOMETRY', 'FOOT_CONTACTS', 'ROBOT_DESCRIPTION', 'TF', 'ENERGY', 'SOURCES']
 
 CLOCK = '/clock'
 """Simulated time, published by the simulator (``rosgraph_msgs/msg/Clock``)."""
@@ -38,6 +38,10 @@ TF = '/tf'
 
 ENERGY = '/softleg/energy'
 """True energy and the band [J] in the experiment's bags (``JointState`` of named values)."""
+
+SOURCES = '/softleg/sources'
+"""The publishers of each recorded topic, in the recorder's bags (``std_msgs/msg/String``, one
+JSON object per source: :mod:`softleg_control.ros.recorder_node`)."""
 
 FOOT_CONTACTS = '/feet/contacts'
 """The quadruped's feet by name (``sensor_msgs/msg/JointState``, the controller state's layout:

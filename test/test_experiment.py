@@ -47,6 +47,8 @@ def test_headless_and_ros_lockstep_record_the_same_run(tmp_path):
     ros_counts = bag_counts(tmp_path / 'ros' / 'alpha_0.7')
     # the ROS run alone has the nodes' /diagnostics, wall-clock timed (3 or 4 seen in 0.5 s)
     assert ros_counts.pop('/diagnostics') >= 1
+    # and the recorder's records of each topic's one publisher (test_input_sources.py)
+    assert ros_counts.pop('/softleg/sources') >= 5
     assert ros_counts == expected
     # nothing dropped, duplicated or reordered by the ROS wiring: the same stamps and states
     np.testing.assert_array_equal(ros.t_ns, np.arange(501) * 1_000_000)

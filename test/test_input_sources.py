@@ -7,6 +7,8 @@ is reported ERROR on ``/diagnostics``, naming the publishers, and its messages i
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
@@ -57,6 +59,18 @@ def test_a_restarted_publisher_is_followed_once_the_old_one_is_silent_for_the_ti
     # gaps in one publisher's numbers (a subscription keeping the last 1) stay one source
     assert tracker.accept(9, 104 * MS) and tracker.accept(30, 105 * MS)
     assert tracker.count == 2
+
+
+@pytest.mark.unit
+def test_a_paused_publisher_is_the_same_source_when_it_resumes():
+    tracker = SourceTracker(timeout_ns=100 * MS)
+    assert tracker.accept(40, 0) and tracker.accept(41, MS)
+    # silent 1 s, then on with its counter: revived, still followed, no new source
+    assert tracker.accept(42, 1001 * MS)
+    assert tracker.count == 1 and tracker.followed.messages == 3 and not tracker.silent
+    # a restarted one (from 1) after another silence is new; the old one stays silent
+    assert tracker.accept(1, 2002 * MS)
+    assert tracker.count == 2 and [s.index for s in tracker.silent] == [1]
 
 
 @pytest.mark.unit
@@ -176,3 +190,87 @@ def test_the_lockstep_simulator_ignores_a_second_publisher_of_commands(ros_conte
     assert f'2 sources on {COMMANDS}' in status.message, status.message
     assert '/fake_controller (gid ' in status.message and '/intruder (gid ' in status.message
     assert int(dict((v.key, v.value) for v in status.values)['foreign_messages']) >= 1
+
+
+# ------------------------------------------------------------------ the recorder, the analysis
+
+
+@pytest.mark.ros
+def test_the_recorder_names_each_source_and_the_analysis_refuses_two(ros_context, tmp_path):
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    from std_msgs.msg import String
+
+    from softleg_control.bags.analysis import analyze_bag, check_sources
+    from softleg_control.bags.codec import jazzy_typestore
+    from softleg_control.errors import RecordingError
+    from softleg_control.ros.recorder_node import Recorder
+    from softleg_control.topics import SOURCES
+
+    path = tmp_path / 'mixed'
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('visuals', value=False)])
+    first = Peer(ros_context, 'first_simulator', '/joint_states', JointState, 'none')
+    executor = SingleThreadedExecutor(context=ros_context)
+    nodes = [recorder, first]
+    for n in nodes:
+        executor.add_node(n)
+    try:
+        wait_for_matching(executor, [first.publisher], TIMEOUT)
+        for k in range(5):
+            first.publisher.publish(joint_state(k * MS, 0.4, -0.3))
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == 5, TIMEOUT)
+        # a second run's simulator on the same domain: the states of both interleaved
+        second = Peer(ros_context, 'second_simulator', '/joint_states', JointState, 'none')
+        nodes.append(second)
+        executor.add_node(second)
+        wait_for_matching(executor, [second.publisher], TIMEOUT)
+        for k in range(5, 20):
+            first.publisher.publish(joint_state(k * MS, 0.4, -0.3))
+            second.publisher.publish(joint_state((k - 5) * MS, 0.4, -0.3))
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == 35, TIMEOUT)
+    finally:
+        for n in nodes:
+            executor.remove_node(n)
+            n.destroy_node()   # the recorder's closes the bag
+    with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
+        records = [json.loads(deserialize_message(raw, String).data)
+                   for c, _, raw in reader.messages() if c.topic == SOURCES]
+    # one record per publisher that sent, in order, each naming its node and GID (each was
+    # the one publisher of the topic not yet attributed when its first message came)
+    assert [(r['topic'], r['source'], r['number']) for r in records] == [
+        ('/joint_states', 1, 1), ('/joint_states', 2, 1)]
+    assert records[0]['publisher'].startswith('/first_simulator (gid ')
+    assert records[1]['publisher'].startswith('/second_simulator (gid ')
+    assert records[1]['publishers'] == sorted([records[0]['publisher'], records[1]['publisher']])
+    with pytest.raises(RecordingError) as refused:
+        analyze_bag(path)
+    line = str(refused.value)
+    assert '\n' not in line
+    assert line.startswith(f"bag '{path}': /joint_states came from 2 sources, not one (1: "
+                           f"{records[0]['publisher']} from message 1; 2: "
+                           f"{records[1]['publisher']} from message 1)"), line
+    assert line.endswith('two runs on one ROS_DOMAIN_ID; not analyzed')
+    # a bag of one publisher per topic passes (and one without records: a headless run's)
+    check_sources(_one_source_bag(ros_context, tmp_path / 'single'))
+
+
+def _one_source_bag(context, path):
+    from softleg_control.ros.recorder_node import Recorder
+
+    recorder = Recorder(context=context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('visuals', value=False)])
+    peer = Peer(context, 'only_simulator', '/joint_states', JointState, 'none')
+    executor = SingleThreadedExecutor(context=context)
+    for n in (recorder, peer):
+        executor.add_node(n)
+    try:
+        wait_for_matching(executor, [peer.publisher], TIMEOUT)
+        for k in range(10):
+            peer.publisher.publish(joint_state(k * MS, 0.4, -0.3))
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == 10, TIMEOUT)
+    finally:
+        for n in (recorder, peer):
+            executor.remove_node(n)
+            n.destroy_node()
+    return path

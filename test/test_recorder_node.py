@@ -28,6 +28,7 @@ from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.recording import recover
 from softleg_control.description.urdf import Transform
 from softleg_control.errors import RecordingError
+from softleg_control.topics import SOURCES
 
 pytestmark = pytest.mark.ros
 
@@ -98,15 +99,21 @@ def wait_until(condition, executor=None) -> None:
 
 
 def bag_counts(path: Path) -> tuple[dict[str, int], dict[str, int]]:
-    """(counts in metadata.yaml, counts read back with AnyReader) per topic with messages."""
+    """(counts in metadata.yaml, counts read back with AnyReader) per topic with messages.
+
+    The recorder's source records (``/softleg/sources``, one per publisher of each topic:
+    ``test_input_sources.py``) are left out.
+    """
     info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     meta = {e['topic_metadata']['name']: e['message_count']
-            for e in info['topics_with_message_count'] if e['message_count']}
+            for e in info['topics_with_message_count']
+            if e['message_count'] and e['topic_metadata']['name'] != SOURCES}
     read: dict[str, int] = {}
     with AnyReader([path], default_typestore=STORE) as reader:
         for connection, _, raw in reader.messages():
             reader.deserialize(raw, connection.msgtype)
-            read[connection.topic] = read.get(connection.topic, 0) + 1
+            if connection.topic != SOURCES:
+                read[connection.topic] = read.get(connection.topic, 0) + 1
     return meta, read
 
 

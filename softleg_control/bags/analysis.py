@@ -5,11 +5,13 @@ processing on arrays (:mod:`~softleg_control.bags.signals`), a run's robot and c
 rebuilt from its parameters (:mod:`~softleg_control.bags.runs`), each robot's metrics
 (:mod:`~softleg_control.bags.leg_metrics`, :mod:`~softleg_control.bags.quadruped_metrics`),
 the replay (:mod:`~softleg_control.bags.replay`) and the figures
-(:mod:`~softleg_control.bags.figures`). This module picks the metrics of a bag's robot.
+(:mod:`~softleg_control.bags.figures`). This module picks the metrics of a bag's robot, after
+checking that each of its topics came from one publisher (:func:`check_sources`).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import MappingProxyType
@@ -17,10 +19,12 @@ from types import MappingProxyType
 from softleg_control.bags import leg_metrics, quadruped_metrics
 from softleg_control.bags.leg_metrics import RunMetrics
 from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
-from softleg_control.bags.reading import Run, load_run
+from softleg_control.bags.reading import Run, load_run, open_bag
 from softleg_control.bags.runs import controller_parameters
+from softleg_control.errors import RecordingError
+from softleg_control.topics import DIAGNOSTICS, SOURCES
 
-__all__ = ['ROBOT_METRICS', 'analyze_bag']
+__all__ = ['ROBOT_METRICS', 'analyze_bag', 'check_sources']
 
 ROBOT_METRICS: Mapping[str, Callable[[Path, Run], RunMetrics | QuadrupedMetrics]] = \
     MappingProxyType({quadruped_metrics.ROBOT: quadruped_metrics.bag_metrics})
@@ -31,11 +35,52 @@ Every other robot's runs are measured on their joint states
 """
 
 
+def check_sources(path: str | Path) -> None:
+    """Refuse a bag any of whose topics but ``/diagnostics`` came from two sources or more.
+
+    The recorder node writes one record per source of each topic on
+    :data:`~softleg_control.topics.SOURCES` (:mod:`softleg_control.ros.recorder_node`); a bag
+    without them (a headless run's: one process, one source) passes.
+
+    Raises
+    ------
+    RecordingError
+        One line naming the bag, the topic and its sources' publishers; or if a record is not
+        the recorder's JSON.
+    """
+    sources: dict[str, list[str]] = {}
+    with open_bag(path, {SOURCES: 'std_msgs/msg/String'}) as (reader, wanted, _):
+        for connection, _, raw in reader.messages(connections=wanted) if wanted else ():
+            text = reader.deserialize(raw, connection.msgtype).data
+            try:
+                record = json.loads(text)
+                topic, publisher = record['topic'], record['publisher']
+                named = publisher or 'one of ' + (' or '.join(record['publishers']) or 'none')
+                entry = f'{record["source"]}: {named} from message {record["number"]}'
+            except (ValueError, TypeError, KeyError) as err:
+                raise RecordingError(f'bag {str(path)!r}: {SOURCES} holds {text[:80]!r}, not '
+                                     f'a source record ({err})') from err
+            if topic != DIAGNOSTICS:
+                sources.setdefault(topic, []).append(entry)
+    for topic, entries in sources.items():
+        if len(entries) > 1:
+            raise RecordingError(
+                f'bag {str(path)!r}: {topic} came from {len(entries)} sources, not one '
+                f'({"; ".join(entries)}): a second publisher, a restarted one or two runs on one '
+                'ROS_DOMAIN_ID; not analyzed')
+
+
 def analyze_bag(path: str | Path, run: Run | None = None) -> RunMetrics | QuadrupedMetrics:
     """The metrics of one bag: those of its controller's robot (:data:`ROBOT_METRICS`).
 
     ``run`` is the bag's :func:`~softleg_control.bags.reading.load_run` if already read.
+
+    Raises
+    ------
+    RecordingError
+        If a topic of the bag came from two sources (:func:`check_sources`).
     """
+    check_sources(path)
     run = run if run is not None else load_run(path)
     metrics = ROBOT_METRICS.get(controller_parameters(run).get('robot'), leg_metrics.bag_metrics)
     return metrics(path, run)

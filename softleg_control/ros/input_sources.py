@@ -22,7 +22,7 @@ from rclpy.node import Node
 
 from softleg_control.sources import SourceTracker
 
-__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'publishers_text']
+__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'graph_publishers', 'publishers_text']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -37,12 +37,18 @@ UNSUPPORTED = 2**64 - 1
 """``RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED``: the RMW does not number the messages."""
 
 
+def graph_publishers(node: Node, topic: str) -> dict[str, str]:
+    """``{gid: '/node (gid 01.0f....)'}`` of the publishers of ``topic`` in the ROS graph."""
+    publishers = {}
+    for info in node.get_publishers_info_by_topic(topic):
+        gid = '.'.join(f'{b:02x}' for b in info.endpoint_gid)
+        publishers[gid] = f'{info.node_namespace.rstrip("/")}/{info.node_name} (gid {gid})'
+    return publishers
+
+
 def publishers_text(node: Node, topic: str) -> str:
-    """The publishers of ``topic`` in the ROS graph: ``/node (gid 01.0f....), ...``."""
-    infos = node.get_publishers_info_by_topic(topic)
-    return ', '.join(
-        f'{info.node_namespace.rstrip("/")}/{info.node_name} (gid '
-        f'{".".join(f"{b:02x}" for b in info.endpoint_gid)})' for info in infos) or 'none now'
+    """The publishers of ``topic`` in the ROS graph, one line: ``/node (gid ...), ...``."""
+    return ', '.join(graph_publishers(node, topic).values()) or 'none now'
 
 
 class InputSource:

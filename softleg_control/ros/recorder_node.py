@@ -7,6 +7,17 @@ before any
 publisher exists, so nothing published after the recorder is up is missed; any other topic is
 subscribed as soon as the ROS graph shows its type (polled every ``discovery_period``).
 
+Sources: each message's publisher is told by its sequence number
+(:class:`softleg_control.sources.SourceTracker`, per topic, :data:`SOURCE_TIMEOUT`); at the
+first message of each new source of a topic the recorder writes into the bag, on
+:data:`~softleg_control.topics.SOURCES` (``std_msgs/msg/String``), one JSON object: ``topic``,
+``source`` (1, 2, ... in the order they appeared), ``number`` (the sequence number of its first
+message), ``publisher`` (``/node (gid ...)``, from the ROS graph: the one publisher of the
+topic not yet attributed to another source; ``null`` if the graph leaves several) and
+``publishers`` (all the graph shows then). So a bag records which publisher sent its messages:
+two simulators on one ``ROS_DOMAIN_ID``, or a restarted one, are two sources of
+``/joint_states``, which :func:`softleg_control.bags.analysis.analyze_bag` refuses.
+
 QoS: reliable, volatile, keep last ``qos_depth`` (default 1000) — a reliable publisher resends
 lost samples, and 1000 queued messages (1 s at 1 kHz) ride out the time a chunk takes to write.
 
@@ -56,7 +67,9 @@ leg.*, quadruped.* : float
 from __future__ import annotations
 
 import importlib
+import json
 import sys
+import time
 from datetime import datetime, timezone
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -68,7 +81,9 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.task import Future
+from std_msgs.msg import String
 
 from softleg_control.bags.reading import run_parameters
 from softleg_control.bags.recording import (
@@ -82,6 +97,7 @@ from softleg_control.bags.recording import (
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
 from softleg_control.models import MODELS
+from softleg_control.ros.input_sources import graph_publishers
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -89,7 +105,8 @@ from softleg_control.ros.parameters import (
     declare_quadruped_parameters,
     text_descriptor,
 )
-from softleg_control.topics import BODY_ODOMETRY, DIAGNOSTICS, JOINT_STATES
+from softleg_control.sources import SourceTracker
+from softleg_control.topics import BODY_ODOMETRY, DIAGNOSTICS, JOINT_STATES, SOURCES
 
 __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 
@@ -100,6 +117,10 @@ DRAIN_LIMIT = 1000
 
 FAILURE_GRACE = 2.0
 """Wall time [s] a recorder whose bag failed keeps publishing its ``ERROR`` before it exits."""
+
+SOURCE_TIMEOUT = 2.0
+"""Silence [s, wall clock] after which a topic's source is set aside (it revives if its
+numbers go on): longer than the period of the slowest softleg topic (``/diagnostics``, 1 Hz)."""
 
 
 def message_class(msgtype: str):
@@ -193,6 +214,8 @@ class Recorder(CheckedParameters, Node):
             run = self._run(custom_data, topics) if visuals else None
             self.bag = BagWriter(output, storage=storage, custom_data=custom_data).open()
             self._follow = self._visuals(*run) if run else {}
+            self._sources_writer = self.bag.add_topic(SOURCES, 'std_msgs/msg/String',
+                                                      [recording_qos(10)])
         except RecordingError:
             self.destroy_node()
             raise
@@ -298,11 +321,31 @@ class Recorder(CheckedParameters, Node):
         cls = message_class(msgtype)
         subscription = None
         follow = self._follow.get(topic)
+        tracker = SourceTracker(round(SOURCE_TIMEOUT * 1e9))
+        attributed: dict[int, str | None] = {}   # source index -> its publisher (None: unknown)
 
-        def on_message(data: bytes, writer: TopicWriter = writer) -> None:
+        def attribute(info: dict) -> None:
+            """Tell the message's source; record a new one (module docstring)."""
+            count = tracker.count
+            number = info['publication_sequence_number']
+            source = tracker.source(number, time.monotonic_ns())
+            if tracker.count == count:
+                return
+            graph = graph_publishers(self, topic)
+            free = [gid for gid in graph if gid not in attributed.values()]
+            gid = free[0] if len(free) == 1 else None
+            attributed[source.index] = gid
+            record = {'topic': topic, 'source': source.index, 'number': number,
+                      'publisher': graph[gid] if gid is not None else None,
+                      'publishers': sorted(graph.values())}
+            self._sources_writer.write(serialize_message(String(data=json.dumps(record))),
+                                       clock.now().nanoseconds)
+
+        def on_message(data: bytes, info: dict, writer: TopicWriter = writer) -> None:
             if self.failed.done() or not self.bag.is_open:
                 return
             writer.write(data, clock.now().nanoseconds)
+            attribute(info)
             if follow is not None:
                 follow(data)
             # Take what else is queued on this subscription now: one executor wake-up per
@@ -314,11 +357,14 @@ class Recorder(CheckedParameters, Node):
                     if taken is None:
                         break
                     writer.write(taken[0], clock.now().nanoseconds)
+                    attribute(taken[1])
                     if follow is not None:
                         follow(taken[0])
 
-        subscription = self.create_subscription(cls, topic, self._guarded(on_message), self._qos,
-                                                raw=True)
+        guarded = self._guarded(on_message)
+        # two named arguments: rclpy then passes the message info (guarded's *args would not)
+        subscription = self.create_subscription(
+            cls, topic, lambda data, info: guarded(data, info), self._qos, raw=True)
         self._raw_subscriptions[topic] = subscription
         self._pending.remove(topic)
 
