@@ -12,6 +12,7 @@ import json
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_helpers import spin_until, wait_for_matching
@@ -101,8 +102,11 @@ def joint_state(t_ns: int, x1: float, x2: float) -> JointState:
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('allow', [False, True])
-def test_the_controller_ignores_a_second_publisher_of_joint_states(ros_context, allow):
+@pytest.mark.parametrize(('allow', 'executor_class'), [
+    (False, SingleThreadedExecutor), (True, SingleThreadedExecutor),
+    (False, EventsExecutor)])   # the executor of softleg-controller (spin_events)
+def test_the_controller_ignores_a_second_publisher_of_joint_states(ros_context, allow,
+                                                                    executor_class):
     node = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('state_timeout', value=30.0),
         Parameter('allow_multiple_publishers', value=allow)])
@@ -111,7 +115,7 @@ def test_the_controller_ignores_a_second_publisher_of_joint_states(ros_context, 
     commands = []
     simulator.create_subscription(Float64MultiArray, COMMANDS,
                                   lambda m: commands.append(tuple(m.data)), 10)
-    executor = SingleThreadedExecutor(context=ros_context)
+    executor = executor_class(context=ros_context)
     for n in (node, simulator, intruder):
         executor.add_node(n)
     try:

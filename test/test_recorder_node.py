@@ -379,7 +379,8 @@ def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
         recorder.destroy_node()
         source.destroy_node()
     with AnyReader([path], default_typestore=STORE) as reader:
-        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
+        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()
+                 if c.topic == '/notes']
         assert reader.topics['/notes'].msgtype == 'std_msgs/msg/String'
     assert texts == ['one', 'two', 'three']
 
@@ -479,7 +480,9 @@ def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path, pace):
         for _ in NonSeekingReader(stream).iter_messages(log_time_order=False):
             pass  # the killed file has no summary and no footer
     assert flushed_stamps(path / 'run.mcap') == [stamp_ns(i) for i in range(n)]
-    assert recover(path, tmp_path / 'recovered') == {'/joint_states': n} | visual_counts(n)
+    # with the record of the one publisher (test_input_sources.py)
+    assert recover(path, tmp_path / 'recovered') == {'/joint_states': n, SOURCES: 1} \
+        | visual_counts(n)
     out = subprocess.run([RECORDER, '--recover', str(path), str(tmp_path / 'again')],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr

@@ -109,7 +109,7 @@ from softleg_control.errors import ParameterError
 from softleg_control.models import available_models, model_from_parameters
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
-from softleg_control.ros.input_sources import InputSource
+from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -176,8 +176,8 @@ class ControllerNode(CheckedParameters, Node):
         self._command_pub = self.create_publisher(Float64MultiArray, values['command_topic'],
                                                   PUBLISHER_DEPTH)
         self._state_pub = self.create_publisher(JointState, '~/state', PUBLISHER_DEPTH)
-        self._subscription = self.create_subscription(
-            JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
+        self._subscription = subscribe_with_info(
+            self, JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
         self._source = InputSource(self, self._subscription.topic_name,
                                    values['allow_multiple_publishers'])
         self.statistics = StateStatistics()

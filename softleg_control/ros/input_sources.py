@@ -17,12 +17,15 @@ followed at once.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 from softleg_control.sources import SourceTracker
 
-__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'graph_publishers', 'publishers_text']
+__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'graph_publishers', 'publishers_text',
+           'subscribe_with_info']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -35,6 +38,27 @@ publication (1 Hz) at least reports each episode."""
 
 UNSUPPORTED = 2**64 - 1
 """``RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED``: the RMW does not number the messages."""
+
+
+def subscribe_with_info(node: Node, msgtype, topic: str, callback: Callable[[object, dict], None],
+                        qos, **kwargs) -> Subscription:
+    """``node.create_subscription`` whose ``callback(message, info)`` gets rclpy's message info.
+
+    Under every executor: the Python ones call a message-info callback with two arguments,
+    rclpy 7.1's ``EventsExecutor`` (:func:`softleg_control.ros.node_main.spin_events`) with the
+    ``(message, info)`` pair as one (its ``events_executor.cpp`` calls ``callback(msg_info)``;
+    a two-argument callback fails there with ``SystemError``). ``kwargs`` as
+    ``create_subscription``'s (``raw``, ...).
+    """
+    def deliver(message, info=None) -> None:
+        if info is None:   # the EventsExecutor's pair
+            message, info = message
+        callback(message, info)
+
+    subscription = node.create_subscription(msgtype, topic, deliver, qos, **kwargs)
+    # deliver takes one argument or two: rclpy would take it for a message-only callback
+    subscription._callback_type = Subscription.CallbackType.WithMessageInfo
+    return subscription
 
 
 def graph_publishers(node: Node, topic: str) -> dict[str, str]:

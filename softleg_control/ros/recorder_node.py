@@ -97,7 +97,7 @@ from softleg_control.bags.recording import (
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
 from softleg_control.models import MODELS
-from softleg_control.ros.input_sources import graph_publishers
+from softleg_control.ros.input_sources import graph_publishers, subscribe_with_info
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -361,10 +361,8 @@ class Recorder(CheckedParameters, Node):
                     if follow is not None:
                         follow(taken[0])
 
-        guarded = self._guarded(on_message)
-        # two named arguments: rclpy then passes the message info (guarded's *args would not)
-        subscription = self.create_subscription(
-            cls, topic, lambda data, info: guarded(data, info), self._qos, raw=True)
+        subscription = subscribe_with_info(self, cls, topic, self._guarded(on_message),
+                                           self._qos, raw=True)
         self._raw_subscriptions[topic] = subscription
         self._pending.remove(topic)
 

@@ -148,7 +148,7 @@ from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
-from softleg_control.ros.input_sources import InputSource
+from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import (
     CPU_LATENCY_DEVICE,
     hold_cpu_latency,
@@ -289,8 +289,8 @@ class SimulatorNode(CheckedParameters, Node):
         self._joint_pub = self.create_publisher(JointState, self._value('joint_state_topic'),
                                                 PUBLISHER_DEPTH)
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK, PUBLISHER_DEPTH)
-        self._command_sub = self.create_subscription(
-            Float64MultiArray, self._value('command_topic'), self._on_command, 10)
+        self._command_sub = subscribe_with_info(
+            self, Float64MultiArray, self._value('command_topic'), self._on_command, 10)
         self._source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
         if settings.robot == 'quadruped':
