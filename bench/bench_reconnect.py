@@ -12,9 +12,9 @@ is closed again, i.e. both directions reconnected:
   the safe command at the kill; a command arrives only once the new controller got joint
   states, one command per state);
 - a new simulator: the controller's ``good joint states again: control resumed`` (its first
-  state after the kill is refused, the clock having jumped back; the next is controlled, and
-  the new simulator publishes a state only once the controller's subscription and command
-  publisher are matched).
+  state after the kill is refused, the clock having jumped back; the next is controlled), and
+  then the new simulator alive :data:`SETTLE` s later with the commands reaching it: its
+  watchdog quiet (no ``no command for command_timeout``) or resumed (``command received``).
 
 ``--env`` sets variables of every process (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``,
 ``FASTRTPS_DEFAULT_PROFILES_FILE=...``). Prints each restart, the reconnected count out of
@@ -41,6 +41,9 @@ RESUMED = {'controller': ('simulator', 'command received: control resumed'),
            'simulator': ('controller', 'good joint states again: control resumed')}
 """Per peer restarted: the survivor and the line it logs once the loop is closed again."""
 
+SETTLE = 0.5
+"""Wall time [s] a new simulator must run commanded after the controller's line."""
+
 
 def shm_mapped(pids) -> int:
     """Fast DDS shared-memory files (``/dev/shm/fastrtps_*``) mapped by the processes ``pids``."""
@@ -61,6 +64,20 @@ def wait_count(processes: Processes, name: str, text: str, count: int, timeout: 
         if processes.log(name).count(text) >= count:
             return True
         if processes[name].poll() is not None:
+            return False
+        time.sleep(0.02)
+    return False
+
+
+def commanded(processes: Processes, name: str, timeout: float) -> bool:
+    """Whether the simulator ``name`` runs, its commands arriving, :data:`SETTLE` s from now."""
+    time.sleep(SETTLE)
+    deadline = time.monotonic() + timeout
+    while processes[name].poll() is None:
+        log = processes.log(name)
+        if 'no command for command_timeout' not in log or 'command received' in log:
+            return True
+        if time.monotonic() > deadline:
             return False
         time.sleep(0.02)
     return False
@@ -111,6 +128,8 @@ def main() -> int:
             start = time.monotonic()
             start_peer(p, peer, k)
             ok = wait_count(p, survivor, resumed, count + 1, args.timeout)
+            if ok and peer == 'simulator':
+                ok = commanded(p, f'simulator{k}', args.timeout)
             took = time.monotonic() - start
             reconnected += ok
             if ok:
