@@ -15,7 +15,7 @@ export MPLBACKEND := Agg
 export PATH := $(BIN):$(PATH)
 
 .PHONY: all venv demo test lint pytest colcon-test bench report clean realtime fuzz faults soak \
-	mutation controller-venv
+	mutation controller-venv reconnect
 
 all: test
 
@@ -127,6 +127,18 @@ bench: $(STAMP)
 # Figures printed. Realtime, three processes under SCHED_FIFO where allowed: a few minutes.
 faults: $(STAMP)
 	SOFTLEG_FAULTS=1 $(PYTEST) -q -s -rs test/test_faults.py test/test_starvation.py test/test_soak.py
+
+# Peer restarts, outside `make test`: the controller, then the simulator, SIGKILLed and started
+# again RESTARTS times each (70), the survivor must report the loop closed again within 30 s every
+# time (bench/bench_reconnect.py; exit status 1 if one did not). Fast DDS on UDPv4 alone
+# (FASTDDS_BUILTIN_TRANSPORTS; RECONNECT_ENV adds variables). Realtime: 10 to 20 minutes.
+RESTARTS ?= 70
+RECONNECT_ENV ?=
+reconnect: $(STAMP)
+	for peer in controller simulator; do \
+	    $(BIN)/python bench/bench_reconnect.py --peer $$peer --restarts $(RESTARTS) \
+	        --env FASTDDS_BUILTIN_TRANSPORTS=UDPv4 $(RECONNECT_ENV) || exit 1; \
+	done
 
 # 10 minutes realtime with the three processes: RSS growth, loss in the bag, /diagnostics,
 # simulated against wall time (test/soak.py; exit status 1 if a target is missed).
