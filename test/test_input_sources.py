@@ -251,9 +251,9 @@ def test_the_recorder_names_each_source_and_the_analysis_refuses_two(ros_context
         analyze_bag(path)
     line = str(refused.value)
     assert '\n' not in line
-    assert line.startswith(f"bag '{path}': /joint_states came from 2 sources, not one (1: "
-                           f"{records[0]['publisher']} from message 1; 2: "
-                           f"{records[1]['publisher']} from message 1)"), line
+    assert line.startswith(f"bag '{path}': /joint_states came from 2 sources, not one "
+                           f"(publishers {records[0]['publisher']}, "
+                           f"{records[1]['publisher']}): "), line
     assert line.endswith('two runs on one ROS_DOMAIN_ID; not analyzed')
     # a bag of one publisher per topic passes (and one without records: a headless run's)
     check_sources(_one_source_bag(ros_context, tmp_path / 'single'))

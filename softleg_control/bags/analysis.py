@@ -48,26 +48,28 @@ def check_sources(path: str | Path) -> None:
         One line naming the bag, the topic and its sources' publishers; or if a record is not
         the recorder's JSON.
     """
-    sources: dict[str, list[str]] = {}
+    sources: dict[str, int] = {}
+    publishers: dict[str, set[str]] = {}
     with open_bag(path, {SOURCES: 'std_msgs/msg/String'}) as (reader, wanted, _):
         for connection, _, raw in reader.messages(connections=wanted) if wanted else ():
             text = reader.deserialize(raw, connection.msgtype).data
             try:
                 record = json.loads(text)
-                topic, publisher = record['topic'], record['publisher']
-                named = publisher or 'one of ' + (' or '.join(record['publishers']) or 'none')
-                entry = f'{record["source"]}: {named} from message {record["number"]}'
+                topic = record['topic']
+                named = [record['publisher']] if record['publisher'] else record['publishers']
+                names = {str(name) for name in named}
             except (ValueError, TypeError, KeyError) as err:
                 raise RecordingError(f'bag {str(path)!r}: {SOURCES} holds {text[:80]!r}, not '
                                      f'a source record ({err})') from err
             if topic != DIAGNOSTICS:
-                sources.setdefault(topic, []).append(entry)
-    for topic, entries in sources.items():
-        if len(entries) > 1:
+                sources[topic] = sources.get(topic, 0) + 1
+                publishers.setdefault(topic, set()).update(names)
+    for topic, count in sources.items():
+        if count > 1:
             raise RecordingError(
-                f'bag {str(path)!r}: {topic} came from {len(entries)} sources, not one '
-                f'({"; ".join(entries)}): a second publisher, a restarted one or two runs on one '
-                'ROS_DOMAIN_ID; not analyzed')
+                f'bag {str(path)!r}: {topic} came from {count} sources, not one (publishers '
+                f'{", ".join(sorted(publishers[topic]))}): a second publisher, a restarted one or '
+                'two runs on one ROS_DOMAIN_ID; not analyzed')
 
 
 def analyze_bag(path: str | Path, run: Run | None = None) -> RunMetrics | QuadrupedMetrics:
