@@ -86,6 +86,12 @@ class SourceTracker:
         Sources silent for longer than the timeout are set aside first; a message no live
         source precedes revives a silent one it follows, or else starts a new one.
         """
+        if len(self.live) == 1:   # the common case, in a few hundred nanoseconds
+            only = self.live[0]
+            if only.last_number < number and now_ns - only.last_ns <= self.timeout_ns:
+                only.last_number, only.last_ns = number, now_ns
+                only.messages += 1
+                return only
         live = [s for s in self.live if now_ns - s.last_ns <= self.timeout_ns]
         if len(live) < len(self.live):
             self.silent.extend(s for s in self.live if s not in live)
