@@ -3,7 +3,8 @@
 The analysis is split by concern: reading bags (:mod:`~softleg_control.bags.reading`), signal
 processing on arrays (:mod:`~softleg_control.bags.signals`), a run's robot and controller
 rebuilt from its parameters (:mod:`~softleg_control.bags.runs`), each robot's metrics
-(:mod:`~softleg_control.bags.leg_metrics`, :mod:`~softleg_control.bags.quadruped_metrics`),
+(:mod:`~softleg_control.bags.leg_metrics`, :mod:`~softleg_control.bags.quadruped_metrics`,
+:mod:`~softleg_control.bags.description_metrics`),
 the replay (:mod:`~softleg_control.bags.replay`) and the figures
 (:mod:`~softleg_control.bags.figures`). This module picks the metrics of a bag's robot, after
 checking that each of its topics came from one publisher (:func:`check_sources`).
@@ -12,27 +13,21 @@ checking that each of its topics came from one publisher (:func:`check_sources`)
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Mapping
 from pathlib import Path
-from types import MappingProxyType
 
-from softleg_control.bags import leg_metrics, quadruped_metrics
+from softleg_control.bags import leg_metrics
+from softleg_control.bags.description_metrics import DescriptionMetrics
 from softleg_control.bags.leg_metrics import RunMetrics
 from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
 from softleg_control.bags.reading import Run, load_run, open_bag
 from softleg_control.bags.runs import controller_parameters
 from softleg_control.errors import RecordingError
+from softleg_control.models import companion, robot_class
 from softleg_control.topics import DIAGNOSTICS, SOURCES
 
-__all__ = ['ROBOT_METRICS', 'analyze_bag', 'check_sources']
+__all__ = ['analyze_bag', 'check_sources']
 
-ROBOT_METRICS: Mapping[str, Callable[[Path, Run], RunMetrics | QuadrupedMetrics]] = \
-    MappingProxyType({quadruped_metrics.ROBOT: quadruped_metrics.bag_metrics})
-"""Robots (the controller's ``robot``) with metrics of their own: ``bag_metrics(path, run)``.
-
-Every other robot's runs are measured on their joint states
-(:func:`softleg_control.bags.leg_metrics.bag_metrics`).
-"""
+Metrics = RunMetrics | QuadrupedMetrics | DescriptionMetrics
 
 
 def check_sources(path: str | Path) -> None:
@@ -72,8 +67,13 @@ def check_sources(path: str | Path) -> None:
                 'two runs on one ROS_DOMAIN_ID; not analyzed')
 
 
-def analyze_bag(path: str | Path, run: Run | None = None) -> RunMetrics | QuadrupedMetrics:
-    """The metrics of one bag: those of its controller's robot (:data:`ROBOT_METRICS`).
+def analyze_bag(path: str | Path, run: Run | None = None) -> Metrics:
+    """The metrics of one bag: those of its controller's robot.
+
+    The robot's ``metrics`` part (:func:`softleg_control.models.companion` of the controller
+    parameters' :func:`~softleg_control.models.robot_class`: a description's when the
+    controller was given a ``robot_description``); a robot without its own is measured on its
+    joint states (:func:`softleg_control.bags.leg_metrics.bag_metrics`).
 
     ``run`` is the bag's :func:`~softleg_control.bags.reading.load_run` if already read.
 
@@ -84,5 +84,5 @@ def analyze_bag(path: str | Path, run: Run | None = None) -> RunMetrics | Quadru
     """
     check_sources(path)
     run = run if run is not None else load_run(path)
-    metrics = ROBOT_METRICS.get(controller_parameters(run).get('robot'), leg_metrics.bag_metrics)
-    return metrics(path, run)
+    metrics = companion(robot_class(controller_parameters(run)), 'metrics')
+    return (metrics or leg_metrics.bag_metrics)(path, run)
