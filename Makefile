@@ -130,14 +130,18 @@ faults: $(STAMP)
 
 # Peer restarts, outside `make test`: the controller, then the simulator, SIGKILLed and started
 # again RESTARTS times each (70), the survivor must report the loop closed again within 30 s every
-# time (bench/bench_reconnect.py; exit status 1 if one did not). Fast DDS on UDPv4 alone
-# (FASTDDS_BUILTIN_TRANSPORTS; RECONNECT_ENV adds variables). Realtime: 10 to 20 minutes.
+# time (bench/bench_reconnect.py; exit status 1 if one did not). Fast DDS on UDPv4 alone, the
+# loopback interface: config/fastdds_udp.xml, with the SUBNET range (under LOCALHOST rmw_fastrtps
+# adds shared memory whatever the profile or FASTDDS_BUILTIN_TRANSPORTS say). RECONNECT_ENV
+# replaces the variables (RECONNECT_ENV="--env FASTDDS_BUILTIN_TRANSPORTS=UDPv4"). Realtime:
+# about 6 minutes.
 RESTARTS ?= 70
-RECONNECT_ENV ?=
+RECONNECT_ENV ?= --env FASTRTPS_DEFAULT_PROFILES_FILE=$(CURDIR)/config/fastdds_udp.xml \
+	--env ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
 reconnect: $(STAMP)
 	for peer in controller simulator; do \
 	    $(BIN)/python bench/bench_reconnect.py --peer $$peer --restarts $(RESTARTS) \
-	        --env FASTDDS_BUILTIN_TRANSPORTS=UDPv4 $(RECONNECT_ENV) || exit 1; \
+	        $(RECONNECT_ENV) || exit 1; \
 	done
 
 # 10 minutes realtime with the three processes: RSS growth, loss in the bag, /diagnostics,
