@@ -46,7 +46,7 @@ LONG = pytest.mark.skipif(os.environ.get('SOFTLEG_FAULTS') != '1',
                           reason='long fault scenario: make faults (SOFTLEG_FAULTS=1)')
 IDEAL = ('-p', 'softleg_simulator:profile:=ideal')
 IN_BAND = ('-p', 'softleg_simulator:initial.theta:=0.335')   # 21.5 J at rest: the band's centre
-CONTROLLING = 'controlling the'
+CONTROLLING = 'controlling mode'   # the controller's first line
 RESUMED = 'command received: control resumed'
 FIRST_SAMPLE, OK, STALE = 1.0, 0.0, 2.0
 MAX_DISPLACEMENT = 0.5   # [rad], config/softleg.yaml
