@@ -28,6 +28,7 @@ from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.recording import recover
 from softleg_control.description.urdf import Transform
 from softleg_control.errors import RecordingError
+from softleg_control.topics import SOURCES
 
 pytestmark = pytest.mark.ros
 
@@ -98,15 +99,21 @@ def wait_until(condition, executor=None) -> None:
 
 
 def bag_counts(path: Path) -> tuple[dict[str, int], dict[str, int]]:
-    """(counts in metadata.yaml, counts read back with AnyReader) per topic with messages."""
+    """(counts in metadata.yaml, counts read back with AnyReader) per topic with messages.
+
+    The recorder's source records (``/softleg/sources``, one per publisher of each topic:
+    ``test_input_sources.py``) are left out.
+    """
     info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     meta = {e['topic_metadata']['name']: e['message_count']
-            for e in info['topics_with_message_count'] if e['message_count']}
+            for e in info['topics_with_message_count']
+            if e['message_count'] and e['topic_metadata']['name'] != SOURCES}
     read: dict[str, int] = {}
     with AnyReader([path], default_typestore=STORE) as reader:
         for connection, _, raw in reader.messages():
             reader.deserialize(raw, connection.msgtype)
-            read[connection.topic] = read.get(connection.topic, 0) + 1
+            if connection.topic != SOURCES:
+                read[connection.topic] = read.get(connection.topic, 0) + 1
     return meta, read
 
 
@@ -372,7 +379,8 @@ def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
         recorder.destroy_node()
         source.destroy_node()
     with AnyReader([path], default_typestore=STORE) as reader:
-        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()]
+        texts = [reader.deserialize(raw, c.msgtype).data for c, _, raw in reader.messages()
+                 if c.topic == '/notes']
         assert reader.topics['/notes'].msgtype == 'std_msgs/msg/String'
     assert texts == ['one', 'two', 'three']
 
@@ -472,7 +480,9 @@ def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path, pace):
         for _ in NonSeekingReader(stream).iter_messages(log_time_order=False):
             pass  # the killed file has no summary and no footer
     assert flushed_stamps(path / 'run.mcap') == [stamp_ns(i) for i in range(n)]
-    assert recover(path, tmp_path / 'recovered') == {'/joint_states': n} | visual_counts(n)
+    # with the record of the one publisher (test_input_sources.py)
+    assert recover(path, tmp_path / 'recovered') == {'/joint_states': n, SOURCES: 1} \
+        | visual_counts(n)
     out = subprocess.run([RECORDER, '--recover', str(path), str(tmp_path / 'again')],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
