@@ -387,3 +387,42 @@ def test_a_realtime_run_completes_and_counts_what_the_loop_lost(tmp_path, capfd)
     assert len(recorded.command) == run['steps'] - run['unanswered'] > 0
     warned = 'the realtime loop lost' in capfd.readouterr().err
     assert warned == bool(run['lost_states'] or run['unanswered'])
+
+
+@pytest.mark.ros
+def test_a_second_publisher_stops_the_ros_run_in_one_line(tmp_path, capfd):
+    # Another publisher of /joint_states on the run's domain (another run's simulator, a
+    # `ros2 topic pub`): the controller follows one source and counts the other's messages
+    # as foreign; the runner then stops the run with one line naming the node, the topic and
+    # the domain, exit 1, instead of a stalled lockstep loop or two runs mixed in one bag.
+    import threading
+    import time
+
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('intruder', context=context)
+    publisher = node.create_publisher(JointState, '/joint_states', 10)
+    stop = threading.Event()
+
+    def intrude():
+        while not stop.is_set():
+            publisher.publish(JointState(name=['joint1', 'joint2'], position=[0.1, 0.2]))
+            time.sleep(0.01)
+
+    thread = threading.Thread(target=intrude)
+    thread.start()
+    try:
+        assert main(['--alpha', '0.5', '--duration', '5.0', '--no-figures',
+                     '--out', str(tmp_path)]) == 1
+    finally:
+        stop.set()
+        thread.join()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    err = capfd.readouterr().err
+    (line,) = [x for x in err.splitlines() if 'hears a second publisher' in x]
+    assert 'softleg_controller hears a second publisher on /joint_states' in line
+    assert 'another run on ROS_DOMAIN_ID' in line

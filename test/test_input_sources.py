@@ -127,7 +127,7 @@ def test_the_controller_ignores_a_second_publisher_of_joint_states(ros_context, 
         # the intruder's 3 states, one at a time (the subscription keeps the last 1)
         for k in range(3):
             intruder.publisher.publish(joint_state((900 + k) * MS, x1, x2))
-            assert spin_until(executor, lambda k=k: node._source.tracker.foreign == k + 1,
+            assert spin_until(executor, lambda k=k: node.input_source.tracker.foreign == k + 1,
                               TIMEOUT)
         simulator.publisher.publish(joint_state(5 * MS, x1, x2))
         answered = 6 + 3 * allow   # ignored: 6 states of the simulator; allowed: all 9
@@ -189,7 +189,7 @@ def test_the_lockstep_simulator_ignores_a_second_publisher_of_commands(ros_conte
         motor = [msg.effort[i] / k_stiff + msg.position[i] - rest[i] for i in range(2)]
         assert motor == pytest.approx([0.02, -0.01], abs=1e-12)
     # answers to the states 4 .. 9; the one to t_10 comes after the run ended (not counted)
-    assert sim._source.tracker.foreign == 6
+    assert sim.input_source.tracker.foreign == 6
     status = next(s for s in controller.diagnostics if s.level == DiagnosticStatus.ERROR)
     assert f'2 sources on {COMMANDS}' in status.message, status.message
     assert '/fake_controller (gid ' in status.message and '/intruder (gid ' in status.message

@@ -179,7 +179,7 @@ class ControllerNode(CheckedParameters, Node):
         self._state_pub = self.create_publisher(JointState, '~/state', PUBLISHER_DEPTH)
         self._subscription = subscribe_with_info(
             self, JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
-        self._source = InputSource(self, self._subscription.topic_name,
+        self.input_source = InputSource(self, self._subscription.topic_name,
                                    values['allow_multiple_publishers'])
         self.statistics = StateStatistics()
         """The per-state counters published on ``/diagnostics``."""
@@ -297,7 +297,7 @@ class ControllerNode(CheckedParameters, Node):
     def _on_joint_state(self, raw: bytes, info: dict) -> None:
         """One serialized joint state (CDR, decoded here: no rclpy message built)."""
         start = time.perf_counter_ns()
-        if not self._source.accept(info):
+        if not self.input_source.accept(info):
             return
         self._watchdog.reset()
         try:
@@ -341,9 +341,9 @@ class ControllerNode(CheckedParameters, Node):
 
     def _diagnostic_status(self):
         report = self.statistics.report()
-        values = report.key_values() + self._source.key_values()
+        values = report.key_values() + self.input_source.key_values()
         troubled = report.dropped_states or report.safe_commands or report.watchdog_timeouts
-        intruded = self._source.status()
+        intruded = self.input_source.status()
         if intruded is not None:
             return ERROR, intruded, values
         if time.monotonic_ns() - self._stale_ns < STALE_HOLD * 1e9:

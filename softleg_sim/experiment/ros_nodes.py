@@ -102,6 +102,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
                 raise Interrupted(spec.name, count / rate)
             if recorder.failed.done():   # the bag cannot be written: the run stops
                 raise SoftlegError(f'{spec.name}: {recorder.failed.result()}')
+            _check_sources(spec, nodes[1:])
         result = simulator.finished.result()
         status = 'complete' if result == COMPLETE else str(result)
 
@@ -132,6 +133,21 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     return RunOutcome(counts[JOINT_STATES], time.perf_counter() - start, status,
                       simulator.timeouts, lost,
                       max(counts[JOINT_STATES] - counts[COMMANDS], 0))
+
+
+def _check_sources(spec: RunSpec, nodes) -> None:
+    """Stop the run when its controller or simulator hears a second publisher of its input.
+
+    Another run's nodes on this ``ROS_DOMAIN_ID`` (or any other publisher of the loop's
+    topics) would otherwise stall the lockstep loop or mix two runs in one bag.
+    """
+    for node in nodes:
+        source = node.input_source
+        if source.tracker.foreign:
+            raise SoftlegError(
+                f'{spec.name}: {node.get_name()} hears a second publisher on {source.topic} '
+                f'({source.tracker.foreign} foreign messages): another run on ROS_DOMAIN_ID '
+                f"{node.context.get_domain_id()}? Give each run its own domain")
 
 
 def _destroy(executor, nodes) -> None:

@@ -300,7 +300,7 @@ class SimulatorNode(CheckedParameters, Node):
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK, PUBLISHER_DEPTH)
         self._command_sub = subscribe_with_info(
             self, Float64MultiArray, self._value('command_topic'), self._on_command, 10)
-        self._source = InputSource(self, self._command_sub.topic_name,
+        self.input_source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
         if settings.robot == 'quadruped':
             self._odometry = Odometry()
@@ -494,7 +494,7 @@ class SimulatorNode(CheckedParameters, Node):
             self._tick_timer.reset()
 
     def _on_command(self, msg: Float64MultiArray, info: dict) -> None:
-        if self.finished.done() or not self._source.accept(info):
+        if self.finished.done() or not self.input_source.accept(info):
             return
         now = time.monotonic_ns()
         self.deadlines.command_received(now)
@@ -708,8 +708,8 @@ class SimulatorNode(CheckedParameters, Node):
         closed = max(report.ticks - 1, 1)
         share = (report.late_commands + report.missing_commands) / closed
         starved = time.monotonic_ns() - self._starved_ns < STARVED_HOLD * 1e9
-        intruded = self._source.status()
-        values = report.key_values() + self._source.key_values()
+        intruded = self.input_source.status()
+        values = report.key_values() + self.input_source.key_values()
         if intruded is not None:
             return ERROR, intruded, values
         level = (ERROR if self._commandless or starved else WARN if share > WARN_SHARE
