@@ -107,7 +107,7 @@ from softleg_control.control.controller import (
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ParameterError
-from softleg_control.models import available_models, model_from_parameters
+from softleg_control.models import DEFAULT_ROBOT, available_models, model_from_parameters
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
@@ -210,7 +210,7 @@ class ControllerNode(CheckedParameters, Node):
         """
         declare_leg_parameters(self.declare_parameter)
         declare_quadruped_parameters(self.declare_parameter)
-        self.declare_parameter('robot', 'leg', text_descriptor(
+        self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
             'the model controlled (a built-in or a softleg.models plug-in)',
             constraints=f'one of {available_models()}'))
         self.declare_parameter('robot_description', '', text_descriptor(

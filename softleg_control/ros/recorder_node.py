@@ -96,7 +96,7 @@ from softleg_control.bags.recording import (
 )
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
-from softleg_control.models import MODELS
+from softleg_control.models import DEFAULT_ROBOT, MODELS
 from softleg_control.ros.input_sources import graph_publishers, subscribe_with_info
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
@@ -194,7 +194,7 @@ class Recorder(CheckedParameters, Node):
         visuals = self.declare_parameter('visuals', True, ParameterDescriptor(
             description='write /robot_description, /tf (and /softleg/energy) computed from '
                         '/joint_states', **read_only)).value
-        self.declare_parameter('robot', 'leg', text_descriptor(
+        self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
             'the robot of the visuals without run parameters in custom_data',
             constraints=f'one of {sorted(MODELS)}'))
         declare_leg_parameters(self.declare_parameter)

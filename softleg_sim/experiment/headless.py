@@ -61,8 +61,7 @@ def run_headless(spec: RunSpec, path: Path,
     try:
         with bag:
             # a robot with a free body measures its pose too (/body/odometry, /feet/contacts)
-            recorder = BlockRecorder(bag, spec, names, controller,
-                                     hasattr(sim.measure(), 'body'))
+            recorder = BlockRecorder(bag, spec, names, controller, sim.free_body)
             try:
                 if settings.robot == 'leg':
                     for rows in lockstep_blocks(sim, controller, names, settings.duration,

@@ -302,7 +302,7 @@ class SimulatorNode(CheckedParameters, Node):
             self, Float64MultiArray, self._value('command_topic'), self._on_command, 10)
         self.input_source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
-        if settings.robot == 'quadruped':
+        if self.sim.free_body:
             self._odometry = Odometry()
             self._odometry.header.frame_id, self._odometry.child_frame_id = 'odom', 'base_link'
             self._odometry_pub = self.create_publisher(Odometry, BODY_ODOMETRY,
@@ -646,7 +646,7 @@ class SimulatorNode(CheckedParameters, Node):
         self._clock_msg.clock.sec = sec
         self._clock_msg.clock.nanosec = nanosec
         self._clock_pub.publish(self._encode.clock(measurement.t_ns))
-        if self.settings.robot == 'quadruped':
+        if self.sim.free_body:
             self._publish_body(measurement)
         self._started = True
         if self.settings.mode == 'lockstep':
