@@ -26,9 +26,10 @@ from softleg_control.bags.signals import (
     tracking_error,
     zero_crossings,
 )
-from softleg_control.control.controller import Controller, ControllerGains
+from softleg_control.control.controller import (
+    controller_from_parameters,
+)
 from softleg_control.errors import RecordingError
-from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.tools.analyze_cli import main as analyze_main
 
@@ -210,7 +211,7 @@ def closed_loop_bag(path, steps=3000, perturb=0.0):
     controller. ``perturb`` is added to the last recorded command.
     """
     encoder = MessageEncoder()
-    controller = Controller(MODEL, fit_embedding(MODEL), ControllerGains())
+    controller = controller_from_parameters({}, model=MODEL)   # the node's defaults, as replayed
     theta, r, theta_dot, r_dot = 0.05, MODEL.equilibrium_radius(), 0.0, 0.0
     dt = 1.0 / RATE
     k_spring = MODEL.params.stiffness

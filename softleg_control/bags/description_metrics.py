@@ -43,9 +43,8 @@ from softleg_control.bags.signals import (
     manifold_deviation,
     mode_contamination,
     steady_mask,
+    steady_oscillation,
     steady_stats,
-    turning_points,
-    upward_period,
 )
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel
@@ -143,11 +142,7 @@ def analyze_description(run: Run, model: MechanicalModel | None = None,
     q0 = model.equilibrium()
     t = run.t
     steady = steady_mask(t)
-    u = series.q[m] - q0[m]
-    times, peaks = turning_points(t, u)
-    steady_peaks = peaks[times >= t[steady][0]]
-    amplitude = float(np.median(steady_peaks)) if steady_peaks.size else math.nan
-    period = upward_period(t[steady], u[steady], 0.05 * float(np.max(np.abs(u[steady]))))
+    amplitude, period = steady_oscillation(t, series.q[m] - q0[m])
     period_exact = energy_exact = math.nan
     if target > 0.0:
         orbit = nnm_family(model, [target], mode=chosen.index,

@@ -29,8 +29,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from softleg_control.bags.reading import BodySeries, Run, load_body
 from softleg_control.bags.runs import (
     controller_parameters,
@@ -42,9 +40,8 @@ from softleg_control.bags.signals import (
     manifold_deviation,
     mode_contamination,
     steady_mask,
+    steady_oscillation,
     steady_stats,
-    turning_points,
-    upward_period,
 )
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.quadruped import QuadrupedModel
@@ -169,11 +166,7 @@ def analyze_quadruped(run: Run, body: BodySeries, model: MechanicalModel | None 
     q0 = model.equilibrium()
     t = body.t
     steady = steady_mask(t)
-    u = body.q[m] - q0[m]
-    times, peaks = turning_points(t, u)
-    steady_peaks = peaks[times >= t[steady][0]]
-    amplitude = float(np.median(steady_peaks)) if steady_peaks.size else math.nan
-    period = upward_period(t[steady], u[steady], 0.05 * float(np.max(np.abs(u[steady]))))
+    amplitude, period = steady_oscillation(t, body.q[m] - q0[m])
     exact_period = float(nnm_family(model, [target], mode=mode)[0].period) if target > 0.0 \
         else math.nan
     embedding = embedding if embedding is not None else run_embedding(run)

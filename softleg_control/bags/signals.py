@@ -38,6 +38,7 @@ __all__ = [
     'injected_energy',
     'turning_points',
     'upward_period',
+    'steady_oscillation',
     'mode_contamination',
     'manifold_deviation',
 ]
@@ -263,6 +264,21 @@ def upward_period(t: np.ndarray, u: np.ndarray, hysteresis: float) -> float:
     crossings, directions = zero_crossings(t, u, hysteresis)
     cycles = np.diff(crossings[directions == 1])
     return float(np.median(cycles)) if cycles.size else math.nan
+
+
+def steady_oscillation(t: np.ndarray, u: np.ndarray) -> tuple[float, float]:
+    """Amplitude and period [units of ``u``, s] of ``u(t)``, a signal about zero, at the end.
+
+    The median of the positive turning points (:func:`turning_points`) in the steady state
+    (:func:`steady_mask`), and the :func:`upward_period` there with a dead band of 5 % of its
+    largest ``|u|``; NaN where the run shows none.
+    """
+    steady = steady_mask(t)
+    times, peaks = turning_points(t, u)
+    steady_peaks = peaks[times >= t[steady][0]]
+    amplitude = float(np.median(steady_peaks)) if steady_peaks.size else math.nan
+    period = upward_period(t[steady], u[steady], 0.05 * float(np.max(np.abs(u[steady]))))
+    return amplitude, period
 
 
 def mode_contamination(model: MechanicalModel, q: np.ndarray,
