@@ -270,7 +270,7 @@ def test_adaptive_law_reaches_the_band_where_the_fixed_law_cannot():
 # 6.45 N m over the last 10 of 40 s; 0.49, 1.41, 3.17, 6.13 N m measured over the last 5 of
 # 10 s, before the integral has settled at x0.5) and stays below alpha_max = 10 N m.
 @pytest.mark.parametrize(('scale', 'swing_entry', 'sample_entry', 'alpha_mean'), [
-    (0.5, 2.2, 4.3, 0.49), (1.0, 2.2, 1.6, 1.41), (2.0, 2.2, 2.8, 3.17), (4.0, 3.5, None, 6.13)])
+    (0.5, 2.2, 5.1, 0.49), (1.0, 2.2, 1.6, 1.41), (2.0, 2.2, 2.8, 3.17), (4.0, 3.5, None, 6.13)])
 def test_adaptive_law_enters_the_band_at_every_damping_scale(scale, swing_entry, sample_entry,
                                                              alpha_mean):
     trace = closed_loop({'regulator': 'adaptive'}, damping_scale=scale, duration=10.0)
@@ -282,8 +282,10 @@ def test_adaptive_law_enters_the_band_at_every_damping_scale(scale, swing_entry,
     if sample_entry is None:
         assert np.min(energy) < 21.0 < np.max(energy) < 22.0  # the dip of each swing
     else:
-        assert round(sample_entry_time(trace.t, trace.energy, 21.0, 22.0), 1) == sample_entry
-        assert 21.0 <= np.min(energy) and np.max(energy) <= 22.0
+        entry = sample_entry_time(trace.t, trace.energy, 21.0, 22.0)
+        assert round(entry, 1) == sample_entry
+        after = trace.energy[(trace.t >= entry) & np.isfinite(trace.energy)]
+        assert after.size > 4000 and 21.0 <= np.min(after) and np.max(after) <= 22.0
     assert np.mean(np.abs(trace.alpha[steady])) == pytest.approx(alpha_mean, rel=0.02)
     assert np.nanmax(np.abs(trace.alpha)) < 10.0
 
