@@ -267,18 +267,8 @@ def _identify_description(args: argparse.Namespace) -> int:
               f'(prior {args.robot_description}): {result.duration:.1f} s, condition number '
               f'{result.condition:.1f}, motor lag {result.lag:.3g} s; the mass of '
               f'{regressor.links[0]} known. -->\n')
-    try:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(header + result.identified)
-    except OSError as err:
-        print(f'softleg-identify: cannot write --out {str(args.out)!r}: {err}', file=sys.stderr)
-        return 2
-    print(f'wrote {args.out}')
-    if args.report:
-        print(description_report(result, regressor))
-        figure = args.figure if args.figure is not None else args.out.with_suffix('.png')
-        print(f'wrote {write_figure(result, figure)}')
-    return 0
+    return _write(args, result, header + result.identified,
+                  lambda: description_report(result, regressor))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -305,19 +295,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SoftlegError as err:
         print(f'softleg-identify: {err}', file=sys.stderr)
         return 1
+    return _write(args, result, parameter_document(result, [str(p) for p in args.bags]),
+                  lambda: report_text(result, prior))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
+
+
+def _write(args, result, text: str, report) -> int:
+    """Write ``text`` to ``--out``, then with ``--report`` print ``report()`` and the figure.
+
+    Returns the exit status: 0, or 2 (one line) when ``--out`` cannot be written.
+    """
     try:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(parameter_document(result, [str(p) for p in args.bags]))
+        args.out.write_text(text)
     except OSError as err:
         print(f'softleg-identify: cannot write --out {str(args.out)!r}: {err}', file=sys.stderr)
         return 2
     print(f'wrote {args.out}')
     if args.report:
-        print(report_text(result, prior))
+        print(report())
         figure = args.figure if args.figure is not None else args.out.with_suffix('.png')
         print(f'wrote {write_figure(result, figure)}')
     return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())
