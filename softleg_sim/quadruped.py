@@ -171,8 +171,6 @@ class QuadrupedSimulation(SteppingCore):
         If the initial command is not acceptable.
     """
 
-    free_body = True
-
     def __init__(self, params: QuadrupedParameters, effects: PlantEffects, rate: float,
                  seed: int = 0, initial_command: Sequence[float] | None = None, *,
                  displacement_limit: float = 1.0, fall_angle: float = 1.2,

@@ -41,6 +41,7 @@ from softleg_control.errors import (
     SingularStateError,
     StateError,
 )
+from softleg_control.models import model_class
 from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import (
@@ -541,8 +542,7 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
         if p[name] == 0.0:
             raise ParameterError(f'{name} must be > 0 s, got 0.0')
     names = tuple(p['joint_names'])
-    count = (len(description.joints) if description is not None
-             else 8 if robot == 'quadruped' else 2)
+    count = len((description or model_class(robot)).joints)
     if len(names) != count or not all(isinstance(n, str) and n for n in names) \
             or len(set(names)) != count:
         raise ParameterError(f'joint_names must be {count} distinct names, got {list(names)!r}')

@@ -29,11 +29,9 @@ class SteppingCore:
     """What every simulation of softleg shares: its clock, limits and measurement.
 
     A subclass sets ``period_ns``, ``dt``, ``step_index``, ``_measurement``, ``_command`` and
-    the two limits (through their setters), and steps. :attr:`free_body`: its measurements
-    carry a free body's pose (``body``, ``body_rate``: ``/body/odometry``), not only joints.
+    the two limits (through their setters), and steps.
     """
 
-    free_body: bool = False
     period_ns: int
     dt: float
     step_index: int

@@ -39,9 +39,10 @@ Optionally, :meth:`control_kernel`: the model's compiled control step (the leg's
 :mod:`softleg_control.models.leg_kernels`), which the controller runs on every sample it can;
 :attr:`effort_limits` (the joints' efforts, which bound the controller's action and
 displacement), :meth:`controller_defaults` (controller settings sized for the robot) and
-:attr:`margin_name` (what :meth:`margin` measures), and :attr:`companions`: where the layers
-above the maths find the robot's own parts, ``kind -> 'module:attribute'``, imported only when
-used (:func:`softleg_control.models.companion`): ``visuals`` (the bag's description, ``/tf``
+:attr:`margin_name` (what :meth:`margin` measures), :attr:`free_body` (its simulation measures a
+free body's pose too: ``/body/odometry``, ``/feet/contacts``), and :attr:`companions`: where the
+layers above the maths find the robot's own parts, ``kind -> 'module:attribute'``, imported only
+when used (:func:`softleg_control.models.companion`): ``visuals`` (the bag's description, ``/tf``
 and energy overlay: ``visuals(bag, simulator, controller, *, with_body, **kwargs)``, see
 :func:`softleg_control.bags.visuals.run_visuals`), ``scene`` (the animation's drawing, a
 :class:`softleg_control.bags.animation` scene class) and ``metrics`` (a bag's metrics,
@@ -236,6 +237,7 @@ class MechanicalModel(ABC):
     joints: ClassVar[tuple[str, ...]]
     modes: ClassVar[dict[str, int]] = {}
     companions: ClassVar[Mapping[str, str]] = {}
+    free_body: ClassVar[bool] = False
     params: Any
 
     _equilibrium: np.ndarray | None = None

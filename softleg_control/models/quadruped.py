@@ -196,6 +196,7 @@ class QuadrupedModel(MechanicalModel):
                   'urdf': 'softleg_control.description.quadruped:quadruped_urdf',
                   'metrics': 'softleg_control.bags.quadruped_metrics:bag_metrics'}
     margin_name = 'knee bend'
+    free_body = True
 
     def __init__(self, params: QuadrupedParameters | None = None) -> None:
         self.params = params if params is not None else QuadrupedParameters()

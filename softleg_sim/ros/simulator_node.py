@@ -156,6 +156,7 @@ from std_msgs.msg import Float64MultiArray
 from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
+from softleg_control.models import model_class
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import (
@@ -271,6 +272,7 @@ class SimulatorNode(CheckedParameters, Node):
         self.refuse_undeclared()
         self.settings = settings_from_parameters(self._collect())
         self.sim = self.settings.simulation()
+        self._free_body = model_class(self.settings.robot).free_body
         """The :class:`Simulation` the node steps."""
         self.finished = Future()
         """Done when the run ends: :data:`COMPLETE`, or the message of the fall/singularity."""
@@ -302,7 +304,7 @@ class SimulatorNode(CheckedParameters, Node):
             self, Float64MultiArray, self._value('command_topic'), self._on_command, 10)
         self.input_source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
-        if self.sim.free_body:
+        if self._free_body:
             self._odometry = Odometry()
             self._odometry.header.frame_id, self._odometry.child_frame_id = 'odom', 'base_link'
             self._odometry_pub = self.create_publisher(Odometry, BODY_ODOMETRY,
@@ -646,7 +648,7 @@ class SimulatorNode(CheckedParameters, Node):
         self._clock_msg.clock.sec = sec
         self._clock_msg.clock.nanosec = nanosec
         self._clock_pub.publish(self._encode.clock(measurement.t_ns))
-        if self.sim.free_body:
+        if self._free_body:
             self._publish_body(measurement)
         self._started = True
         if self.settings.mode == 'lockstep':
