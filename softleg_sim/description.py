@@ -95,6 +95,20 @@ class DescriptionSimulation(SteppingCore):
         If the initial command is not acceptable.
     """
 
+    engines = ('mujoco',)
+    """The engines it runs on (``engine``)."""
+
+    @classmethod
+    def from_settings(cls, settings) -> DescriptionSimulation:
+        """The description of ``settings``, at rest at its equilibrium at t = 0.
+
+        ``settings`` a :class:`~softleg_sim.simulation.SimulatorSettings` with the description's
+        ``model``.
+        """
+        return cls(settings.model, settings.effects, settings.rate, settings.seed,
+                   settings.initial_command, displacement_limit=settings.displacement_limit,
+                   fall_angle=settings.fall_angle, max_substep=settings.max_substep)
+
     def __init__(self, model: DescriptionModel, effects: PlantEffects, rate: float,
                  seed: int = 0, initial_command: Sequence[float] | None = None,
                  initial_state: tuple[Sequence[float], Sequence[float]] | None = None, *,

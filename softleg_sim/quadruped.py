@@ -171,6 +171,20 @@ class QuadrupedSimulation(SteppingCore):
         If the initial command is not acceptable.
     """
 
+    engines = ('mujoco',)
+    """The engines it runs on (``engine``)."""
+
+    @classmethod
+    def from_settings(cls, settings) -> QuadrupedSimulation:
+        """The quadruped of ``settings``, at rest at its equilibrium at t = 0.
+
+        ``settings`` a :class:`~softleg_sim.simulation.SimulatorSettings` with the quadruped's
+        ``model``.
+        """
+        return cls(settings.model.params, settings.effects, settings.rate, settings.seed,
+                   settings.initial_command, displacement_limit=settings.displacement_limit,
+                   fall_angle=settings.fall_angle, max_substep=settings.max_substep)
+
     def __init__(self, params: QuadrupedParameters, effects: PlantEffects, rate: float,
                  seed: int = 0, initial_command: Sequence[float] | None = None, *,
                  displacement_limit: float = 1.0, fall_angle: float = 1.2,

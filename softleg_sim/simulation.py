@@ -41,17 +41,12 @@ from softleg_control.errors import (
     SingularStateError,
     StateError,
 )
-from softleg_control.models import model_class
+from softleg_control.models import companion, model_class
+from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
-from softleg_control.models.quadruped import (
-    QuadrupedModel,
-    QuadrupedParameters,
-    quadruped_parameters,
-)
 from softleg_sim.engines.native import JointPlant, PlantEffects
 from softleg_sim.profiles import load_profile, override_effects
-from softleg_sim.quadruped import QuadrupedSimulation
 from softleg_sim.stepping import KNEE_BEND_LIMIT, SteppingCore, checked_command
 
 __all__ = ['MODES', 'ENGINES', 'ROBOTS', 'JointMeasurement', 'Simulation', 'SimulatorSettings',
@@ -155,6 +150,18 @@ class Simulation(SteppingCore):
     CommandError
         If the initial command is not acceptable.
     """
+
+    engines = ENGINES
+    """The engines it runs on (``engine``)."""
+
+    @classmethod
+    def from_settings(cls, settings: SimulatorSettings) -> Simulation:
+        """The leg of ``settings`` (``leg``, ``initial``, ``engine``) at t = 0."""
+        return cls(settings.leg, settings.effects, settings.rate, settings.seed,
+                   settings.initial_state(), settings.initial_command,
+                   displacement_limit=settings.displacement_limit,
+                   fall_angle=settings.fall_angle, max_substep=settings.max_substep,
+                   engine=settings.engine)
 
     def __init__(self, leg: LegParameters, effects: PlantEffects, rate: float, seed: int = 0,
                  initial_state: Sequence[float] | None = None,
@@ -386,15 +393,15 @@ class SimulatorSettings:
         ``'leg'``, ``'quadruped'``, or ``'description'`` (``robot_description`` given).
     engine : str
         ``'native'`` or ``'mujoco'`` (a description runs on ``mujoco``).
-    quadruped : QuadrupedParameters or None
-        The quadruped (``leg.*``, ``quadruped.*``) when ``robot`` is ``'quadruped'``.
     command_timeout : float
         Wall time without a command after which the realtime node applies the safe command [s].
     max_lag : float
         Wall time past its end after which the realtime node steps a period with the safe
         command (the node starved: commands in force answer states the leg has left) [s].
-    description : DescriptionModel or None
-        The robot of ``robot_description`` (and ``springs_file``) when given.
+    model : MechanicalModel or None
+        The simulated robot's model when it is not the leg (whose are ``leg``, ``initial``):
+        the quadruped of ``leg.*``, ``quadruped.*``, or the robot of ``robot_description``
+        (and ``springs_file``).
     """
 
     leg: LegParameters
@@ -413,10 +420,9 @@ class SimulatorSettings:
     joint_names: tuple[str, ...]
     robot: str = 'leg'
     engine: str = 'native'
-    quadruped: QuadrupedParameters | None = None
     command_timeout: float = 0.1
     max_lag: float = 0.02
-    description: DescriptionModel | None = None
+    model: MechanicalModel | None = None
 
     def initial_state(self) -> tuple[float, float, float, float]:
         """Initial joint state ``(x1, x2, x1_dot, x2_dot)`` [rad, rad/s]."""
@@ -427,29 +433,14 @@ class SimulatorSettings:
         return joint_state_from_polar(model, theta, r, theta_dot, r_dot)
 
     def simulation(self) -> Simulation:
-        """A fresh :class:`Simulation` (or ``QuadrupedSimulation``) of these settings at t = 0.
+        """A fresh simulation of these settings at t = 0: the robot's ``simulation`` part.
 
-        The quadruped and a description start at rest at their equilibrium (``initial.*``
-        are the leg's).
+        Its model's companion (:func:`softleg_control.models.companion`) built by
+        ``from_settings(self)``: :class:`Simulation` for the leg, ``QuadrupedSimulation``,
+        ``DescriptionSimulation``; the quadruped and a description start at rest at their
+        equilibrium (``initial.*`` are the leg's).
         """
-        if self.description is not None:
-            from softleg_sim.description import DescriptionSimulation
-
-            return DescriptionSimulation(self.description, self.effects, self.rate, self.seed,
-                                         self.initial_command,
-                                         displacement_limit=self.displacement_limit,
-                                         fall_angle=self.fall_angle,
-                                         max_substep=self.max_substep)
-        if self.robot == 'quadruped':
-            return QuadrupedSimulation(self.quadruped, self.effects, self.rate, self.seed,
-                                       self.initial_command,
-                                       displacement_limit=self.displacement_limit,
-                                       fall_angle=self.fall_angle, max_substep=self.max_substep)
-        return Simulation(self.leg, self.effects, self.rate, self.seed, self.initial_state(),
-                          self.initial_command, displacement_limit=self.displacement_limit,
-                          fall_angle=self.fall_angle, max_substep=self.max_substep,
-                          engine=self.engine)
-
+        return companion(model_class(self.robot), 'simulation').from_settings(self)
 
 DEFAULTS: dict[str, Any] = {
     'robot': 'leg',
@@ -519,13 +510,16 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
         raise ParameterError(f'robot must be one of {ROBOTS}, got {robot!r}')
     if engine not in ENGINES:
         raise ParameterError(f'engine must be one of {ENGINES}, got {engine!r}')
-    quadruped = None
-    if robot == 'quadruped':
-        if engine != 'mujoco':
-            raise ParameterError(f'the quadruped runs on engine mujoco, got {engine!r}')
-        quadruped = quadruped_parameters(p)
-        for name, value in (('joint_names', list(QuadrupedModel.joints)),
-                            ('initial_command', [0.0] * 8)):
+    cls = model_class(robot)
+    engines = companion(cls, 'simulation').engines
+    if engine not in engines:
+        raise ParameterError(f'the {robot} runs on engine {" or ".join(engines)}, got '
+                             f'{engine!r}')
+    model = description
+    if model is None and cls is not LegModel:
+        model = cls.from_parameters(p)
+        for name, value in (('joint_names', list(cls.joints)),
+                            ('initial_command', [0.0] * len(cls.joints))):
             if list(p[name]) == DEFAULTS[name]:
                 p[name] = value
     leg = leg_parameters(p)
@@ -559,8 +553,8 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
         lockstep_timeout=float(p['lockstep_timeout']),
         displacement_limit=p['displacement_limit'], fall_angle=p['fall_angle'],
         max_substep=p['max_substep'], joint_names=names, robot=robot, engine=engine,
-        quadruped=quadruped, command_timeout=float(p['command_timeout']),
-        max_lag=float(p['max_lag']), description=description)
+        command_timeout=float(p['command_timeout']),
+        max_lag=float(p['max_lag']), model=model)
     try:
         settings.simulation()
     except (StateError, CommandError) as err:

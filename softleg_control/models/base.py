@@ -47,7 +47,9 @@ and energy overlay: ``visuals(bag, simulator, controller, *, with_body, **kwargs
 :func:`softleg_control.bags.visuals.run_visuals`), ``scene`` (the animation's drawing, a
 :class:`softleg_control.bags.animation` scene class) and ``metrics`` (a bag's metrics,
 ``metrics(path, run)``, see :func:`softleg_control.bags.analysis.analyze_bag`) and ``urdf``
-(the robot's generated description, ``urdf(params, name=...)``, ``softleg-urdf``); a plug-in model
+(the robot's generated description, ``urdf(params, name=...)``, ``softleg-urdf``), ``simulation``
+(its simulation class: ``from_settings(settings)``, ``engines``, see
+:meth:`softleg_sim.simulation.SimulatorSettings.simulation`); a plug-in model
 brings its own, and a layer says in one line when a robot has none. ``docs/MODEL.md`` section
 11 lists the shapes each method really receives from the engine and the controller.
 

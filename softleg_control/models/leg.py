@@ -262,6 +262,7 @@ class LegModel(MechanicalModel):
     companions = {'visuals': 'softleg_control.bags.visuals:leg_visuals',
                   'scene': 'softleg_control.bags.animation:LegScene',
                   'urdf': 'softleg_control.description.urdf:leg_urdf',
+                  'simulation': 'softleg_sim.simulation:Simulation',
                   'metrics': 'softleg_control.bags.leg_metrics:bag_metrics'}
     margin_name = 'knee bend'
 

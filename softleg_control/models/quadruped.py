@@ -194,6 +194,7 @@ class QuadrupedModel(MechanicalModel):
     companions = {'visuals': 'softleg_control.bags.visuals:quadruped_visuals',
                   'scene': 'softleg_control.bags.animation:QuadrupedScene',
                   'urdf': 'softleg_control.description.quadruped:quadruped_urdf',
+                  'simulation': 'softleg_sim.quadruped:QuadrupedSimulation',
                   'metrics': 'softleg_control.bags.quadruped_metrics:bag_metrics'}
     margin_name = 'knee bend'
     free_body = True

@@ -157,6 +157,7 @@ from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.models import model_class
+from softleg_control.models.description import DescriptionModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import (
@@ -332,8 +333,8 @@ class SimulatorNode(CheckedParameters, Node):
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
                                                  lambda: self._clock_msg.clock)
         leg, effects = settings.leg, settings.effects
-        robot = (f'robot {settings.description!r}, joints {list(self._joint_names)}'
-                 if settings.description is not None else
+        robot = (f'robot {settings.model!r}, joints {list(self._joint_names)}'
+                 if isinstance(settings.model, DescriptionModel) else
                  f'links {leg.link_mass:g} kg, {leg.link_inertia:g} kg m^2 each (leg.link_*), '
                  f'plus unmodelled {effects.lower_link_mass:g} / {effects.upper_link_mass:g} '
                  'kg (profile)')

@@ -57,6 +57,7 @@ class DescriptionModel(MechanicalModel):
     margin_name = 'distance to a joint limit'
     companions = {'visuals': 'softleg_control.bags.visuals:description_visuals',
                   'scene': 'softleg_control.bags.animation:ChainScene',
+                  'simulation': 'softleg_sim.description:DescriptionSimulation',
                   'metrics': 'softleg_control.bags.description_metrics:bag_metrics'}
 
     def __init__(self, params: DescriptionParameters) -> None:
