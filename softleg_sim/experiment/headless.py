@@ -20,7 +20,7 @@ from softleg_control.models import robot_class
 from softleg_sim.experiment.recorder import BlockRecorder
 from softleg_sim.experiment.runs import STOP, Interrupted, RunOutcome, RunSpec
 from softleg_sim.loop import lockstep, lockstep_blocks
-from softleg_sim.simulation import settings_from_parameters
+from softleg_sim.simulation import Simulation, settings_from_parameters
 
 __all__ = ['BLOCK_STEPS', 'LIVE_BLOCK_STEPS', 'run_headless']
 
@@ -65,7 +65,7 @@ def run_headless(spec: RunSpec, path: Path,
             recorder = BlockRecorder(bag, spec, names, controller,
                                      robot_class(spec.simulator).free_body)
             try:
-                if settings.robot == 'leg':
+                if isinstance(sim, Simulation):   # the block loop's rows are the leg's
                     for rows in lockstep_blocks(sim, controller, names, settings.duration,
                                                 block):
                         t_ns = int(rows.t_ns[-1])
