@@ -154,6 +154,13 @@ class Simulation(SteppingCore):
     engines = ENGINES
     """The engines it runs on (``engine``)."""
 
+    @staticmethod
+    def warm_up() -> None:
+        """Load the compiled block loop now, not in a run's first block (:func:`.loop.warm_up`)."""
+        from softleg_sim.loop import warm_up
+
+        warm_up()
+
     @classmethod
     def from_settings(cls, settings: SimulatorSettings) -> Simulation:
         """The leg of ``settings`` (``leg``, ``initial``, ``engine``) at t = 0."""

@@ -32,6 +32,9 @@ def test_the_robot_of_parameters_and_its_parts():
                                              {'robot_description': 'x.urdf'})] \
         == [LegScene, QuadrupedScene, ChainScene]
     assert QuadrupedScene.needs_body and not LegScene.needs_body
+    for cls in (LegModel, QuadrupedModel, DescriptionModel):   # every declared part loads
+        for kind in cls.companions:
+            assert companion(cls, kind) is not None, (cls.name, kind)
     with pytest.raises(ParameterError, match="model must be one of .*, got 'tentacle'"):
         robot_class({'robot': 'tentacle'})
 

@@ -179,7 +179,7 @@ def test_the_runs_parameters_name_the_description_and_the_models_default_mode(ur
 
 @pytest.mark.parametrize('argv, message', [
     (['--amplitude', '0.1', '--robot', 'quadruped'], "the robot is the description's"),
-    ([], 'needs --amplitude'),
+    ([], 'has no default amplitude: give --amplitude'),
     (['--amplitude', '0.1', '--mode', '7'], 'mode'),
     (['--amplitude', '0.1', '--profile', 'hardware'],
      'are not simulated for a robot description'),

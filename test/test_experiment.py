@@ -171,6 +171,14 @@ def test_cli_refuses_existing_bags_and_bad_settings(tmp_path, capsys):
         assert exit_.value.code == 2
         assert '--amplitude must be > 0' in capsys.readouterr().err
     assert not (tmp_path / 'q').exists()
+    # by the robot's own run defaults (MechanicalModel.runs), not by its name
+    with pytest.raises(SystemExit) as exit_:
+        main(['--mode', 'sway', '--out', str(tmp_path / 'q')])   # the leg: the alpha sweep
+    assert exit_.value.code == 2
+    assert 'the leg runs the alpha sweep' in capsys.readouterr().err
+    assert main(['--robot', 'quadruped', '--mode', 'nope', '--out', str(tmp_path / 'q')]) == 2
+    assert "modes: 1 (sway), 2 (heave), 3 (pitch)" in capsys.readouterr().err.splitlines()[-1]
+    assert not (tmp_path / 'q').exists()
 
 
 def spec_of(*sets):

@@ -303,7 +303,7 @@ def test_too_small_an_excitation_is_refused(tmp_path):
     # motors moving 1 mrad: the swing barely leaves the encoder's 0.38 mrad steps
     prior = LegParameters()
     simulator = {'profile': 'hardware', 'seed': 0}
-    excitation = prior_excitation(prior, ExcitationDesign(max_displacement=0.001))
+    excitation = prior_excitation(LegModel(prior), ExcitationDesign(max_displacement=0.001))
     run_excitation(simulator, excitation, 20.0, tmp_path / 'small')
     with pytest.raises(IdentificationError, match='excitation is too small'):
         identify([recording_of_bag(tmp_path / 'small')], LegRegressor(prior))

@@ -13,7 +13,6 @@ from softleg_control.models import quadruped_kernels as qk
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
 from softleg_sim.engines.native import PlantEffects
-from softleg_sim.experiment.runs import QUADRUPED_AMPLITUDES
 from softleg_sim.loop import lockstep
 from softleg_sim.quadruped import QuadrupedSimulation
 
@@ -87,7 +86,7 @@ def test_compiled_maps_refuse_what_the_float_path_raises_on(model):
 
 
 @pytest.mark.parametrize('law', ['adaptive', 'bang_bang'])
-@pytest.mark.parametrize('mode', sorted(QUADRUPED_AMPLITUDES))
+@pytest.mark.parametrize('mode', sorted(QuadrupedModel.runs.amplitudes))
 def test_closed_loop_compiled_equals_python(mode, law):
     # The quadruped on MuJoCo (sensor noise 1e-4 rad) under the compiled controller for 1 s,
     # the Python controller (compiled=False) stepped on the same measurements: every output
@@ -96,7 +95,7 @@ def test_closed_loop_compiled_equals_python(mode, law):
     # the mode's default amplitude target); the bang-bang law on an energy band above the
     # equilibrium's 79.05 J. Both pump (tau_E != 0) through much of the run.
     params = load_parameters('config/quadruped.yaml', 'softleg_controller')
-    amplitude = QUADRUPED_AMPLITUDES[mode]
+    amplitude = QuadrupedModel.runs.amplitudes[mode]
     params.update(mode=mode, regulator=law, embedding_amplitude=2.0 * amplitude,
                   amplitude_target=amplitude if law == 'adaptive' else 0.0, alpha=2.0)
     compiled = controller_from_parameters(params)

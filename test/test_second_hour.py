@@ -311,13 +311,13 @@ def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state():
     from softleg_control.bags.signals import STEADY_FRACTION, upward_period
     from softleg_control.manifold.normal_modes import nnm_family
     from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
-    from softleg_sim.experiment.runs import DURATIONS, build_specs
+    from softleg_sim.experiment.runs import build_specs
 
     args = argparse.Namespace(config='softleg.yaml', duration=None, realtime=False,
                               profile=None, seed=None, set=[], alpha=None, backend='headless',
                               robot='quadruped', mode='sway', amplitude=None)
     (spec,) = build_specs(args)
-    assert spec.duration == DURATIONS['quadruped']
+    assert spec.duration == QuadrupedModel.runs.duration
     period = nnm_family(QuadrupedModel(QuadrupedParameters()), [0.05], mode='sway')[0].period
     # the period needs two upward crossings in the steady state (the last third): 15 s gave
     # 5 s, under two sway periods (3.67 s), a NaN for some phases; the default gives three

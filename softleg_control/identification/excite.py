@@ -31,7 +31,7 @@ from softleg_control.identification.excitation import (
     spring_directions,
 )
 from softleg_control.models.base import MechanicalModel
-from softleg_control.models.leg import LegModel, LegParameters
+from softleg_control.models.leg import LegModel
 from softleg_control.topics import CLOCK, COMMANDS, JOINT_STATES
 
 __all__ = ['ExcitationOutcome', 'prior_excitation', 'spring_excitation', 'run_excitation']
@@ -46,14 +46,14 @@ class ExcitationOutcome:
     status: str
 
 
-def prior_excitation(prior: LegParameters, design: ExcitationDesign | None = None
-                     ) -> Excitation:
+def prior_excitation(prior: LegModel, design: ExcitationDesign | None = None) -> Excitation:
     """The excitation of ``design`` (the default one if None) away from the ``prior``'s modes.
 
-    The harmonics near the prior leg's linear frequencies are left out.
+    The leg's (its ``excitation`` companion): along its swing and knee, the harmonics near the
+    prior leg's linear frequencies left out.
     """
     design = design if design is not None else ExcitationDesign()
-    frequencies = LegModel(prior).linear_frequencies()
+    frequencies = prior.linear_frequencies()
     return design_excitation(design, tuple(w / (2.0 * np.pi) for w in frequencies))
 
 
@@ -126,22 +126,22 @@ def run_excitation(simulator: Mapping[str, Any], excitation: Excitation, duratio
     return ExcitationOutcome(k + 1, time.perf_counter() - start, status)
 
 
-def experiment_excite(args, build_specs) -> int:
+def experiment_excite(args, build_specs, run_robot) -> int:
     """``softleg-experiment --excite SECONDS``: one excitation run to the bag ``OUT/excite``.
 
     The simulator's parameters as the sweep's (``--config``, ``--profile``, ``--seed``,
     ``--set``, ``--robot-description``, ``--springs``); the excitation avoids the linear
-    frequencies of the controller's model (the prior): the leg's
-    (:func:`prior_excitation`), a description's (:func:`spring_excitation`). Returns the exit
-    status: 0 when the run completes, 1 when the robot fell or reached a joint limit, 2 on bad
+    frequencies of the controller's model (the prior), made by the robot's ``excitation``
+    companion: the leg's :func:`prior_excitation`, a description's :func:`spring_excitation`
+    (``build_specs`` and ``run_robot`` are :mod:`softleg_sim.experiment.runs`'s). Returns the
+    exit status: 0 when the run completes, 1 when the robot fell or reached a joint limit, 2 on bad
     input.
     """
     import shutil
     import sys
 
-    from softleg_control.config import leg_parameters
     from softleg_control.errors import SoftlegError
-    from softleg_control.models import model_from_parameters
+    from softleg_control.models import companion, model_from_parameters
     from softleg_control.tools.output import output_folder
 
     if not args.excite > 0.0:
@@ -149,19 +149,18 @@ def experiment_excite(args, build_specs) -> int:
               file=sys.stderr)
         return 2
     described = args.robot_description is not None
-    if args.robot != 'leg' and not described:
-        print(f'softleg-experiment: --excite: the leg or --robot-description, got --robot '
-              f'{args.robot}', file=sys.stderr)
+    robot = run_robot(args)
+    excitation_of = companion(robot, 'excitation')
+    if excitation_of is None:
+        print(f'softleg-experiment: --excite: the {robot.name} has no identification '
+              "excitation (its model's 'excitation' companion)", file=sys.stderr)
         return 2
     args.duration, args.alpha = args.excite, None
-    if described and args.amplitude is None:
+    if robot.runs.by_mode and args.amplitude is None:
         args.amplitude = 1.0   # the controller's target, which an excitation run never uses
     try:
         spec = build_specs(args)[0]
-        if described:
-            excitation = spring_excitation(model_from_parameters(spec.controller))
-        else:
-            excitation = prior_excitation(leg_parameters(spec.controller))
+        excitation = excitation_of(model_from_parameters(spec.controller))
         out = output_folder(args.out)
         path = out / 'excite'
         if path.exists() and args.overwrite and (path / 'metadata.yaml').exists():

@@ -48,8 +48,11 @@ and energy overlay: ``visuals(bag, simulator, controller, *, with_body, **kwargs
 :class:`softleg_control.bags.animation` scene class) and ``metrics`` (a bag's metrics,
 ``metrics(path, run)``, see :func:`softleg_control.bags.analysis.analyze_bag`) and ``urdf``
 (the robot's generated description, ``urdf(params, name=...)``, ``softleg-urdf``), ``simulation``
-(its simulation class: ``from_settings(settings)``, ``engines``, see
-:meth:`softleg_sim.simulation.SimulatorSettings.simulation`); a plug-in model
+(its simulation class: ``from_settings(settings)``, ``engines``, optionally ``warm_up()``, see
+:meth:`softleg_sim.simulation.SimulatorSettings.simulation`) and ``excitation`` (the
+identification excitation for it, ``excitation(model)``, see
+:mod:`softleg_control.identification.excite`); and :attr:`runs`, what ``softleg-experiment``
+runs of it unless told (:class:`RunDefaults`). A plug-in model
 brings its own, and a layer says in one line when a robot has none. ``docs/MODEL.md`` section
 11 lists the shapes each method really receives from the engine and the controller.
 
@@ -65,14 +68,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
 from softleg_control.errors import ParameterError
 
-__all__ = ['MechanicalModel', 'LinearModes', 'Mode']
+__all__ = ['MechanicalModel', 'LinearModes', 'Mode', 'RunDefaults']
 
 _EQUILIBRIUM_TOL = 1e-14     # scipy.optimize.root xtol (relative step)
 _STIFFNESS_STEP = 1e-3       # finite-difference step of the stiffness, times the coordinate scale
@@ -229,6 +232,30 @@ class Mode:
         return self.name or self.index
 
 
+@dataclass(frozen=True)
+class RunDefaults:
+    """What ``softleg-experiment`` runs of a robot unless the command line says otherwise.
+
+    Attributes
+    ----------
+    config : str
+        Its parameter file, a name under ``config/``.
+    duration : float
+        Simulated time of a run [s].
+    by_mode : bool
+        True: one run of ``--mode`` at ``--amplitude``, the adaptive law on the energy of the
+        exact normal mode of that amplitude; False: the paper's sweep, one run per ``--alpha``.
+    amplitudes : Mapping[str, float]
+        Default ``--amplitude`` of each named mode, in its modal coordinate's unit; a mode
+        without one needs ``--amplitude``.
+    """
+
+    config: str = 'softleg.yaml'
+    duration: float = 15.0
+    by_mode: bool = False
+    amplitudes: Mapping[str, float] = field(default_factory=dict)
+
+
 class MechanicalModel(ABC):
     """Base class of softleg's models (see the module docstring for the contract)."""
 
@@ -240,6 +267,7 @@ class MechanicalModel(ABC):
     modes: ClassVar[dict[str, int]] = {}
     companions: ClassVar[Mapping[str, str]] = {}
     free_body: ClassVar[bool] = False
+    runs: ClassVar[RunDefaults] = RunDefaults()
     params: Any
 
     _equilibrium: np.ndarray | None = None

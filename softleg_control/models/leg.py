@@ -263,7 +263,8 @@ class LegModel(MechanicalModel):
                   'scene': 'softleg_control.bags.animation:LegScene',
                   'urdf': 'softleg_control.description.urdf:leg_urdf',
                   'simulation': 'softleg_sim.simulation:Simulation',
-                  'metrics': 'softleg_control.bags.leg_metrics:bag_metrics'}
+                  'metrics': 'softleg_control.bags.leg_metrics:bag_metrics',
+                  'excitation': 'softleg_control.identification.excite:prior_excitation'}
     margin_name = 'knee bend'
 
     def __init__(self, params: LegParameters | None = None) -> None:

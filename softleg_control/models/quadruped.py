@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
-from softleg_control.models.base import MechanicalModel
+from softleg_control.models.base import MechanicalModel, RunDefaults
 from softleg_control.models.knee import MIN_KNEE_BEND
 from softleg_control.models.leg import (
     LINK_CENTRE,
@@ -198,6 +198,11 @@ class QuadrupedModel(MechanicalModel):
                   'metrics': 'softleg_control.bags.quadruped_metrics:bag_metrics'}
     margin_name = 'knee bend'
     free_body = True
+    runs = RunDefaults('quadruped.yaml', 35.0, True, {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02})
+    """The slowest mode, sway (period 3.67 s at its default amplitude), reaches its target in
+    about 10 s; the analysis's steady state, the last third of a 35 s run, then spans three of
+    its periods, which its period needs (two upward crossings at least). The amplitudes are x
+    [m] for sway, z [m] for heave, psi [rad] for pitch."""
 
     def __init__(self, params: QuadrupedParameters | None = None) -> None:
         self.params = params if params is not None else QuadrupedParameters()

@@ -1,7 +1,8 @@
 """The runs of a sweep: their parameters from the config and the overrides, and how they end.
 
-Parameters come from ``config/softleg.yaml`` (``config/quadruped.yaml`` for the quadruped,
-``config/description.yaml`` for a robot description: :data:`ROBOT_CONFIGS`);
+Parameters come from the robot's parameter file (``config/softleg.yaml`` for the leg: the
+model's :attr:`~softleg_control.models.base.MechanicalModel.runs`, with its default duration,
+and whether it runs the paper's alpha sweep or one mode at an amplitude) unless ``--config``;
 the sweep's own options override them, and ``--set controller.kp=300`` /
 ``--set simulator.initial.theta=0.1`` any other (values in YAML syntax). ``--set
 leg.link_mass=0.15`` sets the leg of both nodes (the ``/**`` section: the controller knows the
@@ -27,13 +28,12 @@ from softleg_control.bags.reading import CUSTOM_KEYS
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains
 from softleg_control.errors import ConfigError, SoftlegError
-from softleg_control.models import model_from_parameters
+from softleg_control.models import DEFAULT_ROBOT, model_from_parameters, robot_class
+from softleg_control.models.base import MechanicalModel
 from softleg_sim.simulation import settings_from_parameters
 
 __all__ = [
-    'DURATIONS',
-    'ROBOT_CONFIGS',
-    'QUADRUPED_AMPLITUDES',
+    'run_robot',
     'LOCKSTEP_TIMEOUT',
     'RunSpec',
     'RunOutcome',
@@ -44,19 +44,6 @@ __all__ = [
     'build_specs',
     'parse_set',
 ]
-
-DURATIONS = {'leg': 15.0, 'quadruped': 35.0, 'description': 15.0}
-"""Default ``--duration`` [s] per robot. The quadruped's slowest mode, sway (period 3.67 s at
-its default amplitude), reaches its target in about 10 s; the analysis's steady state, the last
-third of the run, then spans three of its periods, which its period needs (two upward
-crossings at least). A description (``--robot-description``) runs as long as the leg."""
-
-ROBOT_CONFIGS = {'quadruped': 'quadruped.yaml', 'description': 'description.yaml'}
-"""The parameter file of each robot but the leg (``softleg.yaml``) unless ``--config``."""
-
-QUADRUPED_AMPLITUDES = {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02}
-"""Default ``--amplitude`` of each quadruped mode (x [m], z [m], psi [rad]): the issue's."""
-
 
 LOCKSTEP_TIMEOUT = 30.0
 """Shortest ``lockstep_timeout`` [s] of the experiment's simulator. Past it the simulator steps
@@ -271,6 +258,19 @@ def parse_set(text: str, option: str = '--set') -> list[tuple[str, str, Any]]:
     return [(node, name, _declared_value(node, name, value, option)) for node in nodes]
 
 
+def run_robot(args: argparse.Namespace) -> type[MechanicalModel]:
+    """The model class of the robot a command line runs (``--robot-description``, ``--robot``).
+
+    Raises
+    ------
+    ParameterError
+        If ``--robot`` names no model.
+    """
+    description = getattr(args, 'robot_description', None)
+    return robot_class({'robot': getattr(args, 'robot', None) or DEFAULT_ROBOT,
+                        'robot_description': '' if description is None else str(description)})
+
+
 def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     """The runs of the sweep from the config file and the command line.
 
@@ -285,33 +285,35 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
         If the resulting simulator or controller parameters are invalid.
     """
     description = getattr(args, 'robot_description', None)
-    robot = 'description' if description is not None else getattr(args, 'robot', 'leg')
-    quadruped = robot == 'quadruped'
-    path = config_file(ROBOT_CONFIGS.get(robot, args.config) if args.config == 'softleg.yaml'
-                       else args.config)
+    cls = run_robot(args)
+    defaults = cls.runs
+    path = config_file(defaults.config if args.config == 'softleg.yaml' else args.config)
     simulator = load_parameters(path, 'softleg_simulator')
     controller = load_parameters(path, 'softleg_controller')
-    duration = DURATIONS[robot] if args.duration is None else args.duration
+    duration = defaults.duration if args.duration is None else args.duration
     simulator.update(duration=float(duration), mode='realtime' if args.realtime
                      else 'lockstep')
     if args.profile is not None:
         simulator['profile'] = args.profile
     if args.seed is not None:
         simulator['seed'] = args.seed
-    if quadruped:
-        mode = args.mode or controller.get('mode') or 'sway'
-        amplitude = QUADRUPED_AMPLITUDES.get(mode) if args.amplitude is None else args.amplitude
-        simulator.update(robot=robot, engine='mujoco')
-        controller.update(robot=robot, mode=mode)
-        controller.update(regulator='adaptive', amplitude_target=float(amplitude),
-                          embedding_amplitude=2.0 * float(amplitude))
+    robot = {'robot': cls.name}
     if description is not None:
-        robot_params = {'robot': robot, 'robot_description': str(description),
-                        'springs_file': '' if args.springs is None else str(args.springs)}
-        simulator.update(robot_params)
-        controller.update(robot_params, mode=str(args.mode or ''), regulator='adaptive',
-                          amplitude_target=float(args.amplitude),
-                          embedding_amplitude=2.0 * float(args.amplitude))
+        robot.update(robot_description=str(description),
+                     springs_file='' if args.springs is None else str(args.springs))
+    simulator.update(robot)
+    controller.update(robot)
+    if defaults.by_mode:
+        mode = model_from_parameters(controller).mode(args.mode or controller.get('mode') or None)
+        amplitude = (defaults.amplitudes.get(mode.name) if args.amplitude is None
+                     else args.amplitude)
+        if amplitude is None:
+            raise ConfigError(f'{mode.label} of {cls.name} has no default amplitude: give '
+                              '--amplitude (the target of its modal coordinate '
+                              f'{mode.coordinate!r} about the equilibrium)')
+        controller.update(mode=str(mode.key), regulator='adaptive',
+                          amplitude_target=float(amplitude),
+                          embedding_amplitude=2.0 * float(amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
         for node, name, value in parse_set(text):
@@ -323,10 +325,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
             float(simulator.get('lockstep_timeout', 0.0)), LOCKSTEP_TIMEOUT))
     settings_from_parameters(simulator)  # validate once, before any run starts
     leg_parameters(controller)
-    if description is not None:   # the description and its mode, refused before any run
-        chosen = model_from_parameters(controller).mode(controller['mode'] or None)
-        controller['mode'] = chosen.name or str(chosen.index)   # the model's default named
-    if quadruped or description is not None:
+    if defaults.by_mode:
         ControllerGains.from_parameters(controller)
         check_as_nodes(simulator, controller)
         name = f'{controller["mode"]}_{controller.get("amplitude_target", 0.0):g}'

@@ -24,11 +24,13 @@ other (values in YAML syntax). ``--set leg.link_mass=0.15`` sets the leg of both
 ``/**`` section: the controller knows the links), ``--set simulator.leg.link_mass=0.15`` the
 simulated leg's only (links unknown to the controller).
 
-``--robot quadruped --mode M --amplitude A`` runs the soft quadruped instead (``docs/MODEL.md``
-section 9; parameters from ``config/quadruped.yaml`` unless ``--config``): one run ``M_A`` on
-MuJoCo from rest at the equilibrium, the adaptive law targeting the energy of the mode's exact
-normal mode of amplitude ``A`` (x [m] for sway, z [m] for heave, psi [rad] for pitch; defaults
-:data:`~softleg_sim.experiment.runs.QUADRUPED_AMPLITUDES`; ``A > 0``: for an energy band
+What runs for a robot unless told is its model's
+(:attr:`~softleg_control.models.base.MechanicalModel.runs`: parameter file, duration, the alpha
+sweep or one run by mode, default amplitudes). ``--robot quadruped --mode M --amplitude A``
+runs the soft quadruped (``docs/MODEL.md`` section 9; parameters from ``config/quadruped.yaml``
+unless ``--config``): one run ``M_A`` on MuJoCo from rest at the equilibrium, the adaptive law
+targeting the energy of the mode's exact normal mode of amplitude ``A`` (x [m] for sway, z [m]
+for heave, psi [rad] for pitch; defaults 0.05, 0.01, 0.02; ``A > 0``: for an energy band
 instead, ``--set controller.amplitude_target=0.0`` with the band and the fit domain by
 ``--set``), the embedding fitted over twice ``A``. Its bag also holds ``/body/odometry`` and
 ``/feet/contacts``, from which its table and ``summary.json`` entry come
@@ -82,19 +84,19 @@ from softleg_control.bags.quadruped_metrics import QuadrupedMetrics
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.recording import bag_files, remove_bag
 from softleg_control.errors import SoftlegError
+from softleg_control.models import DEFAULT_ROBOT, available_models, companion
 from softleg_control.tools.cli import command
 from softleg_control.tools.output import output_folder, write_text
 from softleg_sim.experiment.headless import run_headless
 from softleg_sim.experiment.ros_nodes import run_ros
 from softleg_sim.experiment.runs import (
-    QUADRUPED_AMPLITUDES,
     STOP,
     Interrupted,
     RunOutcome,
     RunSpec,
     build_specs,
+    run_robot,
 )
-from softleg_sim.loop import warm_up
 
 __all__ = ['main', 'band_line', 'target_line']
 
@@ -124,9 +126,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--profile', choices=('hardware', 'ideal'), default=None,
                         help="plant effects preset (default the config's: hardware for the "
                              'leg, ideal for the quadruped)')
-    parser.add_argument('--robot', choices=('leg', 'quadruped'), default='leg',
-                        help='the robot (default leg; quadruped: one run of --mode at '
-                             '--amplitude on MuJoCo)')
+    parser.add_argument('--robot', choices=available_models(), default=None,
+                        help=f'the robot (default {DEFAULT_ROBOT}: the alpha sweep; '
+                             'quadruped: one run of --mode at --amplitude on MuJoCo)')
     parser.add_argument('--robot-description', type=Path, default=None, metavar='FILE',
                         help='instead of --robot: the robot of this URDF/MJCF (fixed base), one '
                              'run of --mode at --amplitude on MuJoCo (config/description.yaml)')
@@ -134,15 +136,15 @@ def _parser() -> argparse.ArgumentParser:
                         help='--robot-description: its springs YAML (default: the springs in '
                              'the description)')
     parser.add_argument('--mode', default=None,
-                        help="--robot quadruped: the mode excited, one of "
-                             f"{', '.join(QUADRUPED_AMPLITUDES)} (default the config's, sway); "
-                             '--robot-description: its 1-based index in ascending linear '
-                             "frequency or a declared name (default the model's)")
+                        help='a robot run by mode (the quadruped, a description): the mode '
+                             'excited, its 1-based index in ascending linear frequency or a '
+                             "declared name (the quadruped's sway, heave, pitch; default the "
+                             "config's, else the model's)")
     parser.add_argument('--amplitude', type=float, default=None,
-                        help='--robot quadruped: amplitude target of the dominant coordinate '
-                             '[m, rad for pitch], > 0 (default sway 0.05, heave 0.01, pitch '
-                             '0.02); --robot-description (needed): of the modal coordinate '
-                             'about the equilibrium [rad or m]')
+                        help="a robot run by mode: the target of the mode's modal coordinate "
+                             'about the equilibrium [rad or m], > 0 (the quadruped: sway 0.05 '
+                             'm, heave 0.01 m, pitch 0.02 rad by default; a description needs '
+                             'it)')
     parser.add_argument('--seed', type=int, default=None, help='sensor noise seed')
     parser.add_argument('--backend', choices=('ros', 'headless'), default='ros',
                         help='ROS nodes (default) or one Python loop without DDS')
@@ -200,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.excite is not None:
         from softleg_control.identification.excite import experiment_excite
 
-        return experiment_excite(args, build_specs)
+        return experiment_excite(args, build_specs, run_robot)
     try:
         return _sweep(parser, args)
     except _Refused as refused:
@@ -251,9 +253,10 @@ def _sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     out = _claim_output(args, specs)
     context = _ros_context() if args.backend == 'ros' else None
     live = _live_view(args.live) if args.live is not None else None
-    if args.backend == 'headless' and any(spec.simulator.get('robot', 'leg') == 'leg'
-                                          for spec in specs):
-        warm_up()   # numba's set-up and the compiled loop, once per process: not in a run
+    if args.backend == 'headless':   # a compiled loop set up once per process, not in a run
+        warm_up = getattr(companion(run_robot(args), 'simulation'), 'warm_up', None)
+        if warm_up is not None:
+            warm_up()
     sweep_start = time.perf_counter()
     try:
         outcomes, interrupted = _run_specs(args, specs, out, context, live)
@@ -274,20 +277,14 @@ def _sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 def _check_sweep_options(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Refuse options that do not go together in a sweep (``parser.error``, :class:`_Refused`)."""
     described = args.robot_description is not None
-    if described and args.robot != 'leg':
+    if described and args.robot is not None:
         parser.error('--robot-description: the robot is the description\'s, not --robot')
     if args.springs is not None and not described:
         parser.error('--springs: only with --robot-description')
-    if described and args.amplitude is None:
-        parser.error('--robot-description needs --amplitude (the target of the mode\'s modal '
-                     'coordinate about the equilibrium)')
-    if args.robot != 'quadruped' and not described and (args.mode is not None
-                                                        or args.amplitude is not None):
-        parser.error('--mode and --amplitude: only with --robot quadruped or '
-                     '--robot-description')
-    if args.robot == 'quadruped' and args.mode not in (None, *QUADRUPED_AMPLITUDES):
-        parser.error(f'--mode {args.mode}: the quadruped\'s modes are '
-                     f'{", ".join(QUADRUPED_AMPLITUDES)}')
+    robot = run_robot(args)
+    if not robot.runs.by_mode and (args.mode is not None or args.amplitude is not None):
+        parser.error(f'--mode and --amplitude: the {robot.name} runs the alpha sweep (a robot '
+                     'run by mode: --robot quadruped, --robot-description)')
     if args.amplitude is not None and not args.amplitude > 0.0:
         parser.error(f'--amplitude must be > 0, got {args.amplitude:g} (the target of the '
                      "mode's dominant coordinate; for an energy band: --set "

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
-from softleg_control.models.base import MechanicalModel
+from softleg_control.models.base import MechanicalModel, RunDefaults
 from softleg_control.models.description.read import (
     INERTIA_BOUND,
     JOINT_UNITS,
@@ -58,7 +58,9 @@ class DescriptionModel(MechanicalModel):
     companions = {'visuals': 'softleg_control.bags.visuals:description_visuals',
                   'scene': 'softleg_control.bags.animation:ChainScene',
                   'simulation': 'softleg_sim.description:DescriptionSimulation',
-                  'metrics': 'softleg_control.bags.description_metrics:bag_metrics'}
+                  'metrics': 'softleg_control.bags.description_metrics:bag_metrics',
+                  'excitation': 'softleg_control.identification.excite:spring_excitation'}
+    runs = RunDefaults('description.yaml', 15.0, True)
 
     def __init__(self, params: DescriptionParameters) -> None:
         import mujoco
