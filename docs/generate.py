@@ -148,6 +148,29 @@ def nodes_markdown() -> str:
                          f'| {_cell(configured)} | {_cell(row["range"]) or "-"} '
                          f'| {"yes" if row["read_only"] else "no"} '
                          f'| {_cell(row["description"]) or "-"} |\n')
+    parts.append(_robot_parameters())
+    return ''.join(parts)
+
+
+def _robot_parameters() -> str:
+    """The section on each robot's own parameters (its model's ``parameter_groups``)."""
+    from softleg_control.models import MODELS
+    from softleg_control.ros.parameters import model_parameters
+
+    parts = ['\n## Robot parameters\n\n'
+             'Each node declares the parameters of the robot it runs (`robot`, its model\'s '
+             '`parameter_groups`), the tables above those of the default robot; a robot '
+             'description (`robot_description`) has none (its URDF is its parameters). The '
+             'nodes of the same run take them from the `/**` section of the parameter file.\n']
+    for name, cls in MODELS.items():
+        declared = model_parameters(cls)
+        if not declared:
+            continue
+        parts.append(f'\n### `robot: {name}`\n\n'
+                     '| name | type | default | range | description |\n|---|---|---|---|---|\n')
+        for parameter, (default, descriptor) in declared.items():
+            parts.append(f'| `{parameter}` | double | {_value(default)} '
+                         f'| {_cell(_range(descriptor))} | {_cell(descriptor.description)} |\n')
     return ''.join(parts)
 
 

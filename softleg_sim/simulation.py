@@ -41,7 +41,7 @@ from softleg_control.errors import (
     SingularStateError,
     StateError,
 )
-from softleg_control.models import companion, model_class
+from softleg_control.models import available_models, companion, model_class
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
@@ -49,8 +49,8 @@ from softleg_sim.engines.native import JointPlant, PlantEffects
 from softleg_sim.profiles import load_profile, override_effects
 from softleg_sim.stepping import KNEE_BEND_LIMIT, SteppingCore, checked_command
 
-__all__ = ['MODES', 'ENGINES', 'ROBOTS', 'JointMeasurement', 'Simulation', 'SimulatorSettings',
-           'settings_from_parameters', 'joint_state_from_polar']
+__all__ = ['MODES', 'ENGINES', 'simulated_robots', 'JointMeasurement', 'Simulation',
+           'SimulatorSettings', 'settings_from_parameters', 'joint_state_from_polar']
 
 NOISE_ROWS = 1000
 """Rows of sensor noise drawn at a time (:meth:`Simulation.noise_ahead`)."""
@@ -61,8 +61,12 @@ MODES = ('lockstep', 'realtime')
 ENGINES = ('native', 'mujoco')
 """Physics engines (``engine``); the quadruped runs on ``mujoco`` only."""
 
-ROBOTS = ('leg', 'quadruped')
-"""Simulated robots (``robot``)."""
+
+
+def simulated_robots() -> list[str]:
+    """Names of the models with a simulation (``robot``; a description: ``robot_description``)."""
+    return [name for name in available_models()
+            if name != DescriptionModel.name and 'simulation' in model_class(name).companions]
 
 
 @dataclass(frozen=True)
@@ -513,8 +517,8 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     elif robot == DescriptionModel.name:
         raise ParameterError(f'robot {robot!r} needs robot_description (a URDF/MJCF text or '
                              'file)')
-    elif robot not in ROBOTS:
-        raise ParameterError(f'robot must be one of {ROBOTS}, got {robot!r}')
+    elif robot not in simulated_robots():
+        raise ParameterError(f'robot must be one of {simulated_robots()}, got {robot!r}')
     if engine not in ENGINES:
         raise ParameterError(f'engine must be one of {ENGINES}, got {engine!r}')
     cls = model_class(robot)

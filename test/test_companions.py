@@ -55,3 +55,36 @@ def test_a_scene_refuses_another_robots_run():
     with pytest.raises(RecordingError, match="LegScene draws another robot, this bag is of "
                        "robot 'quadruped'"):
         LegScene(run_of({'robot': 'quadruped'}))
+
+
+@pytest.mark.ros
+def test_each_node_declares_the_parameters_of_its_robot_only(ros_context, tmp_path):
+    # MechanicalModel.parameter_groups: the leg leg.*, the quadruped leg.* and quadruped.*, a
+    # description none (its URDF is its parameters)
+    from rclpy.parameter import Parameter
+
+    from softleg_control.description.tentacle import tentacle_urdf
+    from softleg_control.ros.controller_node import ControllerNode
+    from softleg_sim.ros.simulator_node import SimulatorNode
+
+    urdf = tmp_path / 't2.urdf'
+    urdf.write_text(tentacle_urdf(2))
+    for robot, prefixes in (({'robot': 'leg'}, {'leg'}),
+                            ({'robot': 'quadruped'}, {'leg', 'quadruped'}),
+                            ({'robot_description': str(urdf)}, set())):
+        for make in (ControllerNode, SimulatorNode):
+            overrides = [Parameter(k, value=v) for k, v in robot.items()]
+            if make is SimulatorNode and robot.get('robot') == 'quadruped':
+                overrides += [Parameter('engine', value='mujoco'),
+                              Parameter('profile', value='ideal')]
+            if make is ControllerNode and robot.get('robot') != 'leg':   # no band of 21-22 J
+                overrides += [Parameter('regulator', value='adaptive'),
+                              Parameter('amplitude_target', value=0.05),
+                              Parameter('embedding_amplitude', value=0.1)]
+            node = make(context=ros_context, parameter_overrides=overrides)
+            try:
+                groups = {name.partition('.')[0] for name in node._parameters
+                          if name.partition('.')[0] in {'leg', 'quadruped'}}
+            finally:
+                node.destroy_node()
+            assert groups == prefixes, (make.__name__, robot)

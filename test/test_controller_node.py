@@ -327,7 +327,7 @@ REJECTED = [
     ('regulator', 'adaptive_typo', 'regulator must be one of'),
     ('kp', 'high', "parameter 'kp' of softleg_controller must be a double, got the string"),
     ('leg.mass', 4.0, 'read-only'),
-    ('quadruped.body_mass', 10.0, 'read-only'),
+    ('quadruped.body_mass', 10.0, "unknown parameter 'quadruped.body_mass'"),   # the leg's node
     ('embedding_order', 6, 'read-only'),
 ]
 

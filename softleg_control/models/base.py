@@ -52,7 +52,8 @@ and energy overlay: ``visuals(bag, simulator, controller, *, with_body, **kwargs
 :meth:`softleg_sim.simulation.SimulatorSettings.simulation`) and ``excitation`` (the
 identification excitation for it, ``excitation(model)``, see
 :mod:`softleg_control.identification.excite`); and :attr:`runs`, what ``softleg-experiment``
-runs of it unless told (:class:`RunDefaults`). A plug-in model
+runs of it unless told (:class:`RunDefaults`), and :attr:`parameter_groups`, its node parameters
+(:class:`ParameterGroup`: ``leg.*`` ...), which the nodes running it declare. A plug-in model
 brings its own, and a layer says in one line when a robot has none. ``docs/MODEL.md`` section
 11 lists the shapes each method really receives from the engine and the controller.
 
@@ -75,7 +76,7 @@ import numpy as np
 
 from softleg_control.errors import ParameterError
 
-__all__ = ['MechanicalModel', 'LinearModes', 'Mode', 'RunDefaults']
+__all__ = ['MechanicalModel', 'LinearModes', 'Mode', 'RunDefaults', 'ParameterGroup']
 
 _EQUILIBRIUM_TOL = 1e-14     # scipy.optimize.root xtol (relative step)
 _STIFFNESS_STEP = 1e-3       # finite-difference step of the stiffness, times the coordinate scale
@@ -233,6 +234,31 @@ class Mode:
 
 
 @dataclass(frozen=True)
+class ParameterGroup:
+    """Node parameters ``<prefix>.<field>`` of a model, declared by the nodes that run it.
+
+    Doubles, read-only (the model is built at start-up).
+
+    Attributes
+    ----------
+    prefix : str
+        The group's name (``leg``: ``leg.stiffness`` ...).
+    defaults : Any
+        A frozen dataclass instance whose fields give the defaults.
+    ranges : Mapping[str, tuple[str, float, float]]
+        ``field -> (unit, low, high)`` of every parameter of the group; the dataclass checks the
+        open bounds.
+    what : str
+        How the parameters' descriptions start (``leg``: "leg stiffness ...").
+    """
+
+    prefix: str
+    defaults: Any
+    ranges: Mapping[str, tuple[str, float, float]]
+    what: str
+
+
+@dataclass(frozen=True)
 class RunDefaults:
     """What ``softleg-experiment`` runs of a robot unless the command line says otherwise.
 
@@ -268,6 +294,7 @@ class MechanicalModel(ABC):
     companions: ClassVar[Mapping[str, str]] = {}
     free_body: ClassVar[bool] = False
     runs: ClassVar[RunDefaults] = RunDefaults()
+    parameter_groups: ClassVar[tuple[ParameterGroup, ...]] = ()
     params: Any
 
     _equilibrium: np.ndarray | None = None

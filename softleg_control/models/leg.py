@@ -48,11 +48,11 @@ from typing import Any
 import numpy as np
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
-from softleg_control.models.base import LinearModes, MechanicalModel
+from softleg_control.models.base import LinearModes, MechanicalModel, ParameterGroup
 from softleg_control.models.knee import MIN_KNEE_BEND
 from softleg_control.validation import finite_parameter
 
-__all__ = ['LegParameters', 'LegBody', 'LegModel', 'LINK_CENTRE', 'leg_parameters']
+__all__ = ['LegParameters', 'LegBody', 'LegModel', 'LINK_CENTRE', 'LEG_GROUP', 'leg_parameters']
 
 LINK_CENTRE = 0.5
 """Position of each link's centre of mass along the link, as a fraction of ``b`` (uniform bar)."""
@@ -172,6 +172,20 @@ def _arccos(xp, value):
     return math.acos(value) if xp is math else np.arccos(value)
 
 
+
+LEG_GROUP = ParameterGroup('leg', LegParameters(), {
+    # (unit, low, high); LegParameters checks the open bounds (link_mass, link_inertia >= 0:
+    # 0 is the paper's massless links)
+    'mass': ('kg', 0.0, 1e3),
+    'link_length': ('m', 0.0, 10.0),
+    'stiffness': ('N m/rad', 0.0, 1e5),
+    'rest_knee_angle': ('rad', 0.0, math.pi),
+    'gravity': ('m/s^2', 0.0, 100.0),
+    'link_mass': ('kg', 0.0, 1e3),
+    'link_inertia': ('kg m^2', 0.0, 1e3),
+}, 'leg')
+"""The leg's node parameters ``leg.*`` (the four legs of the quadruped too)."""
+
 @dataclass(frozen=True)
 class LegBody:
     """The leg's rigid-body constants in joint coordinates (module docstring).
@@ -266,6 +280,7 @@ class LegModel(MechanicalModel):
                   'metrics': 'softleg_control.bags.leg_metrics:bag_metrics',
                   'excitation': 'softleg_control.identification.excite:prior_excitation'}
     margin_name = 'knee bend'
+    parameter_groups = (LEG_GROUP,)
 
     def __init__(self, params: LegParameters | None = None) -> None:
         self.params = params if params is not None else LegParameters()

@@ -61,9 +61,10 @@ from typing import Any
 import numpy as np
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
-from softleg_control.models.base import MechanicalModel, RunDefaults
+from softleg_control.models.base import MechanicalModel, ParameterGroup, RunDefaults
 from softleg_control.models.knee import MIN_KNEE_BEND
 from softleg_control.models.leg import (
+    LEG_GROUP,
     LINK_CENTRE,
     LegModel,
     LegParameters,
@@ -130,6 +131,15 @@ class QuadrupedParameters:
         """The single leg carrying a quarter of the body (``mass = body_mass / 4``)."""
         return replace(self.leg, mass=0.25 * self.body_mass)
 
+
+
+QUADRUPED_GROUP = ParameterGroup(PREFIX[:-1], QuadrupedParameters(), {
+    # (unit, low, high); QuadrupedParameters checks > 0
+    'body_mass': ('kg', 0.0, 1e3),
+    'pitch_inertia': ('kg m^2', 0.0, 1e3),
+    'hip_offset': ('m', 0.0, 10.0),
+}, 'quadruped')
+"""The body's node parameters ``quadruped.*`` (its legs are the ``leg.*``)."""
 
 def quadruped_parameters(params: Mapping[str, Any]) -> QuadrupedParameters:
     """:class:`QuadrupedParameters` from flat parameters (missing ones take defaults).
@@ -198,6 +208,7 @@ class QuadrupedModel(MechanicalModel):
                   'metrics': 'softleg_control.bags.quadruped_metrics:bag_metrics'}
     margin_name = 'knee bend'
     free_body = True
+    parameter_groups = (LEG_GROUP, QUADRUPED_GROUP)
     runs = RunDefaults('quadruped.yaml', 35.0, True, {'sway': 0.05, 'heave': 0.01, 'pitch': 0.02})
     """The slowest mode, sway (period 3.67 s at its default amplitude), reaches its target in
     about 10 s; the analysis's steady state, the last third of a 35 s run, then spans three of

@@ -107,15 +107,19 @@ from softleg_control.control.controller import (
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ParameterError
-from softleg_control.models import DEFAULT_ROBOT, available_models, model_from_parameters
+from softleg_control.models import (
+    DEFAULT_ROBOT,
+    available_models,
+    model_from_parameters,
+    robot_class,
+)
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
-    declare_leg_parameters,
-    declare_quadruped_parameters,
+    declare_model_parameters,
     double_descriptor,
     text_descriptor,
 )
@@ -208,8 +212,6 @@ class ControllerNode(CheckedParameters, Node):
         The model is built as soon as its parameters are declared, so that the joint names'
         and the gains' defaults are its own (:meth:`MechanicalModel.controller_defaults`).
         """
-        declare_leg_parameters(self.declare_parameter)
-        declare_quadruped_parameters(self.declare_parameter)
         self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
             'the model controlled (a built-in or a softleg.models plug-in)',
             constraints=f'one of {available_models()}'))
@@ -218,6 +220,8 @@ class ControllerNode(CheckedParameters, Node):
             'is built from it and robot is not used'))
         self.declare_parameter('springs_file', '', text_descriptor(
             'springs YAML of robot_description (empty: the springs in the description)'))
+        declare_model_parameters(self.declare_parameter, robot_class(
+            {name: p.value for name, p in self.get_parameters_by_prefix('').items()}))
         model = model_from_parameters(
             {name: p.value for name, p in self.get_parameters_by_prefix('').items()})
         modes = model.linear_modes()

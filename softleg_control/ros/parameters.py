@@ -1,14 +1,14 @@
 """Parameter descriptors and checks shared by the softleg nodes.
 
-The leg parameters they all declare, the quadruped body's the controller and the simulator
-declare, and the checks every node runs on the parameters it is
-given (:class:`CheckedParameters`), the ``-p`` values of the process's command line among them
-(:func:`use_command_line`: rcl drops some silently).
+The parameters of the robot a node runs (its model's
+:attr:`~softleg_control.models.base.MechanicalModel.parameter_groups`: ``leg.*`` for the leg,
+``leg.*`` and ``quadruped.*`` for the quadruped, none for a description), and the checks every
+node runs on the parameters it is given (:class:`CheckedParameters`), the ``-p`` values of the
+process's command line among them (:func:`use_command_line`: rcl drops some silently).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -19,31 +19,11 @@ from rclpy.parameter import Parameter
 
 from softleg_control.config import did_you_mean
 from softleg_control.errors import ConfigError, ParameterError
-from softleg_control.models.leg import LegParameters
-from softleg_control.models.quadruped import PREFIX as QUADRUPED_PREFIX
-from softleg_control.models.quadruped import QuadrupedParameters
+from softleg_control.models.base import MechanicalModel
 
-__all__ = ['LEG_RANGES', 'QUADRUPED_RANGES', 'CheckedParameters', 'double_descriptor',
-           'text_descriptor', 'declare_leg_parameters', 'declare_quadruped_parameters',
-           'check_given', 'GivenParameter', 'bare_node_name', 'command_line_parameters',
-           'use_command_line', 'wrong_type']
-
-LEG_RANGES = {   # leg.<field>: (unit, low, high); LegParameters checks the open bounds
-    # (link_mass, link_inertia >= 0: 0 is the paper's massless links)
-    'mass': ('kg', 0.0, 1e3),
-    'link_length': ('m', 0.0, 10.0),
-    'stiffness': ('N m/rad', 0.0, 1e5),
-    'rest_knee_angle': ('rad', 0.0, math.pi),
-    'gravity': ('m/s^2', 0.0, 100.0),
-    'link_mass': ('kg', 0.0, 1e3),
-    'link_inertia': ('kg m^2', 0.0, 1e3),
-}
-
-QUADRUPED_RANGES = {   # quadruped.<field>: (unit, low, high); QuadrupedParameters checks > 0
-    'body_mass': ('kg', 0.0, 1e3),
-    'pitch_inertia': ('kg m^2', 0.0, 1e3),
-    'hip_offset': ('m', 0.0, 10.0),
-}
+__all__ = ['CheckedParameters', 'double_descriptor', 'text_descriptor', 'model_parameters',
+           'declare_model_parameters', 'check_given', 'GivenParameter', 'bare_node_name',
+           'command_line_parameters', 'use_command_line', 'wrong_type']
 
 
 def double_descriptor(description: str, unit: str, low: float, high: float,
@@ -61,29 +41,28 @@ def text_descriptor(description: str, read_only: bool = True,
                                additional_constraints=constraints)
 
 
-def declare_leg_parameters(declare: Callable[[str, Any, ParameterDescriptor], Any]) -> None:
-    """Declare ``leg.*`` (read-only, defaults of :class:`LegParameters`) through ``declare``.
+def model_parameters(model: type[MechanicalModel]) -> dict[str, tuple[float, ParameterDescriptor]]:
+    """``{name: (default, descriptor)}`` of the node parameters of ``model``'s groups.
+
+    Every :class:`~softleg_control.models.base.ParameterGroup` of the model: ``<prefix>.<field>``
+    doubles, read-only, in ``[low, high]`` with their unit.
+    """
+    return {f'{group.prefix}.{name}': (
+                float(getattr(group.defaults, name)),
+                double_descriptor(f'{group.what} {name.replace("_", " ")} (robot: {model.name}; '
+                                  'restart to change)', unit, low, high, read_only=True))
+            for group in model.parameter_groups
+            for name, (unit, low, high) in group.ranges.items()}
+
+
+def declare_model_parameters(declare: Callable[[str, Any, ParameterDescriptor], Any],
+                             model: type[MechanicalModel]) -> None:
+    """Declare the parameters of ``model``'s groups (:func:`model_parameters`) by ``declare``.
 
     ``declare(name, default, descriptor)`` is the node's ``declare_parameter`` or a wrapper.
     """
-    defaults = LegParameters()
-    for name, (unit, low, high) in LEG_RANGES.items():
-        declare(f'leg.{name}', getattr(defaults, name),
-                double_descriptor(f'leg {name} (restart to change)', unit, low, high,
-                                  read_only=True))
-
-
-def declare_quadruped_parameters(declare: Callable[[str, Any, ParameterDescriptor], Any]) -> None:
-    """Declare ``quadruped.*`` (read-only, defaults of :class:`QuadrupedParameters`).
-
-    The body of ``robot: quadruped`` (its legs are the ``leg.*``); ``declare`` as for
-    :func:`declare_leg_parameters`.
-    """
-    defaults = QuadrupedParameters()
-    for name, (unit, low, high) in QUADRUPED_RANGES.items():
-        declare(f'{QUADRUPED_PREFIX}{name}', getattr(defaults, name),
-                double_descriptor(f'quadruped (robot: quadruped) {name.replace("_", " ")} '
-                                  f'(restart to change)', unit, low, high, read_only=True))
+    for name, (default, descriptor) in model_parameters(model).items():
+        declare(name, default, descriptor)
 
 
 @dataclass(frozen=True)

@@ -101,8 +101,7 @@ from softleg_control.ros.input_sources import graph_publishers, subscribe_with_i
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
     CheckedParameters,
-    declare_leg_parameters,
-    declare_quadruped_parameters,
+    declare_model_parameters,
     text_descriptor,
 )
 from softleg_control.sources import SourceTracker
@@ -194,14 +193,14 @@ class Recorder(CheckedParameters, Node):
         visuals = self.declare_parameter('visuals', True, ParameterDescriptor(
             description='write /robot_description, /tf (and /softleg/energy) computed from '
                         '/joint_states', **read_only)).value
-        self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
+        robot = self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
             'the robot of the visuals without run parameters in custom_data',
-            constraints=f'one of {sorted(MODELS)}'))
-        declare_leg_parameters(self.declare_parameter)
-        declare_quadruped_parameters(self.declare_parameter)
-        # the /** section's model and joint names are the other nodes'
+            constraints=f'one of {sorted(MODELS)}')).value
+        declare_model_parameters(self.declare_parameter, robot_class({'robot': robot}))
+        # the /** section's model parameters and joint names are the other nodes'
+        groups = {group.prefix for cls in MODELS.values() for group in cls.parameter_groups}
         self.refuse_undeclared(lambda name: name == 'joint_names'
-                               or name.partition('.')[0] in MODELS)
+                               or name.partition('.')[0] in groups)
         self._raw_subscriptions: dict[str, object] = {}
         self.failed = Future()
         """Done, with the error line, once the bag could not be written (module docstring)."""

@@ -179,8 +179,8 @@ def _set_value(text: str, option: str = '--set') -> tuple[tuple[str, ...], str, 
 
 
 @functools.cache
-def _declared_descriptors(node: str) -> tuple[str, dict[str, tuple[Any, Any]]]:
-    """The node name and ``{parameter: (default, descriptor)}`` of ``node``, as it declares.
+def _node_descriptors(node: str) -> tuple[str, dict[str, tuple[Any, Any]]]:
+    """The node name and ``{parameter: (default, descriptor)}`` of ``node`` built with defaults.
 
     ``node`` is ``controller`` or ``simulator``; the node itself is built once (its one list).
     """
@@ -193,9 +193,25 @@ def _declared_descriptors(node: str) -> tuple[str, dict[str, tuple[Any, Any]]]:
     return declared_descriptors(make_node)
 
 
-def _declared(node: str) -> dict[str, Any]:
-    """Defaults of the parameters the node of ``--set node.NAME`` declares."""
-    return {name: default for name, (default, _) in _declared_descriptors(node)[1].items()}
+def _declared_descriptors(node: str, robot: type[MechanicalModel]
+                          ) -> tuple[str, dict[str, tuple[Any, Any]]]:
+    """The node name and ``{parameter: (default, descriptor)}`` of ``node`` running ``robot``.
+
+    The default node's declarations with its robot's parameter groups replaced by ``robot``'s
+    (:func:`~softleg_control.ros.parameters.model_parameters`), as the node declares them.
+    """
+    from softleg_control.ros.parameters import model_parameters
+
+    name, declared = _node_descriptors(node)
+    default = robot_class({})
+    return name, {**{key: value for key, value in declared.items()
+                     if key not in model_parameters(default)},
+                  **model_parameters(robot)}
+
+
+def _declared(node: str, robot: type[MechanicalModel]) -> dict[str, Any]:
+    """Defaults of the parameters the node of ``--set node.NAME`` declares for ``robot``."""
+    return {name: default for name, (default, _) in _declared_descriptors(node, robot)[1].items()}
 
 
 def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> None:
@@ -212,10 +228,11 @@ def check_as_nodes(simulator: dict[str, Any], controller: dict[str, Any]) -> Non
     from softleg_control.ros.parameters import check_given
 
     for group, params in (('simulator', simulator), ('controller', controller)):
-        check_given(*_declared_descriptors(group), params)
+        check_given(*_declared_descriptors(group, robot_class(params)), params)
 
 
-def _declared_value(node: str, name: str, value: Any, option: str = '--set') -> Any:
+def _declared_value(node: str, name: str, value: Any, option: str,
+                    robot: type[MechanicalModel]) -> Any:
     """``value`` of ``--set node.name=value`` as the node takes it.
 
     An integer for a double parameter is that double (``kp=300`` is ``300.0``).
@@ -230,7 +247,7 @@ def _declared_value(node: str, name: str, value: Any, option: str = '--set') -> 
 
     from softleg_control.ros.parameters import wrong_type
 
-    declared = _declared(node)
+    declared = _declared(node, robot)
     if name not in declared:
         raise ConfigError(f'{option} {node}.{name}: softleg_{node} has no parameter {name!r}'
                           f'{did_you_mean(name, declared)}')
@@ -245,8 +262,12 @@ def _declared_value(node: str, name: str, value: Any, option: str = '--set') -> 
     return value
 
 
-def parse_set(text: str, option: str = '--set') -> list[tuple[str, str, Any]]:
+def parse_set(text: str, option: str = '--set', robot: type[MechanicalModel] | None = None
+              ) -> list[tuple[str, str, Any]]:
     """``(node, name, value)`` of each node a ``--set`` argument sets, as the node takes it.
+
+    ``robot`` is the model class the nodes run (default :data:`DEFAULT_ROBOT`'s): its
+    parameter groups are the ones they declare.
 
     Raises
     ------
@@ -255,7 +276,8 @@ def parse_set(text: str, option: str = '--set') -> list[tuple[str, str, Any]]:
         naming ``option``.
     """
     nodes, name, value = _set_value(text, option)
-    return [(node, name, _declared_value(node, name, value, option)) for node in nodes]
+    robot = robot_class({}) if robot is None else robot
+    return [(node, name, _declared_value(node, name, value, option, robot)) for node in nodes]
 
 
 def run_robot(args: argparse.Namespace) -> type[MechanicalModel]:
@@ -316,7 +338,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
                           embedding_amplitude=2.0 * float(amplitude))
     params = {'controller': controller, 'simulator': simulator}
     for text in args.set:
-        for node, name, value in parse_set(text):
+        for node, name, value in parse_set(text, robot=cls):
             if args.alpha is not None and node == 'controller' and name == 'alpha':
                 raise ConfigError(f'--set {text!r}: the sweep sets alpha; give it as --alpha')
             params[node][name] = value

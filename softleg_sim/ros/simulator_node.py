@@ -156,7 +156,7 @@ from std_msgs.msg import Float64MultiArray
 from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
-from softleg_control.models import model_class
+from softleg_control.models import model_class, robot_class
 from softleg_control.models.description import DescriptionModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
@@ -168,8 +168,7 @@ from softleg_control.ros.node_main import (
 )
 from softleg_control.ros.parameters import (
     CheckedParameters,
-    declare_leg_parameters,
-    declare_quadruped_parameters,
+    declare_model_parameters,
     double_descriptor,
     text_descriptor,
 )
@@ -181,9 +180,9 @@ from softleg_sim.simulation import (
     DEFAULTS,
     ENGINES,
     MODES,
-    ROBOTS,
     checked_command,
     settings_from_parameters,
+    simulated_robots,
 )
 
 __all__ = ['NODE_NAME', 'COMPLETE', 'SimulatorNode', 'main']
@@ -347,16 +346,17 @@ class SimulatorNode(CheckedParameters, Node):
 
     def _declare_parameters(self) -> None:
         self._declare('robot', DEFAULTS['robot'], text_descriptor(
-            'the simulated robot (quadruped: on engine mujoco)', constraints=f'one of {ROBOTS}',
+            'the simulated robot (quadruped: on engine mujoco)',
+            constraints=f'one of {simulated_robots()}',
             read_only=True))
         self._declare('engine', DEFAULTS['engine'], text_descriptor(
             'physics engine', constraints=f'one of {ENGINES}', read_only=True))
-        declare_leg_parameters(self._declare)
-        declare_quadruped_parameters(self._declare)
         described = self._declare('robot_description', DEFAULTS['robot_description'],
                                   text_descriptor(
             'URDF or MJCF of the robot (text or file, as ros2_control\'s); not empty: that '
             'robot on MuJoCo, robot and engine not used')).value
+        declare_model_parameters(self._declare, robot_class(
+            {'robot': self.get_parameter('robot').value, 'robot_description': described}))
         self._declare('springs_file', DEFAULTS['springs_file'], text_descriptor(
             'springs YAML of robot_description (empty: the springs in the description)'))
         self._declare('joint_names', DEFAULTS['joint_names'], text_descriptor(
