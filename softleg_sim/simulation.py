@@ -41,7 +41,7 @@ from softleg_control.errors import (
     SingularStateError,
     StateError,
 )
-from softleg_control.models import available_models, companion, model_class
+from softleg_control.models import DEFAULT_ROBOT, available_models, companion, model_class
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
@@ -429,7 +429,7 @@ class SimulatorSettings:
     fall_angle: float
     max_substep: float
     joint_names: tuple[str, ...]
-    robot: str = 'leg'
+    robot: str = DEFAULT_ROBOT
     engine: str = 'native'
     command_timeout: float = 0.1
     max_lag: float = 0.02
@@ -454,7 +454,7 @@ class SimulatorSettings:
         return companion(model_class(self.robot), 'simulation').from_settings(self)
 
 DEFAULTS: dict[str, Any] = {
-    'robot': 'leg',
+    'robot': DEFAULT_ROBOT,
     'engine': 'native',
     'profile': 'hardware',
     'mode': 'lockstep',

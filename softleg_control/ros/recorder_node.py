@@ -296,8 +296,9 @@ class Recorder(CheckedParameters, Node):
             raise RecordingError(f'robot must be one of {sorted(MODELS)}, got {robot!r}')
         groups = run_parameters(custom_data)
         simulator = groups.get('simulator') or {
-            f'{prefix}.{name}': parameter.value for prefix in ('leg', 'quadruped')
-            for name, parameter in self.get_parameters_by_prefix(prefix).items()} | {
+            f'{group.prefix}.{name}': parameter.value
+            for group in robot_class({'robot': robot}).parameter_groups
+            for name, parameter in self.get_parameters_by_prefix(group.prefix).items()} | {
             'robot': robot}
         if robot_class(simulator).free_body and BODY_ODOMETRY not in topics:
             raise RecordingError(f'the {robot_class(simulator).name}\'s /tf needs its body pose: '

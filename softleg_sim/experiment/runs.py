@@ -28,7 +28,7 @@ from softleg_control.bags.reading import CUSTOM_KEYS
 from softleg_control.config import config_file, did_you_mean, leg_parameters, load_parameters
 from softleg_control.control.controller import ControllerGains
 from softleg_control.errors import ConfigError, SoftlegError
-from softleg_control.models import DEFAULT_ROBOT, model_from_parameters, robot_class
+from softleg_control.models import DEFAULT_ROBOT, MODELS, model_from_parameters, robot_class
 from softleg_control.models.base import MechanicalModel
 from softleg_sim.simulation import settings_from_parameters
 
@@ -83,7 +83,7 @@ class RunSpec:
         """The run's parameters for the bag's ``metadata.yaml`` (read back by the analysis)."""
         leg = leg_parameters(self.simulator)
         run = {'alpha': self.alpha, 'duration': self.duration, 'backend': self.backend,
-               'robot': self.simulator.get('robot', 'leg'),
+               'robot': self.simulator.get('robot', DEFAULT_ROBOT),
                'profile': self.simulator.get('profile'), 'seed': self.simulator.get('seed'),
                'mode': self.simulator.get('mode')}
         return {CUSTOM_KEYS['leg']: json.dumps({f: getattr(leg, f)
@@ -155,8 +155,10 @@ NODE_GROUPS = ('controller', 'simulator')
 """The nodes ``--set GROUP.NAME=VALUE`` addresses by name."""
 
 
-SHARED_GROUPS = ('leg',)
-"""Parameter groups of the ``/**`` section: ``--set leg.NAME=VALUE`` sets every node's."""
+SHARED_GROUPS = tuple(sorted({group.prefix for cls in MODELS.values()
+                             for group in cls.parameter_groups}))
+"""The robots' parameter groups (``leg``, ``quadruped``), of the ``/**`` section:
+``--set leg.NAME=VALUE`` sets every node's."""
 
 
 def _set_value(text: str, option: str = '--set') -> tuple[tuple[str, ...], str, Any]:
