@@ -243,8 +243,8 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
         effects.push_end, sim.plant.constants, sim.fall_angle, sim.displacement_limit,
         effects.position_noise, effects.encoder_resolution, sim.noise, sim.noise_at, state,
         command, measured, constants, controller.tables, controller.gains_array,
-        controller.modal, controller.embedding.modal_equilibrium, controller.clock,
-        controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:])
+        controller.law_kernel, controller.modal, controller.embedding.modal_equilibrium,
+        controller.clock, controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:])
     if done:
         rows.count += done
         sim.stepped(done, state.tolist(), command.tolist(), measured.tolist(), noise_at)
@@ -254,7 +254,7 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
 @njit(cache=True)
 def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fall_angle,
                displacement_limit, noise_sigma, resolution, noise, noise_at, state, command,
-               measured, constants, tables, gains, modal, modal_equilibrium, clock, memory,
+               measured, constants, tables, gains, law, modal, modal_equilibrium, clock, memory,
                t_out, joints_out, values_out, state_out):
     """Up to ``count`` lockstep periods of the native leg, from step ``k``; the number done.
 
@@ -278,8 +278,8 @@ def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fa
         clock_new[:] = clock
         memory_new[:] = memory
         out = values_out[done]
-        if control_step(constants, tables, gains, modal, modal_equilibrium, y, t_ns, clock_new,
-                        memory_new, out) != DONE:
+        if control_step(constants, tables, gains, law, modal, modal_equilibrium, y, t_ns,
+                        clock_new, memory_new, out) != DONE:
             break
         c1 = out[COMMAND]
         c2 = out[COMMAND + 1]

@@ -45,10 +45,10 @@ displacement on every joint (the springs alone act), with a :class:`Status` and 
 Live parameter changes replace :attr:`Controller.gains` between steps.
 
 Compiled path: when the model has a compiled control step (:meth:`MechanicalModel.control_kernel
-<softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's) and the regulator is
-``bang_bang`` or ``adaptive``, :meth:`Controller.step` runs it
-(:mod:`softleg_control.control.kernels`: the same operations, bit for bit) and this module's Python
-code only for the samples it declines (every status but ``OK``, and the models or laws without a
+<softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's), :meth:`Controller.step`
+runs it with the energy law's compiled twin (:mod:`softleg_control.control.kernels`,
+:mod:`softleg_control.control.energy_law`: the same operations, bit for bit) and this module's
+Python code only for the samples it declines (every status but ``OK``, and the models without a
 kernel). ``Controller(..., compiled=False)`` runs the Python code alone, the reference
 ``test/test_fuzz_controller.py`` holds the kernel to on any stream.
 """
@@ -67,13 +67,8 @@ import numpy as np
 from softleg_control.control import kernels
 from softleg_control.control.estimation import VelocityEstimator
 from softleg_control.control.laws import saturate
-from softleg_control.control.regulators import (
-    REGULATORS,
-    AdaptiveLaw,
-    energy_target,
-    modal_torques,
-    normal_mode_reach,
-)
+from softleg_control.control.modal import modal_torques, normal_mode_reach
+from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ConfigError, ParameterError, SingularStateError, StateError
 from softleg_control.jit import NUMBA
 from softleg_control.manifold.embedding import Embedding, fit_embedding
@@ -132,7 +127,7 @@ class _CommonGains:
     The common settings below and, composed in (:data:`ControllerGains`), the own settings of
     every registered energy law (:data:`~softleg_control.control.regulators.REGULATORS`; the
     adaptive law's ``alpha_max``, ``adaptation_kp``, ``adaptation_ki``, ``amplitude_target``:
-    :class:`~softleg_control.control.regulators.AdaptiveSettings`).
+    :class:`~softleg_control.control.adaptive.AdaptiveSettings`).
 
     The ``range`` in each field's metadata is the closed interval a value must lie in (the node
     turns it into its parameter descriptor); stricter and cross-field rules are checked in
@@ -466,6 +461,7 @@ class Controller:
         self.check_gains(self._gains)
         self._active = self._absolute(self._gains)
         self._regulator = self._new_regulator(self._gains.regulator)
+        """The energy law bound to the model, with its state (the Python step's)."""
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
         self.kernel = model.control_kernel() if compiled and polynomial and NUMBA else None
@@ -475,10 +471,13 @@ class Controller:
         """The embedding's tables the kernel reads."""
         self.gains_array = self._kernel_gains(self._active)
         """The kernel's view of :attr:`gains` (:func:`.kernels.gains_array`)."""
+        self.law_kernel = self._law_kernel()
+        """The energy law's compiled twin the kernel calls (:attr:`.EnergyLaw.kernel`)."""
         self.clock = np.zeros(2, dtype=np.int64)
-        """The kernel's ``[t_prev_ns, seeded]``: while :attr:`compiled`, the filter's state
-        lives in :attr:`clock` and :attr:`memory` (``[positions, velocities]``)."""
-        self.memory = np.zeros(2 * m + 1)
+        """The kernel's ``[t_prev_ns, seeded]``: while :attr:`compiled`, the filter's and the
+        law's state live in :attr:`clock` and :attr:`memory` (``[positions, velocities, law
+        state]``)."""
+        self.memory = np.zeros(2 * m + self._regulator.law.memory)
         self.out = np.zeros(kernels.output_size(self._n, m))
         """The kernel's output of the last step it did."""
         self._y = np.zeros(m)
@@ -487,8 +486,9 @@ class Controller:
             # Compile (or load from numba's cache) now, not at the first sample of a run: a
             # step on no previous sample is declined at once and changes nothing.
             step, constants = self.kernel
-            step(constants, self.tables, self.gains_array, self.modal, self._modal_equilibrium,
-                 self._y, 0, np.zeros(2, dtype=np.int64), self.memory.copy(), self.out.copy())
+            step(constants, self.tables, self.gains_array, self.law_kernel, self.modal,
+                 self._modal_equilibrium, self._y, 0, np.zeros(2, dtype=np.int64),
+                 self.memory.copy(), self.out.copy())
 
     def flat_values(self, out: ControllerOutput) -> tuple[float, ...]:
         """``q + q_dot + X + X_dot + tau_q + command + (energy, tau_E, alpha, status)`` of ``out``.
@@ -528,7 +528,8 @@ class Controller:
         self._gains = gains
         self._active = self._absolute(gains)
         self.gains_array = self._kernel_gains(self._active)
-        if self.compiled:
+        self.law_kernel = self._law_kernel()
+        if compiled:
             self._to_arrays()
 
     def _new_regulator(self, name: str):
@@ -541,39 +542,40 @@ class Controller:
         return absolute_band(gains, self.model)
 
     def _kernel_gains(self, gains: ControllerGains) -> np.ndarray:
-        """:attr:`gains_array` of ``gains`` (the adaptive law's target and bound included)."""
-        if gains.regulator not in kernels.LAWS:
-            return np.zeros(0)
-        if gains.regulator == 'adaptive':
-            return kernels.gains_array(gains, *self._regulator.target(gains))
-        return kernels.gains_array(gains)
+        """:attr:`gains_array` of ``gains`` (the energy law's ``params`` included)."""
+        return kernels.gains_array(gains, self._regulator.parameters(gains))
+
+    def _law_kernel(self):
+        """The energy law's compiled twin where the model's kernel runs, else None."""
+        return None if self.kernel is None else self._regulator.law.kernel
 
     @property
     def compiled(self) -> bool:
-        """Whether the next normal step runs the compiled kernel (model and law have one)."""
-        return self.kernel is not None and self._gains.regulator in kernels.LAWS
+        """Whether the next normal step runs the compiled kernel (the model has one)."""
+        return self.kernel is not None
 
     def check_gains(self, gains: ControllerGains) -> None:
         """Check what ``gains`` need of the model.
 
         Where the model declares its joints' efforts (:attr:`MechanicalModel.effort_limits`),
-        ``alpha`` (and ``alpha_max``) must not ask more than they give on the modal coordinate
-        at the equilibrium (:func:`~.regulators.modal_reach` in torque) and
-        ``max_displacement`` not more than ``effort_i / k_i``. A non-zero
-        ``amplitude_target`` must have a normal mode (its energy is computed here once and
-        cached).
+        the energy law's torques (:attr:`.EnergyLaw.torques`: ``alpha`` of ``bang_bang``)
+        must not ask more than they give on the modal coordinate at the equilibrium
+        (:func:`~.modal.modal_torques`) and ``max_displacement`` not more than
+        ``effort_i / k_i``. The law must make its parameters of the gains
+        (:attr:`.EnergyLaw.parameters`: e.g. an ``amplitude_target`` with a normal mode).
 
         Raises
         ------
         ParameterError
-            If a setting is beyond the model's efforts, or the amplitude target is beyond the
-            family of normal modes (reason in the message).
+            If a setting is beyond the model's efforts, or the law refuses the gains (reason
+            in the message).
         """
+        law = REGULATORS[gains.regulator]
         efforts = self.model.effort_limits
         if efforts is not None:
             torque = modal_torques(self.model, self.embedding.mode,
                                    self.embedding.coordinates[0])
-            for name in ('alpha', 'alpha_max'):
+            for name in law.torques:
                 value = getattr(gains, name)
                 over = [j for j, (t, e) in enumerate(zip(torque, efforts, strict=True))
                         if abs(t) * value > e]
@@ -588,9 +590,8 @@ class Controller:
                         f'max_displacement = {gains.max_displacement!r} rad needs '
                         f'{gains.max_displacement * k:.6g} N m of joint {self.joint_names[j]!r},'
                         f' beyond its effort {e!r} N m')
-        if gains.amplitude_target != 0.0:
-            energy_target(self._absolute(gains), self.model, self.embedding.mode,
-                          self.embedding.coordinates[0])
+        law.parameters(self._absolute(gains), self.model, self.embedding.mode,
+                       self.embedding.coordinates[0])
 
     def reset(self) -> None:
         """Forget every previous sample (the next step is a first sample) and regulator state."""
@@ -628,9 +629,9 @@ class Controller:
                 if len(positions) == len(y):
                     y[:] = positions
                     step, constants = self.kernel
-                    if step(constants, self.tables, self.gains_array, self.modal,
-                            self._modal_equilibrium, y, t_ns, self.clock, self.memory,
-                            self.out) == kernels.DONE:
+                    if step(constants, self.tables, self.gains_array, self.law_kernel,
+                            self.modal, self._modal_equilibrium, y, t_ns, self.clock,
+                            self.memory, self.out) == kernels.DONE:
                         return self.kernel_output(t_ns)
             except (TypeError, ValueError):
                 pass   # not numbers: the Python step says so
@@ -652,15 +653,15 @@ class Controller:
             o[at['saturated']] != 0.0)
 
     def _to_python(self) -> None:
-        """The filter state the kernel keeps (:attr:`clock`, :attr:`memory`) to the Python step.
+        """The state the kernel keeps (:attr:`clock`, :attr:`memory`) to the Python step.
 
-        ``clock[1]``: 0 no previous sample, 1 the arrays hold it, 2 the Python objects do (a
-        stamp beyond int64, which the kernel declines until the filter restarts).
+        The filter's and the law's. ``clock[1]``: 0 no previous sample, 1 the arrays hold it,
+        2 the Python objects do (a stamp beyond int64, which the kernel declines until the
+        filter restarts).
         """
-        if isinstance(self._regulator, AdaptiveLaw):
-            self._regulator.integral = float(self.memory[-1])
+        m = len(self._safe)
+        self._regulator.state = self.memory[2 * m:].tolist()
         if self.clock[1] != 2:
-            m = len(self._safe)
             seeded = bool(self.clock[1])
             memory = self.memory.tolist()
             self._estimator.restore(tuple(memory[:m]) if seeded else None,
@@ -668,13 +669,19 @@ class Controller:
             self._t_ns = int(self.clock[0]) if seeded else None
 
     def _to_arrays(self) -> None:
-        """The Python step's filter state to the kernel's arrays (:meth:`_to_python` reversed)."""
+        """The Python step's state to the kernel's arrays (:meth:`_to_python` reversed).
+
+        :attr:`memory` is made anew when the law's state has another length (a law changed).
+        """
         m = len(self._safe)
         previous, velocities = self._estimator.state
-        self.memory[-1] = getattr(self._regulator, 'integral', 0.0)
+        state = self._regulator.state
+        if len(self.memory) != 2 * m + len(state):
+            self.memory = np.zeros(2 * m + len(state))
+        self.memory[2 * m:] = state
         if previous is None or self._t_ns is None:
             self.clock[:] = 0
-            self.memory[:-1] = 0.0
+            self.memory[:2 * m] = 0.0
         elif -2**63 <= self._t_ns < 2**63:
             self.clock[0] = self._t_ns
             self.clock[1] = 1
@@ -775,11 +782,11 @@ def task_domain(model: MechanicalModel, gains: ControllerGains, mode: int | str 
                 modal_coordinate: str | None = None) -> float:
     """Fit domain amplitude ``A`` (units of the modal coordinate) of the swing ``gains`` ask for.
 
-    ``A = DOMAIN_MARGIN * s``, :data:`DOMAIN_MARGIN` above the task's swing ``s``: the
-    ``amplitude_target`` when it is not 0 and the regulator targets it (the law has such a
-    setting, ``adaptive``), else the reach of the exact normal mode whose energy is the band's
-    upper end ``E+`` (:func:`~softleg_control.control.regulators.normal_mode_reach`: the larger
-    turning point from the equilibrium, ``energy_reference`` applied).
+    ``A = DOMAIN_MARGIN * s``, :data:`DOMAIN_MARGIN` above the task's swing ``s``: the energy
+    law's swing setting (:attr:`.EnergyLaw.swing`, ``amplitude_target`` of ``adaptive``) when
+    it is not 0, else the reach of the exact normal mode whose energy is the band's upper end
+    ``E+`` (:func:`~softleg_control.control.modal.normal_mode_reach`: the larger turning point
+    from the equilibrium, ``energy_reference`` applied).
 
     Raises
     ------
@@ -787,10 +794,9 @@ def task_domain(model: MechanicalModel, gains: ControllerGains, mode: int | str 
         If ``E+`` is not above the model's equilibrium energy or has no normal mode (set the
         domain explicitly then, ``embedding_amplitude``).
     """
-    settings = REGULATORS[gains.regulator].settings
-    if gains.amplitude_target != 0.0 and settings is not None and any(
-            spec.name == 'amplitude_target' for spec in fields(settings)):
-        return DOMAIN_MARGIN * gains.amplitude_target
+    swing = REGULATORS[gains.regulator].swing
+    if swing is not None and getattr(gains, swing) != 0.0:
+        return DOMAIN_MARGIN * getattr(gains, swing)
     upper = absolute_band(gains, model).energy_upper
     try:
         swing = normal_mode_reach(model, upper, mode, modal_coordinate)

@@ -3,32 +3,35 @@
 :meth:`Controller.step <softleg_control.control.controller.Controller.step>` is Python; when the
 model provides a compiled control step (:meth:`MechanicalModel.control_kernel
 <softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's in
-:mod:`softleg_control.models.leg_kernels`) and the energy law is one of :data:`LAWS`, the
-controller runs that kernel on every sample and the Python code only on the samples the kernel
-declines: the first sample, a stale or bad stamp, bad input, a singular or refused state. The
-kernel does the same IEEE operations in the same order as the Python path (``@njit``, no
-``fastmath``), so its outputs equal the Python ones to the last bit
-(``test/test_fuzz_controller.py``, any stream; ``test/test_loop.py``); the ROS node and the
-headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which calls the kernel in its
-compiled loop) run this one code.
+:mod:`softleg_control.models.leg_kernels`), the controller runs that kernel on every sample and
+the Python code only on the samples the kernel declines: the first sample, a stale or bad
+stamp, bad input, a singular or refused state. The kernel does the same IEEE operations in the
+same order as the Python path (``@njit``, no ``fastmath``), so its outputs equal the Python ones
+to the last bit (``test/test_fuzz_controller.py``, any stream; ``test/test_loop.py``); the ROS
+node and the headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which calls the kernel
+in its compiled loop) run this one code.
 
-A model's kernel is ``step(constants, tables, gains, modal, modal_equilibrium, y, t_ns, clock,
-memory, out)``, composed of the functions below and the model's own compiled maps, and returns
+A model's kernel is ``step(constants, tables, gains, law, modal, modal_equilibrium, y, t_ns,
+clock, memory, out)``, composed of the functions below and the model's own compiled maps, and
+returns
 
 - :data:`DONE`: the step is done, ``out`` holds its values (:data:`OUTPUT` layout) and
-  ``memory`` the filter's new state, ``clock[0]`` the stamp;
+  ``memory`` the filter's and the law's new state, ``clock[0]`` the stamp;
 - :data:`DECLINED`: nothing was changed; the Python path must take this sample.
 
-Arrays (all float64 unless said):
+Arguments (arrays float64 unless said):
 
-- ``gains``: :func:`gains_array`: the :data:`GAINS` fields of :class:`ControllerGains`, the
-  law's code (:data:`LAWS`) and the adaptive law's target energy and bound;
+- ``gains``: :func:`gains_array`: the :data:`GAINS` fields of :class:`ControllerGains`, then
+  the energy law's ``params`` (from :data:`LAW_PARAMS` on);
+- ``law``: the address (int) of the energy law's compiled twin, :attr:`EnergyLaw.kernel
+  <softleg_control.control.energy_law.EnergyLaw.kernel>` (called through
+  :func:`~softleg_control.control.energy_law.law_at`: one compiled step for every law);
 - ``tables``: the embedding's Horner tables, :meth:`Embedding.horner_tables
   <softleg_control.manifold.embedding.Embedding.horner_tables>`;
 - ``clock``: int64 ``[t_prev_ns, seeded]`` (``seeded`` 1 when the arrays hold the previous
   sample, 0 before the first one, 2 when the Python objects hold it: a stamp beyond int64);
-- ``memory``: the velocity filter's ``[positions (m), velocities (m)]`` and the adaptive law's
-  integral ``u_I`` [N m] (0 for ``bang_bang``);
+- ``memory``: the velocity filter's ``[positions (m), velocities (m)]``, then the law's state
+  (its ``memory`` floats);
 - ``out``: :func:`output_size` values, :data:`OUTPUT` layout.
 """
 
@@ -38,25 +41,20 @@ import math
 
 import numpy as np
 
-from softleg_control.control.laws import adaptive_step, bang_bang, saturate
+from softleg_control.control.energy_law import law_at
+from softleg_control.control.laws import saturate
 from softleg_control.jit import njit
 
-__all__ = ['GAINS', 'LAWS', 'DONE', 'DECLINED', 'gains_array', 'output_size', 'output_slices',
-           'views', 'start', 'screen', 'estimate', 'reference', 'energy_action',
+__all__ = ['GAINS', 'LAW_PARAMS', 'DONE', 'DECLINED', 'gains_array', 'output_size',
+           'output_slices', 'views', 'start', 'screen', 'estimate', 'reference', 'energy_action',
            'generalized_forces', 'displacements', 'finish', 'commit']
 
-GAINS = ('kp', 'kd', 'alpha', 'energy_lower', 'energy_upper', 'window_lower', 'window_upper',
-         'velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
-         'max_joint_angle', 'adaptation_kp', 'adaptation_ki')
-"""The settings a kernel reads, the head of its ``gains`` array (then ``law, target, limit``)."""
+GAINS = ('kp', 'kd', 'velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
+         'max_joint_angle')
+"""The settings a kernel reads, the head of its ``gains`` array (then the law's ``params``)."""
 
-(KP, KD, ALPHA, ENERGY_LOWER, ENERGY_UPPER, WINDOW_LOWER, WINDOW_UPPER, CUTOFF, MAX_DISPLACEMENT,
- STATE_TIMEOUT, MIN_KNEE_BEND, MAX_JOINT_ANGLE, ADAPTATION_KP, ADAPTATION_KI, LAW, TARGET,
- LIMIT) = range(len(GAINS) + 3)
-
-LAWS = ('bang_bang', 'adaptive')
-"""The energy laws a kernel runs (:data:`~softleg_control.control.regulators.REGULATORS`
-names), by their code in ``gains``."""
+(KP, KD, CUTOFF, MAX_DISPLACEMENT, STATE_TIMEOUT, MIN_KNEE_BEND, MAX_JOINT_ANGLE,
+ LAW_PARAMS) = range(len(GAINS) + 1)
 
 DONE = 0
 """The kernel did the step."""
@@ -72,14 +70,13 @@ torques, ``saturated`` (1.0 if a displacement was clipped). Its head, ``q .. sta
 flat tuple of :meth:`Controller.state_values`."""
 
 
-def gains_array(gains, target: float = math.nan, limit: float = math.nan) -> np.ndarray:
-    """The kernels' float64 ``gains`` of a :class:`ControllerGains` whose law is in :data:`LAWS`.
+def gains_array(gains, params) -> np.ndarray:
+    """The kernels' float64 ``gains``: the :data:`GAINS` of a :class:`ControllerGains`, ``params``.
 
-    The :data:`GAINS`, the law's code, and for ``adaptive`` its target energy ``E*`` [J] and
-    bound ``u_max`` [N m] (``AdaptiveLaw.target``).
+    ``params`` the energy law's (:meth:`Regulator.parameters
+    <softleg_control.control.energy_law.Regulator.parameters>`).
     """
-    return np.array([getattr(gains, name) for name in GAINS]
-                    + [LAWS.index(gains.regulator), target, limit], dtype=np.float64)
+    return np.array([getattr(gains, name) for name in GAINS] + list(params), dtype=np.float64)
 
 
 def output_size(n: int, m: int) -> int:
@@ -196,19 +193,19 @@ def reference(tables, modal, modal_equilibrium, x_m, x_m_dot, X, X_dot):
 
 
 @njit(cache=True)
-def energy_action(gains, memory, energy, theta, theta_dot, dt):
-    """``(tau_E, alpha [N m], integral [N m])`` of the law: the regulators' own functions.
+def energy_action(law, gains, memory, m, energy, theta, theta_dot, dt):
+    """``(tau_E, alpha [N m], new_state)`` of the energy law at address ``law``, ``m`` joints.
 
-    ``bang_bang`` (:func:`.laws.bang_bang`, ``alpha`` the gain) or ``adaptive``
-    (:func:`.laws.adaptive_step` on the integral in ``memory[-1]``); ``integral`` is the
-    law's state after the step (unchanged for ``bang_bang``), for :func:`commit`.
+    ``law(params, state, new_state, energy, theta, theta_dot, dt)`` (:func:`.law_at`) on ``params =
+    gains[LAW_PARAMS:]``, ``state = memory[2 m:]`` and ``new_state`` a copy of it
+    (:mod:`softleg_control.control.energy_law`); ``new_state`` is the law's state after the
+    step, for :func:`commit`.
     """
-    if gains[LAW] == 1.0:
-        return adaptive_step(energy, theta, theta_dot, dt, memory[-1], gains[TARGET],
-                             gains[LIMIT], gains[ADAPTATION_KP], gains[ADAPTATION_KI],
-                             gains[WINDOW_LOWER], gains[WINDOW_UPPER])
-    return (bang_bang(energy, theta, theta_dot, gains[ENERGY_LOWER], gains[ENERGY_UPPER],
-                      gains[WINDOW_LOWER], gains[WINDOW_UPPER]), gains[ALPHA], memory[-1])
+    state = memory[2 * m:]
+    new_state = state.copy()
+    tau_e, alpha = law_at(law)(gains[LAW_PARAMS:], state, new_state, energy, theta,
+                                theta_dot, dt)
+    return tau_e, alpha, new_state
 
 
 @njit(cache=True)
@@ -245,7 +242,7 @@ def displacements(gains, tau_joints, stiffness, command):
 
 
 @njit(cache=True)
-def finish(gains, out, n, m, stiffness, energy, tau_E, alpha, integral, dt, y, t_ns, clock,
+def finish(gains, out, n, m, stiffness, energy, tau_E, alpha, new_state, dt, y, t_ns, clock,
            memory):
     """The step's end; returns :data:`DONE`.
 
@@ -261,17 +258,18 @@ def finish(gains, out, n, m, stiffness, energy, tau_E, alpha, integral, dt, y, t
     out[at + 3] = 0.0
     out[at + 4] = dt
     out[at + 5 + 2 * m] = 1.0 if clipped else 0.0
-    commit(y, t_ns, rates, integral, clock, memory)
+    commit(y, t_ns, rates, new_state, clock, memory)
     return DONE
 
 
 @njit(cache=True)
-def commit(y, t_ns, rates, integral, clock, memory):
-    """Make the sample the previous one: ``memory = [y, rates, integral]``, ``clock[0] = t_ns``."""
+def commit(y, t_ns, rates, new_state, clock, memory):
+    """Make the sample the previous one: ``memory = [y, rates, new_state]``, ``clock = t_ns``."""
     m = y.shape[0]
     for i in range(m):
         memory[i] = y[i]
         memory[m + i] = rates[i]
-    memory[2 * m] = integral
+    for i in range(new_state.shape[0]):
+        memory[2 * m + i] = new_state[i]
     clock[0] = t_ns
     clock[1] = 1

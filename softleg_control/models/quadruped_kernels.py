@@ -334,7 +334,8 @@ def joint_torques(c, q, tau_q, tau_joints):
 
 
 @njit(cache=True)
-def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, memory, out):
+def control_step(c, tables, gains, law, modal, modal_equilibrium, y, t_ns, clock, memory,
+                 out):
     """The controller's normal path on the quadruped (:mod:`softleg_control.control.kernels`).
 
     ``out`` in the :data:`~softleg_control.control.kernels.OUTPUT` layout for 3 coordinates
@@ -349,8 +350,8 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     e = energy(c, X, X_dot)
     if math.isnan(e):
         return DECLINED
-    tau_e, alpha, integral = energy_action(gains, memory, e, q[modal] - modal_equilibrium,
-                                           q_dot[modal], dt)
+    tau_e, alpha, new_state = energy_action(law, gains, memory, 2 * LEGS, e,
+                                            q[modal] - modal_equilibrium, q_dot[modal], dt)
     mass = np.empty((3, 3))
     if not mass_matrix(c, q, mass):
         return DECLINED
@@ -358,5 +359,5 @@ def control_step(c, tables, gains, modal, modal_equilibrium, y, t_ns, clock, mem
     if not joint_torques(c, q, tau_q, tau_joints):
         return DECLINED
     stiffness = np.full(2 * LEGS, c[STIFFNESS])
-    return finish(gains, out, 3, 2 * LEGS, stiffness, e, tau_e, alpha, integral, dt, y, t_ns,
+    return finish(gains, out, 3, 2 * LEGS, stiffness, e, tau_e, alpha, new_state, dt, y, t_ns,
                   clock, memory)
