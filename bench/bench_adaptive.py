@@ -18,7 +18,8 @@ import timeit
 import verdict
 
 from softleg_control.control.controller import Controller, ControllerGains
-from softleg_control.control.regulators import REGULATORS, normal_mode_energy
+from softleg_control.control.modal import normal_mode_energy
+from softleg_control.control.regulators import REGULATORS
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel
 

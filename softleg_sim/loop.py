@@ -244,7 +244,8 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
         effects.position_noise, effects.encoder_resolution, sim.noise, sim.noise_at, state,
         command, measured, constants, controller.tables, controller.gains_array,
         controller.law_kernel, controller.modal, controller.embedding.modal_equilibrium,
-        controller.clock, controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:])
+        controller.clock, controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:],
+        rows.state[at:])
     if done:
         rows.count += done
         sim.stepped(done, state.tolist(), command.tolist(), measured.tolist(), noise_at)

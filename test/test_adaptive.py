@@ -12,16 +12,12 @@ import pytest
 from rclpy.parameter import Parameter
 
 from softleg_control.bags.signals import swing_metrics
+from softleg_control.control import adaptive
+from softleg_control.control.adaptive import adaptive_limit, adaptive_step, energy_target
 from softleg_control.control.controller import Controller, ControllerGains
-from softleg_control.control.laws import adaptive_step
-from softleg_control.control.regulators import (
-    REGULATORS,
-    AdaptiveLaw,
-    adaptive_limit,
-    energy_target,
-    modal_reach,
-    normal_mode_energy,
-)
+from softleg_control.control.energy_law import Regulator
+from softleg_control.control.modal import modal_reach, normal_mode_energy
+from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.manifold.normal_modes import nnm_family
@@ -59,7 +55,7 @@ def test_defaults_are_the_documented_ones_and_a_fresh_law_has_no_integral(model)
     assert (gains.alpha_max, gains.adaptation_kp, gains.adaptation_ki) == (10.0, 2.0, 1.5)
     ControllerGains(regulator='adaptive', alpha_max=50.0, adaptation_kp=1e3, adaptation_ki=1e3)
     law = REGULATORS['adaptive'](model=model)
-    assert law.integral == 0.0
+    assert law.state == [0.0]   # the integral u_I
     # first step, e = 21.5 - 21.0 = 0.5 J: u = 0 + kp e = 1 N m exactly (no integral yet)
     _, alpha = law(21.0, 0.0, 1.0, 1e-3, gains)
     assert alpha == 1.0
@@ -223,11 +219,13 @@ def test_bad_adaptive_gains_are_rejected(name, value, reason):
 
 def test_adaptive_law_caches_its_target_per_gains_object(model):
     law = REGULATORS['adaptive'](model=model)
-    assert isinstance(law, AdaptiveLaw)
+    assert isinstance(law, Regulator) and law.law is adaptive.LAW
+    # params (E*, u_max, k_P, k_I, window_lower, window_upper)
     band = ControllerGains(regulator='adaptive', alpha_max=20.0)
-    assert law.target(band) == (21.5, 12.5)     # limit: k max_displacement = 12.5 N m
+    assert law.parameters(band) == (21.5, 12.5, 2.0, 1.5, -0.1, 0.1)   # k max_disp. 12.5 N m
+    assert law.parameters(band) is law.parameters(band)                # kept per gains object
     swing = replace(band, amplitude_target=0.35, alpha_max=3.0)
-    assert law.target(swing) == (normal_mode_energy(model, 0.35), 3.0)
+    assert law.parameters(swing)[:2] == (normal_mode_energy(model, 0.35), 3.0)
     _, alpha = law(15.0, 0.0, 1.0, 1e-3, swing)
     assert alpha == 3.0
 

@@ -18,7 +18,7 @@ from softleg_control.control.controller import (
     task_domain,
 )
 from softleg_control.control.estimation import high_pass_pole
-from softleg_control.control.regulators import normal_mode_reach
+from softleg_control.control.modal import normal_mode_reach
 from softleg_control.errors import ConfigError, ParameterError, StateError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.manifold.normal_modes import nnm_family
@@ -250,25 +250,29 @@ def test_new_gains_apply_at_the_next_step(model, embedding):
         live.gains = {'kp': 1.0}
 
 
-def test_switching_between_the_compiled_and_the_python_law_keeps_the_filter(model, embedding):
-    # bang_bang and adaptive run the compiled step, continuous the Python one: switching the
-    # law live every 40 steps hands the filter state from the kernel's arrays to the Python
-    # estimator and back (and starts each new law afresh); every output equals, to the last
-    # bit (repr), that of a Python-only controller given the same switches.
+def test_switching_the_law_live_keeps_the_filter(model, embedding):
+    # Every law runs the compiled step with its own twin: switching the law live every 40
+    # steps hands the filter state from the kernel's arrays to the Python estimator and back,
+    # and starts each new law afresh (the adaptive law's state, its integral, joins the
+    # kernel's memory and leaves it); every output equals, to the last bit (repr), that of a
+    # Python-only controller given the same switches.
     r_star = model.equilibrium_radius()
     samples = [joints(model, 0.2 * math.sin(0.005 * i), r_star - 0.002) for i in range(200)]
     laws = [replace(ControllerGains(), regulator=name)
             for name in ('bang_bang', 'continuous', 'adaptive')]
     both = Controller(model, embedding), Controller(model, embedding, compiled=False)
     compiled_steps = 0
+    sizes = set()
     for i, x in enumerate(samples):
         if i % 40 == 0:
             for controller in both:
                 controller.gains = laws[i // 40 % 3]
         compiled_steps += both[0].compiled
+        sizes.add(len(both[0].memory))
         a, b = (controller.step(x, i * MS) for controller in both)
         assert repr(a) == repr(b), i
-    assert compiled_steps == 120 and not both[1].compiled
+    assert compiled_steps == 200 and not both[1].compiled
+    assert sizes == {2 + 2, 2 + 2 + 1}   # positions, rates (and the adaptive integral)
 
 
 @pytest.mark.parametrize(('change', 'match'), [

@@ -31,6 +31,7 @@ from softleg_control.control.controller import (
     Status,
     controller_from_parameters,
 )
+from softleg_control.control.kernels import LAW_PARAMS
 from softleg_control.errors import ConfigError, ParameterError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models.leg import LegModel, LegParameters
@@ -436,7 +437,9 @@ def test_energy_band_from_the_equilibrium_set_live(harness_factory, model):
         Parameter('energy_lower', value=1.0), Parameter('energy_upper', value=2.0)])
     assert result.successful
     rest = model.equilibrium_energy()          # 19.763 J
-    assert h.node.controller.gains_array[3:5].tolist() == [rest + 1.0, rest + 2.0]
+    # bang_bang's params, (E-, E+, window, alpha), follow the common gains in the kernel's array
+    band = h.node.controller.gains_array[LAW_PARAMS:LAW_PARAMS + 2]
+    assert band.tolist() == [rest + 1.0, rest + 2.0]
     [bad] = h.node.set_parameters([Parameter('energy_reference', value='zero')])
     assert not bad.successful and 'energy_reference must be one of' in bad.reason
 

@@ -30,7 +30,6 @@ from softleg_control.control.controller import (
     ControllerGains,
     Status,
 )
-from softleg_control.control.kernels import LAWS
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
 from softleg_control.manifold.embedding import fit_embedding
@@ -54,7 +53,7 @@ INT64_MAX = 2**63 - 1
 GAIN_FIELDS = {spec.name: spec for spec in fields(ControllerGains)}
 POSITIVE = ('velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
             'max_joint_angle')
-STATELESS = tuple(sorted(name for name in REGULATORS if name != 'adaptive'))
+STATELESS = tuple(sorted(name for name, law in REGULATORS.items() if law.memory == 0))
 # amplitude_target != 0 costs a normal-mode family (0.05..1.3 s, cached per value): the stream
 # properties draw it from these; the gains properties below draw any value.
 AMPLITUDE_TARGETS = (0.0, 0.1)
@@ -358,7 +357,7 @@ def test_the_compiled_step_is_the_python_step_bit_for_bit(leg, gains, start_ns, 
     if sut is None:
         return
     python = Controller(model, embedding, gains, compiled=False)
-    assert sut.compiled is (gains.regulator in LAWS) and not python.compiled
+    assert sut.compiled and not python.compiled   # every law has its compiled twin
     CASES['compiled = Python, bit for bit' + (' (compiled)' if sut.compiled else '')] += 1
     s = Stream(model, gains, start_ns)
     for event in stream:
@@ -396,8 +395,8 @@ def test_dropped_messages_leave_the_state_unchanged(leg, gains, start_ns, stream
 @given(gains=stream_gains(STATELESS), start_ns=start_stamps, stream=events)
 def test_a_restarted_filter_forgets_everything_before(leg, gains, start_ns, stream):
     # FIRST_SAMPLE, a clock jump back and STALE seed the filter from the sample: from there on
-    # the controller is a fresh one whose first sample that was (stateless regulators; the
-    # adaptive law keeps its integral by design).
+    # the controller is a fresh one whose first sample that was (stateless regulators; a law
+    # with state, the adaptive one's integral, keeps it by design).
     model, embedding = leg
     sut = controller(model, embedding, gains)
     if sut is None:

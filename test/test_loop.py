@@ -36,14 +36,14 @@ def leg(request):
 
 
 def runs(leg, effects, duration, block, *, gains=None, initial=None, answer_end=True,
-         displacement_limit=1.0):
+         displacement_limit=1.0, compiled=True):
     """The same run by ``lockstep`` and by ``lockstep_blocks``: both (steps, sim, controller)."""
     params, model, embedding = leg
     out = []
     for blocks in (False, True):
         sim = Simulation(params, effects, 1000.0, 7, initial,
                          displacement_limit=displacement_limit)
-        controller = Controller(model, embedding, gains)
+        controller = Controller(model, embedding, gains, compiled=compiled)
         if blocks:
             steps = list(lockstep_blocks(sim, controller, NAMES, duration, block,
                                          answer_end=answer_end))
@@ -88,7 +88,8 @@ def compiled_steps(monkeypatch):
 
 
 @pytest.mark.parametrize(('block', 'law'), [(1, 'bang_bang'), (7, 'bang_bang'),
-                                           (1000, 'bang_bang'), (7, 'adaptive')])
+                                           (1000, 'bang_bang'), (7, 'adaptive'),
+                                           (50, 'continuous')])
 def test_blocks_are_the_lockstep_steps_on_the_hardware_profile(leg, block, law, compiled_steps):
     # 2 s of the hardware profile from the config's start (noise rows drawn ahead, quantized
     # positions, lagged motors): 2001 steps; the first sample (no velocity yet) and the end
@@ -138,9 +139,8 @@ def test_a_fall_ends_both_loops_at_the_same_step(leg, compiled_steps):
 
 
 def test_a_python_only_controller_runs_every_step_by_lockstep(leg, compiled_steps):
-    # The continuous law has no kernel: lockstep_blocks gives lockstep's steps, none compiled.
-    gains = ControllerGains(regulator='continuous')
-    reference, blocks = runs(leg, HARDWARE, 0.3, 100, gains=gains,
+    # A controller without its kernel: lockstep_blocks gives lockstep's steps, none compiled.
+    reference, blocks = runs(leg, HARDWARE, 0.3, 100, compiled=False,
                              initial=joint_state_from_polar(leg[1], 0.05, 0.6))
     assert_same(reference, blocks)
     assert sum(compiled_steps) == 0

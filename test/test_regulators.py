@@ -4,9 +4,12 @@ import itertools
 
 import pytest
 
+from softleg_control.control.adaptive import AdaptiveSettings
+from softleg_control.control.bang_bang import bang_bang
 from softleg_control.control.controller import ControllerGains
-from softleg_control.control.laws import bang_bang, continuous, in_window, saturate
-from softleg_control.control.regulators import REGULATORS, normal_mode_reach
+from softleg_control.control.laws import in_window, saturate
+from softleg_control.control.modal import normal_mode_reach
+from softleg_control.control.regulators import REGULATORS
 from softleg_control.errors import ParameterError
 from softleg_control.manifold.normal_modes import nnm_family
 
@@ -66,7 +69,6 @@ def test_energy_rate_points_toward_the_band(law):
 
 def test_continuous_law_is_rate_times_distance_to_the_band_centre():
     # tau_E = theta_dot (E_target - E), E_target = (21 + 22) / 2 = 21.5 J.
-    assert continuous(20.5, 2.0, 21.5) == 2.0
     gains = ControllerGains(alpha=0.3, regulator='continuous')
     tau_e, alpha = REGULATORS['continuous']()(23.0, 0.4, -1.5, 1e-3, gains)
     assert (tau_e, alpha) == (pytest.approx(-1.5 * (21.5 - 23.0)), 0.3)
@@ -92,9 +94,6 @@ def test_each_law_owns_its_settings_and_the_gains_compose_them():
     # The adaptive law's parameters live in its own settings record; ControllerGains is the
     # common settings plus every registered law's, each validated by its range.
     from dataclasses import fields
-
-    from softleg_control.control.regulators import AdaptiveSettings
-    from softleg_control.errors import ParameterError
 
     own = {spec.name for spec in fields(AdaptiveSettings)}
     assert own == {'alpha_max', 'adaptation_kp', 'adaptation_ki', 'amplitude_target'}
