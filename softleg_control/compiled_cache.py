@@ -5,7 +5,10 @@ function of another file (the leg's control step inlines :mod:`softleg_control.c
 would keep running the old code after that other file changed. Here the cache folder is named
 by a hash of every softleg source file that uses numba (directly, or through
 :mod:`softleg_control.jit`): any edit to one of them gives a new,
-empty folder, and every kernel is compiled afresh from the current sources.
+empty folder, and every kernel is compiled afresh from the current sources. An energy law's
+compiled twin (:mod:`softleg_control.control.energy_law`) is called through its address, never
+inlined into a step: numba keys it on its own module's file, wherever that module lives, and
+the softleg helpers it inlines key the folder.
 """
 
 from __future__ import annotations
