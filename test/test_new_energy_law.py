@@ -124,7 +124,7 @@ for i in range(2000):
 out['mismatch'] = mismatch
 out['commands'] = commands
 out['state'] = [compiled.memory.tolist(), python._regulator.state]
-out['cache_hits'] = sum(REGULATORS['energy_p']._dispatcher.stats.cache_hits.values())
+out['cache_hits'] = sum(REGULATORS['energy_p'].compiled.stats.cache_hits.values())
 if 'loop' in sys.argv:
     trace = closed_loop({'regulator': 'energy_p'}, duration=20.0)
     ends, means = swing_energy(trace.t, trace.theta, trace.energy)

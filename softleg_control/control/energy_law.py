@@ -14,16 +14,17 @@ module that builds an :class:`EnergyLaw` record and one entry in the registry
    - ``state``, shape (s,) with ``s =`` :attr:`~EnergyLaw.memory`: the law's state after the
      previous step (zeros after a reset), read only;
    - ``new_state``, shape (s,): a copy of ``state`` on entry; the law writes the entries that
-     change (the controller keeps it as the state of a step it completes);
+     change (the controller keeps it as the law's state);
    - ``energy`` [J] on the manifold, ``theta`` the modal coordinate from its equilibrium
      (units of the coordinate), ``theta_dot`` its rate (per second), ``dt`` [s] > 0 since
      the previous sample;
    - returns ``tau_E`` (the action) and ``alpha`` [N m] (the gain it used).
 
    The Python step calls ``function`` with tuples and lists of floats; the compiled step
-   (:mod:`softleg_control.control.kernels`) calls :attr:`~EnergyLaw.kernel`, ``function``
-   compiled by numba for :func:`signature`, with arrays, and the outputs agree to the last
-   bit (``test/test_fuzz_controller.py``, ``test/test_new_energy_law.py``).
+   (:mod:`softleg_control.control.kernels`) calls :attr:`~EnergyLaw.compiled` (``function``
+   compiled by numba for :func:`signature`) through its address :attr:`~EnergyLaw.kernel`,
+   with arrays, and the outputs agree to the last bit (``test/test_fuzz_controller.py``,
+   ``test/test_new_energy_law.py``).
 2. ``parameters(gains, model, mode, modal_coordinate) -> tuple of float``: the law's
    ``params`` from the controller's gains (the energy band absolute) and the robot (a
    :class:`~softleg_control.models.base.MechanicalModel`, or None; the mode and modal
@@ -110,23 +111,29 @@ class EnergyLaw:
         return Regulator(self, model, mode, modal_coordinate)
 
     @functools.cached_property
-    def kernel(self) -> int | None:
-        """Address of :attr:`function` compiled for :func:`signature`; None without numba.
+    def compiled(self) -> Any:
+        """:attr:`function` compiled by numba for :func:`signature` (its dispatcher, cached).
 
-        Compiled by numba (``cache=True``, so loaded from the cache after the first time) at
-        the first access; the compiled control steps call it through :func:`law_at`, so one
-        compiled step serves every law.
+        Compiled, or loaded from numba's cache, at the first access; None without numba.
         """
         if not NUMBA:
             return None
         import numba
 
-        sig = signature()
         function = getattr(self.function, 'py_func', self.function)
-        dispatcher = numba.njit(sig, cache=True)(function)
-        compiled = dispatcher.overloads[sig.args]
-        object.__setattr__(self, '_dispatcher', dispatcher)   # keeps the code alive
-        return compiled.library.get_pointer_to_function(compiled.fndesc.llvm_func_name)
+        return numba.njit(signature(), cache=True)(function)
+
+    @functools.cached_property
+    def kernel(self) -> int | None:
+        """Address of :attr:`compiled`'s code (int), None without numba.
+
+        The compiled control steps call it through :func:`law_at`: one compiled step serves
+        every law.
+        """
+        if self.compiled is None:
+            return None
+        code = self.compiled.overloads[signature().args]
+        return code.library.get_pointer_to_function(code.fndesc.llvm_func_name)
 
 
 class Regulator:
