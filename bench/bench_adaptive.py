@@ -2,7 +2,8 @@
 
 1. ``law(...)`` of each registered regulator on a swing (energies around the band), timed with
    ``timeit`` (best of 5 x 20 000 calls).
-2. ``Controller.step`` with ``bang_bang`` and ``adaptive`` on the same swing (best of 5 x 5 000).
+2. ``Controller.step`` (compiled where numba is) with each registered regulator on the same
+   swing (best of 5 x 5 000).
 3. ``normal_mode_energy`` for a new amplitude (shooting and continuation, the cost of a
    parameter change of ``amplitude_target``), and a cached one.
 
@@ -43,7 +44,7 @@ def main() -> None:
     r_star = model.equilibrium_radius()
     samples = [model.polar_to_joint(0.3 * math.sin(4.9e-3 * i),
                                     r_star + 0.01 * math.cos(9.8e-3 * i)) for i in range(5001)]
-    for name in ('bang_bang', 'adaptive'):
+    for name in sorted(REGULATORS):
         def run(name=name):
             controller = Controller(model, embedding, ControllerGains(regulator=name))
             for i, sample in enumerate(samples):
