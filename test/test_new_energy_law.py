@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -193,3 +194,30 @@ def test_a_law_from_another_package_runs_everywhere_a_built_in_does(tmp_path):
     changed = [abs(p - q) for row, old in zip(edited['commands'], first['commands'], strict=True)
                for p, q in zip(row, old, strict=True)]
     assert 0.0 < max(changed) < 1e-3
+
+
+def test_a_broken_plug_in_is_left_out_with_one_line(tmp_path):
+    # An entry point whose module fails to import, and one naming no EnergyLaw: each is named
+    # in one line on stderr, the built-in laws stay, and the controller's gains still build.
+    site = tmp_path / 'site'
+    info = site / 'softleg_broken-0.1.dist-info'
+    info.mkdir(parents=True)
+    (info / 'METADATA').write_text('Metadata-Version: 2.1\nName: softleg-broken\nVersion: 0.1\n')
+    (info / 'entry_points.txt').write_text(
+        '[softleg.laws]\nmissing = softleg_no_such_module:LAW\nnot_a_law = json:dumps\n'
+        'bang_bang = softleg_no_such_module:LAW\n')
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(site), str(ROOT)]))
+    script = ('from softleg_control.control.controller import ControllerGains\n'
+              'from softleg_control.control.regulators import REGULATORS\n'
+              'print(sorted(REGULATORS), ControllerGains().regulator)\n')
+    done = subprocess.run([sys.executable, '-c', script], env=env, cwd=site,
+                          capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split('\n')[0] == "['adaptive', 'bang_bang', 'continuous'] bang_bang"
+    lines = [line for line in done.stderr.splitlines() if line.startswith('softleg: energy law')]
+    assert len(lines) == 2   # a built-in name wins: its plug-in is not even loaded
+    assert lines[0] == ("softleg: energy law 'missing': cannot load the plug-in "
+                        "'softleg_no_such_module:LAW': ModuleNotFoundError: No module named "
+                        "'softleg_no_such_module'")
+    assert re.fullmatch(r"softleg: energy law 'not_a_law': the plug-in 'json:dumps' is "
+                        r"<function dumps at 0x[0-9a-f]+>, not an EnergyLaw", lines[1])

@@ -18,7 +18,8 @@ module that builds an :class:`EnergyLaw` record and one entry in the registry
    - ``energy`` [J] on the manifold, ``theta`` the modal coordinate from its equilibrium
      (units of the coordinate), ``theta_dot`` its rate (per second), ``dt`` [s] > 0 since
      the previous sample;
-   - returns ``tau_E`` (the action) and ``alpha`` [N m] (the gain it used).
+   - returns ``tau_E`` (the action) and ``alpha`` [N m] (the gain it used); it must not
+     raise for finite inputs (the controller's step never does).
 
    The Python step calls ``function`` with tuples and lists of floats; the compiled step
    (:mod:`softleg_control.control.kernels`) calls :attr:`~EnergyLaw.compiled` (``function``
