@@ -34,7 +34,8 @@ from softleg_control.models.base import MechanicalModel
 from softleg_control.models.leg import LegModel
 from softleg_control.topics import CLOCK, COMMANDS, JOINT_STATES
 
-__all__ = ['ExcitationOutcome', 'prior_excitation', 'spring_excitation', 'run_excitation']
+__all__ = ['ExcitationOutcome', 'prior_excitation', 'spring_excitation', 'excitation_commands',
+           'run_excitation', 'run_excitation_ros']
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,16 @@ def spring_excitation(prior: MechanicalModel, design: ExcitationDesign | None = 
                              spring_directions(len(prior.joints)))
 
 
+def excitation_commands(excitation: Excitation, period_ns: int, steps: int) -> list[list[float]]:
+    """The commands [rad] of the steps ``0 .. steps`` at ``t_k = k period_ns`` [ns], one table.
+
+    Shape (steps + 1, motors); the headless run and the excitation node
+    (:class:`~softleg_control.identification.excitation_node.ExcitationNode`) send the same.
+    """
+    t = (np.arange(steps + 1, dtype=np.int64) * int(period_ns)) * 1e-9
+    return excitation.command(t).T.tolist()
+
+
 def run_excitation(simulator: Mapping[str, Any], excitation: Excitation, duration: float,
                    path: Path, custom_data: Mapping[str, str] | None = None
                    ) -> ExcitationOutcome:
@@ -101,8 +112,7 @@ def run_excitation(simulator: Mapping[str, Any], excitation: Excitation, duratio
     sim = settings.simulation()
     names = list(settings.joint_names)
     steps = round(duration * settings.rate)
-    t = np.arange(steps + 1) * (sim.period_ns * 1e-9)
-    commands = excitation.command(t).T.tolist()
+    commands = excitation_commands(excitation, sim.period_ns, steps)
     start = time.perf_counter()
     encoder = MessageEncoder()
     with BagWriter(path, custom_data=custom_data) as bag:
@@ -126,16 +136,47 @@ def run_excitation(simulator: Mapping[str, Any], excitation: Excitation, duratio
     return ExcitationOutcome(k + 1, time.perf_counter() - start, status)
 
 
-def experiment_excite(args, build_specs, run_robot) -> int:
+def run_excitation_ros(spec, excitation: Excitation, path: Path, context=None
+                       ) -> ExcitationOutcome:
+    """The excitation of ``spec``'s robot through the ROS nodes, recorded to ``path``.
+
+    The simulator node of ``spec.simulator`` (lockstep), the
+    :class:`~softleg_control.identification.excitation_node.ExcitationNode` in place of the
+    controller and the recorder, in one process (:func:`softleg_sim.experiment.ros_nodes.run_ros`);
+    ``context`` an initialized rclpy context (the default one if None).
+
+    Raises
+    ------
+    SoftlegError
+        If the nodes do not match, the run stalls or the recorder misses messages.
+    """
+    from softleg_control.identification.excitation_node import ExcitationNode
+    from softleg_sim.experiment.ros_nodes import run_ros
+    from softleg_sim.simulation import settings_from_parameters
+
+    settings = settings_from_parameters(spec.simulator)
+    period_ns = round(1e9 / settings.rate)
+    commands = excitation_commands(excitation, period_ns, round(spec.duration * settings.rate))
+    outcome = run_ros(spec, path, context, driver=lambda context: ExcitationNode(
+        commands, period_ns, context=context))
+    status = outcome.status
+    if outcome.lockstep_timeouts:   # steps under the last command, not the recorded one
+        status = (f'{status}, {outcome.lockstep_timeouts} steps without their command '
+                  '(lockstep_timeout): the bag does not hold what the motors got')
+    return ExcitationOutcome(outcome.steps, outcome.wall_time, status)
+
+
+def experiment_excite(args, build_specs, run_robot, ros_context) -> int:
     """``softleg-experiment --excite SECONDS``: one excitation run to the bag ``OUT/excite``.
 
     The simulator's parameters as the sweep's (``--config``, ``--profile``, ``--seed``,
     ``--set``, ``--robot-description``, ``--springs``); the excitation avoids the linear
     frequencies of the controller's model (the prior), made by the robot's ``excitation``
     companion: the leg's :func:`prior_excitation`, a description's :func:`spring_excitation`
-    (``build_specs`` and ``run_robot`` are :mod:`softleg_sim.experiment.runs`'s). Returns the
-    exit status: 0 when the run completes, 1 when the robot fell or reached a joint limit, 2 on bad
-    input.
+    (``build_specs`` and ``run_robot`` are :mod:`softleg_sim.experiment.runs`'s). Headless
+    (:func:`run_excitation`) unless ``--backend ros`` (:func:`run_excitation_ros`, in the rclpy
+    context ``ros_context()`` makes). Returns the exit status: 0 when the run completes, 1 when
+    the robot fell or reached a joint limit, 2 on bad input.
     """
     import shutil
     import sys
@@ -165,8 +206,17 @@ def experiment_excite(args, build_specs, run_robot) -> int:
         path = out / 'excite'
         if path.exists() and args.overwrite and (path / 'metadata.yaml').exists():
             shutil.rmtree(path)
-        outcome = run_excitation(spec.simulator, excitation, spec.duration, path,
-                                 spec.custom_data())
+        if args.backend == 'ros':
+            import rclpy
+
+            context = ros_context()
+            try:
+                outcome = run_excitation_ros(spec, excitation, path, context)
+            finally:
+                rclpy.try_shutdown(context=context)
+        else:
+            outcome = run_excitation(spec.simulator, excitation, spec.duration, path,
+                                     spec.custom_data())
     except SoftlegError as err:
         print(f'softleg-experiment: --excite: {err}', file=sys.stderr)
         return 2

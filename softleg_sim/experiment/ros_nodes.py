@@ -40,7 +40,7 @@ def _overrides(flat: dict[str, Any]):
 
 def run_ros(spec: RunSpec, path: Path, context=None,
             progress: Callable[[float], None] = lambda t: None,
-            timeout: float = 60.0) -> RunOutcome:
+            timeout: float = 60.0, driver: Callable[[Any], Any] | None = None) -> RunOutcome:
     """Simulate and record one run with the three ROS nodes (see the module docstring).
 
     Parameters
@@ -52,6 +52,10 @@ def run_ros(spec: RunSpec, path: Path, context=None,
         An initialized context for the nodes (the default context otherwise).
     timeout : float
         Wall time [s] allowed for the nodes to match and, after that, between two joint states.
+    driver : callable, optional
+        ``driver(context)``: the node answering each joint state with a command in place of
+        the controller (it publishes the commands alone and has an ``input_source``: the
+        identification's :class:`~softleg_control.identification.excitation_node.ExcitationNode`).
 
     Raises
     ------
@@ -69,6 +73,9 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     custom = [f'{key}={value}' for key, value in spec.custom_data().items()]
     topics = list(DEFAULT_TOPICS) + (list(QUADRUPED_TOPICS)
                                      if robot_class(spec.simulator).free_body else [])
+    answers = (COMMANDS, CONTROLLER_STATE) if driver is None else (COMMANDS,)
+    if driver is not None:
+        topics = [CLOCK, JOINT_STATES, COMMANDS]
     nodes = [Recorder(context=context, parameter_overrides=[
         Parameter('output', value=str(path)), Parameter('custom_data', value=custom),
         Parameter('use_sim_time', value=True), Parameter('topics', value=topics)])]
@@ -77,9 +84,9 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     try:
         # the watchdog of the controller runs in simulated time: no spurious safe command
         nodes.append(ControllerNode(context=context, parameter_overrides=_overrides(
-            dict(spec.controller, use_sim_time=True))))
+            dict(spec.controller, use_sim_time=True))) if driver is None else driver(context))
         _spin_until(executor, nodes, lambda: all(recorder.publisher_count(t) > 0
-                                                 for t in (COMMANDS, CONTROLLER_STATE)),
+                                                 for t in answers),
                     timeout, 'the controller and the recorder did not match')
         # it publishes t = 0 once the controller and the recorder subscribe to its states
         # (wait_for_subscribers = 2, set by build_specs with the raised lockstep_timeout)
@@ -112,7 +119,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
 
         def answered() -> bool:
             counts = recorder.counts
-            if not counts[JOINT_STATES] == counts[COMMANDS] == counts[CONTROLLER_STATE]:
+            if any(counts[JOINT_STATES] != counts[topic] for topic in answers):
                 return False
             return published is None or counts[JOINT_STATES] == counts[CLOCK] == published
 

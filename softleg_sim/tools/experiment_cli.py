@@ -146,8 +146,9 @@ def _parser() -> argparse.ArgumentParser:
                              'm, heave 0.01 m, pitch 0.02 rad by default; a description needs '
                              'it)')
     parser.add_argument('--seed', type=int, default=None, help='sensor noise seed')
-    parser.add_argument('--backend', choices=('ros', 'headless'), default='ros',
-                        help='ROS nodes (default) or one Python loop without DDS')
+    parser.add_argument('--backend', choices=('ros', 'headless'), default=None,
+                        help='ROS nodes (default; --excite: headless) or one Python loop '
+                             'without DDS')
     parser.add_argument('--realtime', action='store_true',
                         help='ROS backend: pace the simulator by the wall clock')
     parser.add_argument('--live', type=int, nargs='?', const=DEFAULT_PORT, default=None,
@@ -169,8 +170,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--excite', type=float, default=None, metavar='SECONDS',
                         help='instead of the sweep: one run of the identification excitation '
                              '(softleg_control/identification/excite.py; the leg, or the '
-                             '--robot-description robot), headless, to the bag OUT/excite for '
-                             'softleg-identify')
+                             '--robot-description robot), headless unless --backend ros '
+                             '(the simulator node against an excitation node), to the bag '
+                             'OUT/excite for softleg-identify')
     parser.add_argument('--study', nargs='+', choices=('all', 'dissipation', 'amplitude', 'push'),
                         help='instead of the sweep: the studies beyond the paper, headless '
                              '(softleg_sim/tools/studies.py); results in OUT/studies.json')
@@ -202,7 +204,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.excite is not None:
         from softleg_control.identification.excite import experiment_excite
 
-        return experiment_excite(args, build_specs, run_robot)
+        args.backend = args.backend or 'headless'
+        return experiment_excite(args, build_specs, run_robot, _ros_context)
+    args.backend = args.backend or 'ros'
     try:
         return _sweep(parser, args)
     except _Refused as refused:
