@@ -16,11 +16,18 @@ raised by ``E*_links - E*_massless`` (row "same band" shows the plain band too).
 manifold is fitted over 0.35 rad: beyond 0.4 rad the link-mass manifold bends towards the
 straight leg and an order-4 polynomial over 0.5 rad misses the 0.3 rad orbits by 3 mm.
 
+Identified. The seventh run ("hardware, links identified") is the controller on the leg
+``softleg-identify`` finds in one ``IDENTIFY_SECONDS`` excitation of the ``hardware`` leg
+(``softleg-experiment --excite``; docs/GUIDE.md, "Identified from its bags"), its band raised
+by the identified leg's rest energy as the informed one's.
+
 Metrics over the steady state (the last third): the leg's RMS distance to the *true* manifold
 ``r - X_true(theta, theta_dot)`` (order-6 embedding of the simulated leg over 0.35 rad, within
 0.04 mm of its exact orbits), ``r - X`` of the controller's own reference, the RMS of the motor
 commands, the model energy ``E(X, Xdot)`` and the true energy, and the median forward and
-backward turning points of ``theta``.
+backward turning points of ``theta``. The command splits into the energy term's share
+``alpha tau_E / (2 k)`` on each joint and the PD part (the rest: what holds the leg on the
+manifold), each reported as its RMS.
 
 Usage::
 
@@ -64,6 +71,9 @@ DISTANCE_LIMIT = 0.3e-3
 """Largest RMS distance [m] to the true manifold of a leg that "follows its natural dynamics"."""
 COMMAND_RATIO = 0.5
 """Largest command RMS of the informed controller relative to the uninformed one."""
+IDENTIFY_SECONDS = 60.0
+"""Simulated excitation [s] of the identified run's identification (the issue's "at most
+60 s")."""
 
 
 @dataclass(frozen=True)
@@ -78,11 +88,7 @@ class Case:
 
 def cases() -> list[Case]:
     """The five runs (module docstring); the informed band is raised by ``E*`` of the links."""
-    links = LegModel(LegParameters(link_mass=LINK_MASS, link_inertia=LINK_INERTIA))
-    shift = links.equilibrium_energy() - LegModel().equilibrium_energy()
-    informed = (f'controller.embedding_amplitude={INFORMED_AMPLITUDE}',
-                f'controller.energy_lower={21.0 + shift:.4f}',
-                f'controller.energy_upper={22.0 + shift:.4f}')
+    informed = informed_overrides(LegParameters(link_mass=LINK_MASS, link_inertia=LINK_INERTIA))
     both = (f'leg.link_mass={LINK_MASS}', f'leg.link_inertia={LINK_INERTIA}')
     controller = (f'controller.leg.link_mass={LINK_MASS}',
                   f'controller.leg.link_inertia={LINK_INERTIA}')
@@ -107,11 +113,54 @@ class LinkMetrics:
     tracking_rms: float
     command_rms: float
     pd_command_rms: float
+    energy_command_rms: float
     model_energy: float
     true_energy: float
     forward_turn: float
     backward_turn: float
     amplitude: float
+
+
+def informed_overrides(leg: LegParameters) -> tuple[str, ...]:
+    """The informed controller's ``--set``: embedding over 0.35 rad, band raised by ``E*``.
+
+    The band ``[21, 22] J`` of the massless leg moved by ``leg``'s rest energy over the
+    massless one's, so that the informed leg holds the uninformed one's swing.
+    """
+    shift = LegModel(leg).equilibrium_energy() - LegModel().equilibrium_energy()
+    return (f'controller.embedding_amplitude={INFORMED_AMPLITUDE}',
+            f'controller.energy_lower={21.0 + shift:.4f}',
+            f'controller.energy_upper={22.0 + shift:.4f}')
+
+
+def identified_case(leg_file: Path) -> Case:
+    """The run of the controller on the identified leg of ``leg_file`` (softleg-identify's)."""
+    from softleg_control.config import leg_parameters, load_parameters
+
+    values = load_parameters(leg_file, 'softleg_controller')
+    leg = [f'controller.{name}={value!r}' for name, value in values.items()
+           if name.startswith('leg.')]
+    return Case('hardware-identified', 'hardware', 'hardware, links identified',
+                tuple(leg) + informed_overrides(leg_parameters(values)))
+
+
+def identify_hardware(out: Path, seconds: float = IDENTIFY_SECONDS) -> Path:
+    """Excite the ``hardware`` leg for ``seconds`` [s] and identify it: the leg file written.
+
+    Raises
+    ------
+    SoftlegError
+        If the excitation or the identification fails.
+    """
+    from softleg_control.identification.cli import main as identify
+
+    if experiment(['--excite', f'{seconds:g}', '--profile', 'hardware', '--out', str(out),
+                   '--overwrite']) != 0:
+        raise SoftlegError('the identification excitation failed')
+    leg_file = out / 'leg.yaml'
+    if identify([str(out / 'excite'), '--out', str(leg_file)]) != 0:
+        raise SoftlegError(f'softleg-identify of {out / "excite"} failed')
+    return leg_file
 
 
 def true_leg(simulator: dict) -> LegModel:
@@ -175,16 +224,20 @@ def measure(case: Case, bag: Path, truths: dict) -> LinkMetrics:
     pd = np.column_stack([run.state['d1'][state_steady], run.state['d2'][state_steady]])
     pd = pd - energy_part[:, None]
     pd = pd[np.all(np.isfinite(pd), axis=1)]
+    energy_part = energy_part[np.isfinite(energy_part)]
     forward, backward = turning_points(run.t[steady], series.theta[steady],
                                        float(truth.equilibrium()[0]))
     return LinkMetrics(case, float(np.sqrt(np.mean(distance ** 2))), metrics.tracking_rms,
                        float(np.sqrt(np.mean(commands ** 2))), float(np.sqrt(np.mean(pd ** 2))),
+                       float(np.sqrt(np.mean(energy_part ** 2))),
                        metrics.model_energy_mean,
                        metrics.true_energy_mean, forward, backward, metrics.amplitude)
 
 
 def run_cases(out: Path, duration: float) -> list[LinkMetrics]:
     """Run every case with ``softleg-experiment`` into ``out/<case>`` and measure it.
+
+    The identified case last, on the leg identified into ``out/identify``.
 
     Raises
     ------
@@ -193,7 +246,7 @@ def run_cases(out: Path, duration: float) -> list[LinkMetrics]:
     """
     truths: dict = {}
     results = []
-    for case in cases():
+    for case in cases() + [identified_case(identify_hardware(out / 'identify'))]:
         argv = ['--alpha', '0.5', '--duration', f'{duration:g}', '--profile', case.profile,
                 '--backend', 'headless', '--out', str(out / case.name), '--overwrite',
                 '--no-figures']
@@ -277,35 +330,39 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
         'the same swing); "unknown": the paper\'s massless model.',
         '',
         '| run | to true manifold rms [mm] | r - X rms [mm] | command rms [mrad] '
-        '| PD part rms [mrad] | E(X) [J] | E true [J] | forward turn [rad] '
-        '| backward turn [rad] |',
-        '|---|---|---|---|---|---|---|---|---|',
+        '| PD part rms [mrad] | energy part rms [mrad] | E(X) [J] | E true [J] '
+        '| forward turn [rad] | backward turn [rad] |',
+        '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in results:
         lines.append(
             f'| {r.case.label} | {1e3 * r.distance_rms:.3f} | {1e3 * r.tracking_rms:.3f} '
             f'| {1e3 * r.command_rms:.3f} | {1e3 * r.pd_command_rms:.3f} '
+            f'| {1e3 * r.energy_command_rms:.3f} '
             f'| {r.model_energy:.3f} | {r.true_energy:.3f} '
             f'| {r.forward_turn:+.4f} | {r.backward_turn:+.4f} |')
     yes = {True: 'reproduced', False: '**not reproduced**'}
     rows = ['', '| claim | measured | verdict |', '|---|---|---|']
-    for profile in ('ideal', 'hardware'):
-        known, unknown = by_name[f'{profile}-known'], by_name[f'{profile}-unknown']
+    pairs = [('ideal', 'knowing', 'known'), ('hardware', 'knowing', 'known')]
+    if 'hardware-identified' in by_name:
+        pairs.append(('hardware', 'identifying', 'identified'))
+    for profile, verb, kind in pairs:
+        known, unknown = by_name[f'{profile}-{kind}'], by_name[f'{profile}-unknown']
         ratio = known.command_rms / unknown.command_rms
         pd_ratio = known.pd_command_rms / unknown.pd_command_rms
         rows.append(
-            f'| {profile}: knowing the links, the leg follows its natural manifold '
-            f'(<= {1e3 * DISTANCE_LIMIT:g} mm) | {1e3 * known.distance_rms:.3f} mm known, '
+            f'| {profile}: {verb} the links, the leg follows its natural manifold '
+            f'(<= {1e3 * DISTANCE_LIMIT:g} mm) | {1e3 * known.distance_rms:.3f} mm {kind}, '
             f'{1e3 * unknown.distance_rms:.3f} mm unknown | '
             f'{yes[known.distance_rms <= DISTANCE_LIMIT]} |')
         rows.append(
             f'| {profile}: following the natural dynamics costs less actuation (command rms '
-            f'known <= {COMMAND_RATIO:g} x unknown) | {ratio:.2f} x at swings '
+            f'{kind} <= {COMMAND_RATIO:g} x unknown) | {ratio:.2f} x at swings '
             f'{known.amplitude:.3f} / {unknown.amplitude:.3f} rad | '
             f'{yes[ratio <= COMMAND_RATIO]} |')
         rows.append(
             f'| {profile}: the PD part (what holds the leg on the manifold) costs less '
-            f'(known <= {COMMAND_RATIO:g} x unknown) | {pd_ratio:.2f} x | '
+            f'({kind} <= {COMMAND_RATIO:g} x unknown) | {pd_ratio:.2f} x | '
             f'{yes[pd_ratio <= COMMAND_RATIO]} |')
     lines += rows
     ideal_known, hardware = by_name['ideal-known'], by_name['hardware-known']
@@ -329,6 +386,22 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
         f'swing ({by_name["ideal-known-band"].amplitude:.3f} rad). On `hardware` the distance '
         'to the true manifold includes what the manifold does not model: friction, the motor '
         'lag and the sensor noise.',
+    ]
+    unknown = by_name['hardware-unknown']
+    informed = [r for r in (hardware, by_name.get('hardware-identified')) if r is not None]
+    lines += [
+        '',
+        'The command is the energy term\'s share (`alpha tau_E / (2 k)` on each joint) plus '
+        'the PD part. On `hardware` the energy part, which replaces what the dissipation takes '
+        'and no model of the links removes, is '
+        f'{1e3 * unknown.energy_command_rms:.3f} mrad RMS unknown and '
+        + ', '.join(f'{1e3 * r.energy_command_rms:.3f} {r.case.name.split("-")[1]}'
+                    for r in informed)
+        + '; the PD part, what the model changes, is '
+        f'{1e3 * unknown.pd_command_rms:.3f} mrad unknown and '
+        + ', '.join(f'{1e3 * r.pd_command_rms:.3f} {r.case.name.split("-")[1]} '
+                    f'({r.pd_command_rms / unknown.pd_command_rms:.2f} x)' for r in informed)
+        + '.',
     ]
     return '\n'.join(lines) + '\n'
 

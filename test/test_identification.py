@@ -217,22 +217,16 @@ def test_closed_loop_on_the_identified_leg_follows_the_true_manifold(hardware):
     # REPORT "The leg with link masses": alpha 0.5 N m, 20 s, hardware, the informed
     # controller's embedding over 0.35 rad and its band raised by its rest energy; the distance
     # is to the true leg's manifold (report/links_report.py). Unknown links: 2.4 mm.
-    from report.links_report import INFORMED_AMPLITUDE, Case, measure
+    from report.links_report import identified_case, measure
 
-    leg = load_parameters(hardware[1], 'softleg_controller')
-    shift = LegModel.from_parameters(leg).equilibrium_energy() - LegModel().equilibrium_energy()
-    overrides = [f'controller.{name}={value!r}' for name, value in leg.items()] + [
-        f'controller.embedding_amplitude={INFORMED_AMPLITUDE}',
-        f'controller.energy_lower={21.0 + shift:.4f}',
-        f'controller.energy_upper={22.0 + shift:.4f}']
+    case = identified_case(hardware[1])
     out = hardware[0].parent / 'closed'
     argv = ['--alpha', '0.5', '--duration', '20', '--profile', 'hardware', '--backend',
             'headless', '--out', str(out), '--no-figures']
-    for override in overrides:
+    for override in case.overrides:
         argv += ['--set', override]
     assert experiment(argv) == 0
-    metrics = measure(Case('identified', 'hardware', 'identified', tuple(overrides)),
-                      out / 'alpha_0.5', {})
+    metrics = measure(case, out / 'alpha_0.5', {})
     assert metrics.distance_rms <= 0.3e-3
     assert metrics.amplitude > 0.15   # a swing, not a leg at rest near its manifold
 

@@ -11,6 +11,7 @@ from report.links_report import (
     LINK_MASS,
     LinkMetrics,
     cases,
+    identified_case,
     links_section,
     true_leg,
     turning_points,
@@ -43,7 +44,8 @@ def _results(known_distance=0.2e-3, known_pd=0.4e-3):
                                                                     known_pd),
             'ideal-known-band': (0.13e-3, 0.2e-3, 0.2e-3),
             'hardware-unknown': (2.4e-3, 8e-3, 6e-3), 'hardware-known': (0.23e-3, 7e-3, 3e-3)}
-    return [LinkMetrics(by_case[name], d, 0.3e-3, c, p, 22.0, 22.0, 0.29, -0.28, 0.28)
+    # the energy part: what the PD part leaves of the command (a placeholder, not checked)
+    return [LinkMetrics(by_case[name], d, 0.3e-3, c, p, c - p, 22.0, 22.0, 0.29, -0.28, 0.28)
             for name, (d, c, p) in rows.items()]
 
 
@@ -56,3 +58,30 @@ def test_verdicts_follow_the_numbers():
     worse = links_section(_results(known_distance=0.5e-3, known_pd=3e-3), Path('fig.png'))
     assert worse.count('**not reproduced**') == 4
 
+
+
+def test_the_identified_row_runs_the_identified_leg_and_has_its_verdicts(tmp_path):
+    # softleg-identify's file: the leg under /**; the case sets it on the controller alone
+    # and raises the band by its rest energy over the massless leg's (19.7634 J)
+    from softleg_control.models.leg import LegModel, LegParameters
+
+    leg_file = tmp_path / 'leg.yaml'
+    leg_file.write_text('/**:\n  ros__parameters:\n    leg:\n      link_mass: 0.1497\n'
+                        '      link_inertia: 0.0016\n      stiffness: 25.01\n')
+    case = identified_case(leg_file)
+    assert case.profile == 'hardware'
+    assert 'controller.leg.link_mass=0.1497' in case.overrides
+    assert 'controller.leg.stiffness=25.01' in case.overrides
+    assert not any(o.startswith(('simulator.', 'leg.')) for o in case.overrides)
+    shift = (LegModel(LegParameters(link_mass=0.1497, link_inertia=0.0016, stiffness=25.01))
+             .equilibrium_energy() - LegModel().equilibrium_energy())
+    assert f'controller.energy_lower={21.0 + shift:.4f}' in case.overrides
+    assert shift > 0.9   # the links' rest energy, about 0.96 J
+    results = _results() + [LinkMetrics(case, 0.25e-3, 0.3e-3, 7e-3, 2.9e-3, 6e-3, 22.0,
+                                        22.0, 0.29, -0.28, 0.28)]
+    text = links_section(results, Path('fig.png'))
+    assert '| hardware, links identified | 0.250 |' in text
+    # 0.25 mm <= 0.3 mm, 7/8 > 0.5 of the command, 2.9/6 <= 0.5 of the PD part
+    assert '| hardware: identifying the links, the leg follows its natural manifold' in text
+    assert text.count('| reproduced |') == 7 and text.count('**not reproduced**') == 2
+    assert '2.900 identified (0.48 x)' in text
