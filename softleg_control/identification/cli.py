@@ -299,10 +299,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                   lambda: report_text(result, prior))
 
 
-if __name__ == '__main__':
-    sys.exit(main())
-
-
 def _write(args, result, text: str, report) -> int:
     """Write ``text`` to ``--out``, then with ``--report`` print ``report()`` and the figure.
 
@@ -320,3 +316,7 @@ def _write(args, result, text: str, report) -> int:
         figure = args.figure if args.figure is not None else args.out.with_suffix('.png')
         print(f'wrote {write_figure(result, figure)}')
     return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

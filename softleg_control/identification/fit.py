@@ -29,16 +29,25 @@ biases least squares towards zero, at least by the noise's share of the regresso
 sensor noise is estimated as what the filter removes from the positions, its share of the
 acceleration power by filtering white noise of that level alike.
 
+That share bounds the bias of the accelerations as a whole, not of a parameter their
+regressor separates poorly (a light link's mass scale among stiff springs: 0.2 mrad of noise
+took 10 % off the tentacle's second link over a 10 Hz filter). The bias of errors in the
+variables grows with the noise's variance, so the fit is repeated once on the positions with
+the estimated noise added again (seeded: the same answer each time; the simulation-
+extrapolation test of Cook and Stefanski, 1994): what a parameter moves is about its bias.
+
 The fit is refused (:class:`~softleg_control.errors.IdentificationError`) when the run is
 shorter than :data:`MIN_DURATION`, that share exceeds :data:`MAX_NOISE_SHARE`, the
 regressor's condition number exceeds :data:`MAX_CONDITION`, a stiffness (a mass scale) or the
-effective inertia has a relative standard error above :data:`MAX_RELATIVE_ERROR`, or a
-parameter that must be positive is significantly negative (one within :data:`ZERO_SIGMAS`
-standard errors of zero is held at zero and the fit repeated).
+effective inertia has a relative standard error above :data:`MAX_RELATIVE_ERROR` or moves by
+more than :data:`MAX_NOISE_BIAS` with the noise doubled, or a parameter that must be positive
+is significantly negative (one within :data:`ZERO_SIGMAS` standard errors of zero is held at
+zero and the fit repeated).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -54,7 +63,7 @@ from softleg_control.models.leg import LINK_CENTRE, LegModel, LegParameters
 
 __all__ = ['Recording', 'Regressor', 'LegRegressor', 'Identification', 'identify',
            'smooth_derivatives', 'motor_positions', 'motor_means', 'MIN_DURATION', 'MAX_CONDITION',
-           'MAX_RELATIVE_ERROR', 'EDGE', 'CUTOFF_HZ', 'MAX_LAG']
+           'MAX_RELATIVE_ERROR', 'MAX_NOISE_BIAS', 'EDGE', 'CUTOFF_HZ', 'MAX_LAG']
 
 MIN_DURATION = 10.0
 """Shortest usable recording [s] (after the edges): a few periods of the slowest mode."""
@@ -77,6 +86,11 @@ CUTOFF_HZ = 10.0
 
 MAX_LAG = 0.1
 """Longest actuator lag [s] the fit searches."""
+
+MAX_NOISE_BIAS = 0.01
+"""Largest relative change of a bounded parameter (a stiffness, a mass scale) and of the
+effective inertia when the fit is repeated with the sensor noise doubled: about their bias
+from the noise (module docstring), the issue's 1 % on masses and stiffness."""
 
 MAX_NOISE_SHARE = 1e-3
 """Largest share of the filtered accelerations' power that is sensor noise: the noise in the
@@ -463,6 +477,36 @@ def _solve(matrix, target, free):
     return solution / norms, scaled, norms, singular
 
 
+def _check_noise_bias(regressor: Regressor, recordings, prepared, lag: float, cutoff_hz: float,
+                      free: list[int], values: dict[str, float], inertia) -> None:
+    """Refit with the estimated sensor noise added again; refuse what it moves (module doc)."""
+    rng = np.random.default_rng(0)
+    noisy = []
+    for recording, p in zip(recordings, prepared, strict=True):
+        raw = np.asarray(recording.position, dtype=float)
+        sigma = np.std(raw[p.keep] - p.x[p.keep], axis=0)
+        noisy.append(_prepare(dataclasses.replace(
+            recording, position=raw + sigma * rng.standard_normal(raw.shape)), cutoff_hz))
+    matrix, target = _stack(regressor, noisy, lag, cutoff_hz)
+    solution = _solve(matrix, target, free)[0]
+    names = regressor.names
+    moved = dict.fromkeys(names, 0.0)
+    for index, column in enumerate(free):
+        moved[names[column]] = float(solution[index])
+    part, coefficients, value = inertia
+    shifts = {name: (moved[name] - values[name], values[name]) for name in regressor.bounded}
+    shifts['effective inertia'] = (part + float(coefficients @ np.array(
+        [moved[n] for n in names])) - value, value)
+    biased = {name: shift / value for name, (shift, value) in shifts.items()
+              if abs(shift) > MAX_NOISE_BIAS * abs(value)}
+    if biased:
+        raise IdentificationError(
+            'sensor noise biases the fit: with the noise doubled '
+            + ', '.join(f'{name} moves {change:+.2%}' for name, change in biased.items())
+            + f' (limit {MAX_NOISE_BIAS:.0%}); lower --cutoff (now {cutoff_hz:g} Hz) towards '
+            'the excited band, or excite with larger motor displacements')
+
+
 def identify(recordings: Sequence[Recording], regressor: Regressor,
              cutoff_hz: float = CUTOFF_HZ) -> Identification:
     """Fit ``regressor``'s parameters and the actuator lag to ``recordings`` (module docstring).
@@ -534,9 +578,9 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
             raise IdentificationError(
                 f'{name} = {values[name]:.4g} +- {errors[name]:.2g}: relative error above '
                 f'{MAX_RELATIVE_ERROR:g}; the excitation is too small (excite longer or wider)')
-    identified, model = regressor.identified(values, errors)
     part, coefficients = regressor.inertia_coefficients()
     inertia = part + float(coefficients @ np.array([values[n] for n in names]))
+    identified, model = regressor.identified(values, errors)
     index = [names[i] for i in free]
     c = np.array([coefficients[names.index(n)] for n in index])
     inertia_error = float(math.sqrt(max(c @ covariance @ c, 0.0)))
@@ -544,6 +588,8 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
         raise IdentificationError(
             f'effective inertia {inertia:.4g} +- {inertia_error:.2g} kg m^2: relative '
             f'error above {MAX_RELATIVE_ERROR:g}; the excitation is too small')
+    _check_noise_bias(regressor, recordings, prepared, lag, cutoff_hz, free, values,
+                      (part, coefficients, inertia))
     first = prepared[0]
     d = filtfilt(*butter(4, cutoff_hz * 2.0 * first.dt),
                  motor_means(first.command, first.initial, first.dt, lag), axis=0)
