@@ -144,6 +144,16 @@ def identified_case(leg_file: Path) -> Case:
                 tuple(leg) + informed_overrides(leg_parameters(values)))
 
 
+QUIET = ('simulator.effects.position_noise=0.0', 'simulator.effects.encoder_resolution=0.0')
+"""The ``hardware`` profile without its sensor noise and encoder steps."""
+
+
+def quiet(case: Case) -> Case:
+    """``case`` without the sensor noise (:data:`QUIET`): the PD part's share of the noise."""
+    return Case(f'{case.name}-quiet', case.profile, f'{case.label}, no sensor noise',
+                case.overrides + QUIET)
+
+
 def identify_hardware(out: Path, seconds: float = IDENTIFY_SECONDS) -> Path:
     """Excite the ``hardware`` leg for ``seconds`` [s] and identify it: the leg file written.
 
@@ -237,7 +247,8 @@ def measure(case: Case, bag: Path, truths: dict) -> LinkMetrics:
 def run_cases(out: Path, duration: float) -> list[LinkMetrics]:
     """Run every case with ``softleg-experiment`` into ``out/<case>`` and measure it.
 
-    The identified case last, on the leg identified into ``out/identify``.
+    Then the identified case, on the leg identified into ``out/identify``, and the
+    ``hardware`` rows again without the sensor noise (:func:`quiet`).
 
     Raises
     ------
@@ -246,7 +257,11 @@ def run_cases(out: Path, duration: float) -> list[LinkMetrics]:
     """
     truths: dict = {}
     results = []
-    for case in cases() + [identified_case(identify_hardware(out / 'identify'))]:
+    identified = identified_case(identify_hardware(out / 'identify'))
+    by_name = {c.name: c for c in cases()}
+    for case in cases() + [identified] + [
+            quiet(c) for c in (by_name['hardware-unknown'], by_name['hardware-known'],
+                               identified)]:
         argv = ['--alpha', '0.5', '--duration', f'{duration:g}', '--profile', case.profile,
                 '--backend', 'headless', '--out', str(out / case.name), '--overwrite',
                 '--no-figures']
@@ -403,6 +418,27 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
                     f'({r.pd_command_rms / unknown.pd_command_rms:.2f} x)' for r in informed)
         + '.',
     ]
+    quiet_rows = [by_name.get(f'{name}-quiet') for name in
+                  ('hardware-unknown', 'hardware-known', 'hardware-identified')]
+    if all(quiet_rows):
+        still, known_quiet, identified_quiet = quiet_rows
+        lines += [
+            '',
+            'Without the sensor noise and the encoder steps (rows "no sensor noise") the PD part '
+            f'is {1e3 * still.pd_command_rms:.3f} mrad unknown, '
+            f'{1e3 * known_quiet.pd_command_rms:.3f} known '
+            f'({known_quiet.pd_command_rms / still.pd_command_rms:.2f} x) and '
+            f'{1e3 * identified_quiet.pd_command_rms:.3f} identified '
+            f'({identified_quiet.pd_command_rms / still.pd_command_rms:.2f} x): the '
+            'manifold-forcing part '
+            + (f'meets <= {COMMAND_RATIO:g} x, and the rest of the PD part on `hardware` is '
+               'the controller\'s answer to the noise'
+               if identified_quiet.pd_command_rms <= COMMAND_RATIO * still.pd_command_rms
+               else f'misses <= {COMMAND_RATIO:g} x')
+            + '. The whole command is '
+            f'{identified_quiet.command_rms / still.command_rms:.2f} x even so: the energy '
+            'part does not change with the model.',
+        ]
     return '\n'.join(lines) + '\n'
 
 

@@ -303,6 +303,24 @@ def test_too_small_an_excitation_is_refused(tmp_path):
         identify([recording_of_bag(tmp_path / 'small')], LegRegressor(prior))
 
 
+def test_a_fit_the_noise_biases_is_refused(tmp_path, monkeypatch):
+    # 2 mrad of sensor noise (ten times the profile's) on 12 s: the noise share (3e-3) and the
+    # standard errors (1.5 % on the stiffness) refuse it already; with those two gates opened
+    # the fit gives k1 = 24.24 N m/rad, 3 % low, from the noise in the regressor, and the refit
+    # with the noise doubled moves it by more than MAX_NOISE_BIAS (1 %): refused, naming it
+    from softleg_control.identification import fit
+
+    simulator = {'profile': 'hardware', 'seed': 0, 'effects.position_noise': 0.002}
+    run_excitation(simulator, prior_excitation(LegModel()), 12.0, tmp_path / 'noisy')
+    recording = recording_of_bag(tmp_path / 'noisy')
+    monkeypatch.setattr(fit, 'MAX_NOISE_SHARE', 1.0)
+    monkeypatch.setattr(fit, 'MAX_RELATIVE_ERROR', 0.05)
+    with pytest.raises(IdentificationError,
+                       match=r'sensor noise biases the fit: with the noise doubled '
+                             r'stiffness_1 moves -\d+\.\d+%.*lower --cutoff \(now 10 Hz\)'):
+        identify([recording], LegRegressor(LegParameters()))
+
+
 def test_recordings_with_gaps_are_refused():
     t = np.concatenate([np.arange(0.0, 1.0, 1e-3), np.arange(1.5, 2.0, 1e-3)])
     zeros = np.zeros((t.size, 2))

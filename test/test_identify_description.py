@@ -44,6 +44,18 @@ SECONDS = 20
 below come out 10 to 100 times inside their bounds, a longer run is not needed."""
 
 
+ROBUST_SECONDS = 12
+"""Simulated excitation [s] of the robustness runs: 11 s after the filter's edges, just above
+the fit's 10 s (one to four minutes of wall time each at a load of 10 to 30)."""
+
+DOUBLED_NOISE = 4e-4
+"""Joint angle noise [rad] of the doubled-noise run: twice the ``hardware`` profile's 0.2 mrad."""
+
+PRIOR_STIFFNESS = 1.05
+"""Every spring's stiffness in the wrong prior over the nominal (5 % off the truth's link1 and
+link3 springs, 2 % off joint2's, which the truth has 3 % stiffer)."""
+
+
 def truth_urdf() -> str:
     """The hardware tentacle (module docstring), by editing the nominal URDF's elements."""
     ET.register_namespace('softleg', NAMESPACE)
@@ -64,6 +76,15 @@ def truth_urdf() -> str:
             stiffness.text = repr(float(stiffness.text) * STIFFER)
     for joint in root.findall('joint'):
         ET.SubElement(joint, 'dynamics', damping=repr(DAMPING), friction='0.0')
+    return ET.tostring(root, encoding='unicode')
+
+
+def stiffer_prior() -> str:
+    """The nominal tentacle with every spring's stiffness times :data:`PRIOR_STIFFNESS`."""
+    ET.register_namespace('softleg', NAMESPACE)
+    root = ET.fromstring(tentacle_urdf(3))
+    for stiffness in root.iter('springStiffness'):
+        stiffness.text = repr(float(stiffness.text) * PRIOR_STIFFNESS)
     return ET.tostring(root, encoding='unicode')
 
 
@@ -115,17 +136,8 @@ def test_one_multisine_per_spring_within_the_bounds_and_off_the_modes():
         assert min(abs(frequencies[np.argmax(spectrum)] - f) for f in sets[j]) < 0.06
 
 
-def test_a_tentacle_with_perturbed_masses_is_recovered(files, tmp_path, capsys):
-    truth_file, prior_file = files
-    out = tmp_path / 'runs'
-    assert experiment(['--robot-description', str(truth_file), '--excite', str(SECONDS),
-                       '--out', str(out)]) == 0
-    identified = tmp_path / 'identified.urdf'
-    assert identify_main([str(out / 'excite'), '--robot-description', str(prior_file),
-                          '--link-mass', '0.055', '--out', str(identified), '--report']) == 0
-    report = capsys.readouterr().out
-    assert 'mass_scale_link2' in report and 'frequency 3' in report
-    assert identified.with_suffix('.png').stat().st_size > 0
+def check_against_truth(identified, truth_file):
+    """The issue's accuracy claims on the identified URDF ``identified`` (module docstring)."""
     # the identified URDF loads alone (its springs in it) as softleg-manifold takes it
     model = load_description(identified)
     truth = load_description(truth_file)
@@ -145,6 +157,62 @@ def test_a_tentacle_with_perturbed_masses_is_recovered(files, tmp_path, capsys):
     # the identified model's linear frequencies within 0.5 % of the truth's
     np.testing.assert_allclose(model.linear_modes().frequencies,
                                truth.linear_modes().frequencies, rtol=5e-3)
+
+
+def test_a_tentacle_with_perturbed_masses_is_recovered(files, tmp_path, capsys):
+    truth_file, prior_file = files
+    out = tmp_path / 'runs'
+    assert experiment(['--robot-description', str(truth_file), '--excite', str(SECONDS),
+                       '--out', str(out)]) == 0
+    identified = tmp_path / 'identified.urdf'
+    assert identify_main([str(out / 'excite'), '--robot-description', str(prior_file),
+                          '--link-mass', '0.055', '--out', str(identified), '--report']) == 0
+    report = capsys.readouterr().out
+    assert 'mass_scale_link2' in report and 'frequency 3' in report
+    assert identified.with_suffix('.png').stat().st_size > 0
+    check_against_truth(identified, truth_file)
+
+
+def excite(truth_file, prior_file, out, *extra):
+    """``softleg-experiment --excite`` of the truth, the excitation designed on ``prior_file``."""
+    assert experiment(['--robot-description', str(truth_file), '--excite', str(ROBUST_SECONDS),
+                       '--set', f'controller.robot_description={prior_file}', '--out',
+                       str(out), *extra]) == 0
+    return out / 'excite'
+
+
+def test_doubled_sensor_noise_on_the_tentacle_is_refused(files, tmp_path, capsys):
+    # 0.4 mrad of joint angle noise on the tentacle's light links among its soft springs: the
+    # noise in the regressor takes a third off link2's mass scale (0.59 +- 0.022 against 0.9
+    # over 11 s; 0.47 +- 0.010 over 59 s; 0.872 +- 0.0046 over 59 s with --cutoff 5, still
+    # 3 % low: BENCHMARKS.md). The fit says so in one line and writes nothing.
+    truth_file, prior_file = files
+    bag = excite(truth_file, prior_file, tmp_path / 'runs', '--set',
+                 f'simulator.effects.position_noise={DOUBLED_NOISE!r}', '--seed', '5')
+    capsys.readouterr()
+    identified = tmp_path / 'identified.urdf'
+    assert identify_main([str(bag), '--robot-description', str(prior_file), '--link-mass',
+                          '0.055', '--out', str(identified)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith('softleg-identify: mass_scale_link2 = 0.5') and 'too small' in err
+    assert not identified.exists()
+
+
+def test_stiffness_prior_5_percent_off_on_the_tentacle(files, tmp_path):
+    # the prior's springs 5 % stiff: the excitation avoids its modes, not the truth's (2.5 %
+    # higher frequencies, inside the 15 % left out around each), and the fit starts from it
+    truth_file, _ = files
+    prior_file = tmp_path / 'prior.urdf'
+    prior_file.write_text(stiffer_prior())
+    prior = load_description(prior_file)
+    np.testing.assert_allclose(prior.joint_stiffness, PRIOR_STIFFNESS * np.asarray(
+        load_description(tentacle_urdf(3)).joint_stiffness), rtol=1e-12)
+    bag = excite(truth_file, prior_file, tmp_path / 'runs')
+    identified = tmp_path / 'identified.urdf'
+    assert identify_main([str(bag), '--robot-description', str(prior_file), '--link-mass',
+                          '0.055', '--out', str(identified)]) == 0
+    check_against_truth(identified, truth_file)
 
 
 def test_too_short_a_run_is_refused(files, tmp_path, capsys):
