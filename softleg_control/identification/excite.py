@@ -1,4 +1,4 @@
-"""An excitation run on the simulator, recorded like every run (no ROS).
+"""An excitation run on the simulator, recorded like every run: headless, or through the nodes.
 
 The simulated robot (``softleg_simulator`` parameters: profile, effects, seed, initial state;
 the leg, or a description's robot on MuJoCo) gets the motor commands of a designed excitation
@@ -8,7 +8,10 @@ multisine per spring) in the lockstep order of every run: at ``t_k`` the joint s
 is measured and recorded, the excitation's command for ``t_k`` is recorded and held over
 ``[t_k, t_{k+1})``. The bag holds ``/clock``, ``/joint_states`` and the commands, with the
 run's parameters in its metadata, as ``softleg-experiment``'s bags do; ``softleg-identify``
-reads it. ``softleg-experiment --excite SECONDS [--robot-description FILE]`` runs it.
+reads it. ``softleg-experiment --excite SECONDS [--robot-description FILE]`` runs it without
+ROS (:func:`run_excitation`); with ``--backend ros`` the simulator node, the excitation node
+(:mod:`~softleg_control.identification.excitation_node`, the same command table) and the
+recorder do (:func:`run_excitation_ros`), and the bag holds the same joint states.
 """
 
 from __future__ import annotations
