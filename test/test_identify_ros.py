@@ -60,3 +60,23 @@ def test_excitation_through_the_nodes_is_the_headless_one(tmp_path):
     assert effects['motor_time_constant'] == expected.lag
     # and 11 s of it already find the stiffness (25 N m/rad) within the 1 %
     assert expected.identified.stiffness == pytest.approx(25.0, rel=1e-2)
+
+
+@pytest.mark.ros
+def test_a_description_through_the_nodes_is_the_headless_one(tmp_path):
+    # the nominal 3-link tentacle on MuJoCo, one multisine per spring: 1 s is enough to see
+    # every state and command equal (1001 of each, three joints)
+    from softleg_control.description.tentacle import tentacle_urdf
+
+    urdf = tmp_path / 'tentacle.urdf'
+    urdf.write_text(tentacle_urdf(3))
+    common = ['--robot-description', str(urdf), '--excite', '1']
+    assert experiment(common + ['--out', str(tmp_path / 'headless')]) == 0
+    assert experiment(common + ['--backend', 'ros', '--out', str(tmp_path / 'ros')]) == 0
+    headless = load_run(tmp_path / 'headless' / 'excite')
+    ros = load_run(tmp_path / 'ros' / 'excite')
+    assert ros.position.shape == (1001, 3)
+    np.testing.assert_array_equal(ros.t_ns, headless.t_ns)
+    np.testing.assert_array_equal(ros.position, headless.position)
+    np.testing.assert_array_equal(ros.command, headless.command)
+    assert np.abs(ros.command).max() > 0.01   # the multisines fade in over the first 1 s
