@@ -342,7 +342,9 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
         'alpha 0.5 N m, 20 s, headless runs; steady state = the last third. "Known": the '
         'controller\'s model and manifold have the links (fitted over '
         f'{INFORMED_AMPLITUDE:g} rad, band raised by the links\' rest energy so that both hold '
-        'the same swing); "unknown": the paper\'s massless model.',
+        'the same swing); "unknown": the paper\'s massless model; "identified": the leg '
+        f'softleg-identify finds in one {IDENTIFY_SECONDS:g} s excitation of the `hardware` '
+        'leg, told nothing of its links.',
         '',
         '| run | to true manifold rms [mm] | r - X rms [mm] | command rms [mrad] '
         '| PD part rms [mrad] | energy part rms [mrad] | E(X) [J] | E true [J] '
