@@ -217,22 +217,16 @@ def test_closed_loop_on_the_identified_leg_follows_the_true_manifold(hardware):
     # REPORT "The leg with link masses": alpha 0.5 N m, 20 s, hardware, the informed
     # controller's embedding over 0.35 rad and its band raised by its rest energy; the distance
     # is to the true leg's manifold (report/links_report.py). Unknown links: 2.4 mm.
-    from report.links_report import INFORMED_AMPLITUDE, Case, measure
+    from report.links_report import identified_case, measure
 
-    leg = load_parameters(hardware[1], 'softleg_controller')
-    shift = LegModel.from_parameters(leg).equilibrium_energy() - LegModel().equilibrium_energy()
-    overrides = [f'controller.{name}={value!r}' for name, value in leg.items()] + [
-        f'controller.embedding_amplitude={INFORMED_AMPLITUDE}',
-        f'controller.energy_lower={21.0 + shift:.4f}',
-        f'controller.energy_upper={22.0 + shift:.4f}']
+    case = identified_case(hardware[1])
     out = hardware[0].parent / 'closed'
     argv = ['--alpha', '0.5', '--duration', '20', '--profile', 'hardware', '--backend',
             'headless', '--out', str(out), '--no-figures']
-    for override in overrides:
+    for override in case.overrides:
         argv += ['--set', override]
     assert experiment(argv) == 0
-    metrics = measure(Case('identified', 'hardware', 'identified', tuple(overrides)),
-                      out / 'alpha_0.5', {})
+    metrics = measure(case, out / 'alpha_0.5', {})
     assert metrics.distance_rms <= 0.3e-3
     assert metrics.amplitude > 0.15   # a swing, not a leg at rest near its manifold
 
@@ -307,6 +301,24 @@ def test_too_small_an_excitation_is_refused(tmp_path):
     run_excitation(simulator, excitation, 20.0, tmp_path / 'small')
     with pytest.raises(IdentificationError, match='excitation is too small'):
         identify([recording_of_bag(tmp_path / 'small')], LegRegressor(prior))
+
+
+def test_a_fit_the_noise_biases_is_refused(tmp_path, monkeypatch):
+    # 2 mrad of sensor noise (ten times the profile's) on 12 s: the noise share (3e-3) and the
+    # standard errors (1.5 % on the stiffness) refuse it already; with those two gates opened
+    # the fit gives k1 = 24.24 N m/rad, 3 % low, from the noise in the regressor, and the refit
+    # with the noise doubled moves it by more than MAX_NOISE_BIAS (1 %): refused, naming it
+    from softleg_control.identification import fit
+
+    simulator = {'profile': 'hardware', 'seed': 0, 'effects.position_noise': 0.002}
+    run_excitation(simulator, prior_excitation(LegModel()), 12.0, tmp_path / 'noisy')
+    recording = recording_of_bag(tmp_path / 'noisy')
+    monkeypatch.setattr(fit, 'MAX_NOISE_SHARE', 1.0)
+    monkeypatch.setattr(fit, 'MAX_RELATIVE_ERROR', 0.05)
+    with pytest.raises(IdentificationError,
+                       match=r'sensor noise biases the fit: with the noise doubled '
+                             r'stiffness_1 moves -\d+\.\d+%.*lower --cutoff \(now 10 Hz\)'):
+        identify([recording], LegRegressor(LegParameters()))
 
 
 def test_recordings_with_gaps_are_refused():
