@@ -86,11 +86,11 @@ softleg_simulator:
 
 # Recorder node (softleg-record): raw subscriptions, rosbag2 bag with MCAP storage.
 # QoS reliable, volatile, keep last qos_depth. Bag time = header stamp (sim time) for stamped
-# types, else the node clock: keep use_sim_time true in simulation so both are simulated time.
+# types, else the newest /clock received before the message: simulated time throughout, with
+# no use_sim_time (its time source would take every /clock a second time, a wake-up each).
 # The bag directory is per run: -p output:=DIR (default softleg_<UTC date-time>).
 softleg_recorder:
   ros__parameters:
-    use_sim_time: true
     topics: [/clock, /joint_states, /motor_displacement_controller/commands,
              /softleg_controller/state, /diagnostics]
     storage: mcap             # mcap | sqlite3

@@ -545,6 +545,8 @@ def test_records_every_message_of_three_1khz_topics_across_processes(ros_context
                 data.append(list(reader.deserialize(raw, connection.msgtype).data))
     # stamped topics: bag time = header stamp to the nanosecond, in order, none twice
     assert stamps['/joint_states'] == stamps['/clock'] == [stamp_ns(i) for i in range(n)]
-    # the commands (no stamp: bag time = receive time) all there, in publication order
+    # the commands (no stamp) all there, in publication order; bag time = the simulated time of
+    # the newest /clock received before: command i follows clock i out of one process (one
+    # receive thread in the recorder), so it is stamp i, to the nanosecond
     assert data == [[0.01 * i, -0.01 * i] for i in range(n)]
-    assert stamps[COMMANDS] == sorted(stamps[COMMANDS])
+    assert stamps[COMMANDS] == [stamp_ns(i) for i in range(n)]

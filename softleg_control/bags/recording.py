@@ -23,8 +23,8 @@ The log time of a message in the bag is
 - the time stamp at the start of the message when its type starts with one
   (``std_msgs/Header`` first, as in ``sensor_msgs/JointState``, or a ``builtin_interfaces/Time``
   first, as in ``rosgraph_msgs/Clock``): the simulated time of the sample in simulation;
-- otherwise the receive time the caller passes (the recorder node passes its ROS clock, which
-  follows ``/clock`` under ``use_sim_time``).
+- otherwise the receive time the caller passes (the recorder node passes the simulated time of
+  the newest ``/clock`` it received before the message).
 
 So bag time is simulated time throughout a simulated run: the analysis and Foxglove's timeline
 agree with the simulator's clock.

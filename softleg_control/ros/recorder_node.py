@@ -7,6 +7,18 @@ before any
 publisher exists, so nothing published after the recorder is up is missed; any other topic is
 subscribed as soon as the ROS graph shows its type (polled every ``discovery_period``).
 
+Wake-ups: the subscriptions are polled, not waited on: every :data:`DRAIN_PERIOD` a timer takes
+what each queue holds (``/clock`` last), so the recorder wakes 100 times a second whatever the
+message rate, instead of once or more per message (at 1 kHz the executor's work per wake-up
+was most of the recorder's CPU). Under an executor that dispatches every message itself
+(rclpy's ``EventsExecutor``, the in-process runner's) each message is recorded as it comes.
+
+Bag time of a message without a leading stamp (the commands): the simulated time of the
+newest ``/clock`` the recorder received before it (by the receive times the middleware
+gives), when ``/clock`` is recorded and was heard; else the node clock when taken. So the
+recorder needs no ``use_sim_time`` (rclpy's time source would take ``/clock`` a second time,
+with a callback per message).
+
 Sources: each message's publisher is told by its sequence number
 (:class:`softleg_control.sources.SourceTracker`, per topic, :data:`SOURCE_TIMEOUT`); at the
 first message of each new source of a topic the recorder writes into the bag, on
@@ -70,6 +82,7 @@ import importlib
 import json
 import sys
 import time
+from collections import deque
 from datetime import datetime, timezone
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -78,6 +91,7 @@ from rcl_interfaces.msg import (
     IntegerRange,
     ParameterDescriptor,
 )
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -91,7 +105,7 @@ from softleg_control.bags.recording import (
     KNOWN_TOPICS,
     STORAGES,
     BagWriter,
-    TopicWriter,
+    leading_stamp,
     recording_qos,
 )
 from softleg_control.bags.visuals import run_visuals
@@ -106,14 +120,21 @@ from softleg_control.ros.parameters import (
     text_descriptor,
 )
 from softleg_control.sources import SourceTracker
-from softleg_control.topics import BODY_ODOMETRY, DIAGNOSTICS, JOINT_STATES, SOURCES
+from softleg_control.topics import BODY_ODOMETRY, CLOCK, DIAGNOSTICS, JOINT_STATES, SOURCES
 
 __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 
 NODE_NAME = 'softleg_recorder'
 
+DRAIN_PERIOD = 0.01
+"""Wall period [s] of the take of every subscription's queue (module docstring): 10 of the
+1000 messages (``qos_depth``) a 1 kHz topic's queue holds."""
+
 DRAIN_LIMIT = 1000
-"""Most queued messages one callback takes from its subscription before yielding."""
+"""Most queued messages one drain takes from a subscription."""
+
+CLOCK_HISTORY = 4 * DRAIN_LIMIT
+"""``/clock`` receptions kept to time the unstamped messages by (module docstring)."""
 
 FAILURE_GRACE = 2.0
 """Wall time [s] a recorder whose bag failed keeps publishing its ``ERROR`` before it exits."""
@@ -139,6 +160,19 @@ def message_class(msgtype: str):
         return getattr(importlib.import_module(f'{package}.msg'), name)
     except (ImportError, AttributeError) as err:
         raise RecordingError(f'message type {msgtype!r} is not available: {err}') from err
+
+
+class _Polled(CallbackGroup):
+    """The recorder's subscriptions: never in a wait set, taken by the drain timer instead."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
 
 
 def _parse_custom_data(items: list[str]) -> dict[str, str]:
@@ -203,6 +237,11 @@ class Recorder(CheckedParameters, Node):
         self.refuse_undeclared(lambda name: name == 'joint_names'
                                or name.partition('.')[0] in MODELS)
         self._raw_subscriptions: dict[str, object] = {}
+        self._record: dict[str, object] = {}   # topic -> record(data, info) of one message
+        self._polled = _Polled()
+        self._clocks: deque[tuple[int, int]] = deque(maxlen=CLOCK_HISTORY)
+        """``(receive time [ns, the middleware's], simulated time [ns])`` of the newest
+        ``/clock`` messages, in the order taken."""
         self.failed = Future()
         """Done, with the error line, once the bag could not be written (module docstring)."""
         try:
@@ -213,6 +252,9 @@ class Recorder(CheckedParameters, Node):
             custom_data = _parse_custom_data([item for item in custom if item])
             run = self._run(custom_data, topics) if visuals else None
             self.bag = BagWriter(output, storage=storage, custom_data=custom_data).open()
+            self._drain_timer = self.create_timer(
+                DRAIN_PERIOD, self._guarded(self._drain),
+                clock=Clock(clock_type=ClockType.STEADY_TIME))
             self._follow = self._visuals(*run) if run else {}
             self._sources_writer = self.bag.add_topic(SOURCES, 'std_msgs/msg/String',
                                                       [recording_qos(10)])
@@ -252,6 +294,7 @@ class Recorder(CheckedParameters, Node):
             self.destroy_subscription(subscription)
         self._raw_subscriptions.clear()
         self._flush_timer.cancel()
+        self._drain_timer.cancel()
         status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=self.get_name(),
                                   message=f'recording stopped: {text}', hardware_id='softleg')
         message = DiagnosticArray(status=[status])
@@ -317,14 +360,12 @@ class Recorder(CheckedParameters, Node):
 
     def _subscribe(self, topic: str, msgtype: str) -> None:
         writer = self.bag.add_topic(topic, msgtype, self._offered)
-        clock = self.get_clock()
-        cls = message_class(msgtype)
-        subscription = None
         follow = self._follow.get(topic)
         tracker = SourceTracker(round(SOURCE_TIMEOUT * 1e9))
         attributed: dict[int, str | None] = {}   # source index -> its publisher (None: unknown)
+        clocks = self._clocks if topic == CLOCK else None
 
-        def attribute(info: dict) -> None:
+        def attribute(info: dict, stamp: int) -> None:
             """Tell the message's source; record a new one (module docstring)."""
             count = tracker.count
             number = info['publication_sequence_number']
@@ -339,32 +380,55 @@ class Recorder(CheckedParameters, Node):
                       'publisher': graph[gid] if gid is not None else None,
                       'publishers': sorted(graph.values())}
             self._sources_writer.write(serialize_message(String(data=json.dumps(record))),
-                                       clock.now().nanoseconds)
+                                       stamp)
 
-        def on_message(data: bytes, info: dict, writer: TopicWriter = writer) -> None:
+        def record(data: bytes, info: dict) -> None:
+            """Write one message, its source and its visuals."""
             if self.failed.done() or not self.bag.is_open:
                 return
-            writer.write(data, clock.now().nanoseconds)
-            attribute(info)
+            stamp = leading_stamp(data) if writer.stamped else None
+            if stamp is None:
+                stamp = self._receive_time(info['received_timestamp'])
+            elif clocks is not None:
+                clocks.append((info['received_timestamp'], stamp))
+            writer.write_at(data, stamp)
+            attribute(info, stamp)
             if follow is not None:
                 follow(data)
-            # Take what else is queued on this subscription now: one executor wake-up per
-            # batch instead of per message (the executor's overhead dominates at 1 kHz).
-            handle = subscription.handle
-            with handle:
-                for _ in range(DRAIN_LIMIT):
-                    taken = handle.take_message(cls, True)
-                    if taken is None:
-                        break
-                    writer.write(taken[0], clock.now().nanoseconds)
-                    attribute(taken[1])
-                    if follow is not None:
-                        follow(taken[0])
 
-        subscription = subscribe_with_info(self, cls, topic, self._guarded(on_message),
-                                           self._qos, raw=True)
+        subscription = subscribe_with_info(self, message_class(msgtype), topic,
+                                           self._guarded(record), self._qos, raw=True,
+                                           callback_group=self._polled)
         self._raw_subscriptions[topic] = subscription
+        self._record[topic] = record
         self._pending.remove(topic)
+
+    def _receive_time(self, received_ns: int) -> int:
+        """Bag time [ns] of an unstamped message received at ``received_ns`` (module docstring)."""
+        for clock_received, stamp in reversed(self._clocks):
+            if clock_received <= received_ns:
+                return stamp
+        return self.get_clock().now().nanoseconds
+
+    def _drain(self) -> None:
+        """Take and record what every subscription holds, ``/clock`` last (module docstring).
+
+        ``/clock`` last: every ``/clock`` received before a message taken is then known when the
+        message is timed.
+        """
+        taken = []
+        for topic in sorted(self._raw_subscriptions, key=lambda t: t == CLOCK):
+            subscription = self._raw_subscriptions[topic]
+            record = self._record[topic]
+            with subscription.handle:
+                for _ in range(DRAIN_LIMIT):
+                    message = subscription.handle.take_message(subscription.msg_type, True)
+                    if message is None:
+                        break
+                    taken.append((record, message))
+        clock = self._record.get(CLOCK)
+        for record, (data, info) in sorted(taken, key=lambda item: item[0] is not clock):
+            record(data, info)
 
     def _discover(self) -> None:
         if not self._pending:
@@ -385,6 +449,9 @@ class Recorder(CheckedParameters, Node):
     def close(self) -> None:
         """Close the bag (summary, ``metadata.yaml``); further messages are not recorded."""
         if self.bag.is_open:
+            self._drain_timer.cancel()
+            if self.context.ok():   # what arrived since the last drain
+                self._guarded(self._drain)()
             for subscription in self._raw_subscriptions.values():
                 self.destroy_subscription(subscription)
             self._raw_subscriptions.clear()
