@@ -57,7 +57,9 @@ class Responder(Node):
     def _on_state(self, msg: JointState) -> None:
         self.states.append(msg)
         data = self.policy(len(self.states) - 1, msg)
-        if data is not None:
+        if isinstance(data, bytes):   # serialized as it is: any bytes a raw publisher may send
+            self.publisher.publish(data)
+        elif data is not None:
             self.publisher.publish(Float64MultiArray(data=list(data)))
 
 
@@ -160,18 +162,24 @@ def test_realtime_steps_on_the_wall_clock(ros_context):
 
 
 def test_bad_commands_are_rejected_and_the_last_good_one_held(ros_context):
+    # 7: CDR bytes that do not decode (an empty layout, then a data count of 2^32 - 1 with
+    # nothing behind it)
+    garbage = b'\x00\x01\x00\x00' + bytes(8) + b'\xff\xff\xff\xff'
     commands = {0: [0.01, 0.0], 1: [math.nan, 0.0], 2: [0.1, 0.2, 0.3], 3: [2.0, 0.0],
-                4: [], 5: [0.0, math.inf], 6: [0.03, 0.0]}
+                4: [], 5: [0.0, math.inf], 6: [0.03, 0.0], 7: garbage}
     sim_node = simulator(ros_context, profile='ideal', rate=100.0, duration=0.1,
                          lockstep_timeout=5.0, displacement_limit=1.0)
-    responder = Responder(ros_context, lambda k, msg: commands.get(k, [0.03, 0.0]))
+    responder = Responder(ros_context, lambda k, msg: commands.get(k, [0.05, 0.0]))
     run(ros_context, [sim_node, responder], sim_node)
     motors = [motor_of(m) for m in responder.states]
     # States 2..6 come after the bad commands 1..5: the good command of state 0 holds.
     for k in range(1, 7):
         assert motors[k] == pytest.approx((0.01, 0.0), abs=1e-12), k
+    # state 7 steps on state 6's command, state 8 too (7's did not decode), 9 on 8's
     assert motors[7] == pytest.approx((0.03, 0.0), abs=1e-12)
-    assert sim_node.rejected_commands == 5
+    assert motors[8] == pytest.approx((0.03, 0.0), abs=1e-12)
+    assert motors[9] == pytest.approx((0.05, 0.0), abs=1e-12)
+    assert sim_node.rejected_commands == 6
     assert sim_node.timeouts == 0  # a rejected command still answers its state
 
 

@@ -9,8 +9,10 @@ Topics
 ------
 ``command_topic`` (``/motor_displacement_controller/commands``), subscribed,
 ``std_msgs/msg/Float64MultiArray``
-    ``data = [d1, d2]`` motor displacements [rad]. A bad command (not two entries, non-finite,
-    beyond ``displacement_limit``) is rejected with a throttled error; the last good one holds.
+    ``data = [d1, d2]`` motor displacements [rad], taken as CDR bytes and decoded by
+    :func:`~softleg_control.bags.codec.decode_float64_array` (no rclpy message per command). A
+    bad command (undecodable, not two entries, non-finite, beyond ``displacement_limit``) is
+    rejected with a throttled error; the last good one holds.
     One source: the commands of the first publisher to send are followed; those of a second
     publisher (a ``ros2 topic pub``, another run's controller) are ignored unless
     ``allow_multiple_publishers``, and either way logged as an error naming the topic's
@@ -134,6 +136,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import struct
 import sys
 import time
 from collections import deque
@@ -153,7 +156,7 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from softleg_control.bags.codec import MessageEncoder
+from softleg_control.bags.codec import MessageEncoder, decode_float64_array
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
 from softleg_control.models import model_class
@@ -302,7 +305,8 @@ class SimulatorNode(CheckedParameters, Node):
                                                 PUBLISHER_DEPTH)
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK, PUBLISHER_DEPTH)
         self._command_sub = subscribe_with_info(
-            self, Float64MultiArray, self._value('command_topic'), self._on_command, 10)
+            self, Float64MultiArray, self._value('command_topic'), self._on_command, 10,
+            raw=True)
         self.input_source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
         if self._free_body:
@@ -496,16 +500,21 @@ class SimulatorNode(CheckedParameters, Node):
         if self.settings.mode == 'realtime':
             self._tick_timer.reset()
 
-    def _on_command(self, msg: Float64MultiArray, info: dict) -> None:
+    def _on_command(self, raw: bytes, info: dict) -> None:
+        """One serialized command (CDR, decoded here: no rclpy message built)."""
         if self.finished.done() or not self.input_source.accept(info):
             return
         now = time.monotonic_ns()
         self.deadlines.command_received(now)
         try:
+            try:
+                data = decode_float64_array(raw, self._encode.typestore)
+            except (struct.error, IndexError, ValueError) as err:
+                raise CommandError(f'undecodable command ({len(raw)} bytes: {err})') from None
             if self.settings.mode == 'realtime' and self._started:
-                self._receive(msg.data, now)
+                self._receive(data, now)
             else:
-                self.sim.set_command(msg.data)
+                self.sim.set_command(data)
         except CommandError as err:
             self._reject(err)
         if self._waiting:
