@@ -8,7 +8,7 @@ publisher exists, so nothing published after the recorder is up is missed; any o
 subscribed as soon as the ROS graph shows its type (polled every ``discovery_period``).
 
 Wake-ups: the subscriptions are polled, not waited on: every :data:`DRAIN_PERIOD` a timer takes
-what each queue holds (``/clock`` last), so the recorder wakes 100 times a second whatever the
+what each queue holds (``/clock`` last), so the recorder wakes 10 times a second whatever the
 message rate, instead of once or more per message (at 1 kHz the executor's work per wake-up
 was most of the recorder's CPU). Under an executor that dispatches every message itself
 (rclpy's ``EventsExecutor``, the in-process runner's) each message is recorded as it comes.
@@ -126,9 +126,11 @@ __all__ = ['NODE_NAME', 'Recorder', 'message_class', 'main']
 
 NODE_NAME = 'softleg_recorder'
 
-DRAIN_PERIOD = 0.01
-"""Wall period [s] of the take of every subscription's queue (module docstring): 10 of the
-1000 messages (``qos_depth``) a 1 kHz topic's queue holds."""
+DRAIN_PERIOD = 0.1
+"""Wall period [s] of the take of every subscription's queue (module docstring): 100 of the
+1000 messages (``qos_depth``) a 1 kHz topic's queue holds. Each wake-up of the
+``SingleThreadedExecutor`` rebuilds its wait set in Python: a shorter period costs CPU in
+proportion (BENCHMARKS.md)."""
 
 DRAIN_LIMIT = 1000
 """Most queued messages one drain takes from a subscription."""
