@@ -1,7 +1,8 @@
 """The realtime loop of the three processes at 1 kHz: deadlines, wall time, start and exit.
 
 ``python bench/bench_realtime.py [--duration 10] [--runs 1] [--fifo] [--env KEY=VALUE]
-[--tree DIR] [--domain ID] [--recorder full|diagnostics|none] [--idle-latency US]``. Starts
+[--tree DIR] [--domain ID] [--recorder full|diagnostics|none] [--idle-latency US]
+[--threads]``. Starts
 the README's three by-hand commands (simulator with ``mode: realtime``, controller, recorder;
 ``config/softleg.yaml``) as processes in a private DDS domain, waits for the run to complete,
 ends the controller and the recorder with SIGINT and reads the bag.
@@ -32,7 +33,11 @@ earlier commit from ``git archive``) is measured the same way:
   to its end, per tick (NaN for a simulator that does not log its first state), and the
   controller's main-thread wake-ups per tick over the same time (its voluntary context
   switches: the executor's waits for an event, its blocking calls);
-- seconds from SIGINT to exit for the controller and the recorder.
+- seconds from SIGINT to exit for the controller and the recorder;
+- with ``--threads``, each process's CPU per tick by thread (``/proc/PID/task``: the main
+  thread, Fast DDS's event and receive threads, ...; threads of one name summed, digits
+  dropped), from the first state to 1 s before the run's end (a process that has ended has no
+  threads to read).
 
 ``--fifo`` runs the simulator and the controller under ``SCHED_FIFO`` priority 10, the recorder
 under 5 (as ``chrt -f 10``; needs the privilege; every thread, DDS's included), ``--env`` sets
@@ -119,7 +124,7 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
              fifo: bool = False, env_extra: dict[str, str] | None = None,
              order: tuple[str, ...] = ('simulator', 'controller', 'recorder'),
              domain: int | None = None, params: tuple[str, ...] = (),
-             recorder: str = 'full') -> dict:
+             recorder: str = 'full', threads: bool = False) -> dict:
     """One run of the three processes; the figures listed in the module docstring."""
     if recorder not in RECORDERS:
         raise ValueError(f'recorder must be one of {RECORDERS}, got {recorder!r}')
@@ -161,6 +166,13 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
         started = _started(work / 'simulator.log')   # else a simulator that does not wait
         cpu_start = {n: _cpu_s(p.pid) if started else math.nan for n, p in processes.items()}
         wakeups = _wakeups(processes['controller'].pid) if started else math.nan
+        thread_cpu = {}
+        if threads and started:
+            first = {n: _thread_cpu_s(p.pid) for n, p in processes.items()}
+            time.sleep(duration - 1.0)
+            thread_cpu = {n: {name: 1e6 * (s - first[n].get(name, 0.0)) / (
+                (duration - 1.0) * rate) for name, s in _thread_cpu_s(p.pid).items()}
+                for n, p in processes.items()}
         cpu_end = {'simulator': _end_cpu_s(processes['simulator'], deadline)}
         ended = [n for n in ('controller', 'recorder') if n in processes]
         cpu_end.update((n, _cpu_s(processes[n].pid)) for n in ended)
@@ -188,7 +200,8 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
     result = {'exit_s': exits, 'returncodes': {n: p.returncode for n, p in processes.items()},
               'cpu_per_tick_us': {n: 1e6 * (cpu_end[n] - cpu_start[n]) / (duration * rate)
                                   for n in processes},
-              'controller_wakeups_per_tick': wakeups / (duration * rate)}
+              'controller_wakeups_per_tick': wakeups / (duration * rate),
+              'thread_cpu_per_tick_us': thread_cpu}
     result.update(_wall_time(texts['simulator'], duration))
     result.update(_bag_figures(bag, rate) if bag.exists() else _NO_BAG)
     if not result['simulator']:
@@ -202,6 +215,20 @@ def _cpu_s(pid: int) -> float:
     """CPU time [s] of process ``pid`` so far, user and system, every thread."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _thread_cpu_s(pid: int) -> dict[str, float]:
+    """CPU time [s] of process ``pid`` so far by thread name (digits dropped, names summed)."""
+    out: dict[str, float] = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            name = re.sub(r'[.\d]+$', '', (task / 'comm').read_text().strip())
+            fields = (task / 'stat').read_text().rsplit(')', 1)[1].split()
+        except FileNotFoundError:   # a thread that ended meanwhile
+            continue
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / os.sysconf(
+            'SC_CLK_TCK')
+    return out
 
 
 def _wakeups(pid: int) -> int:
@@ -297,6 +324,10 @@ def report(result: dict, duration: float) -> bool:
           'tick ' + ', '.join(f'{n} {us:.0f} us' for n, us in result['cpu_per_tick_us'].items())
           + f'; controller main-thread wake-ups per tick '
             f'{result["controller_wakeups_per_tick"]:.2f}')
+    for name, by_thread in result['thread_cpu_per_tick_us'].items():
+        print(f'  {name} CPU per tick by thread: ' + ', '.join(
+            f'{thread} {us:.0f} us' for thread, us in sorted(by_thread.items(),
+                                                            key=lambda item: -item[1])))
     if not sim:
         print('  (no /diagnostics in this bag, no deadlines in the simulator\'s log)')
         return True
@@ -336,6 +367,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='start order of the three processes')
     parser.add_argument('--recorder', choices=RECORDERS, default='full',
                         help='what the recorder records (none: no recorder)')
+    parser.add_argument('--threads', action='store_true',
+                        help='report each process\'s CPU per tick by thread')
     parser.add_argument('--idle-latency', type=int, metavar='US',
                         help='hold /dev/cpu_dma_latency at US microseconds (0: idle CPUs poll)')
     args = parser.parse_args(argv)
@@ -352,7 +385,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f'run {i + 1}:')
             result = run_once(args.duration, tree=args.tree, fifo=args.fifo, env_extra=env,
                               order=tuple(args.order.split(',')), domain=args.domain,
-                              params=tuple(args.param), recorder=args.recorder)
+                              params=tuple(args.param), recorder=args.recorder,
+                              threads=args.threads)
             ok &= report(result, args.duration)
     return 0 if ok else 1
 

@@ -15,6 +15,7 @@ is the controller's answers. ``make faults`` runs it with ``-s`` and prints the 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
@@ -39,6 +40,9 @@ WINDOW = 0.25
 before the hogs (the loop at normal priority on a busy machine is starved at times without
 hogs too: the baseline is the machine's, not an ideal one)."""
 ERROR = 2   # diagnostic_msgs/DiagnosticStatus.ERROR
+LOG_STAMP = re.compile(r'\[(\d+\.\d+)\] \[softleg_simulator\]: [^\n]*' + re.escape(STARTED))
+"""The simulator's log line of its first state: its stamp is the wall time [s, system clock]
+simulated time counts from."""
 
 
 def _diagnostics(bag) -> list[tuple[float, str, int, str]]:
@@ -61,7 +65,9 @@ def starvation(work, hogs_per_core: int = HOGS_PER_CORE) -> dict:
     """One run: the three processes, ``hogs_per_core`` busy loops per core for :data:`HOLD` s.
 
     Returns the bag's run, its diagnostics, the logs, the hogs' start and end [s, wall time
-    from the first state, which simulated time follows] and the simulator's exit status.
+    from the first state, which simulated time follows: from the stamp of the simulator's log
+    line, not from when this process read it, which a busy machine delays] and the simulator's
+    exit status.
     """
     bag = work / 'bag'
     duration = BEFORE + HOLD + AFTER
@@ -72,9 +78,9 @@ def starvation(work, hogs_per_core: int = HOGS_PER_CORE) -> dict:
         p.start('simulator', 'softleg-simulator', *realtime_simulator(duration), *IDEAL,
                 *IN_BAND)
         assert wait_for_line(p, 'simulator', STARTED, 120), p.log('simulator')
-        t0 = time.monotonic()
-        time.sleep(BEFORE)
-        start = time.monotonic() - t0
+        t0 = float(LOG_STAMP.search(p.log('simulator')).group(1))
+        time.sleep(max(0.0, t0 + BEFORE - time.time()))
+        start = time.time() - t0
         try:
             for _ in range(hogs_per_core * os.cpu_count()):
                 hogs.append(subprocess.Popen([sys.executable, '-c', 'while True: pass']))
@@ -83,7 +89,7 @@ def starvation(work, hogs_per_core: int = HOGS_PER_CORE) -> dict:
             for hog in hogs:
                 hog.kill()
                 hog.wait()
-        end = time.monotonic() - t0
+        end = time.time() - t0
         code = p['simulator'].wait(timeout=10 * duration + 60)
         time.sleep(0.5)   # the last messages reach the recorder
         for name in ('controller', 'recorder'):
