@@ -49,6 +49,5 @@ softleg_simulator:
 
 softleg_recorder:
   ros__parameters:
-    use_sim_time: true
     topics: [/clock, /joint_states, /motor_displacement_controller/commands,
              /softleg_controller/state, /diagnostics]

@@ -74,7 +74,6 @@ softleg_simulator:
 
 softleg_recorder:
   ros__parameters:
-    use_sim_time: true
     robot: quadruped          # the description and /tf in the bag (/tf needs /body/odometry)
     topics: [/clock, /joint_states, /motor_displacement_controller/commands,
              /softleg_controller/state, /diagnostics, /body/odometry, /feet/contacts]
