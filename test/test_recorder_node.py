@@ -351,6 +351,42 @@ def test_refuses_an_existing_output(ros_context, tmp_path):
     assert 'exists already' in out.stderr
 
 
+def test_unstamped_messages_without_clock_get_the_node_clock_when_taken(ros_context, tmp_path):
+    # Without /clock among the topics an unstamped message (a command) is logged at the node
+    # clock (wall time here, no use_sim_time) when the recorder takes it: after its publication,
+    # before the recorder's count shows it (the drain records then counts), in order.
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    from softleg_control.bags.recording import COMMANDS
+    from softleg_control.ros.recorder_node import Recorder
+
+    path = tmp_path / 'run'
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('topics', value=[COMMANDS])])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        commands = source.create_publisher(Float64MultiArray, COMMANDS, 10)
+        wait_for_matching(executor, [commands], timeout=TIMEOUT)
+        published = time.time_ns()
+        for i in range(3):
+            commands.publish(Float64MultiArray(data=[0.01 * i]))
+        assert spin_until(executor, lambda: recorder.counts[COMMANDS] == 3, timeout=TIMEOUT)
+        counted = time.time_ns()
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+    with AnyReader([path], default_typestore=STORE) as reader:
+        times = [t for c, t, _ in reader.messages() if c.topic == COMMANDS]
+    assert len(times) == 3 and times == sorted(times)
+    assert published <= times[0] and times[-1] <= counted
+
+
 def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
