@@ -15,7 +15,8 @@ was most of the recorder's CPU). Under an executor that dispatches every message
 
 Bag time of a message without a leading stamp (the commands): the simulated time of the
 newest ``/clock`` the recorder received before it (by the receive times the middleware
-gives), when ``/clock`` is recorded and was heard; else the node clock when taken. So the
+gives), when ``/clock`` is recorded and was heard (the oldest ``/clock`` kept for a message
+older than all of them); else the node clock when taken. So the
 recorder needs no ``use_sim_time`` (rclpy's time source would take ``/clock`` a second time,
 with a callback per message).
 
@@ -410,6 +411,8 @@ class Recorder(CheckedParameters, Node):
         for clock_received, stamp in reversed(self._clocks):
             if clock_received <= received_ns:
                 return stamp
+        if self._clocks:   # older than every /clock kept (a backlog): the oldest, same timeline
+            return self._clocks[0][1]
         return self.get_clock().now().nanoseconds
 
     def _drain(self) -> None:
