@@ -275,7 +275,7 @@ class Recorder(CheckedParameters, Node):
                 self._subscribe(topic, KNOWN_TOPICS[topic])
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(discovery_period, self._discover, clock=wall)
-        self._flush_timer = self.create_timer(flush_period, self._guarded(self.bag.flush),
+        self._flush_timer = self.create_timer(flush_period, self._guarded(self._flush),
                                               clock=wall)
         self.get_logger().info(f'recording {len(topics)} topics to {str(self.bag.path)!r}')
 
@@ -434,6 +434,11 @@ class Recorder(CheckedParameters, Node):
         clock = self._record.get(CLOCK)
         for record, (data, info) in sorted(taken, key=lambda item: item[0] is not clock):
             record(data, info)
+
+    def _flush(self) -> None:
+        """Drain, then write the pending chunk out: a flush holds all that was received."""
+        self._drain()
+        self.bag.flush()
 
     def _discover(self) -> None:
         if not self._pending:
