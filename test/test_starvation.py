@@ -16,13 +16,24 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import sys
 import time
 
+import fault_tools
 import numpy as np
 import pytest
-from fault_tools import BAND, STARTED, Processes, realtime_simulator, wait_for_line
+from fault_tools import (
+    BAND,
+    LOOP,
+    PLANT,
+    RECORDER,
+    STARTED,
+    Processes,
+    realtime_simulator,
+    wait_for_line,
+)
 
 from softleg_control.bags.analysis import load_run
 
@@ -61,8 +72,12 @@ def _diagnostics(bag) -> list[tuple[float, str, int, str]]:
     return out
 
 
-def starvation(work, hogs_per_core: int = HOGS_PER_CORE) -> dict:
+def starvation(work, hogs_per_core: int = HOGS_PER_CORE, stop: bool = False) -> dict:
     """One run: the three processes, ``hogs_per_core`` busy loops per core for :data:`HOLD` s.
+
+    ``stop``: instead of hogs, the three processes run under ``SCHED_FIFO`` (``fault_tools``'
+    priorities, when granted: the machine's other work cannot starve them) and are stopped
+    whole (SIGSTOP) for :data:`HOLD` s, then continued.
 
     Returns the bag's run, its diagnostics, the logs, the hogs' start and end [s, wall time
     from the first state, which simulated time follows: from the stamp of the simulator's log
@@ -72,20 +87,28 @@ def starvation(work, hogs_per_core: int = HOGS_PER_CORE) -> dict:
     bag = work / 'bag'
     duration = BEFORE + HOLD + AFTER
     hogs: list[subprocess.Popen] = []
+    fifo = dict.fromkeys(('recorder', 'controller', 'simulator')) if not stop else {
+        'recorder': RECORDER, 'controller': LOOP, 'simulator': PLANT}
     with Processes(work) as p:
-        p.start('recorder', 'softleg-record', '-p', f'softleg_recorder:output:={bag}')
-        p.start('controller', 'softleg-controller')
+        p.start('recorder', 'softleg-record', '-p', f'softleg_recorder:output:={bag}',
+                fifo=fifo['recorder'])
+        p.start('controller', 'softleg-controller', fifo=fifo['controller'])
         p.start('simulator', 'softleg-simulator', *realtime_simulator(duration), *IDEAL,
-                *IN_BAND)
+                *IN_BAND, fifo=fifo['simulator'])
         assert wait_for_line(p, 'simulator', STARTED, 120), p.log('simulator')
         t0 = float(LOG_STAMP.search(p.log('simulator')).group(1))
         time.sleep(max(0.0, t0 + BEFORE - time.time()))
         start = time.time() - t0
+        loop = [p[name].pid for name in fifo] if stop else []
         try:
-            for _ in range(hogs_per_core * os.cpu_count()):
+            for pid in loop:
+                os.kill(pid, signal.SIGSTOP)
+            for _ in range(0 if stop else hogs_per_core * os.cpu_count()):
                 hogs.append(subprocess.Popen([sys.executable, '-c', 'while True: pass']))
             time.sleep(HOLD)
         finally:
+            for pid in loop:
+                os.kill(pid, signal.SIGCONT)
             for hog in hogs:
                 hog.kill()
                 hog.wait()
@@ -172,3 +195,28 @@ def test_a_starved_loop_leaves_the_leg_passive_says_so_and_recovers(tmp_path):
                     f'({100 * f["before"]:.1f} % of the states controlled, load '
                     f'{os.getloadavg()[0]:.1f}): recovery not judged')
     assert f['recovery'] <= RECOVERY, f
+
+
+def test_a_loop_stopped_whole_with_the_cpu_back_recovers_at_once(tmp_path):
+    # The recovery's own mechanics, apart from what the machine leaves to the loop: the three
+    # processes under SCHED_FIFO (no other session's work starves them), stopped whole for
+    # HOLD s. On SIGCONT the simulator steps the stopped periods with the safe command (more
+    # than max_lag late; the last PUBLISH_BACKLOG of them published), the controller answers
+    # the newest state (its subscription keeps the last 1), the recorder drains its queues:
+    # control is back in the first window judged (0.00-0.05 s in 4 runs at load 26-35; with
+    # hogs at normal priority, 0.20 and 3.40 s: the CPU the machine left to the loop).
+    r = starvation(tmp_path, stop=True)
+    if not fault_tools.FIFO:
+        pytest.skip('SCHED_FIFO not granted: the machine\'s load would judge, not the loop')
+    f = figures(r)
+    print(f'\nstopped {r["start"]:.3f} - {r["end"]:.3f} s; controlled '
+          f'{100 * f["before"]:.1f} % before, {100 * f["during"]:.1f} % during '
+          f'({f["states_during"]} states); control back {f["recovery"]:.3f} s after; load '
+          f'{os.getloadavg()}')
+    assert r['code'] == 0, r['logs']['simulator'][-3000:]
+    assert f['before'] >= 0.9, f   # under SCHED_FIFO the loop controls the leg
+    # nothing stepped during the stop was stepped on a controller's command
+    assert f['states_during'] > 0 and f['during'] == 0.0, f
+    starved = [t for t, m in f['errors']['softleg_simulator'] if m.startswith('starved')]
+    assert any(r['start'] <= t <= r['end'] + 1.0 for t in starved), f['errors']
+    assert f['recovery'] <= 0.25, f   # the first 0.25 s window judged after the stop
