@@ -351,6 +351,42 @@ def test_refuses_an_existing_output(ros_context, tmp_path):
     assert 'exists already' in out.stderr
 
 
+def test_unstamped_messages_without_clock_get_the_node_clock_when_taken(ros_context, tmp_path):
+    # Without /clock among the topics an unstamped message (a command) is logged at the node
+    # clock (wall time here, no use_sim_time) when the recorder takes it: after its publication,
+    # before the recorder's count shows it (the drain records then counts), in order.
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    from softleg_control.bags.recording import COMMANDS
+    from softleg_control.ros.recorder_node import Recorder
+
+    path = tmp_path / 'run'
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path)), Parameter('topics', value=[COMMANDS])])
+    source = Node('source', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        commands = source.create_publisher(Float64MultiArray, COMMANDS, 10)
+        wait_for_matching(executor, [commands], timeout=TIMEOUT)
+        published = time.time_ns()
+        for i in range(3):
+            commands.publish(Float64MultiArray(data=[0.01 * i]))
+        assert spin_until(executor, lambda: recorder.counts[COMMANDS] == 3, timeout=TIMEOUT)
+        counted = time.time_ns()
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+    with AnyReader([path], default_typestore=STORE) as reader:
+        times = [t for c, t, _ in reader.messages() if c.topic == COMMANDS]
+    assert len(times) == 3 and times == sorted(times)
+    assert published <= times[0] and times[-1] <= counted
+
+
 def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -545,6 +581,8 @@ def test_records_every_message_of_three_1khz_topics_across_processes(ros_context
                 data.append(list(reader.deserialize(raw, connection.msgtype).data))
     # stamped topics: bag time = header stamp to the nanosecond, in order, none twice
     assert stamps['/joint_states'] == stamps['/clock'] == [stamp_ns(i) for i in range(n)]
-    # the commands (no stamp: bag time = receive time) all there, in publication order
+    # the commands (no stamp) all there, in publication order; bag time = the simulated time of
+    # the newest /clock received before: command i follows clock i out of one process (one
+    # receive thread in the recorder), so it is stamp i, to the nanosecond
     assert data == [[0.01 * i, -0.01 * i] for i in range(n)]
-    assert stamps[COMMANDS] == sorted(stamps[COMMANDS])
+    assert stamps[COMMANDS] == [stamp_ns(i) for i in range(n)]
