@@ -78,7 +78,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
         topics = [CLOCK, JOINT_STATES, COMMANDS]
     nodes = [Recorder(context=context, parameter_overrides=[
         Parameter('output', value=str(path)), Parameter('custom_data', value=custom),
-        Parameter('use_sim_time', value=True), Parameter('topics', value=topics)])]
+        Parameter('topics', value=topics)])]   # no use_sim_time: see config/softleg.yaml
     executor = EventsExecutor(context=context)
     recorder = nodes[0]
     try:
