@@ -578,8 +578,8 @@ class LegModel(MechanicalModel):
     def _search_upright_radius(self) -> float:
         """Root of :meth:`_radial_balance` in (0, 2 b) [m].
 
-        The first sign change on a 4001-point grid, refined by Brent's method to machine
-        precision.
+        The first sign change on a 4001-point grid, refined by bisection to adjacent floats
+        (the end with the smaller balance; no scipy: its import is most of a node's start-up).
 
         Raises
         ------
@@ -596,10 +596,18 @@ class LegModel(MechanicalModel):
             raise ParameterError(
                 f'the leg has no upright equilibrium: stiffness {self.params.stiffness!r} N m/rad '
                 f'cannot carry mass {self.params.mass!r} kg')
-        from scipy.optimize import brentq
-
         i = signs[0]
-        return float(brentq(self._radial_balance, grid[i], grid[i + 1], xtol=1e-15, rtol=1e-15))
+        low, high = float(grid[i]), float(grid[i + 1])
+        low_value, high_value = values[i], values[i + 1]
+        while low < (middle := 0.5 * (low + high)) < high:
+            value = self._radial_balance(middle)
+            if value == 0.0:
+                return middle
+            if (value < 0.0) == (low_value < 0.0):
+                low, low_value = middle, value
+            else:
+                high, high_value = middle, value
+        return low if abs(low_value) <= abs(high_value) else high
 
     def equilibrium(self) -> np.ndarray:
         """Equilibrium ``(theta* [rad], r* [m])``.

@@ -11,7 +11,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
 from softleg_control.models.base import MechanicalModel
@@ -156,6 +155,8 @@ class DescriptionModel(MechanicalModel):
                 return float(self.potential(q))
             except StateError:
                 return _UNREACHABLE
+
+        from scipy.optimize import minimize   # not at import: 1.3 s of the nodes' start-up
 
         result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
         return result.x if result.fun < _UNREACHABLE else start
