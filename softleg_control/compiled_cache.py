@@ -28,7 +28,8 @@ def use_source_keyed_cache() -> Path:
     folder's parent otherwise), else ``$XDG_CACHE_HOME/softleg`` (``~/.cache/softleg``).
     ``<hash>`` is the SHA-256 of the path and bytes of every ``.py`` file of
     :data:`_PACKAGES` that mentions numba or imports :mod:`softleg_control.jit`. Must run
-    before the first ``@njit(cache=True)`` decorator: the package's ``__init__`` calls it.
+    before numba compiles or loads a kernel: :mod:`softleg_control.jit` calls it before it
+    imports numba.
     """
     root = Path(__file__).resolve().parent.parent
     digest = hashlib.sha256()

@@ -1,33 +1,121 @@
-"""numba's ``njit`` where numba is installed, the plain Python function where it is not.
+"""numba's ``njit``, compiled at the first use, or the plain Python function where numba is absent.
 
-numba is optional (``pip install softleg[fast]``): the modules that compile a function import
-``njit`` from here, so that without numba they import all the same and their functions run as
-the Python they are written in. The controller then takes its Python step
+numba is optional (``pip install softleg[fast]``): the modules that compile a function decorate it
+with :func:`njit` from here, so that without numba they import all the same and their functions
+run as the Python they are written in. The controller then takes its Python step
 (:class:`~softleg_control.control.controller.Controller` runs a model's compiled step only when
 :data:`NUMBA`); the simulator's native engine and the headless loops run, far slower, in Python.
+
+With numba, :func:`njit` returns a :class:`Jitted`: numba is imported (and its cache folder
+chosen, :func:`~softleg_control.compiled_cache.use_source_keyed_cache`) when a function is first
+called or compiled into another, not when its module is imported. Importing numba and loading
+its cache take seconds, most of a node's start-up: the controller node answers with the Python
+step meanwhile (:func:`python_calls`) and loads its kernel in a thread.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import functools
+import importlib.util
+import threading
+from collections.abc import Callable, Iterator
 from typing import Any
 
-try:
+__all__ = ['NUMBA', 'Jitted', 'njit', 'python_calls']
+
+
+def _installed() -> bool:
+    try:
+        return importlib.util.find_spec('numba') is not None
+    except (ImportError, ValueError):   # a finder refusing it: absent
+        return False
+
+
+NUMBA = _installed()
+"""Whether numba is installed (the compiled paths are); found without importing it."""
+
+_build = threading.Lock()   # one thread builds dispatchers (and imports numba) at a time
+_count = threading.Lock()   # guards _python_calls
+_python_calls = 0           # open python_calls() blocks
+
+
+class Jitted:
+    """A function numba compiles the first time it is called or compiled into another kernel.
+
+    Called from Python it runs its :attr:`dispatcher` (numba's ``njit`` of :attr:`py_func`,
+    built then), or :attr:`py_func` itself inside :func:`python_calls`. A kernel that calls it
+    sees the dispatcher (numba types it by ``_numba_type_``). Pickled by reference.
+    """
+
+    def __init__(self, function: Callable, options: dict[str, Any]) -> None:
+        functools.update_wrapper(self, function)
+        self.py_func = function
+        """The Python function, as numba's dispatchers name it."""
+        self._options = options
+        self._dispatcher = None
+
+    @property
+    def dispatcher(self):
+        """The numba dispatcher of :attr:`py_func` (numba imported at the first of any)."""
+        if self._dispatcher is None:
+            with _build:
+                if self._dispatcher is None:
+                    self._dispatcher = _numba().njit(self.py_func, **self._options)
+        return self._dispatcher
+
+    @property
+    def _numba_type_(self):
+        return self.dispatcher._numba_type_
+
+    def __call__(self, *args: Any) -> Any:
+        """The dispatcher's call, or the Python function's inside :func:`python_calls`."""
+        if _python_calls:
+            return self.py_func(*args)
+        return (self._dispatcher or self.dispatcher)(*args)
+
+    def __reduce__(self) -> str:
+        return self.__qualname__
+
+    def __repr__(self) -> str:
+        return f'<Jitted {self.__module__}.{self.__qualname__}>'
+
+
+@functools.cache
+def _numba():
+    """numba, imported once its cache folder is set (``use_source_keyed_cache``)."""
+    from softleg_control.compiled_cache import use_source_keyed_cache
+
+    use_source_keyed_cache()
     import numba
-except ImportError:   # the controller-only install
-    numba = None
 
-__all__ = ['NUMBA', 'njit']
-
-NUMBA = numba is not None
-"""Whether numba is installed (the compiled paths are)."""
+    return numba
 
 
 def njit(function: Callable | None = None, **options: Any):
-    """``numba.njit(function, **options)``, or ``function`` itself without numba.
+    """``numba.njit(function, **options)`` at its first use, or ``function`` without numba.
 
     Used bare (``@njit``) or with options (``@njit(cache=True)``), as numba's.
     """
-    if numba is not None:
-        return numba.njit(**options) if function is None else numba.njit(function, **options)
-    return (lambda compiled: compiled) if function is None else function
+    if not NUMBA:
+        return (lambda compiled: compiled) if function is None else function
+    if function is None:
+        return lambda f: Jitted(f, options)
+    return Jitted(function, options)
+
+
+@contextlib.contextmanager
+def python_calls() -> Iterator[None]:
+    """Within this block, every :class:`Jitted` called from Python (in any thread) runs as Python.
+
+    The same results (no ``fastmath``: the differential tests), without importing numba or
+    waiting for a kernel another thread compiles; kernels compiled meanwhile are not affected.
+    """
+    global _python_calls
+    with _count:
+        _python_calls += 1
+    try:
+        yield
+    finally:
+        with _count:
+            _python_calls -= 1

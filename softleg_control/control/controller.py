@@ -468,7 +468,7 @@ class Controller:
         self._regulator = self._new_regulator(self._gains.regulator)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
-        self.kernel = model.control_kernel() if compiled and polynomial and NUMBA else None
+        self.kernel = None
         """``(step, constants)`` of the model's compiled step, or None (:meth:`step`; an
         embedding that is not a polynomial :class:`Embedding` runs in Python)."""
         self.tables = embedding.horner_tables() if polynomial else None
@@ -483,12 +483,39 @@ class Controller:
         """The kernel's output of the last step it did."""
         self._y = np.zeros(m)
         self._slices = kernels.output_slices(self._n, m)
-        if self.kernel is not None:
-            # Compile (or load from numba's cache) now, not at the first sample of a run: a
-            # step on no previous sample is declined at once and changes nothing.
-            step, constants = self.kernel
+        if compiled:
+            self.kernel = self.load_kernel()
+
+    def load_kernel(self) -> tuple[Any, np.ndarray] | None:
+        """The model's compiled step, compiled (or loaded from numba's cache) for this controller.
+
+        None without numba, a kernel of the model or a polynomial embedding. Changes nothing of
+        the controller (another thread may call it while this one steps); :meth:`use_kernel`
+        runs what it returns.
+        """
+        if not (NUMBA and isinstance(self.embedding, Embedding)):
+            return None
+        kernel = self.model.control_kernel()
+        if kernel is not None:
+            # Compile (or load) now, not at the first sample of a run: a step on no previous
+            # sample is declined at once and changes nothing.
+            step, constants = kernel
             step(constants, self.tables, self.gains_array, self.modal, self._modal_equilibrium,
-                 self._y, 0, np.zeros(2, dtype=np.int64), self.memory.copy(), self.out.copy())
+                 self._y.copy(), 0, np.zeros(2, dtype=np.int64), self.memory.copy(),
+                 self.out.copy())
+        return kernel
+
+    def use_kernel(self, kernel: tuple[Any, np.ndarray] | None) -> None:
+        """Run ``kernel`` (:meth:`load_kernel`'s; None: the Python step) from the next step on.
+
+        Between two steps; the velocity filter's and the law's memory carry over, so the
+        commands are those the controller would have given with ``kernel`` from the start.
+        """
+        if self.compiled:
+            self._to_python()
+        self.kernel = kernel
+        if self.compiled:
+            self._to_arrays()
 
     def flat_values(self, out: ControllerOutput) -> tuple[float, ...]:
         """``q + q_dot + X + X_dot + tau_q + command + (energy, tau_E, alpha, status)`` of ``out``.

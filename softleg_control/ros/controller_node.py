@@ -47,10 +47,19 @@ counts them). A publisher silent for
 :data:`~softleg_control.ros.input_sources.SOURCE_TIMEOUT` is gone: a restarted simulator
 is followed at once.
 
+Start-up: the node answers with the controller's Python step from its first joint state; where
+numba is installed, a thread meanwhile imports it and loads the model's compiled step (from
+numba's cache, else compiling it), and the node runs that from the next joint state on
+(:meth:`Controller.use_kernel`: the velocity filter's and the law's memory carried over, and the
+two steps equal bit for bit, so the commands are those of a compiled-only run). Until then every
+compiled function called from Python runs as Python (:func:`softleg_control.jit.python_calls`).
+
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
 ``states``, ``dropped_states``, ``latency_p50_ms``, ``latency_p99_ms``, ``state_age_p99_ms``,
-``safe_commands``, ``watchdog_timeouts``, ``stale_states``, ...); level WARN once a state was
+``safe_commands``, ``watchdog_timeouts``, ``stale_states``, ...) and ``step`` (which step
+answers: ``compiled``, ``python``, or ``loading`` while the Python step answers and the compiled
+one loads); level WARN once a state was
 dropped or a safe command sent, ERROR while states come too late (below; and for
 :data:`STALE_HOLD` after the last). The totals are logged when the node ends.
 
@@ -78,9 +87,11 @@ that dies stops ``/clock`` as well; it is then no longer a plant to protect.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import struct
 import sys
+import threading
 import time
 from dataclasses import fields, replace
 
@@ -89,6 +100,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -107,6 +119,7 @@ from softleg_control.control.controller import (
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ParameterError
+from softleg_control.jit import NUMBA, python_calls
 from softleg_control.models import DEFAULT_ROBOT, available_models, model_from_parameters
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
@@ -133,6 +146,9 @@ PUBLISHER_DEPTH = 10
 """History [messages] of the command and state publishers: 10, as the simulator's (see
 :data:`softleg_sim.ros.simulator_node.PUBLISHER_DEPTH`: a deeper one stalled the publisher ~2 s
 after a reliable subscriber was SIGKILLed)."""
+
+LOAD_POLL = 0.05
+"""Period [s, steady clock] at which the node looks whether its compiled step has loaded."""
 
 STALE_HOLD = 1.0
 """Time [s, wall clock] ``/diagnostics`` stays ERROR after the last late state: one publication
@@ -161,7 +177,7 @@ class ControllerNode(CheckedParameters, Node):
         model = self._declare_parameters()
         self.refuse_undeclared()
         values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
-        self.controller = controller_from_parameters(values, model=model)
+        self.controller = controller_from_parameters(values, compiled=False, model=model)
         gains = self.controller.gains
         embedding = self.controller.embedding
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -191,6 +207,18 @@ class ControllerNode(CheckedParameters, Node):
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
         self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
+        self._python_calls = contextlib.ExitStack()
+        self._loaded: tuple = ()   # (kernel or the error, seconds) from the loading thread
+        self.step_path = 'python'
+        """Which step answers: ``compiled``, ``python``, or ``loading`` (module docstring)."""
+        if NUMBA:
+            self._python_calls.enter_context(python_calls())
+            self.step_path = 'loading'
+            # the thread starts once the node spins (not under --help); the timer on the steady
+            # clock, as /clock may not run yet (the events executor has no guard conditions)
+            self._loading = self.create_timer(LOAD_POLL, self._poll_loading,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._loader: threading.Thread | None = None
         self.get_logger().info(
             f'controlling mode {embedding.mode!r} (modal coordinate {embedding.coordinates[0]}) '
             f'of the {self.controller.model.name} '
@@ -199,6 +227,41 @@ class ControllerNode(CheckedParameters, Node):
             f'window [{gains.window_lower}, {gains.window_upper}], kp {gains.kp} 1/s^2, kd '
             f'{gains.kd} 1/s); embedding order {embedding.order}, residual '
             f'{embedding.residual:.3g}')
+
+    # ----------------------------------------------------------------- compiled step
+
+    def _poll_loading(self) -> None:
+        """Timer: start the loading thread, then, once it is done, use what it loaded.
+
+        On the executor, so between two joint states: the loaded step answers from the next.
+        """
+        if self._loader is None:
+            self._loader = threading.Thread(target=self._load_kernel, name='load_kernel',
+                                            daemon=True)
+            self._loader.start()
+            return
+        if not self._loaded:
+            return
+        self._loading.cancel()
+        kernel, seconds = self._loaded
+        if isinstance(kernel, Exception):
+            self.get_logger().error(f'the compiled step failed to load ({kernel}); the Python '
+                                    'step goes on')
+        elif kernel is not None:
+            self.controller.use_kernel(kernel)
+            self.get_logger().info(f'compiled step loaded in {seconds:.2f} s: it answers from '
+                                   'the next joint state')
+        self._python_calls.close()
+        self.step_path = 'compiled' if self.controller.kernel is not None else 'python'
+
+    def _load_kernel(self) -> None:
+        """Thread: the controller's compiled step (numba imported, its cache loaded)."""
+        start = time.monotonic()
+        try:
+            kernel = self.controller.load_kernel()
+        except Exception as err:   # numba's errors are of many kinds: the Python step goes on
+            kernel = err
+        self._loaded = (kernel, time.monotonic() - start)
 
     # ----------------------------------------------------------------- parameters
 
@@ -341,7 +404,8 @@ class ControllerNode(CheckedParameters, Node):
 
     def _diagnostic_status(self):
         report = self.statistics.report()
-        values = report.key_values() + self.input_source.key_values()
+        values = (report.key_values() + self.input_source.key_values()
+                  + [('step', self.step_path)])
         troubled = report.dropped_states or report.safe_commands or report.watchdog_timeouts
         intruded = self.input_source.status()
         if intruded is not None:
@@ -356,6 +420,8 @@ class ControllerNode(CheckedParameters, Node):
         """Log the totals (:class:`~softleg_control.diagnostics.StateReport`), then destroy."""
         if getattr(self, 'statistics', None) is not None and self.statistics.states:
             self.get_logger().info(f'deadlines: {self.statistics.report().summary()}')
+        if getattr(self, '_python_calls', None) is not None:
+            self._python_calls.close()
         super().destroy_node()
 
     def _publish_command(self, command) -> None:

@@ -156,7 +156,8 @@ class DescriptionModel(MechanicalModel):
             except StateError:
                 return _UNREACHABLE
 
-        from scipy.optimize import minimize   # not at import: 1.3 s of the nodes' start-up
+        # imported here, not with the module: scipy.optimize is most of a node's start-up
+        from scipy.optimize import minimize
 
         result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
         return result.x if result.fun < _UNREACHABLE else start
