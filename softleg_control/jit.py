@@ -9,8 +9,8 @@ run as the Python they are written in. The controller then takes its Python step
 With numba, :func:`njit` returns a :class:`Jitted`: numba is imported (and its cache folder
 chosen, :func:`~softleg_control.compiled_cache.use_source_keyed_cache`) when a function is first
 called or compiled into another, not when its module is imported. Importing numba and loading
-its cache take seconds, most of a node's start-up: the controller node answers with the Python
-step meanwhile (:func:`python_calls`) and loads its kernel in a thread.
+its cache take seconds, most of a node's start-up: the controller node answers with its Python
+step meanwhile (inside :func:`python_calls`) and loads its kernel in a thread.
 """
 
 from __future__ import annotations
@@ -36,8 +36,7 @@ NUMBA = _installed()
 """Whether numba is installed (the compiled paths are); found without importing it."""
 
 _build = threading.Lock()   # one thread builds dispatchers (and imports numba) at a time
-_count = threading.Lock()   # guards _python_calls
-_python_calls = 0           # open python_calls() blocks
+_calls = threading.local()  # .python: whether this thread is inside python_calls()
 
 
 class Jitted:
@@ -45,7 +44,8 @@ class Jitted:
 
     Called from Python it runs its :attr:`dispatcher` (numba's ``njit`` of :attr:`py_func`,
     built then), or :attr:`py_func` itself inside :func:`python_calls`. A kernel that calls it
-    sees the dispatcher (numba types it by ``_numba_type_``). Pickled by reference.
+    sees the dispatcher (numba types it by ``_numba_type_``); so does one called through
+    :attr:`dispatcher`. Pickled by reference.
     """
 
     def __init__(self, function: Callable, options: dict[str, Any]) -> None:
@@ -70,7 +70,7 @@ class Jitted:
 
     def __call__(self, *args: Any) -> Any:
         """The dispatcher's call, or the Python function's inside :func:`python_calls`."""
-        if _python_calls:
+        if getattr(_calls, 'python', False):
             return self.py_func(*args)
         return (self._dispatcher or self.dispatcher)(*args)
 
@@ -106,16 +106,14 @@ def njit(function: Callable | None = None, **options: Any):
 
 @contextlib.contextmanager
 def python_calls() -> Iterator[None]:
-    """Within this block, every :class:`Jitted` called from Python (in any thread) runs as Python.
+    """Within this block every :class:`Jitted` this thread calls from Python runs as Python.
 
     The same results (no ``fastmath``: the differential tests), without importing numba or
-    waiting for a kernel another thread compiles; kernels compiled meanwhile are not affected.
+    waiting for a kernel another thread compiles. Other threads, and kernels, are not affected.
     """
-    global _python_calls
-    with _count:
-        _python_calls += 1
+    outer = getattr(_calls, 'python', False)
+    _calls.python = True
     try:
         yield
     finally:
-        with _count:
-            _python_calls -= 1
+        _calls.python = outer

@@ -51,8 +51,9 @@ Start-up: the node answers with the controller's Python step from its first join
 numba is installed, a thread meanwhile imports it and loads the model's compiled step (from
 numba's cache, else compiling it), and the node runs that from the next joint state on
 (:meth:`Controller.use_kernel`: the velocity filter's and the law's memory carried over, and the
-two steps equal bit for bit, so the commands are those of a compiled-only run). Until then every
-compiled function called from Python runs as Python (:func:`softleg_control.jit.python_calls`).
+two steps equal bit for bit, so the commands are those of a compiled-only run). Until then the
+Python step runs the compiled laws it calls as Python (:func:`softleg_control.jit.python_calls`):
+the first answers wait neither for numba's import nor for its cache.
 
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
@@ -87,7 +88,6 @@ that dies stops ``/clock`` as well; it is then no longer a plant to protect.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import struct
 import sys
@@ -111,6 +111,7 @@ from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
     DOMAIN_MARGIN,
+    Controller,
     ControllerGains,
     ControllerOutput,
     Status,
@@ -118,8 +119,9 @@ from softleg_control.control.controller import (
 )
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
-from softleg_control.errors import ParameterError
+from softleg_control.errors import ConfigError, EmbeddingError, ParameterError
 from softleg_control.jit import NUMBA, python_calls
+from softleg_control.manifold.embedding_cache import cache_path, store
 from softleg_control.models import DEFAULT_ROBOT, available_models, model_from_parameters
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
@@ -177,7 +179,7 @@ class ControllerNode(CheckedParameters, Node):
         model = self._declare_parameters()
         self.refuse_undeclared()
         values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
-        self.controller = controller_from_parameters(values, compiled=False, model=model)
+        self.controller, source = self._build_controller(values, model)
         gains = self.controller.gains
         embedding = self.controller.embedding
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -207,12 +209,12 @@ class ControllerNode(CheckedParameters, Node):
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
         self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
-        self._python_calls = contextlib.ExitStack()
         self._loaded: tuple = ()   # (kernel or the error, seconds) from the loading thread
+        self._step_joint_state = self.controller.step_joint_state
         self.step_path = 'python'
         """Which step answers: ``compiled``, ``python``, or ``loading`` (module docstring)."""
         if NUMBA:
-            self._python_calls.enter_context(python_calls())
+            self._step_joint_state = self._python_step
             self.step_path = 'loading'
             # the thread starts once the node spins (not under --help); the timer on the steady
             # clock, as /clock may not run yet (the events executor has no guard conditions)
@@ -226,7 +228,7 @@ class ControllerNode(CheckedParameters, Node):
             f'(alpha {gains.alpha} N m, band [{gains.energy_lower}, {gains.energy_upper}] J, '
             f'window [{gains.window_lower}, {gains.window_upper}], kp {gains.kp} 1/s^2, kd '
             f'{gains.kd} 1/s); embedding order {embedding.order}, residual '
-            f'{embedding.residual:.3g}')
+            f'{embedding.residual:.3g}, {source}')
 
     # ----------------------------------------------------------------- compiled step
 
@@ -251,8 +253,13 @@ class ControllerNode(CheckedParameters, Node):
             self.controller.use_kernel(kernel)
             self.get_logger().info(f'compiled step loaded in {seconds:.2f} s: it answers from '
                                    'the next joint state')
-        self._python_calls.close()
+        self._step_joint_state = self.controller.step_joint_state
         self.step_path = 'compiled' if self.controller.kernel is not None else 'python'
+
+    def _python_step(self, names, position, t_ns: int) -> ControllerOutput:
+        """The controller's step, its compiled laws run as Python (while the kernel loads)."""
+        with python_calls():
+            return self.controller.step_joint_state(names, position, t_ns)
 
     def _load_kernel(self) -> None:
         """Thread: the controller's compiled step (numba imported, its cache loaded)."""
@@ -264,6 +271,34 @@ class ControllerNode(CheckedParameters, Node):
         self._loaded = (kernel, time.monotonic() - start)
 
     # ----------------------------------------------------------------- parameters
+
+    def _build_controller(self, values: dict, model: MechanicalModel) -> tuple[Controller, str]:
+        """The controller of ``values`` (its Python step) and where its embedding came from.
+
+        An embedding fitted at start-up is kept in the user cache and loaded from it at the next
+        start with the same parameters (``embedding_cache``,
+        :mod:`softleg_control.manifold.embedding_cache`).
+        """
+        if values['embedding_file']:
+            return (controller_from_parameters(values, compiled=False, model=model),
+                    f'from {values["embedding_file"]!r}')
+        if not values['embedding_cache']:
+            return controller_from_parameters(values, compiled=False, model=model), 'fitted'
+        path = cache_path(values)
+        if path.is_file():
+            try:
+                return (controller_from_parameters({**values, 'embedding_file': str(path)},
+                                                   compiled=False, model=model),
+                        f'from the cache {str(path)!r}')
+            except (ConfigError, EmbeddingError) as err:
+                self.get_logger().warning(f'cached embedding not used ({err}): fitting again')
+        controller = controller_from_parameters(values, compiled=False, model=model)
+        try:
+            store(controller.embedding, path)
+        except EmbeddingError as err:
+            self.get_logger().warning(f'fitted embedding not cached: {err}')
+            return controller, 'fitted'
+        return controller, f'fitted, kept in the cache {str(path)!r}'
 
     def _declare_parameters(self) -> MechanicalModel:
         """Declare every parameter; returns the model they describe (built once, here).
@@ -308,6 +343,11 @@ class ControllerNode(CheckedParameters, Node):
             self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
         self.declare_parameter('embedding_file', '', text_descriptor(
             'Eigenmanifold file (YAML/JSON from softleg-manifold); empty: fit at start-up'))
+        self.declare_parameter('embedding_cache', True, ParameterDescriptor(
+            description='keep the embedding fitted at start-up in the user cache '
+                        '($XDG_CACHE_HOME/softleg/embeddings), keyed by every parameter and '
+                        'softleg\'s sources, and load it at a start with the same ones; false: '
+                        'fit at every start', read_only=True))
         self.declare_parameter('embedding_order', DEFAULT_EMBEDDING_ORDER, ParameterDescriptor(
             description='polynomial order of the embedding fitted at start-up', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
@@ -380,7 +420,7 @@ class ControllerNode(CheckedParameters, Node):
                 f'node clock, beyond max_state_age {self._max_age_ns * 1e-9:g} s: too late to '
                 f'act on', tuple(self._safe), self.controller.model.coordinates)
         else:
-            out = self.controller.step_joint_state(names, position, stamp_ns)
+            out = self._step_joint_state(names, position, stamp_ns)
         self._publish_command(out.command)
         self.statistics.handled(
             stamp_ns, now_ns, time.perf_counter_ns() - start,
@@ -420,8 +460,6 @@ class ControllerNode(CheckedParameters, Node):
         """Log the totals (:class:`~softleg_control.diagnostics.StateReport`), then destroy."""
         if getattr(self, 'statistics', None) is not None and self.statistics.states:
             self.get_logger().info(f'deadlines: {self.statistics.report().summary()}')
-        if getattr(self, '_python_calls', None) is not None:
-            self._python_calls.close()
         super().destroy_node()
 
     def _publish_command(self, command) -> None:
