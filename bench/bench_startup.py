@@ -9,11 +9,14 @@ process hears (``time.monotonic``), best of ``--runs``:
 - ``bare``: a bare rclpy node with the controller's wiring and no softleg code (init, one
   subscription to ``/joint_states``, one publisher of ``Float64MultiArray``, the events
   executor), answering every joint state with two zeros: the floor;
-- ``controller``: ``softleg-controller`` with its defaults (the embedding fitted at start);
+- ``controller``: ``softleg-controller`` with its defaults: the embedding fitted at start and
+  cached (``embedding_cache``), so from the second run on loaded from the user cache;
+- ``controller-fit``: the same with ``embedding_cache:=false``, fitting at every start;
 - ``controller-file``: the same with a saved embedding (``embedding_file``, written by this
   script with :meth:`Embedding.save` first), no fit at start;
 - ``controller-python``: ``controller-file`` with numba blocked (its import fails, as in an
-  install without it): the Python step;
+  install without it): the Python step (with numba, the first answers are the Python step's
+  too, while the compiled one loads in a thread);
 - ``simulator``: ``softleg-simulator`` in realtime mode with ``wait_for_subscribers:=0``, so it
   publishes its first joint state as soon as it is up;
 - ``simulator-lockstep``: its defaults (lockstep: the first state once this process's
@@ -100,6 +103,7 @@ def targets(embedding_file: str) -> dict[str, tuple[str, list[str], bool]]:
     return {
         'bare': (BARE, [], True),
         'controller': (CONTROLLER, [], True),
+        'controller-fit': (CONTROLLER, ['-p', 'embedding_cache:=false'], True),
         'controller-file': (CONTROLLER, saved, True),
         'controller-python': (BLOCK_NUMBA + CONTROLLER, saved, True),
         'simulator': (SIMULATOR, ['-p', 'mode:=realtime', '-p', 'wait_for_subscribers:=0'],

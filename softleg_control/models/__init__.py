@@ -20,7 +20,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from importlib import import_module
-from importlib.metadata import entry_points
 from typing import Any
 
 from softleg_control.errors import ParameterError
@@ -48,7 +47,18 @@ ENTRY_POINT_GROUP = 'softleg.models'
 
 def available_models() -> list[str]:
     """Names of every model: the built-ins and the installed plug-ins, sorted."""
-    return sorted(set(MODELS) | {ep.name for ep in entry_points(group=ENTRY_POINT_GROUP)})
+    return sorted(set(MODELS) | {ep.name for ep in _plugins()})
+
+
+def _plugins(**selection: str):
+    """The installed entry points of :data:`ENTRY_POINT_GROUP` matching ``selection``.
+
+    ``importlib.metadata`` is imported here, not with the module: a built-in model needs none of
+    its many modules, a node's start-up less.
+    """
+    from importlib.metadata import entry_points
+
+    return entry_points(group=ENTRY_POINT_GROUP, **selection)
 
 
 def model_class(name: str) -> type[MechanicalModel]:
@@ -62,8 +72,7 @@ def model_class(name: str) -> type[MechanicalModel]:
     """
     if isinstance(name, str) and name in MODELS:
         return MODELS[name]
-    found = (list(entry_points(group=ENTRY_POINT_GROUP, name=name)) if isinstance(name, str)
-             else [])
+    found = list(_plugins(name=name)) if isinstance(name, str) else []
     if not found:
         raise ParameterError(f'model must be one of {available_models()}, got {name!r}')
     try:

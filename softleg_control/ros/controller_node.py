@@ -122,7 +122,12 @@ from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ConfigError, EmbeddingError, ParameterError
 from softleg_control.jit import NUMBA, python_calls
 from softleg_control.manifold.embedding_cache import cache_path, store
-from softleg_control.models import DEFAULT_ROBOT, available_models, model_from_parameters
+from softleg_control.models import (
+    DEFAULT_ROBOT,
+    ENTRY_POINT_GROUP,
+    MODELS,
+    model_from_parameters,
+)
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
@@ -310,7 +315,7 @@ class ControllerNode(CheckedParameters, Node):
         declare_quadruped_parameters(self.declare_parameter)
         self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
             'the model controlled (a built-in or a softleg.models plug-in)',
-            constraints=f'one of {available_models()}'))
+            constraints=f'one of {sorted(MODELS)} or an installed {ENTRY_POINT_GROUP} plug-in'))
         self.declare_parameter('robot_description', '', text_descriptor(
             'URDF or MJCF of the robot (text or file, as ros2_control\'s); not empty: the model '
             'is built from it and robot is not used'))
