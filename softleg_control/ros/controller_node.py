@@ -52,8 +52,9 @@ numba is installed, a thread meanwhile imports it and loads the model's compiled
 numba's cache, else compiling it), and the node runs that from the next joint state on
 (:meth:`Controller.use_kernel`: the velocity filter's and the law's memory carried over, and the
 two steps equal bit for bit, so the commands are those of a compiled-only run). Until then the
-Python step runs the compiled laws it calls as Python (:func:`softleg_control.jit.python_calls`):
-the first answers wait neither for numba's import nor for its cache.
+Python step runs the compiled laws it calls as Python
+(:class:`softleg_control.ros.compiled_start.CompiledStart`): the first answers wait neither for
+numba's import nor for its cache.
 
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
@@ -91,7 +92,6 @@ from __future__ import annotations
 import math
 import struct
 import sys
-import threading
 import time
 from dataclasses import fields, replace
 
@@ -100,7 +100,6 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -120,7 +119,7 @@ from softleg_control.control.controller import (
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
 from softleg_control.errors import ConfigError, EmbeddingError, ParameterError
-from softleg_control.jit import NUMBA, python_calls
+from softleg_control.jit import NUMBA
 from softleg_control.manifold.embedding_cache import cache_path, store
 from softleg_control.models import (
     DEFAULT_ROBOT,
@@ -129,6 +128,7 @@ from softleg_control.models import (
     model_from_parameters,
 )
 from softleg_control.models.base import MechanicalModel
+from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import run_node
@@ -153,9 +153,6 @@ PUBLISHER_DEPTH = 10
 """History [messages] of the command and state publishers: 10, as the simulator's (see
 :data:`softleg_sim.ros.simulator_node.PUBLISHER_DEPTH`: a deeper one stalled the publisher ~2 s
 after a reliable subscriber was SIGKILLed)."""
-
-LOAD_POLL = 0.05
-"""Period [s, steady clock] at which the node looks whether its compiled step has loaded."""
 
 STALE_HOLD = 1.0
 """Time [s, wall clock] ``/diagnostics`` stays ERROR after the last late state: one publication
@@ -214,18 +211,13 @@ class ControllerNode(CheckedParameters, Node):
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
         self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
-        self._loaded: tuple = ()   # (kernel or the error, seconds) from the loading thread
         self._step_joint_state = self.controller.step_joint_state
         self.step_path = 'python'
         """Which step answers: ``compiled``, ``python``, or ``loading`` (module docstring)."""
         if NUMBA:
-            self._step_joint_state = self._python_step
+            self._step_joint_state = CompiledStart.python(self.controller.step_joint_state)
             self.step_path = 'loading'
-            # the thread starts once the node spins (not under --help); the timer on the steady
-            # clock, as /clock may not run yet (the events executor has no guard conditions)
-            self._loading = self.create_timer(LOAD_POLL, self._poll_loading,
-                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
-            self._loader: threading.Thread | None = None
+            CompiledStart(self, lambda: self.controller.load_kernel(), self._use_kernel)
         self.get_logger().info(
             f'controlling mode {embedding.mode!r} (modal coordinate {embedding.coordinates[0]}) '
             f'of the {self.controller.model.name} '
@@ -237,20 +229,8 @@ class ControllerNode(CheckedParameters, Node):
 
     # ----------------------------------------------------------------- compiled step
 
-    def _poll_loading(self) -> None:
-        """Timer: start the loading thread, then, once it is done, use what it loaded.
-
-        On the executor, so between two joint states: the loaded step answers from the next.
-        """
-        if self._loader is None:
-            self._loader = threading.Thread(target=self._load_kernel, name='load_kernel',
-                                            daemon=True)
-            self._loader.start()
-            return
-        if not self._loaded:
-            return
-        self._loading.cancel()
-        kernel, seconds = self._loaded
+    def _use_kernel(self, kernel, seconds: float) -> None:
+        """Between two joint states: the loaded step answers from the next one."""
         if isinstance(kernel, Exception):
             self.get_logger().error(f'the compiled step failed to load ({kernel}); the Python '
                                     'step goes on')
@@ -260,20 +240,6 @@ class ControllerNode(CheckedParameters, Node):
                                    'the next joint state')
         self._step_joint_state = self.controller.step_joint_state
         self.step_path = 'compiled' if self.controller.kernel is not None else 'python'
-
-    def _python_step(self, names, position, t_ns: int) -> ControllerOutput:
-        """The controller's step, its compiled laws run as Python (while the kernel loads)."""
-        with python_calls():
-            return self.controller.step_joint_state(names, position, t_ns)
-
-    def _load_kernel(self) -> None:
-        """Thread: the controller's compiled step (numba imported, its cache loaded)."""
-        start = time.monotonic()
-        try:
-            kernel = self.controller.load_kernel()
-        except Exception as err:   # numba's errors are of many kinds: the Python step goes on
-            kernel = err
-        self._loaded = (kernel, time.monotonic() - start)
 
     # ----------------------------------------------------------------- parameters
 

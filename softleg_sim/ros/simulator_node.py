@@ -115,7 +115,15 @@ the run's deadline totals so far (:class:`softleg_control.diagnostics.LoopReport
 ``command_age_p99_ms``, ``wall_lag_ms``, ``command_timeouts``, ...); level WARN when more
 than 1 % of the commands were late or missing, ERROR while the watchdog holds the safe command
 or the node starves (``starved_periods``, above).
-The totals are logged, and published once more, when the run ends.
+The totals are logged, and published once more, when the run ends. Its ``step`` says which
+integrator steps: ``compiled``, ``python``, or ``loading`` while the Python one steps and the
+compiled one loads.
+
+Start-up: where numba is installed, a thread imports it and loads the engine's compiled code (a
+copy of the simulation stepped once, :func:`_warm_up`) while the node already steps with the
+Python those functions are written in, the same floats (``test/test_plant.py``;
+:class:`softleg_control.ros.compiled_start.CompiledStart`); from the next period after the
+load the compiled code steps.
 
 End of a run: when the simulated time reaches ``duration`` (> 0) the node stops stepping and
 logs that the run is complete; when the leg falls (``|theta| > fall_angle``) or reaches the
@@ -137,6 +145,7 @@ import os
 import sys
 import time
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -156,8 +165,10 @@ from std_msgs.msg import Float64MultiArray
 from softleg_control.bags.codec import MessageEncoder
 from softleg_control.diagnostics import LoopStatistics
 from softleg_control.errors import CommandError, SoftlegError, StateError
+from softleg_control.jit import NUMBA
 from softleg_control.models import model_class
 from softleg_control.models.description import DescriptionModel
+from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import (
@@ -285,7 +296,13 @@ class SimulatorNode(CheckedParameters, Node):
         """Number of realtime commands dropped as stale (module docstring)."""
         self.deadlines = LoopStatistics(self.sim.period_ns)
         """The deadline counters published on ``/diagnostics``."""
-        _warm_up(self.sim)
+        self._step_sim = self.sim.step
+        self.step_path = 'python'
+        """Which integrator steps: ``compiled``, ``python``, or ``loading`` (module docstring)."""
+        if NUMBA:
+            self._step_sim = CompiledStart.python(self.sim.step)
+            self.step_path = 'loading'
+            CompiledStart(self, _warm_up(self.sim), self._use_compiled)
         self.cpu_latency_fd = self._hold_cpu_latency(self._value('cpu_latency_us'))
         """The open PM QoS request of ``cpu_latency_us`` (None: none held)."""
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -635,7 +652,7 @@ class SimulatorNode(CheckedParameters, Node):
     def _advance(self, publish: bool = True) -> None:
         """Step one period; publish its state if ``publish`` or the run ends with it."""
         try:
-            self.sim.step()
+            self._step_sim()
         except StateError as err:
             self._end(str(err))
             return
@@ -712,7 +729,8 @@ class SimulatorNode(CheckedParameters, Node):
         share = (report.late_commands + report.missing_commands) / closed
         starved = time.monotonic_ns() - self._starved_ns < STARVED_HOLD * 1e9
         intruded = self.input_source.status()
-        values = report.key_values() + self.input_source.key_values()
+        values = (report.key_values() + self.input_source.key_values()
+                  + [('step', self.step_path)])
         if intruded is not None:
             return ERROR, intruded, values
         level = (ERROR if self._commandless or starved else WARN if share > WARN_SHARE
@@ -739,6 +757,14 @@ class SimulatorNode(CheckedParameters, Node):
                                'node runs')
         return fd
 
+    def _use_compiled(self, result, seconds: float) -> None:
+        """Between two periods: the compiled code steps from the next one."""
+        self._step_sim = self.sim.step
+        self.step_path = 'compiled'
+        if isinstance(result, Exception):
+            self.step_path = 'python'   # its Jitted functions compile at their first call
+            self.get_logger().error(f'the compiled integrator failed to load ({result})')
+
     def destroy_node(self) -> None:
         """Log the deadline totals of an interrupted run, end the PM QoS request, destroy."""
         if getattr(self, '_started', False) and not self.finished.done():
@@ -749,20 +775,25 @@ class SimulatorNode(CheckedParameters, Node):
         super().destroy_node()
 
 
-def _warm_up(sim) -> None:
-    """Step a copy of ``sim`` once, so the first realtime tick does not stall.
+def _warm_up(sim) -> Callable[[], None]:
+    """What steps a copy of ``sim`` once (the copy taken now), loading the compiled code.
 
-    The engine's first step compiles or loads its compiled code (numba; 1 s here). The copy
-    shares the plant's read-only arrays (immutable): a copied array is writable, another type to
-    numba, whose first call in the run would compile again.
+    The engine's first step compiles or loads its compiled code (numba), in the loading thread
+    (:class:`~softleg_control.ros.compiled_start.CompiledStart`) rather than at a tick. The
+    copy shares the plant's read-only arrays (immutable): a copied array is writable, another
+    type to numba, whose first call in the run would compile again.
     """
     plant = getattr(sim, 'plant', None)
     shared = {id(value): value for value in (vars(plant).values() if plant is not None else ())
               if isinstance(value, np.ndarray) and not value.flags.writeable}
-    try:
-        copy.deepcopy(sim, shared).step()
-    except StateError:
-        pass   # the run itself will end with it
+    twin = copy.deepcopy(sim, shared)
+
+    def step() -> None:
+        try:
+            twin.step()
+        except StateError:
+            pass   # the run itself will end with it
+    return step
 
 
 def main(args: list[str] | None = None) -> int:
