@@ -221,3 +221,78 @@ def test_the_node_fits_once_then_loads_the_cached_embedding(ros_context, tmp_pat
     assert Path(cached[0]).read_text() != '{'
     for node in (first, second, third, fourth):
         node.destroy_node()
+
+
+@needs_numba
+@pytest.mark.ros
+def test_the_simulator_switches_to_the_compiled_integrator_states_unchanged(
+        ros_context, monkeypatch):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from ros_helpers import spin_until
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from softleg_sim.engines import native
+    from softleg_sim.ros import simulator_node
+
+    # Count the Python integrator's substeps (its dispatcher built first, from the original).
+    assert native.rk4_substep.dispatcher is not None
+    python_substeps = []
+    substep = native.rk4_substep.py_func
+    monkeypatch.setattr(native.rk4_substep, 'py_func',
+                        lambda *args: python_substeps.append(1) or substep(*args))
+    release = threading.Event()
+    warm_up = simulator_node._warm_up
+    monkeypatch.setattr(simulator_node, '_warm_up',
+                        lambda sim: (lambda step: lambda: release.wait(TIMEOUT) and step())(
+                            warm_up(sim)))
+    sim_node = simulator_node.SimulatorNode(context=ros_context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in {
+            'profile': 'hardware', 'seed': 5, 'rate': 500.0, 'duration': 0.2,
+            'lockstep_timeout': TIMEOUT, 'initial.theta': 0.1}.items()])
+    headless = sim_node.settings.simulation()   # the same run, compiled from its first step
+
+    def policy(msg):   # deterministic: pushes with the swing
+        theta = 0.5 * (msg.position[0] + msg.position[1])
+        return [0.02 * math.sin(20.0 * theta), -0.01 * theta]
+
+    peer = rclpy.create_node('startup_sim_peer', context=ros_context)
+    publisher = peer.create_publisher(Float64MultiArray, simulator_node.COMMANDS, 10)
+    states, paths, counts = [], [], []
+
+    def on_state(msg):
+        states.append(msg)
+        paths.append(sim_node.step_path)
+        counts.append(len(python_substeps))
+        if len(states) != 41:   # the 41st is answered once the compiled integrator loaded
+            publisher.publish(Float64MultiArray(data=policy(msg)))
+    peer.create_subscription(JointState, simulator_node.JOINT_STATES, on_state, 10)
+    executor = SingleThreadedExecutor(context=ros_context)
+    try:
+        for node in (sim_node, peer):
+            executor.add_node(node)
+        assert spin_until(executor, lambda: len(states) == 41, TIMEOUT)
+        release.set()
+        assert spin_until(executor, lambda: sim_node.step_path == 'compiled', TIMEOUT)
+        publisher.publish(Float64MultiArray(data=policy(states[40])))
+        assert spin_until(executor, sim_node.finished.done, TIMEOUT)
+        spin_until(executor, lambda: False, 0.2)   # what is still in flight
+    finally:
+        release.set()
+        for node in (sim_node, peer):
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+    # 0.2 s at 500 Hz: states 0 .. 100; the first 41 stepped in Python, the rest compiled
+    assert len(states) == 101 and sim_node.timeouts == 0
+    assert paths == ['loading'] * 41 + ['compiled'] * 60
+    # state k was stepped in Python up to the 41st (each period's substeps), compiled after
+    assert 0 < counts[1] < counts[2] < counts[40] == counts[41] == counts[-1]
+    for msg in states:   # bit for bit the compiled-only run's
+        measurement = headless.measure()
+        assert (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, tuple(msg.position),
+                tuple(msg.velocity), tuple(msg.effort)) == (
+            measurement.t_ns, measurement.position, measurement.velocity, measurement.effort)
+        headless.step(policy(msg))
