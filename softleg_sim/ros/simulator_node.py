@@ -758,12 +758,14 @@ class SimulatorNode(CheckedParameters, Node):
         return fd
 
     def _use_compiled(self, result, seconds: float) -> None:
-        """Between two periods: the compiled code steps from the next one."""
+        """Between two periods: the compiled code steps from the next one (the Python on)."""
+        if isinstance(result, Exception):
+            self.step_path = 'python'
+            self.get_logger().error(f'the compiled integrator failed to load ({result}); the '
+                                    'Python one goes on')
+            return
         self._step_sim = self.sim.step
         self.step_path = 'compiled'
-        if isinstance(result, Exception):
-            self.step_path = 'python'   # its Jitted functions compile at their first call
-            self.get_logger().error(f'the compiled integrator failed to load ({result})')
 
     def destroy_node(self) -> None:
         """Log the deadline totals of an interrupted run, end the PM QoS request, destroy."""
