@@ -758,7 +758,7 @@ class SimulatorNode(CheckedParameters, Node):
         return fd
 
     def _use_compiled(self, result, seconds: float) -> None:
-        """Between two periods: the compiled code steps from the next one (the Python on)."""
+        """Between two periods: the compiled code steps from the next one (if it loaded)."""
         if isinstance(result, Exception):
             self.step_path = 'python'
             self.get_logger().error(f'the compiled integrator failed to load ({result}); the '
