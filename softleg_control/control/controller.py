@@ -498,13 +498,13 @@ class Controller:
         kernel = self.model.control_kernel()
         if kernel is not None:
             step, constants = kernel
-            step = getattr(step, 'dispatcher', step)   # numba's own (jit.Jitted)
-            kernel = step, constants
             # Compile (or load) now, not at the first sample of a run: a step on no previous
-            # sample is declined at once and changes nothing.
-            step(constants, self.tables, self.gains_array, self.modal, self._modal_equilibrium,
-                 self._y.copy(), 0, np.zeros(2, dtype=np.int64), self.memory.copy(),
-                 self.out.copy())
+            # sample is declined at once and changes nothing. Through numba's own dispatcher
+            # (jit.Jitted's), which compiles even inside jit.python_calls.
+            getattr(step, 'dispatcher', step)(
+                constants, self.tables, self.gains_array, self.modal, self._modal_equilibrium,
+                self._y.copy(), 0, np.zeros(2, dtype=np.int64), self.memory.copy(),
+                self.out.copy())
         return kernel
 
     def use_kernel(self, kernel: tuple[Any, np.ndarray] | None) -> None:
