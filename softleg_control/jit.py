@@ -36,7 +36,16 @@ NUMBA = _installed()
 """Whether numba is installed (the compiled paths are); found without importing it."""
 
 _build = threading.Lock()   # one thread builds dispatchers (and imports numba) at a time
-_calls = threading.local()  # .python: whether this thread is inside python_calls()
+
+
+class _Calls(threading.local):
+    python = False
+    """Whether this thread is inside :func:`python_calls` (a class default: no exception)."""
+
+
+_calls = _Calls()
+_inside = 0                 # python_calls() blocks open in all threads: 0 skips the lookup
+_count = threading.Lock()   # guards _inside
 
 
 class Jitted:
@@ -70,9 +79,10 @@ class Jitted:
 
     def __call__(self, *args: Any) -> Any:
         """The dispatcher's call, or the Python function's inside :func:`python_calls`."""
-        if getattr(_calls, 'python', False):
+        if _inside and _calls.python:
             return self.py_func(*args)
-        return (self._dispatcher or self.dispatcher)(*args)
+        dispatcher = self._dispatcher
+        return (self.dispatcher if dispatcher is None else dispatcher)(*args)
 
     def __reduce__(self) -> str:
         return self.__qualname__
@@ -111,9 +121,14 @@ def python_calls() -> Iterator[None]:
     The same results (no ``fastmath``: the differential tests), without importing numba or
     waiting for a kernel another thread compiles. Other threads, and kernels, are not affected.
     """
-    outer = getattr(_calls, 'python', False)
+    global _inside
+    outer = _calls.python
     _calls.python = True
+    with _count:
+        _inside += 1
     try:
         yield
     finally:
+        with _count:
+            _inside -= 1
         _calls.python = outer
