@@ -4,7 +4,11 @@
 
 Each target is started as a fresh ``python`` process (``sys.executable -c ...``, as its console
 script would be) and timed from just before ``Popen`` to the first message it sends that this
-process hears (``time.monotonic``), best of ``--runs``:
+process hears (``time.monotonic``), best of ``--runs``. The children write and read bytecode
+(``PYTHONDONTWRITEBYTECODE`` dropped, as ``make test`` does): an installed package has its
+``.pyc`` files, and without them every softleg module would compile at every start. One untimed
+run of each target (under ``python -X importtime``, which counts the modules it imported by
+its first answer, one line per module) comes first:
 
 - ``bare``: a bare rclpy node with the controller's wiring and no softleg code (init, one
   subscription to ``/joint_states``, one publisher of ``Float64MultiArray``, the events
@@ -27,8 +31,7 @@ Every process, this one too, runs with the nodes' Fast DDS discovery profile
 all. For the controllers and the bare node this process publishes a joint state of the leg at rest
 every :data:`PERIOD` (stamps 1 ms apart) until the command comes; for the simulators it answers
 each joint state with a zero command. The ratio is each target's best over the bare node's
-best in the same run; the number of modules each target imported by then (one more run
-under ``python -X importtime``, one line per module) is printed beside it.
+best in the same run.
 """
 
 from __future__ import annotations
@@ -166,7 +169,9 @@ class Driver:
                 '-r', f'{JOINT_STATES}:={states}', '-r', f'{COMMANDS}:={commands}', *ros_args]
         errors = tempfile.TemporaryFile('w+')
         start = time.monotonic()
-        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=errors)
+        env = {name: value for name, value in os.environ.items()
+               if name != 'PYTHONDONTWRITEBYTECODE'}
+        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=errors, env=env)
         k = 0
         try:
             while not first:
@@ -222,10 +227,10 @@ def main(argv: list[str] | None = None) -> int:
         driver = Driver()
         best: dict[str, float] = {}
         for name, (code, ros_args, answers) in chosen.items():
-            times = [driver.time_one(code, ros_args, answers)[0] for _ in range(args.runs)]
-            best[name] = min(times)
             _, report = driver.time_one(code, ros_args, answers, ('-X', 'importtime'))
             modules = module_count(report)
+            times = [driver.time_one(code, ros_args, answers)[0] for _ in range(args.runs)]
+            best[name] = min(times)
             median = sorted(times)[len(times) // 2]
             print(f'{name:20s} best {best[name]:6.3f} s  median {median:6.3f} s  '
                   f'modules {modules:5d}', flush=True)
