@@ -92,8 +92,10 @@ def test_the_node_switches_to_the_kernel_between_two_states_commands_unchanged(
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
+    from softleg_control.ros.compiled_start import SWITCH_INTERVAL
     from softleg_control.ros.controller_node import ControllerNode
 
+    interval = sys.getswitchinterval()
     path = embedding.save(tmp_path / 'leg.yaml')
     node = ControllerNode(context=ros_context, parameter_overrides=[
         Parameter('state_timeout', value=GAINS.state_timeout),
@@ -117,8 +119,11 @@ def test_the_node_switches_to_the_kernel_between_two_states_commands_unchanged(
         for i, ((x1, x2), t_ns) in enumerate(stream(leg_model, 200)):
             if i == 40:
                 assert set(paths) == {'loading'}
+                # the loading thread holds the interpreter at most this long at a time
+                assert sys.getswitchinterval() == min(interval, SWITCH_INTERVAL)
                 release.set()
                 assert spin_until(executor, lambda: node.step_path == 'compiled', TIMEOUT)
+                assert sys.getswitchinterval() == interval
             paths.append(node.step_path)
             msg = JointState(name=['joint1', 'joint2'], position=[x1, x2])
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 10**9)

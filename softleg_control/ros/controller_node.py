@@ -217,7 +217,8 @@ class ControllerNode(CheckedParameters, Node):
         if NUMBA:
             self._step_joint_state = CompiledStart.python(self.controller.step_joint_state)
             self.step_path = 'loading'
-            CompiledStart(self, lambda: self.controller.load_kernel(), self._use_kernel)
+            self._compiled_start = CompiledStart(self, lambda: self.controller.load_kernel(),
+                                                 self._use_kernel)
         self.get_logger().info(
             f'controlling mode {embedding.mode!r} (modal coordinate {embedding.coordinates[0]}) '
             f'of the {self.controller.model.name} '
@@ -431,6 +432,8 @@ class ControllerNode(CheckedParameters, Node):
         """Log the totals (:class:`~softleg_control.diagnostics.StateReport`), then destroy."""
         if getattr(self, 'statistics', None) is not None and self.statistics.states:
             self.get_logger().info(f'deadlines: {self.statistics.report().summary()}')
+        if getattr(self, '_compiled_start', None) is not None:
+            self._compiled_start.close()
         super().destroy_node()
 
     def _publish_command(self, command) -> None:

@@ -302,7 +302,7 @@ class SimulatorNode(CheckedParameters, Node):
         if NUMBA:
             self._step_sim = CompiledStart.python(self.sim.step)
             self.step_path = 'loading'
-            CompiledStart(self, _warm_up(self.sim), self._use_compiled)
+            self._compiled_start = CompiledStart(self, _warm_up(self.sim), self._use_compiled)
         self.cpu_latency_fd = self._hold_cpu_latency(self._value('cpu_latency_us'))
         """The open PM QoS request of ``cpu_latency_us`` (None: none held)."""
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -774,6 +774,8 @@ class SimulatorNode(CheckedParameters, Node):
         if getattr(self, 'cpu_latency_fd', None) is not None:
             os.close(self.cpu_latency_fd)
             self.cpu_latency_fd = None
+        if getattr(self, '_compiled_start', None) is not None:
+            self._compiled_start.close()
         super().destroy_node()
 
 
