@@ -7,8 +7,9 @@ script would be) and timed from just before ``Popen`` to the first message it se
 process hears (``time.monotonic``), best of ``--runs``. The children write and read bytecode
 (``PYTHONDONTWRITEBYTECODE`` dropped, as ``make test`` does): an installed package has its
 ``.pyc`` files, and without them every softleg module would compile at every start. One untimed
-run of each target (under ``python -X importtime``, which counts the modules it imported by
-its first answer, one line per module) comes first:
+run of each target comes first (it writes them, and the controller's embedding cache), one more
+under ``python -X importtime`` last (the modules it imported by its first answer, one line per
+module):
 
 - ``bare``: a bare rclpy node with the controller's wiring and no softleg code (init, one
   subscription to ``/joint_states``, one publisher of ``Float64MultiArray``, the events
@@ -227,10 +228,11 @@ def main(argv: list[str] | None = None) -> int:
         driver = Driver()
         best: dict[str, float] = {}
         for name, (code, ros_args, answers) in chosen.items():
-            _, report = driver.time_one(code, ros_args, answers, ('-X', 'importtime'))
-            modules = module_count(report)
+            driver.time_one(code, ros_args, answers)   # untimed: bytecode and caches written
             times = [driver.time_one(code, ros_args, answers)[0] for _ in range(args.runs)]
             best[name] = min(times)
+            _, report = driver.time_one(code, ros_args, answers, ('-X', 'importtime'))
+            modules = module_count(report)
             median = sorted(times)[len(times) // 2]
             print(f'{name:20s} best {best[name]:6.3f} s  median {median:6.3f} s  '
                   f'modules {modules:5d}', flush=True)
