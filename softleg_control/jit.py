@@ -9,8 +9,9 @@ run as the Python they are written in. The controller then takes its Python step
 With numba, :func:`njit` returns a :class:`Jitted`: numba is imported (and its cache folder
 chosen, :func:`~softleg_control.compiled_cache.use_source_keyed_cache`) when a function is first
 called or compiled into another, not when its module is imported. Importing numba and loading
-its cache take seconds, most of a node's start-up: the controller node answers with its Python
-step meanwhile (inside :func:`python_calls`) and loads its kernel in a thread.
+its cache take seconds, most of a node's start-up: the controller and the simulator answer with
+Python meanwhile (inside :func:`python_calls`) and load their compiled code in a thread
+(:mod:`softleg_control.ros.compiled_start`).
 """
 
 from __future__ import annotations

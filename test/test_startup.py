@@ -301,3 +301,32 @@ def test_the_simulator_switches_to_the_compiled_integrator_states_unchanged(
                 tuple(msg.velocity), tuple(msg.effort)) == (
             measurement.t_ns, measurement.position, measurement.velocity, measurement.effort)
         headless.step(policy(msg))
+
+
+@needs_numba
+def test_python_calls_run_the_python_function_in_their_thread_alone():
+    import pickle
+
+    from softleg_control.control import laws
+    from softleg_control.jit import njit
+
+    @njit
+    def mix(a, b):
+        return a * 3.0 + b / 7.0
+
+    expected = mix(1.25, 0.5)   # compiled: the dispatcher built here, from the original
+    python = []
+    original = mix.py_func
+    mix.py_func = lambda a, b: python.append(1) or original(a, b)
+    other = []
+    with python_calls():
+        assert mix(1.25, 0.5) == expected and len(python) == 1
+        thread = threading.Thread(target=lambda: other.append(mix(1.25, 0.5)))
+        thread.start()
+        thread.join()
+        with python_calls():   # nested blocks: still Python after the inner one
+            pass
+        assert mix(1.25, 0.5) == expected and len(python) == 2
+    assert other == [expected] and len(python) == 2   # the other thread ran it compiled
+    assert mix(1.25, 0.5) == expected and len(python) == 2
+    assert pickle.loads(pickle.dumps(laws.in_window)) is laws.in_window   # by reference
