@@ -23,6 +23,7 @@ import pytest
 from softleg_control.control.controller import Controller, ControllerGains, Status
 from softleg_control.jit import NUMBA, python_calls
 from softleg_control.manifold import embedding_cache
+from softleg_control.models.leg import LegModel
 
 MS = 1_000_000                 # [ns]
 TIMEOUT = 30.0                 # [s] generous: the machine is shared
@@ -224,8 +225,17 @@ def test_the_node_fits_once_then_loads_the_cached_embedding(ros_context, tmp_pat
     fourth = ControllerNode(context=ros_context, parameter_overrides=overrides)
     assert fourth.controller.embedding.to_dict() == first.controller.embedding.to_dict()
     assert Path(cached[0]).read_text() != '{'
+    # a model of another package (its code not in the key) is fitted, not cached
+    values = {name: p.value for name, p in first.get_parameters_by_prefix('').items()}
+    controller, source = first._build_controller(values, PluginLeg())
+    assert source == 'fitted' and len(list(cached[0].parent.iterdir())) == 1
+    assert controller.embedding.to_dict() == first.controller.embedding.to_dict()
     for node in (first, second, third, fourth):
         node.destroy_node()
+
+
+class PluginLeg(LegModel):
+    """The leg as a plug-in would give it: a class outside softleg_control."""
 
 
 @needs_numba

@@ -249,12 +249,14 @@ class ControllerNode(CheckedParameters, Node):
 
         An embedding fitted at start-up is kept in the user cache and loaded from it at the next
         start with the same parameters (``embedding_cache``,
-        :mod:`softleg_control.manifold.embedding_cache`).
+        :mod:`softleg_control.manifold.embedding_cache`); not a plug-in's, whose code the cache's
+        key does not cover.
         """
         if values['embedding_file']:
             return (controller_from_parameters(values, compiled=False, model=model),
                     f'from {values["embedding_file"]!r}')
-        if not values['embedding_cache']:
+        if not (values['embedding_cache']
+                and type(model).__module__.startswith('softleg_control.')):
             return controller_from_parameters(values, compiled=False, model=model), 'fitted'
         path = cache_path(values)
         if path.is_file():
@@ -318,8 +320,8 @@ class ControllerNode(CheckedParameters, Node):
         self.declare_parameter('embedding_cache', True, ParameterDescriptor(
             description='keep the embedding fitted at start-up in the user cache '
                         '($XDG_CACHE_HOME/softleg/embeddings), keyed by every parameter and '
-                        'softleg\'s sources, and load it at a start with the same ones; false: '
-                        'fit at every start', read_only=True))
+                        'softleg\'s sources, and load it at a start with the same ones (not a '
+                        'plug-in model\'s); false: fit at every start', read_only=True))
         self.declare_parameter('embedding_order', DEFAULT_EMBEDDING_ORDER, ParameterDescriptor(
             description='polynomial order of the embedding fitted at start-up', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
