@@ -4,16 +4,24 @@
 
 Each target is started as a fresh ``python`` process (``sys.executable -c ...``, as its console
 script would be) and timed from just before ``Popen`` to the first message it sends that this
-process hears (``time.monotonic``), best of ``--runs``:
+process hears (``time.monotonic``), best of ``--runs``. The children write and read bytecode
+(``PYTHONDONTWRITEBYTECODE`` dropped, as ``make test`` does): an installed package has its
+``.pyc`` files, and without them every softleg module would compile at every start. One untimed
+run of each target comes first (it writes them, and the controller's embedding cache), one more
+under ``python -X importtime`` last (the modules it imported by its first answer, one line per
+module):
 
 - ``bare``: a bare rclpy node with the controller's wiring and no softleg code (init, one
   subscription to ``/joint_states``, one publisher of ``Float64MultiArray``, the events
   executor), answering every joint state with two zeros: the floor;
-- ``controller``: ``softleg-controller`` with its defaults (the embedding fitted at start);
+- ``controller``: ``softleg-controller`` with its defaults: the embedding fitted at start and
+  cached (``embedding_cache``), so from the second run on loaded from the user cache;
+- ``controller-fit``: the same with ``embedding_cache:=false``, fitting at every start;
 - ``controller-file``: the same with a saved embedding (``embedding_file``, written by this
   script with :meth:`Embedding.save` first), no fit at start;
 - ``controller-python``: ``controller-file`` with numba blocked (its import fails, as in an
-  install without it): the Python step;
+  install without it): the Python step (with numba, the first answers are the Python step's
+  too, while the compiled one loads in a thread);
 - ``simulator``: ``softleg-simulator`` in realtime mode with ``wait_for_subscribers:=0``, so it
   publishes its first joint state as soon as it is up;
 - ``simulator-lockstep``: its defaults (lockstep: the first state once this process's
@@ -24,8 +32,7 @@ Every process, this one too, runs with the nodes' Fast DDS discovery profile
 all. For the controllers and the bare node this process publishes a joint state of the leg at rest
 every :data:`PERIOD` (stamps 1 ms apart) until the command comes; for the simulators it answers
 each joint state with a zero command. The ratio is each target's best over the bare node's
-best in the same run; the number of modules each target imported by then (one more run
-under ``python -X importtime``, one line per module) is printed beside it.
+best in the same run.
 """
 
 from __future__ import annotations
@@ -100,6 +107,7 @@ def targets(embedding_file: str) -> dict[str, tuple[str, list[str], bool]]:
     return {
         'bare': (BARE, [], True),
         'controller': (CONTROLLER, [], True),
+        'controller-fit': (CONTROLLER, ['-p', 'embedding_cache:=false'], True),
         'controller-file': (CONTROLLER, saved, True),
         'controller-python': (BLOCK_NUMBA + CONTROLLER, saved, True),
         'simulator': (SIMULATOR, ['-p', 'mode:=realtime', '-p', 'wait_for_subscribers:=0'],
@@ -162,7 +170,9 @@ class Driver:
                 '-r', f'{JOINT_STATES}:={states}', '-r', f'{COMMANDS}:={commands}', *ros_args]
         errors = tempfile.TemporaryFile('w+')
         start = time.monotonic()
-        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=errors)
+        env = {name: value for name, value in os.environ.items()
+               if name != 'PYTHONDONTWRITEBYTECODE'}
+        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=errors, env=env)
         k = 0
         try:
             while not first:
@@ -218,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         driver = Driver()
         best: dict[str, float] = {}
         for name, (code, ros_args, answers) in chosen.items():
+            driver.time_one(code, ros_args, answers)   # untimed: bytecode and caches written
             times = [driver.time_one(code, ros_args, answers)[0] for _ in range(args.runs)]
             best[name] = min(times)
             _, report = driver.time_one(code, ros_args, answers, ('-X', 'importtime'))

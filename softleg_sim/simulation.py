@@ -41,7 +41,7 @@ from softleg_control.errors import (
     SingularStateError,
     StateError,
 )
-from softleg_control.models import DEFAULT_ROBOT, available_models, companion, model_class
+from softleg_control.models import DEFAULT_ROBOT, MODELS, companion, model_class
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
@@ -62,11 +62,14 @@ ENGINES = ('native', 'mujoco')
 """Physics engines (``engine``); the quadruped runs on ``mujoco`` only."""
 
 
-
 def simulated_robots() -> list[str]:
-    """Names of the models with a simulation (``robot``; a description: ``robot_description``)."""
-    return [name for name in available_models()
-            if name != DescriptionModel.name and 'simulation' in model_class(name).companions]
+    """The built-in robots with a simulation (``robot``; a description: ``robot_description``).
+
+    Plug-in models (``softleg.models``) with a ``simulation`` companion run too; their entry
+    points are read only when one is named.
+    """
+    return [name for name, cls in MODELS.items()
+            if cls is not DescriptionModel and 'simulation' in cls.companions]
 
 
 @dataclass(frozen=True)
@@ -517,8 +520,9 @@ def settings_from_parameters(params: Mapping[str, Any]) -> SimulatorSettings:
     elif robot == DescriptionModel.name:
         raise ParameterError(f'robot {robot!r} needs robot_description (a URDF/MJCF text or '
                              'file)')
-    elif robot not in simulated_robots():
-        raise ParameterError(f'robot must be one of {simulated_robots()}, got {robot!r}')
+    elif 'simulation' not in model_class(robot).companions:
+        raise ParameterError(f'the {robot} has no simulation: robot must be one of '
+                             f'{simulated_robots()} or a plug-in with one, got {robot!r}')
     if engine not in ENGINES:
         raise ParameterError(f'engine must be one of {ENGINES}, got {engine!r}')
     cls = model_class(robot)

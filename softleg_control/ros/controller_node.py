@@ -47,10 +47,21 @@ counts them). A publisher silent for
 :data:`~softleg_control.ros.input_sources.SOURCE_TIMEOUT` is gone: a restarted simulator
 is followed at once.
 
+Start-up: the node answers with the controller's Python step from its first joint state; where
+numba is installed, a thread meanwhile imports it and loads the model's compiled step (from
+numba's cache, else compiling it), and the node runs that from the next joint state on
+(:meth:`Controller.use_kernel`: the velocity filter's and the law's memory carried over, and the
+two steps equal bit for bit, so the commands are those of a compiled-only run). Until then the
+Python step runs the compiled laws it calls as Python
+(:class:`softleg_control.ros.compiled_start.CompiledStart`): the first answers wait neither for
+numba's import nor for its cache.
+
 Diagnostics: ``/diagnostics`` (1 Hz, wall clock, stamped with the node clock) holds one status
 ``softleg_controller`` with the totals so far (:class:`softleg_control.diagnostics.StateReport`:
 ``states``, ``dropped_states``, ``latency_p50_ms``, ``latency_p99_ms``, ``state_age_p99_ms``,
-``safe_commands``, ``watchdog_timeouts``, ``stale_states``, ...); level WARN once a state was
+``safe_commands``, ``watchdog_timeouts``, ``stale_states``, ...) and ``step`` (which step
+answers: ``compiled``, ``python``, or ``loading`` while the Python step answers and the compiled
+one loads); level WARN once a state was
 dropped or a safe command sent, ERROR while states come too late (below; and for
 :data:`STALE_HOLD` after the last). The totals are logged when the node ends.
 
@@ -99,6 +110,7 @@ from softleg_control.control.controller import (
     DEFAULT_EMBEDDING_AMPLITUDE,
     DEFAULT_EMBEDDING_ORDER,
     DOMAIN_MARGIN,
+    Controller,
     ControllerGains,
     ControllerOutput,
     Status,
@@ -106,14 +118,18 @@ from softleg_control.control.controller import (
 )
 from softleg_control.control.regulators import REGULATORS
 from softleg_control.diagnostics import StateStatistics
-from softleg_control.errors import ParameterError
+from softleg_control.errors import ConfigError, EmbeddingError, ParameterError
+from softleg_control.jit import NUMBA
+from softleg_control.manifold.embedding_cache import cache_path, store
 from softleg_control.models import (
     DEFAULT_ROBOT,
-    available_models,
+    ENTRY_POINT_GROUP,
+    MODELS,
     model_from_parameters,
     robot_class,
 )
 from softleg_control.models.base import MechanicalModel
+from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import InputSource, subscribe_with_info
 from softleg_control.ros.node_main import run_node
@@ -165,7 +181,7 @@ class ControllerNode(CheckedParameters, Node):
         model = self._declare_parameters()
         self.refuse_undeclared()
         values = {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
-        self.controller = controller_from_parameters(values, model=model)
+        self.controller, source = self._build_controller(values, model)
         gains = self.controller.gains
         embedding = self.controller.embedding
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -195,6 +211,14 @@ class ControllerNode(CheckedParameters, Node):
         self._suppressed: dict[str, int] = {}
         self._last_status = Status.OK
         self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
+        self._step_joint_state = self.controller.step_joint_state
+        self.step_path = 'python'
+        """Which step answers: ``compiled``, ``python``, or ``loading`` (module docstring)."""
+        if NUMBA:
+            self._step_joint_state = CompiledStart.python(self.controller.step_joint_state)
+            self.step_path = 'loading'
+            self._compiled_start = CompiledStart(self, lambda: self.controller.load_kernel(),
+                                                 self._use_kernel)
         self.get_logger().info(
             f'controlling mode {embedding.mode!r} (modal coordinate {embedding.coordinates[0]}) '
             f'of the {self.controller.model.name} '
@@ -202,9 +226,53 @@ class ControllerNode(CheckedParameters, Node):
             f'(alpha {gains.alpha} N m, band [{gains.energy_lower}, {gains.energy_upper}] J, '
             f'window [{gains.window_lower}, {gains.window_upper}], kp {gains.kp} 1/s^2, kd '
             f'{gains.kd} 1/s); embedding order {embedding.order}, residual '
-            f'{embedding.residual:.3g}')
+            f'{embedding.residual:.3g}, {source}')
+
+    # ----------------------------------------------------------------- compiled step
+
+    def _use_kernel(self, kernel, seconds: float) -> None:
+        """Between two joint states: the loaded step answers from the next one."""
+        if isinstance(kernel, Exception):
+            self.get_logger().error(f'the compiled step failed to load ({kernel}); the Python '
+                                    'step goes on')
+        elif kernel is not None:
+            self.controller.use_kernel(kernel)
+            self.get_logger().info(f'compiled step loaded in {seconds:.2f} s: it answers from '
+                                   'the next joint state')
+        self._step_joint_state = self.controller.step_joint_state
+        self.step_path = 'compiled' if self.controller.kernel is not None else 'python'
 
     # ----------------------------------------------------------------- parameters
+
+    def _build_controller(self, values: dict, model: MechanicalModel) -> tuple[Controller, str]:
+        """The controller of ``values`` (its Python step) and where its embedding came from.
+
+        An embedding fitted at start-up is kept in the user cache and loaded from it at the next
+        start with the same parameters (``embedding_cache``,
+        :mod:`softleg_control.manifold.embedding_cache`); not a plug-in's, whose code the cache's
+        key does not cover.
+        """
+        if values['embedding_file']:
+            return (controller_from_parameters(values, compiled=False, model=model),
+                    f'from {values["embedding_file"]!r}')
+        if not (values['embedding_cache']
+                and type(model).__module__.startswith('softleg_control.')):
+            return controller_from_parameters(values, compiled=False, model=model), 'fitted'
+        path = cache_path(values)
+        if path.is_file():
+            try:
+                return (controller_from_parameters({**values, 'embedding_file': str(path)},
+                                                   compiled=False, model=model),
+                        f'from the cache {str(path)!r}')
+            except (ConfigError, EmbeddingError) as err:
+                self.get_logger().warning(f'cached embedding not used ({err}): fitting again')
+        controller = controller_from_parameters(values, compiled=False, model=model)
+        try:
+            store(controller.embedding, path)
+        except EmbeddingError as err:
+            self.get_logger().warning(f'fitted embedding not cached: {err}')
+            return controller, 'fitted'
+        return controller, f'fitted, kept in the cache {str(path)!r}'
 
     def _declare_parameters(self) -> MechanicalModel:
         """Declare every parameter; returns the model they describe (built once, here).
@@ -214,7 +282,7 @@ class ControllerNode(CheckedParameters, Node):
         """
         self.declare_parameter('robot', DEFAULT_ROBOT, text_descriptor(
             'the model controlled (a built-in or a softleg.models plug-in)',
-            constraints=f'one of {available_models()}'))
+            constraints=f'one of {sorted(MODELS)} or an installed {ENTRY_POINT_GROUP} plug-in'))
         self.declare_parameter('robot_description', '', text_descriptor(
             'URDF or MJCF of the robot (text or file, as ros2_control\'s); not empty: the model '
             'is built from it and robot is not used'))
@@ -249,6 +317,11 @@ class ControllerNode(CheckedParameters, Node):
             self.declare_parameter(spec.name, getattr(defaults, spec.name), descriptor)
         self.declare_parameter('embedding_file', '', text_descriptor(
             'Eigenmanifold file (YAML/JSON from softleg-manifold); empty: fit at start-up'))
+        self.declare_parameter('embedding_cache', True, ParameterDescriptor(
+            description='keep the embedding fitted at start-up in the user cache '
+                        '($XDG_CACHE_HOME/softleg/embeddings), keyed by every parameter and '
+                        'softleg\'s sources, and load it at a start with the same ones (not a '
+                        'plug-in model\'s); false: fit at every start', read_only=True))
         self.declare_parameter('embedding_order', DEFAULT_EMBEDDING_ORDER, ParameterDescriptor(
             description='polynomial order of the embedding fitted at start-up', read_only=True,
             integer_range=[IntegerRange(from_value=2, to_value=12, step=2)]))
@@ -321,7 +394,7 @@ class ControllerNode(CheckedParameters, Node):
                 f'node clock, beyond max_state_age {self._max_age_ns * 1e-9:g} s: too late to '
                 f'act on', tuple(self._safe), self.controller.model.coordinates)
         else:
-            out = self.controller.step_joint_state(names, position, stamp_ns)
+            out = self._step_joint_state(names, position, stamp_ns)
         self._publish_command(out.command)
         self.statistics.handled(
             stamp_ns, now_ns, time.perf_counter_ns() - start,
@@ -345,7 +418,8 @@ class ControllerNode(CheckedParameters, Node):
 
     def _diagnostic_status(self):
         report = self.statistics.report()
-        values = report.key_values() + self.input_source.key_values()
+        values = (report.key_values() + self.input_source.key_values()
+                  + [('step', self.step_path)])
         troubled = report.dropped_states or report.safe_commands or report.watchdog_timeouts
         intruded = self.input_source.status()
         if intruded is not None:
@@ -360,6 +434,8 @@ class ControllerNode(CheckedParameters, Node):
         """Log the totals (:class:`~softleg_control.diagnostics.StateReport`), then destroy."""
         if getattr(self, 'statistics', None) is not None and self.statistics.states:
             self.get_logger().info(f'deadlines: {self.statistics.report().summary()}')
+        if getattr(self, '_compiled_start', None) is not None:
+            self._compiled_start.close()
         super().destroy_node()
 
     def _publish_command(self, command) -> None:

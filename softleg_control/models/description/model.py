@@ -11,7 +11,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from softleg_control.errors import DescriptionError, SingularStateError, StateError
 from softleg_control.models.base import MechanicalModel, RunDefaults
@@ -158,6 +157,9 @@ class DescriptionModel(MechanicalModel):
                 return float(self.potential(q))
             except StateError:
                 return _UNREACHABLE
+
+        # imported here, not with the module: scipy.optimize is most of a node's start-up
+        from scipy.optimize import minimize
 
         result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
         return result.x if result.fun < _UNREACHABLE else start
