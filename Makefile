@@ -79,9 +79,12 @@ lint: $(STAMP)
 # run in lockstep or wait on conditions, so a busy machine makes them slower, never failing.
 # Bytecode writing on: pytest then keeps its assertion-rewritten modules (the tests' and the
 # plugins', hypothesis's among them) instead of rewriting them at every collection.
+# JOBS pytest-xdist workers (JOBS=0: none), each a whole file at a time (a module's fixtures
+# built once) on DDS domains of its own (test/conftest.py).
 PYTEST := env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest
+JOBS ?= 2
 pytest: $(STAMP)
-	$(PYTEST) -q -m "not realtime"
+	$(PYTEST) -q -m "not realtime" -n $(JOBS) --dist loadfile
 
 # The package as ROS users get it: colcon build, then colcon test of the install-layout checks
 # and the launch file. The venv prefix on AMENT_PREFIX_PATH is rclpy's, not a workspace to chain

@@ -34,7 +34,7 @@ EXTRAS = {
     'live': ['foxglove-sdk'],
 }
 EXTRAS['all'] = sorted({name for names in EXTRAS.values() for name in names})
-EXTRAS['test'] = ['pytest']
+EXTRAS['test'] = ['pytest', 'pytest-xdist']
 
 setup(
     name=PACKAGE,

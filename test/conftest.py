@@ -18,14 +18,21 @@ from __future__ import annotations
 import os
 
 import pytest
+from ros_helpers import DOMAINS
 
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.ros.node_main import use_discovery_profile
 
-# Set before any test imports rclpy: a domain of its own for this pytest process (0..232 are
+# Set before any test imports rclpy: domains of its own for this pytest process (0..232 are
 # valid with the default port mapping), discovery kept on this host, the nodes' Fast DDS
-# profile for the test's own participants too (as the console scripts load it).
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 200)
+# profile for the test's own participants too (as the console scripts load it). The seed is
+# the pid, or under pytest-xdist the run's uid its workers share: worker N starts at
+# 1 + (seed + N * DOMAINS) % 200 and takes DOMAINS domains from there (ros_helpers.domain_id),
+# so two workers of one run never share one.
+_RUN = os.environ.get('PYTEST_XDIST_TESTRUNUID')
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw'))
+os.environ['ROS_DOMAIN_ID'] = str(
+    1 + ((int(_RUN, 16) if _RUN else os.getpid()) + _WORKER * DOMAINS) % 200)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('MPLBACKEND', 'Agg')
 use_discovery_profile()
@@ -65,6 +72,20 @@ def quadruped_model():
     return QuadrupedModel()
 
 
+@pytest.fixture(scope='session')
+def quadruped_orbits(quadruped_model):
+    """The quadruped's exact normal modes ``{mode: [orbit of +A, orbit of -A]}``.
+
+    ``A`` the experiment's default target of each mode (sway 0.05 m, heave 0.01 m, pitch
+    0.02 rad: ``QUADRUPED_AMPLITUDES``); sway's pair alone takes tens of CPU seconds.
+    """
+    from softleg_control.manifold.normal_modes import nnm_family
+    from softleg_sim.experiment.runs import QUADRUPED_AMPLITUDES
+
+    return {mode: nnm_family(quadruped_model, [target, -target], mode=mode)
+            for mode, target in QUADRUPED_AMPLITUDES.items()}
+
+
 @pytest.fixture(scope='module')
 def model(request):
     """The model of the module's robot: marker ``robot`` (``leg`` unless marked otherwise)."""
@@ -78,6 +99,22 @@ def embedding(leg_model):
     from softleg_control.eigenmanifold import fit_embedding
 
     return fit_embedding(leg_model, order=4, amplitude=0.5)
+
+
+@pytest.fixture(scope='session')
+def quadruped_bag(tmp_path_factory):
+    """A headless quadruped bag: 0.1 s at 1 kHz (101 states), the adaptive law on the pitch mode.
+
+    Its target 0.02 rad (the normal mode solved at start and in the summary) rather than the
+    default mode, sway, whose normal mode takes several times the CPU to solve. Read only.
+    """
+    from softleg_sim.tools.experiment_cli import main as experiment
+
+    out = tmp_path_factory.mktemp('quadruped_bag')
+    assert experiment(['--backend', 'headless', '--robot', 'quadruped', '--mode', 'pitch',
+                       '--duration', '0.1', '--no-figures', '--out', str(out)]) == 0
+    (bag,) = [p for p in out.iterdir() if (p / 'metadata.yaml').exists()]
+    return bag
 
 
 @pytest.fixture

@@ -2,8 +2,21 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
+
+DOMAINS = 20
+"""DDS domains [count] a pytest process owns: its ``ROS_DOMAIN_ID`` (conftest.py) and the next."""
+
+
+def domain_id(offset: int) -> str:
+    """The ``ROS_DOMAIN_ID`` ``offset`` (1 .. DOMAINS - 1) past this process's own, as a string.
+
+    For console scripts kept apart from the nodes of the test process.
+    """
+    assert 0 < offset < DOMAINS, offset
+    return str(1 + (int(os.environ['ROS_DOMAIN_ID']) - 1 + offset) % 200)
 
 
 def spin_until(executor, predicate: Callable[[], bool], timeout: float = 10.0,

@@ -104,15 +104,6 @@ def test_the_cli_writes_the_animation(bag, tmp_path, capsys):
     assert '--animate draws one bag, got 2' in capsys.readouterr().err
 
 
-@pytest.fixture(scope='module')
-def quadruped_bag(tmp_path_factory):
-    out = tmp_path_factory.mktemp('anim_quadruped')
-    assert experiment(['--backend', 'headless', '--robot', 'quadruped', '--duration', '0.1',
-                       '--no-figures', '--out', str(out)]) == 0
-    (bag,) = [p for p in out.iterdir() if (p / 'metadata.yaml').exists()]
-    return bag
-
-
 def test_a_quadruped_frame_draws_the_body_pose_and_the_legs(quadruped_bag):
     # The drawn feet against MuJoCo's own foot centres (/feet/contacts: geom_xpos, its forward
     # kinematics of the same state, independent of the drawing's geometry): 2e-16 m measured;
@@ -179,7 +170,7 @@ def test_the_report_section_shows_the_leg_and_the_quadruped(quadruped_bag, tmp_p
     text = report.read_text()
     movie = f'fig/quadruped_{quadruped_bag.name}.gif'
     assert '## Seeing the robot' in text and '(fig/alpha_0.5.gif)' in text
-    assert f'**[The soft quadruped]({movie})**, the sway mode' in text
+    assert f'**[The soft quadruped]({movie})**, the pitch mode' in text
     assert '0.1 s from t = 0 s, 3 frames at 20 fps' in text
     with Image.open(tmp_path / movie) as image:
         assert image.n_frames == 3

@@ -114,17 +114,14 @@ def test_the_energy_overlay_is_the_true_energy_and_the_band(bag):
     assert np.ptp([m.position[0] for _, m in messages['/softleg/energy']]) > 0.0  # it moves
 
 
-def test_a_quadruped_bag_carries_its_description_and_the_body_pose(tmp_path):
+def test_a_quadruped_bag_carries_its_description_and_the_body_pose(quadruped_bag):
     from softleg_control.description.quadruped import quadruped_urdf
     from softleg_control.models.quadruped import quadruped_parameters
 
-    assert main(['--backend', 'headless', '--robot', 'quadruped', '--duration', '0.1',
-                 '--no-figures', '--out', str(tmp_path)]) == 0
-    (bag,) = [p for p in tmp_path.iterdir() if (p / 'metadata.yaml').exists()]
-    messages, _ = read(bag)
+    messages, _ = read(quadruped_bag)   # 0.1 s: 101 states
     assert len(messages['/robot_description']) == 1
     assert len(messages['/tf']) == -(-101 * 1_000_000 // TF_PERIOD_NS)
-    simulator = load_run(bag).parameters['simulator']
+    simulator = load_run(quadruped_bag).parameters['simulator']
     urdf = messages['/robot_description'][0][1].data
     assert urdf == quadruped_urdf(quadruped_parameters(simulator))
     links = set(yourdfpy.URDF.load(io.StringIO(urdf)).link_map)

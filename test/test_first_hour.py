@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from ros_helpers import domain_id
 
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.replay import replay
@@ -248,7 +249,7 @@ def test_replay_of_a_bag_without_parameters_says_so_and_takes_a_params_file(tmp_
 @pytest.mark.parametrize('backend', ['headless', pytest.param('ros', marks=pytest.mark.ros)])
 def test_ctrl_c_of_the_experiment_keeps_what_finished(tmp_path, backend):
     out = tmp_path / 'sweep'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 7) % 200))
+    env = dict(os.environ, ROS_DOMAIN_ID=domain_id(7))
     command = [sys.executable, '-m', 'softleg_sim.tools.experiment_cli', '--backend', backend,
                '--alpha', '0.2', '0.5', '0.9', '--duration', '20' if backend == 'headless'
                else '4', '--out', str(out), '--no-figures']

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from softleg_control.manifold.embedding import Embedding, fit_embedding
-from softleg_control.manifold.normal_modes import embedding_error, nnm_family
+from softleg_control.manifold.normal_modes import embedding_error
 from softleg_control.models import MODELS
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
@@ -27,9 +27,10 @@ pytestmark = pytest.mark.robot('quadruped')
 
 
 @pytest.fixture(scope='module')
-def orbits(model):
-    return {mode: nnm_family(model, [target, -target], mode=mode)
-            for mode, (_, target, _) in MODES.items()}
+def orbits(quadruped_orbits):
+    assert {mode: orbits[0].amplitude for mode, orbits in quadruped_orbits.items()} == {
+        mode: target for mode, (_, target, _) in MODES.items()}
+    return quadruped_orbits
 
 
 def test_registered_under_its_name(model):

@@ -17,6 +17,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from ros_helpers import domain_id
 
 from softleg_control.config import config_file
 from softleg_control.ros.node_main import ABORT_MARGIN, EXIT_GRACE
@@ -28,7 +29,7 @@ LONG = 120.0
 
 
 def _env() -> dict[str, str]:
-    return dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 11) % 200),
+    return dict(os.environ, ROS_DOMAIN_ID=domain_id(11),
                 PYTHONUNBUFFERED='1')
 
 
@@ -303,14 +304,13 @@ def test_no_log_line_starts_with_a_carriage_return_off_a_terminal(tmp_path):
 
 
 @pytest.mark.unit
-def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state():
+def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state(
+        quadruped_orbits):
     import argparse
 
     import numpy as np
 
     from softleg_control.bags.signals import STEADY_FRACTION, upward_period
-    from softleg_control.manifold.normal_modes import nnm_family
-    from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
     from softleg_sim.experiment.runs import DURATIONS, build_specs
 
     args = argparse.Namespace(config='softleg.yaml', duration=None, realtime=False,
@@ -318,7 +318,9 @@ def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state():
                               robot='quadruped', mode='sway', amplitude=None)
     (spec,) = build_specs(args)
     assert spec.duration == DURATIONS['quadruped']
-    period = nnm_family(QuadrupedModel(QuadrupedParameters()), [0.05], mode='sway')[0].period
+    plus, _ = quadruped_orbits['sway']   # the default model's normal mode of the default 0.05 m
+    assert plus.amplitude == spec.controller['amplitude_target'] == 0.05
+    period = plus.period
     # the period needs two upward crossings in the steady state (the last third): 15 s gave
     # 5 s, under two sway periods (3.67 s), a NaN for some phases; the default gives three
     for duration, defined in ((15.0, False), (spec.duration, True)):
