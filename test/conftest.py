@@ -117,6 +117,18 @@ def quadruped_bag(tmp_path_factory):
     return bag
 
 
+@pytest.fixture(scope='session')
+def quadruped_heave(tmp_path_factory):
+    """The quadruped report's 3 s headless heave run at 0.01 m: the bag of its ``run_mode``.
+
+    Six heave periods of 0.4956 s, the last third (1 s) two of them; the experiment's output
+    folder (``summary.json``) is the bag's parent. Read only.
+    """
+    from report.quadruped_report import run_mode
+
+    return run_mode('heave', tmp_path_factory.mktemp('quadruped_heave'), 3.0, 'headless')
+
+
 @pytest.fixture
 def ros_context():
     """An initialized ``rclpy.Context`` of this test alone, shut down afterwards.

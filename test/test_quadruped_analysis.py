@@ -24,21 +24,16 @@ from softleg_control.bags.runs import run_embedding, run_model
 from softleg_control.bags.signals import manifold_deviation, mode_contamination
 from softleg_control.models.quadruped import LEG_NAMES
 from softleg_control.tools.analyze_cli import main as analyze_main
-from softleg_sim.tools.experiment_cli import main as experiment_main
 from softleg_sim.tools.experiment_cli import target_line
 
 DURATION = 3.0
-"""Seconds of the heave run: six periods of 0.4956 s, the last third (1 s) two of them."""
+"""Seconds of the heave run (conftest's ``quadruped_heave``)."""
 
 
 @pytest.fixture(scope='module')
-def heave(tmp_path_factory):
+def heave(quadruped_heave):
     """The experiment's output folder and its bag of a 3 s heave run at 0.01 m."""
-    out = tmp_path_factory.mktemp('heave')
-    assert experiment_main(['--robot', 'quadruped', '--mode', 'heave', '--amplitude', '0.01',
-                            '--duration', str(DURATION), '--backend', 'headless',
-                            '--out', str(out), '--no-figures']) == 0
-    return out, out / 'heave_0.01'
+    return quadruped_heave.parent, quadruped_heave
 
 
 def by_hand(bag):

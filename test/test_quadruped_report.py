@@ -14,7 +14,6 @@ from report.quadruped_report import (
     ModeResult,
     PushResult,
     evaluate,
-    run_mode,
     section,
 )
 from softleg_control.bags.analysis import analyze_bag
@@ -59,12 +58,13 @@ def test_section_names_the_failure_and_replaces_only_its_block(tmp_path):
     assert 'PLACEHOLDER' not in updated and updated.count(BEGIN) == 1
 
 
-def test_evaluate_uses_the_analysis_figures(tmp_path):
+def test_evaluate_uses_the_analysis_figures(quadruped_heave):
     # The report's figures of a run come from softleg_control.bags.analysis, as softleg-analyze's
     # do: the same feet and exact-period values; the 3 s heave run is the report's 35 s one up to
     # 3 s (same start at rest, deterministic), so it reaches the band at the report's 2.22 s.
-    result, _ = evaluate(run_mode('heave', tmp_path, 3.0, 'headless'))
-    metrics = analyze_bag(tmp_path / 'heave' / 'heave_0.01')
+    assert quadruped_heave.parts[-2:] == ('heave', 'heave_0.01')   # run_mode's layout
+    result, _ = evaluate(quadruped_heave)
+    metrics = analyze_bag(quadruped_heave)
     assert result.exact_period == metrics.exact_period
     assert (result.min_normal_force, result.slip, result.friction_ratio) == (
         metrics.min_normal_force, metrics.slip, metrics.friction_ratio)
