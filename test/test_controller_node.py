@@ -523,7 +523,10 @@ def test_console_script_with_the_params_file(harness_factory, tmp_path):
                                                                                t_ns).command
     finally:
         process.send_signal(signal.SIGINT)
-        output, _ = process.communicate(timeout=TIMEOUT)
+        try:
+            output, _ = process.communicate(timeout=TIMEOUT)
+        finally:
+            process.kill()   # no-op once it exited; else it would answer the next tests' states
     assert process.returncode == 0, output
     assert 'bang_bang regulator' in output
     assert 'ERROR' not in output
