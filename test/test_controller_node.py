@@ -42,7 +42,7 @@ pytestmark = pytest.mark.ros
 
 MS = 1_000_000                 # [ns]
 COMMANDS = '/motor_displacement_controller/commands'
-TIMEOUT = 20.0                 # [s] generous: the machine is shared
+TIMEOUT = 60.0                 # [s] bound of each wait on a condition (over 20 s at load 30)
 # Tests other than the watchdog's keep it out of the way: on a loaded machine a pause of 0.1 s
 # between two test messages would otherwise slip a watchdog command in. The core replica gets
 # the same value (it also sets the gap that restarts the velocity filter).
