@@ -1,10 +1,13 @@
-"""Shared test set-up: markers, a private DDS domain per run, one rclpy context per test.
+"""Shared test set-up: markers, private DDS domains per process, one rclpy context per test.
 
-Fixtures shared by the modules, each built once per session (models and embeddings are
-immutable): ``leg_model``, the default leg of docs/MODEL.md section 3; ``links_model``, the leg
-with the link masses of section 8, whose facts are known; ``quadruped_model``, the soft quadruped
-of section 9; ``embedding``, the default leg's. ``model`` is the one a module tests: the default
-leg, or the robot its ``robot`` marker names (``pytestmark = pytest.mark.robot('quadruped')``).
+Fixtures shared by the modules, each built once per session (per pytest-xdist worker; models,
+embeddings and bags are read only): ``leg_model``, the default leg of docs/MODEL.md section 3;
+``links_model``, the leg with the link masses of section 8, whose facts are known;
+``quadruped_model``, the soft quadruped of section 9; ``embedding``, the default leg's;
+``quadruped_orbits``, the quadruped's exact normal modes at the experiment's targets;
+``quadruped_bag`` and ``quadruped_heave``, two headless quadruped runs. ``model`` is the one a
+module tests: the default leg, or the robot its ``robot`` marker names
+(``pytestmark = pytest.mark.robot('quadruped')``).
 
 Markers (registered in pyproject.toml): a test or module marked ``ros`` spins real rclpy nodes or
 talks DDS (in this process or through console scripts) and asserts nothing about wall-clock time;
