@@ -1,10 +1,13 @@
-"""Shared test set-up: markers, a private DDS domain per run, one rclpy context per test.
+"""Shared test set-up: markers, private DDS domains per process, one rclpy context per test.
 
-Fixtures shared by the modules, each built once per session (models and embeddings are
-immutable): ``leg_model``, the default leg of docs/MODEL.md section 3; ``links_model``, the leg
-with the link masses of section 8, whose facts are known; ``quadruped_model``, the soft quadruped
-of section 9; ``embedding``, the default leg's. ``model`` is the one a module tests: the default
-leg, or the robot its ``robot`` marker names (``pytestmark = pytest.mark.robot('quadruped')``).
+Fixtures shared by the modules, each built once per session (per pytest-xdist worker; models,
+embeddings and bags are read only): ``leg_model``, the default leg of docs/MODEL.md section 3;
+``links_model``, the leg with the link masses of section 8, whose facts are known;
+``quadruped_model``, the soft quadruped of section 9; ``embedding``, the default leg's;
+``quadruped_orbits``, the quadruped's exact normal modes at the experiment's targets;
+``quadruped_bag`` and ``quadruped_heave``, two headless quadruped runs. ``model`` is the one a
+module tests: the default leg, or the robot its ``robot`` marker names
+(``pytestmark = pytest.mark.robot('quadruped')``).
 
 Markers (registered in pyproject.toml): a test or module marked ``ros`` spins real rclpy nodes or
 talks DDS (in this process or through console scripts) and asserts nothing about wall-clock time;
@@ -18,14 +21,21 @@ from __future__ import annotations
 import os
 
 import pytest
+from ros_helpers import DOMAINS
 
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.ros.node_main import use_discovery_profile
 
-# Set before any test imports rclpy: a domain of its own for this pytest process (0..232 are
+# Set before any test imports rclpy: domains of its own for this pytest process (0..232 are
 # valid with the default port mapping), discovery kept on this host, the nodes' Fast DDS
-# profile for the test's own participants too (as the console scripts load it).
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 200)
+# profile for the test's own participants too (as the console scripts load it). The seed is
+# the pid, or under pytest-xdist the run's uid its workers share: worker N starts at
+# 1 + (seed + N * DOMAINS) % 200 and takes DOMAINS domains from there (ros_helpers.domain_id),
+# so two workers of one run never share one.
+_RUN = os.environ.get('PYTEST_XDIST_TESTRUNUID')
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw'))
+os.environ['ROS_DOMAIN_ID'] = str(
+    1 + ((int(_RUN, 16) if _RUN else os.getpid()) + _WORKER * DOMAINS) % 200)
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('MPLBACKEND', 'Agg')
 use_discovery_profile()
@@ -65,6 +75,20 @@ def quadruped_model():
     return QuadrupedModel()
 
 
+@pytest.fixture(scope='session')
+def quadruped_orbits(quadruped_model):
+    """The quadruped's exact normal modes ``{mode: [orbit of +A, orbit of -A]}``.
+
+    ``A`` the experiment's default target of each mode (sway 0.05 m, heave 0.01 m, pitch
+    0.02 rad: ``QUADRUPED_AMPLITUDES``); sway's pair alone takes tens of CPU seconds.
+    """
+    from softleg_control.manifold.normal_modes import nnm_family
+    from softleg_sim.experiment.runs import QUADRUPED_AMPLITUDES
+
+    return {mode: nnm_family(quadruped_model, [target, -target], mode=mode)
+            for mode, target in QUADRUPED_AMPLITUDES.items()}
+
+
 @pytest.fixture(scope='module')
 def model(request):
     """The model of the module's robot: marker ``robot`` (``leg`` unless marked otherwise)."""
@@ -78,6 +102,34 @@ def embedding(leg_model):
     from softleg_control.eigenmanifold import fit_embedding
 
     return fit_embedding(leg_model, order=4, amplitude=0.5)
+
+
+@pytest.fixture(scope='session')
+def quadruped_bag(tmp_path_factory):
+    """A headless quadruped bag: 0.1 s at 1 kHz (101 states), the adaptive law on the pitch mode.
+
+    Its target 0.02 rad (the normal mode solved at start and in the summary) rather than the
+    default mode, sway, whose normal mode takes several times the CPU to solve. Read only.
+    """
+    from softleg_sim.tools.experiment_cli import main as experiment
+
+    out = tmp_path_factory.mktemp('quadruped_bag')
+    assert experiment(['--backend', 'headless', '--robot', 'quadruped', '--mode', 'pitch',
+                       '--duration', '0.1', '--no-figures', '--out', str(out)]) == 0
+    (bag,) = [p for p in out.iterdir() if (p / 'metadata.yaml').exists()]
+    return bag
+
+
+@pytest.fixture(scope='session')
+def quadruped_heave(tmp_path_factory):
+    """The quadruped report's 3 s headless heave run at 0.01 m: the bag of its ``run_mode``.
+
+    Six heave periods of 0.4956 s, the last third (1 s) two of them; the experiment's output
+    folder (``summary.json``) is the bag's parent. Read only.
+    """
+    from report.quadruped_report import run_mode
+
+    return run_mode('heave', tmp_path_factory.mktemp('quadruped_heave'), 3.0, 'headless')
 
 
 @pytest.fixture
