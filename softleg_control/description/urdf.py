@@ -306,7 +306,7 @@ class _Builder:
         ET.SubElement(joint, 'parent', link=parent)
         ET.SubElement(joint, 'child', link=child)
         ET.SubElement(joint, 'origin', xyz=_vector(xyz), rpy='0 0 0')
-        if kind != 'fixed':
+        if kind not in ('fixed', 'floating'):
             ET.SubElement(joint, 'axis', xyz=_vector(axis))
         if limits is not None:
             lower, upper = limits

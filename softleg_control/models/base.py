@@ -357,7 +357,8 @@ class MechanicalModel(ABC):
     def equilibrium(self) -> np.ndarray:
         """Equilibrium ``q*``, shape (n,): the root of ``q_ddot(q, 0) = 0`` near the rest guess.
 
-        ``scipy.optimize.root`` (hybrid Powell) to a relative step of 1e-14; cached.
+        ``scipy.optimize.root`` (hybrid Powell) in the shift from the guess, to a relative step
+        of 1e-14; cached.
 
         Raises
         ------
@@ -370,11 +371,15 @@ class MechanicalModel(ABC):
             guess = np.asarray(self.rest_guess(), dtype=float)
             zero = np.zeros_like(guess)
 
-            def rest_acceleration(q):
+            def rest_acceleration(shift):
+                q = guess + shift
                 return np.asarray(self.acceleration(tuple(q), tuple(zero)), dtype=float)
 
+            # In the shift from the guess: MINPACK's difference steps are relative to the
+            # unknowns, so a coordinate of 1e-9 (a symmetric robot's) would get a step of
+            # 1e-17, below the model's rounding; from zero they start at 1.5e-8.
             try:
-                solution = root(rest_acceleration, guess, method='hybr',
+                solution = root(rest_acceleration, zero, method='hybr',
                                 options={'xtol': _EQUILIBRIUM_TOL})
                 ok = solution.success or np.max(np.abs(solution.fun)) < 1e-10
             except (ValueError, ArithmeticError) as err:
@@ -383,7 +388,7 @@ class MechanicalModel(ABC):
             if not ok:
                 raise ParameterError(f'{self.name}: no equilibrium near {guess.tolist()}: '
                                      f'{solution.message}')
-            self._equilibrium = solution.x
+            self._equilibrium = guess + solution.x
         return self._equilibrium.copy()
 
     def equilibrium_energy(self) -> float:

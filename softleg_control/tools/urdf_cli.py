@@ -4,13 +4,16 @@ Reads the robot from a softleg parameter file (the ``leg.*`` and, for ``--robot 
 ``quadruped.*`` parameters the simulator sees: ``/**`` merged with the ``softleg_simulator``
 section), lets flags override single values and prints the URDF of
 :func:`~softleg_control.description.urdf.leg_urdf`,
-:func:`~softleg_control.description.quadruped.quadruped_urdf` or, with ``--tentacle N``,
+:func:`~softleg_control.description.quadruped.quadruped_urdf`, a robot that is a description
+alone (:data:`~softleg_control.description.DESCRIPTIONS`: ``--robot spatial_quadruped``, its
+default parameters) or, with ``--tentacle N``,
 :func:`~softleg_control.description.tentacle.tentacle_urdf` to stdout, or writes it to
 ``--out``. The description is complete (springs, gravity and pinned feet in the softleg
 extension): :func:`~softleg_control.models.description.load_description` and
 ``softleg-manifold --robot-description`` read it as it is. The leg's and the quadruped's are
 always generated, never installed as files, so they cannot drift from the parameters (the
-shipped ``robots/tentacle_5.urdf`` is this tool's output, held equal to it by a test).
+shipped ``robots/tentacle_5.urdf`` and ``robots/spatial_quadruped.urdf`` are this tool's
+output, held equal to it by tests).
 
 Examples::
 
@@ -19,6 +22,7 @@ Examples::
     softleg-urdf --params-file my_leg.yaml
     softleg-urdf --robot quadruped --hip-offset 0.25 --out runs/quadruped.urdf
     softleg-urdf --tentacle 5 --out runs/tentacle.urdf
+    softleg-urdf --robot spatial_quadruped --out runs/spatial_quadruped.urdf
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from softleg_control.config import config_file, load_parameters
+from softleg_control.description import DESCRIPTIONS
 from softleg_control.description.tentacle import tentacle_urdf
 from softleg_control.errors import OutputError, ParameterError, SoftlegError
 from softleg_control.models import DEFAULT_ROBOT, MODELS, companion, model_class
@@ -42,8 +47,10 @@ PROG = 'softleg-urdf'
 NODE_NAME = 'softleg_simulator'
 """Node section whose parameters the tool reads (the robot the simulator moves)."""
 
-ROBOTS = tuple(name for name, cls in MODELS.items() if 'urdf' in cls.companions)
-"""Robots the tool describes (the simulator's ``robot``): the models with a ``urdf`` part."""
+ROBOTS = (tuple(name for name, cls in MODELS.items() if 'urdf' in cls.companions)
+          + tuple(DESCRIPTIONS))
+"""Robots the tool describes: the models with a ``urdf`` part (the simulator's ``robot``), then
+the robots that are descriptions alone."""
 
 _UNITS = {'mass': 'kg', 'link_length': 'm', 'stiffness': 'N m/rad', 'rest_knee_angle': 'rad',
           'gravity': 'm/s^2', 'link_mass': 'kg', 'link_inertia': 'kg m^2'}
@@ -56,7 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG, description='Print the URDF of the leg or the quadruped, generated from '
                                'its parameters.')
     parser.add_argument('--robot', choices=ROBOTS,
-                        help='which robot (default: the parameter file\'s robot, else leg)')
+                        help='which robot (default: the parameter file\'s robot, else leg; '
+                             f'{", ".join(DESCRIPTIONS)}: a description alone, its default '
+                             'parameters)')
     parser.add_argument('--params-file', metavar='FILE', default='softleg.yaml',
                         help='ROS 2 parameter file with leg.*, quadruped.* and robot '
                              '(default: the installed softleg.yaml)')
@@ -104,8 +113,10 @@ def urdf(args: argparse.Namespace) -> str:
     robot = args.robot or params.get('robot', DEFAULT_ROBOT)
     if robot not in ROBOTS:
         raise ParameterError(f'robot must be one of {list(ROBOTS)}, got {robot!r}')
-    cls = model_class(robot)
     named = {'name': args.name} if args.name else {}
+    if robot in DESCRIPTIONS:
+        return DESCRIPTIONS[robot](**named)
+    cls = model_class(robot)
     return companion(cls, 'urdf')(cls.from_parameters(params).params, **named)
 
 

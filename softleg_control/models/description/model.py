@@ -30,6 +30,7 @@ __all__ = ['DescriptionModel', 'load_description']
 _IK_TOL = 1e-14        # foot position error of the inverse kinematics [m]
 _IK_ITERATIONS = 50
 _UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unreachable states
+_HESSIAN_STEP = 1e-4   # step [rad or m] of the start search's first Hessian
 
 # ----------------------------------------------------------------------- the model
 
@@ -147,7 +148,10 @@ class DescriptionModel(MechanicalModel):
 
         From the springs' rest pose (least squares ``C q = q0``; the base at its joints' zero),
         BFGS on ``V(q)`` to a gradient of 1e-6 (base poses the feet cannot reach count as
-        :data:`_UNREACHABLE`); :meth:`equilibrium` then refines the root of ``q_ddot = 0``.
+        :data:`_UNREACHABLE`), its first inverse Hessian that of ``V`` at the start where it is
+        positive definite (central differences, step :data:`_HESSIAN_STEP`: a first step of
+        Newton's size, not of the gradient's, which would leave the reachable poses);
+        :meth:`equilibrium` then refines the root of ``q_ddot = 0``.
         """
         start = self.robot.rest[self.robot.base].copy()
 
@@ -157,7 +161,12 @@ class DescriptionModel(MechanicalModel):
             except StateError:
                 return _UNREACHABLE
 
-        result = minimize(energy, start, method='BFGS', options={'gtol': 1e-6})
+        options: dict[str, Any] = {'gtol': 1e-6}
+        hessian = _hessian(energy, start, _HESSIAN_STEP)
+        if np.all(np.isfinite(hessian)) and np.all(np.linalg.eigvalsh(hessian) > 0.0):
+            inverse = np.linalg.inv(hessian)
+            options['hess_inv0'] = 0.5 * (inverse + inverse.T)   # exactly symmetric
+        result = minimize(energy, start, method='BFGS', options=options)
         return result.x if result.fun < _UNREACHABLE else start
 
     # ------------------------------------------------------------------ controller bounds
@@ -186,7 +195,8 @@ class DescriptionModel(MechanicalModel):
         default 2 pi). Joints without limits keep the default.
         """
         reach = np.array([max(abs(j.lower), abs(j.upper)) for j in self.robot.joints])
-        bound = float(np.max(np.abs(self.robot.spring_matrix) @ reach))
+        spans = np.abs(self.robot.spring_matrix)
+        bound = float(np.max(np.where(spans > 0.0, spans * reach, 0.0).sum(axis=1)))
         return {'max_joint_angle': max(2.0 * math.pi, bound)} if math.isfinite(bound) else {}
 
     # ------------------------------------------------------------------ validation
@@ -604,6 +614,23 @@ class DescriptionModel(MechanicalModel):
         out[robot.legs], *_ = np.linalg.lstsq(np.vstack(rows), -np.concatenate(drift),
                                               rcond=None)
         return out
+
+
+def _hessian(function, x: np.ndarray, step: float) -> np.ndarray:
+    """Central-difference Hessian of a scalar ``function`` at ``x`` (n,), shape (n, n)."""
+    n = x.size
+    out = np.empty((n, n))
+    center = function(x)
+    for i in range(n):
+        for j in range(i, n):
+            ei, ej = np.eye(n)[i] * step, np.eye(n)[j] * step
+            if i == j:
+                value = (function(x + ei) - 2.0 * center + function(x - ei)) / step ** 2
+            else:
+                value = (function(x + ei + ej) - function(x + ei - ej) - function(x - ei + ej)
+                         + function(x - ei - ej)) / (4.0 * step ** 2)
+            out[i, j] = out[j, i] = value
+    return out
 
 
 def _floats(n: int, *vectors) -> bool:

@@ -25,8 +25,8 @@ if TYPE_CHECKING:
     import mujoco
 
 __all__ = ['NAMESPACE', 'MASS_BOUND', 'INERTIA_BOUND', 'DEFAULT_GRAVITY', 'JOINT_UNITS',
-           'Spring', 'Joint', 'DescriptionParameters', 'Robot', 'compile_robot', 'mujoco_source',
-           'read_text']
+           'BASE_JOINT_TYPES', 'Spring', 'Joint', 'DescriptionParameters', 'Robot',
+           'compile_robot', 'mujoco_source', 'read_text']
 
 NAMESPACE = 'https://softleg.dev/description'
 """XML namespace of the softleg extension elements in a URDF (prefix ``softleg``)."""
@@ -43,6 +43,13 @@ DEFAULT_GRAVITY = 9.81
 JOINT_UNITS = {'revolute': 'rad', 'continuous': 'rad', 'prismatic': 'm'}
 """Unit of each non-fixed joint type's position."""
 
+BASE_JOINT_TYPES = ('floating', 'planar')
+"""URDF joint types read as a base: chains of prismatic and revolute joints (package docstring)."""
+
+_ROTATIONS = {0: 'roll', 1: 'pitch', 2: 'yaw'}
+"""Name of the rotation about each axis of a base joint's frame (x, y, z)."""
+
+_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -163,7 +170,8 @@ def _urdf_joint(element: ET.Element) -> Joint | None:
         return None
     if kind not in JOINT_UNITS:
         raise DescriptionError(f'{label}: type must be one of '
-                               f'{sorted(JOINT_UNITS) + ["fixed"]}, got {kind!r}')
+                               f'{sorted(JOINT_UNITS) + ["fixed", *BASE_JOINT_TYPES]}, got '
+                               f'{kind!r}')
     values: dict[str, Any] = {}
     limit = element.find('limit')
     if limit is not None and kind != 'continuous':
@@ -192,6 +200,87 @@ def _urdf_joint(element: ET.Element) -> Joint | None:
     return Joint(name, kind, **values)
 
 
+def _base_steps(element: ET.Element, label: str) -> list[tuple[str, str, tuple[float, ...]]]:
+    """``(suffix, type, axis)`` of the chain a floating or planar joint stands for, root first.
+
+    Floating: ``x``, ``y``, ``z`` prismatic along the joint frame's axes, then ``yaw`` about
+    ``z``, ``pitch`` about the turned ``y``, ``roll`` about the turned ``x`` (``R = Rz(yaw)
+    Ry(pitch) Rx(roll)``). Planar, axis ``n`` along one of the frame's axes (either sign): the
+    two other axes prismatic in ``x, y, z`` order, then the rotation about ``n`` itself.
+    """
+    if element.get('type') == 'floating':
+        return [('x', 'prismatic', _AXES[0]), ('y', 'prismatic', _AXES[1]),
+                ('z', 'prismatic', _AXES[2]), ('yaw', 'continuous', _AXES[2]),
+                ('pitch', 'revolute', _AXES[1]), ('roll', 'continuous', _AXES[0])]
+    axis_element = element.find('axis')
+    text = '1 0 0' if axis_element is None else axis_element.get('xyz', '1 0 0')
+    try:
+        axis = [float(v) for v in text.split()]
+    except ValueError:
+        axis = []
+    nonzero = [i for i, v in enumerate(axis) if v != 0.0]
+    if len(axis) != 3 or len(nonzero) != 1 or not math.isfinite(axis[nonzero[0]]):
+        raise DescriptionError(f'{label} <axis>: a planar joint\'s axis must lie along x, y or '
+                               f'z of its frame, got {text!r}')
+    normal = nonzero[0]
+    sign = math.copysign(1.0, axis[normal])
+    steps = [('xyz'[i], 'prismatic', _AXES[i]) for i in range(3) if i != normal]
+    return steps + [(_ROTATIONS[normal], 'continuous',
+                     tuple(sign * v for v in _AXES[normal]))]
+
+
+def _expand_base_joint(root: ET.Element, element: ET.Element) -> list[Joint]:
+    """Replace a floating or planar joint by its chain (:func:`_base_steps`) in ``root``.
+
+    The chain's joints are named ``<joint>_<suffix>``, its inner links ``<joint>_<suffix>_link``
+    (massless); the first joint takes the original origin, the last one the original child.
+    Returns the chain's joints in coordinate order (``x, y, z, roll, pitch, yaw``, those there
+    are); the floating pitch is bounded by ``+-pi/2`` (its Euler angles' singularity).
+    """
+    name = element.get('name')
+    if not name:
+        raise DescriptionError('URDF <joint> without a name')
+    label = f'joint {name!r}'
+    parent, child = element.find('parent'), element.find('child')
+    if parent is None or child is None or not parent.get('link') or not child.get('link'):
+        raise DescriptionError(f'{label}: needs <parent link> and <child link>')
+    steps = _base_steps(element, label)
+    taken = {e.get('name') for e in root.iter() if e.tag in ('link', 'joint')}
+    index = list(root).index(element)
+    root.remove(element)
+    upper = parent.get('link')
+    joints = {}
+    for i, (suffix, kind, axis) in enumerate(steps):
+        joint_name = f'{name}_{suffix}'
+        last = i == len(steps) - 1
+        link = child.get('link') if last else f'{joint_name}_link'
+        for new in (joint_name,) if last else (joint_name, link):
+            if new in taken:
+                raise DescriptionError(f'{label}: its {element.get("type")} coordinates need '
+                                       f'the name {new!r}, which the description uses')
+        joint = ET.Element('joint', name=joint_name, type=kind)
+        ET.SubElement(joint, 'parent', link=upper)
+        ET.SubElement(joint, 'child', link=link)
+        origin = element.find('origin') if i == 0 else None
+        joint.append(ET.Element('origin', xyz='0 0 0', rpy='0 0 0') if origin is None
+                     else origin)
+        ET.SubElement(joint, 'axis', xyz=' '.join(repr(v) for v in axis))
+        bounds = {}
+        if kind == 'revolute':
+            bounds = {'lower': -0.5 * math.pi, 'upper': 0.5 * math.pi}
+            ET.SubElement(joint, 'limit', lower=repr(bounds['lower']),
+                          upper=repr(bounds['upper']), effort='0', velocity='0')
+        root.insert(index, joint)
+        index += 1
+        if not last:
+            root.insert(index, ET.Element('link', name=link))
+            index += 1
+        upper = link
+        joints[suffix] = Joint(joint_name, kind, **bounds)
+    order = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+    return [joints[s] for s in order if s in joints]
+
+
 def _spring(name, stiffness, reference, coefficients, where: str) -> Spring:
     if not isinstance(name, str) or not name:
         raise DescriptionError(f'{where}: a spring needs a name, got {name!r}')
@@ -208,7 +297,13 @@ def _spring(name, stiffness, reference, coefficients, where: str) -> Spring:
 
 
 def _parse_urdf(root: ET.Element) -> _Parsed:
-    joints = tuple(j for j in map(_urdf_joint, root.findall('joint')) if j is not None)
+    joints = []
+    for element in root.findall('joint'):
+        if element.get('type') in BASE_JOINT_TYPES:
+            joints += _expand_base_joint(root, element)
+        elif (joint := _urdf_joint(element)) is not None:
+            joints.append(joint)
+    joints = tuple(joints)
     springs = []
     for gazebo in root.findall('gazebo'):
         stiffness = gazebo.find('springStiffness')
