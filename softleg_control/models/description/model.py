@@ -79,7 +79,9 @@ class DescriptionModel(MechanicalModel):
             self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
-        self._last_q: tuple[np.ndarray, np.ndarray] | None = None
+        self._last_q: tuple[np.ndarray, ...] | None = None
+        """The last floating-base pose and :meth:`_pinned` of it."""
+        self._foot_jac = np.zeros((3 * len(robot.feet), robot.model.nv))
         self._lower = np.array([j.lower for j in robot.joints])
         self._upper = np.array([j.upper for j in robot.joints])
         dof = robot.dof
@@ -235,10 +237,15 @@ class DescriptionModel(MechanicalModel):
         """
         q = self._vectors('coordinates q', q, len(self.coordinates))
         for sample in q.reshape(q.shape[0], -1).T:
+            if self._floating:   # the base's own limits first (a floating pitch of pi/2)
+                self._check_limits(sample, self.robot.base)
             self._check_limits(self._all_joints(sample))
 
-    def _check_limits(self, joints: np.ndarray) -> None:
-        for joint, value in zip(self.robot.joints, joints, strict=True):
+    def _check_limits(self, values: np.ndarray, indices=None) -> None:
+        """Refuse ``values`` of the joints ``indices`` (default every joint) at a limit."""
+        joints = self.robot.joints
+        chosen = joints if indices is None else [joints[i] for i in indices]
+        for joint, value in zip(chosen, values, strict=True):
             if not joint.lower < value < joint.upper:
                 raise SingularStateError(
                     f'joint {joint.name!r} at {float(value)!r} '
@@ -259,61 +266,66 @@ class DescriptionModel(MechanicalModel):
 
     def _all_joints(self, q: np.ndarray) -> np.ndarray:
         """Every joint's position, shape (N,), of the coordinates ``q`` (n,)."""
-        import mujoco
-        robot = self.robot
         if not self._floating:
             return q
+        return self._pinned(q)[0].copy()
+
+    def _pinned(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Floating base at ``q`` (n,): ``(joints (N,), pinv(J_legs), J_base)``, state loaded.
+
+        The legs' joints by Newton on the feet's positions (``mj_jacBody`` of each foot, least
+        squares, from the last solution); ``J_legs``, ``J_base`` (3 feet, legs or n) the feet's
+        Jacobians over the legs' and the base's joints at the solution, ``pinv(J_legs)`` its
+        pseudo-inverse (the least-squares solution of every system in ``J_legs``). The MjData
+        holds the joints' kinematics and ``mj_comPos`` on return. The last call is kept.
+        """
+        import mujoco
+        robot = self.robot
+        model, data = robot.model, self._data
         if self._last_q is not None and np.array_equal(self._last_q[0], q):
-            return self._last_q[1].copy()
+            joints = self._last_q[1]
+            data.qpos[robot.qpos] = joints
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            return self._last_q[1:]
         joints = (robot.rest.copy() if self._last_q is None else self._last_q[1].copy())
         joints[robot.base] = q
-        model, data = robot.model, self._data
-        jac = np.zeros((3, model.nv))
+        jac, legs = self._foot_jac, robot.dof[robot.legs]
         for _ in range(_IK_ITERATIONS):
             data.qpos[robot.qpos] = joints
             mujoco.mj_kinematics(model, data)
-            error = np.concatenate([data.xpos[b] - t for b, t in
-                                    zip(robot.feet, robot.foot_targets, strict=True)])
+            error = (data.xpos[robot.feet, :] - robot.foot_targets).ravel()
+            mujoco.mj_comPos(model, data)
+            for i, b in enumerate(robot.feet):
+                mujoco.mj_jacBody(model, data, jac[3 * i:3 * i + 3], None, b)
             if np.max(np.abs(error)) <= _IK_TOL:
                 break
-            mujoco.mj_comPos(model, data)
-            rows = []
-            for b in robot.feet:
-                mujoco.mj_jacBody(model, data, jac, None, b)
-                rows.append(jac[:, robot.dof[robot.legs]].copy())
-            step, *_ = np.linalg.lstsq(np.vstack(rows), error, rcond=None)
+            step, *_ = np.linalg.lstsq(jac[:, legs], error, rcond=None)
             joints[robot.legs] -= step
         else:
             raise SingularStateError(f'no leg configuration pins the feet at the base pose '
                                      f'{q.tolist()} (inverse kinematics: foot error '
                                      f'{float(np.max(np.abs(error)))!r} m)')
-        self._last_q = (q.copy(), joints.copy())
-        return joints
+        j_legs = jac[:, legs]
+        inverse = np.linalg.pinv(j_legs, rcond=max(j_legs.shape) * np.finfo(float).eps)
+        self._last_q = (q.copy(), joints, inverse, jac[:, robot.dof[robot.base]])
+        return self._last_q[1:]
 
     def _joint_map(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every joint of ``q`` and ``A = d(joints)/dq`` (N, n): identity columns fixed-base."""
-        import mujoco
+        """Every joint of ``q`` and ``A = d(joints)/dq`` (N, n): identity columns fixed-base.
+
+        Floating: ``J_legs dlegs + J_base dbase = 0`` (the feet stay pinned), ``dlegs/dbase =
+        -pinv(J_legs) J_base`` (:meth:`_pinned`; its state stays loaded).
+        """
         robot = self.robot
-        joints = self._all_joints(q)
         n, total = len(self.coordinates), len(robot.joints)
         a = np.zeros((total, n))
         a[robot.base, np.arange(n)] = 1.0
         if not self._floating:
-            return joints, a
-        model, data = robot.model, self._data
-        data.qpos[robot.qpos] = joints
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        jac = np.zeros((3, model.nv))
-        rows_legs, rows_base = [], []
-        for b in robot.feet:
-            mujoco.mj_jacBody(model, data, jac, None, b)
-            rows_legs.append(jac[:, robot.dof[robot.legs]].copy())
-            rows_base.append(jac[:, robot.dof[robot.base]].copy())
-        # J_legs dlegs + J_base dbase = 0 (the feet stay pinned): dlegs/dbase by least squares.
-        a_legs, *_ = np.linalg.lstsq(np.vstack(rows_legs), -np.vstack(rows_base), rcond=None)
-        a[robot.legs] = a_legs
-        return joints, a
+            return q, a
+        joints, inverse, j_base = self._pinned(q)
+        a[robot.legs] = -inverse @ j_base
+        return joints.copy(), a
 
     @property
     def links(self) -> tuple[str, ...]:
@@ -464,6 +476,7 @@ class DescriptionModel(MechanicalModel):
         ``mj_crb`` and ``mj_fullM`` alone, and the last one's matrix is kept (the controller
         asks twice at one state).
         """
+        import mujoco
         if not self._floating and _floats(len(self.coordinates), q):
             return self._fixed_mass_matrix(tuple(q))
         (flat,), shape = self._samples([q], ['coordinates q'])
@@ -471,7 +484,10 @@ class DescriptionModel(MechanicalModel):
         out = np.empty((flat.shape[1], n, n))
         for s in range(flat.shape[1]):
             joints, a = self._joint_map(flat[:, s])
-            self._load(joints)
+            if self._floating:
+                mujoco.mj_crb(self.robot.model, self._data)   # positions loaded by _pinned
+            else:
+                self._load(joints)
             out[s] = a.T @ self._full_mass() @ a
         return out.reshape(shape + (n, n))
 
@@ -543,15 +559,19 @@ class DescriptionModel(MechanicalModel):
         if not self._floating:
             out = self._fixed_accelerations(*flats)
             return out.reshape((n,) + shape) if shape else out[:, 0]
+        robot, data, model = self.robot, self._data, self.robot.model
         out = np.empty((n, flats[0].shape[1]))
         for s in range(flats[0].shape[1]):
             qs, vs = flats[0][:, s], flats[1][:, s]
-            joints, a = self._joint_map(qs)
+            joints, a = self._joint_map(qs)   # positions and comPos loaded
             rates = a @ vs
-            self._load(joints, rates)
-            mujoco.mj_fwdVelocity(self.robot.model, self._data)
+            data.qvel[:] = 0.0
+            data.qvel[robot.dof] = rates
+            mujoco.mj_crb(model, data)
             mass = self._full_mass()
-            force = (self._spring_force(joints) - self._data.qfrc_bias[self.robot.dof]
+            mujoco.mj_comVel(model, data)
+            mujoco.mj_rne(model, data, 0, data.qfrc_bias)   # Coriolis, centrifugal, gravity
+            force = (self._spring_force(joints) - data.qfrc_bias[robot.dof]
                      - mass @ self._curvature(rates))
             generalized = a.T @ force
             if tau is not None:
@@ -597,22 +617,18 @@ class DescriptionModel(MechanicalModel):
 
         The feet stay pinned, ``J q_dot_all = 0``, so ``J q_ddot_all + J_dot q_dot_all = 0``:
         with the base at rest in acceleration, the legs' joints accelerate by
-        ``-J_legs^+ J_dot q_dot_all`` (``mj_jacDot`` of each foot's origin; least squares, as
-        for ``A``). Needs the position and velocity stages of the loaded state.
+        ``-pinv(J_legs) J_dot q_dot_all`` (``mj_jacDot`` of each foot's origin; least squares,
+        as for ``A``). Needs the positions of :meth:`_pinned` and ``mj_comVel`` of the rates.
         """
         import mujoco
         robot, model, data = self.robot, self.robot.model, self._data
-        jac = np.zeros((3, model.nv))
         jac_dot = np.zeros((3, model.nv))
-        rows, drift = [], []
-        for b in robot.feet:
-            mujoco.mj_jacBody(model, data, jac, None, b)
+        drift = np.empty(3 * len(robot.feet))
+        for i, b in enumerate(robot.feet):
             mujoco.mj_jacDot(model, data, jac_dot, None, data.xpos[b], b)
-            rows.append(jac[:, robot.dof[robot.legs]].copy())
-            drift.append(jac_dot[:, robot.dof] @ rates)
+            drift[3 * i:3 * i + 3] = jac_dot[:, robot.dof] @ rates
         out = np.zeros(len(robot.joints))
-        out[robot.legs], *_ = np.linalg.lstsq(np.vstack(rows), -np.concatenate(drift),
-                                              rcond=None)
+        out[robot.legs] = -self._last_q[2] @ drift
         return out
 
 
