@@ -400,7 +400,7 @@ def test_the_model_is_a_registered_plug_in_with_a_hashable_identity(three_link):
 @pytest.mark.parametrize('text, message', [
     ('<robot', 'robot description is not XML'),
     ('<sdf/>', 'must be a URDF <robot> or an MJCF <mujoco>, got <sdf>'),
-    (three_link_urdf().replace('type="revolute"', 'type="floating"', 1),
+    (three_link_urdf().replace('type="revolute"', 'type="spherical"', 1),
      "joint 'j1': type must be one of"),
     (three_link_urdf().replace('<springStiffness>30.0', '<springStiffness>-3', 1),
      "<gazebo> spring 'j1': stiffness must be > 0, got '-3'"),

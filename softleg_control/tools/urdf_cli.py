@@ -60,7 +60,8 @@ _BODY_UNITS = {'body_mass': 'kg', 'pitch_inertia': 'kg m^2', 'hip_offset': 'm'}
 def build_parser() -> argparse.ArgumentParser:
     """Command-line parser of ``softleg-urdf``."""
     parser = argparse.ArgumentParser(
-        prog=PROG, description='Print the URDF of the leg or the quadruped, generated from '
+        prog=PROG, description='Print the URDF of a robot (the leg, the quadruped, a robot '
+                               'that is a description alone, or a tentacle), generated from '
                                'its parameters.')
     parser.add_argument('--robot', choices=ROBOTS,
                         help='which robot (default: the parameter file\'s robot, else leg; '
@@ -82,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
                              'instead (its links and springs are fixed: '
                              'softleg_control.description.tentacle; gravity from leg.gravity)')
     parser.add_argument('--name', help='robot name (default softleg, softleg_quadruped, '
-                                       'softleg_tentacle)')
+                                       'softleg_spatial_quadruped, softleg_tentacle)')
     parser.add_argument('--out', metavar='FILE', type=Path,
                         help='write the URDF to FILE (parent directories are created) instead '
                              'of stdout')

@@ -53,7 +53,24 @@ matrix ``C``, shape (m, n), of full column rank ``n``), so ``from_joints`` is ``
 
 Floating base with pinned feet (``softleg:foot`` elements or ``feet`` in the YAML): the joints
 on the path from the root to every foot are the base (``q``, e.g. a planar base's ``x``, ``z``,
-pitch joints), the other joints the legs'. At a base pose the legs' joints follow by inverse
+pitch joints), the other joints the legs'. The base may be a chain of ordinary joints or one
+URDF ``floating`` or ``planar`` joint, which the loader replaces by the chain it stands for
+(massless links ``<joint>_<coordinate>_link`` between; the first joint at the original origin,
+the last carrying the original child):
+
+- ``floating``: coordinates ``<joint>_x``, ``<joint>_y``, ``<joint>_z`` [m] (translations along
+  the joint frame's axes), ``<joint>_roll``, ``<joint>_pitch``, ``<joint>_yaw`` [rad], in that
+  order; the child's orientation in the joint frame is ``R = Rz(yaw) Ry(pitch) Rx(roll)``
+  (the chain turns about ``z``, then the turned ``y``, then the turned ``x``: REP 103's
+  roll-pitch-yaw). The pitch is limited to ``(-pi/2, pi/2)``, where these Euler angles are
+  singular (:meth:`DescriptionModel.check` refuses it).
+- ``planar`` (motion in the plane normal to its ``<axis>``, which must lie along ``x``, ``y``
+  or ``z`` of the joint frame, either sign): the translations along the two other axes, in
+  ``x, y, z`` order, then the rotation about the axis as given (right-handed), named after it:
+  axis ``+-y`` gives ``<joint>_x``, ``<joint>_z``, ``<joint>_pitch``; ``+-z`` gives ``_x``,
+  ``_y``, ``_yaw``; ``+-x`` gives ``_y``, ``_z``, ``_roll``.
+
+Every other joint is the legs'. At a base pose the legs' joints follow by inverse
 kinematics (each foot's origin held at its position in the rest pose; Newton with ``mj_jac``,
 least squares, to 1e-14 m); the legs' Jacobian ``A = d(all joints)/d(base)`` comes from the
 constraint Jacobian (implicit function theorem) and the dynamics are reduced onto the base::
