@@ -336,7 +336,8 @@ def test_cli_writes_the_quadruped(tmp_path, capsys):
     assert capsys.readouterr().out == quadruped_urdf(QuadrupedParameters(body_mass=10.0))
     params.write_text('softleg_simulator:\n  ros__parameters:\n    robot: hexapod\n')
     assert urdf_cli.main(['--params-file', str(params)]) == 1
-    assert "robot must be one of ['leg', 'quadruped'], got 'hexapod'" in capsys.readouterr().err
+    assert ("robot must be one of ['leg', 'quadruped', 'spatial_quadruped'], got 'hexapod'"
+            in capsys.readouterr().err)
     assert urdf_cli.main(['--robot', 'quadruped', '--pitch-inertia', '0']) == 1
     assert 'quadruped.pitch_inertia must be > 0, got 0.0' in capsys.readouterr().err
 
