@@ -124,12 +124,16 @@ def test_equilibrium_and_six_named_body_modes(model, reference):
 
 
 def _integrate_half(reference, turn, period):
-    """The reference's orbit from rest at ``turn`` over half a period (DOP853, rtol 1e-10)."""
+    """The reference's orbit from rest at ``turn`` over half a period (DOP853, rtol 1e-7).
+
+    The reference's accelerations carry ~1e-9 relative noise (its differences): a tolerance
+    near it only shrinks the steps; 1e-7 is 1e-3 of the 1e-4 the check asks.
+    """
     def rhs(_, state):
         return np.concatenate([state[6:], reference.acceleration(state[:6], state[6:])])
 
     return solve_ivp(rhs, (0.0, 0.5 * period), np.concatenate([turn, np.zeros(6)]),
-                     method='DOP853', rtol=1e-10, atol=1e-12, dense_output=True)
+                     method='DOP853', rtol=1e-7, atol=1e-10, dense_output=True)
 
 
 @pytest.mark.parametrize('mode, amplitude', [(4, 0.01), (6, 0.03)])
