@@ -484,6 +484,7 @@ class Controller:
         self._slices = kernels.output_slices(self._n, m)
         if compiled:
             self.kernel = self.load_kernel()
+            self.law_kernel = self._law_kernel()
 
     def load_kernel(self) -> tuple[Any, np.ndarray] | None:
         """The model's compiled step, compiled (or loaded from numba's cache) for this controller.
