@@ -23,7 +23,7 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ['NUMBA', 'Jitted', 'njit', 'python_calls']
+__all__ = ['NUMBA', 'Jitted', 'LazyIntrinsic', 'njit', 'intrinsic', 'python_calls']
 
 
 def _installed() -> bool:
@@ -71,7 +71,12 @@ class Jitted:
         if self._dispatcher is None:
             with _build:
                 if self._dispatcher is None:
-                    self._dispatcher = _numba().njit(self.py_func, **self._options)
+                    numba = _numba()
+                    namespace = self.py_func.__globals__   # what numba resolves names in
+                    for name, value in list(namespace.items()):
+                        if isinstance(value, LazyIntrinsic):
+                            namespace[name] = value.build()
+                    self._dispatcher = numba.njit(self.py_func, **self._options)
         return self._dispatcher
 
     @property
@@ -101,6 +106,32 @@ def _numba():
     import numba
 
     return numba
+
+
+class LazyIntrinsic:
+    """``numba.extending.intrinsic(function)``, built when a :class:`Jitted` calling it is.
+
+    A module's global of this class is replaced by the intrinsic in that module's namespace
+    before numba compiles a function of it (numba finds an intrinsic by identity).
+    """
+
+    def __init__(self, function: Callable) -> None:
+        self.function = function
+        self._built = None
+
+    def build(self):
+        """The numba intrinsic (numba imported)."""
+        if self._built is None:
+            _numba()
+            from numba.extending import intrinsic as make
+
+            self._built = make(self.function)
+        return self._built
+
+
+def intrinsic(function: Callable) -> LazyIntrinsic | None:
+    """A :class:`LazyIntrinsic` of ``function``, or None without numba (no compiled path)."""
+    return LazyIntrinsic(function) if NUMBA else None
 
 
 def njit(function: Callable | None = None, **options: Any):

@@ -54,7 +54,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from softleg_control.jit import NUMBA
+from softleg_control.jit import NUMBA, intrinsic
 from softleg_control.models.base import MechanicalModel
 
 __all__ = ['EnergyLaw', 'Regulator', 'LawFunction', 'signature', 'law_at']
@@ -209,10 +209,5 @@ def _law_at(context, address):
     return function(types.int64), codegen
 
 
-if NUMBA:
-    from numba.extending import intrinsic
-
-    law_at = intrinsic(_law_at)
-    """``law_at(address)`` in compiled code: the law of :attr:`EnergyLaw.kernel` to call."""
-else:
-    law_at = None
+law_at = intrinsic(_law_at)
+"""``law_at(address)`` in compiled code: the law of :attr:`EnergyLaw.kernel` to call."""
