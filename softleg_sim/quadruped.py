@@ -42,15 +42,21 @@ from softleg_control.errors import (
 )
 from softleg_control.models.quadruped import LEG_NAMES, QuadrupedModel, QuadrupedParameters
 from softleg_sim.engines.native import PlantEffects
-from softleg_sim.stepping import KNEE_BEND_LIMIT, SteppingCore, checked_command
+from softleg_sim.stepping import (
+    CONTACT_LINK_INERTIA,
+    CONTACT_LINK_MASS,
+    KNEE_BEND_LIMIT,
+    SteppingCore,
+    checked_command,
+)
 
 __all__ = ['MIN_LINK_MASS', 'MIN_LINK_INERTIA', 'QuadrupedMeasurement', 'QuadrupedSimulation',
            'FOOT_FIELDS', 'body_odometry', 'foot_values', 'plant_effects']
 
-MIN_LINK_MASS = 0.001
+MIN_LINK_MASS = CONTACT_LINK_MASS
 """Smallest mass [kg] of each plant link on MuJoCo (the model's plus the profile's)."""
 
-MIN_LINK_INERTIA = 1e-5
+MIN_LINK_INERTIA = CONTACT_LINK_INERTIA
 """Smallest inertia [kg m^2] of each plant link on MuJoCo."""
 
 

@@ -5,7 +5,8 @@ the quadruped's :class:`~softleg_sim.quadruped.QuadrupedSimulation`: simulated t
 integer number of nanoseconds, the displacement limit and the fall angle, the seeded noise
 generator and the held command. :func:`checked_command` is the one check of a motor command
 (the simulations and the simulator node); :data:`KNEE_BEND_LIMIT` the singularity every robot
-with the leg's knees ends a run at.
+with the leg's knees ends a run at; :data:`CONTACT_LINK_MASS` and :data:`CONTACT_LINK_INERTIA`
+the least a leg link on a floor contact weighs.
 """
 
 from __future__ import annotations
@@ -17,12 +18,20 @@ import numpy as np
 
 from softleg_control.errors import CommandError, ParameterError
 
-__all__ = ['KNEE_BEND_LIMIT', 'SteppingCore', 'checked_command']
+__all__ = ['KNEE_BEND_LIMIT', 'CONTACT_LINK_MASS', 'CONTACT_LINK_INERTIA', 'SteppingCore',
+           'checked_command']
 
 
 KNEE_BEND_LIMIT = 0.02
 """Smallest knee bend ``phi = x1 - x2`` [rad] (and distance of ``phi`` from ``pi``) the
 simulation runs into before it ends the run at the singularity."""
+
+CONTACT_LINK_MASS = 0.001
+"""Smallest mass [kg] of a leg link on MuJoCo when feet touch the floor: a massless knee makes
+the contact-held leg chain infinitely stiff for RK4."""
+
+CONTACT_LINK_INERTIA = 1e-5
+"""Smallest inertia [kg m^2] of such a leg link about its centre."""
 
 
 class SteppingCore:

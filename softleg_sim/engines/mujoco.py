@@ -72,7 +72,8 @@ mujoco = require('mujoco', 'the MuJoCo engine')
 
 __all__ = ['MIN_LINK_MASS', 'MIN_LINK_INERTIA', 'FOOT_RADIUS', 'CONTACT_TIMECONST',
            'CONTACT_IMPEDANCE', 'CONTACT_FRICTION_DAMPING', 'MAX_TIMESTEP', 'FLOOR_PRELOAD',
-           'leg_mjcf', 'quadruped_mjcf', 'MujocoLeg', 'MujocoQuadruped', 'QuadrupedState']
+           'leg_mjcf', 'foot_contact',
+           'contact_forces', 'quadruped_mjcf', 'MujocoLeg', 'MujocoQuadruped', 'QuadrupedState']
 
 MIN_LINK_MASS = 1e-10
 """Mass [kg] given to a massless link (MuJoCo needs mass on every moving body)."""
@@ -359,6 +360,46 @@ class MujocoLeg:
 # ===================================================================== the quadruped
 
 
+def foot_contact(friction: float) -> dict[str, int | tuple[float, ...]]:
+    """The parameters of a foot's contact pair with the floor (module docstring: foot slip).
+
+    ``condim`` 3 (sliding friction ``friction`` > 0, the torsional and rolling coefficients
+    MuJoCo's defaults), ``solref`` of :data:`CONTACT_TIMECONST`, ``solimp`` of
+    :data:`CONTACT_IMPEDANCE`, ``solreffriction`` of :data:`CONTACT_FRICTION_DAMPING`: the
+    attributes of an MJCF ``<pair>`` (and of :meth:`mujoco.MjSpec.add_pair`).
+    """
+    return {'condim': 3,
+            'friction': (friction, friction, 0.005, 0.0001, 0.0001),
+            'solref': (CONTACT_TIMECONST, 1.0),
+            'solimp': (CONTACT_IMPEDANCE, CONTACT_IMPEDANCE, 0.001, 0.5, 2.0),
+            'solreffriction': (-1.0, -CONTACT_FRICTION_DAMPING)}
+
+
+def contact_forces(data: mujoco.MjData, slot_of: Sequence[int], count: int) -> list[float]:
+    """The floor's force on each foot in the world ``(F_x, F_y, F_z)`` [N], flat (3 count,).
+
+    ``slot_of[g]`` is the foot index of geom ``g`` (-1: not a foot). With elliptic cones
+    ``efc_force[efc_address:+3]`` is a contact's force in its frame (normal, tangent 1, tangent
+    2, as ``mj_contactForce`` returns it), on ``geom2`` (the foot) from ``geom1`` (the floor);
+    the frame's rows are those axes in the world, so the world force is ``sum_i f_i
+    frame_i``. A foot in the air has zero force.
+    """
+    forces = [0.0] * (3 * count)
+    if data.ncon:
+        contact = data.contact
+        efc = data.efc_force.tolist()
+        for a, f, g in zip(contact.efc_address.tolist(), contact.frame.tolist(),
+                           contact.geom2.tolist(), strict=True):
+            i = slot_of[g]
+            if i < 0:
+                continue
+            normal, t1, t2 = efc[a], efc[a + 1], efc[a + 2]
+            forces[3 * i] = normal * f[0] + t1 * f[3] + t2 * f[6]
+            forces[3 * i + 1] = normal * f[1] + t1 * f[4] + t2 * f[7]
+            forces[3 * i + 2] = normal * f[2] + t1 * f[5] + t2 * f[8]
+    return forces
+
+
 def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
                    foot_mass: float = 0.01, friction: float = 1.0,
                    timestep: float = 1e-3) -> str:
@@ -385,8 +426,9 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
                       leg.link_inertia + effects.lower_link_inertia, -c)
     upper = _inertial(leg.link_mass + effects.upper_link_mass,
                       leg.link_inertia + effects.upper_link_inertia, -c)
-    solref = f'{_number(CONTACT_TIMECONST)} 1'
-    solimp = f'{_number(CONTACT_IMPEDANCE)} {_number(CONTACT_IMPEDANCE)} 0.001 0.5 2'
+    contact = ' '.join(f'{key}="{value}"' if isinstance(value, int) else
+                       f'{key}="{" ".join(_number(v) for v in value)}"'
+                       for key, value in foot_contact(friction).items())
     legs, tendons, pairs = [], [], []
     for name, side in zip(LEG_NAMES, LEG_SIDES, strict=True):
         lateral = 0.1 if name.endswith('left') else -0.1
@@ -397,10 +439,7 @@ def quadruped_mjcf(params: QuadrupedParameters, effects: PlantEffects, *,
             f'<joint name="{name}_knee" type="hinge" axis="0 1 0"/>' + lower
             + f'<geom name="{name}_foot" type="sphere" size="{_number(FOOT_RADIUS)}" '
             f'pos="0 0 {_number(-b)}" mass="{_number(foot_mass)}"/></body></body>')
-        pairs.append(f'<pair geom1="floor" geom2="{name}_foot" condim="3" '
-                     f'friction="{_number(friction)} {_number(friction)} 0.005 0.0001 0.0001" '
-                     f'solref="{solref}" solimp="{solimp}" '
-                     f'solreffriction="-1 {_number(-CONTACT_FRICTION_DAMPING)}"/>')
+        pairs.append(f'<pair geom1="floor" geom2="{name}_foot" {contact}/>')
         tendons.append(_spring_tendon(f'{name}_spring1', [f'{name}_hip', f'{name}_knee'], leg,
                                       half, effects))
         tendons.append(_spring_tendon(f'{name}_spring2', [f'{name}_hip'], leg, -half,
@@ -504,9 +543,9 @@ class MujocoQuadruped:
         self._feet = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f'{n}_foot')
                       for n in LEG_NAMES]
         self._slot_of = [-1] * self.model.ngeom
-        """Per geom, where a foot's ``F_x`` sits in the flat foot forces (-1: the floor)."""
+        """Per geom, its leg's index in ``LEG_NAMES`` (-1: the floor)."""
         for leg, geom in enumerate(self._feet):
-            self._slot_of[geom] = 2 * leg
+            self._slot_of[geom] = leg
         self._stiffness = params.leg.stiffness
         self._command = np.zeros(8)
 
@@ -611,28 +650,16 @@ class MujocoQuadruped:
     def state(self) -> QuadrupedState:
         """The current :class:`QuadrupedState` (from the forward dynamics of the last step).
 
-        The spring angles are ``y1 = q_hip + q_knee``, ``y2 = q_hip`` per leg. The foot forces
-        are the contacts' constraint forces: with elliptic cones ``efc_force[efc_address:+3]``
-        is the force in the contact frame (normal, tangent 1, tangent 2, as
-        ``mj_contactForce`` returns it), on ``geom2`` (the foot) from ``geom1`` (the floor);
-        the frame's rows are those axes in the world, so the world force is ``sum_i f_i
-        frame_i``.
+        The spring angles are ``y1 = q_hip + q_knee``, ``y2 = q_hip`` per leg; the foot forces
+        the contacts' constraint forces (:func:`contact_forces`, their x and z).
         """
         data = self.data
         qpos, qvel = data.qpos.tolist(), data.qvel.tolist()
         motor = (data.act if self._lag else data.ctrl).tolist()
         y, y_dot = _spring_angles(qpos), _spring_angles(qvel)
         k, rest = self._stiffness, self._rest
-        forces = [0.0] * 8
-        if data.ncon:
-            contact, slot_of = data.contact, self._slot_of
-            efc = data.efc_force.tolist()
-            for a, f, g in zip(contact.efc_address.tolist(), contact.frame.tolist(),
-                               contact.geom2.tolist(), strict=True):
-                normal, t1, t2 = efc[a], efc[a + 1], efc[a + 2]
-                i = slot_of[g]
-                forces[i] = normal * f[0] + t1 * f[3] + t2 * f[6]
-                forces[i + 1] = normal * f[2] + t1 * f[5] + t2 * f[8]
+        world = contact_forces(data, self._slot_of, 4)
+        forces = [world[i] for leg in range(4) for i in (3 * leg, 3 * leg + 2)]
         xpos = data.geom_xpos.tolist()
         feet = []
         for g in self._feet:
