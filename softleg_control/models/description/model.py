@@ -73,6 +73,8 @@ class DescriptionModel(MechanicalModel):
         self.joints = tuple(s.name for s in robot.springs)
         self._data = mujoco.MjData(robot.model)
         self._floating = robot.legs.size > 0
+        self.free_body = self._floating
+        """A floating base stands on its feet: its simulation measures the base's pose too."""
         if not self._floating:
             self._pinv = np.linalg.pinv(robot.spring_matrix)
             self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
@@ -279,6 +281,18 @@ class DescriptionModel(MechanicalModel):
                                      f'{float(np.max(np.abs(error)))!r} m)')
         self._last_q = (q.copy(), joints.copy())
         return joints
+
+    def joint_state(self, q, q_dot) -> tuple[np.ndarray, np.ndarray]:
+        """Every non-fixed joint's position and rate, shape (N,) each, at ``(q, q_dot)`` (n,).
+
+        Fixed base: ``q``, ``q_dot``; floating base: the legs' joints by inverse kinematics
+        (the feet where the model pins them) and their rates ``A q_dot``.
+        """
+        n = len(self.coordinates)
+        q = self._vectors('coordinates q', q, n)
+        q_dot = self._vectors('rates q_dot', q_dot, n)
+        joints, a = self._joint_map(q)
+        return joints.copy(), a @ q_dot
 
     def _joint_map(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every joint of ``q`` and ``A = d(joints)/dq`` (N, n): identity columns fixed-base."""
