@@ -1,4 +1,4 @@
-"""Any fixed-base robot description simulated in discrete time on MuJoCo (no ROS, no code).
+"""Any robot description simulated in discrete time on MuJoCo (no ROS, no code).
 
 The description's counterpart of :class:`softleg_sim.simulation.Simulation`, with the same
 stepping protocol (``measure()`` / ``set_command()`` / ``step()``, ``reached``,
@@ -23,16 +23,24 @@ springs), on top of the description's own joint damping and friction. A profile'
 and push name the leg's parts, its smoothed Coulomb friction and motor dynamics are not
 simulated on MuJoCo: a profile that sets them is refused in one line.
 
+A floating base (feet pinned in the model) stands on a floor in its plant, its legs free
+(:class:`~softleg_sim.engines.description.MujocoDescription`): it starts at the model's
+equilibrium with the feet where the model pins them, and measures, beside the spring angles,
+the model's coordinates (the base pose) and the base link's odometry and each foot's floor
+force and position (:class:`FloatingMeasurement`; ``/body/odometry`` and ``/feet/contacts``,
+fields :attr:`DescriptionSimulation.foot_fields`). The controller sees what it sees of a fixed
+base: the spring angles.
+
 The run ends (:attr:`DescriptionSimulation.termination`) when a joint reaches one of its
-position limits (:meth:`~softleg_control.models.description.DescriptionModel.check`) or the
-integration blows up.
+position limits (:meth:`~softleg_control.models.description.DescriptionModel.check`; a floating
+base's every plant joint) or the integration blows up.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -42,10 +50,44 @@ from softleg_sim.engines.native import PlantEffects
 from softleg_sim.simulation import JointMeasurement
 from softleg_sim.stepping import SteppingCore, checked_command
 
-__all__ = ['EFFECTS', 'DescriptionSimulation']
+__all__ = ['EFFECTS', 'FOOT_VALUES', 'FloatingMeasurement', 'DescriptionSimulation']
 
 EFFECTS = ('damping', 'position_noise', 'encoder_resolution')
 """The profile's effects a description simulation applies (module docstring)."""
+
+FOOT_VALUES = ('force_x', 'force_y', 'force_z', 'x', 'y', 'z')
+"""Per foot link ``<foot>_<value>`` on ``/feet/contacts``: the floor's force on the foot [N]
+and the foot's centre [m], in the world (``odom``: x forward, y left, z up)."""
+
+
+@dataclass(frozen=True)
+class FloatingMeasurement:
+    """What a floating base's sensors (and the simulator's ground truth) report at one instant.
+
+    Attributes
+    ----------
+    t_ns : int
+        Simulated time [ns].
+    position, velocity, effort : tuple of float
+        As :class:`~softleg_sim.simulation.JointMeasurement`: measured spring angles [rad],
+        their true rates [rad/s], spring torques [N m], shape (m,) each.
+    body, body_rate : tuple of float
+        The model's coordinates (the base pose) and rates (n,), their units.
+    odometry : tuple of float
+        The base link's ``/body/odometry`` (13,): position [m], quaternion ``(x, y, z, w)``,
+        linear [m/s] and angular [rad/s] velocity in the base link's frame.
+    feet : tuple of float
+        Per foot :data:`FOOT_VALUES` [N, m], flat (6 feet,).
+    """
+
+    t_ns: int
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+    body: tuple[float, ...]
+    body_rate: tuple[float, ...]
+    odometry: tuple[float, ...]
+    feet: tuple[float, ...]
 
 
 def _check_effects(effects: PlantEffects) -> None:
@@ -59,12 +101,12 @@ def _check_effects(effects: PlantEffects) -> None:
 
 
 class DescriptionSimulation(SteppingCore):
-    """One run of a fixed-base description on MuJoCo, stepped one control period at a time.
+    """One run of a description on MuJoCo, stepped one control period at a time.
 
     Parameters
     ----------
     model : DescriptionModel
-        The robot (a fixed base).
+        The robot (a fixed or a floating base).
     effects : PlantEffects
         The sensors' effects and the springs' damping (module docstring).
     rate : float
@@ -82,13 +124,16 @@ class DescriptionSimulation(SteppingCore):
         Kept for the stepping protocol [rad] (a fixed base does not fall: the joint limits end
         a run).
     max_substep : float
-        Longest MuJoCo RK4 step [s], > 0.
+        Longest MuJoCo RK4 step [s], > 0 (a floating base's at most
+        :data:`~softleg_sim.engines.mujoco.MAX_TIMESTEP`).
+    friction : float
+        A floating base's friction coefficient of the feet on the floor, > 0.
 
     Raises
     ------
     ParameterError
-        If a parameter is out of range, the description has a floating base, or the profile
-        sets effects other than :data:`EFFECTS`.
+        If a parameter is out of range, a floating base's feet do not rest level, or the
+        profile sets effects other than :data:`EFFECTS`.
     StateError
         If the initial state is malformed or at a joint limit.
     CommandError
@@ -113,14 +158,24 @@ class DescriptionSimulation(SteppingCore):
                  seed: int = 0, initial_command: Sequence[float] | None = None,
                  initial_state: tuple[Sequence[float], Sequence[float]] | None = None, *,
                  displacement_limit: float = 1.0, fall_angle: float = 1.2,
-                 max_substep: float = 1e-3) -> None:
-        from softleg_sim.engines.description import MujocoDescription
+                 max_substep: float = 1e-3, friction: float | None = None) -> None:
+        from softleg_sim.engines.description import FOOT_FRICTION, MujocoDescription
+        from softleg_sim.engines.mujoco import MAX_TIMESTEP
 
         _check_effects(effects)
         self._start(rate, seed, max_substep, displacement_limit, fall_angle)
         self.model = model
         self.effects = effects
-        self.plant = MujocoDescription(model)
+        self.plant = MujocoDescription(
+            model, friction=FOOT_FRICTION if friction is None else friction)
+        if self.plant.floating and self.max_substep > MAX_TIMESTEP:
+            raise ParameterError(f'max_substep must be at most {MAX_TIMESTEP!r} s for a '
+                                 f'floating base (the contacts\' friction damping), got '
+                                 f'{self.max_substep!r}')
+        self.foot_fields = tuple(f'{foot}_{value}' for foot in self.plant.feet
+                                 for value in FOOT_VALUES)
+        """Names of the ``/feet/contacts`` values (:data:`FOOT_VALUES` per foot; none for a
+        fixed base)."""
         self.plant.set_spring_damping(effects.damping)
         self._count = len(model.joints)
         self._command = (0.0,) * self._count
@@ -184,7 +239,8 @@ class DescriptionSimulation(SteppingCore):
         """
         self._command = checked_command(command, self._count, self._displacement_limit)
 
-    def step(self, command: Sequence[float] | None = None) -> JointMeasurement:
+    def step(self, command: Sequence[float] | None = None
+             ) -> JointMeasurement | FloatingMeasurement:
         """Advance one control period with ``command`` (or the held one) and measure.
 
         Raises
@@ -216,9 +272,14 @@ class DescriptionSimulation(SteppingCore):
         q, q_dot = self.plant.q, self.plant.q_dot
         if not math.isfinite(float(np.sum(q) + np.sum(q_dot))):
             raise StateError('the integration blew up (non-finite state)')
-        self.model.check(q)
+        if not self.plant.floating:
+            self.model.check(q)
+            return
+        beyond = self.plant.joint_limits()
+        if beyond:
+            raise SingularStateError(f'joints at or beyond a position limit: {beyond}')
 
-    def _measure(self) -> JointMeasurement:
+    def _measure(self) -> JointMeasurement | FloatingMeasurement:
         y, y_dot = self.plant.spring_angles()
         effort = self.plant.spring_torque(y)
         e = self.effects
@@ -227,5 +288,10 @@ class DescriptionSimulation(SteppingCore):
             position = position + e.position_noise * self._rng.standard_normal(y.size)
         if e.encoder_resolution:
             position = e.encoder_resolution * np.floor(position / e.encoder_resolution + 0.5)
-        return JointMeasurement(self.t_ns, tuple(position.tolist()), tuple(y_dot.tolist()),
-                                tuple(effort.tolist()))
+        joint = (self.t_ns, tuple(position.tolist()), tuple(y_dot.tolist()),
+                 tuple(effort.tolist()))
+        if not self.plant.floating:
+            return JointMeasurement(*joint)
+        plant = self.plant
+        return FloatingMeasurement(*joint, tuple(plant.q.tolist()), tuple(plant.q_dot.tolist()),
+                                   plant.odometry(), tuple(plant.foot_values()))

@@ -1,5 +1,7 @@
 """Any fixed-base description simulated on MuJoCo (``softleg_sim.description``).
 
+Floating bases: ``test_floating_sim``.
+
 The robot is the planar 3-link chain of ``test_description_model`` (its URDF written there by
 hand, not shipped). Truth is independent of the plant: energy conservation with no damping
 (tolerance from RK4's error at the step used), the free swing's period against the linear mode
@@ -15,7 +17,6 @@ import pytest
 from scipy.integrate import solve_ivp
 from test_description_model import DAMPING, MASSIVE, three_link_urdf
 
-from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.description.urdf import leg_urdf
 from softleg_control.errors import CommandError, ParameterError, SingularStateError
 from softleg_control.models.description import load_description
@@ -243,8 +244,6 @@ def test_a_joint_limit_ends_the_run(free):
 
 
 @pytest.mark.parametrize('params, message', [
-    ({'robot_description': quadruped_urdf()},
-     'floating bases do not run in simulation yet'),
     ({'robot_description': undamped(), 'effects.coulomb_friction': 0.1},
      r"effects \['coulomb_friction'\] are not simulated for a robot description"),
     ({'robot_description': undamped(), 'joint_names': ['a', 'b']}, 'must be 3 distinct'),

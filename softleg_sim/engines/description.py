@@ -307,6 +307,11 @@ class MujocoDescription:
     def advance(self, h: float, n: int) -> None:
         """Integrate ``n`` MuJoCo RK4 steps of length ``h`` [s], the motor held.
 
+        ``mj_step``'s RK4 without its checks, so that the data end at the forward dynamics of
+        the new state (the feet's forces are the new state's, no second forward to read them):
+        the forward dynamics from the velocity stage on (the motor shifts the springs' lengths,
+        passive forces), then per step ``mj_RungeKutta`` and ``mj_forward`` of its end.
+
         Raises
         ------
         ParameterError
@@ -318,9 +323,12 @@ class MujocoDescription:
                 raise ParameterError(f'a floating base\'s step must be in (0, {MAX_TIMESTEP!r}] '
                                      f's (the friction damping of the contacts), got {h!r}')
             self.model.opt.timestep = self._timestep = h
-        model, data, step = self.model, self.data, mujoco.mj_step
+        model, data = self.model, self.data
+        runge_kutta, forward = mujoco.mj_RungeKutta, mujoco.mj_forward
+        mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_POS, 1)
         for _ in range(n):
-            step(model, data)
+            runge_kutta(model, data, 4)
+            forward(model, data)
 
     def spring_angles(self) -> tuple[np.ndarray, np.ndarray]:
         """Spring angles ``y = C q`` [rad] and rates ``C q_dot`` [rad/s], each shape (m,)."""
