@@ -102,7 +102,7 @@ def parts(directory: Path) -> dict[str, float]:
         lambda: [control.state_values(out) for out in outputs], PART_STEPS)
     rows = blocks()
     with BagWriter(directory / 'blocks') as bag:
-        recorder = BlockRecorder(bag, spec, names, control, False)
+        recorder = BlockRecorder(bag, spec, names, control, None)
         recorder.add_block(rows[0])
         recorder.write()   # the layouts are built once per run: not per step
 

@@ -94,6 +94,22 @@ class QuadrupedMeasurement:
     foot_force: tuple[float, ...]
     foot_position: tuple[float, ...]
 
+    @property
+    def odometry(self) -> tuple[float, ...]:
+        """The body's ``/body/odometry`` (13,) (:func:`body_odometry`).
+
+        Position [m], quaternion ``(x, y, z, w)``, linear [m/s] and angular [rad/s] velocity
+        in ``base_link``.
+        """
+        orientation, linear = body_odometry(self.body, self.body_rate)
+        return (self.body[0], 0.0, self.body[1], *orientation, *linear, 0.0,
+                -self.body_rate[2], 0.0)
+
+    @property
+    def feet(self) -> list[float]:
+        """The ``/feet/contacts`` values, in :data:`FOOT_FIELDS` order (:func:`foot_values`)."""
+        return foot_values(self)
+
 
 FOOT_FIELDS = tuple(f'{leg}_{what}' for leg in LEG_NAMES for what in ('force_x', 'force_z', 'x',
                                                                       'z'))
@@ -179,6 +195,9 @@ class QuadrupedSimulation(SteppingCore):
 
     engines = ('mujoco',)
     """The engines it runs on (``engine``)."""
+
+    foot_fields = FOOT_FIELDS
+    """Names of the ``/feet/contacts`` values (:attr:`QuadrupedMeasurement.feet`)."""
 
     @classmethod
     def from_settings(cls, settings) -> QuadrupedSimulation:

@@ -20,6 +20,11 @@ the steady state (the last third of the run, :mod:`~softleg_control.bags.signals
   (:func:`~softleg_control.bags.signals.manifold_deviation`; units of the coordinates, rad for
   revolute joints); ``contamination``: the other linear modes' share of the oscillation
   energy (:func:`~softleg_control.bags.signals.mode_contamination`).
+
+A floating base's bag has its feet too (``/feet/contacts``, :func:`foot_metrics`), over the
+whole run: ``min_normal_force``, the smallest floor force along z on any foot [N] (> 0: no
+foot left the floor), and ``slip``, the largest horizontal distance of a foot's centre from
+where it started [m] (NaN for a fixed base).
 """
 
 from __future__ import annotations
@@ -31,7 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from softleg_control.bags.reading import Run
+from softleg_control.bags.codec import JointStateDecoder, jazzy_typestore
+from softleg_control.bags.reading import Run, open_bag
+from softleg_control.bags.recording import KNOWN_TOPICS
 from softleg_control.bags.runs import (
     controller_parameters,
     model_energy_series,
@@ -48,8 +55,9 @@ from softleg_control.bags.signals import (
 )
 from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel
+from softleg_control.topics import FOOT_CONTACTS
 
-__all__ = ['ROBOT', 'DescriptionMetrics', 'analyze_description', 'bag_metrics',
+__all__ = ['ROBOT', 'DescriptionMetrics', 'analyze_description', 'foot_metrics', 'bag_metrics',
            'target_line']
 
 ROBOT = DescriptionModel.name
@@ -85,6 +93,9 @@ class DescriptionMetrics:
     contamination : dict of str to float
         The other linear modes' share of the oscillation energy, by mode name (``mode N``,
         1-based, for a mode without one).
+    min_normal_force, slip : float
+        A floating base's smallest foot normal force [N] and largest foot drift [m] over the
+        run (module docstring; NaN for a fixed base).
     """
 
     name: str
@@ -107,6 +118,8 @@ class DescriptionMetrics:
     units: dict[str, str]
     deviations: dict[str, float]
     contamination: dict[str, float]
+    min_normal_force: float = math.nan
+    slip: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (NaN becomes None), with ``robot: description``."""
@@ -119,7 +132,8 @@ class DescriptionMetrics:
 
 
 def analyze_description(run: Run, model: MechanicalModel | None = None,
-                        embedding=None) -> DescriptionMetrics:
+                        embedding=None, feet: tuple[float, float] = (math.nan, math.nan)
+                        ) -> DescriptionMetrics:
     """Metrics of one run of a description (:class:`DescriptionMetrics`) from its bag's arrays.
 
     Parameters
@@ -130,6 +144,8 @@ def analyze_description(run: Run, model: MechanicalModel | None = None,
     model, embedding : optional
         The controller's model and embedding; :func:`~softleg_control.bags.runs.run_model`,
         :func:`~softleg_control.bags.runs.run_embedding` by default.
+    feet : pair of float
+        ``(min_normal_force [N], slip [m])`` of a floating base (:func:`foot_metrics`).
     """
     from softleg_control.manifold.normal_modes import nnm_family
 
@@ -170,22 +186,50 @@ def analyze_description(run: Run, model: MechanicalModel | None = None,
         model_energy_mean=model_stats[0], model_energy_min=model_stats[1],
         model_energy_max=model_stats[2],
         units=dict(zip(model.coordinates, model.units, strict=True)), deviations=deviations,
-        contamination=contamination)
+        contamination=contamination, min_normal_force=feet[0], slip=feet[1])
+
+
+def foot_metrics(path: str | Path) -> tuple[float, float]:
+    """``(min_normal_force [N], slip [m])`` of a bag's ``/feet/contacts`` (NaN: none there).
+
+    Per foot ``<foot>_force_z`` and the centre ``<foot>_x``, ``<foot>_y`` (the simulator's
+    :data:`softleg_sim.description.FOOT_VALUES`): the smallest ``force_z`` of any foot over
+    the run, the largest ``hypot(x - x_0, y - y_0)`` from the first message's centre.
+    """
+    decode = JointStateDecoder(jazzy_typestore())
+    rows: list[tuple[float, ...]] = []
+    columns: tuple[list[int], list[int], list[int]] | None = None
+    with open_bag(path, {FOOT_CONTACTS: KNOWN_TOPICS[FOOT_CONTACTS]}) as (reader, wanted, _):
+        for _, _, raw in (reader.messages(connections=wanted) if wanted else ()):
+            _, names, values, _, _ = decode(raw)
+            if columns is None:
+                feet = [n[:-len('_force_z')] for n in names if n.endswith('_force_z')]
+                columns = tuple([names.index(f'{f}_{v}') for f in feet] for v in
+                                ('force_z', 'x', 'y'))
+            rows.append(tuple(values))
+    if not rows or columns is None:
+        return math.nan, math.nan
+    values = np.array(rows)
+    force, x, y = (values[:, c] for c in columns)
+    return (float(np.min(force)),
+            float(np.max(np.hypot(x - x[0], y - y[0]))))
 
 
 def bag_metrics(path: Path, run: Run) -> DescriptionMetrics:
-    """:func:`analyze_description` of the bag at ``path`` read as ``run``."""
-    return analyze_description(run)
+    """:func:`analyze_description` of the bag at ``path`` read as ``run``, with its feet."""
+    return analyze_description(run, feet=foot_metrics(path))
 
 
 def target_line(metrics: DescriptionMetrics) -> str:
     """One line on a run: amplitude and period against the exact normal mode's, the distance."""
     m = metrics
+    feet = (f', feet: normal force >= {m.min_normal_force:.3f} N, drift '
+            f'{1e3 * m.slip:.3f} mm' if math.isfinite(m.min_normal_force) else '')
     if not m.target > 0.0:
         return (f'{m.label}: {m.coordinate} amplitude {m.amplitude_reached:.5f} {m.unit}, '
-                f'period {m.period:.4f} s')
+                f'period {m.period:.4f} s{feet}')
     return (f'{m.label}: amplitude {m.amplitude_reached:.5f} {m.unit} against the target '
             f'{m.target:g} ({100 * (m.amplitude_reached / m.target - 1):+.1f} %), period '
             f'{m.period:.4f} s against the exact normal mode\'s {m.period_exact:.4f} s, '
             f'{m.manifold_distance:.3g} from the manifold, energy {m.energy:.5f} J '
-            f'(exact {m.energy_exact:.5f} J)')
+            f'(exact {m.energy_exact:.5f} J){feet}')

@@ -30,7 +30,7 @@ from softleg_control.models.leg import LegModel
 from softleg_control.models.quadruped import QuadrupedModel
 
 __all__ = ['MODELS', 'DEFAULT_ROBOT', 'ENTRY_POINT_GROUP', 'available_models', 'model_class',
-           'build_model', 'model_from_parameters', 'robot_class', 'companion']
+           'build_model', 'model_from_parameters', 'robot_class', 'free_body', 'companion']
 
 MODELS: dict[str, type[MechanicalModel]] = {
     'leg': LegModel,
@@ -134,6 +134,22 @@ def robot_class(params: Mapping[str, Any]) -> type[MechanicalModel]:
     if params.get('robot_description'):
         return DescriptionModel
     return model_class(params.get('robot', DEFAULT_ROBOT))
+
+
+def free_body(params: Mapping[str, Any]) -> bool:
+    """Whether the robot of flat node parameters has a free body (``free_body``).
+
+    Its class's :attr:`~softleg_control.models.base.MechanicalModel.free_body`; a description's
+    own (a floating base stands on its feet), which builds its model.
+
+    Raises
+    ------
+    ParameterError
+        If ``robot`` names no model or the description is malformed.
+    """
+    if params.get('robot_description'):
+        return model_from_parameters(params).free_body
+    return robot_class(params).free_body
 
 
 def companion(cls: type[MechanicalModel], kind: str) -> Any:

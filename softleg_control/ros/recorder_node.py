@@ -96,7 +96,7 @@ from softleg_control.bags.recording import (
 )
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
-from softleg_control.models import DEFAULT_ROBOT, MODELS, robot_class
+from softleg_control.models import DEFAULT_ROBOT, MODELS, free_body, robot_class
 from softleg_control.ros.input_sources import graph_publishers, subscribe_with_info
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
@@ -300,7 +300,7 @@ class Recorder(CheckedParameters, Node):
             f'{prefix}.{name}': parameter.value for prefix in ('leg', 'quadruped')
             for name, parameter in self.get_parameters_by_prefix(prefix).items()} | {
             'robot': robot}
-        if robot_class(simulator).free_body and BODY_ODOMETRY not in topics:
+        if free_body(simulator) and BODY_ODOMETRY not in topics:
             raise RecordingError(f'the {robot_class(simulator).name}\'s /tf needs its body pose: '
                                  f'add {BODY_ODOMETRY} to topics (or set visuals false)')
         return simulator, groups.get('controller')

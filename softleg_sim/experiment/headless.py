@@ -16,7 +16,7 @@ from pathlib import Path
 
 from softleg_control.bags.recording import BagWriter
 from softleg_control.control.controller import controller_from_parameters
-from softleg_control.models import robot_class
+from softleg_control.models import model_class
 from softleg_sim.experiment.recorder import BlockRecorder
 from softleg_sim.experiment.runs import STOP, Interrupted, RunOutcome, RunSpec
 from softleg_sim.loop import lockstep, lockstep_blocks
@@ -62,8 +62,9 @@ def run_headless(spec: RunSpec, path: Path,
     try:
         with bag:
             # a robot with a free body measures its pose too (/body/odometry, /feet/contacts)
+            free = (settings.model or model_class(settings.robot)).free_body
             recorder = BlockRecorder(bag, spec, names, controller,
-                                     robot_class(spec.simulator).free_body)
+                                     sim.foot_fields if free else None)
             try:
                 if isinstance(sim, Simulation):   # the block loop's rows are the leg's
                     for rows in lockstep_blocks(sim, controller, names, settings.duration,

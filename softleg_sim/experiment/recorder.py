@@ -8,6 +8,8 @@ writing each message as it comes (``test/test_experiment.py``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from softleg_control.bags.blocks import FixedLayout
@@ -33,13 +35,14 @@ class BlockRecorder:
     steps kept (:class:`~softleg_control.bags.blocks.FixedLayout`, the visual topics by
     :meth:`~softleg_control.bags.visuals.BagVisuals.block`) and writes them
     (:meth:`~softleg_control.bags.recording.BagWriter.write_block`) in the order the lockstep
-    nodes publish them at each step: ``/clock``, the quadruped's ``/body/odometry`` and
-    ``/feet/contacts``, ``/joint_states``, the visual topics, the command, the controller
-    state.
+    nodes publish them at each step: ``/clock``, a free body's ``/body/odometry`` and
+    ``/feet/contacts`` (``feet``: their value names; None without a free body; the
+    measurements' ``odometry``, ``feet`` and ``body``), ``/joint_states``, the visual topics,
+    the command, the controller state.
     """
 
     def __init__(self, bag: BagWriter, spec: RunSpec, names: list[str], controller,
-                 body: bool) -> None:
+                 feet: Sequence[str] | None) -> None:
         self._bag = bag
         self._controller = controller
         self._names = names
@@ -49,14 +52,11 @@ class BlockRecorder:
         self._topics = {name: bag.add_topic(name, KNOWN_TOPICS[name]) for name in
                         (CLOCK, JOINT_STATES, COMMANDS, CONTROLLER_STATE)}
         self._visuals = run_visuals(bag, spec.simulator, spec.controller, with_body=True)
-        self._body = None
-        if body:
+        self._body = feet is not None
+        self._foot_fields = tuple(feet or ())
+        if self._body:
             self._topics.update({name: bag.add_topic(name, KNOWN_TOPICS[name])
                                  for name in (BODY_ODOMETRY, FOOT_CONTACTS)})
-            from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
-
-            self._foot_fields = FOOT_FIELDS
-            self._body = (body_odometry, foot_values)
         self._layouts: dict[str, FixedLayout] = {}
         self._shape: tuple[int, int, int] | None = None   # position, velocity, effort lengths
         self._clear()
@@ -76,7 +76,7 @@ class BlockRecorder:
         if self._t:
             self._chunks.append((np.array(self._t, dtype=np.int64), np.array(self._joints),
                                  np.array(self._commands), np.array(self._states),
-                                 np.array(self._bodies) if self._body is not None else None))
+                                 np.array(self._bodies) if self._body else None))
             self._t, self._joints, self._commands, self._states, self._bodies = [], [], [], [], []
 
     def _clear(self) -> None:
@@ -95,11 +95,8 @@ class BlockRecorder:
         self._joints.append(m.position + m.velocity + m.effort)
         self._commands.append(out.command)
         self._states.append(self._state_values(out))
-        if self._body is not None:
-            odometry, feet = self._body
-            orientation, linear = odometry(m.body, m.body_rate)
-            self._bodies.append((m.body[0], 0.0, m.body[1], *orientation, *linear, 0.0,
-                                 -m.body_rate[2], 0.0, *feet(m), *m.body))
+        if self._body:
+            self._bodies.append((*m.odometry, *m.feet, *m.body))
 
     def _layout(self, topic: str, joints: tuple[int, int, int], commands: int,
                 states: int) -> FixedLayout:
@@ -131,7 +128,7 @@ class BlockRecorder:
             return
         chunks = list(zip(*self._chunks, strict=True))
         t, joints, commands, states = (np.concatenate(c) for c in chunks[:4])
-        bodies = np.concatenate(chunks[4]) if self._body is not None else None
+        bodies = np.concatenate(chunks[4]) if self._body else None
         shape = self._shape
         n, rates = shape[0], shape[0] + shape[1]
         self._clear()
@@ -141,13 +138,13 @@ class BlockRecorder:
             return self._topics[topic], t, layout.encode(t, values)
 
         blocks = [block(CLOCK)]
+        feet = 13 + len(self._foot_fields)
         if bodies is not None:
-            feet = len(self._foot_fields)
             blocks += [block(BODY_ODOMETRY, bodies[:, :13]),
-                       block(FOOT_CONTACTS, bodies[:, 13:13 + feet])]
+                       block(FOOT_CONTACTS, bodies[:, 13:feet])]
         blocks.append(block(JOINT_STATES, joints))
         if self._visuals is not None:
             blocks += self._visuals.block(t, joints[:, :n], joints[:, n:rates],
-                                          None if bodies is None else bodies[:, -3:])
+                                          None if bodies is None else bodies[:, feet:])
         blocks += [block(COMMANDS, commands), block(CONTROLLER_STATE, states)]
         self._bag.write_block(blocks)

@@ -25,7 +25,7 @@ from typing import Any
 
 from softleg_control.bags.recording import DEFAULT_TOPICS, QUADRUPED_TOPICS
 from softleg_control.errors import SoftlegError
-from softleg_control.models import robot_class
+from softleg_control.models import free_body
 from softleg_control.topics import CLOCK, COMMANDS, CONTROLLER_STATE, JOINT_STATES
 from softleg_sim.experiment.runs import STOP, Interrupted, RunOutcome, RunSpec
 
@@ -68,7 +68,7 @@ def run_ros(spec: RunSpec, path: Path, context=None,
     start = time.perf_counter()
     custom = [f'{key}={value}' for key, value in spec.custom_data().items()]
     topics = list(DEFAULT_TOPICS) + (list(QUADRUPED_TOPICS)
-                                     if robot_class(spec.simulator).free_body else [])
+                                     if free_body(spec.simulator) else [])
     nodes = [Recorder(context=context, parameter_overrides=[
         Parameter('output', value=str(path)), Parameter('custom_data', value=custom),
         Parameter('use_sim_time', value=True), Parameter('topics', value=topics)])]

@@ -36,14 +36,17 @@ the floor's force on the foot, and ``<leg>_x``, ``<leg>_z`` [m], the foot centre
 ``position``; :data:`softleg_control.topics.FOOT_CONTACTS`). ``robot`` and ``engine`` (the leg
 on ``native`` or ``mujoco``) are read-only.
 
-Any fixed-base robot given by its description (``robot_description``, a URDF/MJCF text or
+Any robot given by its description (``robot_description``, a URDF/MJCF text or
 file, with ``springs_file``; read-only; :class:`softleg_sim.description.DescriptionSimulation`
 on MuJoCo, ``robot`` and ``engine`` not used): the joint states carry its springs (``name``
 their names unless ``joint_names`` says otherwise, ``position`` the spring angles, ``velocity``
 their true rates, ``effort`` the spring torques), the commands one displacement per spring.
 The profile defaults to ``ideal`` (the description carries its damping and friction; of the
 effects only ``damping``, on each spring angle, and the sensors' apply:
-:data:`softleg_sim.description.EFFECTS`).
+:data:`softleg_sim.description.EFFECTS`). A floating base (pinned feet in its description)
+stands on a floor and publishes ``/body/odometry`` too, its base link's pose and twist, and
+``/feet/contacts`` with ``<foot>_force_x``, ``_force_y``, ``_force_z`` [N] and ``<foot>_x``,
+``_y``, ``_z`` [m] per foot link (:data:`softleg_sim.description.FOOT_VALUES`).
 
 QoS: reliable, volatile, keep last 10 (a lockstep run must not lose a message; the
 publishers' depth is :data:`PUBLISHER_DEPTH`).
@@ -176,7 +179,6 @@ from softleg_control.ros.parameters import (
 from softleg_control.ros.typestore import RclpyTypestore
 from softleg_control.topics import BODY_ODOMETRY, CLOCK, COMMANDS, FOOT_CONTACTS, JOINT_STATES
 from softleg_sim.profiles import EFFECT_NAMES, EFFECT_PREFIX, load_profile
-from softleg_sim.quadruped import FOOT_FIELDS, body_odometry, foot_values
 from softleg_sim.simulation import (
     DEFAULTS,
     ENGINES,
@@ -273,7 +275,7 @@ class SimulatorNode(CheckedParameters, Node):
         self.refuse_undeclared()
         self.settings = settings_from_parameters(self._collect())
         self.sim = self.settings.simulation()
-        self._free_body = model_class(self.settings.robot).free_body
+        self._free_body = (self.settings.model or model_class(self.settings.robot)).free_body
         """The :class:`Simulation` the node steps."""
         self.finished = Future()
         """Done when the run ends: :data:`COMPLETE`, or the message of the fall/singularity."""
@@ -310,7 +312,7 @@ class SimulatorNode(CheckedParameters, Node):
             self._odometry.header.frame_id, self._odometry.child_frame_id = 'odom', 'base_link'
             self._odometry_pub = self.create_publisher(Odometry, BODY_ODOMETRY,
                                                        PUBLISHER_DEPTH)
-            self._feet = JointState(name=list(FOOT_FIELDS))
+            self._feet = JointState(name=list(self.sim.foot_fields))
             self._feet_pub = self.create_publisher(JointState, FOOT_CONTACTS,
                                                    PUBLISHER_DEPTH)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -662,20 +664,21 @@ class SimulatorNode(CheckedParameters, Node):
             self._complete()
 
     def _publish_body(self, m) -> None:
-        """The quadruped's ``/body/odometry`` and ``/feet/contacts`` (module docstring)."""
+        """A free body's ``/body/odometry`` and ``/feet/contacts`` (module docstring)."""
         odometry = self._odometry
         odometry.header.stamp = self._clock_msg.clock
-        (_, qy, _, qw), (vx, _, vz) = body_odometry(m.body, m.body_rate)
+        x, y, z, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz = m.odometry
         pose = odometry.pose.pose
-        pose.position.x, pose.position.z = m.body[0], m.body[1]
-        pose.orientation.w, pose.orientation.y = qw, qy
+        pose.position.x, pose.position.y, pose.position.z = x, y, z
+        orientation = pose.orientation
+        orientation.x, orientation.y, orientation.z, orientation.w = qx, qy, qz, qw
         twist = odometry.twist.twist
-        twist.linear.x, twist.linear.z = vx, vz
-        twist.angular.y = -m.body_rate[2]
+        twist.linear.x, twist.linear.y, twist.linear.z = vx, vy, vz
+        twist.angular.x, twist.angular.y, twist.angular.z = wx, wy, wz
         self._odometry_pub.publish(odometry)
         feet = self._feet
         feet.header.stamp = self._clock_msg.clock
-        feet.position = foot_values(m)
+        feet.position = list(m.feet)
         self._feet_pub.publish(feet)
 
     def _complete(self) -> None:
