@@ -9,10 +9,12 @@ from the URDF) driven by the same commands; the energy of free oscillations; the
 friction.
 """
 
+import json
 import math
 
 import numpy as np
 import pytest
+import yaml
 
 from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.errors import ParameterError
@@ -22,8 +24,6 @@ from softleg_sim.description import FOOT_VALUES, DescriptionSimulation, Floating
 from softleg_sim.engines.native import PlantEffects
 from softleg_sim.quadruped import QuadrupedSimulation, body_odometry
 from softleg_sim.simulation import settings_from_parameters
-
-pytestmark = pytest.mark.unit
 
 RATE = 1000.0   # control rate [Hz]; one RK4 step of 1 ms per period on both plants
 
@@ -131,3 +131,45 @@ def test_feet_off_one_level_are_refused_in_one_line():
     with pytest.raises(ParameterError, match='at most 0.001 s for a floating base'):
         DescriptionSimulation(load_description(quadruped_urdf()), PlantEffects(), RATE,
                               max_substep=2e-3)
+
+
+@pytest.mark.ros
+def test_the_experiment_runs_the_floating_description_headless_and_on_ros(tmp_path):
+    # softleg-experiment --robot-description (the quadruped's URDF) --mode 2 (heave, z)
+    # --amplitude 0.01, 0.3 s on each backend: the ROS lockstep nodes give the headless loop's
+    # joint states to the bit (same cores, same order), both bags carry /body/odometry and
+    # /feet/contacts with every joint state, and the summary reports the feet: the smallest
+    # normal force near a quarter of the weight (29.45 N; the heave's first 0.3 s moves it by
+    # a few newtons: > 20 N), the drift well inside 1 mm (tens of micrometres: < 0.1 mm).
+    from softleg_control.bags.description_metrics import foot_metrics
+    from softleg_control.bags.reading import load_run
+    from softleg_sim.tools.experiment_cli import main
+
+    urdf = tmp_path / 'quadruped.urdf'
+    urdf.write_text(quadruped_urdf())
+    common = ['--robot-description', str(urdf), '--mode', '2', '--amplitude', '0.01',
+              '--duration', '0.3', '--no-figures']
+    runs = {}
+    for backend in ('headless', 'ros'):
+        out = tmp_path / backend
+        assert main(common + ['--backend', backend, '--out', str(out)]) == 0
+        (runs[backend],) = json.loads((out / 'summary.json').read_text())['runs']
+        bag = out / '2_0.01'
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())
+        counts = {e['topic_metadata']['name']: e['message_count'] for e in
+                  info['rosbag2_bagfile_information']['topics_with_message_count']}
+        for topic in ('/joint_states', '/body/odometry', '/feet/contacts'):
+            assert counts[topic] == 301, (backend, topic)
+    for run in runs.values():
+        assert run['status'] == 'complete' and run['coordinate'] == 'base_z'
+        assert 20.0 < run['min_normal_force'] < 40.0 and 0.0 < run['slip'] < 1e-4
+        # the exact heave mode of 1 cm: its period beside the linear 2 pi / 12.667 = 0.4960 s
+        assert run['period_exact'] == pytest.approx(0.4956, abs=1e-3)
+        for key in ('amplitude_reached', 'period', 'manifold_distance', 'energy'):
+            assert key in run
+    ros, headless = (load_run(tmp_path / b / '2_0.01') for b in ('ros', 'headless'))
+    np.testing.assert_allclose(ros.position, headless.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ros.command, headless.command, rtol=0, atol=1e-12)
+    assert np.abs(ros.command).max() > 1e-4   # the controller pumped the heave
+    assert foot_metrics(tmp_path / 'ros' / '2_0.01') == (runs['ros']['min_normal_force'],
+                                                         runs['ros']['slip'])
