@@ -19,9 +19,10 @@ spring torques ``k (q0 + d - y)`` [N m].
 
 Of the profile's effects the sensors' (``position_noise``, ``encoder_resolution``) apply, and
 ``damping`` as viscous damping on each spring angle (:data:`EFFECTS`; the leg's joints are its
-springs), on top of the description's own joint damping and friction. A profile's link masses
-and push name the leg's parts, its smoothed Coulomb friction and motor dynamics are not
-simulated on MuJoCo: a profile that sets them is refused in one line.
+springs), on top of the description's own joint damping and friction; a floating base takes
+the push too, on its base link (:data:`PUSH`). A profile's link masses (and a fixed base's push)
+name the leg's parts, its smoothed Coulomb friction and motor dynamics are not simulated on
+MuJoCo: a profile that sets them is refused in one line.
 
 A floating base (feet pinned in the model) stands on a floor in its plant, its legs free
 (:class:`~softleg_sim.engines.description.MujocoDescription`): it starts at the model's
@@ -50,10 +51,14 @@ from softleg_sim.engines.native import PlantEffects
 from softleg_sim.simulation import JointMeasurement
 from softleg_sim.stepping import SteppingCore, checked_command
 
-__all__ = ['EFFECTS', 'FOOT_VALUES', 'FloatingMeasurement', 'DescriptionSimulation']
+__all__ = ['EFFECTS', 'PUSH', 'FOOT_VALUES', 'FloatingMeasurement', 'DescriptionSimulation']
 
 EFFECTS = ('damping', 'position_noise', 'encoder_resolution')
 """The profile's effects a description simulation applies (module docstring)."""
+
+PUSH = ('push_force_x', 'push_force_y', 'push_time', 'push_duration')
+"""The push a floating base takes as the quadruped's body does: on its base link, ``x`` forward
+and ``y`` up (world z) [N], over ``[push_time, push_time + push_duration)`` [s]."""
 
 FOOT_VALUES = ('force_x', 'force_y', 'force_z', 'x', 'y', 'z')
 """Per foot link ``<foot>_<value>`` on ``/feet/contacts``: the floor's force on the foot [N]
@@ -90,14 +95,15 @@ class FloatingMeasurement:
     feet: tuple[float, ...]
 
 
-def _check_effects(effects: PlantEffects) -> None:
+def _check_effects(effects: PlantEffects, floating: bool) -> None:
     default = PlantEffects()
-    other = [f.name for f in fields(PlantEffects) if f.name not in EFFECTS
+    allowed = EFFECTS + (PUSH if floating else ())
+    other = [f.name for f in fields(PlantEffects) if f.name not in allowed
              and getattr(effects, f.name) != getattr(default, f.name)]
     if other:
         raise ParameterError(f'effects {other} are not simulated for a robot description (its '
                              'friction comes from the description): use profile ideal, setting '
-                             f'only {", ".join(f"effects.{name}" for name in EFFECTS)}')
+                             f'only {", ".join(f"effects.{name}" for name in allowed)}')
 
 
 class DescriptionSimulation(SteppingCore):
@@ -162,12 +168,13 @@ class DescriptionSimulation(SteppingCore):
         from softleg_sim.engines.description import FOOT_FRICTION, MujocoDescription
         from softleg_sim.engines.mujoco import MAX_TIMESTEP
 
-        _check_effects(effects)
         self._start(rate, seed, max_substep, displacement_limit, fall_angle)
         self.model = model
-        self.effects = effects
         self.plant = MujocoDescription(
             model, friction=FOOT_FRICTION if friction is None else friction)
+        _check_effects(effects, self.plant.floating)
+        self.effects = effects
+        self._push(effects)
         if self.plant.floating and self.max_substep > MAX_TIMESTEP:
             raise ParameterError(f'max_substep must be at most {MAX_TIMESTEP!r} s for a '
                                  f'floating base (the contacts\' friction damping), got '
@@ -222,11 +229,17 @@ class DescriptionSimulation(SteppingCore):
         Raises
         ------
         ParameterError
-            If ``effects`` sets others than :data:`EFFECTS`.
+            If ``effects`` sets others than :data:`EFFECTS` (and a floating base's
+            :data:`PUSH`).
         """
-        _check_effects(effects)
+        _check_effects(effects, self.plant.floating)
         self.effects = effects
         self.plant.set_spring_damping(effects.damping)
+        self._push(effects)
+
+    def _push(self, effects: PlantEffects) -> None:
+        self.plant.set_push(effects.push_time, effects.push_end, effects.push_force_x,
+                            effects.push_force_y)
 
     def set_command(self, command: Sequence[float]) -> None:
         """Validate and hold one displacement per spring [rad] from the next step on.

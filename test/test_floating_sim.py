@@ -173,3 +173,31 @@ def test_the_experiment_runs_the_floating_description_headless_and_on_ros(tmp_pa
     assert np.abs(ros.command).max() > 1e-4   # the controller pumped the heave
     assert foot_metrics(tmp_path / 'ros' / '2_0.01') == (runs['ros']['min_normal_force'],
                                                          runs['ros']['slip'])
+
+
+def test_a_push_on_the_base_is_its_impulse(model):
+    # 20 N forward on the base link for 10 ms, from rest: the impulse J = F dt = 0.2 N s moves
+    # the whole robot's momentum by J (the feet's friction acts too, so the body alone takes
+    # less). Right after the push the body moves forward at v <= J / M = 0.2 / 12 = 16.7 mm/s,
+    # against nothing without it; the push is refused for a fixed base in one line.
+    push = PlantEffects(push_force_x=20.0, push_time=0.1, push_duration=0.01)
+    sim = DescriptionSimulation(model, push, RATE)
+    still = DescriptionSimulation(model, PlantEffects(), RATE)
+    start = feet(sim.measure())
+    while not sim.reached(0.11):
+        a, b = sim.step(), still.step()
+    assert 0.2 * (0.2 / 12.0) < a.body_rate[0] - b.body_rate[0] < 0.2 / 12.0
+    assert a.odometry[7] > 0.0
+    while not sim.reached(0.5):
+        sim.step()   # recovering: on its feet, the feet within a millimetre
+    f = feet(sim.measure())
+    assert np.min(f[:, 2]) > 0.0 and np.max(np.abs(f[:, 3:5] - start[:, 3:5])) < 1e-3
+    refused = r"effects \['push_force_x', 'push_time', 'push_duration'\]"
+    with pytest.raises(ParameterError, match=refused):
+        DescriptionSimulation(load_description(three_link()), push, RATE)
+
+
+def three_link() -> str:
+    from test_description_model import three_link_urdf
+
+    return three_link_urdf()

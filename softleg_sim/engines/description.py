@@ -250,9 +250,19 @@ class MujocoDescription:
         self.motor = np.zeros(len(robot.springs))
         """Motor displacements ``d`` [rad] in force, shape (m,)."""
         self.set_motor(self.motor)
+        self._push = (0.0, 0.0, 0.0, 0.0)   # (start [s], end [s], F_x [N], F_z [N])
 
     def __repr__(self) -> str:
         return f'MujocoDescription({self.description!r})'
+
+    def set_push(self, start: float, end: float, force_x: float, force_z: float) -> None:
+        """Push a floating base's base link with ``(force_x, 0, force_z)`` [N] (world axes).
+
+        Over the RK4 steps whose midpoint lies in ``[start, end)`` [s] of simulated time, at the
+        base link's centre of mass (MuJoCo's ``xfrc_applied``), as the quadruped's body is
+        pushed; ``end <= start``: no push.
+        """
+        self._push = (float(start), float(end), float(force_x), float(force_z))
 
     def set_spring_damping(self, damping: float) -> None:
         """Viscous damping ``c_v`` [N m s/rad] >= 0 on every spring angle, from the next step."""
@@ -325,10 +335,23 @@ class MujocoDescription:
             self.model.opt.timestep = self._timestep = h
         model, data = self.model, self.data
         runge_kutta, forward = mujoco.mj_RungeKutta, mujoco.mj_forward
+        start, end, force_x, force_z = self._push
+        pushing = end > start and data.time + n * h > start and data.time < end
+        if pushing:
+            force = data.xfrc_applied[self._base_body]
+            force[0], force[2] = self._pushed(h, force_x, force_z)
         mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_POS, 1)
         for _ in range(n):
             runge_kutta(model, data, 4)
+            if pushing:
+                force[0], force[2] = self._pushed(h, force_x, force_z)
             forward(model, data)
+
+    def _pushed(self, h: float, force_x: float, force_z: float) -> tuple[float, float]:
+        """The push's force ``(F_x, F_z)`` [N] over the step of length ``h`` from now."""
+        start, end, _, _ = self._push
+        middle = self.data.time + 0.5 * h
+        return (force_x, force_z) if start <= middle < end else (0.0, 0.0)
 
     def spring_angles(self) -> tuple[np.ndarray, np.ndarray]:
         """Spring angles ``y = C q`` [rad] and rates ``C q_dot`` [rad/s], each shape (m,)."""
