@@ -44,8 +44,9 @@ def test_the_description_runs_the_quadruped_plant(model):
     # description's CONTACT_LINK_MASS), 1 mm foot spheres on the lower links in the same contact
     # pair, RK4 at 1 ms. They differ in the joints' layout (three base bodies against one) and in
     # the floor's height (the description's feet rest at z = -0.683 m, the quadruped's at 0), so
-    # the trajectories differ by rounding carried through the contact solver alone: 1.4e-12 m
-    # after 3 s driven (measured); 1e-9 m and rad, and 1e-6 N, leave it margin.
+    # the trajectories differ by rounding carried through the contact solver alone: over 3 s
+    # driven 1.6e-12 m, 4.0e-12 rad, 3.5e-10 N at most (measured); 1e-9 m and rad, and 1e-6 N,
+    # leave it margin.
     quadruped = QuadrupedSimulation(QuadrupedParameters(), PlantEffects(), RATE)
     sim = DescriptionSimulation(model, PlantEffects(), RATE)
     floor = model.robot.foot_targets[0, 2]
