@@ -63,7 +63,7 @@ from softleg_sim.stepping import CONTACT_LINK_INERTIA, CONTACT_LINK_MASS
 mujoco = require('mujoco', 'the MuJoCo engine')
 
 __all__ = ['TENDON_PREFIX', 'FLOOR', 'FOOT_PREFIX', 'FOOT_FRICTION', 'LEVEL_TOLERANCE',
-           'description_spec', 'MujocoDescription']
+           'welded_joints', 'description_spec', 'MujocoDescription']
 
 TENDON_PREFIX = 'softleg_spring_'
 """Name prefix of the plant's spring tendons (``softleg_spring_<spring name>``)."""
@@ -99,10 +99,11 @@ def _floor(spec: mujoco.MjSpec, model: DescriptionModel, friction: float) -> Non
         raise ParameterError(f'the feet rest at heights {heights.tolist()} m: one floor plane '
                              'needs them level (within 1e-9 m)')
     mj = robot.model
-    for name in welded_joints(model):
+    welded = welded_joints(model)
+    for name in welded:
         spec.delete(spec.joint(name))
     legs = {mj.jnt_bodyid[mj.joint(robot.joints[i].name).id] for i in robot.legs
-            if robot.joints[i].name not in welded_joints(model)}
+            if robot.joints[i].name not in welded}
     for b in sorted(legs):
         if mj.body_mass[b] >= CONTACT_LINK_MASS:
             continue
@@ -121,7 +122,6 @@ def _floor(spec: mujoco.MjSpec, model: DescriptionModel, friction: float) -> Non
     data = mujoco.MjData(mj)
     data.qpos[robot.qpos] = robot.rest
     mujoco.mj_kinematics(mj, data)
-    welded = welded_joints(model)
     for b in robot.feet:
         name = f'{FOOT_PREFIX}{mj.body(b).name}'
         carrier = b   # the foot link, or the nearest link above it that keeps a joint
@@ -241,6 +241,7 @@ class MujocoDescription:
         self._feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f'{FOOT_PREFIX}{f}')
                       for f in self.feet]
         self._slot_of = [-1] * m.ngeom
+        """Per geom, its foot's index in :attr:`feet` (-1: not a foot)."""
         for i, g in enumerate(self._feet):
             self._slot_of[g] = i
         base_bodies = [m.jnt_bodyid[m.dof_jntid[d]] for d in self._dof]
