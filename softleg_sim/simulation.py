@@ -18,9 +18,9 @@ Simulated time is kept as an integer number of nanoseconds, ``t_ns = k * period_
 Engines (``engine``): ``native`` (:class:`~softleg_sim.engines.native.JointPlant`) or ``mujoco``
 (:class:`~softleg_sim.engines.mujoco.MujocoLeg`, the same interface). Robots (``robot``): the
 leg, or the quadruped on MuJoCo (:class:`softleg_sim.quadruped.QuadrupedSimulation`, the same
-stepping protocol, :class:`softleg_sim.stepping.SteppingCore`), or any fixed-base robot given
-by its description (``robot_description``, a URDF/MJCF text or file, with ``springs_file``) on
-MuJoCo (:class:`softleg_sim.description.DescriptionSimulation`), which
+stepping protocol, :class:`softleg_sim.stepping.SteppingCore`), or any robot given by its
+description (``robot_description``, a URDF/MJCF text or file, with ``springs_file``; a floating
+base on a floor) on MuJoCo (:class:`softleg_sim.description.DescriptionSimulation`), which
 :meth:`SimulatorSettings.simulation` builds from the same settings.
 """
 

@@ -1,7 +1,8 @@
 """Metrics of a run of a robot given by its description, measured on its joint states.
 
-A fixed-base description's joint states (the spring angles ``y`` and their true rates) give its
-whole state, ``q = C^+ y`` (:meth:`~softleg_control.models.base.MechanicalModel.from_joints`),
+A description's joint states (the spring angles ``y`` and their true rates) give its whole
+state, ``q = C^+ y`` (a floating base's pose their least-squares fit;
+:meth:`~softleg_control.models.base.MechanicalModel.from_joints`),
 so :func:`analyze_description` (:class:`DescriptionMetrics`) needs nothing else of the bag. Over
 the steady state (the last third of the run, :mod:`~softleg_control.bags.signals`):
 

@@ -36,8 +36,9 @@ instead, ``--set controller.amplitude_target=0.0`` with the band and the fit dom
 equilibrium, period and the exact one, energies, distance to the manifold, the other modes'
 share, foot normal force, slip) with one line on the amplitude against ``A``.
 
-``--robot-description FILE [--springs FILE] --mode N --amplitude A`` runs any fixed-base robot
-given by its description instead (a URDF/MJCF with springs: no code; parameters from
+``--robot-description FILE [--springs FILE] --mode N --amplitude A`` runs any robot given by
+its description instead (a floating base stands on a floor; its summary adds the feet's
+``min_normal_force`` and ``slip``) (a URDF/MJCF with springs: no code; parameters from
 ``config/description.yaml`` unless ``--config``): one run ``N_A`` on MuJoCo
 (:class:`~softleg_sim.description.DescriptionSimulation`) from rest at its equilibrium, mode
 ``N`` (1-based index in ascending linear frequency, or a declared name; default the model's),
