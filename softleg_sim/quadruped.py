@@ -42,15 +42,21 @@ from softleg_control.errors import (
 )
 from softleg_control.models.quadruped import LEG_NAMES, QuadrupedModel, QuadrupedParameters
 from softleg_sim.engines.native import PlantEffects
-from softleg_sim.stepping import KNEE_BEND_LIMIT, SteppingCore, checked_command
+from softleg_sim.stepping import (
+    CONTACT_LINK_INERTIA,
+    CONTACT_LINK_MASS,
+    KNEE_BEND_LIMIT,
+    SteppingCore,
+    checked_command,
+)
 
 __all__ = ['MIN_LINK_MASS', 'MIN_LINK_INERTIA', 'QuadrupedMeasurement', 'QuadrupedSimulation',
            'FOOT_FIELDS', 'body_odometry', 'foot_values', 'plant_effects']
 
-MIN_LINK_MASS = 0.001
+MIN_LINK_MASS = CONTACT_LINK_MASS
 """Smallest mass [kg] of each plant link on MuJoCo (the model's plus the profile's)."""
 
-MIN_LINK_INERTIA = 1e-5
+MIN_LINK_INERTIA = CONTACT_LINK_INERTIA
 """Smallest inertia [kg m^2] of each plant link on MuJoCo."""
 
 
@@ -87,6 +93,22 @@ class QuadrupedMeasurement:
     body_rate: tuple[float, float, float]
     foot_force: tuple[float, ...]
     foot_position: tuple[float, ...]
+
+    @property
+    def odometry(self) -> tuple[float, ...]:
+        """The body's ``/body/odometry`` (13,) (:func:`body_odometry`).
+
+        Position [m], quaternion ``(x, y, z, w)``, linear [m/s] and angular [rad/s] velocity
+        in ``base_link``.
+        """
+        orientation, linear = body_odometry(self.body, self.body_rate)
+        return (self.body[0], 0.0, self.body[1], *orientation, *linear, 0.0,
+                -self.body_rate[2], 0.0)
+
+    @property
+    def feet(self) -> list[float]:
+        """The ``/feet/contacts`` values, in :data:`FOOT_FIELDS` order (:func:`foot_values`)."""
+        return foot_values(self)
 
 
 FOOT_FIELDS = tuple(f'{leg}_{what}' for leg in LEG_NAMES for what in ('force_x', 'force_z', 'x',
@@ -173,6 +195,9 @@ class QuadrupedSimulation(SteppingCore):
 
     engines = ('mujoco',)
     """The engines it runs on (``engine``)."""
+
+    foot_fields = FOOT_FIELDS
+    """Names of the ``/feet/contacts`` values (:attr:`QuadrupedMeasurement.feet`)."""
 
     @classmethod
     def from_settings(cls, settings) -> QuadrupedSimulation:
