@@ -9,9 +9,18 @@ section 8: for the leg ``theta_turn = theta* + A``; for the massless leg ``theta
 point, half a period), the orbit is a time-reversal-symmetric periodic (brake) orbit exactly
 when every other velocity is 0 there too: ``n - 1`` conditions ``F(A, u) = 0``, solved by
 Newton-Broyden (a forward-difference Jacobian at the start and after a refused step, secant
-updates otherwise). No reflection symmetry is assumed: the link-mass leg
-leans, and its two turning points are not opposite. Where :attr:`MechanicalModel.symmetry`
-declares a reflection that flips the modal coordinate, the quarter orbit to ``q_m = q*_m``
+updates otherwise, none from a step shorter than the difference step: it would measure the
+integration's rounding). The modal coordinate's turning is watched through the linear mode
+``v``: ``eta = v_m v^T M* (q - q*)`` (``M*`` the mass matrix at ``q*``), ``q_m - q*_m`` on the
+linear mode and blind to every other, ``M*``-orthogonal mode. Where many stiffer modes lie
+above (the n-link tentacle: 1294 against 4.87 rad/s at n = 10), ``q_m`` itself carries their
+ripple: a displacement ``e`` off the mode accelerates it by up to ``omega_max^2 e``, which
+already at ``e ~ 1e-4 A`` hides the mode's own pull ``omega^2 A`` and puts zeros into its
+velocity every fast half-period; ``eta`` has neither, and ``F`` stays smooth.
+
+No reflection symmetry is assumed: the link-mass leg leans, and its two turning points are
+not opposite. Where :attr:`MechanicalModel.symmetry` declares a reflection that flips the
+modal coordinate, the quarter orbit to ``eta = 0``
 (reflection-odd coordinates at ``q*``, reflection-even velocities 0 there) gives the same
 orbits at half the cost (``use_symmetry``; ``test/test_normal_modes.py`` checks both agree).
 
@@ -28,7 +37,8 @@ the end raise
 first fold.
 
 Floquet multipliers come from the variational equations over the integrated segment
-(``d Phi / dt = Df(x) Phi``, ``Df`` by central differences), composed by the time reversal
+(``d Phi / dt = Df(x) Phi``, ``Df`` by central differences, fourth-order Magnus steps on the
+mode's own time scale, so that stiff modes cost no more steps), composed by the time reversal
 ``R (q, q_dot) = (q, -q_dot)`` into the monodromy ``M = R Phi_h^-1 R Phi_h`` over one period
 (``Phi_h`` over half a period; from the quarter orbit ``Phi_h = S Phi_q^-1 S Phi_q`` with
 ``S`` the reflection times ``R``).
@@ -64,8 +74,9 @@ _MAX_BRANCH_STEPS = 400      # continuation steps before giving up
 _NATURAL_SLOPE = 0.5         # |dA/ds| above which a step may land on a target amplitude
 _SINGULAR_MARGIN = 1e-3      # MechanicalModel.margin [rad] at which an orbit is refused
 _TIME_LIMIT = 2.0            # longest segment searched, in linear periods of the mode
-_RK4_STEP = 0.01            # h omega_max of the variational RK4 grid
-_MIN_RK4_STEPS = 64
+_MAGNUS_STEP = 0.01          # h omega (the mode's) of the variational Magnus grid
+_MIN_MAGNUS_STEPS = 64
+_TAYLOR_ORDER = 16           # terms of the exponential's series after scaling to norm 1/2
 _UNIT_CIRCLE_TOL = 1e-6      # |mu| - 1 above which a non-trivial multiplier is unstable
 
 
@@ -228,6 +239,15 @@ class _Shooter:
         self.scale = np.concatenate([[reach], scale[self.others]])
         """Scale of each unknown ``z = (A, u)`` [units of q]: ``z = z* + scale * zeta``."""
         self.origin = np.concatenate([[0.0], self.q_star[self.others]])
+        mass = np.asarray(model.mass_matrix(tuple(self.q_star.tolist())), dtype=float)
+        self.filter = column[modal] * (mass @ column)
+        """``w = v_m M* v``, shape (n,): ``eta = w . (q - q*)`` is the modal coordinate's
+        displacement seen through the linear mode (``eta = q_m - q*_m`` on the linear mode
+        ``v``, 0 on every other mode, which is ``M*``-orthogonal to ``v``)."""
+        direction = self.linear_guess(1.0)
+        self.run = abs(direction[0]) / float(np.linalg.norm(direction))
+        """``|dA/ds|`` along the linear mode in the scaled unknowns (1: the modal coordinate
+        alone; about ``1/sqrt(n)`` where ``n`` coordinates move alike)."""
 
     def scaled(self, z: np.ndarray) -> np.ndarray:
         """``zeta = (z - z*) / scale`` of ``z = (A, u)``, ``z* = (0, u*)`` (dimensionless)."""
@@ -259,8 +279,9 @@ class _Shooter:
     def segment(self, z: np.ndarray, dense: bool = False):
         """Integrate from the turning point of ``z`` to the end of the segment.
 
-        The segment ends at the far turning point (modal velocity back to 0) or, on the
-        symmetric path, at the modal crossing ``q_m = q*_m``.
+        The segment ends at the far turning point (``eta_dot`` back to 0, ``eta`` the modal
+        coordinate through the linear mode: :attr:`filter`) or, on the symmetric path, at the
+        modal crossing ``eta = 0``.
 
         Returns
         -------
@@ -279,13 +300,14 @@ class _Shooter:
         """
         from scipy.integrate import solve_ivp
 
-        model, m, n = self.model, self.modal, self.n
+        model, n = self.model, self.n
         side = 1.0 if z[0] > 0.0 else -1.0
         y0 = self.start(z)
         where = (f'from {", ".join(f"{model.coordinates[k]} = {y0[k]:.6g}" for k in range(n))}')
+        w = self.filter
         try:
             model.check(tuple(y0[:n]))
-            pull = side * float(self._rhs(0.0, y0)[n + m])
+            pull = side * float(w @ np.asarray(self._rhs(0.0, y0), dtype=float)[n:])
         except StateError as err:
             raise _FamilyEnd(f'the turning point leaves the valid states {where}: {err}'
                              ) from None
@@ -294,14 +316,14 @@ class _Shooter:
                              f'{where}')
         if self.signs is None:
             def end(t, y):
-                return side * y[n + m]
+                return side * float(w @ y[n:])
 
             end.direction = 1.0
         else:
-            q_star_m = self.q_star[m]
+            offset = float(w @ self.q_star)
 
             def end(t, y):
-                return side * (y[m] - q_star_m)
+                return side * (float(w @ y[:n]) - offset)
 
             end.direction = -1.0
         end.terminal = True
@@ -395,7 +417,10 @@ class _Shooter:
             if np.all(np.abs(step) <= tol * self.size(z)):
                 return z, jac, iteration
             f_new = self.residual(z)
-            jac = jac + np.outer(f_new - f - jac @ step, step) / (step @ step)
+            if np.max(np.abs(step) / self.size(z)) > _JACOBIAN_STEP:
+                # A secant shorter than the difference step measures the integration's
+                # rounding, not the slope: the update would corrupt the Jacobian.
+                jac = jac + np.outer(f_new - f - jac @ step, step) / (step @ step)
             f = f_new
         raise _FamilyEnd(f'Newton did not converge near amplitude '
                          f'{z_pred[0] * self.scale[0]:.6g} {self.unit} '
@@ -406,36 +431,43 @@ class _Shooter:
     def propagator(self, solution, t_end: float) -> np.ndarray:
         """``Phi = d x(t_end) / d x(0)`` along the integrated segment, shape (2 n, 2 n).
 
-        The variational equations ``d Phi / dt = Df(x(t)) Phi`` by classical RK4 on a uniform
-        grid (``h omega_max <= 0.01``, ``omega_max`` the model's highest linear frequency:
-        global error ~1e-10), ``x(t)`` the segment's dense output. ``Df`` at every node and
-        midpoint by central differences (step 1e-5 times ``max(1, |x_i|)``), all in one
-        vectorized :meth:`MechanicalModel.state_derivative` call; the steps' matrices are
-        multiplied by pairs.
+        The variational equations ``d Phi / dt = Df(x(t)) Phi`` by the fourth-order Magnus
+        method on a uniform grid of ``h omega <= 0.01`` (``omega`` the mode's linear
+        frequency, at least 64 steps): on each step ``Phi_k = expm(h/2 (A1 + A2) + sqrt(3)/12
+        h^2 [A2, A1])``, ``A1, A2`` the Jacobian ``Df`` at the step's two Gauss points. The
+        exponential follows the fast modes exactly, so the grid is set by how fast ``Df``
+        changes along the orbit (the mode's own time scale), not by the stiffest mode.
+        ``x(t)`` is the segment's dense output; ``Df`` by central differences (step 1e-5 times
+        ``max(1, |x_i|)``), all in one vectorized :meth:`MechanicalModel.state_derivative`
+        call; the steps' matrices are multiplied by pairs.
         """
         n2 = 2 * self.n
-        steps = max(_MIN_RK4_STEPS, math.ceil(t_end * self.omega_max / _RK4_STEP))
+        steps = max(_MIN_MAGNUS_STEPS, math.ceil(t_end * self.omega / _MAGNUS_STEP))
         h = t_end / steps
-        x = solution.sol(np.linspace(0.0, t_end, 2 * steps + 1))          # (2n, 2N + 1)
+        gauss = math.sqrt(3.0) / 6.0
+        starts = np.arange(steps) * h
+        times = np.stack([starts + (0.5 - gauss) * h, starts + (0.5 + gauss) * h], axis=1)
+        x = solution.sol(times.ravel())                                    # (2n, 2N)
         dx = _VARIATIONAL_STEP * np.maximum(1.0, np.abs(x))
         eye = np.eye(n2)
         batch = np.concatenate([x[:, :, None] + dx[:, :, None] * eye[:, None, :],
                                 x[:, :, None] - dx[:, :, None] * eye[:, None, :]], axis=2)
         f = np.asarray(self.model.state_derivative(batch.reshape(n2, -1)), dtype=float)
         f = f.reshape(n2, x.shape[1], 2 * n2)
-        # jac[k, i, j] = d f_i / d x_j at node k
+        # jac[k, i, j] = d f_i / d x_j at Gauss point k
         jac = np.moveaxis((f[:, :, :n2] - f[:, :, n2:]) / (2.0 * dx.T[None, :, :]), 0, 1)
-        a1, a2, a3 = jac[0:-1:2], jac[1::2], jac[2::2]
-        k1 = a1
-        k2 = a2 @ (eye + 0.5 * h * k1)
-        k3 = a2 @ (eye + 0.5 * h * k2)
-        k4 = a3 @ (eye + h * k3)
-        product = eye + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)         # (N, 2n, 2n)
+        # Velocities over the stiffest mode's frequency: the generator's entries all of the
+        # order of omega_max, not omega_max^2 against 1 (a better scaled exponential).
+        d = np.concatenate([np.ones(self.n), np.full(self.n, 1.0 / self.omega_max)])
+        jac = jac * (d[:, None] / d[None, :])
+        a1, a2 = jac[0::2], jac[1::2]
+        generator = 0.5 * h * (a1 + a2) + (math.sqrt(3.0) / 12.0) * h * h * (a2 @ a1 - a1 @ a2)
+        product = _expm(generator)                                         # (N, 2n, 2n)
         while len(product) > 1:
             if len(product) % 2:
                 product = np.concatenate([product, eye[None]])
             product = product[1::2] @ product[0::2]
-        return product[0]
+        return product[0] * (d[None, :] / d[:, None])
 
     def orbit(self, z: np.ndarray, samples: int) -> NormalMode:
         """Sample the solved orbit of ``z`` over one period, with its Floquet multipliers."""
@@ -484,6 +516,24 @@ class _Shooter:
             q_dot=x[n:])
 
 
+def _expm(a: np.ndarray) -> np.ndarray:
+    """``exp(a)`` of a stack of square matrices, shape (N, k, k): scaling and squaring.
+
+    One scaling ``2^-s`` for the stack brings every matrix to a 1-norm of at most 1/2; the
+    Taylor series to order 16 (truncation below 1e-21 there), then ``s`` squarings.
+    """
+    norm = float(np.max(np.sum(np.abs(a), axis=-2)))
+    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.0 else 0
+    b = a / 2.0 ** squarings
+    eye = np.eye(a.shape[-1])
+    out = eye + b / _TAYLOR_ORDER
+    for k in range(_TAYLOR_ORDER - 1, 0, -1):
+        out = eye + (b @ out) / k
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
 def _null_vector(jac: np.ndarray, previous: np.ndarray) -> np.ndarray:
     """Unit null vector of ``jac`` (shape (n - 1, n)) on the side of ``previous``."""
     rhs = np.zeros(jac.shape[1])
@@ -498,11 +548,13 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
     In the scaled unknowns ``zeta`` (:meth:`_Shooter.scaled`: lengths in units of the mode's
     scale ``S``, the largest requested amplitude rounded to a power of two). From the linear
     mode at ``A0 = +-0.02 S`` (or the smallest target), secant predictor and Newton-Broyden
-    corrector: where the branch runs along the amplitude (``|dA/ds| >= 0.5``) and the next
-    target lies within the step, the step lands on it (amplitude fixed, solved to 1e-12);
-    elsewhere (near folds) a pseudo-arclength step, any target it crosses then solved at fixed
-    amplitude from the interpolated branch. Steps grow by 1.5 up to 0.1 S when Newton is
-    quick, halve when it fails (the Jacobian refreshed by finite differences); below 2e-4 S the
+    corrector: where the branch runs along the amplitude (``|dA/ds| >= 0.5 run``, ``run``
+    the linear mode's ``|dA/ds|``: 1 where the modal coordinate moves alone, about
+    ``1/sqrt(n)`` where ``n`` coordinates move alike) and the next target lies within the
+    step, the step lands on it (amplitude fixed, solved to 1e-12); elsewhere (near folds) a
+    pseudo-arclength step, any target it crosses then solved at fixed amplitude from the
+    interpolated branch. Steps grow by 1.5 up to ``0.1 S / run`` when Newton is quick, halve
+    when it fails (the Jacobian refreshed by finite differences); below ``2e-4 S / run`` the
     family has ended. So the reach of a family within its 400 steps does not depend on the
     units the model is written in.
 
@@ -529,10 +581,13 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
     side = 1.0 if targets[0] > 0.0 else -1.0
     a0 = side * min(_START_AMPLITUDE, abs(targets[0]))
     fixed = np.eye(shooter.n)[0]
+    # Steps measured along the amplitude: an arclength step moves A by about ds * run.
+    max_step, min_step = _MAX_STEP / shooter.run, _MIN_STEP / shooter.run
+    ds = max_step
     z = shooter.linear_guess(a0)
     try:
         jac = shooter.jacobian(z, shooter.residual(z))
-        z, jac, _ = shooter.correct(z, jac, fixed, _NEWTON_TOL, _MAX_STEP)
+        z, jac, _ = shooter.correct(z, jac, fixed, _NEWTON_TOL, max_step)
     except _FamilyEnd as err:
         raise NormalModeError(f'no normal mode of {shooter.name} near the equilibrium (amplitude '
                               f'{a0 * shooter.scale[0]:.3g} {shooter.unit}): {err}') from None
@@ -542,12 +597,12 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
     if pending[0] == a0:
         solved[pending.pop(0)] = z
     reached, fold = abs(a0), None
-    ds = _MAX_STEP
     for _ in range(_MAX_BRANCH_STEPS):
         if not pending:
             return {physical[t]: z for t, z in solved.items()}
         ahead = pending[0] - z[0]
-        natural = abs(tangent[0]) >= _NATURAL_SLOPE and 0.0 < ahead / (ds * tangent[0]) <= 1.0
+        natural = (abs(tangent[0]) >= _NATURAL_SLOPE * shooter.run
+                   and 0.0 < ahead / (ds * tangent[0]) <= 1.0)
         try:
             if natural:
                 z_pred = z + (ahead / tangent[0]) * tangent
@@ -563,7 +618,7 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
                 raise _FamilyEnd('the branch returns through the equilibrium')
         except _FamilyEnd as err:
             ds *= 0.5
-            if ds < _MIN_STEP:
+            if ds < min_step:
                 raise _family_error(shooter, physical[pending[0]], reached, fold,
                                     str(err)) from None
             try:
@@ -581,7 +636,7 @@ def _branch(shooter: _Shooter, targets: list[float]) -> dict[float, np.ndarray]:
         reached = max(reached, abs(z_new[0]))
         z, tangent = z_new, secant
         if iterations <= 3:
-            ds = min(_MAX_STEP, 1.5 * ds)
+            ds = min(max_step, 1.5 * ds)
     raise _family_error(shooter, physical[pending[0]], reached, fold,
                         f'{_MAX_BRANCH_STEPS} continuation steps did not reach it')
 

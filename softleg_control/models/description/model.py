@@ -238,12 +238,11 @@ class DescriptionModel(MechanicalModel):
     def margin(self, y) -> float:
         """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
         if not self._floating and _floats(len(self.joints), y):
-            joints = (self._pinv @ y).tolist()
+            joints = self._pinv @ np.array(y)
         else:
             q, _ = self.from_joints(y, np.zeros(len(self.joints)))
-            joints = self._all_joints(np.asarray(q, dtype=float)).tolist()
-        return float(min(min(x - lo, hi - x) for x, lo, hi in zip(
-            joints, self._lower, self._upper, strict=True)))
+            joints = self._all_joints(np.asarray(q, dtype=float))
+        return float(np.minimum(joints - self._lower, self._upper - joints).min())
 
     # ------------------------------------------------------------------ kinematics
 
@@ -489,6 +488,31 @@ class DescriptionModel(MechanicalModel):
             v = np.array(q_dot, dtype=float)
             return 0.5 * float(v @ self._last_mass[2] @ v)
         return super().kinetic_energy(q, q_dot)
+
+    def energy(self, q, q_dot):
+        """Total energy ``T + V`` [J] (a float for a fixed-base float state).
+
+        A fixed-base state of floats (the controller's reference, every step) takes one
+        ``mj_kinematics`` for both parts: ``V`` from the bodies' heights, ``T = 1/2 q_dot .
+        mj_mulM(q_dot)`` after ``mj_comPos`` and ``mj_crb`` (no dense ``M``).
+        """
+        import mujoco
+        n = len(self.coordinates)
+        if self._floating or not _floats(n, q, q_dot):
+            return super().energy(q, q_dot)
+        robot, data, model = self.robot, self._data, self.robot.model
+        data.qpos[robot.qpos] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_crb(model, data)
+        rates = np.zeros(model.nv)
+        rates[robot.dof] = q_dot
+        momentum = np.empty(model.nv)
+        mujoco.mj_mulM(model, data, momentum, rates)
+        stretch = robot.spring_matrix @ np.array(q) - robot.reference
+        return (0.5 * float(rates @ momentum)
+                + robot.gravity * float(model.body_mass @ data.xipos[:, 2])
+                + 0.5 * float(robot.stiffness @ (stretch * stretch)))
 
     def potential(self, q):
         """``V = sum_b m_b g z_b + sum_s k_s/2 (y_s - q0_s)^2`` [J], shape (...)."""
