@@ -76,6 +76,13 @@ class DescriptionModel(MechanicalModel):
         if not self._floating:
             self._pinv = np.linalg.pinv(robot.spring_matrix)
             self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
+        eye = np.eye(len(self.joints))
+        self._springs_on_coordinates = (not self._floating and self._pinv.shape == eye.shape
+                                        and np.array_equal(self._pinv, eye)
+                                        and np.array_equal(self._torque_map, eye))
+        """One spring on each coordinate, ``C = C^+ = I`` exactly: the fixed-base float paths
+        (:meth:`from_joints`, :meth:`joint_torques`, :meth:`margin`) skip the products, whose
+        result would be the same numbers."""
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
         self._last_q: tuple[np.ndarray, np.ndarray] | None = None
@@ -238,7 +245,7 @@ class DescriptionModel(MechanicalModel):
     def margin(self, y) -> float:
         """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
         if not self._floating and _floats(len(self.joints), y):
-            joints = self._pinv @ np.array(y)
+            joints = np.array(y) if self._springs_on_coordinates else self._pinv @ np.array(y)
         else:
             q, _ = self.from_joints(y, np.zeros(len(self.joints)))
             joints = self._all_joints(np.asarray(q, dtype=float))
@@ -368,6 +375,8 @@ class DescriptionModel(MechanicalModel):
         """
         m = len(self.joints)
         if not self._floating and _floats(m, y, y_dot):
+            if self._springs_on_coordinates:
+                return tuple(y), tuple(y_dot)
             return tuple((self._pinv @ y).tolist()), tuple((self._pinv @ y_dot).tolist())
         y = self._vectors('joint positions y', y, m)
         y_dot = self._vectors('joint rates y_dot', y_dot, m)
@@ -398,6 +407,8 @@ class DescriptionModel(MechanicalModel):
         """Least-norm spring torques ``tau_y`` [N m], shape (m, ...): ``(C A)^T tau_y = tau_q``."""
         n = len(self.coordinates)
         if not self._floating and _floats(n, tau_q):
+            if self._springs_on_coordinates:
+                return tuple(tau_q)
             return tuple((self._torque_map @ tau_q).tolist())
         tau = self._vectors('generalized forces tau_q', tau_q, n)
         if not self._floating:
