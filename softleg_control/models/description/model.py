@@ -80,6 +80,13 @@ class DescriptionModel(MechanicalModel):
         if not self._floating:
             self._pinv = np.linalg.pinv(robot.spring_matrix)
             self._torque_map = np.linalg.pinv(robot.spring_matrix.T)
+        eye = np.eye(len(self.joints))
+        self._springs_on_coordinates = (not self._floating and self._pinv.shape == eye.shape
+                                        and np.array_equal(self._pinv, eye)
+                                        and np.array_equal(self._torque_map, eye))
+        """One spring on each coordinate, ``C = C^+ = I`` exactly: the fixed-base float paths
+        (:meth:`from_joints`, :meth:`joint_torques`, :meth:`margin`) skip the products, whose
+        result would be the same numbers."""
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
         self._last_q: tuple[np.ndarray, ...] | None = None
@@ -261,12 +268,11 @@ class DescriptionModel(MechanicalModel):
     def margin(self, y) -> float:
         """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
         if not self._floating and _floats(len(self.joints), y):
-            joints = (self._pinv @ y).tolist()
+            joints = np.array(y) if self._springs_on_coordinates else self._pinv @ np.array(y)
         else:
             q, _ = self.from_joints(y, np.zeros(len(self.joints)))
-            joints = self._all_joints(np.asarray(q, dtype=float)).tolist()
-        return float(min(min(x - lo, hi - x) for x, lo, hi in zip(
-            joints, self._lower, self._upper, strict=True)))
+            joints = self._all_joints(np.asarray(q, dtype=float))
+        return float(np.minimum(joints - self._lower, self._upper - joints).min())
 
     # ------------------------------------------------------------------ kinematics
 
@@ -409,6 +415,8 @@ class DescriptionModel(MechanicalModel):
         """
         m = len(self.joints)
         if not self._floating and _floats(m, y, y_dot):
+            if self._springs_on_coordinates:
+                return tuple(y), tuple(y_dot)
             return tuple((self._pinv @ y).tolist()), tuple((self._pinv @ y_dot).tolist())
         y = self._vectors('joint positions y', y, m)
         y_dot = self._vectors('joint rates y_dot', y_dot, m)
@@ -439,6 +447,8 @@ class DescriptionModel(MechanicalModel):
         """Least-norm spring torques ``tau_y`` [N m], shape (m, ...): ``(C A)^T tau_y = tau_q``."""
         n = len(self.coordinates)
         if not self._floating and _floats(n, tau_q):
+            if self._springs_on_coordinates:
+                return tuple(tau_q)
             return tuple((self._torque_map @ tau_q).tolist())
         tau = self._vectors('generalized forces tau_q', tau_q, n)
         if not self._floating:
@@ -533,6 +543,31 @@ class DescriptionModel(MechanicalModel):
             v = np.array(q_dot, dtype=float)
             return 0.5 * float(v @ self._last_mass[2] @ v)
         return super().kinetic_energy(q, q_dot)
+
+    def energy(self, q, q_dot):
+        """Total energy ``T + V`` [J] (a float for a fixed-base float state).
+
+        A fixed-base state of floats (the controller's reference, every step) takes one
+        ``mj_kinematics`` for both parts: ``V`` from the bodies' heights, ``T = 1/2 q_dot .
+        mj_mulM(q_dot)`` after ``mj_comPos`` and ``mj_crb`` (no dense ``M``).
+        """
+        import mujoco
+        n = len(self.coordinates)
+        if self._floating or not _floats(n, q, q_dot):
+            return super().energy(q, q_dot)
+        robot, data, model = self.robot, self._data, self.robot.model
+        data.qpos[robot.qpos] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_crb(model, data)
+        rates = np.zeros(model.nv)
+        rates[robot.dof] = q_dot
+        momentum = np.empty(model.nv)
+        mujoco.mj_mulM(model, data, momentum, rates)
+        stretch = robot.spring_matrix @ np.array(q) - robot.reference
+        return (0.5 * float(rates @ momentum)
+                + robot.gravity * float(model.body_mass @ data.xipos[:, 2])
+                + 0.5 * float(robot.stiffness @ (stretch * stretch)))
 
     def potential(self, q):
         """``V = sum_b m_b g z_b + sum_s k_s/2 (y_s - q0_s)^2`` [J], shape (...)."""
