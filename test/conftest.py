@@ -80,13 +80,12 @@ def quadruped_orbits(quadruped_model):
     """The quadruped's exact normal modes ``{mode: [orbit of +A, orbit of -A]}``.
 
     ``A`` the experiment's default target of each mode (sway 0.05 m, heave 0.01 m, pitch
-    0.02 rad: ``QUADRUPED_AMPLITUDES``); sway's pair alone takes tens of CPU seconds.
+    0.02 rad: the model's ``runs.amplitudes``); sway's pair alone takes tens of CPU seconds.
     """
     from softleg_control.manifold.normal_modes import nnm_family
-    from softleg_sim.experiment.runs import QUADRUPED_AMPLITUDES
 
     return {mode: nnm_family(quadruped_model, [target, -target], mode=mode)
-            for mode, target in QUADRUPED_AMPLITUDES.items()}
+            for mode, target in quadruped_model.runs.amplitudes.items()}
 
 
 @pytest.fixture(scope='module')

@@ -144,7 +144,7 @@ def test_the_ros_sweep_stores_the_lockstep_timeout_it_runs_with():
     from softleg_sim.experiment.runs import LOCKSTEP_TIMEOUT, build_specs
     from softleg_sim.tools.experiment_cli import _parser
 
-    (spec,) = build_specs(_parser().parse_args(['--alpha', '0.5']))
+    (spec,) = build_specs(_parser().parse_args(['--alpha', '0.5', '--backend', 'ros']))
     stored = json.loads(spec.custom_data()['softleg.simulator'])
     configured = load_parameters(CONFIG, 'softleg_simulator')['lockstep_timeout']
     assert stored['lockstep_timeout'] == max(configured, LOCKSTEP_TIMEOUT)

@@ -120,7 +120,11 @@ def test_the_node_switches_to_the_kernel_between_two_states_commands_unchanged(
         for i, ((x1, x2), t_ns) in enumerate(stream(leg_model, 200)):
             if i == 40:
                 assert set(paths) == {'loading'}
-                # the loading thread holds the interpreter at most this long at a time
+                # the loading thread (started at the first tick of the node's steady timer,
+                # which a busy machine may not have run yet) holds the interpreter at most this
+                # long at a time
+                assert spin_until(executor, lambda: node._compiled_start._thread is not None,
+                                  TIMEOUT)
                 assert sys.getswitchinterval() == min(interval, SWITCH_INTERVAL)
                 release.set()
                 assert spin_until(executor, lambda: node.step_path == 'compiled', TIMEOUT)
