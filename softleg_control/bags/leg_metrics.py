@@ -42,7 +42,9 @@ from softleg_control.bags.signals import (
     swing_metrics,
     tracking_error,
 )
+from softleg_control.models import robot_class
 from softleg_control.models.base import MechanicalModel
+from softleg_control.models.leg import LegModel
 
 __all__ = [
     'RunMetrics',
@@ -125,7 +127,7 @@ def true_energy_series(run: Run) -> tuple[np.ndarray, np.ndarray]:
     :func:`~softleg_control.bags.reading.load_body`).
     """
     if 'simulator' not in run.parameters or not run.velocity.size \
-            or run.parameters['simulator'].get('robot', 'leg') != 'leg':
+            or robot_class(run.parameters['simulator']) is not LegModel:
         return run.t, np.full(run.t.shape, np.nan)
     (x1, x2), (v1, v2) = run.position.T, run.velocity.T
     return run.t, true_energy(run.parameters['simulator'])(x1, x2, v1, v2)

@@ -119,7 +119,7 @@ class QuadrupedParameters:
         if not isinstance(self.leg, LegParameters):
             raise ParameterError(f'quadruped leg must be LegParameters, got {self.leg!r}')
         for f in fields(self):
-            if f.name == 'leg':
+            if isinstance(getattr(self, f.name), LegParameters):   # the legs, checked above
                 continue
             value = finite_parameter(PREFIX + f.name, getattr(self, f.name))
             if value <= 0.0:

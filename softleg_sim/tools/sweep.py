@@ -67,7 +67,7 @@ from softleg_control.errors import ClusterError, ConfigError, SoftlegError
 from softleg_control.tools.cli import command, fail
 from softleg_control.tools.output import replacing, write_text
 from softleg_sim.experiment.headless import run_headless
-from softleg_sim.experiment.runs import RunSpec, build_specs, parse_set
+from softleg_sim.experiment.runs import SHARED_GROUPS, RunSpec, build_specs, parse_set
 from softleg_sim.loop import warm_up
 
 __all__ = ['GridPoint', 'HEATMAP_METRICS', 'METRIC_FIELDS', 'parse_grid', 'grid_points',
@@ -453,7 +453,7 @@ def key_label(key: str) -> str:
     """Axis label of a grid key, with the parameter's unit: ``controller.alpha [N m]``."""
     group, _, name = key.partition('.')
     unit = _units('simulator' if group == 'simulator' else 'controller').get(
-        key if group == 'leg' else name)
+        key if group in SHARED_GROUPS else name)
     return f'{key} [{unit}]' if unit else key
 
 
