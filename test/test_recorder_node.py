@@ -582,7 +582,8 @@ def test_records_every_message_of_three_1khz_topics_across_processes(ros_context
     # stamped topics: bag time = header stamp to the nanosecond, in order, none twice
     assert stamps['/joint_states'] == stamps['/clock'] == [stamp_ns(i) for i in range(n)]
     # the commands (no stamp) all there, in publication order; bag time = the simulated time of
-    # the newest /clock received before: command i follows clock i out of one process (one
-    # receive thread in the recorder), so it is stamp i, to the nanosecond
+    # the newest /clock published before: command i is published right after clock i, before
+    # clock i + 1 (by the publisher's clock), so it is stamp i, to the nanosecond, whatever the
+    # order or delay in which DDS delivers the two topics (a resent sample included)
     assert data == [[0.01 * i, -0.01 * i] for i in range(n)]
     assert stamps[COMMANDS] == [stamp_ns(i) for i in range(n)]

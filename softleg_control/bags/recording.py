@@ -24,7 +24,7 @@ The log time of a message in the bag is
   (``std_msgs/Header`` first, as in ``sensor_msgs/JointState``, or a ``builtin_interfaces/Time``
   first, as in ``rosgraph_msgs/Clock``): the simulated time of the sample in simulation;
 - otherwise the receive time the caller passes (the recorder node passes the simulated time of
-  the newest ``/clock`` it received before the message).
+  the newest ``/clock`` published before the message).
 
 So bag time is simulated time throughout a simulated run: the analysis and Foxglove's timeline
 agree with the simulator's clock.

@@ -14,9 +14,12 @@ was most of the recorder's CPU). Under an executor that dispatches every message
 (rclpy's ``EventsExecutor``, the in-process runner's) each message is recorded as it comes.
 
 Bag time of a message without a leading stamp (the commands): the simulated time of the
-newest ``/clock`` the recorder received before it (by the receive times the middleware
-gives), when ``/clock`` is recorded and was heard (the oldest ``/clock`` kept for a message
-older than all of them); else the node clock when taken. So the
+newest ``/clock`` published before it (by the source times the middleware gives: the
+publishers' own clocks at ``publish``, so a sample the reliable writer had to resend, or one
+delivered late by another reader's thread, keeps its place; one host's clock, or clocks kept
+in step as ROS deployments across hosts keep them), when ``/clock`` is recorded and was heard
+(the oldest ``/clock`` kept for a message older than all of them); else the node clock when
+taken. So the
 recorder needs no ``use_sim_time`` (rclpy's time source would take ``/clock`` a second time,
 with a callback per message).
 
@@ -242,8 +245,9 @@ class Recorder(CheckedParameters, Node):
         self._record: dict[str, object] = {}   # topic -> record(data, info) of one message
         self._polled = _Polled()
         self._clocks: deque[tuple[int, int]] = deque(maxlen=CLOCK_HISTORY)
-        """``(receive time [ns, the middleware's], simulated time [ns])`` of the newest
-        ``/clock`` messages, in the order taken."""
+        """``(source time [ns, the publisher's], simulated time [ns])`` of the newest
+        ``/clock`` messages, in the order taken (one writer's samples are delivered in
+        publication order)."""
         self.failed = Future()
         """Done, with the error line, once the bag could not be written (module docstring)."""
         try:
@@ -391,9 +395,9 @@ class Recorder(CheckedParameters, Node):
                 return
             stamp = leading_stamp(data) if writer.stamped else None
             if stamp is None:
-                stamp = self._receive_time(info['received_timestamp'])
+                stamp = self._clock_time(info['source_timestamp'])
             elif clocks is not None:
-                clocks.append((info['received_timestamp'], stamp))
+                clocks.append((info['source_timestamp'], stamp))
             writer.write_at(data, stamp)
             attribute(info, stamp)
             if follow is not None:
@@ -406,10 +410,11 @@ class Recorder(CheckedParameters, Node):
         self._record[topic] = record
         self._pending.remove(topic)
 
-    def _receive_time(self, received_ns: int) -> int:
-        """Bag time [ns] of an unstamped message received at ``received_ns`` (module docstring)."""
-        for clock_received, stamp in reversed(self._clocks):
-            if clock_received <= received_ns:
+    def _clock_time(self, published_ns: int) -> int:
+        """Bag time [ns] of an unstamped message published at ``published_ns`` (module
+        docstring)."""
+        for clock_published, stamp in reversed(self._clocks):
+            if clock_published <= published_ns:
                 return stamp
         if self._clocks:   # older than every /clock kept (a backlog): the oldest, same timeline
             return self._clocks[0][1]
@@ -418,8 +423,8 @@ class Recorder(CheckedParameters, Node):
     def _drain(self) -> None:
         """Take and record what every subscription holds, ``/clock`` last (module docstring).
 
-        ``/clock`` last: every ``/clock`` received before a message taken is then known when the
-        message is timed.
+        ``/clock`` last: every ``/clock`` published before a message taken, and received by now,
+        is then known when the message is timed.
         """
         taken = []
         for topic in sorted(self._raw_subscriptions, key=lambda t: t == CLOCK):
