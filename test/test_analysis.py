@@ -326,3 +326,25 @@ def test_replay_compares_with_the_controller_state_or_refuses(tmp_path):
             js.write(encoder.joint_state(k * 1_000_000, NAMES, (0.7, -0.7)), 0)
     with pytest.raises(RecordingError, match='nothing to compare the replay with'):
         replay(load_run(tmp_path / 'joints_only'))
+
+
+def test_run_labels_follow_what_each_law_declares(monkeypatch):
+    # the label is read off the law's record, not its name: a law of gain alpha by alpha, a
+    # swing-targeting law by its target, any other by its band (a plug-in's too)
+    from types import SimpleNamespace
+
+    from softleg_control.bags.runs import run_label
+    from softleg_control.control import regulators
+    from softleg_control.control.energy_law import EnergyLaw
+
+    def run(**controller):
+        return SimpleNamespace(name='bag', parameters={'controller': controller})
+
+    assert run_label(run(regulator='bang_bang', alpha=0.5)) == 'alpha = 0.5 N m'
+    assert (run_label(run(regulator='adaptive', energy_lower=21.0, energy_upper=22.0))
+            == 'adaptive, band [21.0, 22.0] J')
+    plugin = EnergyLaw(regulators.REGULATORS['bang_bang'].function, lambda *a: (), torques=())
+    monkeypatch.setitem(regulators.REGULATORS, 'plug_in', plugin)
+    assert (run_label(run(regulator='plug_in', energy_lower=1.0, energy_upper=2.0))
+            == 'plug_in, band [1.0, 2.0] J')
+    assert run_label(SimpleNamespace(name='bag', parameters={})) == 'bag'

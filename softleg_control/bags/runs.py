@@ -82,18 +82,25 @@ def run_controller(run: Run):
 def run_label(run: Run) -> str:
     """The run's energy law as its figures and tables name it; the bag name when unknown.
 
-    ``alpha = 0.5 N m`` for the laws of gain ``alpha``; the adaptive law (which has none) by
-    its target: ``sway x 0.05 m (adaptive)``, or ``adaptive, band [21.0, 22.0] J``.
+    By what the law's record declares (:class:`~softleg_control.control.energy_law.EnergyLaw`):
+    a law that targets a swing, by its target when one is set (``sway x 0.05 m (adaptive)``);
+    a law of gain ``alpha`` by it (``alpha = 0.5 N m``); any other by its band
+    (``adaptive, band [21.0, 22.0] J``).
     """
+    from softleg_control.control.regulators import REGULATORS
+
     controller = run.parameters.get('controller', {})
-    if controller.get('regulator') == 'adaptive':
-        target = float(controller.get('amplitude_target', 0.0))
+    name = controller.get('regulator')
+    law = REGULATORS.get(name)
+    if law is not None and law.swing is not None:
+        target = float(controller.get(law.swing, 0.0))
         if target > 0.0:
             model = run_model(run)
             m = model.modal_index(controller.get('mode'))
             return (f'{model.mode_name(m)} {model.coordinates[m]} {target:g} {model.units[m]} '
-                    '(adaptive)')
-        return (f'adaptive, band [{controller.get("energy_lower")}, '
+                    f'({name})')
+    if law is not None and 'alpha' not in law.torques:
+        return (f'{name}, band [{controller.get("energy_lower")}, '
                 f'{controller.get("energy_upper")}] J')
     alpha = run.parameters.get('run', {}).get('alpha', controller.get('alpha'))
     return f'alpha = {alpha} N m' if alpha is not None else run.name

@@ -411,8 +411,7 @@ class Recorder(CheckedParameters, Node):
         self._pending.remove(topic)
 
     def _clock_time(self, published_ns: int) -> int:
-        """Bag time [ns] of an unstamped message published at ``published_ns`` (module
-        docstring)."""
+        """Bag time [ns] of an unstamped message published at ``published_ns`` (see above)."""
         for clock_published, stamp in reversed(self._clocks):
             if clock_published <= published_ns:
                 return stamp
