@@ -157,6 +157,53 @@ def test_a_killed_run_keeps_its_parameters_through_recover(tmp_path):
     assert parameters['simulator']['initial.theta'] == 0.12
 
 
+@pytest.mark.ros
+def test_a_recorder_killed_before_its_first_flush_leaves_a_bag_with_its_parameters(tmp_path):
+    # SIGKILL as soon as the recorder says it records, its flush timer an hour away, nothing
+    # publishing: the file holds the header, the run's parameters and the topics (it was a
+    # 0-byte .mcap), and --recover makes a valid bag of it: every topic, no message, the
+    # parameters in its metadata.yaml.
+    import yaml
+    from ros_helpers import domain_id
+    from rosbags.highlevel import AnyReader
+
+    from softleg_control.bags.recording import DEFAULT_TOPICS
+    from softleg_control.topics import SOURCES
+
+    bag, params = tmp_path / 'killed', tmp_path / 'recorder.yaml'
+    params.write_text(yaml.safe_dump({'softleg_recorder': {'ros__parameters': {
+        'output': str(bag), 'flush_period': 3600.0,
+        'custom_data': ['softleg.run={"alpha": 0.7}']}}}))
+    recorder = subprocess.Popen(
+        [sys.executable, '-m', 'softleg_control.ros.recorder_node', '--ros-args',
+         '--params-file', str(params)], cwd=ROOT, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True, env=dict(os.environ, ROS_DOMAIN_ID=domain_id(7)))
+    try:
+        lines = []
+        while not any('recording 5 topics' in line for line in lines):
+            lines.append(recorder.stdout.readline())
+            assert lines[-1] or recorder.poll() is None, lines
+        recorder.send_signal(signal.SIGKILL)
+    finally:
+        recorder.kill()
+        recorder.communicate()
+    assert not (bag / 'metadata.yaml').exists()
+    assert (bag / 'killed.mcap').stat().st_size > 0
+    counts = recover(bag, tmp_path / 'recovered')
+    # subscribed or added at start-up: the five default topics, the sources and the leg's
+    # visuals (no controller parameters in custom_data: no energy), none with a message
+    topics = sorted([*DEFAULT_TOPICS, SOURCES, '/robot_description', '/tf'])
+    assert counts == dict.fromkeys(topics, 0)
+    information = yaml.safe_load((tmp_path / 'recovered' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']
+    assert information['custom_data'] == {'softleg.run': '{"alpha": 0.7}'}
+    assert sorted(t['topic_metadata']['name']
+                  for t in information['topics_with_message_count']) == topics
+    with AnyReader([tmp_path / 'recovered']) as reader:
+        assert sorted(c.topic for c in reader.connections) == topics   # summary, index read
+        assert list(reader.messages()) == []
+
+
 def test_recover_refuses_bytes_that_are_no_mcap(tmp_path):
     (tmp_path / 'bag').mkdir()
     (tmp_path / 'bag' / 'bag.mcap').write_bytes(b'PK\x03\x04 this is a zip, not a bag' * 10)

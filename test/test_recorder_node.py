@@ -25,7 +25,7 @@ from ros_helpers import spin_until, wait_for_matching
 from rosbags.highlevel import AnyReader
 
 from softleg_control.bags.codec import jazzy_typestore
-from softleg_control.bags.recording import recover
+from softleg_control.bags.recording import DEFAULT_TOPICS, recover
 from softleg_control.description.urdf import Transform
 from softleg_control.errors import RecordingError
 from softleg_control.topics import SOURCES
@@ -516,9 +516,10 @@ def test_a_killed_recording_leaves_a_readable_mcap(ros_context, tmp_path, pace):
         for _ in NonSeekingReader(stream).iter_messages(log_time_order=False):
             pass  # the killed file has no summary and no footer
     assert flushed_stamps(path / 'run.mcap') == [stamp_ns(i) for i in range(n)]
-    # with the record of the one publisher (test_input_sources.py)
-    assert recover(path, tmp_path / 'recovered') == {'/joint_states': n, SOURCES: 1} \
-        | visual_counts(n)
+    # with the record of the one publisher (test_input_sources.py), and the topics subscribed
+    # at start-up that got no message
+    assert recover(path, tmp_path / 'recovered') == dict.fromkeys(DEFAULT_TOPICS, 0) | {
+        '/joint_states': n, SOURCES: 1} | visual_counts(n)
     out = subprocess.run([RECORDER, '--recover', str(path), str(tmp_path / 'again')],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr

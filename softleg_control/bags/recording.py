@@ -394,6 +394,7 @@ class BagWriter:
             with self._writing():
                 if self._writer.custom_data:
                     write_start_metadata(bio, self._writer.custom_data)
+                bio.flush()   # a kill from now on leaves the header and the parameters
                 self._start_size = bio.tell()
         return self
 
@@ -714,9 +715,25 @@ class BagWriter:
             if self.storage == 'mcap':
                 if storage.chunk.msgs:
                     self._close_chunk()
+                elif storage.chunk.bio.tell():   # topics added, no message since: see below
+                    self._write_topics()
                 storage.bio.flush()
             else:
                 storage.conn.commit()
+
+    def _write_topics(self) -> None:
+        """The Schema and Channel records of a chunk without messages, into the file itself.
+
+        rosbags puts them into the pending chunk, which :meth:`flush` writes only once a
+        message is in it; MCAP allows them outside chunks too (the summary repeats them), so a
+        flushed file names its topics before their first message and :func:`recover` keeps
+        them. Bytes before any message count as the file's start (:meth:`_abandon`).
+        """
+        storage = self._writer.storage
+        storage.bio.write(storage.chunk.bio.getvalue())
+        storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+        if not any(self._writer.counts.values()):
+            self._start_size = storage.bio.tell()
 
     def close(self) -> None:
         """Write the summary and ``metadata.yaml``; a closed bag stays closed."""
@@ -840,7 +857,8 @@ def recover(source: str | Path, output: str | Path) -> dict[str, int]:
 
     A killed recorder leaves ``<bag>/<bag>.mcap`` without summary and ``metadata.yaml``. This
     reads it with the ``mcap`` streaming reader up to the last complete chunk and writes every
-    message, with its schema, channel QoS and log time, into a new bag, with the run's
+    topic (its schema and channel QoS; one without messages too) and every message (its log
+    time) into a new bag, with the run's
     ``custom_data`` written at the start of the file (:data:`START_METADATA`).
 
     Parameters
@@ -880,7 +898,6 @@ def recover(source: str | Path, output: str | Path) -> dict[str, int]:
         raise RecordingError(f'{str(source)!r} is not an MCAP file (it starts with {head!r})')
     bag: BagWriter | None = None
     schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
     writers: dict[int, TopicWriter] = {}
     custom: dict[str, str] = {}
     try:
@@ -897,19 +914,15 @@ def recover(source: str | Path, output: str | Path) -> dict[str, int]:
                         bag = BagWriter(output, custom_data=custom).open()
                     if isinstance(record, Schema):
                         schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        channels[record.id] = record
+                    elif isinstance(record, Channel):   # its topic, messages or not
+                        schema = schemas.get(record.schema_id)
+                        if schema is not None and record.id not in writers:
+                            qos = parse_qos(record.metadata.get('offered_qos_profiles', ''))
+                            writers[record.id] = bag.add_topic(record.topic, schema.name, qos)
                     elif isinstance(record, Message):
                         writer = writers.get(record.channel_id)
                         if writer is None:
-                            channel = channels.get(record.channel_id)
-                            schema = (schemas.get(channel.schema_id) if channel is not None
-                                      else None)
-                            if schema is None:
-                                continue   # a message without its channel: not ours to keep
-                            qos = parse_qos(channel.metadata.get('offered_qos_profiles', ''))
-                            writer = bag.add_topic(channel.topic, schema.name, qos)
-                            writers[record.channel_id] = writer
+                            continue   # a message without its channel: not ours to keep
                         writer.write_at(record.data, record.log_time)
             except (McapError, EOFError, struct.error, ValueError, UnicodeDecodeError):
                 pass

@@ -39,7 +39,10 @@ lost samples, and 1000 queued messages (1 s at 1 kHz) ride out the time a chunk 
 
 Stops cleanly on SIGINT and SIGTERM: the bag is closed, its summary and ``metadata.yaml`` are
 written. A run killed harder (SIGKILL) keeps every message up to the last chunk flush
-(``flush_period``); ``softleg-record --recover BAG OUT`` makes a complete bag of it.
+(``flush_period``); ``softleg-record --recover BAG OUT`` makes a complete bag of it. The
+file's header, the run's parameters (``custom_data``) and the topics subscribed at start-up
+are on disk before the node logs ``recording N topics``: a kill at any instant after leaves a
+file ``--recover`` makes a whole bag of, with its parameters and topics, if no message yet.
 
 A bag that cannot be written (full disk, vanished folder) stops the recording: the error, one
 line naming the path and the free space, goes to the log and as ``ERROR`` on ``/diagnostics``
@@ -280,6 +283,11 @@ class Recorder(CheckedParameters, Node):
         self._discovery_timer = self.create_timer(discovery_period, self._discover, clock=wall)
         self._flush_timer = self.create_timer(flush_period, self._guarded(self._flush),
                                               clock=wall)
+        try:   # the header, the parameters and the topics on disk before the first message
+            self.bag.flush()
+        except RecordingError:
+            self.destroy_node()
+            raise
         self.get_logger().info(f'recording {len(topics)} topics to {str(self.bag.path)!r}')
 
     def _guarded(self, callback):
@@ -411,8 +419,10 @@ class Recorder(CheckedParameters, Node):
         self._pending.remove(topic)
 
     def _clock_time(self, published_ns: int) -> int:
-        """Bag time [ns] of an unstamped message published at ``published_ns`` (module
-        docstring)."""
+        """Bag time [ns] of an unstamped message published at ``published_ns`` [ns].
+
+        See the module docstring.
+        """
         for clock_published, stamp in reversed(self._clocks):
             if clock_published <= published_ns:
                 return stamp
