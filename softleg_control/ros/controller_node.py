@@ -45,7 +45,10 @@ the node logs an error naming the topic's publishers and ``/diagnostics`` says E
 they come (:class:`softleg_control.ros.input_sources.InputSource`; ``foreign_messages``
 counts them). A publisher silent for
 :data:`~softleg_control.ros.input_sources.SOURCE_TIMEOUT` is gone: a restarted simulator
-is followed at once.
+is followed at once. ``/clock`` likewise under ``use_sim_time``: the node's time is set by
+the first publisher's alone (:func:`~softleg_control.ros.input_sources.follow_one_clock`), a
+second one's ignored unless ``allow_multiple_publishers``, reported the same way
+(``foreign_clocks``).
 
 Start-up: the node answers with the controller's Python step from its first joint state; where
 numba is installed, a thread meanwhile imports it and loads the model's compiled step (from
@@ -131,7 +134,7 @@ from softleg_control.models import (
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
-from softleg_control.ros.input_sources import InputSource, subscribe_with_info
+from softleg_control.ros.input_sources import InputSource, follow_one_clock, subscribe_with_info
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -200,7 +203,9 @@ class ControllerNode(CheckedParameters, Node):
         self._subscription = subscribe_with_info(
             self, JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
         self.input_source = InputSource(self, self._subscription.topic_name,
-                                   values['allow_multiple_publishers'])
+                                        values['allow_multiple_publishers'])
+        self.clock_source = follow_one_clock(self, values['allow_multiple_publishers'])
+        """The source followed on ``/clock`` (under ``use_sim_time``; module docstring)."""
         self.statistics = StateStatistics()
         """The per-state counters published on ``/diagnostics``."""
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
@@ -334,8 +339,9 @@ class ControllerNode(CheckedParameters, Node):
             'a joint state older than this by the node clock gets the safe command (0: no check)',
             's', 0.0, 60.0))
         self.declare_parameter('allow_multiple_publishers', False, ParameterDescriptor(
-            description='act on the joint states of every publisher of joint_state_topic, '
-                        'not only the first (a second one is reported as ERROR either way)',
+            description='act on the joint states of every publisher of joint_state_topic '
+                        'and take the time of every publisher of /clock (use_sim_time), not '
+                        'only the first\'s (a second one is reported as ERROR either way)',
             read_only=True))
         self.declare_parameter(
             'joint_state_topic', JOINT_STATES,
@@ -419,11 +425,12 @@ class ControllerNode(CheckedParameters, Node):
     def _diagnostic_status(self):
         report = self.statistics.report()
         values = (report.key_values() + self.input_source.key_values()
-                  + [('step', self.step_path)])
+                  + self.clock_source.key_values() + [('step', self.step_path)])
         troubled = report.dropped_states or report.safe_commands or report.watchdog_timeouts
-        intruded = self.input_source.status()
-        if intruded is not None:
-            return ERROR, intruded, values
+        intruded = [text for text in (self.input_source.status(), self.clock_source.status())
+                    if text is not None]
+        if intruded:
+            return ERROR, '; '.join(intruded), values
         if time.monotonic_ns() - self._stale_ns < STALE_HOLD * 1e9:
             return (ERROR, f'late states: {report.stale_states} older than max_state_age '
                            'answered with the safe command', values)

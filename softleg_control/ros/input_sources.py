@@ -12,6 +12,12 @@ graph), and reported ``ERROR`` on ``/diagnostics`` while they come and for
 A source silent for :data:`SOURCE_TIMEOUT` is dead: a restarted peer (its new publisher
 numbers its messages from 1 again, a second or more after the old one fell silent) is then
 followed at once.
+
+``/clock`` too: under ``use_sim_time`` rclpy's :class:`~rclpy.time_source.TimeSource`
+subscribes it and sets the node's ROS time from every message, a second simulator's
+included (its time jumping between the two). :func:`follow_one_clock` gives a node the
+:class:`OneClockTimeSource` instead: rclpy's, its subscription's callback taking the message
+info, the ROS time set from the source followed alone.
 """
 
 from __future__ import annotations
@@ -20,12 +26,16 @@ import time
 from collections.abc import Callable
 
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.time_source import TimeSource
+from rosgraph_msgs.msg import Clock
 
 from softleg_control.sources import SourceTracker
+from softleg_control.topics import CLOCK
 
-__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'graph_publishers', 'publishers_text',
-           'subscribe_with_info']
+__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'OneClockTimeSource',
+           'follow_one_clock', 'graph_publishers', 'publishers_text', 'subscribe_with_info']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -86,13 +96,19 @@ class InputSource:
         The topic's resolved name.
     allow : bool
         Accept foreign messages too (still reported).
+    key : str
+        Key of the foreign messages' count in :meth:`key_values`.
+    timeout : float
+        Silence [s, wall clock] after which a source is dead.
     """
 
-    def __init__(self, node: Node, topic: str, allow: bool) -> None:
+    def __init__(self, node: Node, topic: str, allow: bool, key: str = 'foreign_messages',
+                 timeout: float = SOURCE_TIMEOUT) -> None:
         self._node = node
         self.topic = topic
         self.allow = allow
-        self.tracker = SourceTracker(round(SOURCE_TIMEOUT * 1e9))
+        self.key = key
+        self.tracker = SourceTracker(round(timeout * 1e9))
         self._text = ''
         self._numbered = True
 
@@ -128,4 +144,45 @@ class InputSource:
 
     def key_values(self) -> list[tuple[str, str]]:
         """``(key, value)`` pairs for ``/diagnostics``: the foreign messages so far."""
-        return [('foreign_messages', str(self.tracker.foreign))]
+        return [(self.key, str(self.tracker.foreign))]
+
+
+class OneClockTimeSource(TimeSource):
+    """rclpy's time source of ``node``, its ROS time set by one ``/clock`` source alone.
+
+    The subscription rclpy's makes (``/clock``, best effort, keep last 1) with the message
+    info, each message handed to :attr:`source` (:class:`InputSource`, its count keyed
+    ``foreign_clocks``): those of a second publisher are ignored unless ``allow``.
+    """
+
+    def __init__(self, node: Node, allow: bool) -> None:
+        self.source = InputSource(node, CLOCK, allow, key='foreign_clocks')
+        """The source followed on ``/clock``."""
+        super().__init__(node=node)
+
+    def _subscribe_to_clock_topic(self) -> None:   # rclpy's, with the message info
+        node = self._get_node()
+        if self._clock_sub is None and node is not None:
+            self._clock_sub = subscribe_with_info(
+                node, Clock, CLOCK, self._on_clock,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def _on_clock(self, message: Clock, info: dict) -> None:
+        if self.source.accept(info):
+            self.clock_callback(message)
+
+
+def follow_one_clock(node: Node, allow: bool) -> InputSource:
+    """Give ``node`` a :class:`OneClockTimeSource` for rclpy's; returns its ``/clock`` source.
+
+    Call right after ``Node.__init__``: rclpy's time source is detached (its ``/clock``
+    subscription destroyed, its ``use_sim_time`` callback removed) and the new one attached
+    to the node and its clock (rclpy has no public way to choose a node's time source).
+    """
+    rclpy_source = node._time_source
+    node.remove_on_set_parameters_callback(rclpy_source._on_parameter_event)
+    rclpy_source.detach_node()
+    one = OneClockTimeSource(node, allow)
+    one.attach_clock(node.get_clock())
+    node._time_source = one
+    return one.source

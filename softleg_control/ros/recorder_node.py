@@ -33,6 +33,11 @@ topic not yet attributed to another source; ``null`` if the graph leaves several
 ``publishers`` (all the graph shows then). So a bag records which publisher sent its messages:
 two simulators on one ``ROS_DOMAIN_ID``, or a restarted one, are two sources of
 ``/joint_states``, which :func:`softleg_control.bags.analysis.analyze_bag` refuses.
+The unstamped messages are timed by the ``/clock`` of its first source alone
+(:class:`~softleg_control.ros.input_sources.InputSource`): a second simulator's clock is
+recorded but not taken (unless ``allow_multiple_publishers``), logged as an error naming the
+publishers, and reported ``ERROR`` on ``/diagnostics`` (status ``softleg_recorder``, 1 Hz,
+``foreign_clocks``) while it comes, then ``OK`` once.
 
 QoS: reliable, volatile, keep last ``qos_depth`` (default 1000) — a reliable publisher resends
 lost samples, and 1000 queued messages (1 s at 1 kHz) ride out the time a chunk takes to write.
@@ -66,6 +71,9 @@ discovery_period : float
     Wall-clock period [s] at which the graph is searched for topics not yet subscribed.
 custom_data : list of str
     ``key=value`` pairs stored in ``metadata.yaml`` (run parameters, read by the analysis).
+allow_multiple_publishers : bool
+    Time the unstamped messages by every publisher's ``/clock``, not only the first's (a
+    second one is reported ``ERROR`` either way).
 visuals : bool
     Write what a viewer needs into the bag, computed from ``/joint_states``
     (:mod:`softleg_control.bags.visuals`): ``/robot_description`` once, ``/tf`` at 100 Hz, and
@@ -92,7 +100,7 @@ import time
 from collections import deque
 from datetime import datetime, timezone
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -104,7 +112,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rclpy.task import Future
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 
 from softleg_control.bags.reading import run_parameters
 from softleg_control.bags.recording import (
@@ -118,7 +126,8 @@ from softleg_control.bags.recording import (
 from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
 from softleg_control.models import DEFAULT_ROBOT, MODELS, free_body, robot_class
-from softleg_control.ros.input_sources import graph_publishers, subscribe_with_info
+from softleg_control.ros.diagnostics import PERIOD
+from softleg_control.ros.input_sources import InputSource, graph_publishers, subscribe_with_info
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -233,6 +242,11 @@ class Recorder(CheckedParameters, Node):
             **read_only)).value
         custom = self.declare_parameter('custom_data', [''], ParameterDescriptor(
             description='key=value pairs stored in metadata.yaml', **read_only)).value
+        self._allow = self.declare_parameter('allow_multiple_publishers', False,
+                                             ParameterDescriptor(
+            description='time the unstamped messages by every publisher\'s /clock, not only '
+                        'the first\'s (a second one is reported as ERROR either way)',
+            **read_only)).value
         visuals = self.declare_parameter('visuals', True, ParameterDescriptor(
             description='write /robot_description, /tf (and /softleg/energy) computed from '
                         '/joint_states', **read_only)).value
@@ -249,8 +263,11 @@ class Recorder(CheckedParameters, Node):
         self._polled = _Polled()
         self._clocks: deque[tuple[int, int]] = deque(maxlen=CLOCK_HISTORY)
         """``(source time [ns, the publisher's], simulated time [ns])`` of the newest
-        ``/clock`` messages, in the order taken (one writer's samples are delivered in
-        publication order)."""
+        ``/clock`` messages of the source followed, in the order taken (one writer's samples
+        are delivered in publication order)."""
+        self.clock_source: InputSource | None = None
+        """The source followed on ``/clock`` (None: not recorded)."""
+        self._clock_reported = False   # ERROR published for a second /clock since the last OK
         self.failed = Future()
         """Done, with the error line, once the bag could not be written (module docstring)."""
         try:
@@ -283,6 +300,7 @@ class Recorder(CheckedParameters, Node):
         self._discovery_timer = self.create_timer(discovery_period, self._discover, clock=wall)
         self._flush_timer = self.create_timer(flush_period, self._guarded(self._flush),
                                               clock=wall)
+        self._sources_timer = self.create_timer(PERIOD, self._report_clock_sources, clock=wall)
         try:   # the header, the parameters and the topics on disk before the first message
             self.bag.flush()
         except RecordingError:
@@ -309,13 +327,10 @@ class Recorder(CheckedParameters, Node):
         self._raw_subscriptions.clear()
         self._flush_timer.cancel()
         self._drain_timer.cancel()
-        status = DiagnosticStatus(level=DiagnosticStatus.ERROR, name=self.get_name(),
-                                  message=f'recording stopped: {text}', hardware_id='softleg')
-        message = DiagnosticArray(status=[status])
+        self._sources_timer.cancel()
 
         def publish() -> None:
-            message.header.stamp = self.get_clock().now().to_msg()
-            self._diagnostics.publish(message)
+            self._publish_status(DiagnosticStatus.ERROR, f'recording stopped: {text}')
 
         publish()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -328,6 +343,27 @@ class Recorder(CheckedParameters, Node):
                 self.failed.set_result(text)
 
         self._failure_timer = self.create_timer(0.25, repeat, clock=wall)
+
+    def _publish_status(self, level: bytes, text: str,
+                        values: list[tuple[str, str]] | None = None) -> None:
+        """One status ``softleg_recorder`` on ``/diagnostics``."""
+        status = DiagnosticStatus(level=level, name=self.get_name(), message=text,
+                                  hardware_id='softleg',
+                                  values=[KeyValue(key=k, value=v) for k, v in values or ()])
+        self._diagnostics.publish(DiagnosticArray(
+            header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
+    def _report_clock_sources(self) -> None:
+        """``ERROR`` while a second ``/clock`` comes, ``OK`` once after (module docstring)."""
+        source = self.clock_source
+        text = source.status() if source is not None else None
+        if text is not None:
+            self._publish_status(DiagnosticStatus.ERROR, text, source.key_values())
+            self._clock_reported = True
+        elif self._clock_reported:
+            self._publish_status(DiagnosticStatus.OK, 'one source on /clock again',
+                                 source.key_values())
+            self._clock_reported = False
 
     @property
     def counts(self) -> dict[str, int]:
@@ -376,22 +412,21 @@ class Recorder(CheckedParameters, Node):
     def _subscribe(self, topic: str, msgtype: str) -> None:
         writer = self.bag.add_topic(topic, msgtype, self._offered)
         follow = self._follow.get(topic)
-        tracker = SourceTracker(round(SOURCE_TIMEOUT * 1e9))
+        clock_source = None
+        if topic == CLOCK:   # the clocks of the source followed time the unstamped messages
+            clock_source = self.clock_source = InputSource(
+                self, topic, self._allow, key='foreign_clocks', timeout=SOURCE_TIMEOUT)
+        tracker = (clock_source.tracker if clock_source is not None
+                   else SourceTracker(round(SOURCE_TIMEOUT * 1e9)))
         attributed: dict[int, str | None] = {}   # source index -> its publisher (None: unknown)
-        clocks = self._clocks if topic == CLOCK else None
 
-        def attribute(info: dict, stamp: int) -> None:
-            """Tell the message's source; record a new one (module docstring)."""
-            count = tracker.count
-            number = info['publication_sequence_number']
-            source = tracker.source(number, time.monotonic_ns())
-            if tracker.count == count:
-                return
+        def attribute(number: int, stamp: int) -> None:
+            """Record the new source (the newest) of message ``number`` (module docstring)."""
             graph = graph_publishers(self, topic)
             free = [gid for gid in graph if gid not in attributed.values()]
             gid = free[0] if len(free) == 1 else None
-            attributed[source.index] = gid
-            record = {'topic': topic, 'source': source.index, 'number': number,
+            attributed[tracker.count] = gid
+            record = {'topic': topic, 'source': tracker.count, 'number': number,
                       'publisher': graph[gid] if gid is not None else None,
                       'publishers': sorted(graph.values())}
             self._sources_writer.write(serialize_message(String(data=json.dumps(record))),
@@ -401,13 +436,19 @@ class Recorder(CheckedParameters, Node):
             """Write one message, its source and its visuals."""
             if self.failed.done() or not self.bag.is_open:
                 return
+            count = tracker.count
+            number = info['publication_sequence_number']
+            if clock_source is None:
+                tracker.source(number, time.monotonic_ns())
+            followed = clock_source is not None and clock_source.accept(info)
             stamp = leading_stamp(data) if writer.stamped else None
             if stamp is None:
                 stamp = self._clock_time(info['source_timestamp'])
-            elif clocks is not None:
-                clocks.append((info['source_timestamp'], stamp))
+            elif followed:
+                self._clocks.append((info['source_timestamp'], stamp))
             writer.write_at(data, stamp)
-            attribute(info, stamp)
+            if tracker.count != count:
+                attribute(number, stamp)
             if follow is not None:
                 follow(data)
 
