@@ -28,12 +28,15 @@ from softleg_control.extras import require
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-__all__ = ['MessageEncoder', 'JointStateDecoder', 'decode_float64_array', 'jazzy_typestore']
+__all__ = ['MessageEncoder', 'JointStateDecoder', 'decode_float64_array', 'jazzy_typestore',
+           'leading_stamp']
 
 _TIME = 'builtin_interfaces/msg/Time'
 _HEADER = 'std_msgs/msg/Header'
 _JOINT_STATE = 'sensor_msgs/msg/JointState'
 _ARRAY = 'std_msgs/msg/Float64MultiArray'
+_STAMP = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
 
 
 @functools.cache
@@ -300,3 +303,20 @@ def _flat_arrays(arrays) -> list:
     return flat
 
 
+def leading_stamp(data: bytes | memoryview) -> int | None:
+    """The time stamp [ns] at the start of a serialized stamped message, or None.
+
+    ``data`` is a CDR message (4-byte encapsulation header, then ``int32 sec, uint32 nanosec``)
+    of a type for which :func:`softleg_control.bags.recording.starts_with_stamp` holds. None
+    for an encapsulation other than plain CDR (little- or big-endian) or a message too short to
+    hold a stamp.
+    """
+    if len(data) < 12 or data[0] != 0:
+        return None
+    if data[1] == 1:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+    elif data[1] == 0:
+        sec, nanosec = _STAMP_BE.unpack_from(data, 4)
+    else:
+        return None
+    return sec * 1_000_000_000 + nanosec

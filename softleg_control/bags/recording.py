@@ -82,7 +82,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import PendingChunk
 from rosbags.typesys.store import Typestore
 
-from softleg_control.bags.codec import _HEADER, _TIME, jazzy_typestore
+from softleg_control.bags.codec import _HEADER, _TIME, jazzy_typestore, leading_stamp
 from softleg_control.bags.metadata import dump_yaml
 from softleg_control.errors import RecordingError
 from softleg_control.tools.output import write_failure as _write_failure
@@ -177,8 +177,6 @@ _CHUNK_INDEX_END = struct.Struct('<QIQQ')
 """Chunk Index record after its offsets: message index length, compression (the empty
 string's length), compressed and uncompressed size [bytes]."""
 
-_STAMP = struct.Struct('<iI')
-_STAMP_BE = struct.Struct('>iI')
 _UNSPECIFIED = QosTime(0, 0)  # the RMW's "default" duration: no deadline, lifespan, lease
 
 
@@ -254,24 +252,6 @@ def starts_with_stamp(typestore: Typestore, msgtype: str) -> bool:
             return False
         msgtype = desc
     return True
-
-
-def leading_stamp(data: bytes | memoryview) -> int | None:
-    """The time stamp [ns] at the start of a serialized stamped message, or None.
-
-    ``data`` is a CDR message (4-byte encapsulation header, then ``int32 sec, uint32 nanosec``)
-    of a type for which :func:`starts_with_stamp` holds. None for an encapsulation other than
-    plain CDR (little- or big-endian) or a message too short to hold a stamp.
-    """
-    if len(data) < 12 or data[0] != 0:
-        return None
-    if data[1] == 1:
-        sec, nanosec = _STAMP.unpack_from(data, 4)
-    elif data[1] == 0:
-        sec, nanosec = _STAMP_BE.unpack_from(data, 4)
-    else:
-        return None
-    return sec * 1_000_000_000 + nanosec
 
 
 class TopicWriter:

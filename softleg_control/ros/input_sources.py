@@ -25,12 +25,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.time import Time
 from rclpy.time_source import TimeSource
 from rosgraph_msgs.msg import Clock
 
+from softleg_control.bags.codec import leading_stamp
 from softleg_control.sources import SourceTracker
 from softleg_control.topics import CLOCK
 
@@ -152,12 +155,16 @@ class OneClockTimeSource(TimeSource):
 
     The subscription rclpy's makes (``/clock``, best effort, keep last 1) with the message
     info, each message handed to :attr:`source` (:class:`InputSource`, its count keyed
-    ``foreign_clocks``): those of a second publisher are ignored unless ``allow``.
+    ``foreign_clocks``): those of a second publisher are ignored unless ``allow``. The
+    messages are taken as CDR bytes, their time read from them
+    (:func:`~softleg_control.bags.codec.leading_stamp`: no rclpy message built per tick);
+    one that does not hold a time is ignored, with an error log once.
     """
 
     def __init__(self, node: Node, allow: bool) -> None:
         self.source = InputSource(node, CLOCK, allow, key='foreign_clocks')
         """The source followed on ``/clock``."""
+        self._undecoded = 0
         super().__init__(node=node)
 
     def _subscribe_to_clock_topic(self) -> None:   # rclpy's, with the message info
@@ -165,11 +172,23 @@ class OneClockTimeSource(TimeSource):
         if self._clock_sub is None and node is not None:
             self._clock_sub = subscribe_with_info(
                 node, Clock, CLOCK, self._on_clock,
-                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
 
-    def _on_clock(self, message: Clock, info: dict) -> None:
-        if self.source.accept(info):
-            self.clock_callback(message)
+    def _on_clock(self, raw: bytes, info: dict) -> None:
+        """The source followed's time, set as rclpy's ``clock_callback`` sets it (CDR bytes)."""
+        if not self.source.accept(info):
+            return
+        stamp = leading_stamp(raw)
+        if stamp is None:
+            self._undecoded += 1
+            if self._undecoded == 1:
+                self.source._node.get_logger().error(
+                    f'a /clock message of {len(raw)} bytes holds no time: ignored (and any '
+                    'such after it)')
+            return
+        self._last_time_set = now = Time(nanoseconds=stamp, clock_type=ClockType.ROS_TIME)
+        for clock in self._associated_clocks:
+            clock.set_ros_time_override(now)
 
 
 def follow_one_clock(node: Node, allow: bool) -> InputSource:
