@@ -86,6 +86,13 @@ def test_the_controller_keeps_the_time_of_the_first_clock(ros_context, allow, ex
                     lambda k=k: node.clock_source.tracker.foreign >= k + 1)
         assert node_ns(node) == (500 * S + 2 * MS if allow else first)
         deliver(executor, simulator, first + MS, lambda: node_ns(node) == first + MS)
+        # bytes that hold no time (a raw publisher's 4): ignored, one error logged
+        source = node._time_source
+        deadline = time.monotonic() + TIMEOUT
+        while not source._undecoded and time.monotonic() < deadline:
+            simulator.publisher.publish(b'\x00\x01\x00\x00')
+            spin_until(executor, lambda: source._undecoded > 0, 0.5)
+        assert source._undecoded and node_ns(node) == first + MS
         # /diagnostics (1 Hz) says ERROR, naming both publishers
         assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR
                                                 for s in simulator.diagnostics), TIMEOUT)
