@@ -12,8 +12,8 @@ node and the headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which ca
 in its compiled loop) run this one code.
 
 A model's kernel is ``step(constants, tables, gains, law, modal, modal_equilibrium, y, t_ns,
-clock, memory, out)``, composed of the functions below and the model's own compiled maps, and
-returns
+clock, memory, out)``, :func:`control_step_of` the model's own compiled maps (one text of the
+step for every model: a model module supplies its maps and sizes only), and returns
 
 - :data:`DONE`: the step is done, ``out`` holds its values (:data:`OUTPUT` layout) and
   ``memory`` the filter's and the law's new state, ``clock[0]`` the stamp;
@@ -46,8 +46,9 @@ from softleg_control.control.laws import saturate
 from softleg_control.jit import njit
 
 __all__ = ['GAINS', 'LAW_PARAMS', 'DONE', 'DECLINED', 'gains_array', 'output_size',
-           'output_slices', 'views', 'start', 'screen', 'estimate', 'reference', 'energy_action',
-           'generalized_forces', 'displacements', 'finish', 'commit']
+           'output_slices', 'control_step_of', 'views', 'start', 'screen', 'estimate',
+           'reference', 'energy_action', 'generalized_forces', 'displacements', 'finish',
+           'commit']
 
 GAINS = ('kp', 'kd', 'velocity_cutoff_hz', 'max_displacement', 'state_timeout', 'min_knee_bend',
          'max_joint_angle')
@@ -95,6 +96,65 @@ def output_slices(n: int, m: int) -> dict[str, slice | int]:
         places[name] = at if size is None else slice(at, at + size)
         at += 1 if size is None else size
     return places
+
+
+def control_step_of(module: str, *, n: int, m: int, stiffness: int, margin, from_joints,
+                    energy, mass_matrix, joint_torques):
+    """The compiled control step on a model's maps: ``step(constants, tables, ...)`` above.
+
+    Parameters
+    ----------
+    module : str
+        The model module's ``__name__``, which binds the step as ``control_step`` (pickled by
+        that name).
+    n, m : int
+        The model's coordinates and joints.
+    stiffness : int
+        Where the joints' common series stiffness [N m/rad] sits in ``constants``.
+    margin, from_joints, energy, mass_matrix, joint_torques
+        The model's compiled maps (:func:`~softleg_control.jit.njit`) on ``constants`` ``c``:
+        ``margin(y)`` [rad] (the distance to the singularity, against ``min_knee_bend``),
+        ``from_joints(c, y, y_dot, q, q_dot)``, ``energy(c, q, q_dot)`` [J] (NaN where refused),
+        ``mass_matrix(c, q, mass)`` (``mass`` (n, n)), ``joint_torques(c, q, tau_q,
+        tau_joints)``; each but ``energy`` returns False where the model's Python map raises.
+
+    The step closes over these; numba compiles them into it (direct calls, as a step written
+    out per model) and caches it keyed on this file and the closure's values, the maps by
+    name: their own edits reach it by the source-keyed folder
+    (:mod:`softleg_control.compiled_cache`, softleg's packages). Each model's step has a
+    cache file of its own (numba numbers a file's entries without a lock across processes).
+    """
+
+    def control_step(c, tables, gains, law, modal, modal_equilibrium, y, t_ns, clock, memory,
+                     out):
+        q, q_dot, X, X_dot, tau_q, _, rates, tau_joints = views(out, n, m)
+        dt = start(gains, y, t_ns, clock, memory, margin(y), rates)
+        if dt < 0.0 or not (
+                from_joints(c, y, rates, q, q_dot)
+                and reference(tables, modal, modal_equilibrium, q[modal], q_dot[modal], X,
+                              X_dot)):
+            return DECLINED
+        e = energy(c, X, X_dot)
+        if math.isnan(e):
+            return DECLINED
+        tau_e, alpha, new_state = energy_action(law, gains, memory, m, e,
+                                                q[modal] - modal_equilibrium, q_dot[modal], dt)
+        mass = np.empty((n, n))
+        if not mass_matrix(c, q, mass):
+            return DECLINED
+        generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, alpha, tau_q)
+        if not joint_torques(c, q, tau_q, tau_joints):
+            return DECLINED
+        return finish(gains, out, n, m, np.full(m, c[stiffness]), e, tau_e, alpha, new_state,
+                      dt, y, t_ns, clock, memory)
+
+    control_step.__module__ = module
+    control_step.__qualname__ = 'control_step_' + module.replace('.', '_')   # numba's file name
+    control_step.__doc__ = (f'The controller\'s normal path on {module} ({n} coordinates, {m} '
+                            'joints): :mod:`softleg_control.control.kernels`.')
+    step = njit(cache=True)(control_step)
+    step.__qualname__ = 'control_step'
+    return step
 
 
 @njit(cache=True)

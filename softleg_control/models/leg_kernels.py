@@ -1,13 +1,13 @@
-"""The leg's compiled control step: :class:`LegModel`'s float maps in numba, and the composed step.
+"""The leg's compiled control step: :class:`LegModel`'s float maps in numba, and the step on them.
 
 The compiled twins of :meth:`LegModel.from_joints`, :meth:`LegModel.energy`,
-:meth:`LegModel.mass_matrix` and :meth:`LegModel.joint_torques` on their float path (the same
-IEEE operations in the same order, ``@njit``, no ``fastmath``), on the leg's constants
-(:func:`constants`), and :func:`control_step`, the controller's normal path on them
-(:mod:`softleg_control.control.kernels` for the contract and the shared pieces). Where the
-Python maps raise (a knee bend outside ``[MIN_KNEE_BEND, pi)``, a leg length outside ``(0,
-r_max)``, a non-finite value) these return False and the step is declined, so the Python path
-raises and reports it.
+:meth:`LegModel.mass_matrix`, :meth:`LegModel.joint_torques` and :meth:`LegModel.margin` on
+their float path (the same IEEE operations in the same order, ``@njit``, no ``fastmath``), on
+the leg's constants (:func:`constants`), and :data:`control_step`, the controller's normal path
+on them (:func:`softleg_control.control.kernels.control_step_of`: the contract and the step
+every model shares). Where the Python maps raise (a knee bend outside ``[MIN_KNEE_BEND, pi)``,
+a leg length outside ``(0, r_max)``, a non-finite value) these return False and the step is
+declined, so the Python path raises and reports it.
 """
 
 from __future__ import annotations
@@ -16,20 +16,12 @@ import math
 
 import numpy as np
 
-from softleg_control.control.kernels import (
-    DECLINED,
-    energy_action,
-    finish,
-    generalized_forces,
-    output_slices,
-    reference,
-    start,
-    views,
-)
+from softleg_control.control.kernels import control_step_of, output_slices
 from softleg_control.jit import njit
 from softleg_control.models.knee import MIN_KNEE_BEND
 
-__all__ = ['constants', 'control_step', 'COMMAND']
+__all__ = ['constants', 'from_joints', 'energy', 'mass_matrix', 'joint_torques', 'margin',
+           'control_step', 'COMMAND']
 
 (LINK, R_MAX, M11, M22, H, GRAVITY_1, GRAVITY_2, STIFFNESS, REST_1, REST_2, BEND) = range(11)
 """Places in :func:`constants`."""
@@ -137,30 +129,12 @@ def joint_torques(c, q, tau_q, tau_joints):
 
 
 @njit(cache=True)
-def control_step(c, tables, gains, law, modal, modal_equilibrium, y, t_ns, clock, memory,
-                 out):
-    """The controller's normal path on the leg (:mod:`softleg_control.control.kernels`).
+def margin(y):
+    """:meth:`LegModel.margin`: the knee bend ``x1 - x2`` [rad]."""
+    return y[0] - y[1]
 
-    ``out`` in the :data:`~softleg_control.control.kernels.OUTPUT` layout for 2 coordinates
-    and 2 joints; the margin is the knee bend ``x1 - x2``.
-    """
-    q, q_dot, X, X_dot, tau_q, _, rates, tau_joints = views(out, 2, 2)
-    dt = start(gains, y, t_ns, clock, memory, y[0] - y[1], rates)
-    if dt < 0.0 or not (
-            from_joints(c, y, rates, q, q_dot)
-            and reference(tables, modal, modal_equilibrium, q[modal], q_dot[modal], X, X_dot)):
-        return DECLINED
-    e = energy(c, X, X_dot)
-    if math.isnan(e):
-        return DECLINED
-    tau_e, alpha, new_state = energy_action(law, gains, memory, 2, e,
-                                            q[modal] - modal_equilibrium, q_dot[modal], dt)
-    mass = np.empty((2, 2))
-    if not mass_matrix(c, q, mass):
-        return DECLINED
-    generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, alpha, tau_q)
-    if not joint_torques(c, q, tau_q, tau_joints):
-        return DECLINED
-    stiffness = np.full(2, c[STIFFNESS])
-    return finish(gains, out, 2, 2, stiffness, e, tau_e, alpha, new_state, dt, y, t_ns, clock,
-                  memory)
+
+control_step = control_step_of(__name__, n=2, m=2, stiffness=STIFFNESS, margin=margin,
+                               from_joints=from_joints, energy=energy, mass_matrix=mass_matrix,
+                               joint_torques=joint_torques)
+"""The controller's normal path on the leg (:func:`.control_step_of`)."""

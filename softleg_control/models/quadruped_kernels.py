@@ -4,10 +4,11 @@ The compiled twins of :meth:`QuadrupedModel.from_joints`, :meth:`QuadrupedModel.
 :meth:`QuadrupedModel.mass_matrix`, :meth:`QuadrupedModel.joint_torques` and
 :meth:`QuadrupedModel.margin` on their float path for massless links (the same IEEE operations
 in the same order, ``@njit``, no ``fastmath``), on the quadruped's constants (:func:`constants`),
-and :func:`control_step`, the controller's normal path on them
-(:mod:`softleg_control.control.kernels` for the contract and the shared pieces). Where the
-Python maps raise (a leg length outside ``(0, r_max)``, a non-finite value) these return False
-(NaN for the energy) and the step is declined, so the Python path raises and reports it.
+and :data:`control_step`, the controller's normal path on them
+(:func:`softleg_control.control.kernels.control_step_of`: the contract and the step every model
+shares). Where the Python maps raise (a leg length outside ``(0, r_max)``, a non-finite value)
+these return False (NaN for the energy) and the step is declined, so the Python path raises and
+reports it.
 
 The legs' lengths are CPython's ``math.hypot`` (:func:`hypot`, its 3.11 algorithm: numba's
 ``math.hypot`` is the C library's, which differs in the last bit for about 1 pair in 200).
@@ -19,15 +20,7 @@ import math
 
 import numpy as np
 
-from softleg_control.control.kernels import (
-    DECLINED,
-    energy_action,
-    finish,
-    generalized_forces,
-    reference,
-    start,
-    views,
-)
+from softleg_control.control.kernels import control_step_of
 from softleg_control.jit import njit
 
 __all__ = ['constants', 'hypot', 'from_joints', 'energy', 'mass_matrix', 'joint_torques',
@@ -333,31 +326,7 @@ def joint_torques(c, q, tau_q, tau_joints):
     return True
 
 
-@njit(cache=True)
-def control_step(c, tables, gains, law, modal, modal_equilibrium, y, t_ns, clock, memory,
-                 out):
-    """The controller's normal path on the quadruped (:mod:`softleg_control.control.kernels`).
-
-    ``out`` in the :data:`~softleg_control.control.kernels.OUTPUT` layout for 3 coordinates
-    and 8 joints.
-    """
-    q, q_dot, X, X_dot, tau_q, _, rates, tau_joints = views(out, 3, 2 * LEGS)
-    dt = start(gains, y, t_ns, clock, memory, margin(y), rates)
-    if dt < 0.0 or not (
-            from_joints(c, y, rates, q, q_dot)
-            and reference(tables, modal, modal_equilibrium, q[modal], q_dot[modal], X, X_dot)):
-        return DECLINED
-    e = energy(c, X, X_dot)
-    if math.isnan(e):
-        return DECLINED
-    tau_e, alpha, new_state = energy_action(law, gains, memory, 2 * LEGS, e,
-                                            q[modal] - modal_equilibrium, q_dot[modal], dt)
-    mass = np.empty((3, 3))
-    if not mass_matrix(c, q, mass):
-        return DECLINED
-    generalized_forces(gains, mass, X, q, X_dot, q_dot, modal, tau_e, alpha, tau_q)
-    if not joint_torques(c, q, tau_q, tau_joints):
-        return DECLINED
-    stiffness = np.full(2 * LEGS, c[STIFFNESS])
-    return finish(gains, out, 3, 2 * LEGS, stiffness, e, tau_e, alpha, new_state, dt, y, t_ns,
-                  clock, memory)
+control_step = control_step_of(__name__, n=3, m=2 * LEGS, stiffness=STIFFNESS, margin=margin,
+                               from_joints=from_joints, energy=energy, mass_matrix=mass_matrix,
+                               joint_torques=joint_torques)
+"""The controller's normal path on the quadruped (:func:`.control_step_of`)."""
