@@ -1,8 +1,9 @@
 """Where numba keeps softleg's compiled code: a folder keyed by the sources it compiles (no ROS).
 
 numba's ``cache=True`` keys a cached function on its own file only, so a kernel that inlines a
-function of another file (the leg's control step inlines :mod:`softleg_control.control.kernels`)
-would keep running the old code after that other file changed. Here the cache folder is named
+function of another file (every model's control step, whose text is in
+:mod:`softleg_control.control.kernels`, inlines that model's maps) would keep running the old
+code after that other file changed. Here the cache folder is named
 by a hash of every softleg source file that uses numba (directly, or through
 :mod:`softleg_control.jit`): any edit to one of them gives a new,
 empty folder, and every kernel is compiled afresh from the current sources. An energy law's

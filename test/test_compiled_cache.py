@@ -1,11 +1,14 @@
 """The compiled cache is never stale: an edit to a helper a kernel inlines reaches the kernel.
 
-numba's ``cache=True`` alone keys the leg's cached control step on ``leg_kernels.py``; the step
-inlines the helpers of ``control/kernels.py``, so an edit there left the old code running
-(:mod:`softleg_control.compiled_cache` keys the cache folder on every numba source instead).
-Here a copy of the packages runs the compiled and the Python control step on one joint stream
-in a subprocess, before and after a 1e-6 relative change of the high-pass pole in the copy's
-``kernels.estimate`` (the Python twin, ``estimation.pole``, left as it was).
+numba's ``cache=True`` alone keys the leg's cached control step on the file of its text,
+``control/kernels.py`` (:func:`~softleg_control.control.kernels.control_step_of`); the step
+inlines the helpers of that file and the leg's maps of ``models/leg_kernels.py``, so an edit of
+a map left the old code running (:mod:`softleg_control.compiled_cache` keys the cache folder on
+every numba source instead). Here a copy of the packages runs the compiled and the Python
+control step on one joint stream in a subprocess, before and after a 1e-6 relative change of
+the high-pass pole in the copy's ``kernels.estimate`` (the Python twin, ``estimation.pole``,
+left as it was), then after one of the first joint torque in the copy's
+``leg_kernels.joint_torques`` (``LegModel.joint_torques`` left as it was).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ print(json.dumps(out))
 '''
 
 POLE = 'a = math.exp(-2.0 * math.pi * cutoff * dt)'
+TORQUE = 'tau_joints[0] = 0.5 * tau_theta - s * tau_r'
 
 
 def _run(tree: Path, cache: Path) -> tuple[list, list]:
@@ -54,6 +58,17 @@ def _run(tree: Path, cache: Path) -> tuple[list, list]:
     return result['compiled'], result['python']
 
 
+def _edit(path: Path, old: str, new: str) -> None:
+    text = path.read_text()
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, new))
+
+
+def _moved(after: list, before: list) -> list[float]:
+    return [abs(p - q) for row, old in zip(after, before, strict=True)
+            for p, q in zip(row, old, strict=True)]
+
+
 def test_an_edit_of_an_inlined_helper_reaches_the_compiled_step(tmp_path):
     tree = tmp_path / 'tree'
     for package in ('softleg_control', 'softleg_sim'):
@@ -62,18 +77,25 @@ def test_an_edit_of_an_inlined_helper_reaches_the_compiled_step(tmp_path):
     cache = tmp_path / 'cache'
     before, python = _run(tree, cache)
     assert before == python   # compiled - Python = 0, bit for bit
-    kernels = tree / 'softleg_control' / 'control' / 'kernels.py'
-    text = kernels.read_text()
-    assert text.count(POLE) == 1
-    kernels.write_text(text.replace(POLE, POLE[:-1] + ' * (1.0 + 1e-6))'))
+    _edit(tree / 'softleg_control' / 'control' / 'kernels.py', POLE,
+          POLE[:-1] + ' * (1.0 + 1e-6))')
     after, python_after = _run(tree, cache)
     assert python_after == python   # the Python path did not change
     # The pole a = exp(-w dt) moves by -1e-6 w dt a; the rates by about that times v, so the
     # commands move by a little, not by nothing: the new code ran, not the cached one.
-    changed = [abs(p - q) for row, old in zip(after, before, strict=True)
-               for p, q in zip(row, old, strict=True)]
+    changed = _moved(after, before)
     assert max(changed) > 0.0
     assert max(changed) < 1e-4
     assert after != python_after   # compiled - Python: the edit, against the unedited twin
-    # two folders: one per source hash, the old one left as numba wrote it
-    assert len([p for p in cache.iterdir() if p.name.startswith('softleg-')]) == 2
+    # The leg's map, inlined into the step whose cached file is stamped by kernels.py alone:
+    # the first joint torque times (1 + 1e-6) moves the first command d1 = tau1 / k by 1e-6 of
+    # itself (and its rounding, 1e-16 of it), the second not at all.
+    _edit(tree / 'softleg_control' / 'models' / 'leg_kernels.py', TORQUE,
+          TORQUE.replace('= ', '= (') + ') * (1.0 + 1e-6)')
+    torqued, python_torqued = _run(tree, cache)
+    assert python_torqued == python
+    first = _moved([row[:1] for row in torqued], [row[:1] for row in after])
+    assert 0.0 < max(first) <= 1.01e-6 * max(abs(row[0]) for row in after)
+    assert [row[1] for row in torqued] == [row[1] for row in after]
+    # three folders: one per source hash, the old ones left as numba wrote them
+    assert len([p for p in cache.iterdir() if p.name.startswith('softleg-')]) == 3
