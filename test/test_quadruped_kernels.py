@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import pickle
 
 import numpy as np
 import pytest
 
 from softleg_control.config import load_parameters
 from softleg_control.control.controller import Controller, controller_from_parameters
+from softleg_control.models import leg_kernels as lk
 from softleg_control.models import quadruped_kernels as qk
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
@@ -83,6 +85,19 @@ def test_compiled_maps_refuse_what_the_float_path_raises_on(model):
     heavy = QuadrupedModel(QuadrupedParameters(leg=LegParameters(link_mass=0.01)))
     assert heavy.control_kernel() is None   # its maps are the numpy path's
     assert model.control_kernel()[0] is qk.control_step
+
+
+def test_one_step_text_a_step_and_a_cache_file_per_model():
+    # The leg's and the quadruped's steps are one function's text (kernels.control_step_of),
+    # each bound in its own module (pickled by that reference) and cached in a file of its
+    # own: numba numbers one file's entries without a lock across processes, so two models
+    # compiling into one file at once could each load the other's code.
+    assert lk.control_step.py_func.__code__ is qk.control_step.py_func.__code__
+    for step in (lk.control_step, qk.control_step):
+        assert pickle.loads(pickle.dumps(step)) is step
+    files = {step.dispatcher._cache._cache_file._index_name
+             for step in (lk.control_step, qk.control_step)}
+    assert len(files) == 2
 
 
 @pytest.mark.parametrize('law', ['adaptive', 'bang_bang'])
