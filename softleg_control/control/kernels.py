@@ -11,9 +11,9 @@ to the last bit (``test/test_fuzz_controller.py``, any stream; ``test/test_loop.
 node and the headless runner (:func:`softleg_sim.loop.lockstep_blocks`, which calls the kernel
 in its compiled loop) run this one code.
 
-A model's kernel is ``step(constants, tables, gains, law, modal, modal_equilibrium, y, t_ns,
-clock, memory, out)``, :func:`control_step_of` the model's own compiled maps (one text of the
-step for every model: a model module supplies its maps and sizes only), and returns
+A model's kernel, :func:`control_step_of` on the model's own compiled maps (one text of the
+step for every model: a model module supplies its maps and sizes only), is ``step(constants,
+tables, gains, law, modal, modal_equilibrium, y, t_ns, clock, memory, out)`` and returns
 
 - :data:`DONE`: the step is done, ``out`` holds its values (:data:`OUTPUT` layout) and
   ``memory`` the filter's and the law's new state, ``clock[0]`` the stamp;
