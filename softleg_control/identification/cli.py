@@ -132,8 +132,9 @@ def report_text(result: Identification, prior: LegParameters) -> str:
              after.linear_frequencies()[1], 'rad/s')):
         lines.append(f'{label:<18} {old:>12.6g} {new:>12.6g} {"":>10}  {unit}')
     error = result.measured - result.predicted
-    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, condition number '
-                 f'{result.condition:.1f}, residual rms {result.residual_rms:.4g} N m; '
+    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
+                 f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
+                 f'residual rms {result.residual_rms:.4g} N m; '
                  'acceleration rms measured '
                  + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
                  + ', error '
@@ -237,8 +238,9 @@ def description_report(result: Identification, regressor: DescriptionRegressor) 
         lines.append(f'{f"frequency {index}":<{width}} {old:>12.6g} {new:>12.6g} {"":>10}  '
                      'rad/s')
     error = result.measured - result.predicted
-    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, condition number '
-                 f'{result.condition:.1f}, residual rms {result.residual_rms:.4g} N m; '
+    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
+                 f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
+                 f'residual rms {result.residual_rms:.4g} N m; '
                  'acceleration rms measured '
                  + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
                  + ', error '

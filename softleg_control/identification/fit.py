@@ -21,17 +21,31 @@ description's first link's mass, the prior's), and the rest solve ``A' p' = -a_s
 The actuator lag enters nonlinearly: ``tau`` minimizes the residual of the linear fit
 (:func:`scipy.optimize.minimize_scalar`, separable least squares).
 
+Equation filter. The equations hold at every sample, so a linear filter run along each joint's
+rows of ``A`` and ``y`` leaves ``A p = y`` exact (the "parallel filtering" of identification by
+inverse dynamics, Gautier 1997), whatever the regressor's nonlinearity in ``x``. The rows are
+filtered so (zero phase, 4th order) with a cut-off at the excitation's band edge, the frequency
+below which :data:`BAND_POWER` of the commands' power lies (:func:`excited_band`: chosen from
+the data, at most the derivatives' cut-off). The derivatives' filter keeps the robot's own
+motion above the band (its higher modes ring there), the equation filter takes the
+differentiated sensor noise outside the band out of the regression: there the rows carry noise
+and no information, and the noise power in the accelerations grows as the fifth power of the
+cut-off (the band of a multisine of up to 3 Hz is a third of the derivatives' 10 Hz). The
+filter's gain at the edge (0.5) costs nothing: the filtered equations are exact at any gain.
+
 Quality. Standard errors from the residual variance and ``(A^T A)^-1``, the variance inflated by
-the filter's correlation of neighbouring samples (``2 f_c`` independent samples per second);
+the equation filter's correlation of neighbouring samples (``2 f_b`` independent samples per
+second);
 the condition number of the column-scaled regressor. Noise in the regressor (the accelerations)
 biases least squares towards zero, at least by the noise's share of the regressor's power
 (more for the encoder's steps on a small motion), which the standard errors do not show: the
 sensor noise is estimated as what the filter removes from the positions, its share of the
-acceleration power by filtering white noise of that level alike.
+band-filtered acceleration power by filtering white noise of that level alike.
 
 That share bounds the bias of the accelerations as a whole, not of a parameter their
 regressor separates poorly (a light link's mass scale among stiff springs: 0.2 mrad of noise
-took 10 % off the tentacle's second link over a 10 Hz filter). The bias of errors in the
+took 10 % off the tentacle's second link over a 10 Hz filter without the equation filter,
+0.1 % with it at 3.25 Hz). The bias of errors in the
 variables grows with the noise's variance, so the fit is repeated once on the positions with
 the estimated noise added again (seeded: the same answer each time; the simulation-
 extrapolation test of Cook and Stefanski, 1994): what a parameter moves is about its bias.
@@ -63,7 +77,8 @@ from softleg_control.models.leg import LINK_CENTRE, LegModel, LegParameters
 
 __all__ = ['Recording', 'Regressor', 'LegRegressor', 'Identification', 'identify',
            'smooth_derivatives', 'motor_positions', 'motor_means', 'MIN_DURATION', 'MAX_CONDITION',
-           'MAX_RELATIVE_ERROR', 'MAX_NOISE_BIAS', 'EDGE', 'CUTOFF_HZ', 'MAX_LAG']
+           'MAX_RELATIVE_ERROR', 'MAX_NOISE_BIAS', 'EDGE', 'CUTOFF_HZ', 'MAX_LAG', 'BAND_POWER',
+           'excited_band']
 
 MIN_DURATION = 10.0
 """Shortest usable recording [s] (after the edges): a few periods of the slowest mode."""
@@ -86,6 +101,9 @@ CUTOFF_HZ = 10.0
 
 MAX_LAG = 0.1
 """Longest actuator lag [s] the fit searches."""
+
+BAND_POWER = 0.999
+"""Share of the commands' power (their mean removed) below the excitation's band edge."""
 
 MAX_NOISE_BIAS = 0.01
 """Largest relative change of a bounded parameter (a stiffness, a mass scale) and of the
@@ -383,6 +401,8 @@ class Identification:
         Parameters held at zero (fitted negative within :data:`ZERO_SIGMAS` errors).
     lag : float
         Actuator time constant [s].
+    band : float
+        Cut-off of the equation filter [Hz]: the excitation's band edge (module docstring).
     condition : float
         Condition number of the column-scaled regressor.
     residual_rms : float
@@ -410,6 +430,7 @@ class Identification:
     errors: dict[str, float]
     held: tuple[str, ...]
     lag: float
+    band: float
     condition: float
     residual_rms: float
     samples: int
@@ -444,25 +465,57 @@ def _prepare(recording: Recording, cutoff_hz: float) -> _Prepared:
                      slice(edge, recording.t.size - edge))
 
 
-def _noise_share(p: _Prepared, raw: np.ndarray, cutoff_hz: float) -> np.ndarray:
-    """Per joint, the share of the filtered accelerations' power that is sensor noise."""
+def excited_band(recordings: Sequence[Recording]) -> float:
+    """The excitation's band edge [Hz]: below it :data:`BAND_POWER` of the commands' power.
+
+    Over every recording and motor (each command's mean removed), the highest such frequency
+    of its periodogram.
+    """
+    edge = 0.0
+    for recording in recordings:
+        command = np.asarray(recording.command, dtype=float)
+        power = np.abs(np.fft.rfft(command - command.mean(axis=0), axis=0)) ** 2
+        frequencies = np.fft.rfftfreq(command.shape[0], recording.dt)
+        cumulative = np.cumsum(power, axis=0)
+        for j in range(command.shape[1]):
+            if cumulative[-1, j] > 0.0:
+                index = int(np.searchsorted(cumulative[:, j], BAND_POWER * cumulative[-1, j]))
+                edge = max(edge, float(frequencies[index]))
+    return edge
+
+
+def _band_filter(band_hz: float, dt: float, signal: np.ndarray, axis: int) -> np.ndarray:
+    """``signal`` through the equation filter (module docstring) of cut-off ``band_hz``."""
+    return filtfilt(*butter(4, band_hz * 2.0 * dt), signal, axis=axis)
+
+
+def _noise_share(p: _Prepared, raw: np.ndarray, cutoff_hz: float, band_hz: float
+                 ) -> np.ndarray:
+    """Per joint, the share of the band-filtered accelerations' power that is sensor noise."""
     k = p.keep
     noise = np.std(raw[k] - p.x[k], axis=0)
     white = np.random.default_rng(0).standard_normal((min(raw.shape[0], 20000), 1))
-    gain = float(np.std(smooth_derivatives(white, p.dt, cutoff_hz)[2][1000:-1000]))
-    return (noise * gain) ** 2 / np.mean((p.a[k] - p.a[k].mean(axis=0)) ** 2, axis=0)
+    filtered = _band_filter(band_hz, p.dt, smooth_derivatives(white, p.dt, cutoff_hz)[2], 0)
+    gain = float(np.std(filtered[1000:-1000]))
+    a = _band_filter(band_hz, p.dt, p.a, 0)[k]
+    return (noise * gain) ** 2 / np.mean((a - a.mean(axis=0)) ** 2, axis=0)
 
 
-def _stack(regressor: Regressor, prepared: Sequence[_Prepared], lag: float, cutoff_hz: float):
+def _stack(regressor: Regressor, prepared: Sequence[_Prepared], lag: float, cutoff_hz: float,
+           band_hz: float):
+    """The regression's rows of every recording, each joint's through the equation filter."""
     matrices, targets = [], []
     for p in prepared:
         d = motor_means(p.command, p.initial, p.dt, lag)
         b, a = butter(4, cutoff_hz * 2.0 * p.dt)
         d = filtfilt(b, a, d, axis=0)
-        k = p.keep
-        matrix, target = regressor.rows(p.x[k], p.v[k], p.a[k], d[k])
-        matrices.append(matrix)
-        targets.append(target)
+        matrix, target = regressor.rows(p.x, p.v, p.a, d)
+        joints, n = p.x.shape[1], p.x.shape[0]
+        # joint-major rows (joints n,): filtered along each joint's n samples, then the edges cut
+        matrix = _band_filter(band_hz, p.dt, matrix.reshape(joints, n, -1), 1)[:, p.keep]
+        target = _band_filter(band_hz, p.dt, target.reshape(joints, n), 1)[:, p.keep]
+        matrices.append(matrix.reshape(-1, matrix.shape[-1]))
+        targets.append(target.reshape(-1))
     return np.concatenate(matrices), np.concatenate(targets)
 
 
@@ -478,7 +531,8 @@ def _solve(matrix, target, free):
 
 
 def _check_noise_bias(regressor: Regressor, recordings, prepared, lag: float, cutoff_hz: float,
-                      free: list[int], values: dict[str, float], inertia) -> None:
+                      band_hz: float, free: list[int], values: dict[str, float], inertia
+                      ) -> None:
     """Refit with the estimated sensor noise added again; refuse what it moves (module doc)."""
     rng = np.random.default_rng(0)
     noisy = []
@@ -487,7 +541,7 @@ def _check_noise_bias(regressor: Regressor, recordings, prepared, lag: float, cu
         sigma = np.std(raw[p.keep] - p.x[p.keep], axis=0)
         noisy.append(_prepare(dataclasses.replace(
             recording, position=raw + sigma * rng.standard_normal(raw.shape)), cutoff_hz))
-    matrix, target = _stack(regressor, noisy, lag, cutoff_hz)
+    matrix, target = _stack(regressor, noisy, lag, cutoff_hz, band_hz)
     solution = _solve(matrix, target, free)[0]
     names = regressor.names
     moved = dict.fromkeys(names, 0.0)
@@ -503,8 +557,8 @@ def _check_noise_bias(regressor: Regressor, recordings, prepared, lag: float, cu
         raise IdentificationError(
             'sensor noise biases the fit: with the noise doubled '
             + ', '.join(f'{name} moves {change:+.2%}' for name, change in biased.items())
-            + f' (limit {MAX_NOISE_BIAS:.0%}); lower --cutoff (now {cutoff_hz:g} Hz) towards '
-            'the excited band, or excite with larger motor displacements')
+            + f' (limit {MAX_NOISE_BIAS:.0%}; equations filtered at {band_hz:.3g} Hz): excite '
+            'with larger motor displacements or longer')
 
 
 def identify(recordings: Sequence[Recording], regressor: Regressor,
@@ -520,13 +574,18 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
     if not recordings:
         raise IdentificationError('no recording to identify from')
     prepared = [_prepare(r, cutoff_hz) for r in recordings]
+    band_hz = min(excited_band(recordings), cutoff_hz)
+    if band_hz <= 0.0:
+        raise IdentificationError('the motor commands do not move: nothing excites the robot '
+                                  '(softleg-experiment --excite 60)')
     duration = sum(max(0.0, r.duration - 2.0 * EDGE) for r in recordings)
     if duration < MIN_DURATION:
         raise IdentificationError(
             f'recordings cover {duration:.2f} s after the filter edges: too short, need at '
             f'least {MIN_DURATION:g} s (softleg-experiment --excite 60)')
     for recording, p in zip(recordings, prepared, strict=True):
-        share = _noise_share(p, np.asarray(recording.position, dtype=float), cutoff_hz)
+        share = _noise_share(p, np.asarray(recording.position, dtype=float), cutoff_hz,
+                             band_hz)
         if share.max() > MAX_NOISE_SHARE:
             raise IdentificationError(
                 f'{recording.name}: sensor noise is {share.max():.2g} of the acceleration '
@@ -537,13 +596,13 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
     held: list[str] = []
     while True:
         def residual(lag: float, free: list[int] = free) -> float:
-            matrix, target = _stack(regressor, prepared, lag, cutoff_hz)
+            matrix, target = _stack(regressor, prepared, lag, cutoff_hz, band_hz)
             solution = _solve(matrix, target, free)[0]
             return float(np.sum((matrix[:, free] @ solution - target) ** 2))
 
         lag = float(minimize_scalar(residual, bounds=(0.0, MAX_LAG), method='bounded',
                                     options={'xatol': 1e-5}).x)
-        matrix, target = _stack(regressor, prepared, lag, cutoff_hz)
+        matrix, target = _stack(regressor, prepared, lag, cutoff_hz, band_hz)
         solution, scaled, norms, singular = _solve(matrix, target, free)
         condition = float(singular[0] / singular[-1])
         if not math.isfinite(condition) or condition > MAX_CONDITION:
@@ -553,7 +612,7 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
                 'motor over a wider band, softleg-experiment --excite)')
         rows, count = matrix.shape[0], len(free)
         residuals = matrix[:, free] @ solution - target
-        independent = rows * min(1.0, 2.0 * cutoff_hz * prepared[0].dt)
+        independent = rows * min(1.0, 2.0 * band_hz * prepared[0].dt)
         variance = float(residuals @ residuals) / max(independent - count, 1.0)
         covariance = variance * np.linalg.inv(scaled.T @ scaled) / np.outer(norms, norms)
         sigma = np.sqrt(np.diag(covariance))
@@ -588,15 +647,15 @@ def identify(recordings: Sequence[Recording], regressor: Regressor,
         raise IdentificationError(
             f'effective inertia {inertia:.4g} +- {inertia_error:.2g} kg m^2: relative '
             f'error above {MAX_RELATIVE_ERROR:g}; the excitation is too small')
-    _check_noise_bias(regressor, recordings, prepared, lag, cutoff_hz, free, values,
+    _check_noise_bias(regressor, recordings, prepared, lag, cutoff_hz, band_hz, free, values,
                       (part, coefficients, inertia))
     first = prepared[0]
     d = filtfilt(*butter(4, cutoff_hz * 2.0 * first.dt),
                  motor_means(first.command, first.initial, first.dt, lag), axis=0)
     k = first.keep
     predicted = regressor.predicted_acceleration(values, first.x[k], first.v[k], d[k])
-    return Identification(names, regressor.units, values, errors, tuple(held), lag, condition,
-                          float(np.sqrt(np.mean(residuals ** 2))),
+    return Identification(names, regressor.units, values, errors, tuple(held), lag, band_hz,
+                          condition, float(np.sqrt(np.mean(residuals ** 2))),
                           sum(p.keep.stop - p.keep.start for p in prepared), duration,
                           inertia, inertia_error, identified, model, first.t[k], first.a[k],
                           predicted)
