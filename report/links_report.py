@@ -29,6 +29,14 @@ backward turning points of ``theta``. The command splits into the energy term's 
 ``alpha tau_E / (2 k)`` on each joint and the PD part (the rest: what holds the leg on the
 manifold), each reported as its RMS.
 
+Dissipation floor. Over a steady state the motors put in what the damping and the friction
+take: ``k <d . x_dot> = P``, ``P = <c_v |x_dot|^2 + F_c x_dot . tanh(x_dot / v_c)>`` [W]
+(the simulated leg's effects at its true joint rates). With the RMS over the samples and both
+joints, as the command's, Cauchy-Schwarz gives ``<d . x_dot> <= sqrt(2) d_rms
+<|x_dot|^2>^(1/2)``: no motor displacement keeping up that motion has an RMS below
+``P / (k sqrt(2 <|x_dot|^2>))`` (:func:`dissipation_floor`; reached by ``d = c x_dot / k``,
+the motor lag, 10 ms of a 1.3 s period, ignored), whatever the controller's model.
+
 Usage::
 
     python -m report.links_report --out runs/links --report REPORT.md \
@@ -119,6 +127,7 @@ class LinkMetrics:
     forward_turn: float
     backward_turn: float
     amplitude: float
+    dissipation_floor: float
 
 
 def informed_overrides(leg: LegParameters) -> tuple[str, ...]:
@@ -214,6 +223,20 @@ def _median(values: list[float]) -> float:
     return float(np.median(values)) if values else math.nan
 
 
+def dissipation_floor(rates: np.ndarray, simulator: dict) -> float:
+    """The smallest command RMS [rad] that keeps up joint ``rates`` (module docstring).
+
+    ``rates`` [rad/s] shape (n, 2), the true ones; ``simulator`` the run's flat simulator
+    parameters (its leg's stiffness, its profile's damping and friction).
+    """
+    settings = settings_from_parameters(simulator)
+    e = settings.effects
+    power = np.mean(np.sum(e.damping * rates ** 2 + e.coulomb_friction * rates
+                           * np.tanh(rates / e.coulomb_velocity), axis=1))
+    return float(power / (settings.leg.stiffness
+                          * math.sqrt(2.0 * np.mean(np.sum(rates ** 2, axis=1)))))
+
+
 def measure(case: Case, bag: Path, truths: dict) -> LinkMetrics:
     """The :class:`LinkMetrics` of one recorded run."""
     run = load_run(bag)
@@ -241,7 +264,8 @@ def measure(case: Case, bag: Path, truths: dict) -> LinkMetrics:
                        float(np.sqrt(np.mean(commands ** 2))), float(np.sqrt(np.mean(pd ** 2))),
                        float(np.sqrt(np.mean(energy_part ** 2))),
                        metrics.model_energy_mean,
-                       metrics.true_energy_mean, forward, backward, metrics.amplitude)
+                       metrics.true_energy_mean, forward, backward, metrics.amplitude,
+                       dissipation_floor(run.velocity[steady], run.parameters['simulator']))
 
 
 def run_cases(out: Path, duration: float) -> list[LinkMetrics]:
@@ -347,15 +371,15 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
         'leg, told nothing of its links.',
         '',
         '| run | to true manifold rms [mm] | r - X rms [mm] | command rms [mrad] '
-        '| PD part rms [mrad] | energy part rms [mrad] | E(X) [J] | E true [J] '
-        '| forward turn [rad] | backward turn [rad] |',
-        '|---|---|---|---|---|---|---|---|---|---|',
+        '| PD part rms [mrad] | energy part rms [mrad] | dissipation floor [mrad] | E(X) [J] '
+        '| E true [J] | forward turn [rad] | backward turn [rad] |',
+        '|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in results:
         lines.append(
             f'| {r.case.label} | {1e3 * r.distance_rms:.3f} | {1e3 * r.tracking_rms:.3f} '
             f'| {1e3 * r.command_rms:.3f} | {1e3 * r.pd_command_rms:.3f} '
-            f'| {1e3 * r.energy_command_rms:.3f} '
+            f'| {1e3 * r.energy_command_rms:.3f} | {1e3 * r.dissipation_floor:.3f} '
             f'| {r.model_energy:.3f} | {r.true_energy:.3f} '
             f'| {r.forward_turn:+.4f} | {r.backward_turn:+.4f} |')
     yes = {True: 'reproduced', False: '**not reproduced**'}
@@ -419,6 +443,24 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
         + ', '.join(f'{1e3 * r.pd_command_rms:.3f} {r.case.name.split("-")[1]} '
                     f'({r.pd_command_rms / unknown.pd_command_rms:.2f} x)' for r in informed)
         + '.',
+    ]
+    target = COMMAND_RATIO * unknown.command_rms
+    floors = [r.dissipation_floor for r in informed]
+    lines += [
+        '',
+        'Column "dissipation floor": the smallest command RMS that keeps up the run\'s motion '
+        'against the damping and the friction (the dissipated power over the stiffness times '
+        'the joint rates\' RMS, Cauchy-Schwarz: report/links_report.py), whatever the model. '
+        f'On `hardware` it is {1e3 * unknown.dissipation_floor:.3f} mrad unknown and '
+        + ', '.join(f'{1e3 * r.dissipation_floor:.3f} {r.case.name.split("-")[1]}'
+                    for r in informed)
+        + f'; {COMMAND_RATIO:g} x the unknown run\'s command is {1e3 * target:.3f} mrad, '
+        + ('below the informed runs\' floor: no controller holding the same swing meets the '
+           'whole-command claim on `hardware`, with any model; the energy law\'s pulses spend '
+           + ', '.join(f'{r.energy_command_rms / r.dissipation_floor:.2f}'
+                       for r in informed)
+           + ' x the floor.'
+           if min(floors) > target else 'above the informed runs\' floor.'),
     ]
     quiet_rows = [by_name.get(f'{name}-quiet') for name in
                   ('hardware-unknown', 'hardware-known', 'hardware-identified')]

@@ -304,21 +304,37 @@ def test_too_small_an_excitation_is_refused(tmp_path):
 
 
 def test_a_fit_the_noise_biases_is_refused(tmp_path, monkeypatch):
-    # 2 mrad of sensor noise (ten times the profile's) on 12 s: the noise share (3e-3) and the
-    # standard errors (1.5 % on the stiffness) refuse it already; with those two gates opened
-    # the fit gives k1 = 24.24 N m/rad, 3 % low, from the noise in the regressor, and the refit
-    # with the noise doubled moves it by more than MAX_NOISE_BIAS (1 %): refused, naming it
+    # 20 mrad of sensor noise (a hundred times the profile's) on 12 s: the standard errors
+    # refuse it already (k1's is 0.8 % at 10 mrad); with the gates opened the refit with the noise
+    # doubled moves k1 by -2.6 % (the equations filtered at the band edge, 3.42 Hz: at 2 mrad
+    # k1 comes out 25.017 N m/rad, at 10 mrad 25.05, and passes), more than MAX_NOISE_BIAS
+    # (1 %): refused, naming it
     from softleg_control.identification import fit
 
-    simulator = {'profile': 'hardware', 'seed': 0, 'effects.position_noise': 0.002}
+    simulator = {'profile': 'hardware', 'seed': 0, 'effects.position_noise': 0.02}
     run_excitation(simulator, prior_excitation(LegModel()), 12.0, tmp_path / 'noisy')
     recording = recording_of_bag(tmp_path / 'noisy')
     monkeypatch.setattr(fit, 'MAX_NOISE_SHARE', 1.0)
     monkeypatch.setattr(fit, 'MAX_RELATIVE_ERROR', 0.05)
     with pytest.raises(IdentificationError,
                        match=r'sensor noise biases the fit: with the noise doubled '
-                             r'stiffness_1 moves -\d+\.\d+%.*lower --cutoff \(now 10 Hz\)'):
+                             r'stiffness_1 moves -\d+\.\d+%.*filtered at 3.\d+ Hz'):
         identify([recording], LegRegressor(LegParameters()))
+
+
+def test_the_band_edge_is_the_commands_highest_line():
+    # motor 1 a 1 Hz line, motor 2 lines at 2 and 3 Hz (0.1 Hz resolution over 10 s): the
+    # power below 3 Hz (exclusive) is half of motor 2's, below 3.1 Hz all of it, so the edge
+    # where 99.9 % lies is the 3 Hz bin itself
+    from softleg_control.identification.fit import excited_band
+
+    t = np.arange(0.0, 10.0, 1e-3)
+    command = np.column_stack([0.1 * np.sin(2 * np.pi * t),
+                               0.05 * (np.sin(4 * np.pi * t) + np.sin(6 * np.pi * t))])
+    recording = Recording('lines', t, np.zeros_like(command), command, np.zeros(2))
+    assert excited_band([recording]) == pytest.approx(3.0, abs=1e-9)
+    still = Recording('still', t, np.zeros_like(command), np.zeros_like(command), np.zeros(2))
+    assert excited_band([still]) == 0.0
 
 
 def test_recordings_with_gaps_are_refused():

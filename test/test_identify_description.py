@@ -25,6 +25,7 @@ from softleg_control.identification.excitation import ExcitationDesign
 from softleg_control.identification.excite import run_excitation, spring_excitation
 from softleg_control.identification.fit import identify
 from softleg_control.models.description import NAMESPACE, load_description
+from softleg_sim.profiles import load_profile
 from softleg_sim.tools.experiment_cli import main as experiment
 
 pytestmark = pytest.mark.unit
@@ -48,8 +49,9 @@ ROBUST_SECONDS = 12
 """Simulated excitation [s] of the robustness runs: 11 s after the filter's edges, just above
 the fit's 10 s (one to four minutes of wall time each at a load of 10 to 30)."""
 
-DOUBLED_NOISE = 4e-4
-"""Joint angle noise [rad] of the doubled-noise run: twice the ``hardware`` profile's 0.2 mrad."""
+HARDWARE_NOISE = load_profile('hardware').position_noise
+"""Joint angle noise [rad] of the ``hardware`` profile, 0.2 mrad (its other effects are the
+leg's)."""
 
 PRIOR_STIFFNESS = 1.05
 """Every spring's stiffness in the wrong prior over the nominal (5 % off the truth's link1 and
@@ -181,22 +183,35 @@ def excite(truth_file, prior_file, out, *extra):
     return out / 'excite'
 
 
-def test_doubled_sensor_noise_on_the_tentacle_is_refused(files, tmp_path, capsys):
-    # 0.4 mrad of joint angle noise on the tentacle's light links among its soft springs: the
-    # noise in the regressor takes a third off link2's mass scale (0.59 +- 0.022 against 0.9
-    # over 11 s; 0.47 +- 0.010 over 59 s; 0.872 +- 0.0046 over 59 s with --cutoff 5, still
-    # 3 % low: BENCHMARKS.md). The fit says so in one line and writes nothing.
+def test_the_hardware_sensor_noise_on_the_tentacle(files, tmp_path):
+    # 0.2 mrad of joint angle noise (the hardware profile's) over 12 s: the equations filtered
+    # at the excitation's band edge (3.25 Hz) leave the light links' masses +0.60 % and
+    # +0.43 % off (without that filter link2's scale was 0.81 for 0.9), the stiffnesses
+    # +0.45 % (BENCHMARKS.md)
     truth_file, prior_file = files
     bag = excite(truth_file, prior_file, tmp_path / 'runs', '--set',
-                 f'simulator.effects.position_noise={DOUBLED_NOISE!r}', '--seed', '5')
-    capsys.readouterr()
+                 f'simulator.effects.position_noise={HARDWARE_NOISE!r}', '--seed', '5')
     identified = tmp_path / 'identified.urdf'
     assert identify_main([str(bag), '--robot-description', str(prior_file), '--link-mass',
-                          '0.055', '--out', str(identified)]) == 1
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1
-    assert err.startswith('softleg-identify: mass_scale_link2 = 0.5') and 'too small' in err
-    assert not identified.exists()
+                          '0.055', '--out', str(identified)]) == 0
+    check_against_truth(identified, truth_file)
+
+
+def test_doubled_sensor_noise_on_the_tentacle(files, tmp_path):
+    # 0.4 mrad over 60 s (the issue's longest run; over 12 s link2's standard error is 0.54 %,
+    # above the fit's 0.5 %, and it is refused): masses -0.22 % and -0.04 %, the refit with the
+    # noise doubled again moves link2's by -0.38 % (the equation filter's doing: without it
+    # 0.47 for 0.9)
+    truth_file, prior_file = files
+    out = tmp_path / 'runs'
+    assert experiment(['--robot-description', str(truth_file), '--excite', '60', '--set',
+                       f'controller.robot_description={prior_file}', '--set',
+                       f'simulator.effects.position_noise={2.0 * HARDWARE_NOISE!r}', '--seed',
+                       '5', '--out', str(out)]) == 0
+    identified = tmp_path / 'identified.urdf'
+    assert identify_main([str(out / 'excite'), '--robot-description', str(prior_file),
+                          '--link-mass', '0.055', '--out', str(identified)]) == 0
+    check_against_truth(identified, truth_file)
 
 
 def test_stiffness_prior_5_percent_off_on_the_tentacle(files, tmp_path):
