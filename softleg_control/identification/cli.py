@@ -207,7 +207,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="--robot-description: the first moving link's weighed mass "
                              "(default: the prior's)")
     parser.add_argument('--cutoff', type=float, default=CUTOFF_HZ, metavar='HZ',
-                        help=f'zero-phase low-pass cut-off [Hz] (default {CUTOFF_HZ:g})')
+                        help='zero-phase low-pass cut-off of the positions before they are '
+                             f'differentiated [Hz] (default {CUTOFF_HZ:g}; the equations are '
+                             "filtered again at the excitation's band edge, from the commands)")
     return parser
 
 
