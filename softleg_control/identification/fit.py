@@ -35,19 +35,19 @@ filter's gain at the edge (0.5) costs nothing: the filtered equations are exact 
 
 Quality. Standard errors from the residual variance and ``(A^T A)^-1``, the variance inflated by
 the equation filter's correlation of neighbouring samples (``2 f_b`` independent samples per
-second);
-the condition number of the column-scaled regressor. Noise in the regressor (the accelerations)
-biases least squares towards zero, at least by the noise's share of the regressor's power
-(more for the encoder's steps on a small motion), which the standard errors do not show: the
-sensor noise is estimated as what the filter removes from the positions, its share of the
-band-filtered acceleration power by filtering white noise of that level alike.
+second, ``f_b`` its cut-off); the condition number of the column-scaled regressor. Noise in the
+regressor (the accelerations) biases least squares towards zero, at least by the noise's share
+of the regressor's power (more for the encoder's steps on a small motion), which the standard
+errors do not show: the sensor noise is estimated as what the filter removes from the
+positions, its share of the band-filtered acceleration power by filtering white noise of that
+level alike.
 
 That share bounds the bias of the accelerations as a whole, not of a parameter their
-regressor separates poorly (a light link's mass scale among stiff springs: 0.2 mrad of noise
-took 10 % off the tentacle's second link over a 10 Hz filter without the equation filter,
-0.1 % with it at 3.25 Hz). The bias of errors in the
-variables grows with the noise's variance, so the fit is repeated once on the positions with
-the estimated noise added again (seeded: the same answer each time; the simulation-
+regressor separates poorly (a light link's mass scale among soft springs: without the equation
+filter 0.2 mrad of noise over 12 s took 10 % off the tentacle's second link, 0.4 mrad over 60 s
+48 %; with it, +0.6 % within its standard error of 0.4 %, and -0.2 %). The bias of errors in
+the variables grows with the noise's variance, so the fit is repeated once on the positions
+with the estimated noise added again (seeded: the same answer each time; the simulation-
 extrapolation test of Cook and Stefanski, 1994): what a parameter moves is about its bias.
 
 The fit is refused (:class:`~softleg_control.errors.IdentificationError`) when the run is
