@@ -45,7 +45,7 @@ level alike.
 That share bounds the bias of the accelerations as a whole, not of a parameter their
 regressor separates poorly (a light link's mass scale among soft springs: without the equation
 filter 0.2 mrad of noise over 12 s took 10 % off the tentacle's second link, 0.4 mrad over 60 s
-48 %; with it, +0.6 % within its standard error of 0.4 %, and -0.2 %). The bias of errors in
+48 %; with it, +0.6 % (standard error 0.3 %) and -0.2 % (0.25 %)). The bias of errors in
 the variables grows with the noise's variance, so the fit is repeated once on the positions
 with the estimated noise added again (seeded: the same answer each time; the simulation-
 extrapolation test of Cook and Stefanski, 1994): what a parameter moves is about its bias.
@@ -69,7 +69,7 @@ from typing import Protocol
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from scipy.signal import butter, filtfilt, lfilter
+from scipy.signal import butter, filtfilt, lfilter, sosfiltfilt
 
 from softleg_control.errors import IdentificationError
 from softleg_control.models.base import MechanicalModel
@@ -485,8 +485,11 @@ def excited_band(recordings: Sequence[Recording]) -> float:
 
 
 def _band_filter(band_hz: float, dt: float, signal: np.ndarray, axis: int) -> np.ndarray:
-    """``signal`` through the equation filter (module docstring) of cut-off ``band_hz``."""
-    return filtfilt(*butter(4, band_hz * 2.0 * dt), signal, axis=axis)
+    """``signal`` through the equation filter (module docstring) of cut-off ``band_hz``.
+
+    In second-order sections: a band edge far below the sampling rate stays well conditioned.
+    """
+    return sosfiltfilt(butter(4, band_hz * 2.0 * dt, output='sos'), signal, axis=axis)
 
 
 def _noise_share(p: _Prepared, raw: np.ndarray, cutoff_hz: float, band_hz: float
