@@ -187,7 +187,7 @@ def test_the_hardware_sensor_noise_on_the_tentacle(files, tmp_path):
     # 0.2 mrad of joint angle noise (the hardware profile's) over 12 s: the equations filtered
     # at the excitation's band edge (3.25 Hz) leave the light links' masses +0.60 % and
     # +0.43 % off (without that filter link2's scale was 0.81 for 0.9), the stiffnesses
-    # +0.45 % (BENCHMARKS.md)
+    # +0.43 to +0.45 % (BENCHMARKS.md)
     truth_file, prior_file = files
     bag = excite(truth_file, prior_file, tmp_path / 'runs', '--set',
                  f'simulator.effects.position_noise={HARDWARE_NOISE!r}', '--seed', '5')
