@@ -335,6 +335,9 @@ def test_the_band_edge_is_the_commands_highest_line():
     assert excited_band([recording]) == pytest.approx(3.0, abs=1e-9)
     still = Recording('still', t, np.zeros_like(command), np.zeros_like(command), np.zeros(2))
     assert excited_band([still]) == 0.0
+    # motors at rest: no band to filter the equations at, refused in one line
+    with pytest.raises(IdentificationError, match='the motor commands do not move'):
+        identify([still], LegRegressor(LegParameters()))
 
 
 def test_recordings_with_gaps_are_refused():
