@@ -132,8 +132,9 @@ def report_text(result: Identification, prior: LegParameters) -> str:
              after.linear_frequencies()[1], 'rad/s')):
         lines.append(f'{label:<18} {old:>12.6g} {new:>12.6g} {"":>10}  {unit}')
     error = result.measured - result.predicted
-    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, condition number '
-                 f'{result.condition:.1f}, residual rms {result.residual_rms:.4g} N m; '
+    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
+                 f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
+                 f'residual rms {result.residual_rms:.4g} N m; '
                  'acceleration rms measured '
                  + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
                  + ', error '
@@ -206,7 +207,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="--robot-description: the first moving link's weighed mass "
                              "(default: the prior's)")
     parser.add_argument('--cutoff', type=float, default=CUTOFF_HZ, metavar='HZ',
-                        help=f'zero-phase low-pass cut-off [Hz] (default {CUTOFF_HZ:g})')
+                        help='zero-phase low-pass cut-off of the positions before they are '
+                             f'differentiated [Hz] (default {CUTOFF_HZ:g}; the equations are '
+                             "filtered again at the excitation's band edge, from the commands)")
     return parser
 
 
@@ -237,8 +240,9 @@ def description_report(result: Identification, regressor: DescriptionRegressor) 
         lines.append(f'{f"frequency {index}":<{width}} {old:>12.6g} {new:>12.6g} {"":>10}  '
                      'rad/s')
     error = result.measured - result.predicted
-    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, condition number '
-                 f'{result.condition:.1f}, residual rms {result.residual_rms:.4g} N m; '
+    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
+                 f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
+                 f'residual rms {result.residual_rms:.4g} N m; '
                  'acceleration rms measured '
                  + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
                  + ', error '
