@@ -2,14 +2,13 @@
 
 rosbags dumps ``metadata.yaml`` (twice: the file and the MCAP metadata record) and each
 connection's offered QoS profiles with ruamel.yaml's safe dumper in block style; ruamel's pure
-Python emitter took 0.08-0.10 s per bag, most of a short headless run's fixed cost
-(``BENCHMARKS.md``). :func:`dump_yaml` writes the same text for the documents a bag holds:
-mappings (keys sorted, as ruamel sorts them), sequences (indentless under a key), integers,
-booleans, None, and strings of printable ASCII, plain or single-quoted, folded at ruamel's width
-of 80 columns as ruamel folds them. Any other content (a string that needs double quotes, a line
-break, a non-ASCII character, a long key, an empty or nested sequence item) goes to ruamel
-itself, the call rosbags makes. ``test/test_recording.py`` compares both on fixed and random
-documents.
+Python emitter is most of a short headless run's fixed cost (``BENCHMARKS.md``).
+:func:`dump_yaml` writes the same text for the documents a bag holds: mappings (keys sorted, as
+ruamel sorts them), sequences (indentless under a key), integers, booleans, None, and strings of
+printable ASCII, plain or single-quoted, folded at ruamel's width of 80 columns as ruamel folds
+them. Any other content (a string that needs double quotes, a line break, a non-ASCII character, a
+long key, an empty or nested sequence item) goes to ruamel itself, the call rosbags makes.
+``test/test_recording.py`` compares both on fixed and random documents.
 """
 
 from __future__ import annotations

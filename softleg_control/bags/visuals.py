@@ -301,8 +301,8 @@ class BagVisuals:
 
         Of joint ``position`` [rad] (n, joints) and ``body`` poses (n, 3) or None. Every
         chain has the frames of the first one seen (the robot's); the layout is
-        :meth:`VisualEncoder.tf_of`'s, built once (the typestore's serializer per message took
-        3.6 ms, at load 16, of the recorder's loop at every ``/tf``).
+        :meth:`VisualEncoder.tf_of`'s, built once (the typestore's serializer per message is
+        far slower, ``BENCHMARKS.md``).
         """
         bodies = [None] * len(position) if body is None else body.tolist()
         if self._tf_layout is None:

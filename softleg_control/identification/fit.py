@@ -43,12 +43,12 @@ positions, its share of the band-filtered acceleration power by filtering white 
 level alike.
 
 That share bounds the bias of the accelerations as a whole, not of a parameter their
-regressor separates poorly (a light link's mass scale among soft springs: without the equation
-filter 0.2 mrad of noise over 12 s took 10 % off the tentacle's second link, 0.4 mrad over 60 s
-48 %; with it, +0.6 % (standard error 0.3 %) and -0.2 % (0.25 %)). The bias of errors in
-the variables grows with the noise's variance, so the fit is repeated once on the positions
-with the estimated noise added again (seeded: the same answer each time; the simulation-
-extrapolation test of Cook and Stefanski, 1994): what a parameter moves is about its bias.
+regressor separates poorly (a light link's mass scale among soft springs, which the noise
+differentiated above the band biases most: the equation filter removes it, ``BENCHMARKS.md``).
+The bias of errors in the variables grows with the noise's variance, so the fit is repeated
+once on the positions with the estimated noise added again (seeded: the same answer each
+time; the simulation-extrapolation test of Cook and Stefanski, 1994): what a parameter moves
+is about its bias.
 
 The fit is refused (:class:`~softleg_control.errors.IdentificationError`) when the run is
 shorter than :data:`MIN_DURATION`, that share exceeds :data:`MAX_NOISE_SHARE`, the

@@ -346,9 +346,9 @@ def hold_cpu_latency(microseconds: int) -> int:
 
     The request (PM QoS, :data:`CPU_LATENCY_DEVICE`) holds for the whole machine until the
     returned file descriptor is closed (``os.close``, or the end of the process). 0 keeps idle
-    CPUs from halting: on this project's virtual machine an idle CPU halts at once, and a thread
-    woken on it waits for the hypervisor; with the request at 0 the realtime loop met its
-    targets in 15 of 17 runs against 0 of 12 (``BENCHMARKS.md``, realtime). It costs power.
+    CPUs from halting: on a virtual machine an idle CPU may halt at once, and a thread woken on
+    it then waits for the hypervisor, late for the loop (``BENCHMARKS.md``, realtime). It costs
+    power.
 
     Raises
     ------

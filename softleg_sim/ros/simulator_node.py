@@ -108,10 +108,9 @@ Stepping (``mode``)
 
 CPU wake-up latency: ``cpu_latency_us`` >= 0 holds Linux's PM QoS request
 (:func:`softleg_control.ros.node_main.hold_cpu_latency`, ``/dev/cpu_dma_latency``) at that many
-microseconds while the node runs, for the whole machine; 0 keeps idle CPUs from halting, which
-on this project's virtual machine took the realtime loop from 0 to 15 of 17 runs meeting its
-targets under ``SCHED_FIFO`` (``BENCHMARKS.md``, realtime). Without write access to the device
-the node warns and runs on. -1 (default) leaves it alone.
+microseconds while the node runs, for the whole machine; 0 keeps idle CPUs from halting, so a
+thread woken on one is not late for the loop (``BENCHMARKS.md``, realtime). Without write
+access to the device the node warns and runs on. -1 (default) leaves it alone.
 
 Diagnostics: ``/diagnostics`` (``diagnostic_msgs/msg/DiagnosticArray``, 1 Hz, wall clock,
 stamped with the simulated time) holds one status ``softleg_simulator`` whose key-values are
