@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from softleg_control.description.tentacle import tentacle_urdf
-from softleg_control.manifold.normal_modes import _expm, _Shooter
+from softleg_control.manifold.collocation import expm
+from softleg_control.manifold.normal_modes import _Shooter
 from softleg_control.models.description import load_description
 
 
@@ -72,4 +73,4 @@ def test_batched_exponential_matches_a_rotation_and_a_stiff_oscillator():
     generators = np.array([[[0.0, a], [-a, 0.0]] for a in angles])
     expected = np.array([[[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]]
                          for a in angles])
-    np.testing.assert_allclose(_expm(generators), expected, rtol=0.0, atol=1e-13)
+    np.testing.assert_allclose(expm(generators), expected, rtol=0.0, atol=1e-13)

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from softleg_control.errors import NormalModeError, ParameterError, StateError
+from softleg_control.manifold.collocation import Collocation, StepError, magnus_step
 from softleg_control.models.base import MechanicalModel, Mode
 
 __all__ = ['NormalMode', 'OrbitDeviation', 'embedding_error', 'nnm_family']
@@ -76,7 +77,10 @@ _SINGULAR_MARGIN = 1e-3      # MechanicalModel.margin [rad] at which an orbit is
 _TIME_LIMIT = 2.0            # longest segment searched, in linear periods of the mode
 _MAGNUS_STEP = 0.01          # h omega (the mode's) of the variational Magnus grid
 _MIN_MAGNUS_STEPS = 64
-_TAYLOR_ORDER = 16           # terms of the exponential's series after scaling to norm 1/2
+_STIFF_RATIO = 30.0          # omega_max / omega above which the orbit is collocated
+_STAGES = 4                  # stages of the Gauss-Legendre collocation (order 8)
+_COLLOCATION_STEP = 0.1      # h omega (the mode's) of the collocation
+_EVENT_ITERATIONS = 8        # Newton steps on the last step's length at the turning point
 _UNIT_CIRCLE_TOL = 1e-6      # |mu| - 1 above which a non-trivial multiplier is unstable
 
 
@@ -228,6 +232,16 @@ class _Shooter:
         self.omega = mode.frequency
         self.omega_max = float(np.max(model.linear_modes().frequencies))
         self.limit = _TIME_LIMIT * 2.0 * math.pi / self.omega
+        self.velocity_scale = np.concatenate([np.ones(self.n),
+                                              np.full(self.n, self.omega_max)])
+        """State scale of the variational exponentials (:func:`magnus_step`), shape (2 n,)."""
+        self.collocation = None
+        """The Gauss-Legendre collocation where the mode lies far below the stiffest one
+        (``omega_max > 30 omega``; else None: DOP853)."""
+        if self.omega_max > _STIFF_RATIO * self.omega:
+            self.collocation = Collocation(model.state_derivative, self.velocity_scale, _STAGES)
+        self.step = _COLLOCATION_STEP / self.omega
+        self._last = None
         self.name = mode.label
         self.unit = model.units[modal]
         # The mode's scale: the requested reach on the modal coordinate (a power of two, so that
@@ -239,6 +253,9 @@ class _Shooter:
         self.scale = np.concatenate([[reach], scale[self.others]])
         """Scale of each unknown ``z = (A, u)`` [units of q]: ``z = z* + scale * zeta``."""
         self.origin = np.concatenate([[0.0], self.q_star[self.others]])
+        self.lift = np.zeros((2 * self.n, self.n))
+        """``d start / d zeta``, shape (2 n, n): the turning point's change per unknown."""
+        self.lift[[modal] + self.others, np.arange(self.n)] = self.scale
         mass = np.asarray(model.mass_matrix(tuple(self.q_star.tolist())), dtype=float)
         self.filter = column[modal] * (mass @ column)
         """``w = v_m M* v``, shape (n,): ``eta = w . (q - q*)`` is the modal coordinate's
@@ -314,6 +331,8 @@ class _Shooter:
         if not pull < 0.0:
             raise _FamilyEnd(f'the modal coordinate is not pulled back toward the equilibrium '
                              f'{where}')
+        if self.collocation is not None:
+            return self._collocate(z, y0, where)
         if self.signs is None:
             def end(t, y):
                 return side * float(w @ y[n:])
@@ -348,6 +367,86 @@ class _Shooter:
         return (float(solution.t_events[0][0]), solution.y_events[0][0],
                 solution if dense else None)
 
+    def _ending(self) -> tuple[np.ndarray, float, np.ndarray]:
+        """``(normal, offset, rows)``: the segment ends where ``normal . y - offset`` rises to 0.
+
+        ``normal`` shape (2 n,) (the end event of :meth:`segment` as a linear function of the
+        state, negative along the segment), ``rows`` (n - 1,) the state entries that
+        :meth:`residual` reads.
+        """
+        n, w = self.n, self.filter
+        others = np.asarray(self.others)
+        zeros = np.zeros(n)
+        if self.signs is None:
+            return np.concatenate([zeros, w]), 0.0, n + others
+        odd = self.signs[self.others] < 0.0
+        return -np.concatenate([w, zeros]), -float(w @ self.q_star), np.where(odd, others,
+                                                                              n + others)
+
+    def _advance(self, y: np.ndarray, h: float, jac: np.ndarray, guess: np.ndarray,
+                 where: str):
+        """One collocation step (:meth:`Collocation.step`), failures as :class:`_FamilyEnd`."""
+        try:
+            return self.collocation.step(y, h, jac, guess)
+        except (StepError, StateError) as err:
+            raise _FamilyEnd(f'the orbit cannot be integrated {where}: {err}') from None
+
+    def _guard(self, y: np.ndarray, where: str) -> None:
+        joints, _ = self.model.to_joints(tuple(y[:self.n].tolist()),
+                                         tuple(y[self.n:].tolist()))
+        if self.model.margin(joints) < _SINGULAR_MARGIN:
+            raise _FamilyEnd(f'a knee straightens (margin to the singularity below '
+                             f'{_SINGULAR_MARGIN} rad) {where}')
+
+    def _collocate(self, z: np.ndarray, y0: np.ndarray, where: str):
+        """:meth:`segment` by Gauss-Legendre collocation, with ``dF/dzeta`` kept for z.
+
+        Steps of ``h = 0.1 / omega`` (the mode's); the propagator ``Phi`` by one Magnus step
+        each (:meth:`Collocation.sensitivity`, forward differences), whose later Jacobian is
+        the next step's Newton matrix. The step that crosses the end is cut at the root of the
+        end condition on its collocation polynomial, then its length corrected by Newton
+        (``d/dh (normal . y) = normal . f``) until it moves by less than 1e-15 of the time.
+        ``dF/dzeta = P (Phi + f(y_end) dt/dy0) lift``, ``dt/dy0 = -normal Phi / normal . f``
+        (the end moves with the start), is kept with ``z`` for :meth:`jacobian`.
+        """
+        col, h, n2 = self.collocation, self.step, 2 * self.n
+        normal, offset, rows = self._ending()
+        jac = col.jacobians(y0[:, None])[0]
+        guess = h * np.outer(np.asarray(self.model.state_derivative(y0), dtype=float), col.c)
+        y, t, phi = y0, 0.0, np.eye(n2)
+        while True:
+            y_new, z_step, _ = self._advance(y, h, jac, guess, where)
+            if t > 0.0 and normal @ y_new - offset >= 0.0:
+                break
+            step_phi, jac = col.tangent(y, z_step, h)
+            phi = step_phi @ phi
+            guess = col.dense(y, z_step, 1.0 + col.c) - y_new[:, None]
+            y, t = y_new, t + h
+            self._guard(y, where)
+            if t > self.limit:
+                raise _FamilyEnd(f'the modal coordinate does not turn back within '
+                                 f'{self.limit:.3g} s {where}: the orbit falls')
+        # The end inside this step: the root in (0, 1] of the end condition on the collocation
+        # polynomial (order s + 1), then the step's length by Newton on the exact step ends.
+        fraction = col.crossing(y, z_step, normal, offset)
+        cut = fraction * h
+        for _ in range(_EVENT_ITERATIONS):
+            y_end, z_end, _ = self._advance(y, cut, jac, col.dense(y, z_step, col.c * cut / h)
+                                            - y[:, None], where)
+            rate = np.asarray(self.model.state_derivative(y_end), dtype=float)
+            shift = -(normal @ y_end - offset) / (normal @ rate)
+            if abs(shift) <= 1e-15 * (t + cut):
+                break
+            cut += shift
+        else:
+            raise _FamilyEnd(f'the turning point is not found to 1e-15 of the time {where}')
+        self._guard(y_end, where)
+        phi = col.tangent(y, z_end, cut)[0] @ phi
+        moved = phi @ self.lift                                          # (2n, n)
+        dt = -(normal @ moved) / (normal @ rate)
+        self._last = (z.tobytes(), (moved + np.outer(rate, dt))[rows])
+        return t + cut, y_end, phi
+
     def residual(self, z: np.ndarray) -> np.ndarray:
         """``F(A, u)``, shape (n - 1,): the conditions at the end of the segment.
 
@@ -364,7 +463,15 @@ class _Shooter:
                         y[n:][self.others])
 
     def jacobian(self, z: np.ndarray, f0: np.ndarray) -> np.ndarray:
-        """``dF/dzeta`` by forward differences, shape (n - 1, n)."""
+        """``dF/dzeta``, shape (n - 1, n): by forward differences, or collocated.
+
+        On the collocation path from the propagator of the segment of ``z`` (kept by the last
+        :meth:`residual` at ``z``, else integrated once).
+        """
+        if self.collocation is not None:
+            if self._last is None or self._last[0] != z.tobytes():
+                self.segment(z)
+            return self._last[1].copy()
         jac = np.empty((self.n - 1, self.n))
         steps = _JACOBIAN_STEP * self.size(z)
         for j in range(self.n):
@@ -417,7 +524,9 @@ class _Shooter:
             if np.all(np.abs(step) <= tol * self.size(z)):
                 return z, jac, iteration
             f_new = self.residual(z)
-            if np.max(np.abs(step) / self.size(z)) > _JACOBIAN_STEP:
+            if self.collocation is not None:
+                jac = self.jacobian(z, f_new)       # exact, from the same integration
+            elif np.max(np.abs(step) / self.size(z)) > _JACOBIAN_STEP:
                 # A secant shorter than the difference step measures the integration's
                 # rounding, not the slope: the update would corrupt the Jacobian.
                 jac = jac + np.outer(f_new - f - jac @ step, step) / (step @ step)
@@ -456,42 +565,72 @@ class _Shooter:
         f = f.reshape(n2, x.shape[1], 2 * n2)
         # jac[k, i, j] = d f_i / d x_j at Gauss point k
         jac = np.moveaxis((f[:, :, :n2] - f[:, :, n2:]) / (2.0 * dx.T[None, :, :]), 0, 1)
-        # Velocities over the stiffest mode's frequency: the generator's entries all of the
-        # order of omega_max, not omega_max^2 against 1 (a better scaled exponential).
-        d = np.concatenate([np.ones(self.n), np.full(self.n, 1.0 / self.omega_max)])
-        jac = jac * (d[:, None] / d[None, :])
-        a1, a2 = jac[0::2], jac[1::2]
-        generator = 0.5 * h * (a1 + a2) + (math.sqrt(3.0) / 12.0) * h * h * (a2 @ a1 - a1 @ a2)
-        product = _expm(generator)                                         # (N, 2n, 2n)
+        product = magnus_step(jac[0::2], jac[1::2], h, self.velocity_scale)   # (N, 2n, 2n)
         while len(product) > 1:
             if len(product) % 2:
                 product = np.concatenate([product, eye[None]])
             product = product[1::2] @ product[0::2]
-        return product[0] * (d[None, :] / d[:, None])
+        return product[0]
+
+    def _samples(self, z: np.ndarray, times: np.ndarray, t_end: float):
+        """The collocated segment of ``z`` at ``times`` (in [0, t_end]) and its propagator.
+
+        Steps of at most ``h`` that land on every sample time and on ``t_end`` (step ends are
+        exact to order ``2 s``, the collocation polynomial inside a step is not), the Magnus
+        propagator from central differences (:meth:`Collocation.sensitivity`).
+
+        Returns
+        -------
+        states : ndarray
+            Shape (2 n, N), the state at each of ``times``.
+        phi : ndarray
+            ``d y(t_end) / d y(0)``, shape (2 n, 2 n).
+        """
+        col, n2 = self.collocation, 2 * self.n
+        y = self.start(z)
+        where = f'sampling the orbit of amplitude {z[0] * self.scale[0]:.6g} {self.unit}'
+        grid = np.unique(np.concatenate([times, [t_end]]))
+        found = {0.0: y}
+        jac = col.jacobians(y[:, None], central=True)[0]
+        t, phi = 0.0, np.eye(n2)
+        for target in grid[grid > 0.0]:
+            pieces = max(1, math.ceil((target - t) / self.step - 1e-9))
+            h = (target - t) / pieces
+            for _ in range(pieces):
+                y_new, z_step, _ = self._advance(y, h, jac, np.zeros((n2, col.stages)), where)
+                step_phi, jac = col.sensitivity(y, z_step, h, central=True)
+                phi = step_phi @ phi
+                y = y_new
+            t = target
+            found[float(target)] = y
+        states = np.stack([found[float(time)] for time in times], axis=1)
+        return states, phi
 
     def orbit(self, z: np.ndarray, samples: int) -> NormalMode:
         """Sample the solved orbit of ``z`` over one period, with its Floquet multipliers."""
         n, n2 = self.n, 2 * self.n
-        t_end, y_end, solution = self.segment(z, dense=True)
-        phi = self.propagator(solution, t_end)
-        reversal = np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
-        if self.signs is None:
-            half = t_end
-            phi_half = phi
-        else:
-            half = 2.0 * t_end
-            mirror = np.diag(np.concatenate([self.signs, -self.signs]))
-            phi_half = mirror @ np.linalg.solve(phi, mirror @ phi)
-        monodromy = reversal @ np.linalg.solve(phi_half, reversal @ phi_half)
-        period = 2.0 * half
+        t_end, y_end, solution = self.segment(z, dense=self.collocation is None)
+        period = 2.0 * t_end if self.signs is None else 4.0 * t_end
         t = np.linspace(0.0, period, samples)
         # Fold the times onto the integrated segment: the second half is the first run back
         # (time reversal); on the symmetric path, the second quarter is the first mirrored.
+        half = 0.5 * period
         back = t > half
         s = np.where(back, period - t, t)
         mirrored = s > t_end
-        s = np.where(mirrored, 2.0 * t_end - s, s)
-        x = solution.sol(np.clip(s, 0.0, t_end))[:n2]
+        s = np.clip(np.where(mirrored, 2.0 * t_end - s, s), 0.0, t_end)
+        if self.collocation is None:
+            x = solution.sol(s)[:n2]
+            phi = self.propagator(solution, t_end)
+        else:
+            x, phi = self._samples(z, s, t_end)
+        reversal = np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
+        if self.signs is None:
+            phi_half = phi
+        else:
+            mirror = np.diag(np.concatenate([self.signs, -self.signs]))
+            phi_half = mirror @ np.linalg.solve(phi, mirror @ phi)
+        monodromy = reversal @ np.linalg.solve(phi_half, reversal @ phi_half)
         if self.signs is not None:
             signs = np.concatenate([self.signs, -self.signs])[:, None]
             offset = np.concatenate([self.q_star, np.zeros(n)])[:, None]
@@ -514,24 +653,6 @@ class _Shooter:
             stable=bool(np.all(np.abs(rest) <= 1.0 + _UNIT_CIRCLE_TOL)),
             coordinates=tuple(self.model.coordinates), modal=self.modal, t=t, q=x[:n],
             q_dot=x[n:])
-
-
-def _expm(a: np.ndarray) -> np.ndarray:
-    """``exp(a)`` of a stack of square matrices, shape (N, k, k): scaling and squaring.
-
-    One scaling ``2^-s`` for the stack brings every matrix to a 1-norm of at most 1/2; the
-    Taylor series to order 16 (truncation below 1e-21 there), then ``s`` squarings.
-    """
-    norm = float(np.max(np.sum(np.abs(a), axis=-2)))
-    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.0 else 0
-    b = a / 2.0 ** squarings
-    eye = np.eye(a.shape[-1])
-    out = eye + b / _TAYLOR_ORDER
-    for k in range(_TAYLOR_ORDER - 1, 0, -1):
-        out = eye + (b @ out) / k
-    for _ in range(squarings):
-        out = out @ out
-    return out
 
 
 def _null_vector(jac: np.ndarray, previous: np.ndarray) -> np.ndarray:
