@@ -22,25 +22,33 @@ exponent, and the local exponent between the two largest ``n`` (the growth once 
 costs no longer count). Targets (issue 20, wall) at ``n = 20``: fit <= 5 s, family <= 30 s,
 step p50 <= 100 us; status 1 when one is missed.
 
+BLAS runs on one thread (``OPENBLAS_NUM_THREADS=1`` unless set): on the shared two cores
+OpenBLAS's second thread spins against the load (a 160 x 160 LU at load 14: 580 ms on two
+threads, 1.9 ms on one), and the collocated family factors matrices of that size each step.
+
 Usage: ``python bench/bench_tentacle.py [--links 2 5 10 20 50] [--family]``.
 """
 
 from __future__ import annotations
 
-import argparse
-import math
-import sys
-import time
+import os
 
-import numpy as np
-import verdict
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # before numpy loads OpenBLAS
 
-from softleg_control.control.controller import Controller, Status
-from softleg_control.description.tentacle import tentacle_urdf
-from softleg_control.errors import NormalModeError
-from softleg_control.manifold.embedding import fit_embedding
-from softleg_control.manifold.normal_modes import nnm_family
-from softleg_control.models.description import load_description
+import argparse  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import verdict  # noqa: E402
+
+from softleg_control.control.controller import Controller, Status  # noqa: E402
+from softleg_control.description.tentacle import tentacle_urdf  # noqa: E402
+from softleg_control.errors import NormalModeError  # noqa: E402
+from softleg_control.manifold.embedding import fit_embedding  # noqa: E402
+from softleg_control.manifold.normal_modes import nnm_family  # noqa: E402
+from softleg_control.models.description import load_description  # noqa: E402
 
 TIP_ANGLE = 0.1
 """Tip link's angle [rad] from upright along the linear first mode at the fit amplitude."""

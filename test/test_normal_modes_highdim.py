@@ -13,8 +13,10 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from softleg_control.description.tentacle import tentacle_urdf
+from softleg_control.manifold import normal_modes
 from softleg_control.manifold.collocation import expm
 from softleg_control.manifold.normal_modes import _Shooter
 from softleg_control.models.description import load_description
@@ -74,3 +76,78 @@ def test_batched_exponential_matches_a_rotation_and_a_stiff_oscillator():
     expected = np.array([[[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]]
                          for a in angles])
     np.testing.assert_allclose(expm(generators), expected, rtol=0.0, atol=1e-13)
+
+
+# --------------------------------------------------------------------------- collocation
+
+def _dop853_path(monkeypatch):
+    # The explicit path (DOP853, forward-difference Jacobian, Magnus propagator) on any model.
+    monkeypatch.setattr(normal_modes, '_STIFF_RATIO', math.inf)
+
+
+@pytest.fixture(scope='module')
+def five_links():
+    return load_description(tentacle_urdf(5))
+
+
+def test_collocated_jacobian_is_the_derivative_of_the_collocated_residual(five_links):
+    # dF/dzeta from the discrete steps' own derivative (Collocation.tangent) against forward
+    # differences of F at 1e-6 (truncation ~1e-6 |d2F| ~ 1e-6 relative, rounding ~1e-13 / 1e-6
+    # = 1e-7): equal to 1e-5 of the largest entry. The flow's derivative (Magnus) differs by
+    # ~40 % here: the method keeps the stiff modes' amplitude, not their phase.
+    shooter = _Shooter(five_links, five_links.mode(1), True, 0.04)
+    assert shooter.collocation is not None        # omega_max / omega = 445.6 / 6.708 = 66 > 30
+    zeta = shooter.linear_guess(0.5)
+    f0 = shooter.residual(zeta)
+    jac = shooter.jacobian(zeta, f0)
+    differences = np.empty_like(jac)
+    for j in range(zeta.size):
+        step = zeta.copy()
+        step[j] += 1e-6
+        differences[:, j] = (shooter.residual(step) - f0) / 1e-6
+    assert np.max(np.abs(jac)) > 1.0
+    np.testing.assert_allclose(jac, differences, rtol=0.0, atol=1e-5 * np.max(np.abs(jac)))
+
+
+def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
+    # The 5-link tentacle's mode 1 at the fit amplitude of bench/bench_tentacle.py (the tip
+    # link at 0.1 rad: A = 0.04001 rad on joint1) by both paths: the order-8 collocation at
+    # h omega = 0.1 (global error ~ (h omega)^8 / 1e4 ~ 1e-12) against DOP853 at rtol 1e-12.
+    # Measured: periods equal to 3e-15 relative, turning points to 2e-13 rad; asserted to
+    # 1e-11 and 1e-10 rad (both paths solve to 1e-12 of the mode's scale 0.0625 rad).
+    amplitude = 0.04000796138537356
+    (collocated,) = normal_modes.nnm_family(five_links, [amplitude], samples=9, mode=1)
+    _dop853_path(monkeypatch)
+    (explicit,) = normal_modes.nnm_family(five_links, [amplitude], samples=9, mode=1)
+    assert collocated.period == pytest.approx(explicit.period, rel=1e-11)
+    np.testing.assert_allclose(collocated.q_turn, explicit.q_turn, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(collocated.q, explicit.q, rtol=0.0, atol=1e-10)
+    assert collocated.stable and explicit.stable
+    # Both Floquet sets: the conservative orbit's multipliers on the unit circle (the trivial
+    # pair only to ~sqrt of the error), the non-trivial ones equal to 1e-6.
+    np.testing.assert_allclose(collocated.floquet[2:], explicit.floquet[2:], atol=1e-6)
+
+
+def test_ten_link_family_orbits_are_periodic(tentacle):
+    # The tip link at 0.1 rad (A = 0.021976 rad on joint1) and half of it: one period of an
+    # independent DOP853 integration (rtol 1e-12) from the turning point at rest returns to
+    # it. A free stiff oscillation left by an error e in the turning point would show up as
+    # rates of ~omega_max e = 1294 e: the rates at the far turning point (half a period) and
+    # at the return stay below 1e-4 of the peak rate (the issue's criterion), the positions
+    # within 1e-8 rad.
+    amplitude = 0.021976188996368846
+    orbits = normal_modes.nnm_family(tentacle, [0.5 * amplitude, amplitude], samples=5, mode=1)
+    n = 10
+    for orbit in orbits:
+        start = np.concatenate([orbit.q_turn, np.zeros(n)])
+        half = solve_ivp(lambda t, y: tentacle.state_derivative(y), (0.0, orbit.period), start,
+                         method='DOP853', rtol=1e-12, atol=1e-13, t_eval=[0.5 * orbit.period,
+                                                                          orbit.period])
+        peak = np.max(np.abs(orbit.q_dot))
+        assert peak > 1.0 * orbit.amplitude           # ~ omega_1 A = 4.87 A
+        far, back = half.y[:, 0], half.y[:, 1]
+        assert np.max(np.abs(far[n:])) < 1e-4 * peak
+        assert np.max(np.abs(back[n:])) < 1e-4 * peak
+        np.testing.assert_allclose(far[:n], orbit.q_far, rtol=0.0, atol=1e-8)
+        np.testing.assert_allclose(back[:n], orbit.q_turn, rtol=0.0, atol=1e-8)
+        assert orbit.stable

@@ -36,9 +36,21 @@ the end raise
 :class:`~softleg_control.errors.NormalModeError` naming the largest amplitude reached and the
 first fold.
 
+Where the mode lies far below the stiffest one (``omega_max > 30 omega``: the n-link tentacle
+from n = 5, 3635 against 3.49 rad/s at n = 20), the explicit integrator's step is bound by the
+stiffest mode (DOP853 near ``h omega_max = 1.9``: 2300 steps per half period at n = 20) and a
+forward-difference Jacobian costs ``n`` such integrations. There the segment is collocated
+instead (:mod:`softleg_control.manifold.collocation`: Gauss-Legendre, 4 stages, order 8,
+A-stable and symmetric, steps of ``h omega = 0.1`` on the mode's own time scale: 31 per half
+period at any n), and the same integration gives the exact derivative of its discrete steps,
+so ``dF/dz`` costs no further integration and Newton converges quadratically (no Broyden
+updates). On the 5-link tentacle both paths give the same orbits (periods to 3e-15 relative,
+turning points to 2e-13 rad: ``test/test_normal_modes_highdim.py``).
+
 Floquet multipliers come from the variational equations over the integrated segment
 (``d Phi / dt = Df(x) Phi``, ``Df`` by central differences, fourth-order Magnus steps on the
-mode's own time scale, so that stiff modes cost no more steps), composed by the time reversal
+mode's own time scale, so that stiff modes cost no more steps; collocated: on the collocation
+steps, which land on the sample times), composed by the time reversal
 ``R (q, q_dot) = (q, -q_dot)`` into the monodromy ``M = R Phi_h^-1 R Phi_h`` over one period
 (``Phi_h`` over half a period; from the quarter orbit ``Phi_h = S Phi_q^-1 S Phi_q`` with
 ``S`` the reflection times ``R``).
@@ -493,8 +505,9 @@ class _Shooter:
 
         ``constraint`` is the unit tangent (a pseudo-arclength corrector) or ``e_0`` (the
         amplitude fixed at ``z_pred[0]``). Each iteration costs one integration and updates
-        ``jac`` by Broyden's rank-one secant formula; converged when a step is below ``tol``
-        (times ``max(1, |z|)``).
+        ``jac`` by Broyden's rank-one secant formula (collocated: takes the exact Jacobian of
+        that integration, :meth:`jacobian`); converged when a step is below ``tol`` (times
+        ``max(1, |z|)``).
 
         Returns
         -------
@@ -807,7 +820,8 @@ def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257,
 
     Each orbit starts at rest at ``q_m = q*_m + A`` (``A`` the amplitude, ``q*`` the
     equilibrium) and is integrated (:meth:`MechanicalModel.state_derivative`, ``solve_ivp``
-    DOP853, rtol 1e-12, atol 1e-13) to the far turning point; Newton on the other turning
+    DOP853, rtol 1e-12, atol 1e-13; collocated where the mode lies 30 times below the
+    stiffest one: module docstring) to the far turning point; Newton on the other turning
     coordinates makes every velocity vanish there (to 1e-12 in the turning point). The family
     is continued by pseudo-arclength from the linear mode, separately for positive and
     negative amplitudes, through folds in the amplitude; each amplitude is solved where the
