@@ -113,7 +113,7 @@ def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
     # The 5-link tentacle's mode 1 at the fit amplitude of bench/bench_tentacle.py (the tip
     # link at 0.1 rad: A = 0.04001 rad on joint1) by both paths: the order-8 collocation at
     # h omega = 0.1 (global error ~ (h omega)^8 / 1e4 ~ 1e-12) against DOP853 at rtol 1e-12.
-    # Measured: periods equal to 3e-15 relative, turning points to 2e-13 rad; asserted to
+    # Measured: periods equal to 3e-15 relative, turning points to 3e-14 rad; asserted to
     # 1e-11 and 1e-10 rad (both paths solve to 1e-12 of the mode's scale 0.0625 rad).
     amplitude = 0.04000796138537356
     (collocated,) = normal_modes.nnm_family(five_links, [amplitude], samples=9, mode=1)
@@ -129,14 +129,14 @@ def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
 
 
 def test_ten_link_family_orbits_are_periodic(tentacle):
-    # The tip link at 0.1 rad (A = 0.021976 rad on joint1) and half of it: one period of an
-    # independent DOP853 integration (rtol 1e-12) from the turning point at rest returns to
-    # it. A free stiff oscillation left by an error e in the turning point would show up as
+    # The tip link at 0.1 rad (A = 0.021976 rad on joint1) and half of it on the other side
+    # (each side continued on its own): one period of an independent DOP853 integration
+    # (rtol 1e-12) from the turning point at rest returns to it. A free stiff oscillation left by an error e in the turning point would show up as
     # rates of ~omega_max e = 1294 e: the rates at the far turning point (half a period) and
     # at the return stay below 1e-4 of the peak rate (the criterion), the positions
     # within 1e-8 rad.
     amplitude = 0.021976188996368846
-    orbits = normal_modes.nnm_family(tentacle, [0.5 * amplitude, amplitude], samples=5, mode=1)
+    orbits = normal_modes.nnm_family(tentacle, [-0.5 * amplitude, amplitude], samples=5, mode=1)
     n = 10
     for orbit in orbits:
         start = np.concatenate([orbit.q_turn, np.zeros(n)])
@@ -144,7 +144,7 @@ def test_ten_link_family_orbits_are_periodic(tentacle):
                          method='DOP853', rtol=1e-12, atol=1e-13, t_eval=[0.5 * orbit.period,
                                                                           orbit.period])
         peak = np.max(np.abs(orbit.q_dot))
-        assert peak > 1.0 * orbit.amplitude           # ~ omega_1 A = 4.87 A
+        assert peak > abs(orbit.amplitude)            # ~ omega_1 |A| = 4.87 |A|
         far, back = half.y[:, 0], half.y[:, 1]
         assert np.max(np.abs(far[n:])) < 1e-4 * peak
         assert np.max(np.abs(back[n:])) < 1e-4 * peak

@@ -45,7 +45,7 @@ A-stable and symmetric, steps of ``h omega = 0.1`` on the mode's own time scale:
 period at any n), and the same integration gives the exact derivative of its discrete steps,
 so ``dF/dz`` costs no further integration and Newton converges quadratically (no Broyden
 updates). On the 5-link tentacle both paths give the same orbits (periods to 3e-15 relative,
-turning points to 2e-13 rad: ``test/test_normal_modes_highdim.py``).
+turning points to 3e-14 rad: ``test/test_normal_modes_highdim.py``).
 
 Floquet multipliers come from the variational equations over the integrated segment
 (``d Phi / dt = Df(x) Phi``, ``Df`` by central differences, fourth-order Magnus steps on the
@@ -318,8 +318,9 @@ class _Shooter:
             Duration of the segment [s].
         y_end : ndarray
             State at its end, shape (2 n,).
-        solution : OdeResult or None
-            With ``dense``: the ``solve_ivp`` result with its dense output.
+        solution : OdeResult or ndarray or None
+            With ``dense``: the ``solve_ivp`` result with its dense output; collocated: the
+            propagator ``d y_end / d y0`` of the discrete steps, shape (2 n, 2 n).
 
         Raises
         ------
@@ -344,7 +345,7 @@ class _Shooter:
             raise _FamilyEnd(f'the modal coordinate is not pulled back toward the equilibrium '
                              f'{where}')
         if self.collocation is not None:
-            return self._collocate(z, y0, where)
+            return self._collocate(z, y0, side, where)
         if self.signs is None:
             def end(t, y):
                 return side * float(w @ y[n:])
@@ -379,14 +380,14 @@ class _Shooter:
         return (float(solution.t_events[0][0]), solution.y_events[0][0],
                 solution if dense else None)
 
-    def _ending(self) -> tuple[np.ndarray, float, np.ndarray]:
+    def _ending(self, side: float) -> tuple[np.ndarray, float, np.ndarray]:
         """``(normal, offset, rows)``: the segment ends where ``normal . y - offset`` rises to 0.
 
-        ``normal`` shape (2 n,) (the end event of :meth:`segment` as a linear function of the
-        state, negative along the segment), ``rows`` (n - 1,) the state entries that
-        :meth:`residual` reads.
+        ``normal`` shape (2 n,): the end event of :meth:`segment` on the ``side`` (+-1, the
+        amplitude's sign) as a linear function of the state, negative along the segment;
+        ``rows`` (n - 1,) the state entries that :meth:`residual` reads.
         """
-        n, w = self.n, self.filter
+        n, w = self.n, side * self.filter
         others = np.asarray(self.others)
         zeros = np.zeros(n)
         if self.signs is None:
@@ -410,19 +411,19 @@ class _Shooter:
             raise _FamilyEnd(f'a knee straightens (margin to the singularity below '
                              f'{_SINGULAR_MARGIN} rad) {where}')
 
-    def _collocate(self, z: np.ndarray, y0: np.ndarray, where: str):
+    def _collocate(self, z: np.ndarray, y0: np.ndarray, side: float, where: str):
         """:meth:`segment` by Gauss-Legendre collocation, with ``dF/dzeta`` kept for z.
 
-        Steps of ``h = 0.1 / omega`` (the mode's); the propagator ``Phi`` by one Magnus step
-        each (:meth:`Collocation.sensitivity`, forward differences), whose later Jacobian is
-        the next step's Newton matrix. The step that crosses the end is cut at the root of the
+        Steps of ``h = 0.1 / omega`` (the mode's); the propagator ``Phi`` of the discrete steps
+        (:meth:`Collocation.tangent`), whose last stage Jacobian is the next step's Newton
+        matrix. The step that crosses the end is cut at the root of the
         end condition on its collocation polynomial, then its length corrected by Newton
         (``d/dh (normal . y) = normal . f``) until it moves by less than 1e-15 of the time.
         ``dF/dzeta = P (Phi + f(y_end) dt/dy0) lift``, ``dt/dy0 = -normal Phi / normal . f``
         (the end moves with the start), is kept with ``z`` for :meth:`jacobian`.
         """
         col, h, n2 = self.collocation, self.step, 2 * self.n
-        normal, offset, rows = self._ending()
+        normal, offset, rows = self._ending(side)
         jac = col.jacobians(y0[:, None])[0]
         guess = h * np.outer(np.asarray(self.model.state_derivative(y0), dtype=float), col.c)
         y, t, phi = y0, 0.0, np.eye(n2)
