@@ -131,10 +131,10 @@ def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
 def test_ten_link_family_orbits_are_periodic(tentacle):
     # The tip link at 0.1 rad (A = 0.021976 rad on joint1) and half of it on the other side
     # (each side continued on its own): one period of an independent DOP853 integration
-    # (rtol 1e-12) from the turning point at rest returns to it. A free stiff oscillation left by an error e in the turning point would show up as
-    # rates of ~omega_max e = 1294 e: the rates at the far turning point (half a period) and
-    # at the return stay below 1e-4 of the peak rate (the criterion), the positions
-    # within 1e-8 rad.
+    # (rtol 1e-12) from the turning point at rest returns to it. A free stiff oscillation left
+    # by an error e in the turning point would show up as rates of ~omega_max e = 1294 e: the
+    # rates at the far turning point (half a period) and at the return stay below 1e-4 of the
+    # peak rate (the criterion), the positions within 1e-8 rad.
     amplitude = 0.021976188996368846
     orbits = normal_modes.nnm_family(tentacle, [-0.5 * amplitude, amplitude], samples=5, mode=1)
     n = 10
