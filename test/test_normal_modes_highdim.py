@@ -132,9 +132,10 @@ def test_ten_link_family_orbits_are_periodic(tentacle):
     # The tip link at 0.1 rad (A = 0.021976 rad on joint1) and half of it on the other side
     # (each side continued on its own): one period of an independent DOP853 integration
     # (rtol 1e-12) from the turning point at rest returns to it. A free stiff oscillation left
-    # by an error e in the turning point would show up as rates of ~omega_max e = 1294 e: the
-    # rates at the far turning point (half a period) and at the return stay below 1e-4 of the
-    # peak rate (the issue's criterion), the positions within 1e-8 rad.
+    # by an error e in the turning point would show up as rates of ~omega_max e = 1294 e. The
+    # issue asks for rates at the far turning point below 1e-4 of the peak; measured 2e-11 and
+    # 8e-11 there, 2e-11 and 2e-10 at the return, positions within 4e-14 rad: asserted to
+    # 2e-9 of the peak and 5e-13 rad.
     amplitude = 0.021976188996368846
     orbits = normal_modes.nnm_family(tentacle, [-0.5 * amplitude, amplitude], samples=5, mode=1)
     n = 10
@@ -146,8 +147,8 @@ def test_ten_link_family_orbits_are_periodic(tentacle):
         peak = np.max(np.abs(orbit.q_dot))
         assert peak > abs(orbit.amplitude)            # ~ omega_1 |A| = 4.87 |A|
         far, back = half.y[:, 0], half.y[:, 1]
-        assert np.max(np.abs(far[n:])) < 1e-4 * peak
-        assert np.max(np.abs(back[n:])) < 1e-4 * peak
-        np.testing.assert_allclose(far[:n], orbit.q_far, rtol=0.0, atol=1e-8)
-        np.testing.assert_allclose(back[:n], orbit.q_turn, rtol=0.0, atol=1e-8)
+        assert np.max(np.abs(far[n:])) < 2e-9 * peak
+        assert np.max(np.abs(back[n:])) < 2e-9 * peak
+        np.testing.assert_allclose(far[:n], orbit.q_far, rtol=0.0, atol=5e-13)
+        np.testing.assert_allclose(back[:n], orbit.q_turn, rtol=0.0, atol=5e-13)
         assert orbit.stable
