@@ -113,18 +113,20 @@ def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
     # The 5-link tentacle's mode 1 at the fit amplitude of bench/bench_tentacle.py (the tip
     # link at 0.1 rad: A = 0.04001 rad on joint1) by both paths: the order-8 collocation at
     # h omega = 0.1 (global error ~ (h omega)^8 / 1e4 ~ 1e-12) against DOP853 at rtol 1e-12.
-    # Measured: periods equal to 3e-15 relative, turning points to 3e-14 rad; asserted to
-    # 1e-11 and 1e-10 rad (both paths solve to 1e-12 of the mode's scale 0.0625 rad).
+    # Measured: periods equal to 2.4e-15 relative, positions to 1.3e-13 rad, rates to 3.3e-11
+    # rad/s; asserted to 1e-13, 1e-12 rad and 3e-10 rad/s (both paths solve to 1e-12 of the
+    # mode's scale, 0.0625 rad).
     amplitude = 0.04000796138537356
     (collocated,) = normal_modes.nnm_family(five_links, [amplitude], samples=9, mode=1)
     _dop853_path(monkeypatch)
     (explicit,) = normal_modes.nnm_family(five_links, [amplitude], samples=9, mode=1)
-    assert collocated.period == pytest.approx(explicit.period, rel=1e-11)
-    np.testing.assert_allclose(collocated.q_turn, explicit.q_turn, rtol=0.0, atol=1e-10)
-    np.testing.assert_allclose(collocated.q, explicit.q, rtol=0.0, atol=1e-10)
+    assert collocated.period == pytest.approx(explicit.period, rel=1e-13)
+    np.testing.assert_allclose(collocated.q_turn, explicit.q_turn, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(collocated.q, explicit.q, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(collocated.q_dot, explicit.q_dot, rtol=0.0, atol=3e-10)
     assert collocated.stable and explicit.stable
     # Both Floquet sets: the conservative orbit's multipliers on the unit circle (the trivial
-    # pair only to ~sqrt of the error), the non-trivial ones equal to 1e-6.
+    # pair only to ~sqrt of the error), the non-trivial ones equal to 1e-6 (measured 5e-7).
     np.testing.assert_allclose(collocated.floquet[2:], explicit.floquet[2:], atol=1e-6)
 
 
