@@ -12,8 +12,9 @@ For each ``n`` (default 2, 5, 10, 20, 50) the tentacle of ``softleg-urdf --tenta
    fixed ``A`` would fold a long tentacle over);
 5. ``Controller.step`` (the Python step: a description has no compiled kernel) along the
    linear mode at ``0.8 A``, three cycles over :data:`STEPS` samples stamped 1 ms apart; p50, p99;
-6. with ``--family``: ``nnm_family`` of 10 orbits ``A/10 .. A`` (the issue's family; slow, and
-   it may end early, said in one line).
+6. with ``--family``: ``nnm_family`` of 10 orbits ``A/10 .. A`` (the issue's family; collocated
+   from n = 5, :mod:`softleg_control.manifold.collocation`; a family that ends early is said in
+   one line).
 
 Each part is timed in wall and in CPU time of the thread (the machine is shared: the CPU
 time is what the load does not inflate). The growth of each part's CPU time with ``n`` is
