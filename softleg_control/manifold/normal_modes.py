@@ -11,8 +11,9 @@ when every other velocity is 0 there too: ``n - 1`` conditions ``F(A, u) = 0``, 
 Newton-Broyden (a forward-difference Jacobian at the start and after a refused step, secant
 updates otherwise, none from a step shorter than the difference step: it would measure the
 integration's rounding; on stiff chains Newton with the exact Jacobian, below). The modal
-coordinate's turning is watched through the linear mode ``v``: ``eta = v_m v^T M* (q - q*)`` (``M*`` the mass matrix at ``q*``), ``q_m - q*_m`` on the
-linear mode and blind to every other, ``M*``-orthogonal mode. Where many stiffer modes lie
+coordinate's turning is watched through the linear mode ``v``: ``eta = v_m v^T M* (q - q*)``
+(``M*`` the mass matrix at ``q*``), ``q_m - q*_m`` on the linear mode and blind to every
+other, ``M*``-orthogonal mode. Where many stiffer modes lie
 above (the n-link tentacle: 1294 against 4.87 rad/s at n = 10), ``q_m`` itself carries their
 ripple: a displacement ``e`` off the mode accelerates it by up to ``omega_max^2 e``, which
 already at ``e ~ 1e-4 A`` hides the mode's own pull ``omega^2 A`` and puts zeros into its
