@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 from softleg_control.description.tentacle import tentacle_urdf
 from softleg_control.manifold import normal_modes
-from softleg_control.manifold.collocation import expm
+from softleg_control.manifold.collocation import Collocation, expm, gauss_tableau
 from softleg_control.manifold.normal_modes import _Shooter
 from softleg_control.models.description import load_description
 
@@ -154,3 +154,42 @@ def test_ten_link_family_orbits_are_periodic(tentacle):
         np.testing.assert_allclose(far[:n], orbit.q_far, rtol=0.0, atol=5e-13)
         np.testing.assert_allclose(back[:n], orbit.q_turn, rtol=0.0, atol=5e-13)
         assert orbit.stable
+
+
+def test_gauss_collocation_keeps_a_stiff_oscillation_and_follows_a_slow_one():
+    # Two oscillators, omega 1 and 1000 rad/s, one period of the slow one in 64 steps
+    # (h omega = 0.098, h omega_stiff = 98). Order 8: the slow one returns to (1, 0) to
+    # ~(h omega)^8 / 1e4 (measured 8e-16 in position, 1.8e-14 in rate; asserted 1e-14, 1e-13);
+    # |R(i y)| = 1: the stiff one keeps its energy (measured 1.0e-13 relative; 1e-12), its phase
+    # is not followed. The Magnus propagator (central differences) follows both phases: Phi
+    # over 2 pi is the identity on the slow pair (measured 2.6e-11; 1e-10), cos / sin(1000 2 pi)
+    # = 1 / 0 on the stiff one (1.1e-11 / 2.4e-9, rounding of the 6283 rad phase; 1e-10 / 1e-8).
+    a, b, c = gauss_tableau(2)
+    root = math.sqrt(3.0) / 6.0
+    np.testing.assert_allclose(a, [[0.25, 0.25 - root], [0.25 + root, 0.25]], atol=1e-15)
+    np.testing.assert_allclose(b, [0.5, 0.5], atol=1e-15)
+    np.testing.assert_allclose(c, [0.5 - root, 0.5 + root], atol=1e-15)
+    omega = np.array([1.0, 1000.0])
+
+    def rates(states):
+        q, v = states[:2], states[2:]
+        return np.concatenate([v, -(omega ** 2)[:, None] * q])
+
+    collocation = Collocation(rates, np.array([1.0, 1.0, 1000.0, 1000.0]), 4)
+    y = np.array([1.0, 1e-3, 0.0, 0.0])
+    h = 2.0 * math.pi / 64
+    jac = collocation.jacobians(y[:, None])[0]
+    guess = np.zeros((4, 4))
+    phi = np.eye(4)
+    for _ in range(64):
+        y_new, z, _ = collocation.step(y, h, jac, guess)
+        step, jac = collocation.sensitivity(y, z, h, central=True)
+        phi = step @ phi
+        guess = collocation.dense(y, z, 1.0 + collocation.c) - y_new[:, None]
+        y = y_new
+    assert abs(y[0] - 1.0) < 1e-14 and abs(y[2]) < 1e-13
+    stiff_energy = (omega[1] ** 2 * y[1] ** 2 + y[3] ** 2) / (omega[1] ** 2 * 1e-6)
+    assert stiff_energy == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(phi[[0, 0, 2, 2], [0, 2, 0, 2]], [1.0, 0.0, 0.0, 1.0], atol=1e-10)
+    assert phi[1, 1] == pytest.approx(1.0, abs=1e-10)
+    assert 1000.0 * phi[1, 3] == pytest.approx(0.0, abs=1e-8)

@@ -126,10 +126,8 @@ class Collocation:
         basis = np.vander(nodes, stages + 1, increasing=True)          # (s+1, s+1)
         self._lagrange = np.linalg.inv(basis)[1:, 1:].T                 # stages x powers 1..s
         self._end = np.linalg.solve(self.a.T, self.b)                   # b^T A^-1
-        self.evaluations = 0
 
     def _f(self, states: np.ndarray) -> np.ndarray:
-        self.evaluations += states.shape[1]
         return np.asarray(self.fun(states), dtype=float)
 
     def jacobians(self, points: np.ndarray, central: bool = False) -> np.ndarray:
