@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
+from softleg_control.jit import python_calls
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import (
     QuadrupedModel,
@@ -311,16 +312,32 @@ def test_float_fast_path_equals_the_numpy_path(which, request):
         model.from_joints((math.nan,) * 8, (0.0,) * 8)
 
 
-def test_float_path_reuses_the_hips_of_the_same_tuple_only(model):
-    # The hips of the last float tuple are kept (the controller's mass matrix and joint
-    # torques at one q): the same tuple gives the fresh model's torques to the last bit, and a
-    # list changed in place between two calls is not taken for the state it was.
-    q, tau = (0.01, 0.64, 0.02), (1.0, -2.0, 0.5)
-    fresh = QuadrupedModel(model.params)
-    model.mass_matrix(q)
-    assert model.joint_torques(q, tau) == fresh.joint_torques(q, tau)
-    moving = list(q)
-    model.potential(moving)
-    moving[2] = -0.02
-    assert model.joint_torques(moving, tau) == fresh.joint_torques(tuple(moving), tau)
-    assert model.joint_torques(moving, tau) != fresh.joint_torques(q, tau)
+@pytest.mark.parametrize('which', ['model', 'heavy'])
+def test_float_path_is_the_kernels_compiled_or_not(which, request):
+    # The float path runs quadruped_kernels' functions: compiled (numba) and as their Python
+    # text (python_calls, what answers at start-up) they give the same bits, every call on its
+    # own arguments (a list changed in place between two calls is the new state).
+    model = request.getfixturevalue(which)
+    q, q_dot, tau = [0.01, 0.64, 0.02], (0.1, -0.2, 0.3), (1.0, -2.0, 0.5)
+    y, y_dot = (tuple(v.tolist()) for v in model.to_joints(np.array(q), np.array(q_dot)))
+
+    def maps():
+        values = [model.from_joints(y, y_dot), model.joint_torques(q, tau), model.potential(q),
+                  model.kinetic_energy(q, q_dot)]
+        if which == 'model':
+            values += [model.energy(q, q_dot), model.mass_matrix(q)]
+        return values
+
+    compiled = maps()
+    with python_calls():
+        python = maps()
+    assert repr(python) == repr(compiled)   # repr: every float's shortest round trip
+    before = model.joint_torques(q, tau)
+    q[2] = -0.02
+    assert model.joint_torques(q, tau) != before
+    assert model.joint_torques(q, tau) == model.joint_torques(tuple(q), tau)
+    if which == 'model':
+        with pytest.raises(StateError, match='body rates'):
+            model.energy(tuple(q), (math.nan, 0.0, 0.0))
+    with pytest.raises(StateError, match='generalized forces'):
+        model.joint_torques(q, (math.inf, 0.0, 0.0))

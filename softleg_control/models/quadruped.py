@@ -40,15 +40,15 @@ Joints: ``<leg>_joint1`` (lower link), ``<leg>_joint2`` (upper link) for ``<leg>
 legs (the eight angles over-determine the three body coordinates).
 
 Every function takes floats or numpy arrays (broadcast together, coordinate axis first) and is
-evaluated with numpy; sequences of plain floats (the control loop) take a ``math`` fast path for
+evaluated with numpy; sequences of plain floats (the control loop) take the float path, the
+functions of :mod:`softleg_control.models.quadruped_kernels` (compiled where numba is), for
 :meth:`~QuadrupedModel.from_joints`, :meth:`~QuadrupedModel.joint_torques`,
-:meth:`~QuadrupedModel.potential`, :meth:`~QuadrupedModel.kinetic_energy`,
-:meth:`~QuadrupedModel.margin` and, for massless links, :meth:`~QuadrupedModel.mass_matrix`
-(tuples out; tested equal to the numpy path). States
-at or beyond a leg's straight-leg singularity, with a fully folded knee or non-finite raise
-:class:`~softleg_control.errors.StateError`. For massless links the float path is compiled too,
-composed into the controller's step (:meth:`~QuadrupedModel.control_kernel`,
-:mod:`softleg_control.models.quadruped_kernels`; bit for bit the float path).
+:meth:`~QuadrupedModel.potential`, :meth:`~QuadrupedModel.kinetic_energy` and, for massless
+links, :meth:`~QuadrupedModel.energy` and :meth:`~QuadrupedModel.mass_matrix` (floats and tuples
+out; tested equal to the numpy path). States at or beyond a leg's straight-leg singularity, with
+a fully folded knee or non-finite raise :class:`~softleg_control.errors.StateError`. For
+massless links the same functions make the controller's compiled step
+(:meth:`~QuadrupedModel.control_kernel`).
 """
 
 from __future__ import annotations
@@ -166,6 +166,11 @@ def quadruped_parameters(params: Mapping[str, Any]) -> QuadrupedParameters:
     return QuadrupedParameters(leg=leg_parameters(params), **values)
 
 
+def _vector(values) -> np.ndarray:
+    """A float sequence as the float64 array the kernels take (one compiled signature)."""
+    return np.array(values, dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class _Legs:
     """Kinematics of the four legs at a batch of body states (leg axis after the batch axes).
@@ -228,15 +233,18 @@ class QuadrupedModel(MechanicalModel):
         self._sides = np.array(LEG_SIDES)
         self._feet = np.array(LEG_SIDES) * p.hip_offset
         self._hip_offsets = tuple(side * p.hip_offset for side in LEG_SIDES)
-        """``s a`` of each leg [m] (the float path)."""
+        """``s a`` of each leg [m] (the kernels' constants)."""
         self._mean_foot = sum(self._hip_offsets) / len(LEG_SIDES)
         self._feet_centred = tuple((f, f - self._mean_foot) for f in self._hip_offsets)
         """Per leg the pinned foot ``s a`` [m] and its offset from the feet's mean."""
         self._massless = leg.link_mass == 0.0 and leg.link_inertia == 0.0
         self._r_max = 2.0 * leg.link_length * math.cos(MIN_KNEE_BEND / 2.0)
         self._body_mass = np.diag([p.body_mass, p.body_mass, p.pitch_inertia])
-        self._last_hips = (None, None)
-        """``(q, _scalar_hips(q))`` of the last float tuple ``q``."""
+        from softleg_control.models import quadruped_kernels
+
+        self._kernels = quadruped_kernels
+        self._constants = quadruped_kernels.constants(self)
+        """What :attr:`_kernels`, the float path, read."""
 
     def __repr__(self) -> str:
         return f'QuadrupedModel({self.params!r})'
@@ -281,126 +289,19 @@ class QuadrupedModel(MechanicalModel):
         """``(0, r*, 0)`` with ``r*`` the upright single leg carrying a quarter of the body."""
         return np.array([0.0, LegModel(self.params.leg_load).equilibrium_radius(), 0.0])
 
-    # ----------------------------------------------------------------- float fast path
+    # ----------------------------------------------------------------- float path: the kernels
 
-    def _scalar_hips(self, q):
-        """Per leg ``(px, pz, r)`` [m] of a float state: the hip over its foot, checked.
+    def _refused(self, q, name='', values=()) -> StateError:
+        """The error of a float state ``q`` (and ``values``) a kernel refused.
 
-        The scalar form of :meth:`_hip_vectors` (the same checks and errors), with the pitch's
-        ``(cos psi, sin psi)``. The last tuple's result is kept: the controller asks for the
-        mass matrix and the joint torques at the same ``q``.
+        Raised here when ``values`` (``name``: generalized forces, body rates) are not finite
+        or :meth:`check` raises, naming the coordinate or the leg; returned for the caller to
+        raise otherwise.
         """
-        last_q, last = self._last_hips
-        if q is last_q:
-            return last
-        x, z, psi = q
-        if not math.isfinite(x + z + psi):
-            self._coordinates((x, z, psi))   # raises naming the coordinate
-        cos, sin = math.cos(psi), math.sin(psi)
-        r_max, hips = self._r_max, []
-        for sa in self._hip_offsets:
-            px, pz = x + sa * cos - sa, z + sa * sin
-            r = math.hypot(px, pz)
-            if not 0.0 < r < r_max:
-                self._hip_vectors(*self._coordinates((x, z, psi)))   # raises naming the leg
-            hips.append((px, pz, r))
-        result = cos, sin, tuple(hips)
-        if type(q) is tuple:   # immutable, and held here: the same object is the same state
-            self._last_hips = (q, result)
-        return result
-
-    def _scalar_check(self, q) -> None:
-        """:meth:`check` of a float state."""
-        self._scalar_hips(q)
-
-    def _scalar_joint_torques(self, q, tau_q):
-        """:meth:`joint_torques` of a float state: ``A`` row by row, ``A^T A`` by Cramer.
-
-        Per leg, with ``theta`` the hip's direction over the foot and ``h`` half the knee bend
-        (``cos h = r / 2b``): ``sin x1 = sin(theta + h)`` ... by the sum formulas, ``b sin(x1 -
-        x2) = 2 b sin h cos h``, and the rows ``dy1/dq = (-c2, s2, ...)`` of :meth:`_legs`
-        without a trigonometric call beyond the hip's ``hypot`` and one ``sqrt``.
-        """
-        t0, t1, t2 = tau_q
-        if not math.isfinite(t0 + t1 + t2):
-            raise StateError(f'generalized forces must be finite, got {tau_q!r}')
-        cos, sin, hips = self._scalar_hips(q)
-        two_b, rows = 2.0 * self._b, []
-        n00 = n01 = n02 = n11 = n12 = n22 = 0.0
-        for (px, pz, r), sa in zip(hips, self._hip_offsets, strict=True):
-            ch = r / two_b
-            sh = math.sqrt(1.0 - ch * ch)
-            st, ct = px / r, pz / r
-            s1, c1 = st * ch + ct * sh, ct * ch - st * sh
-            s2, c2 = st * ch - ct * sh, ct * ch + st * sh
-            bs = two_b * sh * ch
-            hx, hz = -sa * sin, sa * cos   # d hip / d psi
-            a0, a1, a2 = -s2 / bs, -c2 / bs, (-s2 * hx - c2 * hz) / bs + 1.0
-            b0, b1, b2 = s1 / bs, c1 / bs, (s1 * hx + c1 * hz) / bs + 1.0
-            rows += [(a0, a1, a2), (b0, b1, b2)]
-            n00 += a0 * a0 + b0 * b0
-            n01 += a0 * a1 + b0 * b1
-            n02 += a0 * a2 + b0 * b2
-            n11 += a1 * a1 + b1 * b1
-            n12 += a1 * a2 + b1 * b2
-            n22 += a2 * a2 + b2 * b2
-        c00 = n11 * n22 - n12 * n12
-        c01 = n02 * n12 - n01 * n22
-        c02 = n01 * n12 - n02 * n11
-        det = n00 * c00 + n01 * c01 + n02 * c02
-        w0 = (t0 * c00 + t1 * c01 + t2 * c02) / det
-        w1 = (t0 * c01 + t1 * (n00 * n22 - n02 * n02) + t2 * (n01 * n02 - n00 * n12)) / det
-        w2 = (t0 * c02 + t1 * (n01 * n02 - n00 * n12) + t2 * (n00 * n11 - n01 * n01)) / det
-        return tuple(r0 * w0 + r1 * w1 + r2 * w2 for r0, r1, r2 in rows)
-
-    def _scalar_potential(self, q) -> float:
-        _, _, hips = self._scalar_hips(q)
-        psi, two_b = q[2], 2.0 * self._b
-        rest1, rest2 = self._rest
-        spring = heights = 0.0
-        for px, pz, r in hips:
-            theta, half = math.atan2(px, pz), math.acos(r / two_b)
-            e1, e2 = theta + half + psi - rest1, theta - half + psi - rest2
-            spring += e1 * e1 + e2 * e2
-            heights += (self._c + self._b) * math.cos(theta + half) + self._c * math.cos(
-                theta - half)
-        v = self.params.body_mass * self._g * q[1] + 0.5 * self._k * spring
-        link_mass = self.params.leg.link_mass
-        return v + link_mass * self._g * heights if link_mass else v
-
-    def _scalar_from_joints(self, y, y_dot):
-        """:meth:`from_joints` of eight floats each (same formulas, ``math``).
-
-        The Procrustes angle over the centred feet ``atan2(-sum fz qx, sum fx qx)`` (``sum qx =
-        0``), and the rates' normal equations ``[[n, 0, -Sz], [0, n, Sx], [-Sz, Sx, S2]] (wx,
-        wz, psi_dot) = (R0, R1, R2)`` (``Sx = sum fx``, ``S2 = sum |f|^2``) solved in closed
-        form: ``psi_dot = (R2 + (Sz R0 - Sx R1) / n) / (S2 - (Sx^2 + Sz^2) / n)``, the
-        denominator the feet's spread ``sum |f - f_mean|^2 > 0``.
-        """
-        b = self._b
-        sx = sz = s2 = sqx = sqz = r0 = r1 = r2 = 0.0
-        for i, (foot, centred) in enumerate(self._feet_centred):
-            y1, y2, v1, v2 = y[2 * i], y[2 * i + 1], y_dot[2 * i], y_dot[2 * i + 1]
-            s1, c1, s2_, c2 = math.sin(y1), math.cos(y1), math.sin(y2), math.cos(y2)
-            fx, fz = foot - b * (s1 + s2_), -b * (c1 + c2)
-            pdx, pdz = b * (c1 * v1 + c2 * v2), -b * (s1 * v1 + s2_ * v2)
-            sx += fx
-            sz += fz
-            s2 += fx * fx + fz * fz
-            sqx += fx * centred
-            sqz += fz * centred
-            r0 += pdx
-            r1 += pdz
-            r2 += fx * pdz - fz * pdx
-        n = float(len(self._feet_centred))
-        psi = math.atan2(-sqz, sqx)
-        cos, sin = math.cos(psi), math.sin(psi)
-        mx, mz = sx / n, sz / n
-        x = self._mean_foot - (cos * mx - sin * mz)
-        z = -(sin * mx + cos * mz)
-        psi_dot = (r2 + (sz * r0 - sx * r1) / n) / (s2 - (sx * sx + sz * sz) / n)
-        wx, wz = (r0 + sz * psi_dot) / n, (r1 - sx * psi_dot) / n
-        return (x, z, psi), (cos * wx - sin * wz, sin * wx + cos * wz, psi_dot)
+        if not math.isfinite(sum(values)):
+            raise StateError(f'{name} must be finite, got {values!r}')
+        self.check(q)
+        return StateError(f'body state {q!r} refused by the float path')
 
     @staticmethod
     def _floats(*vectors) -> bool:
@@ -527,9 +428,10 @@ class QuadrupedModel(MechanicalModel):
         StateError
             If an entry is not finite or there are not eight joints.
         """
-        if self._floats(y, y_dot) and len(y) == len(y_dot) == 8 and math.isfinite(
-                sum(y) + sum(y_dot)):   # a non-finite entry makes the sum non-finite
-            return self._scalar_from_joints(y, y_dot)
+        if self._floats(y, y_dot) and len(y) == len(y_dot) == 8:
+            q, q_dot = np.empty(3), np.empty(3)
+            if self._kernels.from_joints(self._constants, _vector(y), _vector(y_dot), q, q_dot):
+                return tuple(q.tolist()), tuple(q_dot.tolist())
         y = np.moveaxis(np.asarray(y, dtype=float), 0, -1)
         y_dot = np.moveaxis(np.asarray(y_dot, dtype=float), 0, -1)
         for name, value in (('joint positions', y), ('joint rates', y_dot)):
@@ -578,7 +480,10 @@ class QuadrupedModel(MechanicalModel):
             Generalized forces ``(F_x [N], F_z [N], tau_psi [N m])``, shape (3, ...).
         """
         if self._floats(q, tau_q):
-            return self._scalar_joint_torques(q, tau_q)
+            tau = np.empty(8)
+            if not self._kernels.joint_torques(self._constants, _vector(q), _vector(tau_q), tau):
+                raise self._refused(q, 'generalized forces', tau_q)
+            return tuple(tau.tolist())
         coordinates = self._coordinates(q)
         a = self._joint_jacobian(self._legs(*coordinates))
         tau = np.moveaxis(np.broadcast_to(np.asarray(tau_q, dtype=float),
@@ -591,24 +496,21 @@ class QuadrupedModel(MechanicalModel):
 
     # ----------------------------------------------------------------- energy and dynamics
 
-    def _body_kinetic_energy(self, q_dot) -> float:
-        """``1/2 (M |(x_dot, z_dot)|^2 + I psi_dot^2)`` [J] of float rates (massless links)."""
-        x_dot, z_dot, psi_dot = q_dot
-        p = self.params
-        return 0.5 * (p.body_mass * (x_dot * x_dot + z_dot * z_dot)
-                      + p.pitch_inertia * psi_dot * psi_dot)
-
     def kinetic_energy(self, q, q_dot):
         """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (float fast path for massless links)."""
         if self._massless and self._floats(q, q_dot):
-            self._scalar_check(q)
-            return self._body_kinetic_energy(q_dot)
+            if not self._kernels.check(self._constants, _vector(q)):
+                raise self._refused(q)
+            return float(self._kernels.kinetic_energy(self._constants, _vector(q_dot)))
         return super().kinetic_energy(q, q_dot)
 
     def energy(self, q, q_dot):
         """Total energy ``T + V`` [J] (float fast path for massless links: one state check)."""
         if self._massless and self._floats(q, q_dot):
-            return self._body_kinetic_energy(q_dot) + self._scalar_potential(q)
+            energy = float(self._kernels.energy(self._constants, _vector(q), _vector(q_dot)))
+            if math.isnan(energy):
+                raise self._refused(q, 'body rates', q_dot)
+            return energy
         return super().energy(q, q_dot)
 
     def _link_terms(self, legs: _Legs, psi=None, w=None):
@@ -666,9 +568,10 @@ class QuadrupedModel(MechanicalModel):
         state).
         """
         if self._massless and self._floats(q):
-            self._scalar_check(q)
-            m, i = self.params.body_mass, self.params.pitch_inertia
-            return ((m, 0.0, 0.0), (0.0, m, 0.0), (0.0, 0.0, i))
+            mass = np.empty((3, 3))
+            if not self._kernels.mass_matrix(self._constants, _vector(q), mass):
+                raise self._refused(q)
+            return tuple(map(tuple, mass.tolist()))
         coordinates = self._coordinates(q)
         legs = self._legs(*coordinates)
         jacobian = None if self._massless else self._link_terms(legs)[0]
@@ -677,7 +580,10 @@ class QuadrupedModel(MechanicalModel):
     def potential(self, q):
         """Potential ``V = M g z + sum (link gravity + k/2 |y - y_rest|^2)`` [J], shape (...)."""
         if self._floats(q):
-            return self._scalar_potential(q)
+            v = float(self._kernels.potential(self._constants, _vector(q)))
+            if math.isnan(v):
+                raise self._refused(q)
+            return v
         x, z, psi = self._coordinates(q)
         legs = self._legs(x, z, psi)
         e1 = legs.x1 + psi[..., None] - self._rest[0]

@@ -1,14 +1,15 @@
-"""The quadruped's compiled control step: :class:`QuadrupedModel`'s float maps in numba, composed.
+"""The quadruped's float maps in numba, and the controller's step composed of them.
 
-The compiled twins of :meth:`QuadrupedModel.from_joints`, :meth:`QuadrupedModel.energy`,
-:meth:`QuadrupedModel.mass_matrix`, :meth:`QuadrupedModel.joint_torques` and
-:meth:`QuadrupedModel.margin` on their float path for massless links (the same IEEE operations
-in the same order, ``@njit``, no ``fastmath``), on the quadruped's constants (:func:`constants`),
-and :data:`control_step`, the controller's normal path on them
-(:func:`softleg_control.control.kernels.control_step_of`: the contract and the step every model
-shares). Where the Python maps raise (a leg length outside ``(0, r_max)``, a non-finite value)
-these return False (NaN for the energy) and the step is declined, so the Python path raises and
-reports it.
+:class:`QuadrupedModel`'s float path (sequences of floats in, tuples out) is these functions:
+:func:`from_joints`, :func:`potential`, :func:`kinetic_energy`, :func:`energy`,
+:func:`mass_matrix` (massless links) and :func:`joint_torques`, on the quadruped's constants
+(:func:`constants`), compiled where numba is and their Python text (``py_func``) where it is not
+or inside :func:`softleg_control.jit.python_calls` (``@njit``, no ``fastmath``: the same IEEE
+operations in the same order either way). :data:`control_step` is the controller's normal path
+on them for massless links (:func:`softleg_control.control.kernels.control_step_of`: the
+contract and the step every model shares). Where the model raises (a leg length outside ``(0,
+r_max)``, a non-finite value) these return False (NaN for the energies): the model raises the
+error, the controller's step is declined and its Python path reports it.
 
 The legs' lengths are CPython's ``math.hypot`` (:func:`hypot`, its 3.11 algorithm: numba's
 ``math.hypot`` is the C library's, which differs in the last bit for about 1 pair in 200).
@@ -23,11 +24,11 @@ import numpy as np
 from softleg_control.control.kernels import control_step_of
 from softleg_control.jit import njit
 
-__all__ = ['constants', 'hypot', 'from_joints', 'energy', 'mass_matrix', 'joint_torques',
-           'margin', 'control_step']
+__all__ = ['constants', 'hypot', 'check', 'from_joints', 'kinetic_energy', 'potential', 'energy',
+           'mass_matrix', 'joint_torques', 'margin', 'control_step']
 
 (LINK, R_MAX, STIFFNESS, GRAVITY, BODY_MASS, PITCH_INERTIA, REST_1, REST_2, MEAN_FOOT,
- HIPS) = range(10)
+ LINK_MASS, CENTRE, HIPS) = range(12)
 """Places in :func:`constants`; the four legs' ``s a`` from :data:`HIPS` on, then the feet's
 offsets from their mean (:data:`CENTRED`)."""
 
@@ -40,14 +41,15 @@ _T27 = 134217729.0
 
 
 def constants(model) -> np.ndarray:
-    """The constants of a massless-link :class:`QuadrupedModel` the kernels read.
+    """The constants of a :class:`QuadrupedModel` the kernels read.
 
-    ``[b, r_max, k, g, M, I, rest1, rest2, mean foot, s a per leg (4), s a - mean (4)]``
-    (read-only float64).
+    ``[b, r_max, k, g, M, I, rest1, rest2, mean foot, ml, c, s a per leg (4), s a - mean
+    (4)]`` [m, m, N m/rad, m/s^2, kg, kg m^2, rad, rad, m, kg, m, m, m] (read-only float64).
     """
     p = model.params
     values = np.array([model._b, model._r_max, model._k, model._g, p.body_mass,
-                       p.pitch_inertia, *model._rest, model._mean_foot, *model._hip_offsets,
+                       p.pitch_inertia, *model._rest, model._mean_foot, p.leg.link_mass,
+                       model._c, *model._hip_offsets,
                        *(centred for _, centred in model._feet_centred)], dtype=np.float64)
     values.flags.writeable = False
     return values
@@ -119,10 +121,10 @@ def hypot(x, y):
 
 @njit(cache=True)
 def _hips(c, q, hips):
-    """``QuadrupedModel._scalar_hips``: per leg ``(px, pz, r)`` [m] into ``hips`` (4, 3).
+    """Per leg the hip over its foot ``(px, pz, r)`` [m] into ``hips`` (4, 3).
 
-    False where the Python map raises (a non-finite coordinate, a leg length outside ``(0,
-    r_max)``).
+    False where :meth:`QuadrupedModel.check` raises (a non-finite coordinate, a leg length
+    outside ``(0, r_max)``).
     """
     x = q[0]
     z = q[1]
@@ -145,6 +147,12 @@ def _hips(c, q, hips):
 
 
 @njit(cache=True)
+def check(c, q):
+    """Whether :meth:`QuadrupedModel.check` takes ``q`` (its legs' lengths in ``(0, r_max)``)."""
+    return _hips(c, q, np.empty((LEGS, 3)))
+
+
+@njit(cache=True)
 def margin(y):
     """:meth:`QuadrupedModel.margin`: the smallest knee bend ``y1 - y2`` [rad] of the legs."""
     smallest = y[0] - y[1]
@@ -159,8 +167,11 @@ def margin(y):
 def from_joints(c, y, y_dot, q, q_dot):
     """:meth:`QuadrupedModel.from_joints` into ``q``, ``q_dot``; False for a non-finite entry.
 
-    ``_scalar_from_joints``: the Procrustes angle over the centred feet, the rates' normal
-    equations in closed form.
+    The Procrustes angle over the centred feet ``atan2(-sum fz qx, sum fx qx)`` (``sum qx =
+    0``), and the rates' normal equations ``[[n, 0, -Sz], [0, n, Sx], [-Sz, Sx, S2]] (wx, wz,
+    psi_dot) = (R0, R1, R2)`` (``Sx = sum fx``, ``S2 = sum |f|^2``) solved in closed form:
+    ``psi_dot = (R2 + (Sz R0 - Sx R1) / n) / (S2 - (Sx^2 + Sz^2) / n)``, the denominator the
+    feet's spread ``sum |f - f_mean|^2 > 0``.
     """
     total = 0.0   # sum(y) + sum(y_dot), as the Python path tests them
     for i in range(2 * LEGS):
@@ -220,37 +231,51 @@ def from_joints(c, y, y_dot, q, q_dot):
 
 
 @njit(cache=True)
-def energy(c, q, q_dot):
-    """:meth:`QuadrupedModel.energy` [J] (massless links); NaN where the Python map raises.
-
-    ``_body_kinetic_energy(q_dot) + _scalar_potential(q)``.
-    """
-    hips = np.empty((LEGS, 3))
-    if not _hips(c, q, hips):
-        return math.nan
+def kinetic_energy(c, q_dot):
+    """``1/2 (M |(x_dot, z_dot)|^2 + I psi_dot^2)`` [J]: the body's (all, for massless links)."""
     x_dot = q_dot[0]
     z_dot = q_dot[1]
     psi_dot = q_dot[2]
-    kinetic = 0.5 * (c[BODY_MASS] * (x_dot * x_dot + z_dot * z_dot)
-                     + c[PITCH_INERTIA] * psi_dot * psi_dot)
+    return 0.5 * (c[BODY_MASS] * (x_dot * x_dot + z_dot * z_dot)
+                  + c[PITCH_INERTIA] * psi_dot * psi_dot)
+
+
+@njit(cache=True)
+def potential(c, q):
+    """:meth:`QuadrupedModel.potential` [J]; NaN where the model raises."""
+    hips = np.empty((LEGS, 3))
+    if not _hips(c, q, hips):
+        return math.nan
     psi = q[2]
     two_b = 2.0 * c[LINK]
     spring = 0.0
+    heights = 0.0
     for i in range(LEGS):
         theta = math.atan2(hips[i, 0], hips[i, 1])
         half = math.acos(hips[i, 2] / two_b)
         e1 = theta + half + psi - c[REST_1]
         e2 = theta - half + psi - c[REST_2]
         spring += e1 * e1 + e2 * e2
-    potential = c[BODY_MASS] * c[GRAVITY] * q[1] + 0.5 * c[STIFFNESS] * spring
-    return kinetic + potential
+        heights += (c[CENTRE] + c[LINK]) * math.cos(theta + half) + c[CENTRE] * math.cos(
+            theta - half)
+    v = c[BODY_MASS] * c[GRAVITY] * q[1] + 0.5 * c[STIFFNESS] * spring
+    link_mass = c[LINK_MASS]
+    return v + link_mass * c[GRAVITY] * heights if link_mass else v
+
+
+@njit(cache=True)
+def energy(c, q, q_dot):
+    """:meth:`QuadrupedModel.energy` [J] (massless links); NaN where the model raises."""
+    return kinetic_energy(c, q_dot) + potential(c, q)
 
 
 @njit(cache=True)
 def mass_matrix(c, q, mass):
-    """:meth:`QuadrupedModel.mass_matrix` ``diag(M, M, I)`` into ``mass``; False if refused."""
-    hips = np.empty((LEGS, 3))
-    if not _hips(c, q, hips):
+    """:meth:`QuadrupedModel.mass_matrix` ``diag(M, M, I)`` (massless links) into ``mass``.
+
+    False where the model raises.
+    """
+    if not check(c, q):
         return False
     mass[:, :] = 0.0
     mass[0, 0] = c[BODY_MASS]
@@ -263,8 +288,11 @@ def mass_matrix(c, q, mass):
 def joint_torques(c, q, tau_q, tau_joints):
     """:meth:`QuadrupedModel.joint_torques` ``A (A^T A)^-1 tau_q`` [N m] into ``tau_joints``.
 
-    ``_scalar_joint_torques``: the rows of ``A = dy/dq`` per leg, ``A^T A`` by Cramer. False
-    where the Python map raises (non-finite forces, a refused state).
+    Per leg, with ``theta`` the hip's direction over the foot and ``h`` half the knee bend
+    (``cos h = r / 2b``): ``sin x1 = sin(theta + h)`` ... by the sum formulas, ``b sin(x1 -
+    x2) = 2 b sin h cos h``, and the rows ``dy1/dq = (-c2, s2, ...)`` of ``A = dy/dq``
+    without a trigonometric call beyond the hip's :func:`hypot` and one ``sqrt``; ``A^T A``
+    by Cramer. False where the model raises (non-finite forces, a refused state).
     """
     t0 = tau_q[0]
     t1 = tau_q[1]
