@@ -37,26 +37,27 @@ the paper's polar equations, and its energy conservation). The push acts on the 
 substeps whose midpoint lies in ``[push_time, push_time + push_duration)``: exact for times on
 the substep grid, otherwise shifted by at most ``h / 2``.
 
-The RK4 substep is compiled by numba (:func:`rk4_substep`, ``@njit``, no ``fastmath``: the
-same IEEE operations in the same order as the Python closure :meth:`JointPlant.rates`, which
-``JointPlant(..., jit=False)`` integrates with instead; ``test/test_plant.py`` checks the two
-paths equal to the last bit): the substep is the plant's inner loop, and numba takes the
-interpreter's overhead out of it.
+The rates (:func:`rates`) and the RK4 substep (:func:`rk4_substep`) are written once and
+compiled by numba (``@njit``, no ``fastmath``); ``JointPlant(..., jit=False)`` integrates with
+their Python text instead (:func:`softleg_control.jit.python_calls`), the same IEEE operations
+in the same order (``test/test_plant.py`` checks the two paths equal to the last bit): the
+substep is the plant's inner loop, and numba takes the interpreter's overhead out of it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, fields
 
 import numpy as np
 
 from softleg_control.errors import ParameterError
-from softleg_control.jit import njit
+from softleg_control.jit import NUMBA, njit, python_calls
 from softleg_control.models.leg import LegBody, LegParameters
 from softleg_control.validation import finite_parameter
 
-__all__ = ['PlantEffects', 'JointPlant', 'rk4_substep', 'STIFFNESS', 'REST_1', 'REST_2',
+__all__ = ['PlantEffects', 'JointPlant', 'rates', 'rk4_substep', 'STIFFNESS', 'REST_1', 'REST_2',
            'MOTOR_TIME_CONSTANT']
 
 
@@ -133,12 +134,35 @@ class PlantEffects:
 
 (STIFFNESS, REST_1, REST_2, H, M11, M22, GRAVITY_1, GRAVITY_2, DAMPING, FRICTION, FRICTION_SPEED,
  PUSH_X, PUSH_Y, MOTOR_TIME_CONSTANT, MOTOR_RATE_LIMIT) = range(15)
-"""Places in :attr:`JointPlant.constants` (the compiled rates and the block loop read them)."""
+"""Places in :attr:`JointPlant.constants` (the rates and the block loop read them)."""
 
 
 @njit(cache=True)
-def _jit_rates(p, pushed, x1, x2, v1, v2, d1, d2, c1, c2):
-    """:meth:`JointPlant.rates` on the constants ``p`` of :meth:`JointPlant.constants`."""
+def rates(p, pushed, x1, x2, v1, v2, d1, d2, c1, c2):
+    """Time derivatives of the plant state (the right-hand side RK4 integrates).
+
+    The same sums as :meth:`LegBody.joint_acceleration`, the spring torque taken at the motor
+    positions and the effects added to it.
+
+    Parameters
+    ----------
+    p : ndarray or tuple of float
+        The plant's constants, :attr:`JointPlant.constants`.
+    pushed : bool
+        Whether the push acts.
+    x1, x2, v1, v2 : float
+        Joint angles [rad] and rates [rad/s].
+    d1, d2 : float
+        Motor positions [rad].
+    c1, c2 : float
+        Commanded motor displacements [rad].
+
+    Returns
+    -------
+    tuple of float
+        ``(x1_ddot, x2_ddot)`` [rad/s^2], motor speeds ``(d1_dot, d2_dot)`` [rad/s] and the
+        dissipated power [W].
+    """
     k, rest1, rest2, h = p[STIFFNESS], p[REST_1], p[REST_2], p[H]
     m11, m22, gravity_1, gravity_2 = p[M11], p[M22], p[GRAVITY_1], p[GRAVITY_2]
     damping, friction, friction_speed = p[DAMPING], p[FRICTION], p[FRICTION_SPEED]
@@ -178,11 +202,11 @@ def _jit_rates(p, pushed, x1, x2, v1, v2, d1, d2, c1, c2):
 
 @njit(cache=True)
 def rk4_substep(p, pushed, h, x1, x2, v1, v2, d1, d2, w, c1, c2):
-    """One RK4 substep of length ``h`` [s], compiled (the loop body of :meth:`JointPlant.advance`).
+    """One RK4 substep of length ``h`` [s] (the loop body of :meth:`JointPlant.advance`).
 
     Parameters
     ----------
-    p : ndarray
+    p : ndarray or tuple of float
         The plant's constants, :attr:`JointPlant.constants`.
     pushed : bool
         Whether the push acts over the substep.
@@ -200,18 +224,18 @@ def rk4_substep(p, pushed, h, x1, x2, v1, v2, d1, d2, w, c1, c2):
     """
     hh = 0.5 * h
     h6 = h / 6.0
-    a1, a2, e1, e2, q0 = _jit_rates(p, pushed, x1, x2, v1, v2, d1, d2, c1, c2)
+    a1, a2, e1, e2, q0 = rates(p, pushed, x1, x2, v1, v2, d1, d2, c1, c2)
     u1 = v1 + hh * a1
     u2 = v2 + hh * a2
-    b1, b2, f1, f2, q = _jit_rates(p, pushed, x1 + hh * v1, x2 + hh * v2, u1, u2,
+    b1, b2, f1, f2, q = rates(p, pushed, x1 + hh * v1, x2 + hh * v2, u1, u2,
                                    d1 + hh * e1, d2 + hh * e2, c1, c2)
     z1 = v1 + hh * b1
     z2 = v2 + hh * b2
-    g1, g2, j1, j2, s = _jit_rates(p, pushed, x1 + hh * u1, x2 + hh * u2, z1, z2,
+    g1, g2, j1, j2, s = rates(p, pushed, x1 + hh * u1, x2 + hh * u2, z1, z2,
                                    d1 + hh * f1, d2 + hh * f2, c1, c2)
     y1 = v1 + h * g1
     y2 = v2 + h * g2
-    k1, k2, l1, l2, o = _jit_rates(p, pushed, x1 + h * z1, x2 + h * z2, y1, y2,
+    k1, k2, l1, l2, o = rates(p, pushed, x1 + h * z1, x2 + h * z2, y1, y2,
                                    d1 + h * j1, d2 + h * j2, c1, c2)
     return (x1 + h6 * (v1 + 2.0 * (u1 + z1) + y1),
             x2 + h6 * (v2 + 2.0 * (u2 + z2) + y2),
@@ -233,7 +257,7 @@ class JointPlant:
         Dissipation, extra (unmodelled) link masses, motor dynamics and push.
     jit : bool
         Whether :meth:`advance` takes the compiled substep :func:`rk4_substep` (default) or
-        the Python closure :meth:`rates` (the reference it is tested against).
+        its Python text (the reference it is tested against).
     """
 
     def __init__(self, leg: LegParameters, effects: PlantEffects | None = None,
@@ -245,10 +269,12 @@ class JointPlant:
         self.body = LegBody.of(leg, e.lower_link_mass, e.lower_link_inertia, e.upper_link_mass,
                                e.upper_link_inertia)
         """The rigid body simulated: the leg with the extra link masses of the effects."""
-        self._rates = self._make_rates()
         self.constants = self._constants()
-        """The constants :func:`rk4_substep` takes: the closure's, in a read-only float array
-        (dispatched twice as fast as a tuple)."""
+        """The constants :func:`rk4_substep` takes, in a read-only float array (dispatched
+        twice as fast as a tuple)."""
+        self._python_constants = tuple(self.constants.tolist())
+        """:attr:`constants` as Python floats, for the Python text (numpy scalars would turn
+        a division by zero into a warning and slow every operation)."""
 
     def __repr__(self) -> str:
         return f'JointPlant({self.leg!r}, {self.effects!r})'
@@ -298,26 +324,9 @@ class JointPlant:
 
     def rates(self, pushed: bool, x1: float, x2: float, v1: float, v2: float,
               d1: float, d2: float, c1: float, c2: float):
-        """Time derivatives of the plant state (the right-hand side RK4 integrates).
-
-        Parameters
-        ----------
-        pushed : bool
-            Whether the push acts.
-        x1, x2, v1, v2 : float
-            Joint angles [rad] and rates [rad/s].
-        d1, d2 : float
-            Motor positions [rad].
-        c1, c2 : float
-            Commanded motor displacements [rad].
-
-        Returns
-        -------
-        tuple of float
-            ``(x1_ddot, x2_ddot)`` [rad/s^2], motor speeds ``(d1_dot, d2_dot)`` [rad/s] and the
-            dissipated power [W].
-        """
-        return self._rates(pushed, x1, x2, v1, v2, d1, d2, c1, c2)
+        """:func:`rates` of this plant, in Python (arguments and result as there)."""
+        with python_calls():
+            return rates(self._python_constants, pushed, x1, x2, v1, v2, d1, d2, c1, c2)
 
     def _constants(self) -> np.ndarray:
         e = self.effects
@@ -330,60 +339,6 @@ class JointPlant:
             dtype=np.float64)
         constants.flags.writeable = False
         return constants
-
-    def _make_rates(self):
-        """:meth:`rates` as a closure over the body's constants (no lookups per call).
-
-        The same sums as :meth:`LegBody.joint_acceleration`, the spring torque taken at the
-        motor positions and the effects added to it.
-        """
-        e = self.effects
-        body = self.body
-        k = body.stiffness
-        b = self.leg.link_length
-        rest1, rest2 = body.rest
-        h, m11, m22 = body.h, body.m11, body.m22
-        gravity_1, gravity_2 = body.gravity_1, body.gravity_2
-        damping = e.damping
-        friction, friction_speed = e.coulomb_friction, e.coulomb_velocity
-        push_x, push_y = b * e.push_force_x, b * e.push_force_y
-        lag = e.motor_time_constant
-        limit = e.motor_rate_limit
-        sin, cos, tanh = math.sin, math.cos, math.tanh
-
-        def rates(pushed, x1, x2, v1, v2, d1, d2, c1, c2):
-            s1 = sin(x1)
-            s2 = sin(x2)
-            phi = x1 - x2
-            h_cos = h * cos(phi)
-            h_sin = h * sin(phi)
-            tau1 = k * (d1 - x1 + rest1) - damping * v1
-            tau2 = k * (d2 - x2 + rest2) - damping * v2
-            power = damping * (v1 * v1 + v2 * v2)
-            if friction:
-                f1 = friction * tanh(v1 / friction_speed)
-                f2 = friction * tanh(v2 / friction_speed)
-                tau1 -= f1
-                tau2 -= f2
-                power += f1 * v1 + f2 * v2
-            if pushed:
-                tau1 += push_x * cos(x1) - push_y * s1
-                tau2 += push_x * cos(x2) - push_y * s2
-            q1 = gravity_1 * s1 - h_sin * v2 * v2 + tau1
-            q2 = gravity_2 * s2 + h_sin * v1 * v1 + tau2
-            det = m11 * m22 - h_cos * h_cos
-            a1 = (m22 * q1 - h_cos * q2) / det
-            a2 = (m11 * q2 - h_cos * q1) / det
-            if lag:
-                w1 = (c1 - d1) / lag
-                w2 = (c2 - d2) / lag
-                if limit:
-                    w1 = -limit if w1 < -limit else limit if w1 > limit else w1
-                    w2 = -limit if w2 < -limit else limit if w2 > limit else w2
-                return a1, a2, w1, w2, power
-            return a1, a2, 0.0, 0.0, power
-
-        return rates
 
     def substeps(self, period: float, max_substep: float) -> int:
         """Number of equal RK4 substeps per control period [s] (see the module docstring)."""
@@ -419,49 +374,20 @@ class JointPlant:
         tuple of float
             The state at ``t + n h``, same layout.
         """
-        rates = self._rates
         c1, c2 = command
         x1, x2, v1, v2, d1, d2, w = state
         if not self.effects.motor_time_constant:
             d1, d2 = c1, c2
-        hh = 0.5 * h
-        h6 = h / 6.0
         push_time, push_end = self.effects.push_time, self.effects.push_end
-        if self.jit:
-            p = self.constants
+        p = self.constants if self.jit and NUMBA else self._python_constants
+        with contextlib.nullcontext() if self.jit else python_calls():
             for i in range(n):
                 tm = t + (i + 0.5) * h
                 x1, x2, v1, v2, d1, d2, w = rk4_substep(p, push_time <= tm < push_end, h, x1,
                                                         x2, v1, v2, d1, d2, w, c1, c2)
                 if not math.isfinite(x1 + x2 + v1 + v2 + d1 + d2 + w):
-                    # where the closure raises (math domain error, division by zero)
+                    # where the Python text raises (math domain error, division by zero)
                     raise ArithmeticError(f'non-finite state after the substep at t = {tm} s')
                 if check is not None:
                     check(x1, x2)
-            return x1, x2, v1, v2, d1, d2, w
-        for i in range(n):
-            tm = t + (i + 0.5) * h
-            pushed = push_time <= tm < push_end
-            a1, a2, e1, e2, p = rates(pushed, x1, x2, v1, v2, d1, d2, c1, c2)
-            u1 = v1 + hh * a1
-            u2 = v2 + hh * a2
-            b1, b2, f1, f2, q = rates(pushed, x1 + hh * v1, x2 + hh * v2, u1, u2,
-                                      d1 + hh * e1, d2 + hh * e2, c1, c2)
-            z1 = v1 + hh * b1
-            z2 = v2 + hh * b2
-            g1, g2, j1, j2, s = rates(pushed, x1 + hh * u1, x2 + hh * u2, z1, z2,
-                                      d1 + hh * f1, d2 + hh * f2, c1, c2)
-            y1 = v1 + h * g1
-            y2 = v2 + h * g2
-            k1, k2, l1, l2, o = rates(pushed, x1 + h * z1, x2 + h * z2, y1, y2,
-                                      d1 + h * j1, d2 + h * j2, c1, c2)
-            x1 += h6 * (v1 + 2.0 * (u1 + z1) + y1)
-            x2 += h6 * (v2 + 2.0 * (u2 + z2) + y2)
-            v1 += h6 * (a1 + 2.0 * (b1 + g1) + k1)
-            v2 += h6 * (a2 + 2.0 * (b2 + g2) + k2)
-            d1 += h6 * (e1 + 2.0 * (f1 + j1) + l1)
-            d2 += h6 * (e2 + 2.0 * (f2 + j2) + l2)
-            w += h6 * (p + 2.0 * (q + s) + o)
-            if check is not None:
-                check(x1, x2)
         return x1, x2, v1, v2, d1, d2, w
