@@ -60,10 +60,11 @@ def hypot(x, y):
     """CPython 3.11's ``math.hypot(x, y)`` (``vector_norm`` of Modules/mathmodule.c).
 
     Scaled by a power of two, each square split by Veltkamp and summed with its rounding errors
-    kept, then one differential correction of the square root.
+    kept, then one differential correction of the square root. Floats first: numpy scalars (the
+    float path's Python text reads its arguments from arrays) are several times slower.
     """
-    a = abs(x)
-    b = abs(y)
+    a = abs(float(x))
+    b = abs(float(y))
     if math.isinf(a) or math.isinf(b):
         return math.inf
     if math.isnan(a) or math.isnan(b):
