@@ -80,6 +80,11 @@ class Jitted:
         return self._dispatcher
 
     @property
+    def built(self) -> bool:
+        """Whether :attr:`dispatcher` is built (numba imported, the code compiled or loaded)."""
+        return self._dispatcher is not None
+
+    @property
     def _numba_type_(self):
         return self.dispatcher._numba_type_
 

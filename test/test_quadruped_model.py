@@ -9,7 +9,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
-from softleg_control.jit import python_calls
+from softleg_control.jit import NUMBA, python_calls
+from softleg_control.models import quadruped_kernels as qk
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_control.models.quadruped import (
     QuadrupedModel,
@@ -314,10 +315,15 @@ def test_float_fast_path_equals_the_numpy_path(which, request):
 
 @pytest.mark.parametrize('which', ['model', 'heavy'])
 def test_float_path_is_the_kernels_compiled_or_not(which, request):
-    # The float path runs quadruped_kernels' functions: compiled (numba) and as their Python
-    # text (python_calls, what answers at start-up) they give the same bits, every call on its
-    # own arguments (a list changed in place between two calls is the new state).
+    # The float path runs quadruped_kernels' functions: compiled once built (numba; the
+    # controller's compiled step builds them) and as their Python text before (and inside
+    # python_calls, what answers at start-up) they give the same bits, every call on its own
+    # arguments (a list changed in place between two calls is the new state).
     model = request.getfixturevalue(which)
+    if NUMBA:
+        for name in ('from_joints', 'joint_torques', 'potential', 'check', 'energy',
+                     'mass_matrix'):
+            assert getattr(qk, name).dispatcher is not None   # built: the compiled path
     q, q_dot, tau = [0.01, 0.64, 0.02], (0.1, -0.2, 0.3), (1.0, -2.0, 0.5)
     y, y_dot = (tuple(v.tolist()) for v in model.to_joints(np.array(q), np.array(q_dot)))
 

@@ -41,7 +41,7 @@ legs (the eight angles over-determine the three body coordinates).
 
 Every function takes floats or numpy arrays (broadcast together, coordinate axis first) and is
 evaluated with numpy; sequences of plain floats (the control loop) take the float path, the
-functions of :mod:`softleg_control.models.quadruped_kernels` (compiled where numba is), for
+functions of :mod:`softleg_control.models.quadruped_kernels` (compiled once loaded), for
 :meth:`~QuadrupedModel.from_joints`, :meth:`~QuadrupedModel.joint_torques`,
 :meth:`~QuadrupedModel.potential`, :meth:`~QuadrupedModel.kinetic_energy` and, for massless
 links, :meth:`~QuadrupedModel.energy` and :meth:`~QuadrupedModel.mass_matrix` (floats and tuples
@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from softleg_control.errors import ParameterError, SingularStateError, StateError
+from softleg_control.jit import python_calls
 from softleg_control.models.base import MechanicalModel, ParameterGroup, RunDefaults
 from softleg_control.models.knee import MIN_KNEE_BEND
 from softleg_control.models.leg import (
@@ -291,6 +292,19 @@ class QuadrupedModel(MechanicalModel):
 
     # ----------------------------------------------------------------- float path: the kernels
 
+    def _kernel(self, name: str, *args):
+        """The kernel ``name`` on ``args``: compiled once built, else its Python text.
+
+        Built where something compiled it (the controller's compiled step loads these
+        kernels); a float map alone never imports numba nor compiles (the controller builds
+        its model before the compiled code loads in a thread).
+        """
+        kernel = getattr(self._kernels, name)
+        if getattr(kernel, 'built', True):   # without numba a plain function
+            return kernel(self._constants, *args)
+        with python_calls():
+            return kernel(self._constants, *args)
+
     def _refused(self, q, name='', values=()) -> StateError:
         """The error of a float state ``q`` (and ``values``) a kernel refused.
 
@@ -430,7 +444,7 @@ class QuadrupedModel(MechanicalModel):
         """
         if self._floats(y, y_dot) and len(y) == len(y_dot) == 8:
             q, q_dot = np.empty(3), np.empty(3)
-            if self._kernels.from_joints(self._constants, _vector(y), _vector(y_dot), q, q_dot):
+            if self._kernel('from_joints', _vector(y), _vector(y_dot), q, q_dot):
                 return tuple(q.tolist()), tuple(q_dot.tolist())
         y = np.moveaxis(np.asarray(y, dtype=float), 0, -1)
         y_dot = np.moveaxis(np.asarray(y_dot, dtype=float), 0, -1)
@@ -481,7 +495,7 @@ class QuadrupedModel(MechanicalModel):
         """
         if self._floats(q, tau_q):
             tau = np.empty(8)
-            if not self._kernels.joint_torques(self._constants, _vector(q), _vector(tau_q), tau):
+            if not self._kernel('joint_torques', _vector(q), _vector(tau_q), tau):
                 raise self._refused(q, 'generalized forces', tau_q)
             return tuple(tau.tolist())
         coordinates = self._coordinates(q)
@@ -499,15 +513,15 @@ class QuadrupedModel(MechanicalModel):
     def kinetic_energy(self, q, q_dot):
         """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (float fast path for massless links)."""
         if self._massless and self._floats(q, q_dot):
-            if not self._kernels.check(self._constants, _vector(q)):
+            if not self._kernel('check', _vector(q)):
                 raise self._refused(q)
-            return float(self._kernels.kinetic_energy(self._constants, _vector(q_dot)))
+            return float(self._kernel('kinetic_energy', _vector(q_dot)))
         return super().kinetic_energy(q, q_dot)
 
     def energy(self, q, q_dot):
         """Total energy ``T + V`` [J] (float fast path for massless links: one state check)."""
         if self._massless and self._floats(q, q_dot):
-            energy = float(self._kernels.energy(self._constants, _vector(q), _vector(q_dot)))
+            energy = float(self._kernel('energy', _vector(q), _vector(q_dot)))
             if math.isnan(energy):
                 raise self._refused(q, 'body rates', q_dot)
             return energy
@@ -569,7 +583,7 @@ class QuadrupedModel(MechanicalModel):
         """
         if self._massless and self._floats(q):
             mass = np.empty((3, 3))
-            if not self._kernels.mass_matrix(self._constants, _vector(q), mass):
+            if not self._kernel('mass_matrix', _vector(q), mass):
                 raise self._refused(q)
             return tuple(map(tuple, mass.tolist()))
         coordinates = self._coordinates(q)
@@ -580,7 +594,7 @@ class QuadrupedModel(MechanicalModel):
     def potential(self, q):
         """Potential ``V = M g z + sum (link gravity + k/2 |y - y_rest|^2)`` [J], shape (...)."""
         if self._floats(q):
-            v = float(self._kernels.potential(self._constants, _vector(q)))
+            v = float(self._kernel('potential', _vector(q)))
             if math.isnan(v):
                 raise self._refused(q)
             return v
