@@ -249,6 +249,7 @@ def potential(c, q):
         return math.nan
     psi = q[2]
     two_b = 2.0 * c[LINK]
+    link_mass = c[LINK_MASS]
     spring = 0.0
     heights = 0.0
     for i in range(LEGS):
@@ -257,10 +258,10 @@ def potential(c, q):
         e1 = theta + half + psi - c[REST_1]
         e2 = theta - half + psi - c[REST_2]
         spring += e1 * e1 + e2 * e2
-        heights += (c[CENTRE] + c[LINK]) * math.cos(theta + half) + c[CENTRE] * math.cos(
-            theta - half)
+        if link_mass:
+            heights += (c[CENTRE] + c[LINK]) * math.cos(theta + half) + c[CENTRE] * math.cos(
+                theta - half)
     v = c[BODY_MASS] * c[GRAVITY] * q[1] + 0.5 * c[STIFFNESS] * spring
-    link_mass = c[LINK_MASS]
     return v + link_mass * c[GRAVITY] * heights if link_mass else v
 
 
