@@ -238,14 +238,15 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
     command = np.array(sim.command)
     step, constants = controller.kernel
     at = rows.count
+    settings = np.array([sim.dt, effects.push_time, effects.push_end, sim.fall_angle,
+                         sim.displacement_limit, effects.position_noise,
+                         effects.encoder_resolution])
+    control = (constants, controller.tables, controller.gains_array, controller.law_kernel,
+               controller.modal, controller.embedding.modal_equilibrium)
     done, noise_at = _leg_block(
-        count, sim.step_index, sim.period_ns, sim.dt, sim.substeps, effects.push_time,
-        effects.push_end, sim.plant.constants, sim.fall_angle, sim.displacement_limit,
-        effects.position_noise, effects.encoder_resolution, sim.noise, sim.noise_at, state,
-        command, measured, constants, controller.tables, controller.gains_array,
-        controller.law_kernel, controller.modal, controller.embedding.modal_equilibrium,
-        controller.clock, controller.memory, rows.t_ns[at:], rows.joints[at:], rows.out[at:],
-        rows.state[at:])
+        count, sim.step_index, sim.period_ns, sim.substeps, settings, sim.plant.constants,
+        sim.noise, sim.noise_at, state, command, measured, control, controller.clock,
+        controller.memory, (rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:]))
     if done:
         rows.count += done
         sim.stepped(done, state.tolist(), command.tolist(), measured.tolist(), noise_at)
@@ -253,20 +254,30 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
 
 
 @njit(cache=True)
-def _leg_block(count, k, period_ns, dt, substeps, push_time, push_end, plant, fall_angle,
-               displacement_limit, noise_sigma, resolution, noise, noise_at, state, command,
-               measured, constants, tables, gains, law, modal, modal_equilibrium, clock, memory,
-               t_out, joints_out, values_out, state_out):
+def _leg_block(count, k, period_ns, substeps, settings, plant, noise, noise_at, state, command,
+               measured, control, clock, memory, rows):
     """Up to ``count`` lockstep periods of the native leg, from step ``k``; the number done.
 
     ``Simulation.step`` and ``Controller.step`` of :func:`lockstep`, compiled: for each period
     the control step on the measurement ``measured`` (``[p1, p2, v1, v2, e1, e2]``), the
-    command's check (finite, within ``displacement_limit``), the plant's RK4 substeps with
+    command's check (finite, within the displacement limit), the plant's RK4 substeps with
     the fall and singularity checks, the next measurement (noise row ``noise_at`` on, the
     encoder's quantization, the spring torques). A period any of these declines or refuses is
     not done (``state``, ``command``, ``measured``, ``clock``, ``memory`` stay those before it)
     and ends the call; the caller takes it by :func:`lockstep`. Returns ``(done, noise_at)``.
+
+    ``k``, ``period_ns`` [ns] and ``substeps`` are ints; ``settings`` the simulation's
+    ``[dt [s], push time [s], push end [s], fall angle [rad], displacement limit [rad],
+    position noise [rad], encoder resolution [rad]]``; ``plant`` :attr:`JointPlant.constants`;
+    ``control`` the control step's leading arguments ``(constants, tables, gains, law, modal,
+    modal_equilibrium)``, ``clock`` and ``memory`` its state; ``rows`` the block's ``(t_ns,
+    joints, values, state)`` arrays from the first free row.
     """
+    dt, push_time, push_end, fall_angle, displacement_limit, noise_sigma, resolution = (
+        settings[0], settings[1], settings[2], settings[3], settings[4], settings[5],
+        settings[6])
+    constants, tables, gains, law, modal, modal_equilibrium = control
+    t_out, joints_out, values_out, state_out = rows
     clock_new = clock.copy()
     memory_new = memory.copy()
     h = dt / substeps
