@@ -241,11 +241,10 @@ class QuadrupedModel(MechanicalModel):
         self._massless = leg.link_mass == 0.0 and leg.link_inertia == 0.0
         self._r_max = 2.0 * leg.link_length * math.cos(MIN_KNEE_BEND / 2.0)
         self._body_mass = np.diag([p.body_mass, p.body_mass, p.pitch_inertia])
-        from softleg_control.models import quadruped_kernels
+        from softleg_control.models.quadruped_kernels import constants
 
-        self._kernels = quadruped_kernels
-        self._constants = quadruped_kernels.constants(self)
-        """What :attr:`_kernels`, the float path, read."""
+        self._constants = constants(self)
+        """What the float path's kernels read."""
 
     def __repr__(self) -> str:
         return f'QuadrupedModel({self.params!r})'
@@ -299,7 +298,9 @@ class QuadrupedModel(MechanicalModel):
         kernels); a float map alone never imports numba nor compiles (the controller builds
         its model before the compiled code loads in a thread).
         """
-        kernel = getattr(self._kernels, name)
+        from softleg_control.models import quadruped_kernels
+
+        kernel = getattr(quadruped_kernels, name)
         if getattr(kernel, 'built', True):   # without numba a plain function
             return kernel(self._constants, *args)
         with python_calls():
