@@ -43,31 +43,37 @@ def test_hypot_is_cpythons():
     assert math.isnan(qk.hypot(math.nan, 1.0))
 
 
-def test_compiled_maps_equal_the_float_path(model):
+def test_compiled_maps_equal_their_python_text_and_the_numpy_path(model):
     # Random states about the equilibrium (within reach of every leg), joint angles off
-    # the pinned feet by 1 mrad: each compiled map gives the Python float path's bits.
+    # the pinned feet by 1 mrad: each compiled map gives its own Python text's bits (no
+    # fastmath; the model's float path is these maps), and the model's vectorised numpy path
+    # (another text of the same maths) to rounding, 1e-12 relative.
+    from softleg_control.jit import python_calls
+
     c = qk.constants(model)
     rng = np.random.default_rng(5)
     q_star = model.equilibrium()
+
+    def maps(q, q_dot, tau, y, y_dot):
+        body, rates, torques, mass = np.empty(3), np.empty(3), np.empty(8), np.empty((3, 3))
+        assert qk.from_joints(c, y, y_dot, body, rates)
+        assert qk.joint_torques(c, q, tau, torques)
+        assert qk.mass_matrix(c, q, mass)
+        return (np.r_[body, rates], qk.energy(c, q, q_dot), torques, mass, qk.margin(y))
+
     for _ in range(300):
-        q = tuple((q_star + rng.normal(0.0, [0.02, 0.008, 0.02])).tolist())
-        q_dot = tuple(rng.normal(0.0, 0.3, 3).tolist())
-        tau = tuple(rng.normal(0.0, 5.0, 3).tolist())
-        y, y_dot = model.to_joints(np.array(q), np.array(q_dot))
-        y = tuple((y + rng.normal(0.0, 1e-3, 8)).tolist())
-        y_dot = tuple(y_dot.tolist())
-        body, rates = np.empty(3), np.empty(3)
-        assert qk.from_joints(c, np.array(y), np.array(y_dot), body, rates)
-        assert _bits(np.r_[body, rates]) == _bits(np.r_[model.from_joints(y, y_dot)])
-        assert _bits(qk.energy(c, np.array(q), np.array(q_dot))) == _bits(model.energy(q,
-                                                                                    q_dot))
-        torques = np.empty(8)
-        assert qk.joint_torques(c, np.array(q), np.array(tau), torques)
-        assert _bits(torques) == _bits(model.joint_torques(q, tau))
-        mass = np.empty((3, 3))
-        assert qk.mass_matrix(c, np.array(q), mass)
-        assert _bits(mass) == _bits(model.mass_matrix(q))
-        assert qk.margin(np.array(y)) == model.margin(y)
+        q = q_star + rng.normal(0.0, [0.02, 0.008, 0.02])
+        q_dot, tau = rng.normal(0.0, 0.3, 3), rng.normal(0.0, 5.0, 3)
+        y, y_dot = model.to_joints(q, q_dot)
+        y = y + rng.normal(0.0, 1e-3, 8)
+        compiled = maps(q, q_dot, tau, y, y_dot)
+        with python_calls():
+            python = maps(q, q_dot, tau, y, y_dot)
+        assert [_bits(v) for v in compiled] == [_bits(v) for v in python]
+        numpy_path = (np.r_[model.from_joints(y, y_dot)], model.energy(q, q_dot),
+                      model.joint_torques(q, tau), model.mass_matrix(q), model.margin(y))
+        for mine, theirs in zip(compiled, numpy_path, strict=True):
+            assert np.allclose(mine, theirs, rtol=1e-12, atol=1e-12), (mine, theirs)
 
 
 def test_compiled_maps_refuse_what_the_float_path_raises_on(model):
