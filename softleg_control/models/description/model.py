@@ -91,7 +91,29 @@ class DescriptionModel(MechanicalModel):
         self._mass = np.zeros((nv, nv))
         self._last_q: tuple[np.ndarray, ...] | None = None
         """The last floating-base pose and :meth:`_pinned` of it."""
+        self._last_pose: tuple[np.ndarray, np.ndarray] | None = None
+        """The last spring angles and :meth:`_pose` of them."""
         self._foot_jac = np.zeros((3 * len(robot.feet), robot.model.nv))
+        self._chains = _chains(robot) if self._floating else None
+        if self._chains is not None:
+            chains = np.array(self._chains)
+            self._blocks = (3 * np.arange(len(chains))[:, None, None] + np.arange(3)[:, None],
+                            robot.dof[robot.legs][chains][:, None, :],
+                            robot.legs[chains])
+            """Fancy indices of the feet's blocks in the feet's Jacobian, ``(rows (F, 3, 1),
+            columns (F, 1, k))``, and of their joints, ``(F, k)`` into every joint."""
+            self._square = False
+            try:
+                self._pinned(robot.rest[robot.base])
+            except SingularStateError:   # a rest pose the feet cannot reach: SVD throughout
+                pass
+            else:
+                blocks = self._foot_jac[self._blocks[0], self._blocks[1]]
+                smallest = np.linalg.svd(blocks, compute_uv=False)[:, -1]
+                self._square = bool(blocks.shape[1] == blocks.shape[2] and np.all(
+                    smallest > 1e-8 * np.abs(blocks).max()))
+            """Whether the feet's blocks are square and invertible at the rest pose."""
+            self._last_q = None
         self._lower = np.array([j.lower for j in robot.joints])
         self._upper = np.array([j.upper for j in robot.joints])
         dof = robot.dof
@@ -211,7 +233,8 @@ class DescriptionModel(MechanicalModel):
         """
         reach = np.array([max(abs(j.lower), abs(j.upper)) for j in self.robot.joints])
         spans = np.abs(self.robot.spring_matrix)
-        bound = float(np.max(np.where(spans > 0.0, spans * reach, 0.0).sum(axis=1)))
+        weighted = np.multiply(spans, reach, out=np.zeros_like(spans), where=spans > 0.0)
+        bound = float(np.max(weighted.sum(axis=1)))   # inf * 0 never taken: no NaN
         return {'max_joint_angle': max(2.0 * math.pi, bound)} if math.isfinite(bound) else {}
 
     # ------------------------------------------------------------------ validation
@@ -286,40 +309,63 @@ class DescriptionModel(MechanicalModel):
         """Floating base at ``q`` (n,): ``(joints (N,), pinv(J_legs), J_base)``, state loaded.
 
         The legs' joints by Newton on the feet's positions (``mj_jacBody`` of each foot, least
-        squares, from the last solution); ``J_legs``, ``J_base`` (3 feet, legs or n) the feet's
-        Jacobians over the legs' and the base's joints at the solution, ``pinv(J_legs)`` its
-        pseudo-inverse (the least-squares solution of every system in ``J_legs``). The MjData
-        holds the joints' kinematics and ``mj_comPos`` on return. The last call is kept.
+        squares), from the last solution moved to first order, ``A (q - q_last)``, so that a
+        nearby pose (the next control step, the next sample of a fit) starts within
+        ``O(|q - q_last|^2)`` of its solution; ``J_legs``, ``J_base`` (3 feet, legs or n) the
+        feet's Jacobians over the legs' and the base's joints at the solution, ``pinv(J_legs)``
+        its pseudo-inverse (the least-squares solution of every system in ``J_legs``). Where
+        each leg joint moves one foot alone (:attr:`_chains`), ``J_legs`` is block diagonal
+        and each foot's block is solved and inverted on its own, all feet in one stacked call.
+        The MjData holds the joints' kinematics and ``mj_comPos`` on return. The last call is
+        kept.
         """
         import mujoco
         robot = self.robot
         model, data = robot.model, self._data
-        if self._last_q is not None and np.array_equal(self._last_q[0], q):
-            joints = self._last_q[1]
-            data.qpos[robot.qpos] = joints
+        last = self._last_q
+        if last is not None and np.array_equal(last[0], q):
+            data.qpos[robot.qpos] = last[1]
             mujoco.mj_kinematics(model, data)
             mujoco.mj_comPos(model, data)
-            return self._last_q[1:]
-        joints = (robot.rest.copy() if self._last_q is None else self._last_q[1].copy())
+            return last[1:]
+        if last is None:
+            joints = robot.rest.copy()
+        else:
+            joints = last[1].copy()
+            joints[robot.legs] -= last[2] @ (last[3] @ (q - last[0]))
         joints[robot.base] = q
-        jac, legs = self._foot_jac, robot.dof[robot.legs]
+        jac, legs, chains = self._foot_jac, robot.dof[robot.legs], self._chains
+        if chains is not None:
+            rows, columns, moved = self._blocks
         for _ in range(_IK_ITERATIONS):
             data.qpos[robot.qpos] = joints
             mujoco.mj_kinematics(model, data)
-            error = (data.xpos[robot.feet, :] - robot.foot_targets).ravel()
+            error = data.xpos[robot.feet, :] - robot.foot_targets
             mujoco.mj_comPos(model, data)
             for i, b in enumerate(robot.feet):
                 mujoco.mj_jacBody(model, data, jac[3 * i:3 * i + 3], None, b)
-            if np.max(np.abs(error)) <= _IK_TOL:
+            converged = np.max(np.abs(error)) <= _IK_TOL
+            if chains is None:
+                if converged:
+                    break
+                step, *_ = np.linalg.lstsq(jac[:, legs], error.ravel(), rcond=None)
+                joints[robot.legs] -= step
+                continue
+            inverses = _block_inverses(jac[rows, columns], self._square)
+            if converged:
                 break
-            step, *_ = np.linalg.lstsq(jac[:, legs], error, rcond=None)
-            joints[robot.legs] -= step
+            joints[moved] -= np.einsum('fij,fj->fi', inverses, error)
         else:
             raise SingularStateError(f'no leg configuration pins the feet at the base pose '
                                      f'{q.tolist()} (inverse kinematics: foot error '
                                      f'{float(np.max(np.abs(error)))!r} m)')
-        j_legs = jac[:, legs]
-        inverse = np.linalg.pinv(j_legs, rcond=max(j_legs.shape) * np.finfo(float).eps)
+        if chains is None:
+            j_legs = jac[:, legs]
+            inverse = np.linalg.pinv(j_legs, rcond=max(j_legs.shape) * np.finfo(float).eps)
+        else:
+            inverse = np.zeros((legs.size, jac.shape[0]))
+            for i, chain in enumerate(chains):
+                inverse[chain, 3 * i:3 * i + 3] = inverses[i]
         self._last_q = (q.copy(), joints, inverse, jac[:, robot.dof[robot.base]])
         return self._last_q[1:]
 
@@ -430,18 +476,35 @@ class DescriptionModel(MechanicalModel):
         q_dot = np.empty_like(q)
         c = self.robot.spring_matrix
         for s in range(flat_y.shape[1]):
-            guess = self.rest_guess() if self._last_q is None else self._last_q[0].copy()
-            for _ in range(_IK_ITERATIONS):
-                joints, a = self._joint_map(guess)
-                ca = c @ a
-                step, *_ = np.linalg.lstsq(ca, flat_y[:, s] - c @ joints, rcond=None)
-                guess = guess + step
-                if np.max(np.abs(step)) < 1e-13:
-                    break
-            joints, a = self._joint_map(guess)
-            q[:, s] = guess
+            q[:, s] = self._pose(flat_y[:, s])
+            _, a = self._joint_map(q[:, s])
             q_dot[:, s], *_ = np.linalg.lstsq(c @ a, flat_v[:, s], rcond=None)
         return q.reshape((n,) + shape), q_dot.reshape((n,) + shape)
+
+    def _pose(self, y: np.ndarray) -> np.ndarray:
+        """The floating base pose (n,) whose spring angles fit ``y`` (m,) best.
+
+        Gauss-Newton on ``C joints(q) = y`` to a step below 1e-13, from the last answer (the
+        last pinned pose, or the equilibrium search's start, before the first); the last answer
+        is kept, so that the same ``y`` (:meth:`margin`, then the control law, at one step) is
+        solved once.
+        """
+        last = self._last_pose
+        if last is not None and np.array_equal(last[0], y):
+            return last[1].copy()
+        c = self.robot.spring_matrix
+        if last is not None:
+            guess = last[1].copy()
+        else:
+            guess = self.rest_guess() if self._last_q is None else self._last_q[0].copy()
+        for _ in range(_IK_ITERATIONS):
+            joints, a = self._joint_map(guess)
+            step, *_ = np.linalg.lstsq(c @ a, y - c @ joints, rcond=None)
+            guess = guess + step
+            if np.max(np.abs(step)) < 1e-13:
+                break
+        self._last_pose = (y.copy(), guess.copy())
+        return guess
 
     def joint_torques(self, q, tau_q):
         """Least-norm spring torques ``tau_y`` [N m], shape (m, ...): ``(C A)^T tau_y = tau_q``."""
@@ -683,6 +746,45 @@ class DescriptionModel(MechanicalModel):
         out = np.zeros(len(robot.joints))
         out[robot.legs] = -self._last_q[2] @ drift
         return out
+
+
+def _block_inverses(blocks: np.ndarray, square: bool) -> np.ndarray:
+    """Pseudo-inverses of stacked ``(F, 3, k)`` blocks: their inverses where ``square``.
+
+    ``square`` (blocks of full rank 3 = k at the rest pose): LU (``np.linalg.inv``), SVD where
+    a block turns exactly singular; otherwise SVD (``np.linalg.pinv``, singular values below
+    ``max(3, k) eps`` of the largest cut: a planar leg's zero row).
+    """
+    if square:
+        try:
+            return np.linalg.inv(blocks)
+        except np.linalg.LinAlgError:
+            pass
+    return np.linalg.pinv(blocks, rcond=max(blocks.shape[1:]) * np.finfo(float).eps)
+
+
+def _chains(robot) -> tuple[np.ndarray, ...] | None:
+    """Per foot the positions (into ``robot.legs``) of the joints that move it, or None.
+
+    A tuple when every leg joint moves one foot alone and every foot has as many: the feet's
+    Jacobian over the legs is then block diagonal, one ``(3, k)`` block per foot. None
+    otherwise (a joint shared by two feet, or chains of unequal length).
+    """
+    model = robot.model
+    chains = []
+    for foot in robot.feet:
+        ancestors, body = set(), foot
+        while body > 0:
+            ancestors.add(body)
+            body = model.body_parentid[body]
+        chains.append(np.array([k for k, i in enumerate(robot.legs)
+                                if model.jnt_bodyid[model.dof_jntid[robot.dof[i]]]
+                                in ancestors], dtype=int))
+    moved = np.concatenate(chains)
+    if (np.unique(moved).size != moved.size or moved.size != robot.legs.size
+            or len({c.size for c in chains}) != 1):
+        return None
+    return tuple(chains)
 
 
 def _hessian(function, x: np.ndarray, step: float) -> np.ndarray:
