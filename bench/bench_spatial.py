@@ -7,6 +7,9 @@ time is what the load does not inflate):
 
 1. ``load_description``; 2. ``equilibrium()``; 3. ``linear_modes()``;
 4. ``acceleration`` of 300 states near the equilibrium (per sample);
+4b. the model's part of one ``Controller.step`` (per step, over 300 steps of 1 ms along a
+    3 mm heave): ``margin`` and ``from_joints`` of the spring angles, ``energy`` at a nearby
+    reference, ``mass_matrix`` and ``joint_torques`` at the pose found;
 5. ``fit_embedding(order 4)`` of surge (mode 1) at 0.1 m and of heave (mode 4) at 0.01 m;
 6. ``nnm_family`` of one heave orbit of 0.01 m (Floquet multipliers included).
 
@@ -38,12 +41,30 @@ def timed(label: str, function, per: int = 1):
     return out
 
 
+def _control_calls(model, joint_states) -> None:
+    """The model's calls of ``Controller._control`` (and its margin check) at each state."""
+    for y, y_dot in joint_states:
+        model.margin(y)
+        q, q_dot = model.from_joints(y, y_dot)
+        reference = np.array(q) + 1e-6     # a manifold reference near the pose
+        model.energy(reference, np.asarray(q_dot))
+        mass = np.asarray(model.mass_matrix(q))
+        model.joint_torques(q, mass @ np.ones(len(q)))
+
+
 def main() -> int:
     model = timed('load_description', lambda: load_description(ROBOT))
     q_star = timed('equilibrium', model.equilibrium)
     timed('linear_modes', model.linear_modes)
     states = q_star[:, None] + 1e-3 * np.random.default_rng(0).standard_normal((6, 300))
     timed('acceleration per sample', lambda: model.acceleration(states, 0.01 * states), 300)
+    t = np.arange(300) * 1e-3
+    shape = np.array([0.001, 0.0005, 1.0, 0.002, 0.003, 0.001])   # heave, a little of each
+    q = q_star[:, None] + np.outer(shape, 0.003 * np.sin(30.8 * t))
+    q_dot = np.outer(shape, 0.003 * 30.8 * np.cos(30.8 * t))
+    y, y_dot = model.to_joints(q, q_dot)
+    joint_states = [(tuple(map(float, a)), tuple(map(float, b))) for a, b in zip(y.T, y_dot.T)]
+    timed('controller model calls per step', lambda: _control_calls(model, joint_states), 300)
     timed('fit_embedding surge (mode 1), order 4, 0.1 m',
           lambda: fit_embedding(model, order=4, amplitude=0.1, mode=1))
     timed('fit_embedding heave (mode 4), order 4, 0.01 m',

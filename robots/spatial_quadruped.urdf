@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <robot xmlns:softleg="https://softleg.dev/description" name="softleg_spatial_quadruped">
-  <!-- softleg spatial quadruped (eBert-like), generated from its parameters: SpatialQuadrupedParameters(body_mass=2.5, body_size=(0.4, 0.16, 0.08), hip_offset=0.18, hip_width=0.08, hip_length=0.04, hip_mass=0.1, link_length=0.16, upper_mass=0.15, lower_mass=0.08, abduction_stiffness=13.0, flexion_stiffness=6.5, knee_stiffness=6.5, rest_flexion=0.6, gravity=9.81). Axes x forward, y left, z up. The body floats on the floating joint base (coordinates base_x, base_y, base_z [m] from the rest pose and base_roll, base_pitch, base_yaw [rad], R = Rz(yaw) Ry(pitch) Rx(roll)); each leg has a hip abduction (about +x), a hip flexion and a knee joint (about +y), each with a series-elastic spring (Gazebo springStiffness, springReference), the feet pinned to the ground (softleg:foot). Links without <inertial> are massless. -->
+  <!-- softleg spatial quadruped (eBert-like), generated from its parameters: SpatialQuadrupedParameters(body_mass=2.5, body_size=(0.4, 0.16, 0.08), hip_offset=0.18, hip_width=0.08, hip_length=0.04, hip_mass=0.1, link_length=0.16, upper_mass=0.15, lower_mass=0.08, abduction_stiffness=13.0, flexion_stiffness=6.5, knee_stiffness=6.5, rest_flexion=0.6, gravity=9.81, floor_friction=1.0, floor_impedance=0.99). Axes x forward, y left, z up. The body floats on the floating joint base (coordinates base_x, base_y, base_z [m] from the rest pose and base_roll, base_pitch, base_yaw [rad], R = Rz(yaw) Ry(pitch) Rx(roll)); each leg has a hip abduction (about +x), a hip flexion and a knee joint (about +y), each with a series-elastic spring (Gazebo springStiffness, springReference), the feet pinned to the ground (softleg:foot). Links without <inertial> are massless. -->
   <material name="link">
     <color rgba="0.25 0.45 0.85 1.0" />
   </material>
@@ -396,4 +396,6 @@
     <springReference>1.2</springReference>
   </gazebo>
   <softleg:foot link="hind_right_foot" />
+  <!-- the feet's contact with the floor in simulation -->
+  <softleg:floor friction="1.0" impedance="0.99" />
 </robot>

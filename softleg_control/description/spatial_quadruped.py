@@ -3,7 +3,8 @@
 An eBert-like quadruped (DLR's elastic quadruped; the numbers here are illustrative, not its
 hardware's): a rigid box body on four legs, each of a hip abduction, a hip flexion and a knee
 joint with a spring in series with a motor (12 springs, Gazebo's per-joint convention), the feet
-pinned to the ground (``softleg:foot``). Axes as REP 103 (x forward, y left, z up). The body
+pinned to the ground (``softleg:foot``); in simulation they stand on a floor whose contact the
+description sets (``softleg:floor``). Axes as REP 103 (x forward, y left, z up). The body
 floats on one URDF ``floating`` joint from the ground-fixed ``odom``::
 
     odom --base (floating)--> base_link
@@ -38,9 +39,10 @@ a thin uniform rod (its inertia ``m L^2 / 12`` about the axes normal to it); the
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
-from softleg_control.description.urdf import LINK_RADIUS, _Builder
+from softleg_control.description.urdf import LINK_RADIUS, _Builder, _extension, _number
 from softleg_control.errors import ParameterError
 
 __all__ = ['LEG_NAMES', 'LEG_SIGNS', 'SpatialQuadrupedParameters', 'spatial_quadruped_urdf']
@@ -81,6 +83,10 @@ class SpatialQuadrupedParameters:
         ``-+2 h0``), in (0, pi/2).
     gravity : float
         Gravity [m/s^2] along -z.
+    floor_friction, floor_impedance : float
+        The feet's contact with the floor in simulation (``<softleg:floor>``): the friction
+        coefficient, > 0, and MuJoCo's contact impedance ``d`` in (0, 1) (softer than the
+        engine's near-hard default, on which the light feet flicker off the floor).
     """
 
     body_mass: float = 2.5
@@ -97,6 +103,8 @@ class SpatialQuadrupedParameters:
     knee_stiffness: float = 6.5
     rest_flexion: float = 0.6
     gravity: float = 9.81
+    floor_friction: float = 1.0
+    floor_impedance: float = 0.99
 
     def __post_init__(self) -> None:
         for name in ('body_mass', 'hip_offset', 'hip_width', 'hip_length', 'hip_mass',
@@ -110,6 +118,14 @@ class SpatialQuadrupedParameters:
                                                 for v in self.body_size):
             raise ParameterError(f'spatial quadruped body_size must be three lengths > 0, got '
                                  f'{self.body_size!r}')
+        if not (isinstance(self.floor_friction, (int, float)) and self.floor_friction > 0.0
+                and math.isfinite(self.floor_friction)):
+            raise ParameterError(f'spatial quadruped floor_friction must be a finite number > '
+                                 f'0, got {self.floor_friction!r}')
+        if not (isinstance(self.floor_impedance, (int, float))
+                and 0.0 < self.floor_impedance < 1.0):
+            raise ParameterError(f'spatial quadruped floor_impedance must lie in (0, 1), got '
+                                 f'{self.floor_impedance!r}')
         if not 0.0 < self.rest_flexion < 0.5 * math.pi:
             raise ParameterError(f'spatial quadruped rest_flexion must lie in (0, pi/2), got '
                                  f'{self.rest_flexion!r}')
@@ -191,4 +207,7 @@ def spatial_quadruped_urdf(robot: SpatialQuadrupedParameters | None = None,
         builder.gazebo_spring(flexion, robot.flexion_stiffness, sx * h0)
         builder.gazebo_spring(knee, robot.knee_stiffness, -2.0 * sx * h0)
         builder.foot(foot)
+    builder.comment('the feet\'s contact with the floor in simulation')
+    ET.SubElement(builder.robot, _extension('floor'), friction=_number(robot.floor_friction),
+                  impedance=_number(robot.floor_impedance))
     return builder.xml()

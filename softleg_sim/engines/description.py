@@ -29,6 +29,12 @@ contact with a floor plane one radius below the feet's rest height (on the link 
 the foot: MuJoCo's contact softness weighs the body a geometry is on; the contact pair of the
 quadruped's feet, :func:`~softleg_sim.engines.mujoco.foot_contact`: elliptic cone, friction
 coefficient ``friction``); every other geometry of the description collides with nothing.
+A URDF may set the floor's contact itself with ``<softleg:floor friction="mu"
+impedance="d"/>`` (:func:`floor_contact`; the simulation's concern, not the model's, which has
+no floor): ``friction`` the coefficient instead of the simulation's, ``impedance`` MuJoCo's
+constant ``solimp[0:2]`` instead of :data:`~softleg_sim.engines.mujoco.CONTACT_IMPEDANCE`. A
+light foot on the near-hard default rests nanometres deep, so a leg's motion can lift it off
+the floor for a step and drop it back; a softer ``d`` (0.99) rests it micrometres deep.
 What only the pins needed goes: a foot link's own joints that no spring acts on (a revolute
 "ankle" turns the foot about its origin, which the contact holds) are welded. Each link a leg's
 joint moves weighs at least :data:`~softleg_sim.stepping.CONTACT_LINK_MASS` (inertia
@@ -43,6 +49,7 @@ MuJoCo is imported with this module (the MuJoCo engine's own dependency).
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 
 import numpy as np
@@ -50,7 +57,7 @@ import numpy as np
 from softleg_control.errors import ParameterError
 from softleg_control.extras import require
 from softleg_control.models.description import DescriptionModel
-from softleg_control.models.description.read import mujoco_source
+from softleg_control.models.description.read import NAMESPACE, mujoco_source
 from softleg_sim.engines.mujoco import (
     FLOOR_PRELOAD,
     FOOT_RADIUS,
@@ -63,7 +70,7 @@ from softleg_sim.stepping import CONTACT_LINK_INERTIA, CONTACT_LINK_MASS
 mujoco = require('mujoco', 'the MuJoCo engine')
 
 __all__ = ['TENDON_PREFIX', 'FLOOR', 'FOOT_PREFIX', 'FOOT_FRICTION', 'LEVEL_TOLERANCE',
-           'welded_joints', 'description_spec', 'MujocoDescription']
+           'floor_contact', 'welded_joints', 'description_spec', 'MujocoDescription']
 
 TENDON_PREFIX = 'softleg_spring_'
 """Name prefix of the plant's spring tendons (``softleg_spring_<spring name>``)."""
@@ -89,6 +96,34 @@ def welded_joints(model: DescriptionModel) -> tuple[str, ...]:
     return tuple(mj.joint(j).name for b in robot.feet
                  for j in range(mj.body_jntadr[b], mj.body_jntadr[b] + mj.body_jntnum[b])
                  if mj.joint(j).name not in sprung)
+
+
+def floor_contact(model: DescriptionModel) -> dict[str, float]:
+    """The floor's contact a URDF asks for: ``{'friction': mu, 'impedance': d}`` as given.
+
+    From its ``<softleg:floor>`` element (module docstring); empty without one (an MJCF too).
+
+    Raises
+    ------
+    ParameterError
+        If an attribute is not a number, ``friction <= 0`` or ``impedance`` not in (0, 1).
+    """
+    root = ET.fromstring(model.params.description)
+    element = root.find(f'{{{NAMESPACE}}}floor') if root.tag == 'robot' else None
+    out: dict[str, float] = {}
+    for name, low, high in (('friction', 0.0, math.inf), ('impedance', 0.0, 1.0)):
+        text = None if element is None else element.get(name)
+        if text is None:
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not low < value < high:
+            raise ParameterError(f'<softleg:floor> {name} must be a number in ({low}, {high}), '
+                                 f'got {text!r}')
+        out[name] = value
+    return out
 
 
 def _floor(spec: mujoco.MjSpec, model: DescriptionModel, friction: float) -> None:
@@ -119,6 +154,10 @@ def _floor(spec: mujoco.MjSpec, model: DescriptionModel, friction: float) -> Non
     spec.worldbody.add_geom(name=FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=(0.0, 0.0, 1.0),
                             pos=(0.0, 0.0, float(heights[0]) + FLOOR_PRELOAD - FOOT_RADIUS),
                             contype=0, conaffinity=0)
+    asked = floor_contact(model)
+    contact = foot_contact(asked.get('friction', friction))
+    if 'impedance' in asked:
+        contact['solimp'] = (asked['impedance'],) * 2 + tuple(contact['solimp'][2:])
     data = mujoco.MjData(mj)
     data.qpos[robot.qpos] = robot.rest
     mujoco.mj_kinematics(mj, data)
@@ -133,7 +172,7 @@ def _floor(spec: mujoco.MjSpec, model: DescriptionModel, friction: float) -> Non
         spec.body(mj.body(carrier).name).add_geom(
             name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=(FOOT_RADIUS, 0.0, 0.0),
             pos=offset, contype=0, conaffinity=0)
-        spec.add_pair(geomname1=FLOOR, geomname2=name, **foot_contact(friction))
+        spec.add_pair(geomname1=FLOOR, geomname2=name, **contact)
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
 
 
@@ -149,7 +188,8 @@ def description_spec(model: DescriptionModel, timestep: float = 1e-3, *,
     timestep : float
         MuJoCo time step [s] (the stepping class sets it per call).
     friction : float
-        A floating base's friction coefficient of the feet on the floor, > 0.
+        A floating base's friction coefficient of the feet on the floor, > 0 (the
+        description's ``<softleg:floor friction>`` instead where it gives one).
 
     Raises
     ------
@@ -197,7 +237,8 @@ class MujocoDescription:
     model : DescriptionModel
         A description model.
     friction : float
-        A floating base's friction coefficient of the feet on the floor, > 0.
+        A floating base's friction coefficient of the feet on the floor, > 0 (the
+        description's ``<softleg:floor friction>`` instead where it gives one).
 
     Raises
     ------
