@@ -55,7 +55,8 @@ demo: $(STAMP)
 # REPORT.md and docs/figures, by the generators in report/ (not installed): the sweep above, an
 # ideal (no dissipation) run, the paper's findings checked on them, the adaptive-regulator studies
 # (dissipation, amplitude, pushes), then the leg with link masses (known against unknown links),
-# the soft quadruped on MuJoCo, the animations, the shipped tentacle's first mode from rest.
+# the soft quadruped on MuJoCo, the animations, the shipped tentacle's first mode from rest, the
+# spatial quadruped's body modes held and pushed.
 report: demo
 	$(BIN)/softleg-experiment --profile ideal --alpha 0.5 --duration 20 --out $(OUT)-ideal \
 	    --overwrite --no-figures
@@ -71,6 +72,8 @@ report: demo
 	    --figures docs/figures/animation --quadruped-bag $(OUT)-quadruped/sway/sway_0.05
 	$(BIN)/python -m report.tentacle_report --out $(OUT)-tentacle --report REPORT.md \
 	    --figures docs/figures/tentacle
+	$(BIN)/python -m report.spatial_report --out $(OUT)-spatial --report REPORT.md \
+	    --figures docs/figures/spatial
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
