@@ -1,4 +1,4 @@
-"""REPORT.md section "The spatial soft quadruped": three body modes held on MuJoCo (make report).
+r"""REPORT.md section "The spatial soft quadruped": three body modes held on MuJoCo (make report).
 
 Runs ``softleg-experiment --robot-description robots/spatial_quadruped.urdf --mode N
 --amplitude A`` (headless, from rest at the equilibrium) for each of :data:`MODES`, with the
@@ -17,7 +17,7 @@ the first mode's held oscillation.
 
 Usage::
 
-    python -m report.spatial_report --out runs/spatial --report REPORT.md \\
+    python -m report.spatial_report --out runs/spatial --report REPORT.md \
         --figures docs/figures/spatial
 """
 
@@ -86,6 +86,10 @@ STRIP_FRAMES = 5
 
 SIZE = (4.8, 3.2)
 """Figure size of a frame [inch]."""
+
+HEADER = ('| mode | target | amplitude reached (last third) | period / exact | off the manifold '
+          '| smallest normal force | largest foot drift |')
+"""The held runs' table header."""
 
 NAMES = {1: 'surge', 2: 'sway', 3: 'yaw', 4: 'heave', 5: 'pitch', 6: 'roll'}
 """The body modes by index, named by their shapes (``test/test_spatial_quadruped.py``)."""
@@ -162,8 +166,9 @@ def _relative(path: Path, report_dir: Path) -> str:
 
 def _row(m: DescriptionMetrics) -> str:
     unit = m.unit
+    reached = 100 * (m.amplitude_reached / m.target - 1)
     return (f'| {m.mode} {NAMES.get(m.mode, "")} | {m.target:g} {unit} | '
-            f'{m.amplitude_reached:.5g} {unit} ({100 * (m.amplitude_reached / m.target - 1):+.2f} %) '
+            f'{m.amplitude_reached:.5g} {unit} ({reached:+.2f} %) '
             f'| {m.period:.5f} s / {m.period_exact:.5f} s '
             f'({100 * (m.period / m.period_exact - 1):+.2f} %) | '
             f'{1e3 * m.manifold_distance:.3f} m{unit} | {m.min_normal_force:.2f} N | '
@@ -214,7 +219,7 @@ normal mode's energy at the target, by
     softleg-experiment --robot-description {robot.as_posix()} --mode N --amplitude A \\
         --backend headless --duration {held[0].duration:g} {settings}
 
-| mode | target | amplitude reached (last third) | period / exact | off the manifold | smallest normal force | largest foot drift |
+{HEADER}
 | --- | --- | --- | --- | --- | --- | --- |
 {rows}
 
