@@ -63,7 +63,8 @@ def main() -> int:
     q = q_star[:, None] + np.outer(shape, 0.003 * np.sin(30.8 * t))
     q_dot = np.outer(shape, 0.003 * 30.8 * np.cos(30.8 * t))
     y, y_dot = model.to_joints(q, q_dot)
-    joint_states = [(tuple(map(float, a)), tuple(map(float, b))) for a, b in zip(y.T, y_dot.T, strict=True)]
+    joint_states = [(tuple(map(float, a)), tuple(map(float, b)))
+                    for a, b in zip(y.T, y_dot.T, strict=True)]
     timed('controller model calls per step', lambda: _control_calls(model, joint_states), 300)
     timed('fit_embedding surge (mode 1), order 4, 0.1 m',
           lambda: fit_embedding(model, order=4, amplitude=0.1, mode=1))
