@@ -7,8 +7,8 @@ own metrics, :func:`~softleg_control.bags.description_metrics.analyze_descriptio
 reached over the last third, period against the exact normal mode's, distance from the
 manifold, the feet's smallest normal force and largest drift over the whole run). Then one run
 of :data:`PUSH_MODE` pushed mid-run (:data:`PUSH`: a horizontal impulse on the body), read from
-its bag: the turning points before and after the push, and the time from the push until every
-turning point is back within :data:`BAND` of the target.
+its bag: the distance from the manifold before and after the push, the time it takes to come
+back, and the turning points before and after.
 
 The section is written between ``<!-- spatial:begin -->`` and ``<!-- spatial:end -->`` (other
 sections kept); ``--figures`` gets the animation of the pushed run around the push
@@ -43,7 +43,8 @@ from softleg_control.bags.signals import turning_points
 from softleg_control.errors import SoftlegError
 from softleg_control.tools.cli import command
 
-__all__ = ['BEGIN', 'END', 'ROBOT', 'MODES', 'SETTINGS', 'Recovery', 'recovery', 'run_mode',
+__all__ = ['BEGIN', 'END', 'ROBOT', 'MODES', 'SETTINGS', 'BACK', 'Recovery', 'recovery',
+           'run_mode',
            'section', 'main']
 
 BEGIN = '<!-- spatial:begin -->'
@@ -60,11 +61,12 @@ DURATION = 6.0
 """Simulated time of each run [s]; the metrics' steady state is its last third."""
 
 SETTINGS = ('controller.adaptation_kp=50.0', 'controller.adaptation_ki=5.0',
-            'controller.velocity_cutoff_hz=150.0')
+            'controller.velocity_cutoff_hz=300.0')
 """The robot's run settings on top of ``config/description.yaml`` (``--set``): the adaptive
 law's gains for its small mode energies (tens of mJ: the defaults, 2 N/J and 1.5 N/(J s), take
 tens of seconds to pump them), and the velocity filter's cutoff above its fast modes (roll at
-77 rad/s: the 50 Hz filter's lag shortens the period)."""
+77 rad/s: the 50 Hz filter's lag shortens the periods; measured at 4 s: pitch -2.27 % at 50 Hz,
+-0.47 % at 300 Hz; heave -0.35 % and -0.11 %)."""
 
 PUSH_MODE = (4, 0.003)
 """The pushed run's mode and amplitude."""
@@ -74,9 +76,6 @@ PUSH = {'push_force_x': 20.0, 'push_time': 4.0, 'push_duration': 0.01}
 
 PUSH_DURATION = 8.0
 """Simulated time of the pushed run [s]."""
-
-BAND = 0.05
-"""Relative band of the turning points the recovery waits for."""
 
 MOVIE = (3.5, 1.5, 10.0)
 """The animation: start [s], length [s] of simulated time, frames per second (real time)."""
@@ -97,46 +96,58 @@ NAMES = {1: 'surge', 2: 'sway', 3: 'yaw', 4: 'heave', 5: 'pitch', 6: 'roll'}
 
 @dataclass(frozen=True)
 class Recovery:
-    """A pushed run's turning points about the push (sizes in the modal coordinate's unit).
+    """A pushed run about its push (the modal coordinate's unit; distances [m or rad]).
 
     Attributes
     ----------
-    before : float
-        The median turning point over the second before the push.
+    before, final : float
+        The median turning point over the second before the push and over the last second.
     largest : float
-        The largest ``|turning point|`` after the push.
+        The largest turning point after the push.
+    distance_before : float
+        The largest distance from the manifold over the second before the push: the non-modal
+        coordinates' ``|q_i - X_i|`` in the controller's state.
+    distance_peak, peak_time : float
+        Its largest value after the push and when, from the push's start [s].
     back_after : float
-        Time from the push's start to the turning point from which every later one is within
-        :data:`BAND` of the target [s] (NaN: the last one is not).
-    final : float
-        The median turning point over the last second.
+        Time from the push's start until the distance stays below :data:`BACK` of its peak
+        for good [s] (NaN: not by the run's end).
     """
 
     before: float
-    largest: float
-    back_after: float
     final: float
+    largest: float
+    distance_before: float
+    distance_peak: float
+    peak_time: float
+    back_after: float
 
 
-def recovery(run: Run, push_time: float, band: float = BAND) -> Recovery:
-    """The :class:`Recovery` of a pushed run's bag (its controller's mode and target)."""
+BACK = 0.01
+"""The share of its peak below which the distance from the manifold is back."""
+
+
+def recovery(run: Run, push_time: float) -> Recovery:
+    """The :class:`Recovery` of a pushed run's bag (its controller's mode)."""
     model = run_model(run)
     params = controller_parameters(run)
-    target = float(params['amplitude_target'])
     m = model.mode(params.get('mode') or None).modal
     u = state_series(run, model, m).q[m] - model.equilibrium()[m]
     times, peaks = turning_points(run.t, u)
-    sizes = np.abs(peaks)
-    before = sizes[(times > push_time - 1.0) & (times < push_time)]
-    after = times >= push_time
-    outside = np.flatnonzero(after & (np.abs(sizes / target - 1.0) > band))
-    end = float(run.t[-1])
-    back = (math.nan if outside.size and outside[-1] == sizes.size - 1
-            else float((times[outside[-1] + 1] if outside.size else times[after][0])
-                       - push_time))
-    return Recovery(before=float(np.median(before)) if before.size else math.nan,
-                    largest=float(sizes[after].max()) if after.any() else math.nan,
-                    back_after=back, final=float(np.median(sizes[times > end - 1.0])))
+    t, end = run.t, float(run.t[-1])
+    others = [c for i, c in enumerate(model.coordinates) if i != m]
+    distance = np.max([np.abs(run.state[c] - run.state[f'X_{c}']) for c in others], axis=0)
+    after = t >= push_time
+    peak = int(np.argmax(np.where(after, distance, -np.inf)))
+    above = np.flatnonzero(after & (distance > BACK * distance[peak]))
+    back = math.nan if above[-1] == t.size - 1 else float(t[above[-1] + 1] - push_time)
+    return Recovery(before=float(np.median(peaks[(times > push_time - 1.0)
+                                                  & (times < push_time)])),
+                    final=float(np.median(peaks[times > end - 1.0])),
+                    largest=float(peaks[times >= push_time].max()),
+                    distance_before=float(distance[(t > push_time - 1.0) & ~after].max()),
+                    distance_peak=float(distance[peak]),
+                    peak_time=float(t[peak] - push_time), back_after=back)
 
 
 def run_mode(robot: Path, out: Path, mode: int, amplitude: float, duration: float,
@@ -228,10 +239,19 @@ normal force > 0 over the whole run, feet within 1 mm: {verdict}.
 
 Push recovery: the {NAMES[pushed.mode]} at {pushed.target:g} {pushed.unit}, pushed along x by
 {PUSH['push_force_x']:g} N for {1e3 * PUSH['push_duration']:g} ms ({impulse:g} N s) at
-t = {PUSH['push_time']:g} s (`{push}`): turning points {rise.before:.5g} {pushed.unit} before,
-at most {rise.largest:.5g} after, back within {100 * BAND:g} % of the target
-{rise.back_after:.2f} s after the push, {rise.final:.5g} {pushed.unit} over the last second;
-the feet: normal force >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
+t = {PUSH['push_time']:g} s of {pushed.duration:g} s, otherwise as above (`{push}`). The push
+throws the body off the manifold (the surge it excites; the non-modal coordinates' largest
+`|q_i - X_i|` in the controller's state): {1e3 * rise.distance_before:.2g} m{pushed.unit} in
+the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
+{1e3 * rise.peak_time:.0f} ms after the push, back below {100 * BACK:g} % of that peak
+{rise.back_after:.2f} s after the push and for good. The {NAMES[pushed.mode]}'s turning points:
+{rise.before:.5g} {pushed.unit} before, at most {rise.largest:.5g} after, {rise.final:.5g}
+{pushed.unit} over the last second. The feet over the pushed run: normal force
+>= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
+
+Not held here: surge, sway and yaw (modes 1-3). Surge's exact family does not start near the
+equilibrium (`nnm_family` fails to converge at 5 mm; BENCHMARKS), so the adaptive law has no
+target energy for it; sway and yaw were not run for this section.
 
 {figures}"""
 
@@ -287,7 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'spatial {NAMES[m.mode]}: amplitude {m.amplitude_reached:.5g} / {m.target:g}, '
               f'period {m.period:.5f} / {m.period_exact:.5f} s, normal force >= '
               f'{m.min_normal_force:.3f} N, drift {1e3 * m.slip:.3f} mm')
-    print(f'spatial push: back within {100 * BAND:g} % after {rise.back_after:.2f} s')
+    print(f'spatial push: off the manifold by {rise.distance_peak:.3g} at its peak, back '
+          f'below {100 * BACK:g} % of it after {rise.back_after:.2f} s')
     print(f'wrote {args.report} (spatial section)'
           + (f', {movie.path} ({movie.size / 1024:.0f} KiB) and {strip}' if movie else ''))
     return 0
