@@ -50,9 +50,10 @@ def test_heave_from_rest_is_held_with_the_feet_down():
     t, z = np.array(t), np.array(z)
     times, peaks = turning_points(t, z)
     late = times > 1.5
-    # From rest: the swing grows to the 3 mm target and stays there. Measured over 1.5-3 s of
-    # the same run: turning points +3.5 % (the body's, not the controller's estimate), period
-    # -0.11 % of the exact; the feet >= 6.79 N, drift 0.18 mm.
+    # From rest: the swing grows to the 3 mm target and stays there. Measured on the plant's
+    # body over 1.5-3 s of a 3 s run with these settings: amplitude +3.5 % (the experiment's
+    # own estimate, from the joint states, +2.3 % over 4-6 s), period -0.11 % of the exact;
+    # the feet >= 6.79 N, drift 0.18 mm. Hence 5 % (the target's), 1 %, 5 N and 1 mm.
     amplitude = float(np.median(peaks[late]))   # the positive turning points
     assert abs(amplitude / 0.003 - 1.0) < 0.05, amplitude
     period = float(np.median(np.diff(times[late])))
