@@ -53,12 +53,11 @@ END = '<!-- spatial:end -->'
 ROBOT = Path('robots/spatial_quadruped.urdf')
 """The shipped spatial quadruped (relative to the repository, as ``make report`` runs)."""
 
-MODES = ((4, 0.003), (5, 0.02), (6, 0.02))
-"""``(mode, amplitude)`` of each held run: heave 3 mm, pitch 0.02 rad, roll 0.02 rad (modes by
-ascending linear frequency: 1 surge, 2 sway, 3 yaw, 4 heave, 5 pitch, 6 roll)."""
-
-DURATION = 6.0
-"""Simulated time of each run [s]; the metrics' steady state is its last third."""
+MODES = ((1, 0.005, 10.0), (4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0))
+"""``(mode, amplitude, duration [s])`` of each held run from rest: surge 5 mm, heave 3 mm,
+pitch 0.02 rad, roll 0.02 rad (modes by ascending linear frequency: 1 surge, 2 sway, 3 yaw,
+4 heave, 5 pitch, 6 roll). The metrics' steady state is each run's last third: surge's period
+is 0.70 s, so its run is longer (4.8 periods there)."""
 
 SETTINGS = ('controller.adaptation_kp=50.0', 'controller.adaptation_ki=5.0',
             'controller.velocity_cutoff_hz=300.0')
@@ -200,6 +199,7 @@ def section(held: Sequence[DescriptionMetrics], pushed: DescriptionMetrics, rise
     verdict = ', '.join(f'{NAMES.get(m.mode, m.mode)} {"held" if _held(m) else "**missed**"}'
                         for m in held)
     settings = ' '.join(f'--set {s}' for s in SETTINGS)
+    durations = ', '.join(f'{NAMES[m.mode]} {m.duration:.0f} s' for m in held)
     push = ' '.join(f'--set simulator.effects.{k}={v:g}' for k, v in PUSH.items())
     impulse = PUSH['push_force_x'] * PUSH['push_duration']
     figures = ''
@@ -224,11 +224,11 @@ MuJoCo floor (the description's `<softleg:floor>`: friction 1, contact impedance
 model pins the feet (six base coordinates, the legs by inverse kinematics); the plant does not.
 Body modes by ascending linear frequency: 1 surge, 2 sway, 3 yaw, 4 heave, 5 pitch, 6 roll
 (`test/test_spatial_quadruped.py` checks them against an independent model). Each row is one run
-from rest at the equilibrium, {held[0].duration:g} s headless, the adaptive law on the exact
+from rest at the equilibrium, headless ({durations}), the adaptive law on the exact
 normal mode's energy at the target, by
 
     softleg-experiment --robot-description {robot.as_posix()} --mode N --amplitude A \\
-        --backend headless --duration {held[0].duration:g} {settings}
+        --backend headless --duration T {settings}
 
 {HEADER}
 | --- | --- | --- | --- | --- | --- | --- |
@@ -249,9 +249,9 @@ the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
 {pushed.unit} over the last second. The feet over the pushed run: normal force
 >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
 
-Not held here: surge, sway and yaw (modes 1-3). Surge's exact family does not start near the
-equilibrium (`nnm_family` fails to converge at 5 mm; BENCHMARKS), so the adaptive law has no
-target energy for it; sway and yaw were not run for this section.
+Not run here: sway and yaw (modes 2 and 3). Surge's exact family starts since the legs'
+inverse kinematics goes on to rounding (the family's shooting Newton did not converge with the
+start-dependent 1e-14 m of the feet in its residual).
 
 {figures}"""
 
@@ -266,7 +266,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
     parser.add_argument('--figures', type=Path, default=Path('docs/figures/spatial'),
                         help='figure directory (relative to the report)')
-    parser.add_argument('--duration', type=float, default=DURATION)
     parser.add_argument('--reuse', action='store_true',
                         help='analyse the bags already in --out instead of running again')
     parser.add_argument('--no-figures', action='store_true', help='the section alone')
@@ -274,10 +273,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     push_settings = [f'simulator.effects.{k}={v:g}' for k, v in PUSH.items()]
     try:
         bags = []
-        for mode, amplitude in MODES:
+        for mode, amplitude, duration in MODES:
             out = args.out / NAMES[mode]
             bags.append(out / f'{mode}_{amplitude:g}' if args.reuse else
-                        run_mode(args.robot, out, mode, amplitude, args.duration))
+                        run_mode(args.robot, out, mode, amplitude, duration))
         out = args.out / 'push'
         pushed_bag = (out / f'{PUSH_MODE[0]}_{PUSH_MODE[1]:g}' if args.reuse else
                       run_mode(args.robot, out, *PUSH_MODE, PUSH_DURATION, push_settings))
