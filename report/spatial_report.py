@@ -53,11 +53,10 @@ END = '<!-- spatial:end -->'
 ROBOT = Path('robots/spatial_quadruped.urdf')
 """The shipped spatial quadruped (relative to the repository, as ``make report`` runs)."""
 
-MODES = ((1, 0.005, 10.0), (4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0))
-"""``(mode, amplitude, duration [s])`` of each held run from rest: surge 5 mm, heave 3 mm,
-pitch 0.02 rad, roll 0.02 rad (modes by ascending linear frequency: 1 surge, 2 sway, 3 yaw,
-4 heave, 5 pitch, 6 roll). The metrics' steady state is each run's last third: surge's period
-is 0.70 s, so its run is longer (4.8 periods there)."""
+MODES = ((4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0))
+"""``(mode, amplitude, duration [s])`` of each held run from rest: heave 3 mm, pitch 0.02 rad,
+roll 0.02 rad (modes by ascending linear frequency: 1 surge, 2 sway, 3 yaw, 4 heave, 5 pitch,
+6 roll). The metrics' steady state is each run's last third."""
 
 SETTINGS = ('controller.adaptation_kp=50.0', 'controller.adaptation_ki=5.0',
             'controller.velocity_cutoff_hz=300.0')
@@ -249,9 +248,12 @@ the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
 {pushed.unit} over the last second. The feet over the pushed run: normal force
 >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
 
-Not run here: sway and yaw (modes 2 and 3). Surge's exact family starts since the legs'
-inverse kinematics goes on to rounding (the family's shooting Newton did not converge with the
-start-dependent 1e-14 m of the feet in its residual).
+Not here: sway and yaw (modes 2 and 3) were not run for this section; surge (mode 1) runs
+(its exact family at 5 mm starts for the controller since the legs' inverse kinematics goes on
+to rounding) but its analysis refused it: the second `nnm_family` of the same orbit, from
+another inverse-kinematics history, again stopped near the equilibrium (`Newton did not
+converge near amplitude 7.8e-05 m`, last step 1.1e-11): its shooting residual carries the
+floating model's ~1e-14 rounding, above what the family's Newton asks there.
 
 {figures}"""
 
