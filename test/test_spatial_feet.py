@@ -34,7 +34,7 @@ def _poses(model, count, spread, seed=0):
 def test_block_inverse_kinematics_equal_the_general_newton(model):
     # The feet's Jacobian over the legs is block diagonal (each leg joint moves one foot), so
     # the per-foot solve is the least-squares Newton step of the whole: both converge to the
-    # feet's rounding (2e-16 m), so the joints agree to ~1e-15 (1e-12 leaves margin) and
+    # feet's 1e-14 m, so the joints agree to ~1e-14 m / 0.1 m lever (1e-12 leaves margin) and
     # A = d(joints)/dq, a product of the same Jacobians, to 1e-10 relative.
     assert model._square and len(model._chains) == 4
     general = load_description(SHIPPED)
@@ -49,9 +49,9 @@ def test_block_inverse_kinematics_equal_the_general_newton(model):
 def test_first_order_start_leaves_one_newton_step(model):
     # From a solution at q, the first-order start A (q' - q) at q' = q + dq is within
     # O(|dq|^2) of the answer: at dq ~ 1e-5 (a 1 ms control step) the feet start ~1e-10 m off,
-    # one Newton step brings them to rounding (below the 2e-16 m polish, quadratic: ~1e-20), so
-    # the solve takes two evaluations of the kinematics (the step and the check), counted
-    # through mj_kinematics' calls.
+    # one Newton step brings them below 1e-14 m (quadratic: ~1e-20), so the solve takes two
+    # evaluations of the kinematics (the step and the check), counted through mj_kinematics'
+    # calls.
     import mujoco
     q = model.equilibrium()
     model._joint_map(q)

@@ -27,7 +27,6 @@ from softleg_control.models.description.read import (
 __all__ = ['DescriptionModel', 'load_description']
 
 _IK_TOL = 1e-14        # foot position error of the inverse kinematics [m]
-_IK_POLISH = 2e-16     # ... it goes on to while Newton still divides it by 10 [m]
 _IK_ITERATIONS = 50
 _UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unreachable states
 _HESSIAN_STEP = 1e-4   # step [rad or m] of the start search's first Hessian
@@ -310,11 +309,7 @@ class DescriptionModel(MechanicalModel):
         """Floating base at ``q`` (n,): ``(joints (N,), pinv(J_legs), J_base)``, state loaded.
 
         The legs' joints by Newton on the feet's positions (``mj_jacBody`` of each foot, least
-        squares) to :data:`_IK_TOL`, and on while it still divides the error by 10, to
-        :data:`_IK_POLISH` (rounding): the joints are then those of the pose alone, not of the
-        start, which an exact family's shooting Newton needs (surge's did not converge with
-        the start's 1e-14 m in its residual). From the last solution moved to first order,
-        ``A (q - q_last)``, so that a
+        squares), from the last solution moved to first order, ``A (q - q_last)``, so that a
         nearby pose (the next control step, the next sample of a fit) starts within
         ``O(|q - q_last|^2)`` of its solution; ``J_legs``, ``J_base`` (3 feet, legs or n) the
         feet's Jacobians over the legs' and the base's joints at the solution, ``pinv(J_legs)``
@@ -342,7 +337,6 @@ class DescriptionModel(MechanicalModel):
         jac, legs, chains = self._foot_jac, robot.dof[robot.legs], self._chains
         if chains is not None:
             rows, columns, moved = self._blocks
-        previous = math.inf
         for _ in range(_IK_ITERATIONS):
             data.qpos[robot.qpos] = joints
             mujoco.mj_kinematics(model, data)
@@ -350,9 +344,7 @@ class DescriptionModel(MechanicalModel):
             mujoco.mj_comPos(model, data)
             for i, b in enumerate(robot.feet):
                 mujoco.mj_jacBody(model, data, jac[3 * i:3 * i + 3], None, b)
-            worst = float(np.max(np.abs(error)))
-            converged = worst <= _IK_POLISH or (worst <= _IK_TOL and worst > 0.1 * previous)
-            previous = worst
+            converged = np.max(np.abs(error)) <= _IK_TOL
             if chains is None:
                 if converged:
                     break
