@@ -248,12 +248,13 @@ the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
 {pushed.unit} over the last second. The feet over the pushed run: normal force
 >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
 
-Not here: sway and yaw (modes 2 and 3) were not run for this section; surge (mode 1) runs
-(its exact family at 5 mm starts for the controller since the legs' inverse kinematics goes on
-to rounding) but its analysis refused it: the second `nnm_family` of the same orbit, from
-another inverse-kinematics history, again stopped near the equilibrium (`Newton did not
-converge near amplitude 7.8e-05 m`, last step 1.1e-11): its shooting residual carries the
-floating model's ~1e-14 rounding, above what the family's Newton asks there.
+Not here: sway and yaw (modes 2 and 3) were not run for this section; surge (mode 1) has no
+exact normal mode to aim at: `nnm_family` stops near the equilibrium (`Newton did not converge
+near amplitude 7.8e-05 m`, last step 1.9e-11), its shooting residual carrying the floating
+model's start-dependent inverse kinematics (feet to 1e-14 m). With the feet solved on to
+rounding (2e-16 m) the 5 mm surge family converged (period 0.69884 s), but the pitch's build
+then ran minutes instead of seconds, and the experiment's second family of the surge still
+failed: left to the family's own tolerance near the equilibrium (BENCHMARKS).
 
 {figures}"""
 
