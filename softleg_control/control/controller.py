@@ -15,11 +15,12 @@ run the very same code:
 6. energy on the manifold ``E = E(X, Xdot)`` and the regulator's ``(tau_E, alpha)``
    (:mod:`softleg_control.control.regulators`), gated on ``u = x_m - x_m*`` (``theta`` for the
    massless leg, whose equilibrium is upright);
-7. generalized forces ``tau_q = M(q) (kp (X - q) + kd (Xdot - q_dot)) + alpha tau_E e_m``: the
-   PD term through the model's full mass matrix, the energy term a generalized force [N m for
-   the leg] on the modal coordinate alone (so the paper's ``alpha`` values keep their meaning);
-   for the massless leg ``M = m diag(r^2, 1)`` and this is ``tau_r = m (kp (X - r) + kd
-   (Xdot - r_dot))``, ``tau_theta = alpha tau_E``;
+7. generalized forces ``tau_q = M(q) P (kp (X - q) + kd (Xdot - q_dot)) + alpha tau_E e_m``:
+   the PD term through the model's full mass matrix, on the linear modes the velocity filter
+   resolves (``P``, :func:`resolved_projection`; ``P = I`` for softleg's legs and quadrupeds),
+   the energy term a generalized force [N m for the leg] on the modal coordinate alone (so the
+   paper's ``alpha`` values keep their meaning); for the massless leg ``M = m diag(r^2, 1)``
+   and this is ``tau_r = m (kp (X - r) + kd (Xdot - r_dot))``, ``tau_theta = alpha tau_E``;
 8. joint torques by the model's map (``J^T tau_q`` for the leg), displacements ``tau_i / k_i``
    [rad], each clipped to ``[-max_displacement, max_displacement]``.
 
@@ -79,7 +80,7 @@ from softleg_control.validation import check_settings, setting
 __all__ = ['ControllerGains', 'Status', 'ControllerOutput', 'Controller', 'select_joints',
            'controller_from_parameters', 'model_from_parameters', 'state_fields',
            'DEFAULT_EMBEDDING_ORDER', 'DEFAULT_EMBEDDING_AMPLITUDE', 'DOMAIN_MARGIN',
-           'ENERGY_REFERENCES', 'absolute_band', 'task_domain']
+           'ENERGY_REFERENCES', 'absolute_band', 'task_domain', 'resolved_projection']
 
 DEFAULT_EMBEDDING_ORDER = 4
 """Polynomial order of the embedding fitted at start-up (the paper's)."""
@@ -102,6 +103,42 @@ NAN = math.nan
 
 ENERGY_REFERENCES = ('absolute', 'equilibrium')
 """Values of ``energy_reference``: the band as energies, or as energies above the equilibrium."""
+
+def resolved_projection(model: MechanicalModel, mode_frequency: float,
+                        cutoff_hz: float) -> np.ndarray | None:
+    """The PD term's projection onto the linear modes the velocity estimate resolves, or None.
+
+    ``P = V_r W_r``, shape (n, n): ``V_r`` the shapes (columns) of the linear modes at the
+    equilibrium (:meth:`MechanicalModel.linear_modes`) whose frequency ``omega_j`` [rad/s] is at
+    most ``max(2 pi cutoff_hz, mode_frequency)``, ``W_r`` their rows of ``V^-1 = V^T M*``. ``P
+    a`` keeps the components of an acceleration ``a`` along those modes and drops the others'.
+    None when every mode is resolved (``P = I``: the PD term as the paper writes it).
+
+    Why. Above the high-pass filter's cutoff ``wc = 2 pi cutoff_hz`` the velocity estimate of a
+    mode of frequency ``w`` tends to ``wc x`` (:mod:`~softleg_control.control.estimation`): the
+    ``kd`` term acts on it as a stiffness, not as damping, and behind the sample-and-hold delay
+    (``w dt / 2``) as a negative damping; a stiff chain (the n-link tentacle) has modes up to
+    far above the control rate, which the PD term then pumps, and the torques it asks for them
+    saturate the motors, whose clipping joint by joint pumps them faster still
+    (``test/test_tentacle_loop.py``, BENCHMARKS.md). Left alone, such a mode is the model's own
+    passive spring-mass oscillation. The controlled mode is always kept.
+
+    Parameters
+    ----------
+    model : MechanicalModel
+        The robot.
+    mode_frequency : float
+        Linear frequency of the controlled mode [rad/s].
+    cutoff_hz : float
+        The velocity filter's cutoff [Hz], > 0.
+    """
+    modes = model.linear_modes()
+    resolved = modes.frequencies <= max(2.0 * math.pi * cutoff_hz, mode_frequency)
+    if resolved.all():
+        return None
+    shapes = modes.shapes
+    return shapes[:, resolved] @ np.linalg.inv(shapes)[resolved, :]
+
 
 def state_fields(model: MechanicalModel, modal: int) -> tuple[str, ...]:
     """Names of the controller state message (``~/state``) for ``model`` and its mode.
@@ -462,6 +499,12 @@ class Controller:
         self._active = self._absolute(self._gains)
         self._regulator = self._new_regulator(self._gains.regulator)
         """The energy law bound to the model, with its state (the Python step's)."""
+        self._mode_frequency = model.mode(embedding.mode, embedding.coordinates[0]).frequency
+        self.projection: np.ndarray | None = None
+        """The PD term's ``P`` (:func:`resolved_projection`), None for ``P = I``."""
+        self._rest: np.ndarray | None = None
+        """The equilibrium ``q*`` where :attr:`projection` is not None."""
+        self._resolve(self._gains.velocity_cutoff_hz)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
         self.kernel = None
@@ -555,12 +598,20 @@ class Controller:
             self._to_python()
         if gains.regulator != self._gains.regulator:
             self._regulator = self._new_regulator(gains.regulator)
+        if gains.velocity_cutoff_hz != self._gains.velocity_cutoff_hz:
+            self._resolve(gains.velocity_cutoff_hz)
         self._gains = gains
         self._active = self._absolute(gains)
         self.gains_array = self._kernel_gains(self._active)
         self.law_kernel = self._law_kernel()
         if compiled:
             self._to_arrays()
+
+    def _resolve(self, cutoff_hz: float) -> None:
+        """:attr:`projection` for the velocity filter's cutoff ``cutoff_hz`` [Hz]."""
+        self.projection = resolved_projection(self.model, self._mode_frequency, cutoff_hz)
+        if self.projection is not None and self._rest is None:
+            self._rest = np.asarray(self.model.equilibrium(), dtype=float)
 
     def _new_regulator(self, name: str):
         """A fresh law ``name`` for the model and the embedding's mode."""
@@ -780,6 +831,8 @@ class Controller:
                  gains: ControllerGains) -> ControllerOutput:
         model, modal = self.model, self.modal
         q, q_dot = model.from_joints(y, y_dot)
+        if self.projection is not None:
+            return self._control_resolved(q, q_dot, y_dot, dt, t_ns, gains)
         X, X_dot = self.embedding.reference(q[modal], q_dot[modal])
         energy = model.energy(X, X_dot)
         tau_E, alpha = self._regulator(energy, q[modal] - self._modal_equilibrium, q_dot[modal],
@@ -787,12 +840,44 @@ class Controller:
         kp, kd = gains.kp, gains.kd
         accel = [kp * (x_ref - x) + kd * (v_ref - v)
                  for x_ref, x, v_ref, v in zip(X, q, X_dot, q_dot, strict=True)]
-        tau_q = [sum(map(operator.mul, row, accel)) for row in model.mass_matrix(q)]
+        mass = model.mass_matrix(q)
+        rows = mass.tolist() if isinstance(mass, np.ndarray) else mass
+        tau_q = [sum(map(operator.mul, row, accel)) for row in rows]
         tau_q[modal] += alpha * tau_E
         tau_joints = tuple(model.joint_torques(q, tau_q))
         limit = gains.max_displacement
         raw = tuple(map(operator.truediv, tau_joints, self._stiffness))
         command = tuple([saturate(d, limit) for d in raw])
+        return ControllerOutput(
+            t_ns, Status.OK, '', command, model.coordinates, dt, tuple(y_dot), tuple(q),
+            tuple(q_dot), tuple(X), tuple(X_dot), energy, tau_E, alpha, tuple(tau_q),
+            tau_joints, command != raw)
+
+    def _control_resolved(self, q, q_dot, y_dot, dt: float, t_ns: int,
+                          gains: ControllerGains) -> ControllerOutput:
+        """:meth:`_control` with the PD term on the resolved modes (:attr:`projection` ``P``).
+
+        The reference and the energy law read the resolved state ``q* + P (q - q*)``, ``P
+        q_dot`` (the modal coordinate without the ripple of the modes left alone), and the PD
+        accelerations are projected by ``P``; matrix products, as a chain with modes beyond
+        the filter has many coordinates.
+        """
+        model, modal, projection, rest = self.model, self.modal, self.projection, self._rest
+        x = rest + projection @ np.subtract(q, rest)
+        v = projection @ np.asarray(q_dot)
+        x_m, v_m = float(x[modal]), float(v[modal])
+        X, X_dot = self.embedding.reference(x_m, v_m)
+        energy = model.energy(X, X_dot)
+        tau_E, alpha = self._regulator(energy, x_m - self._modal_equilibrium, v_m, dt,
+                                       self._active)
+        accel = projection @ (gains.kp * np.subtract(X, x) + gains.kd * np.subtract(X_dot, v))
+        tau_q = (np.asarray(model.mass_matrix(q)) @ accel).tolist()
+        tau_q[modal] += alpha * tau_E
+        tau_joints = tuple(model.joint_torques(q, tau_q))
+        limit = gains.max_displacement
+        divided = np.divide(tau_joints, self._stiffness)
+        raw = tuple(divided.tolist())
+        command = tuple(np.clip(divided, -limit, limit).tolist())
         return ControllerOutput(
             t_ns, Status.OK, '', command, model.coordinates, dt, tuple(y_dot), tuple(q),
             tuple(q_dot), tuple(X), tuple(X_dot), energy, tau_E, alpha, tuple(tau_q),
