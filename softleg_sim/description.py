@@ -51,7 +51,29 @@ from softleg_sim.engines.native import PlantEffects
 from softleg_sim.simulation import JointMeasurement
 from softleg_sim.stepping import SteppingCore, checked_command
 
-__all__ = ['EFFECTS', 'PUSH', 'FOOT_VALUES', 'FloatingMeasurement', 'DescriptionSimulation']
+__all__ = ['EFFECTS', 'PUSH', 'FOOT_VALUES', 'RK4_STEP', 'FloatingMeasurement',
+           'DescriptionSimulation']
+
+RK4_STEP = 1.0
+"""Largest ``h omega_max`` of a fixed base's RK4 step (dimensionless), ``omega_max`` [rad/s] the
+fastest mode of its springs on its mass at the start (:func:`_fastest_spring_mode`): RK4 is
+stable on an undamped mode up to ``2 sqrt 2`` and keeps 99.4 % of its amplitude per step at 1.
+A stiff chain's fastest mode (the n-link tentacle's) would otherwise blow up within the default
+``max_substep``."""
+
+
+def _fastest_spring_mode(model: DescriptionModel, q: np.ndarray) -> float:
+    """``omega_max`` [rad/s] of a fixed base: ``sqrt`` of the largest ``C^T K C v = w^2 M(q) v``.
+
+    The springs alone (gravity's share is small beside the fastest modes'), so that it needs no
+    equilibrium.
+    """
+    import scipy.linalg
+
+    c = model.spring_matrix
+    springs = c.T @ np.diag(model.joint_stiffness) @ c
+    mass = np.asarray(model.mass_matrix(np.asarray(q, dtype=float)), dtype=float)
+    return math.sqrt(max(float(scipy.linalg.eigh(springs, mass, eigvals_only=True)[-1]), 0.0))
 
 EFFECTS = ('damping', 'position_noise', 'encoder_resolution')
 """The profile's effects a description simulation applies (module docstring)."""
@@ -131,7 +153,8 @@ class DescriptionSimulation(SteppingCore):
         a run).
     max_substep : float
         Longest MuJoCo RK4 step [s], > 0 (a floating base's at most
-        :data:`~softleg_sim.engines.mujoco.MAX_TIMESTEP`).
+        :data:`~softleg_sim.engines.mujoco.MAX_TIMESTEP`); the steps are shorter still where
+        the model's fastest linear mode asks for it (:data:`RK4_STEP`).
     friction : float
         A floating base's friction coefficient of the feet on the floor, > 0.
 
@@ -187,7 +210,6 @@ class DescriptionSimulation(SteppingCore):
         self._count = len(model.joints)
         self._command = (0.0,) * self._count
         self.set_command(self._command if initial_command is None else initial_command)
-        self._substeps = self.plant.substeps(self.dt, self.max_substep)
         self.step_index = 0
         """Number of steps taken ``k``; the simulated time is ``k * period_ns``."""
         self.termination: StateError | None = None
@@ -200,6 +222,10 @@ class DescriptionSimulation(SteppingCore):
             if q_dot.shape != q.shape or not np.all(np.isfinite(q_dot)):
                 raise StateError(f'initial rates must be {q.size} finite numbers, got '
                                  f'{q_dot.tolist()!r}')
+        substep = self.max_substep
+        if not self.plant.floating:
+            substep = min(substep, RK4_STEP / _fastest_spring_mode(model, q))
+        self._substeps = self.plant.substeps(self.dt, substep)
         self.plant.set_motor(self._command)
         self.plant.reset(q, q_dot)
         self._measurement = self._measure()
