@@ -487,6 +487,7 @@ class Controller:
         self._n = len(model.coordinates)
         self._modal_equilibrium = embedding.modal_equilibrium
         self._stiffness = model.joint_stiffness
+        self._stiffness_array = np.array(self._stiffness)
         self._safe = (0.0,) * m
         self.state_fields = state_fields(model, self.modal)
         """Names of the controller state message, ``status`` last (:meth:`state_values`)."""
@@ -504,6 +505,7 @@ class Controller:
         """The PD term's ``P`` (:func:`resolved_projection`), None for ``P = I``."""
         self._rest: np.ndarray | None = None
         """The equilibrium ``q*`` where :attr:`projection` is not None."""
+        self._projection_t: np.ndarray | None = None
         self._resolve(self._gains.velocity_cutoff_hz)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
@@ -610,8 +612,10 @@ class Controller:
     def _resolve(self, cutoff_hz: float) -> None:
         """:attr:`projection` for the velocity filter's cutoff ``cutoff_hz`` [Hz]."""
         self.projection = resolved_projection(self.model, self._mode_frequency, cutoff_hz)
-        if self.projection is not None and self._rest is None:
-            self._rest = np.asarray(self.model.equilibrium(), dtype=float)
+        if self.projection is not None:
+            self._projection_t = self.projection.T.copy()
+            if self._rest is None:
+                self._rest = np.asarray(self.model.equilibrium(), dtype=float)
 
     def _new_regulator(self, name: str):
         """A fresh law ``name`` for the model and the embedding's mode."""
@@ -862,26 +866,30 @@ class Controller:
         accelerations are projected by ``P``; matrix products, as a chain with modes beyond
         the filter has many coordinates.
         """
-        model, modal, projection, rest = self.model, self.modal, self.projection, self._rest
-        x = rest + projection @ np.subtract(q, rest)
-        v = projection @ np.asarray(q_dot)
-        x_m, v_m = float(x[modal]), float(v[modal])
+        model, modal, rest = self.model, self.modal, self._rest
+        state = np.array((q, q_dot))
+        state[0] -= rest
+        resolved = state @ self._projection_t   # rows P (q - q*), P q_dot
+        x_m, v_m = float(resolved[0, modal]) + rest[modal], float(resolved[1, modal])
         X, X_dot = self.embedding.reference(x_m, v_m)
         energy = model.energy(X, X_dot)
         tau_E, alpha = self._regulator(energy, x_m - self._modal_equilibrium, v_m, dt,
                                        self._active)
-        accel = projection @ (gains.kp * np.subtract(X, x) + gains.kd * np.subtract(X_dot, v))
-        tau_q = (np.asarray(model.mass_matrix(q)) @ accel).tolist()
+        error = np.array((X, X_dot))
+        error[0] -= rest
+        error -= resolved   # rows X - x, X_dot - v of the resolved state (x, v)
+        accel = self.projection @ (gains.kp * error[0] + gains.kd * error[1])
+        tau_q = (model.mass_matrix(q) @ accel).tolist()
         tau_q[modal] += alpha * tau_E
         tau_joints = tuple(model.joint_torques(q, tau_q))
         limit = gains.max_displacement
-        divided = np.divide(tau_joints, self._stiffness)
+        divided = np.divide(tau_joints, self._stiffness_array)
         raw = tuple(divided.tolist())
         command = tuple(np.clip(divided, -limit, limit).tolist())
         return ControllerOutput(
             t_ns, Status.OK, '', command, model.coordinates, dt, tuple(y_dot), tuple(q),
-            tuple(q_dot), tuple(X), tuple(X_dot), energy, tau_E, alpha, tuple(tau_q),
-            tau_joints, command != raw)
+            tuple(q_dot), X, X_dot, energy, tau_E, alpha, tuple(tau_q), tau_joints,
+            command != raw)
 
 
 def absolute_band(gains: ControllerGains, model: MechanicalModel) -> ControllerGains:

@@ -114,6 +114,31 @@ def _horner_rows(powers, coefficients, offset: int) -> tuple[tuple[float, ...], 
     return tuple(tuple(reversed(row)) for row in reversed(rows))
 
 
+MATRIX_MIN = 8
+"""From this many non-modal coordinates :meth:`Embedding.reference` evaluates a float input as
+one product of the coefficients with the monomials (:func:`_monomial_matrix`), faster than a
+Horner scheme per coordinate in Python (equal to rounding, not bit for bit: the built-in robots,
+with fewer, keep the Horner scheme the compiled step repeats)."""
+
+
+def _monomial_matrix(x_tables, x_dot_tables):
+    """``(T, i, j)``: the Horner tables as one matrix on the monomials ``u^i w^j``.
+
+    ``T`` (2 k, R C): rows the ``X`` then the ``Xdot / x_m_dot`` polynomials of the ``k``
+    non-modal coordinates (in ``q`` order), columns ``u^i[a] w^j[b]`` at ``a C + b`` for the
+    falling powers ``i`` (R,) and ``j`` (C,) (``np.outer(u ** i, w ** j).ravel()``).
+    """
+    tables = list(x_tables) + list(x_dot_tables)
+    rows = max(len(t) for t in tables)
+    columns = max(len(row) for t in tables for row in t)
+    matrix = np.zeros((len(tables), rows, columns))
+    for k, table in enumerate(tables):
+        for r, row in enumerate(table):   # pad the highest powers: their coefficients are 0
+            matrix[k, rows - len(table) + r, columns - len(row):] = row
+    return (matrix.reshape(len(tables), -1), np.arange(rows - 1, -1, -1, dtype=float),
+            np.arange(columns - 1, -1, -1, dtype=float))
+
+
 def _horner(rows, u, w):
     """``sum_i u^i sum_j c_ij w^j`` by nested Horner; floats or numpy arrays."""
     total = 0.0
@@ -218,6 +243,7 @@ class Embedding:
     residual: float
     modal: int | None = None
     _tables: tuple = field(init=False, repr=False, compare=False)
+    _matrix: tuple | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.model, str) and self.model):
@@ -293,6 +319,8 @@ class Embedding:
         indices = [i for i in range(len(coordinates)) if i != self.modal]
         object.__setattr__(self, '_tables', (self.modal, len(coordinates), tuple(
             zip(indices, *tables, strict=True))))
+        object.__setattr__(self, '_matrix', _monomial_matrix(*tables)
+                           if len(indices) >= MATRIX_MIN else None)
 
     def _powers(self, name: str, offset: int) -> tuple[tuple[int, int], ...]:
         listed = getattr(self, name)
@@ -391,6 +419,15 @@ class Embedding:
         u = x_m - self.modal_equilibrium
         w = x_m_dot * x_m_dot
         modal, n, tables = self._tables
+        if self._matrix is not None and isinstance(x_m, float):
+            table, u_powers, w_powers = self._matrix
+            values = table @ np.outer(u ** u_powers, w ** w_powers).ravel()
+            k = n - 1
+            X = values[:k].tolist()
+            X_dot = (x_m_dot * values[k:]).tolist()
+            X.insert(modal, x_m)   # the others are in q order
+            X_dot.insert(modal, x_m_dot)
+            return tuple(X), tuple(X_dot)
         X = [x_m] * n
         X_dot = [x_m_dot] * n
         for i, x_rows, xd_rows in tables:

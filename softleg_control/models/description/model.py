@@ -97,10 +97,8 @@ class DescriptionModel(MechanicalModel):
         dof = robot.dof
         self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
         """Rows and columns of MuJoCo's M in description order (None: the same order)."""
-        self._last_mass: tuple[tuple[float, ...] | None, tuple | None, np.ndarray | None] = \
-            (None, None, None)
-        """``(q, M(q), M(q) as an array)`` of the last fixed-base float state
-        (:meth:`_fixed_mass_matrix`)."""
+        self._last_mass: tuple[tuple[float, ...] | None, np.ndarray | None] = (None, None)
+        """``(q, M(q))`` of the last fixed-base float state (:meth:`_fixed_mass_matrix`)."""
         if not self._floating:
             self._check_moving_mass()
 
@@ -501,8 +499,8 @@ class DescriptionModel(MechanicalModel):
         """Mass matrix ``M(q)`` [kg m^2, kg m, kg], shape (..., n, n) (``A^T M A`` floating).
 
         A fixed-base state of floats (the control loop) takes ``mj_kinematics``, ``mj_comPos``,
-        ``mj_crb`` and ``mj_fullM`` alone, and the last one's matrix is kept (the controller
-        asks twice at one state).
+        ``mj_crb`` and ``mj_fullM`` alone and gives a read-only array, the last one's kept (the
+        controller asks twice at one state).
         """
         import mujoco
         if not self._floating and _floats(len(self.coordinates), q):
@@ -519,10 +517,10 @@ class DescriptionModel(MechanicalModel):
             out[s] = a.T @ self._full_mass() @ a
         return out.reshape(shape + (n, n))
 
-    def _fixed_mass_matrix(self, q: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
-        """:meth:`mass_matrix` of one fixed-base state of floats: nested tuples (n, n)."""
+    def _fixed_mass_matrix(self, q: tuple[float, ...]) -> np.ndarray:
+        """:meth:`mass_matrix` of one fixed-base state of floats: a read-only array (n, n)."""
         import mujoco
-        last_q, last, _ = self._last_mass
+        last_q, last = self._last_mass
         if q == last_q:
             return last
         robot, data, model = self.robot, self._data, self.robot.model
@@ -530,18 +528,17 @@ class DescriptionModel(MechanicalModel):
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
-        array = self._full_mass().copy()
-        mass = tuple(map(tuple, array.tolist()))
-        self._last_mass = (q, mass, array)
+        mass = self._full_mass()
+        mass.flags.writeable = False
+        self._last_mass = (q, mass)
         return mass
 
     def kinetic_energy(self, q, q_dot):
         """Kinetic energy ``1/2 q_dot^T M(q) q_dot`` [J] (floats for a fixed-base float state)."""
         n = len(self.coordinates)
         if not self._floating and _floats(n, q, q_dot):
-            self._fixed_mass_matrix(tuple(q))
             v = np.array(q_dot, dtype=float)
-            return 0.5 * float(v @ self._last_mass[2] @ v)
+            return 0.5 * float(v @ self._fixed_mass_matrix(tuple(q)) @ v)
         return super().kinetic_energy(q, q_dot)
 
     def energy(self, q, q_dot):
@@ -702,16 +699,22 @@ def _hessian(function, x: np.ndarray, step: float) -> np.ndarray:
     return out
 
 
+_FLOAT_TYPES = frozenset({float, np.float64})
+
+
 def _floats(n: int, *vectors) -> bool:
-    """Whether every vector (None aside) is a tuple or list of ``n`` finite floats."""
+    """Whether every vector (None aside) is a tuple or list of ``n`` finite floats.
+
+    One pass over the types and one sum per vector (a sum of finite floats that overflows
+    takes the array path, which refuses nothing it should not).
+    """
     for v in vectors:
         if v is None:
             continue
         if not isinstance(v, (tuple, list)) or len(v) != n:
             return False
-        for x in v:
-            if not isinstance(x, float) or not math.isfinite(x):
-                return False
+        if not _FLOAT_TYPES.issuperset(map(type, v)) or not math.isfinite(sum(v)):
+            return False
     return True
 
 
