@@ -1,0 +1,159 @@
+"""The n-link tentacle in closed loop: the PD term on the modes the controller resolves.
+
+The 20-link tentacle (``tentacle_urdf(20)``) is the smallest of the issue's chains that the
+controller of ``config/description.yaml`` (kp 400, kd 40 through ``M(q)``, a 50 Hz velocity
+filter, 1 kHz) lost: its linear modes reach 3635 rad/s, far above the filter's cutoff (314
+rad/s) and the control rate, and a PD term on all of them ran the tentacle into a joint limit
+within 73 ms of a start 3 mrad off its manifold (0.07 to 0.23 s from rest with the energy law);
+the 5- and 10-link tentacles held. The controller now acts on the modes the filter resolves
+(:func:`~softleg_control.control.controller.resolved_projection`) and the simulation takes RK4
+steps short enough for the fastest mode (:data:`softleg_sim.description.RK4_STEP`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from softleg_control.control.controller import Controller, ControllerGains, resolved_projection
+from softleg_control.description.tentacle import tentacle_urdf
+from softleg_control.manifold.embedding import fit_embedding
+from softleg_control.models import model_from_parameters
+from softleg_control.models.description import load_description
+from softleg_sim.description import RK4_STEP, DescriptionSimulation
+from softleg_sim.engines.native import PlantEffects
+from softleg_sim.loop import lockstep
+
+LINKS = 20
+TIP = 0.1
+"""Tip link's angle [rad] along the linear first mode at the fit amplitude (bench_tentacle's)."""
+CUTOFF = 50.0
+"""``velocity_cutoff_hz`` of config/description.yaml [Hz]."""
+
+
+@pytest.fixture(scope='module')
+def tentacle():
+    """``(model, embedding, A)``: the 20-link tentacle, its order-4 fit of mode 1 over 1.3 A."""
+    model = load_description(tentacle_urdf(LINKS))
+    shape = model.linear_modes().shapes[:, 0]
+    amplitude = TIP * abs(shape[0]) / abs(shape.sum())
+    return model, fit_embedding(model, 4, 1.3 * amplitude, 1), amplitude
+
+
+def gains(model, **values) -> ControllerGains:
+    """config/description.yaml's PD and filter; the energy law off unless ``values`` set it."""
+    settings = dict(kp=400.0, kd=40.0, velocity_cutoff_hz=CUTOFF, max_displacement=0.5,
+                    regulator='bang_bang', alpha=0.0, energy_reference='equilibrium',
+                    energy_lower=1.0, energy_upper=2.0, **model.controller_defaults())
+    settings.update(values)
+    return ControllerGains(**settings)
+
+
+@pytest.mark.parametrize('robot', ['leg', 'quadruped', 'spatial', 'tentacle3'])
+def test_every_mode_of_the_robots_before_the_tentacles_is_resolved(robot):
+    # P = I (None): their controller steps are the Python code they ran before, to the bit.
+    # Fastest modes 12.7 (leg), 30.9 (quadruped), 77.4 (spatial), 188 rad/s (3 links) against
+    # 2 pi 20 = 126 rad/s (config/softleg.yaml) and 2 pi 50 = 314 rad/s (the others).
+    if robot == 'spatial':
+        model, cutoff = load_description('robots/spatial_quadruped.urdf'), 50.0
+    elif robot == 'tentacle3':
+        model, cutoff = load_description(tentacle_urdf(3)), 50.0
+    else:
+        model = model_from_parameters({'robot': robot})
+        cutoff = 20.0 if robot == 'leg' else 50.0
+    first = model.linear_modes().frequencies[0]
+    assert resolved_projection(model, first, cutoff) is None
+
+
+def test_the_projection_keeps_the_resolved_modes_and_drops_the_others(tentacle):
+    model, _, _ = tentacle
+    modes = model.linear_modes()
+    projection = resolved_projection(model, modes.frequencies[0], CUTOFF)
+    kept = modes.frequencies <= 2.0 * math.pi * CUTOFF
+    assert kept.sum() == 5   # 3.5, 27, 77, 152, 253 rad/s; the next 378
+    for j, shape in enumerate(modes.shapes.T):
+        expected = shape if kept[j] else np.zeros(LINKS)
+        np.testing.assert_allclose(projection @ shape, expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(projection @ projection, projection, rtol=0, atol=1e-12)
+
+
+def test_the_resolved_step_is_the_pd_law_on_the_resolved_state(tentacle):
+    # By hand with numpy: x = q* + P (q - q*), v = P q_dot, (X, Xd) the embedding's Horner
+    # scheme (its array path) at (x_1, v_1), tau = M(q) P (kp (X - x) + kd (Xd - v)) + alpha
+    # tau_E e_1, d = clip(tau / k, +-0.5). Equal to 1e-12 rad (values ~0.1 rad).
+    model, embedding, amplitude = tentacle
+    controller = Controller(model, embedding, gains(model, regulator='adaptive', alpha_max=1.0,
+                                                    energy_lower=0.5, energy_upper=0.6))
+    rest = model.equilibrium()
+    rng = np.random.default_rng(4)
+    for k in range(3):
+        q = rest + 0.5 * amplitude * rng.standard_normal(LINKS) / math.sqrt(LINKS)
+        out = controller.step(tuple(q.tolist()), 1_000_000 * k)
+    assert out.status.name == 'OK'
+    projection = controller.projection
+    x = rest + projection @ (np.array(out.q) - rest)
+    v = projection @ np.array(out.q_dot)
+    X, Xd = (a[:, 0] for a in embedding.reference(np.array([x[0]]), np.array([v[0]])))
+    np.testing.assert_allclose(out.X, X, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out.X_dot, Xd, rtol=0, atol=1e-15)
+    assert out.alpha != 0.0 and out.tau_E != 0.0
+    tau = np.asarray(model.mass_matrix(out.q)) @ projection @ (400.0 * (X - x) + 40.0 * (Xd - v))
+    tau[0] += out.alpha * out.tau_E
+    np.testing.assert_allclose(out.tau_q, tau, rtol=0, atol=1e-12)
+    raw = tau / np.array(model.joint_stiffness)
+    np.testing.assert_allclose(out.command, np.clip(raw, -0.5, 0.5), rtol=0, atol=1e-12)
+    assert out.saturated == bool(np.any(np.abs(raw) > 0.5))
+
+
+def modal_energies(model, state) -> np.ndarray:
+    """Linear modal energies ``(omega_j^2 eta_j^2 + eta_dot_j^2) / 2`` [J] of ``(q, q_dot)``."""
+    modes = model.linear_modes()
+    inverse = np.linalg.inv(modes.shapes)
+    n = len(model.coordinates)
+    eta = inverse @ (np.array(state[:n]) - model.equilibrium())
+    eta_dot = inverse @ np.array(state[n:])
+    return 0.5 * (modes.frequencies ** 2 * eta ** 2 + eta_dot ** 2)
+
+
+def test_the_pd_term_holds_the_tentacle_started_off_its_manifold(tentacle):
+    # From rest at A/2 along the linear first mode plus 3 mrad of noise on every joint (every
+    # mode excited), the PD term alone (no energy law) for 0.3 s: before, joint16 reached its
+    # limit at 73 ms (RK4 steps of 0.2 ms: the loop, not the plant). The energy off the first
+    # mode is passive beyond the resolved modes and damped in them: it never exceeds its start
+    # (by 1e-6 for the coupling of the modes) and has lost a quarter by the end (two thirds
+    # left: measured 0.67); no command saturates (largest 0.26 rad; before, 0.5 from 10 ms on).
+    model, embedding, amplitude = tentacle
+    rest = model.equilibrium()
+    shape = model.mode(1).shape
+    q0 = (rest + 0.5 * amplitude * shape / shape[0]
+          + 0.003 * np.random.default_rng(1).standard_normal(LINKS))
+    sim = DescriptionSimulation(model, PlantEffects(), 1000.0,
+                                initial_state=(q0, np.zeros(LINKS)))
+    controller = Controller(model, embedding, gains(model))
+    steps = list(lockstep(sim, controller, model.joints, 0.3))
+    assert sim.termination is None and len(steps) == 301
+    assert all(s.output.status.name == 'OK' for s in steps[1:])
+    off = [modal_energies(model, s.state)[1:].sum() for s in steps]
+    assert max(off) <= (1.0 + 1e-6) * off[0], (max(off), off[0])
+    assert off[-1] <= 0.75 * off[0], (off[-1], off[0])
+    assert max(np.max(np.abs(s.output.command)) for s in steps) < 0.4
+
+
+def test_the_simulation_steps_within_the_fastest_mode():
+    # omega_max of the 20 springs on the upright tentacle's mass: 3636.7 rad/s (the linear
+    # modes' 3635.2 with gravity); RK4_STEP 1 -> h <= 275 us, 4 steps per 1 ms period (one
+    # step of 1 ms, h omega = 3.6 > 2 sqrt 2, amplifies that mode 4.4-fold a step). Free, from
+    # rest at A/2 along the first mode: energy conserved to 1e-7 over 0.5 s.
+    model = load_description(tentacle_urdf(LINKS))
+    rest = model.equilibrium()
+    shape = model.mode(1).shape
+    q0 = rest + 0.006 * shape / shape[0]
+    sim = DescriptionSimulation(model, PlantEffects(), 1000.0,
+                                initial_state=(q0, np.zeros(LINKS)))
+    assert sim.substeps == math.ceil(1e-3 * 3636.67 / RK4_STEP) == 4
+    start = sim.energy()
+    for _ in range(500):
+        sim.step()
+    assert abs(sim.energy() - start) <= 1e-7 * abs(start)
