@@ -89,6 +89,9 @@ class DescriptionModel(MechanicalModel):
         result would be the same numbers."""
         nv = robot.model.nv
         self._mass = np.zeros((nv, nv))
+        self._rates = np.zeros(nv)
+        """A fixed base's joint rates for :meth:`energy` (every entry written there)."""
+        self._momentum = np.zeros(nv)
         self._last_q: tuple[np.ndarray, ...] | None = None
         """The last floating-base pose and :meth:`_pinned` of it."""
         self._foot_jac = np.zeros((3 * len(robot.feet), robot.model.nv))
@@ -557,11 +560,13 @@ class DescriptionModel(MechanicalModel):
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
-        rates = np.zeros(model.nv)
+        rates, momentum = self._rates, self._momentum
         rates[robot.dof] = q_dot
-        momentum = np.empty(model.nv)
         mujoco.mj_mulM(model, data, momentum, rates)
-        stretch = robot.spring_matrix @ np.array(q) - robot.reference
+        position = np.array(q)
+        if not self._springs_on_coordinates:
+            position = robot.spring_matrix @ position
+        stretch = position - robot.reference
         return (0.5 * float(rates @ momentum)
                 + robot.gravity * float(model.body_mass @ data.xipos[:, 2])
                 + 0.5 * float(robot.stiffness @ (stretch * stretch)))
