@@ -17,8 +17,8 @@ softleg_controller:
     adaptation_kp: 2.0        # [N m/J]
     adaptation_ki: 1.5        # [N m/(J s)]
     alpha_max: 10.0           # [N m]
-    kp: 400.0                 # PD onto the manifold, through M(q) [1/s^2]
-    kd: 40.0                  # [1/s]
+    kp: 400.0                 # PD onto the manifold, through M(q) [1/s^2], on the linear modes
+    kd: 40.0                  # [1/s]      up to 2 pi velocity_cutoff_hz (resolved_projection)
     velocity_cutoff_hz: 50.0  # [Hz] its lag, 1/wc, delays X(q_m, q_m_dot) and shortens the period:
                               # the 3-link tentacle's mode 1 at 0.1 rad -0.64 % at 20 Hz, -0.27 % at
                               # 50, -0.13 % at 100 (exact 0.7519 s; BENCHMARKS.md)
