@@ -157,3 +157,44 @@ def test_the_simulation_steps_within_the_fastest_mode():
     for _ in range(500):
         sim.step()
     assert abs(sim.energy() - start) <= 1e-7 * abs(start)
+
+
+def upward_crossings(t: np.ndarray, x: np.ndarray, period: float) -> np.ndarray:
+    """Times [s] ``x`` crosses 0 upwards (interpolated), each over ``period / 2`` after the last.
+
+    The stiff modes' ripple on ``x`` recrosses within milliseconds.
+    """
+    times: list[float] = []
+    for i in np.flatnonzero((x[:-1] < 0.0) & (x[1:] >= 0.0)):
+        crossing = t[i] + (t[i + 1] - t[i]) * -x[i] / (x[i + 1] - x[i])
+        if not times or crossing - times[-1] > 0.5 * period:
+            times.append(crossing)
+    return np.array(times)
+
+
+def test_the_first_mode_rises_from_rest_and_holds_its_band(tentacle):
+    # config/description.yaml's controller (adaptive law, kp 400, kd 40, 50 Hz filter) on the
+    # band E - E* = dE (1 +- 2 %), dE = (omega_1 A / |v_1|)^2 / 2 = 0.034177 J the linear mode's
+    # of A = 0.011521 rad on joint1 (tip 0.1 rad), from rest for 10 s. Held over the last three
+    # cycles: half the swing of joint1 within 5 % of A (the band's +-2 % in energy is +-1 % in
+    # amplitude; measured +1.6 %), the period within 2 % of the linear 2 pi / omega_1 = 1.80016 s
+    # (measured -0.29 %, the exact mode's shift at this amplitude included).
+    model, embedding, amplitude = tentacle
+    modes = model.linear_modes()
+    omega, shape = modes.frequencies[0], modes.shapes[:, 0]
+    swing = 0.5 * (omega * amplitude / abs(shape[0])) ** 2
+    controller = Controller(model, embedding, gains(
+        model, regulator='adaptive', alpha_max=10.0, adaptation_kp=2.0, adaptation_ki=1.5,
+        energy_lower=0.98 * swing, energy_upper=1.02 * swing))
+    sim = DescriptionSimulation(model, PlantEffects(), 1000.0)
+    rest = model.equilibrium()
+    joint1 = np.array([s.state[0] - rest[0] for s in lockstep(sim, controller, model.joints,
+                                                               10.0)])
+    assert sim.termination is None and joint1.size == 10001
+    period = 2.0 * math.pi / omega
+    t = 1e-3 * np.arange(joint1.size)
+    crossings = upward_crossings(t, joint1, period)[-4:]
+    assert crossings.size == 4 and crossings[0] > 2.5   # 2.85 s: after the rise
+    np.testing.assert_allclose(np.diff(crossings), period, rtol=0.02)
+    last = joint1[t >= crossings[0]]
+    assert abs(0.5 * (last.max() - last.min()) / amplitude - 1.0) <= 0.05

@@ -320,7 +320,8 @@ class ControllerOutput:
     q, q_dot : tuple of float
         Estimated state (units of the model's coordinates, and per second).
     X, X_dot : tuple of float
-        Manifold reference, full vectors in ``q`` order (the modal entries are the state's).
+        Manifold reference, full vectors in ``q`` order (the modal entries are the state's, the
+        resolved state's where the PD term is projected: :meth:`Controller._control_resolved`).
     energy : float
         ``E(X, X_dot)`` [J].
     tau_E : float
