@@ -504,9 +504,10 @@ class Controller:
         self._mode_frequency = model.mode(embedding.mode, embedding.coordinates[0]).frequency
         self.projection: np.ndarray | None = None
         """The PD term's ``P`` (:func:`resolved_projection`), None for ``P = I``."""
-        self._rest: np.ndarray | None = None
-        """The equilibrium ``q*`` where :attr:`projection` is not None."""
-        self._projection_t: np.ndarray | None = None
+        self._modal_row: np.ndarray | None = None
+        """The modal coordinate's row of :attr:`projection` (where it is not None) and the
+        offset of its resolved ``(x_m, v_m) = (q, q_dot) . row + (q*_m - row . q*, 0)``."""
+        self._modal_offset: np.ndarray | None = None
         self._resolve(self._gains.velocity_cutoff_hz)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
@@ -614,9 +615,10 @@ class Controller:
         """:attr:`projection` for the velocity filter's cutoff ``cutoff_hz`` [Hz]."""
         self.projection = resolved_projection(self.model, self._mode_frequency, cutoff_hz)
         if self.projection is not None:
-            self._projection_t = self.projection.T.copy()
-            if self._rest is None:
-                self._rest = np.asarray(self.model.equilibrium(), dtype=float)
+            rest = np.asarray(self.model.equilibrium(), dtype=float)
+            self._modal_row = self.projection[self.modal].copy()
+            self._modal_offset = np.array(
+                (rest[self.modal] - float(self._modal_row @ rest), 0.0))
 
     def _new_regulator(self, name: str):
         """A fresh law ``name`` for the model and the embedding's mode."""
@@ -862,24 +864,24 @@ class Controller:
                           gains: ControllerGains) -> ControllerOutput:
         """:meth:`_control` with the PD term on the resolved modes (:attr:`projection` ``P``).
 
-        The reference and the energy law read the resolved state ``q* + P (q - q*)``, ``P
-        q_dot`` (the modal coordinate without the ripple of the modes left alone), and the PD
-        accelerations are projected by ``P``; matrix products, as a chain with modes beyond
-        the filter has many coordinates.
+        The reference and the energy law read the resolved state ``x = q* + P (q - q*)``, ``v
+        = P q_dot`` (the modal coordinate without the ripple of the modes left alone: its row
+        of ``P`` alone), and the PD accelerations ``P (kp (X - x) + kd (X_dot - v))`` are
+        projected too, computed as ``P (kp (X - q) + kd (X_dot - q_dot))`` (the same: ``P`` is
+        a projection); matrix products, as a chain with modes beyond the filter has many
+        coordinates. The model's mass matrix at a float state is an array or nested sequences
+        (``@`` takes both).
         """
-        model, modal, rest = self.model, self.modal, self._rest
+        model, modal = self.model, self.modal
         state = np.array((q, q_dot))
-        state[0] -= rest
-        resolved = state @ self._projection_t   # rows P (q - q*), P q_dot
-        x_m, v_m = float(resolved[0, modal]) + rest[modal], float(resolved[1, modal])
+        x_m, v_m = (state @ self._modal_row + self._modal_offset).tolist()
         X, X_dot = self.embedding.reference(x_m, v_m)
         energy = model.energy(X, X_dot)
         tau_E, alpha = self._regulator(energy, x_m - self._modal_equilibrium, v_m, dt,
                                        self._active)
         error = np.array((X, X_dot))
-        error[0] -= rest
-        error -= resolved   # rows X - x, X_dot - v of the resolved state (x, v)
-        accel = self.projection @ (gains.kp * error[0] + gains.kd * error[1])
+        error -= state
+        accel = self.projection @ np.dot((gains.kp, gains.kd), error)
         tau_q = (model.mass_matrix(q) @ accel).tolist()
         tau_q[modal] += alpha * tau_E
         tau_joints = tuple(model.joint_torques(q, tau_q))
