@@ -79,6 +79,18 @@ def test_the_projection_keeps_the_resolved_modes_and_drops_the_others(tentacle):
     np.testing.assert_allclose(projection @ projection, projection, rtol=0, atol=1e-12)
 
 
+def test_a_live_cutoff_change_resolves_the_modes_anew(tentacle):
+    # Rank of P = the modes up to 2 pi fc: 5 at 50 Hz (253 rad/s the last), 3 at 20 Hz (77
+    # rad/s; 152 is beyond 126), none left out at 1 kHz (3635 rad/s < 6283): P = I, None.
+    model, embedding, _ = tentacle
+    controller = Controller(model, embedding, gains(model))
+    assert round(np.trace(controller.projection)) == 5
+    controller.gains = gains(model, velocity_cutoff_hz=20.0)
+    assert round(np.trace(controller.projection)) == 3
+    controller.gains = gains(model, velocity_cutoff_hz=1000.0)
+    assert controller.projection is None
+
+
 def test_the_resolved_step_is_the_pd_law_on_the_resolved_state(tentacle):
     # By hand with numpy: x = q* + P (q - q*), v = P q_dot, (X, Xd) the embedding's Horner
     # scheme (its array path) at (x_1, v_1), tau = M(q) P (kp (X - x) + kd (Xd - v)) + alpha
