@@ -7,6 +7,7 @@ dynamics.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from typing import Any
 
@@ -97,6 +98,7 @@ class DescriptionModel(MechanicalModel):
         self._foot_jac = np.zeros((3 * len(robot.feet), robot.model.nv))
         self._lower = np.array([j.lower for j in robot.joints])
         self._upper = np.array([j.upper for j in robot.joints])
+        self._lower_floats, self._upper_floats = self._lower.tolist(), self._upper.tolist()
         dof = robot.dof
         self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
         """Rows and columns of MuJoCo's M in description order (None: the same order)."""
@@ -269,7 +271,10 @@ class DescriptionModel(MechanicalModel):
     def margin(self, y) -> float:
         """Distance [rad or m] of spring angles ``y`` to the nearest joint limit (inf: none)."""
         if not self._floating and _floats(len(self.joints), y):
-            joints = np.array(y) if self._springs_on_coordinates else self._pinv @ np.array(y)
+            if self._springs_on_coordinates:   # floats alone: no array for n values
+                return float(min(min(map(operator.sub, y, self._lower_floats)),
+                                 min(map(operator.sub, self._upper_floats, y))))
+            joints = self._pinv @ np.array(y)
         else:
             q, _ = self.from_joints(y, np.zeros(len(self.joints)))
             joints = self._all_joints(np.asarray(q, dtype=float))
@@ -556,14 +561,14 @@ class DescriptionModel(MechanicalModel):
         if self._floating or not _floats(n, q, q_dot):
             return super().energy(q, q_dot)
         robot, data, model = self.robot, self._data, self.robot.model
-        data.qpos[robot.qpos] = q
+        position = np.array(q)
+        data.qpos[robot.qpos] = position
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
         rates, momentum = self._rates, self._momentum
         rates[robot.dof] = q_dot
         mujoco.mj_mulM(model, data, momentum, rates)
-        position = np.array(q)
         if not self._springs_on_coordinates:
             position = robot.spring_matrix @ position
         stretch = position - robot.reference
