@@ -29,6 +29,8 @@ from softleg_sim.loop import lockstep
 LINKS = 20
 TIP = 0.1
 """Tip link's angle [rad] along the linear first mode at the fit amplitude (bench_tentacle's)."""
+EXACT_PERIOD = 1.7994997600481815
+"""Period [s] of the exact first normal mode of amplitude A (tip 0.1 rad) at 20 links."""
 CUTOFF = 50.0
 """``velocity_cutoff_hz`` of config/description.yaml [Hz]."""
 
@@ -189,8 +191,9 @@ def test_the_first_mode_rises_from_rest_and_holds_its_band(tentacle):
     # band E - E* = dE (1 +- 2 %), dE = (omega_1 A / |v_1|)^2 / 2 = 0.034177 J the linear mode's
     # of A = 0.011521 rad on joint1 (tip 0.1 rad), from rest for 10 s. Held over the last three
     # cycles: half the swing of joint1 within 5 % of A (the band's +-2 % in energy is +-1 % in
-    # amplitude; measured +1.6 %), the period within 2 % of the linear 2 pi / omega_1 = 1.80016 s
-    # (measured -0.29 %, the exact mode's shift at this amplitude included).
+    # amplitude; measured +1.6 %), the period within 2 % of the exact normal mode's of amplitude A,
+    # 1.79950 s (nnm_family, main at 36791c8: its energy E - E* = 0.034192 J lies in the band;
+    # the linear 2 pi / omega_1 is 1.80016 s), measured -0.25 %.
     model, embedding, amplitude = tentacle
     modes = model.linear_modes()
     omega, shape = modes.frequencies[0], modes.shapes[:, 0]
@@ -207,6 +210,6 @@ def test_the_first_mode_rises_from_rest_and_holds_its_band(tentacle):
     t = 1e-3 * np.arange(joint1.size)
     crossings = upward_crossings(t, joint1, period)[-4:]
     assert crossings.size == 4 and crossings[0] > 2.5   # 2.85 s: after the rise
-    np.testing.assert_allclose(np.diff(crossings), period, rtol=0.02)
+    np.testing.assert_allclose(np.diff(crossings), EXACT_PERIOD, rtol=0.02)
     last = joint1[t >= crossings[0]]
     assert abs(0.5 * (last.max() - last.min()) / amplitude - 1.0) <= 0.05
