@@ -14,7 +14,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report import section_parser
 from report.paper_report import replace_between
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.bags.leg_metrics import analyze
@@ -91,12 +91,8 @@ mode prescribes, its estimate of the mode's own); the time and the model energy.
 @command
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the animation, the strip and the section; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m report.animation_report',
-                                     description=__doc__.split('\n\n')[0])
+    parser = section_parser('animation', __doc__, runs=False)
     parser.add_argument('--bag', type=Path, default=Path('runs/demo/alpha_0.5'))
-    parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
-    parser.add_argument('--figures', type=Path, default=Path('docs/figures/animation'),
-                        help='figure directory (relative to the report)')
     parser.add_argument('--start', type=float, default=10.0, help='first frame [s]')
     parser.add_argument('--length', type=float, default=4.0, help='simulated time shown [s]')
     parser.add_argument('--fps', type=float, default=12.5, help='frames per second')

@@ -45,7 +45,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from collections.abc import Sequence
@@ -54,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report import section_parser
 from report.paper_report import replace_between
 from softleg_control.bags.leg_metrics import analyze
 from softleg_control.bags.reading import load_run
@@ -489,13 +489,8 @@ def links_section(results: Sequence[LinkMetrics], figure: Path) -> str:
 @command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the comparison and write its section of the report; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m report.links_report',
-                                     description=__doc__.split('\n\n')[0])
-    parser.add_argument('--out', type=Path, default=Path('runs/links'))
+    parser = section_parser('links', __doc__)
     parser.add_argument('--duration', type=float, default=20.0, help='simulated time [s]')
-    parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
-    parser.add_argument('--figures', type=Path, default=Path('docs/figures/links'),
-                        help='figure directory (relative to the report)')
     args = parser.parse_args(argv)
     try:
         results = run_cases(args.out, args.duration)

@@ -14,7 +14,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 import sys
@@ -25,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from report import section_parser
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.runs import controller_parameters, run_model, state_series
 from softleg_control.bags.signals import zero_crossings
@@ -260,13 +260,9 @@ def replace_section(text: str, section: str) -> str:
 @command
 def main(argv: Sequence[str] | None = None) -> int:
     """Write the paper section of the report; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m report.paper_report',
-                                     description=__doc__.split('\n\n')[0])
+    parser = section_parser('paper', __doc__, runs=False)
     parser.add_argument('--hardware', type=Path, required=True, help='hardware sweep directory')
     parser.add_argument('--ideal', type=Path, required=True, help='ideal run directory')
-    parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
-    parser.add_argument('--figures', type=Path, default=Path('docs/figures/paper'),
-                        help='where the figures are copied (relative to the report)')
     parser.add_argument('--band', type=float, nargs=2, default=(21.0, 22.0), metavar=('E-', 'E+'))
     args = parser.parse_args(argv)
     try:

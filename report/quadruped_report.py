@@ -33,7 +33,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -43,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report import section_parser
 from report.paper_report import replace_between
 from softleg_control.bags.reading import load_body, load_run
 from softleg_control.bags.runs import controller_parameters, run_embedding, run_model
@@ -405,15 +405,10 @@ def _scaled(value: float, name: str) -> str:
 @command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the three modes, write the section and the figures; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m report.quadruped_report',
-                                     description=__doc__.split('\n\n')[0])
-    parser.add_argument('--out', type=Path, default=Path('runs/quadruped'))
-    parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
-    parser.add_argument('--figures', type=Path, default=Path('docs/figures/quadruped'))
+    parser = section_parser('quadruped', __doc__,
+                            reuse='analyse the bags already in --out instead of running again')
     parser.add_argument('--duration', type=float, default=DURATION)
     parser.add_argument('--backend', choices=('headless', 'ros'), default='headless')
-    parser.add_argument('--reuse', action='store_true',
-                        help='analyse the bags already in --out instead of running again')
     args = parser.parse_args(argv)
     try:
         evaluated = []

@@ -23,7 +23,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -33,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report import section_parser
 from report.paper_report import replace_between
 from report.tentacle_report import summary_metrics
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
@@ -262,15 +262,9 @@ failed: left to the family's own tolerance near the equilibrium (BENCHMARKS).
 @command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the spatial quadruped, write the section and its figures; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m report.spatial_report',
-                                     description=__doc__.split('\n\n')[0])
+    parser = section_parser('spatial', __doc__,
+                            reuse='analyse the bags already in --out instead of running again')
     parser.add_argument('--robot', type=Path, default=ROBOT, help='the quadruped description')
-    parser.add_argument('--out', type=Path, default=Path('runs/spatial'))
-    parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
-    parser.add_argument('--figures', type=Path, default=Path('docs/figures/spatial'),
-                        help='figure directory (relative to the report)')
-    parser.add_argument('--reuse', action='store_true',
-                        help='analyse the bags already in --out instead of running again')
     parser.add_argument('--no-figures', action='store_true', help='the section alone')
     args = parser.parse_args(argv)
     push_settings = [f'simulator.effects.{k}={v:g}' for k, v in PUSH.items()]

@@ -28,7 +28,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -39,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from report import section_parser
 from report.paper_report import replace_between
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.bags.description_metrics import DescriptionMetrics
@@ -266,18 +266,12 @@ origin, on a plant with no noise, would stay at rest.
 @command
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the tentacle, write the section and its figures; returns the exit status."""
-    parser = argparse.ArgumentParser(prog='python -m report.tentacle_report',
-                                     description=__doc__.split('\n\n')[0])
+    parser = section_parser('tentacle', __doc__,
+                            reuse='analyse the bag already in --out instead of running again')
     parser.add_argument('--robot', type=Path, default=ROBOT, help='the tentacle description')
-    parser.add_argument('--out', type=Path, default=Path('runs/tentacle'))
-    parser.add_argument('--report', type=Path, default=Path('REPORT.md'))
-    parser.add_argument('--figures', type=Path, default=Path('docs/figures/tentacle'),
-                        help='figure directory (relative to the report)')
     parser.add_argument('--duration', type=float, default=DURATION)
     parser.add_argument('--amplitude', type=float, default=AMPLITUDE)
     parser.add_argument('--backend', choices=('headless', 'ros'), default='headless')
-    parser.add_argument('--reuse', action='store_true',
-                        help='analyse the bag already in --out instead of running again')
     parser.add_argument('--no-figures', action='store_true', help='the section alone')
     args = parser.parse_args(argv)
     try:
