@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 __all__ = ['Collocation', 'StepError', 'expm', 'gauss_tableau', 'magnus_step']
 
@@ -185,6 +184,9 @@ class Collocation:
             If the iteration does not converge in 20 iterations (the update stops shrinking
             above the tolerance, or grows).
         """
+        # imported here: the controller imports this module and answers before scipy loads
+        import scipy.linalg
+
         k, s = self.size, self.stages
         matrix = np.eye(k * s) - h * np.kron(self.a, jac)
         lu = scipy.linalg.lu_factor(matrix, check_finite=False)
