@@ -12,7 +12,8 @@ singularity (``sim.termination``).
 (the headless experiment records them so). On the native leg with a compiled controller
 (:attr:`Controller.compiled <softleg_control.control.controller.Controller.compiled>`) it runs
 the steps in one compiled call (:func:`_leg_block`: the plant's RK4 substep
-:func:`~softleg_sim.engines.native.rk4_substep`, the measurement, the leg's control step
+:func:`~softleg_sim.engines.native.rk4_substep`, the simulation's own checks and measurement
+(:mod:`softleg_sim.leg_checks`), the leg's control step
 :func:`~softleg_control.models.leg_kernels.control_step`), and every step that call declines
 (the first sample, a rejected command, a fall, the end) by :func:`lockstep` itself: the same
 steps, bit for bit (``test/test_loop.py``).
@@ -31,16 +32,9 @@ from softleg_control.control.kernels import DONE
 from softleg_control.errors import CommandError, StateError
 from softleg_control.jit import njit
 from softleg_control.models.leg_kernels import COMMAND, control_step
-from softleg_sim.engines.native import (
-    MOTOR_TIME_CONSTANT,
-    REST_1,
-    REST_2,
-    STIFFNESS,
-    JointPlant,
-    rk4_substep,
-)
+from softleg_sim.engines.native import MOTOR_TIME_CONSTANT, JointPlant, rk4_substep
+from softleg_sim.leg_checks import OK, command_accepted, measure, state_fault
 from softleg_sim.simulation import JointMeasurement, Simulation
-from softleg_sim.stepping import KNEE_BEND_LIMIT
 
 if TYPE_CHECKING:
     from softleg_control.control.controller import Controller, ControllerOutput
@@ -229,8 +223,7 @@ def warm_up() -> None:
 def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count: int) -> int:
     """Up to ``count`` steps in :func:`_leg_block`, into ``rows``; the Python objects updated."""
     effects = sim.plant.effects
-    noisy = bool(effects.position_noise)
-    if noisy:
+    if sim.sensors[0]:
         sim.noise_ahead(count)
     m = sim.measure()
     measured = np.array(m.position + m.velocity + m.effort)
@@ -239,14 +232,14 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
     step, constants = controller.kernel
     at = rows.count
     settings = np.array([sim.dt, effects.push_time, effects.push_end, sim.fall_angle,
-                         sim.displacement_limit, effects.position_noise,
-                         effects.encoder_resolution])
+                         sim.displacement_limit])
     control = (constants, controller.tables, controller.gains_array, controller.law_kernel,
                controller.modal, controller.embedding.modal_equilibrium)
     done, noise_at = _leg_block(
         count, sim.step_index, sim.period_ns, sim.substeps, settings, sim.plant.constants,
-        sim.noise, sim.noise_at, state, command, measured, control, controller.clock,
-        controller.memory, (rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:]))
+        sim.springs, sim.sensors, sim.noise, sim.noise_at, state, command, measured, control,
+        controller.clock, controller.memory,
+        (rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:]))
     if done:
         rows.count += done
         sim.stepped(done, state.tolist(), command.tolist(), measured.tolist(), noise_at)
@@ -254,8 +247,8 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
 
 
 @njit(cache=True)
-def _leg_block(count, k, period_ns, substeps, settings, plant, noise, noise_at, state, command,
-               measured, control, clock, memory, rows):
+def _leg_block(count, k, period_ns, substeps, settings, plant, springs, sensors, noise, noise_at,
+               state, command, measured, control, clock, memory, rows):
     """Up to ``count`` lockstep periods of the native leg, from step ``k``; the number done.
 
     ``Simulation.step`` and ``Controller.step`` of :func:`lockstep`, compiled: for each period
@@ -273,9 +266,8 @@ def _leg_block(count, k, period_ns, substeps, settings, plant, noise, noise_at, 
     modal_equilibrium)``, ``clock`` and ``memory`` its state; ``rows`` the block's ``(t_ns,
     joints, values, state)`` arrays from the first free row.
     """
-    dt, push_time, push_end, fall_angle, displacement_limit, noise_sigma, resolution = (
-        settings[0], settings[1], settings[2], settings[3], settings[4], settings[5],
-        settings[6])
+    dt, push_time, push_end, fall_angle, displacement_limit = (
+        settings[0], settings[1], settings[2], settings[3], settings[4])
     constants, tables, gains, law, modal, modal_equilibrium = control
     t_out, joints_out, values_out, state_out = rows
     clock_new = clock.copy()
@@ -295,8 +287,7 @@ def _leg_block(count, k, period_ns, substeps, settings, plant, noise, noise_at, 
             break
         c1 = out[COMMAND]
         c2 = out[COMMAND + 1]
-        if not (math.isfinite(c1) and math.isfinite(c2) and abs(c1) <= displacement_limit
-                and abs(c2) <= displacement_limit):
+        if not command_accepted(displacement_limit, c1, c2):
             break
         x1, x2, v1, v2, d1, d2, w = (state[0], state[1], state[2], state[3], state[4],
                                      state[5], state[6])
@@ -308,11 +299,8 @@ def _leg_block(count, k, period_ns, substeps, settings, plant, noise, noise_at, 
             tm = t + (i + 0.5) * h
             x1, x2, v1, v2, d1, d2, w = rk4_substep(plant, push_time <= tm < push_end, h, x1,
                                                     x2, v1, v2, d1, d2, w, c1, c2)
-            theta = 0.5 * (x1 + x2)
-            phi = x1 - x2
             if not (math.isfinite(x1 + x2 + v1 + v2 + d1 + d2 + w)
-                    and abs(theta) <= fall_angle
-                    and KNEE_BEND_LIMIT <= phi <= math.pi - KNEE_BEND_LIMIT):
+                    and state_fault(fall_angle, x1, x2) == OK):
                 ok = False
                 break
         if not ok:
@@ -328,16 +316,11 @@ def _leg_block(count, k, period_ns, substeps, settings, plant, noise, noise_at, 
         command[1] = c2
         k += 1
         done += 1
-        p1, p2 = x1, x2
-        if noise_sigma:
-            p1 += noise_sigma * noise[noise_at, 0]
-            p2 += noise_sigma * noise[noise_at, 1]
+        n1 = n2 = 0.0
+        if sensors[0]:
+            n1, n2 = noise[noise_at, 0], noise[noise_at, 1]
             noise_at += 1
-        if resolution:
-            p1 = resolution * math.floor(p1 / resolution + 0.5)
-            p2 = resolution * math.floor(p2 / resolution + 0.5)
-        stiffness, rest1, rest2 = plant[STIFFNESS], plant[REST_1], plant[REST_2]
+        p1, p2, e1, e2 = measure(springs, sensors, n1, n2, x1, x2, d1, d2)
         measured[0], measured[1], measured[2], measured[3] = p1, p2, v1, v2
-        measured[4] = stiffness * (d1 - (x1 - rest1))
-        measured[5] = stiffness * (d2 - (x2 - rest2))
+        measured[4], measured[5] = e1, e2
     return done, noise_at

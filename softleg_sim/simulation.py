@@ -46,6 +46,7 @@ from softleg_control.models.base import MechanicalModel
 from softleg_control.models.description import DescriptionModel, load_description
 from softleg_control.models.leg import LegModel, LegParameters
 from softleg_sim.engines.native import JointPlant, PlantEffects
+from softleg_sim.leg_checks import FALL, OK, measure, python, state_fault
 from softleg_sim.profiles import load_profile, override_effects
 from softleg_sim.stepping import KNEE_BEND_LIMIT, SteppingCore, checked_command
 
@@ -54,6 +55,8 @@ __all__ = ['MODES', 'ENGINES', 'simulated_robots', 'JointMeasurement', 'Simulati
 
 NOISE_ROWS = 1000
 """Rows of sensor noise drawn at a time (:meth:`Simulation.noise_ahead`)."""
+
+_state_fault, _measure = python(state_fault), python(measure)
 
 MODES = ('lockstep', 'realtime')
 """Stepping modes of the simulator node."""
@@ -223,6 +226,11 @@ class Simulation(SteppingCore):
             from softleg_sim.engines.mujoco import MujocoLeg as plant
         self.plant = plant(self.model.params, effects)
         self._substeps = self.plant.substeps(self.dt, self.max_substep)
+        self.springs = (self.model.params.stiffness, *self.plant.rest)
+        """``(k [N m/rad], x_rest_1, x_rest_2 [rad])`` of the measured spring torques."""
+        e = self.plant.effects
+        self.sensors = (e.position_noise, e.encoder_resolution)
+        """``(position noise, encoder resolution)`` [rad] of the measurement."""
 
     @property
     def substeps(self) -> int:
@@ -327,15 +335,16 @@ class Simulation(SteppingCore):
                 f'{x2_dot:.6g}) rad/s)')
 
     def _check(self, x1: float, x2: float) -> None:
-        theta = 0.5 * (x1 + x2)
-        if not abs(theta) <= self._fall_angle:
+        fault = _state_fault(self._fall_angle, x1, x2)
+        if fault == OK:
+            return
+        theta, phi = 0.5 * (x1 + x2), x1 - x2
+        if fault == FALL:
             raise FallError(f'the leg fell: theta = {theta!r} rad is beyond the fall angle '
                             f'{self._fall_angle!r} rad')
-        phi = x1 - x2
-        if not KNEE_BEND_LIMIT <= phi <= math.pi - KNEE_BEND_LIMIT:
-            raise SingularStateError(
-                f'knee bend phi = x1 - x2 = {phi!r} rad reached the singularity (straight leg '
-                f'below {KNEE_BEND_LIMIT} rad, or folded knee above pi - {KNEE_BEND_LIMIT} rad)')
+        raise SingularStateError(
+            f'knee bend phi = x1 - x2 = {phi!r} rad reached the singularity (straight leg '
+            f'below {KNEE_BEND_LIMIT} rad, or folded knee above pi - {KNEE_BEND_LIMIT} rad)')
 
     def noise_ahead(self, rows: int) -> None:
         """Draw so that at least ``rows`` rows of :attr:`noise` lie ahead of :attr:`noise_at`.
@@ -351,20 +360,13 @@ class Simulation(SteppingCore):
 
     def _measure(self) -> JointMeasurement:
         x1, x2, v1, v2, d1, d2, _ = self._state
-        e = self.plant.effects
-        p1, p2 = x1, x2
-        if e.position_noise:
+        n1 = n2 = 0.0
+        if self.sensors[0]:
             self.noise_ahead(1)
             n1, n2 = self.noise[self.noise_at].tolist()
             self.noise_at += 1
-            p1 += e.position_noise * n1
-            p2 += e.position_noise * n2
-        if e.encoder_resolution:
-            q = e.encoder_resolution
-            p1 = q * math.floor(p1 / q + 0.5)
-            p2 = q * math.floor(p2 / q + 0.5)
-        return JointMeasurement(self.t_ns, (p1, p2), (v1, v2),
-                                self.plant.spring_torque(x1, x2, d1, d2))
+        p1, p2, e1, e2 = _measure(self.springs, self.sensors, n1, n2, x1, x2, d1, d2)
+        return JointMeasurement(self.t_ns, (p1, p2), (v1, v2), (e1, e2))
 
 
 @dataclass(frozen=True)
