@@ -57,10 +57,8 @@ def measure(springs, sensors, n1, n2, x1, x2, d1, d2):
         ``(position noise [rad], encoder resolution [rad])`` (0: none).
     n1, n2 : float
         The standard normals of this measurement's noise (unused without noise).
-    x1, x2 : float
-        True joint angles [rad].
-    d1, d2 : float
-        Motor positions [rad].
+    x1, x2, d1, d2 : float
+        True joint angles and motor positions [rad].
 
     Returns
     -------

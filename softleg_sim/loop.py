@@ -237,7 +237,7 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
                controller.modal, controller.embedding.modal_equilibrium)
     done, noise_at = _leg_block(
         count, sim.step_index, sim.period_ns, sim.substeps, settings, sim.plant.constants,
-        sim.springs, sim.sensors, sim.noise, sim.noise_at, state, command, measured, control,
+        (sim.springs, sim.sensors, sim.noise), sim.noise_at, state, command, measured, control,
         controller.clock, controller.memory,
         (rows.t_ns[at:], rows.joints[at:], rows.out[at:], rows.state[at:]))
     if done:
@@ -247,21 +247,23 @@ def _compiled_steps(sim: Simulation, controller: Controller, rows: _Rows, count:
 
 
 @njit(cache=True)
-def _leg_block(count, k, period_ns, substeps, settings, plant, springs, sensors, noise, noise_at,
-               state, command, measured, control, clock, memory, rows):
+def _leg_block(count, k, period_ns, substeps, settings, plant, sensing, noise_at, state, command,
+               measured, control, clock, memory, rows):
     """Up to ``count`` lockstep periods of the native leg, from step ``k``; the number done.
 
     ``Simulation.step`` and ``Controller.step`` of :func:`lockstep`, compiled: for each period
     the control step on the measurement ``measured`` (``[p1, p2, v1, v2, e1, e2]``), the
-    command's check (finite, within the displacement limit), the plant's RK4 substeps with
-    the fall and singularity checks, the next measurement (noise row ``noise_at`` on, the
-    encoder's quantization, the spring torques). A period any of these declines or refuses is
+    command's check (:func:`~softleg_sim.leg_checks.command_accepted`), the plant's RK4
+    substeps with the fall and singularity checks (:func:`~softleg_sim.leg_checks.state_fault`),
+    the next measurement (:func:`~softleg_sim.leg_checks.measure`, noise row ``noise_at`` on):
+    the simulation's own checks and measurement. A period any of these declines or refuses is
     not done (``state``, ``command``, ``measured``, ``clock``, ``memory`` stay those before it)
     and ends the call; the caller takes it by :func:`lockstep`. Returns ``(done, noise_at)``.
 
     ``k``, ``period_ns`` [ns] and ``substeps`` are ints; ``settings`` the simulation's
-    ``[dt [s], push time [s], push end [s], fall angle [rad], displacement limit [rad],
-    position noise [rad], encoder resolution [rad]]``; ``plant`` :attr:`JointPlant.constants`;
+    ``[dt [s], push time [s], push end [s], fall angle [rad], displacement limit [rad]]``;
+    ``plant`` :attr:`JointPlant.constants`; ``sensing`` the simulation's ``(springs, sensors,
+    noise)`` (:attr:`Simulation.springs`, :attr:`Simulation.sensors`, :attr:`Simulation.noise`);
     ``control`` the control step's leading arguments ``(constants, tables, gains, law, modal,
     modal_equilibrium)``, ``clock`` and ``memory`` its state; ``rows`` the block's ``(t_ns,
     joints, values, state)`` arrays from the first free row.
@@ -269,6 +271,7 @@ def _leg_block(count, k, period_ns, substeps, settings, plant, springs, sensors,
     dt, push_time, push_end, fall_angle, displacement_limit = (
         settings[0], settings[1], settings[2], settings[3], settings[4])
     constants, tables, gains, law, modal, modal_equilibrium = control
+    springs, sensors, noise = sensing
     t_out, joints_out, values_out, state_out = rows
     clock_new = clock.copy()
     memory_new = memory.copy()

@@ -144,3 +144,41 @@ def test_a_python_only_controller_runs_every_step_by_lockstep(leg, compiled_step
                              initial=joint_state_from_polar(leg[1], 0.05, 0.6))
     assert_same(reference, blocks)
     assert sum(compiled_steps) == 0
+
+
+def test_the_checks_and_the_measurement_compiled_are_their_python_text():
+    # The Simulation runs the Python text of softleg_sim.leg_checks, the block loop the
+    # compiled code: on the boundaries (theta exactly the fall angle 1.2 rad: accepted; phi
+    # exactly KNEE_BEND_LIMIT or pi - KNEE_BEND_LIMIT: accepted; a hair beyond: refused; NaN:
+    # a fall) and on measurements with noise and quantization, the two agree to the bit.
+    from softleg_sim.leg_checks import (
+        FALL,
+        OK,
+        SINGULAR,
+        command_accepted,
+        measure,
+        python,
+        state_fault,
+    )
+    from softleg_sim.stepping import KNEE_BEND_LIMIT
+
+    fall, bend = 1.2, KNEE_BEND_LIMIT
+    cases = [((fall, fall + 0.3, fall - 0.3), OK), ((fall, 1.3, 1.1 + 1e-15), FALL),
+             ((fall, 0.5 * bend, -0.5 * bend), OK), ((fall, 0.01, -0.0099), SINGULAR),
+             ((fall, 0.5 * (np.pi - bend), -0.5 * (np.pi - bend)), OK),
+             ((fall, 1.6, -1.6), SINGULAR), ((fall, float('nan'), 0.0), FALL)]
+    for args, expected in cases:
+        assert state_fault(*args) == python(state_fault)(*args) == expected, args
+    for args, expected in [((1.0, 1.0, -1.0), True), ((1.0, 1.0 + 1e-16, 0.0), True),
+                           ((1.0, 1.0000001, 0.0), False), ((1.0, 0.0, float('inf')), False),
+                           ((1.0, float('nan'), 0.0), False)]:
+        assert command_accepted(*args) == python(command_accepted)(*args) == expected, args
+    rng = np.random.default_rng(3)
+    springs, sensors = (25.0, 0.22, -0.22), (1e-3, 2 * np.pi / 2 ** 14)
+    for row in rng.normal(size=(200, 6)).tolist():
+        args = (springs, sensors, *row)
+        compiled, text = measure(*args), python(measure)(*args)
+        assert np.array(compiled).tobytes() == np.array(text).tobytes()
+    # without sensors the angles are the true ones, the torques k (d - (x - x_rest))
+    assert measure(springs, (0.0, 0.0), 9.0, 9.0, 0.3, -0.2, 0.1, 0.0) == (
+        0.3, -0.2, 25.0 * (0.1 - (0.3 - 0.22)), 25.0 * (0.0 - (-0.2 + 0.22)))
