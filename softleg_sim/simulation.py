@@ -57,6 +57,8 @@ NOISE_ROWS = 1000
 """Rows of sensor noise drawn at a time (:meth:`Simulation.noise_ahead`)."""
 
 _state_fault, _measure = python(state_fault), python(measure)
+"""The checks and the measurement the compiled block loop runs, as Python: a simulation built
+to validate settings imports no numba (:mod:`softleg_sim.leg_checks`)."""
 
 MODES = ('lockstep', 'realtime')
 """Stepping modes of the simulator node."""

@@ -182,3 +182,20 @@ def test_the_checks_and_the_measurement_compiled_are_their_python_text():
     # without sensors the angles are the true ones, the torques k (d - (x - x_rest))
     assert measure(springs, (0.0, 0.0), 9.0, 9.0, 0.3, -0.2, 0.1, 0.0) == (
         0.3, -0.2, 25.0 * (0.1 - (0.3 - 0.22)), 25.0 * (0.0 - (-0.2 + 0.22)))
+
+
+def test_a_simulation_built_and_measured_imports_no_numba():
+    # The Simulation runs the checks' and the measurement's Python text: validating settings
+    # (which builds one, its check and its first measurement, noise and encoder included)
+    # leaves numba unimported, as the nodes' start-up needs.
+    import subprocess
+    import sys
+
+    code = ('import sys\n'
+            'from softleg_sim.simulation import settings_from_parameters\n'
+            "sim = settings_from_parameters({'profile': 'hardware'}).simulation()\n"
+            'm = sim.measure()\n'
+            "print('numba' in sys.modules, sim.sensors[0] > 0, sim.sensors[1] > 0)\n")
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ['False', 'True', 'True']
