@@ -888,7 +888,8 @@ class Controller:
         limit = gains.max_displacement
         divided = np.divide(tau_joints, self._stiffness_array)
         raw = tuple(divided.tolist())
-        command = tuple(np.clip(divided, -limit, limit).tolist())
+        np.minimum(divided, limit, out=divided)   # np.clip's wrapper costs more at n = 20
+        command = tuple(np.maximum(divided, -limit, out=divided).tolist())
         return ControllerOutput(
             t_ns, Status.OK, '', command, model.coordinates, dt, tuple(y_dot), tuple(q),
             tuple(q_dot), X, X_dot, energy, tau_E, alpha, tuple(tau_q), tau_joints,

@@ -122,11 +122,11 @@ with fewer, keep the Horner scheme the compiled step repeats)."""
 
 
 def _monomial_matrix(x_tables, x_dot_tables):
-    """``(T, i, j)``: the Horner tables as one matrix on the monomials ``u^i w^j``.
+    """``(T, R, C)``: the Horner tables as one matrix on the monomials ``u^i w^j``.
 
     ``T`` (2 k, R C): rows the ``X`` then the ``Xdot / x_m_dot`` polynomials of the ``k``
-    non-modal coordinates (in ``q`` order), columns ``u^i[a] w^j[b]`` at ``a C + b`` for the
-    falling powers ``i`` (R,) and ``j`` (C,) (``np.outer(u ** i, w ** j).ravel()``).
+    non-modal coordinates (in ``q`` order), columns ``u^i w^j`` at ``(R - 1 - i) C + (C - 1 -
+    j)``, the falling powers ``i < R`` and ``j < C`` (:func:`_monomials`).
     """
     tables = list(x_tables) + list(x_dot_tables)
     rows = max(len(t) for t in tables)
@@ -135,8 +135,21 @@ def _monomial_matrix(x_tables, x_dot_tables):
     for k, table in enumerate(tables):
         for r, row in enumerate(table):   # pad the highest powers: their coefficients are 0
             matrix[k, rows - len(table) + r, columns - len(row):] = row
-    return (matrix.reshape(len(tables), -1), np.arange(rows - 1, -1, -1, dtype=float),
-            np.arange(columns - 1, -1, -1, dtype=float))
+    return matrix.reshape(len(tables), -1), rows, columns
+
+
+def _monomials(u: float, w: float, rows: int, columns: int) -> list[float]:
+    """The columns of :func:`_monomial_matrix`: ``u^i w^j``, falling ``i < rows``, ``j < columns``.
+
+    Powers by repeated products in floats (a few numpy calls cost more at these sizes).
+    """
+    u_powers, w_powers = [1.0], [1.0]
+    for _ in range(rows - 1):
+        u_powers.append(u_powers[-1] * u)
+    for _ in range(columns - 1):
+        w_powers.append(w_powers[-1] * w)
+    w_powers.reverse()
+    return [a * b for a in reversed(u_powers) for b in w_powers]
 
 
 def _horner(rows, u, w):
@@ -420,8 +433,8 @@ class Embedding:
         w = x_m_dot * x_m_dot
         modal, n, tables = self._tables
         if self._matrix is not None and isinstance(x_m, float):
-            table, u_powers, w_powers = self._matrix
-            values = table @ np.outer(u ** u_powers, w ** w_powers).ravel()
+            table, rows, columns = self._matrix
+            values = table @ _monomials(u, w, rows, columns)
             k = n - 1
             X = values[:k].tolist()
             X_dot = (x_m_dot * values[k:]).tolist()
