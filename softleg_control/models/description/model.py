@@ -93,6 +93,8 @@ class DescriptionModel(MechanicalModel):
         self._rates = np.zeros(nv)
         """A fixed base's joint rates for :meth:`energy` (every entry written there)."""
         self._momentum = np.zeros(nv)
+        self._total_mass = float(robot.model.body_subtreemass[0])
+        """Every body's mass [kg] (the world's subtree)."""
         self._last_q: tuple[np.ndarray, ...] | None = None
         """The last floating-base pose and :meth:`_pinned` of it."""
         self._last_pose: tuple[np.ndarray, np.ndarray] | None = None
@@ -616,8 +618,8 @@ class DescriptionModel(MechanicalModel):
         """Total energy ``T + V`` [J] (a float for a fixed-base float state).
 
         A fixed-base state of floats (the controller's reference, every step) takes one
-        ``mj_kinematics`` for both parts: ``V`` from the bodies' heights, ``T = 1/2 q_dot .
-        mj_mulM(q_dot)`` after ``mj_comPos`` and ``mj_crb`` (no dense ``M``).
+        ``mj_kinematics`` for both parts: ``V`` from the height of the centre of mass
+        (``mj_comPos``), ``T = 1/2 q_dot . mj_mulM(q_dot)`` after ``mj_crb`` (no dense ``M``).
         """
         import mujoco
         n = len(self.coordinates)
@@ -635,8 +637,8 @@ class DescriptionModel(MechanicalModel):
         if not self._springs_on_coordinates:
             position = robot.spring_matrix @ position
         stretch = position - robot.reference
-        return (0.5 * float(rates @ momentum)
-                + robot.gravity * float(model.body_mass @ data.xipos[:, 2])
+        return (0.5 * float(rates @ momentum)   # mj_comPos's centre of mass: sum_b m_b z_b
+                + robot.gravity * self._total_mass * float(data.subtree_com[0, 2])
                 + 0.5 * float(robot.stiffness @ (stretch * stretch)))
 
     def potential(self, q):
