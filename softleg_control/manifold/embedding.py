@@ -434,10 +434,10 @@ class Embedding:
         modal, n, tables = self._tables
         if self._matrix is not None and isinstance(x_m, float):
             table, rows, columns = self._matrix
-            values = table @ _monomials(u, w, rows, columns)
+            values = (table @ _monomials(u, w, rows, columns)).tolist()
             k = n - 1
-            X = values[:k].tolist()
-            X_dot = (x_m_dot * values[k:]).tolist()
+            X = values[:k]
+            X_dot = [x_m_dot * v for v in values[k:]]
             X.insert(modal, x_m)   # the others are in q order
             X_dot.insert(modal, x_m_dot)
             return tuple(X), tuple(X_dot)
