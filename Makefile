@@ -14,7 +14,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 export PATH := $(BIN):$(PATH)
 
-.PHONY: all venv demo test lint pytest colcon-test bench report clean realtime fuzz faults soak \
+.PHONY: all venv demo test lint pytest colcon-test bench report clean realtime fuzz faults soak slow \
 	mutation controller-venv reconnect
 
 all: test
@@ -89,7 +89,11 @@ lint: $(STAMP)
 PYTEST := env -u PYTHONDONTWRITEBYTECODE OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest
 JOBS ?= 2
 pytest: $(STAMP)
-	$(PYTEST) -q -m "not realtime" -n $(JOBS) --dist loadfile
+	$(PYTEST) -q -m "not realtime and not slow" -n $(JOBS) --dist loadfile
+
+# The tests of tens of CPU seconds each (marker `slow`), outside `make test`.
+slow: $(STAMP)
+	$(PYTEST) -q -m "slow and not realtime" -n $(JOBS) --dist loadfile
 
 # The package as ROS users get it: colcon build, then colcon test of the install-layout checks
 # and the launch file. The venv prefix on AMENT_PREFIX_PATH is rclpy's, not a workspace to chain

@@ -11,7 +11,8 @@ module tests: the default leg, or the robot its ``robot`` marker names
 
 Markers (registered in pyproject.toml): a test or module marked ``ros`` spins real rclpy nodes or
 talks DDS (in this process or through console scripts) and asserts nothing about wall-clock time;
-``realtime`` marks wall-clock behaviour, run by ``make realtime`` and left out of ``make test``.
+``realtime`` marks wall-clock behaviour, run by ``make realtime`` and left out of ``make test``;
+``slow`` (beside any kind) a test of tens of CPU seconds, run by ``make slow``, also left out.
 :func:`pytest_collection_modifyitems` marks every other test ``unit``, and refuses a test that
 takes ``ros_context`` without ``ros`` or ``realtime``.
 """

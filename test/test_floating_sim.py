@@ -135,6 +135,7 @@ def test_feet_off_one_level_are_refused_in_one_line():
 
 
 @pytest.mark.ros
+@pytest.mark.slow
 def test_the_experiment_runs_the_floating_description_headless_and_on_ros(tmp_path):
     # softleg-experiment --robot-description (the quadruped's URDF) --mode 2 (heave, z)
     # --amplitude 0.01, 0.3 s on each backend: the ROS lockstep nodes give the headless loop's

@@ -197,6 +197,7 @@ def test_the_hardware_sensor_noise_on_the_tentacle(files, tmp_path):
     check_against_truth(identified, truth_file)
 
 
+@pytest.mark.slow
 def test_doubled_sensor_noise_on_the_tentacle(files, tmp_path):
     # 0.4 mrad over 60 s (the issue's longest run; over 12 s link2's standard error is 0.54 %,
     # above the fit's 0.5 %, and it is refused): masses -0.22 % and -0.04 %, the refit with the

@@ -109,6 +109,7 @@ def test_collocated_jacobian_is_the_derivative_of_the_collocated_residual(five_l
     np.testing.assert_allclose(jac, differences, rtol=0.0, atol=1e-5 * np.max(np.abs(jac)))
 
 
+@pytest.mark.slow
 def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
     # The 5-link tentacle's mode 1 at the fit amplitude of bench/bench_tentacle.py (the tip
     # link at 0.1 rad: A = 0.04001 rad on joint1) by both paths: the order-8 collocation at
@@ -130,6 +131,7 @@ def test_collocated_family_is_the_explicit_one(five_links, monkeypatch):
     np.testing.assert_allclose(collocated.floquet[2:], explicit.floquet[2:], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_ten_link_family_orbits_are_periodic(tentacle):
     # The tip link at 0.1 rad (A = 0.021976 rad on joint1) and half of it on the other side
     # (each side continued on its own): one period of an independent DOP853 integration

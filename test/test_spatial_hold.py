@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from report.spatial_report import SETTINGS
 from softleg_control.bags.signals import turning_points
@@ -28,6 +29,7 @@ independent model). The exact 3 mm heave's period, 0.20391 s (``nnm_family``), i
 its ``2 pi / 30.811705 = 0.203924 s``: the linear period stands in for it here."""
 
 
+@pytest.mark.slow
 def test_heave_from_rest_is_held_with_the_feet_down():
     argv = ['--robot-description', str(SHIPPED), '--mode', '4', '--amplitude', '0.003',
             '--backend', 'headless', '--duration', '2.5']

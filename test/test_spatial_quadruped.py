@@ -136,6 +136,7 @@ def _integrate_half(reference, turn, period):
                      method='DOP853', rtol=1e-7, atol=1e-10, dense_output=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('mode, amplitude', [(4, 0.01), (6, 0.03)])
 def test_manifold_json_orbits_periodic_in_the_independent_model(capsys, reference, mode,
                                                                 amplitude):
