@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from softleg_control.jit import njit
-from softleg_sim.stepping import KNEE_BEND_LIMIT
+from softleg_sim.stepping import KNEE_BEND_LIMIT, displacement_accepted
 
 __all__ = ['OK', 'FALL', 'SINGULAR', 'state_fault', 'command_accepted', 'measure', 'python']
 
@@ -35,14 +35,16 @@ def state_fault(fall_angle, x1, x2):
     return OK
 
 
+_accepted = njit(cache=True)(displacement_accepted)
+
+
 @njit(cache=True)
 def command_accepted(limit, c1, c2):
     """Whether the motor command ``(c1, c2)`` [rad] is finite and within ``[-limit, limit]``.
 
-    The test of :func:`~softleg_sim.stepping.checked_command` on the leg's two displacements.
+    :func:`~softleg_sim.stepping.displacement_accepted`, compiled, on the leg's two displacements.
     """
-    return (math.isfinite(c1) and math.isfinite(c2) and abs(c1) <= limit
-            and abs(c2) <= limit)
+    return _accepted(limit, c1) and _accepted(limit, c2)
 
 
 @njit(cache=True)

@@ -19,7 +19,7 @@ import numpy as np
 from softleg_control.errors import CommandError, ParameterError
 
 __all__ = ['KNEE_BEND_LIMIT', 'CONTACT_LINK_MASS', 'CONTACT_LINK_INERTIA', 'SteppingCore',
-           'checked_command']
+           'checked_command', 'displacement_accepted']
 
 
 KNEE_BEND_LIMIT = 0.02
@@ -134,10 +134,19 @@ def checked_command(command: Sequence[float], count: int, limit: float) -> tuple
                            f'{list(values)!r}')
     if not all(math.isfinite(v) for v in values):
         raise CommandError(f'motor command must be finite, got {list(values)!r}')
-    if not all(abs(v) <= limit for v in values):
+    if not all(displacement_accepted(limit, v) for v in values):
         raise CommandError(f'motor command {list(values)!r} rad is beyond the displacement '
                            f'limit {limit!r} rad')
     return values
+
+
+def displacement_accepted(limit: float, value: float) -> bool:
+    """Whether one motor displacement ``value`` [rad] is finite and within ``[-limit, limit]``.
+
+    The test of every command entry: :func:`checked_command`'s, and compiled, the block loop's
+    (:func:`softleg_sim.leg_checks.command_accepted`).
+    """
+    return math.isfinite(value) and abs(value) <= limit
 
 
 def _check_positive(name: str, value: float, unit: str) -> None:
