@@ -131,16 +131,19 @@ def report_text(result: Identification, prior: LegParameters) -> str:
             ('radial frequency', before.linear_frequencies()[1],
              after.linear_frequencies()[1], 'rad/s')):
         lines.append(f'{label:<18} {old:>12.6g} {new:>12.6g} {"":>10}  {unit}')
-    error = result.measured - result.predicted
-    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
-                 f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
-                 f'residual rms {result.residual_rms:.4g} N m; '
-                 'acceleration rms measured '
-                 + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
-                 + ', error '
-                 + ', '.join(f'{v:.3g}' for v in np.sqrt(np.mean(error ** 2, axis=0)))
-                 + ' rad/s^2 (joints 1, 2)')
+    lines.append(_fit_line(result, 'joints 1, 2'))
     return '\n'.join(lines)
+
+
+def _fit_line(result: Identification, joints: str) -> str:
+    """The report's line on the fit: samples, band, conditioning, residual and acceleration rms."""
+    error = result.measured - result.predicted
+    return (f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
+            f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
+            f'residual rms {result.residual_rms:.4g} N m; acceleration rms measured '
+            + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
+            + ', error ' + ', '.join(f'{v:.3g}' for v in np.sqrt(np.mean(error ** 2, axis=0)))
+            + f' rad/s^2 ({joints})')
 
 
 def _swing_inertia(model: LegModel) -> float:
@@ -239,15 +242,7 @@ def description_report(result: Identification, regressor: DescriptionRegressor) 
     for index, (old, new) in enumerate(zip(before, after, strict=True), start=1):
         lines.append(f'{f"frequency {index}":<{width}} {old:>12.6g} {new:>12.6g} {"":>10}  '
                      'rad/s')
-    error = result.measured - result.predicted
-    lines.append(f'fit: {result.samples} samples over {result.duration:.1f} s, equations '
-                 f'filtered at {result.band:.3g} Hz, condition number {result.condition:.1f}, '
-                 f'residual rms {result.residual_rms:.4g} N m; '
-                 'acceleration rms measured '
-                 + ', '.join(f'{v:.4g}' for v in np.sqrt(np.mean(result.measured ** 2, axis=0)))
-                 + ', error '
-                 + ', '.join(f'{v:.3g}' for v in np.sqrt(np.mean(error ** 2, axis=0)))
-                 + f' rad/s^2 ({", ".join(prior.joints)})')
+    lines.append(_fit_line(result, ', '.join(prior.joints)))
     return '\n'.join(lines)
 
 
