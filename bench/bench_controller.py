@@ -14,7 +14,6 @@ Targets: p99 <= 1 ms over >= 10,000 messages. Usage: ``python bench/bench_contro
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import subprocess
@@ -32,9 +31,10 @@ import verdict
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
+from timing import percentiles, step_times, swing_samples
 
 from softleg_control.config import config_file  # noqa: E402
-from softleg_control.control.controller import Controller, Status  # noqa: E402
+from softleg_control.control.controller import Controller  # noqa: E402
 from softleg_control.manifold.embedding import fit_embedding  # noqa: E402
 from softleg_control.models.leg import LegModel, LegParameters  # noqa: E402
 from softleg_control.ros.controller_node import ControllerNode  # noqa: E402
@@ -42,34 +42,14 @@ from softleg_control.ros.controller_node import ControllerNode  # noqa: E402
 COMMANDS = '/motor_displacement_controller/commands'
 
 
-def swing_samples(model: LegModel, n: int) -> list[tuple[float, float]]:
-    theta_star, r_star = model.equilibrium()
-    return [model.polar_to_joint(theta_star + 0.28 * math.sin(4.9e-3 * i),
-                                 r_star + 0.01 * math.cos(9.8e-3 * i)) for i in range(n)]
-
-
-def percentiles(samples_s: np.ndarray) -> str:
-    us = samples_s * 1e6
-    return (f'p50 {np.percentile(us, 50):7.1f} us   p99 {np.percentile(us, 99):7.1f} us   '
-            f'max {us.max():8.1f} us   (n = {us.size})')
-
-
 def bench_core(n: int) -> None:
     """The step on the massless leg and on the link-mass leg (full, non-diagonal M(q))."""
     for label, leg in (('massless', LegParameters()),
                        ('link masses', LegParameters(link_mass=0.15, link_inertia=0.0015))):
         model = LegModel(leg)
-        controller = Controller(model, fit_embedding(model, 4, 0.35))
-        samples = swing_samples(model, n + 1)
-        controller.step(samples[0], 0)
-        times = np.empty(n)
-        clock = time.perf_counter_ns
-        for i in range(n):
-            start = clock()
-            out = controller.step(samples[i + 1], (i + 1) * 1_000_000)
-            times[i] = clock() - start
-            assert out.status is Status.OK, out.reason
-        print(f'core step, {label:11s}: {percentiles(times * 1e-9)}')
+        times = step_times(Controller(model, fit_embedding(model, 4, 0.35)),
+                           swing_samples(model, n + 1))
+        print(f'core step, {label:11s}: {percentiles(times)}')
 
 
 class Peer:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -30,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 import verdict
+from timing import percentiles, step_times, swing_samples
 
-from softleg_control.control.controller import Controller, Status
+from softleg_control.control.controller import Controller
 from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.description.tentacle import tentacle_urdf
 from softleg_control.description.urdf import leg_urdf
@@ -40,32 +40,12 @@ from softleg_control.models.description import load_description
 from softleg_control.models.leg import LegModel
 
 
-def percentiles(samples_ns: np.ndarray) -> str:
-    us = samples_ns * 1e-3
-    return (f'p50 {np.percentile(us, 50):8.1f} us   p99 {np.percentile(us, 99):8.1f} us   '
-            f'(n = {us.size})')
-
-
-def swing_samples(model: LegModel, n: int) -> list[tuple[float, float]]:
-    theta_star, r_star = model.equilibrium()
-    return [model.polar_to_joint(theta_star + 0.28 * math.sin(4.9e-3 * i),
-                                 r_star + 0.01 * math.cos(9.8e-3 * i)) for i in range(n)]
-
-
 def bench_step(n: int) -> None:
     leg = LegModel()
     samples = swing_samples(leg, n + 1)
     for label, model in (('closed-form leg', leg),
                          ('leg description', load_description(leg_urdf()))):
-        controller = Controller(model, fit_embedding(model, 4, 0.35))
-        controller.step(samples[0], 0)
-        times = np.empty(n)
-        clock = time.perf_counter_ns
-        for i in range(n):
-            start = clock()
-            out = controller.step(samples[i + 1], (i + 1) * 1_000_000)
-            times[i] = clock() - start
-            assert out.status is Status.OK, out.reason
+        times = step_times(Controller(model, fit_embedding(model, 4, 0.35)), samples)
         print(f'Controller.step, {label:16s}: {percentiles(times)}')
 
 
@@ -88,7 +68,8 @@ def bench_dynamics(n: int) -> None:
             model.mass_matrix(q)
             model.acceleration(q, v)
             times[i] = clock() - start
-        print(f'M(q) + acceleration, {label:10s} (n = {q0.size:2d}): {percentiles(times)}')
+        print(f'M(q) + acceleration, {label:10s} (n = {q0.size:2d}): '
+              f'{percentiles(times * 1e-9)}')
 
 
 def bench_fit() -> None:

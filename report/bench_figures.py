@@ -16,7 +16,6 @@ Each figure's title gives the load average at its start. Usage, from the reposit
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import signal
 import subprocess
@@ -31,32 +30,25 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench_controller():
-    """``bench/bench_controller.py`` as a module (its trajectory and its ping-pong peer)."""
-    spec = importlib.util.spec_from_file_location('bench_controller',
-                                                  ROOT / 'bench' / 'bench_controller.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """``bench/bench_controller.py`` as a module (its trajectory, step timing and ping-pong peer).
+
+    The bench scripts import their shared modules (``verdict``, ``timing``) from their folder,
+    as a script run from there does: the folder goes on the path first.
+    """
+    if str(ROOT / 'bench') not in sys.path:
+        sys.path.insert(0, str(ROOT / 'bench'))
+    import bench_controller
+    return bench_controller
 
 
 def core_times(bench, n: int, compiled: bool) -> np.ndarray:
     """``Controller.step`` times [s] over ``n`` steps of the bench's swing, massless leg."""
-    from softleg_control.control.controller import Controller, Status
+    from softleg_control.control.controller import Controller
     from softleg_control.manifold.embedding import fit_embedding
     from softleg_control.models.leg import LegModel
     model = LegModel()
     controller = Controller(model, fit_embedding(model, 4, 0.35), compiled=compiled)
-    samples = bench.swing_samples(model, n + 1)
-    controller.step(samples[0], 0)
-    times = np.empty(n)
-    clock = time.perf_counter_ns
-    for i in range(n):
-        start = clock()
-        out = controller.step(samples[i + 1], (i + 1) * 1_000_000)
-        times[i] = clock() - start
-        if out.status is not Status.OK:
-            raise RuntimeError(f'step {i}: {out.reason}')
-    return times * 1e-9
+    return bench.step_times(controller, bench.swing_samples(model, n + 1))
 
 
 def node_latencies(bench, n: int, fifo: bool) -> np.ndarray:
