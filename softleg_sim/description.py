@@ -54,12 +54,22 @@ from softleg_sim.stepping import SteppingCore, checked_command
 __all__ = ['EFFECTS', 'PUSH', 'FOOT_VALUES', 'RK4_STEP', 'FloatingMeasurement',
            'DescriptionSimulation']
 
-RK4_STEP = 1.0
+RK4_STEP = 2.5
 """Largest ``h omega_max`` of a fixed base's RK4 step (dimensionless), ``omega_max`` [rad/s] the
-fastest mode of its springs on its mass at the start (:func:`_fastest_spring_mode`): RK4 is
-stable on an undamped mode up to ``2 sqrt 2`` and keeps 99.4 % of its amplitude per step at 1.
-A stiff chain's fastest mode (the n-link tentacle's) would otherwise blow up within the default
-``max_substep``."""
+fastest mode of its springs on its mass at the start (:func:`_fastest_spring_mode`); a stiff
+chain's fastest mode (the n-link tentacle's) would otherwise blow up within the default
+``max_substep``.
+
+RK4 multiplies an undamped mode of frequency ``w`` by ``R(i y)``, ``y = h w``, ``|R|^2 = 1 -
+y^6/72 + y^8/576`` per step: stable up to ``y = 2 sqrt 2 = 2.83``. At 2.5 the fastest mode
+stays 12 % inside that bound, for its rise off the start pose (largest on the straight
+tentacle: 0.4-0.7 % lower at random 0.05 rad bends) and a profile's damping (which moves ``R``'s
+argument into the left half-plane, where RK4's region reaches further). There the scheme damps
+it (``|R| = 0.51`` per step: a mode no sensor sampled at the control rate resolves, as it
+already lost 0.6 % a step at ``y = 1``), while a mode 25 times slower (``y <= 0.1``: at 50 links,
+``h = 1/6`` ms, the modes up to 600 rad/s) keeps its energy to ``y^6/72 = 1.4e-8``
+and its phase to ``y^4/120 = 8e-7`` of a radian per step. Cost: ``ceil(dt omega_max / 2.5)``
+steps per period, 4 MuJoCo force evaluations each (6 instead of 15 steps at 50 links)."""
 
 
 def _fastest_spring_mode(model: DescriptionModel, q: np.ndarray) -> float:

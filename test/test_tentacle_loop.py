@@ -157,20 +157,61 @@ def test_the_pd_term_holds_the_tentacle_started_off_its_manifold(tentacle):
 
 def test_the_simulation_steps_within_the_fastest_mode():
     # omega_max of the 20 springs on the upright tentacle's mass: 3636.7 rad/s (the linear
-    # modes' 3635.2 with gravity); RK4_STEP 1 -> h <= 275 us, 4 steps per 1 ms period (one
-    # step of 1 ms, h omega = 3.6 > 2 sqrt 2, amplifies that mode 4.4-fold a step). Free, from
-    # rest at A/2 along the first mode: energy conserved to 1e-7 over 0.5 s.
+    # modes' 3635.2 with gravity); RK4_STEP 2.5 -> h <= 687 us, 2 steps per 1 ms period (h
+    # omega_max = 1.82 < 2 sqrt 2; one step of 1 ms, h omega = 3.6 > 2 sqrt 2, amplifies that
+    # mode 4.4-fold a step). Free, from rest at A/2 along the first mode: energy conserved to
+    # 1e-7 over 0.5 s (measured 4e-16 of E, 4e-13 of E - E*).
     model = load_description(tentacle_urdf(LINKS))
     rest = model.equilibrium()
     shape = model.mode(1).shape
     q0 = rest + 0.006 * shape / shape[0]
     sim = DescriptionSimulation(model, PlantEffects(), 1000.0,
                                 initial_state=(q0, np.zeros(LINKS)))
-    assert sim.substeps == math.ceil(1e-3 * 3636.67 / RK4_STEP) == 4
+    assert sim.substeps == math.ceil(1e-3 * 3636.67 / RK4_STEP) == 2
     start = sim.energy()
     for _ in range(500):
         sim.step()
     assert abs(sim.energy() - start) <= 1e-7 * abs(start)
+
+
+EXACT_PERIOD_50 = 2.82354
+"""Period [s] of the exact first normal mode of the 50-link tentacle at amplitude A = 0.004741
+rad on joint1 (tip 0.1 rad; ``nnm_family``, main at 36791c8, BENCHMARKS.md)."""
+
+
+def test_the_fifty_link_tentacle_steps_at_the_bound_and_keeps_its_first_mode():
+    # omega_max of the 50 springs: 14190.5 rad/s -> 6 RK4 steps per 1 ms period (h omega_max =
+    # 2.37 < 2 sqrt 2; 15 at the former bound h omega_max <= 1). Free, from rest at a = A/2
+    # along the linear first mode, over 3 s (just past 3/4 of a period):
+    # - the oscillation's energy E - E* (53 mJ) is kept to 1e-9 of itself (measured 4e-13:
+    #   the first mode at h omega_1 = 3.7e-4 loses (h omega_1)^6 / 72 per step: nothing);
+    # - the half period between the downward and the upward crossing of joint1 lies between
+    #   the exact normal mode's at A (2.82354 s: the tentacle softens) and the linear one's
+    #   (2 pi / omega_1 = 2.82458 s), within 1e-5 relative of T(a) = T_0 + (T(A) - T_0) / 4
+    #   (the amplitude's quadratic effect: 2.824318 s, T(A) given to 5e-6 s; the crossings'
+    #   linear interpolation errs by (omega_1 h)^2 / 8 of a 1 ms sample); measured 2.824323 s
+    #   (1.8e-6 off).
+    model = load_description(tentacle_urdf(50))
+    modes = model.linear_modes()
+    rest, shape = model.equilibrium(), modes.shapes[:, 0]
+    amplitude = TIP * abs(shape[0]) / abs(shape.sum())
+    q0 = rest + 0.5 * amplitude * shape / shape[0]
+    sim = DescriptionSimulation(model, PlantEffects(), 1000.0, initial_state=(q0, np.zeros(50)))
+    assert sim.substeps == math.ceil(1e-3 * 14190.5 / RK4_STEP) == 6
+    swing = sim.energy() - model.equilibrium_energy()
+    joint1 = []
+    while not sim.reached(3.0):
+        sim.step()
+        joint1.append(sim.state[0] - rest[0])
+    assert abs(sim.energy() - model.equilibrium_energy() - swing) <= 1e-9 * swing
+    x, t = np.array(joint1), 1e-3 * np.arange(1, len(joint1) + 1)
+    down = np.flatnonzero((x[:-1] > 0.0) & (x[1:] <= 0.0))
+    up = np.flatnonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))
+    assert down.size == 1 and up.size == 1
+    crossing = [t[i] + 1e-3 * x[i] / (x[i] - x[i + 1]) for i in (down[0], up[0])]
+    period, linear = 2.0 * (crossing[1] - crossing[0]), 2.0 * math.pi / modes.frequencies[0]
+    assert EXACT_PERIOD_50 < period < linear
+    assert period == pytest.approx(linear + 0.25 * (EXACT_PERIOD_50 - linear), rel=1e-5)
 
 
 def upward_crossings(t: np.ndarray, x: np.ndarray, period: float) -> np.ndarray:
