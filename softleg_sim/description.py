@@ -321,10 +321,7 @@ class DescriptionSimulation(SteppingCore):
         q, q_dot = self.plant.q, self.plant.q_dot
         if not math.isfinite(float(np.sum(q) + np.sum(q_dot))):
             raise StateError('the integration blew up (non-finite state)')
-        if not self.plant.floating:
-            self.model.check(q)
-            return
-        beyond = self.plant.joint_limits()
+        beyond = self.plant.joint_limits()   # a fixed base's are its coordinates'
         if beyond:
             raise SingularStateError(f'joints at or beyond a position limit: {beyond}')
 

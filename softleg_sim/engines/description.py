@@ -289,6 +289,9 @@ class MujocoDescription:
         self.base_link = m.body(int(max(base_bodies))).name if self.floating else None
         """The link the base joints move (the deepest body on them; None for a fixed base)."""
         self._base_body = int(max(base_bodies)) if self.floating else -1
+        self._lengthspring = m.tendon_lengthspring
+        """The model's ``tendon_lengthspring`` (ntendon, 2) [rad], a view kept: the bindings
+        make a new one per attribute read."""
         self.motor = np.zeros(len(robot.springs))
         """Motor displacements ``d`` [rad] in force, shape (m,)."""
         self.set_motor(self.motor)
@@ -313,9 +316,7 @@ class MujocoDescription:
     def set_motor(self, displacement: Sequence[float]) -> None:
         """Hold the motor displacements ``d`` [rad], shape (m,): spring lengths ``q0 + d``."""
         self.motor = np.array(displacement, dtype=float)
-        length = self._reference + self.motor
-        self.model.tendon_lengthspring[self._tendons, 0] = length
-        self.model.tendon_lengthspring[self._tendons, 1] = length
+        self._lengthspring[self._tendons] = (self._reference + self.motor)[:, None]
 
     def reset(self, q: Sequence[float], q_dot: Sequence[float]) -> None:
         """Set the state ``q`` [rad or m], ``q_dot`` (n,) at time 0 (the motor held).
