@@ -12,10 +12,11 @@ drive it as they drive the leg::
 
 The plant is :class:`softleg_sim.engines.description.MujocoDescription` (the description's
 bodies, its springs with the motor displacement as their reference shift, its joints' damping
-and friction, MuJoCo's RK4), started at rest at the model's equilibrium unless an initial state
-is given. The measurement is what ``/joint_states`` carries: the spring angles ``y = C q``
-[rad] (with the profile's sensor noise and quantization), their true rates [rad/s] and the
-spring torques ``k (q0 + d - y)`` [N m].
+and friction, MuJoCo's RK4; semi-implicit Euler for a stiff fixed base, :data:`EULER_STEP`),
+started at rest at the model's equilibrium unless an initial state is given. The measurement
+is what ``/joint_states`` carries: the spring angles ``y = C q`` [rad] (with the profile's
+sensor noise and quantization), their true rates [rad/s] and the spring torques ``k (q0 + d -
+y)`` [N m].
 
 Of the profile's effects the sensors' (``position_noise``, ``encoder_resolution``) apply, and
 ``damping`` as viscous damping on each spring angle (:data:`EFFECTS`; the leg's joints are its
@@ -51,25 +52,36 @@ from softleg_sim.engines.native import PlantEffects
 from softleg_sim.simulation import JointMeasurement
 from softleg_sim.stepping import SteppingCore, checked_command
 
-__all__ = ['EFFECTS', 'PUSH', 'FOOT_VALUES', 'RK4_STEP', 'FloatingMeasurement',
+__all__ = ['EFFECTS', 'PUSH', 'FOOT_VALUES', 'RK4_STEP', 'EULER_STEP', 'FloatingMeasurement',
            'DescriptionSimulation']
 
-RK4_STEP = 2.5
+RK4_STEP = 1.0
 """Largest ``h omega_max`` of a fixed base's RK4 step (dimensionless), ``omega_max`` [rad/s] the
-fastest mode of its springs on its mass at the start (:func:`_fastest_spring_mode`); a stiff
-chain's fastest mode (the n-link tentacle's) would otherwise blow up within the default
-``max_substep``.
+fastest mode of its springs on its mass at the start (:func:`_fastest_spring_mode`), ``h`` the
+``max_substep``: RK4 multiplies an undamped mode of frequency ``w`` by ``R(i y)``, ``y = h w``,
+``|R|^2 = 1 - y^6/72 + y^8/576`` per step (stable up to ``2 sqrt 2``), and at ``y <= 1`` keeps
+99.4 % of the fastest mode's amplitude per step. A stiffer fixed base (the n-link tentacle:
+``y`` 3.6 at 20 links, 14.2 at 50) steps by :data:`EULER_STEP` instead."""
 
-RK4 multiplies an undamped mode of frequency ``w`` by ``R(i y)``, ``y = h w``, ``|R|^2 = 1 -
-y^6/72 + y^8/576`` per step: stable up to ``y = 2 sqrt 2 = 2.83``. At 2.5 the fastest mode
-stays 12 % inside that bound, for its rise off the start pose (largest on the straight
-tentacle: 0.4-0.7 % lower at random 0.05 rad bends) and a profile's damping (which moves ``R``'s
-argument into the left half-plane, where RK4's region reaches further). There the scheme damps
-it (``|R| = 0.51`` per step: a mode no sensor sampled at the control rate resolves, as it
-already lost 0.6 % a step at ``y = 1``), while a mode 25 times slower (``y <= 0.1``: at 50 links,
-``h = 1/6`` ms, the modes up to 600 rad/s) keeps its energy to ``y^6/72 = 1.4e-8``
-and its phase to ``y^4/120 = 8e-7`` of a radian per step. Cost: ``ceil(dt omega_max / 2.5)``
-steps per period, 4 MuJoCo force evaluations each (6 instead of 15 steps at 50 links)."""
+EULER_STEP = 1.8
+"""Largest ``h omega_max`` of a stiff fixed base's step (dimensionless; one beyond
+:data:`RK4_STEP` at ``max_substep``): MuJoCo's semi-implicit Euler (``mj_Euler``: ``v += h
+a(q, v)``, then ``q += h v``), one force evaluation per step instead of RK4's four.
+
+Why, and the bound. Where ``omega_max`` sets the step, the step is far shorter than the slow
+modes need, and what matters is how the scheme treats the fast ones. Semi-implicit Euler is
+symplectic: on an undamped mode it rotates ``(q, v)`` with ``cos theta = 1 - y^2/2`` and keeps
+the energy ``1/2 (v^2 + w^2 q^2 - h w^2 q v)`` exactly, stable up to ``y = 2`` (1.8: 10 % inside
+it, for the fastest mode's rise off the start pose, largest on the straight tentacle, 0.4-0.7
+% lower at random 0.05 rad bends). So it loses no energy to the scheme: RK4 at its bound damped
+the tentacle's fast modes (``|R(2.5 i)| = 0.51`` a step; 1 - 0.994 a step at ``y = 1``: a free
+20-link tentacle 3 mrad off its rest in every mode lost 33 % of the energy off its first mode in
+0.3 s at ``y <= 1``, none here). The positions are Stormer-Verlet's (second order; a mode's
+frequency is off by ``y^2/24``, 3e-9 for the first mode at 50 links), the rates half a step
+behind them: the measured energy of a mode swings by ``+-y/2`` of itself about the kept one
+(1.4e-4 for the first mode at 50 links, ``h = 1/8`` ms) and a start from rest lags by ``h/2``.
+Cost: ``ceil(dt omega_max / 1.8)`` evaluations per period (8 at 50 links, against RK4's 60 at
+``y <= 1``)."""
 
 
 def _fastest_spring_mode(model: DescriptionModel, q: np.ndarray) -> float:
@@ -162,9 +174,10 @@ class DescriptionSimulation(SteppingCore):
         Kept for the stepping protocol [rad] (a fixed base does not fall: the joint limits end
         a run).
     max_substep : float
-        Longest MuJoCo RK4 step [s], > 0 (a floating base's at most
-        :data:`~softleg_sim.engines.mujoco.MAX_TIMESTEP`); the steps are shorter still where
-        the model's fastest linear mode asks for it (:data:`RK4_STEP`).
+        Longest MuJoCo step [s], > 0 (a floating base's at most
+        :data:`~softleg_sim.engines.mujoco.MAX_TIMESTEP`); a fixed base whose fastest spring
+        mode is beyond :data:`RK4_STEP` there steps by semi-implicit Euler, shorter still
+        (:data:`EULER_STEP`).
     friction : float
         A floating base's friction coefficient of the feet on the floor, > 0.
 
@@ -234,7 +247,10 @@ class DescriptionSimulation(SteppingCore):
                                  f'{q_dot.tolist()!r}')
         substep = self.max_substep
         if not self.plant.floating:
-            substep = min(substep, RK4_STEP / _fastest_spring_mode(model, q))
+            fastest = _fastest_spring_mode(model, q)
+            if substep * fastest > RK4_STEP:
+                self.plant.use_euler()
+                substep = min(substep, EULER_STEP / fastest)
         self._substeps = self.plant.substeps(self.dt, substep)
         self.plant.set_motor(self._command)
         self.plant.reset(q, q_dot)
@@ -242,8 +258,13 @@ class DescriptionSimulation(SteppingCore):
 
     @property
     def substeps(self) -> int:
-        """MuJoCo RK4 steps per control period."""
+        """MuJoCo steps per control period (RK4, or semi-implicit Euler: :attr:`integrator`)."""
         return self._substeps
+
+    @property
+    def integrator(self) -> str:
+        """``'rk4'``, or ``'euler'`` for a stiff fixed base (:data:`EULER_STEP`)."""
+        return self.plant.integrator
 
     @property
     def state(self) -> tuple[float, ...]:

@@ -22,7 +22,7 @@ from softleg_control.description.tentacle import tentacle_urdf
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models import model_from_parameters
 from softleg_control.models.description import load_description
-from softleg_sim.description import RK4_STEP, DescriptionSimulation
+from softleg_sim.description import EULER_STEP, RK4_STEP, DescriptionSimulation
 from softleg_sim.engines.native import PlantEffects
 from softleg_sim.loop import lockstep
 
@@ -121,23 +121,34 @@ def test_the_resolved_step_is_the_pd_law_on_the_resolved_state(tentacle):
     assert out.saturated == bool(np.any(np.abs(raw) > 0.5))
 
 
-def modal_energies(model, state) -> np.ndarray:
-    """Linear modal energies ``(omega_j^2 eta_j^2 + eta_dot_j^2) / 2`` [J] of ``(q, q_dot)``."""
+def modal_energies(model, state, h: float = 0.0) -> np.ndarray:
+    """Linear modal energies ``(w_j^2 eta_j^2 + eta_dot_j^2 - h w_j^2 eta_j eta_dot_j) / 2`` [J].
+
+    Of ``(q, q_dot)``; ``h`` [s] a semi-implicit Euler plant's step: the energy that scheme
+    keeps of each mode (:data:`softleg_sim.description.EULER_STEP`; its rates lag its positions
+    by half a step, so that the plain ``h = 0`` energy of a mode near its stability bound swings
+    by ``+-h w / 2`` of itself).
+    """
     modes = model.linear_modes()
     inverse = np.linalg.inv(modes.shapes)
     n = len(model.coordinates)
     eta = inverse @ (np.array(state[:n]) - model.equilibrium())
     eta_dot = inverse @ np.array(state[n:])
-    return 0.5 * (modes.frequencies ** 2 * eta ** 2 + eta_dot ** 2)
+    w2 = modes.frequencies ** 2
+    return 0.5 * (w2 * eta ** 2 + eta_dot ** 2 - h * w2 * eta * eta_dot)
 
 
 def test_the_pd_term_holds_the_tentacle_started_off_its_manifold(tentacle):
     # From rest at A/2 along the linear first mode plus 3 mrad of noise on every joint (every
     # mode excited), the PD term alone (no energy law) for 0.3 s: before, joint16 reached its
     # limit at 73 ms (RK4 steps of 0.2 ms: the loop, not the plant). The energy off the first
-    # mode is passive beyond the resolved modes and damped in them: it never exceeds its start
-    # (by 1e-6 for the coupling of the modes) and has lost a quarter by the end (two thirds
-    # left: measured 0.67); no command saturates (largest 0.26 rad; before, 0.5 from 10 ms on).
+    # mode (the energy the plant's semi-implicit Euler keeps, modal_energies) is passive beyond
+    # the resolved modes and damped in them: it never exceeds its start (by 1e-6 for the
+    # coupling of the modes), the resolved modes 2-5 keep below 1e-3 of theirs by the end
+    # (measured 4.3e-4), the passive ones never exceed theirs and keep 0.95-1 of it (measured
+    # 0.981: the coupling; the free chain keeps 0.983 of its off-mode energy); no command
+    # saturates (largest 0.26 rad; before, 0.5 from 10 ms on). Before the Euler plant, RK4 at h
+    # omega_max <= 1 took a third of the passive modes' energy itself in 0.3 s.
     model, embedding, amplitude = tentacle
     rest = model.equilibrium()
     shape = model.mode(1).shape
@@ -149,29 +160,40 @@ def test_the_pd_term_holds_the_tentacle_started_off_its_manifold(tentacle):
     steps = list(lockstep(sim, controller, model.joints, 0.3))
     assert sim.termination is None and len(steps) == 301
     assert all(s.output.status.name == 'OK' for s in steps[1:])
-    off = [modal_energies(model, s.state)[1:].sum() for s in steps]
+    assert sim.integrator == 'euler'
+    energies = np.array([modal_energies(model, s.state, sim.dt / sim.substeps)
+                         for s in steps])
+    off, resolved, passive = (energies[:, modes].sum(axis=1)
+                              for modes in (slice(1, None), slice(1, 5), slice(5, None)))
     assert max(off) <= (1.0 + 1e-6) * off[0], (max(off), off[0])
-    assert off[-1] <= 0.75 * off[0], (off[-1], off[0])
+    assert resolved[-1] <= 1e-3 * resolved[0], (resolved[-1], resolved[0])
+    assert max(passive) <= (1.0 + 1e-6) * passive[0]
+    assert 0.95 * passive[0] <= passive[-1], (passive[-1], passive[0])
     assert max(np.max(np.abs(s.output.command)) for s in steps) < 0.4
 
 
 def test_the_simulation_steps_within_the_fastest_mode():
     # omega_max of the 20 springs on the upright tentacle's mass: 3636.7 rad/s (the linear
-    # modes' 3635.2 with gravity); RK4_STEP 2.5 -> h <= 687 us, 2 steps per 1 ms period (h
-    # omega_max = 1.82 < 2 sqrt 2; one step of 1 ms, h omega = 3.6 > 2 sqrt 2, amplifies that
-    # mode 4.4-fold a step). Free, from rest at A/2 along the first mode: energy conserved to
-    # 1e-7 over 0.5 s (measured 4e-16 of E, 4e-13 of E - E*).
+    # modes' 3635.2 with gravity): beyond RK4_STEP at 1 ms (RK4 at h omega = 3.6 > 2 sqrt 2
+    # would amplify that mode 4.4-fold a step), so semi-implicit Euler at EULER_STEP 1.8 -> h
+    # <= 495 us, 3 steps per 1 ms period (h omega_max = 1.21 < 2). Free, from rest at A/2 along
+    # the first mode for 0.5 s: the energy E - E* (9.3 mJ) swings by at most h omega_1 of
+    # itself (+-h omega_1 / 2 about the kept one, h omega_1 = 1.16e-3; measured 5.8e-4).
     model = load_description(tentacle_urdf(LINKS))
     rest = model.equilibrium()
     shape = model.mode(1).shape
     q0 = rest + 0.006 * shape / shape[0]
     sim = DescriptionSimulation(model, PlantEffects(), 1000.0,
                                 initial_state=(q0, np.zeros(LINKS)))
-    assert sim.substeps == math.ceil(1e-3 * 3636.67 / RK4_STEP) == 2
-    start = sim.energy()
+    assert 1e-3 * 3636.67 > RK4_STEP and sim.integrator == 'euler'
+    assert sim.substeps == math.ceil(1e-3 * 3636.67 / EULER_STEP) == 3
+    start, rest_energy = sim.energy(), model.equilibrium_energy()
+    swing = []
     for _ in range(500):
         sim.step()
-    assert abs(sim.energy() - start) <= 1e-7 * abs(start)
+        swing.append(sim.energy() - start)
+    omega_h = model.linear_modes().frequencies[0] * 1e-3 / 3
+    assert np.max(np.abs(swing)) <= omega_h * (start - rest_energy)
 
 
 EXACT_PERIOD_50 = 2.82354
@@ -180,30 +202,33 @@ rad on joint1 (tip 0.1 rad; ``nnm_family``, main at 36791c8, BENCHMARKS.md)."""
 
 
 def test_the_fifty_link_tentacle_steps_at_the_bound_and_keeps_its_first_mode():
-    # omega_max of the 50 springs: 14190.5 rad/s -> 6 RK4 steps per 1 ms period (h omega_max =
-    # 2.37 < 2 sqrt 2; 15 at the former bound h omega_max <= 1). Free, from rest at a = A/2
-    # along the linear first mode, over 3 s (just past 3/4 of a period):
-    # - the oscillation's energy E - E* (53 mJ) is kept to 1e-9 of itself (measured 4e-13:
-    #   the first mode at h omega_1 = 3.7e-4 loses (h omega_1)^6 / 72 per step: nothing);
+    # omega_max of the 50 springs: 14190.5 rad/s -> 8 semi-implicit Euler steps per 1 ms
+    # period (h omega_max = 1.77 < 2; RK4 took 15 steps of 4 evaluations at h omega_max <= 1).
+    # Free, from rest at a = A/2 along the linear first mode, over 3 s (past 3/4 of a period):
+    # - the oscillation's energy E - E* (53 mJ) swings by at most h omega_1 = 2.8e-4 of itself
+    #   (the rates half a step behind the positions; measured 1.4e-4 at every 10th step);
     # - the half period between the downward and the upward crossing of joint1 lies between
     #   the exact normal mode's at A (2.82354 s: the tentacle softens) and the linear one's
     #   (2 pi / omega_1 = 2.82458 s), within 1e-5 relative of T(a) = T_0 + (T(A) - T_0) / 4
     #   (the amplitude's quadratic effect: 2.824318 s, T(A) given to 5e-6 s; the crossings'
-    #   linear interpolation errs by (omega_1 h)^2 / 8 of a 1 ms sample); measured 2.824323 s
-    #   (1.8e-6 off).
+    #   linear interpolation errs by (omega_1 h)^2 / 8 of a 1 ms sample, the start's lag of
+    #   h/2 moves both alike); measured 2.824323 s (1.8e-6 off).
     model = load_description(tentacle_urdf(50))
     modes = model.linear_modes()
     rest, shape = model.equilibrium(), modes.shapes[:, 0]
     amplitude = TIP * abs(shape[0]) / abs(shape.sum())
     q0 = rest + 0.5 * amplitude * shape / shape[0]
     sim = DescriptionSimulation(model, PlantEffects(), 1000.0, initial_state=(q0, np.zeros(50)))
-    assert sim.substeps == math.ceil(1e-3 * 14190.5 / RK4_STEP) == 6
-    swing = sim.energy() - model.equilibrium_energy()
-    joint1 = []
+    assert sim.integrator == 'euler'
+    assert sim.substeps == math.ceil(1e-3 * 14190.5 / EULER_STEP) == 8
+    start = sim.energy()
+    swing = start - model.equilibrium_energy()
+    joint1, drift = [], []
     while not sim.reached(3.0):
         sim.step()
         joint1.append(sim.state[0] - rest[0])
-    assert abs(sim.energy() - model.equilibrium_energy() - swing) <= 1e-9 * swing
+        drift.append(sim.energy() - start)
+    assert np.max(np.abs(drift)) <= modes.frequencies[0] * 1.25e-4 * swing
     x, t = np.array(joint1), 1e-3 * np.arange(1, len(joint1) + 1)
     down = np.flatnonzero((x[:-1] > 0.0) & (x[1:] <= 0.0))
     up = np.flatnonzero((x[:-1] < 0.0) & (x[1:] >= 0.0))

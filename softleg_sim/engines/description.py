@@ -16,7 +16,8 @@ its rigid bodies are the model's; on top of them it adds what the model leaves o
 - the profile's viscous damping ``c_v`` [N m s/rad] on each spring angle, the tendon's
   ``damping`` (the force ``-c_v C^T C q_dot``: as the leg's ``effects.damping`` on its joints,
   which are its springs; :meth:`MujocoDescription.set_spring_damping`);
-- gravity along -z, MuJoCo's RK4 integrator.
+- gravity along -z, MuJoCo's RK4 integrator (semi-implicit Euler where the simulation asks
+  for it: :meth:`MujocoDescription.use_euler`, a stiff fixed base).
 
 A fixed base has no ground: contacts, joint limits and equality constraints stay off, as in
 the model; a joint at or beyond a position limit ends the run instead
@@ -296,6 +297,8 @@ class MujocoDescription:
         """Motor displacements ``d`` [rad] in force, shape (m,)."""
         self.set_motor(self.motor)
         self._push = (0.0, 0.0, 0.0, 0.0)   # (start [s], end [s], F_x [N], F_z [N])
+        self.integrator = 'rk4'
+        """``'rk4'`` (MuJoCo's RK4), or ``'euler'`` (semi-implicit Euler: :meth:`use_euler`)."""
 
     def __repr__(self) -> str:
         return f'MujocoDescription({self.description!r})'
@@ -308,6 +311,19 @@ class MujocoDescription:
         pushed; ``end <= start``: no push.
         """
         self._push = (float(start), float(end), float(force_x), float(force_z))
+
+    def use_euler(self) -> None:
+        """Step a fixed base by MuJoCo's semi-implicit Euler (``mj_Euler``) from now on.
+
+        Raises
+        ------
+        ParameterError
+            For a floating base (its contacts keep RK4).
+        """
+        if self.floating:
+            raise ParameterError('a floating base steps by RK4 (its contacts)')
+        self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        self.integrator = 'euler'
 
     def set_spring_damping(self, damping: float) -> None:
         """Viscous damping ``c_v`` [N m s/rad] >= 0 on every spring angle, from the next step."""
@@ -358,12 +374,14 @@ class MujocoDescription:
         return [f'{joints[self._kept[i]].name} = {x[i]!r}' for i in out]
 
     def advance(self, h: float, n: int) -> None:
-        """Integrate ``n`` MuJoCo RK4 steps of length ``h`` [s], the motor held.
+        """Integrate ``n`` MuJoCo steps of length ``h`` [s] (:attr:`integrator`), the motor held.
 
-        ``mj_step``'s RK4 without its checks, so that the data end at the forward dynamics of
-        the new state (the feet's forces are the new state's, no second forward to read them):
-        the forward dynamics from the velocity stage on (the motor shifts the springs' lengths,
-        passive forces), then per step ``mj_RungeKutta`` and ``mj_forward`` of its end.
+        ``mj_step`` without its checks (which would reset a blown-up state instead of letting
+        the simulation end the run), so that the data end at the forward dynamics of the new
+        state (the feet's forces are the new state's, no second forward to read them): the
+        forward dynamics from the velocity stage on (the motor shifts the springs' lengths,
+        passive forces), then per step ``mj_RungeKutta`` (or ``mj_Euler``) and ``mj_forward``
+        of its end.
 
         Raises
         ------
@@ -377,7 +395,15 @@ class MujocoDescription:
                                      f's (the friction damping of the contacts), got {h!r}')
             self.model.opt.timestep = self._timestep = h
         model, data = self.model, self.data
-        runge_kutta, forward = mujoco.mj_RungeKutta, mujoco.mj_forward
+        forward = mujoco.mj_forward
+        if self.integrator == 'euler':   # a fixed base: no push
+            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_POS, 1)
+            euler = mujoco.mj_Euler
+            for _ in range(n):
+                euler(model, data)
+                forward(model, data)
+            return
+        runge_kutta = mujoco.mj_RungeKutta
         start, end, force_x, force_z = self._push
         pushing = end > start and data.time + n * h > start and data.time < end
         if pushing:
