@@ -124,6 +124,9 @@ class DescriptionModel(MechanicalModel):
         self._upper = np.array([j.upper for j in robot.joints])
         self._lower_floats, self._upper_floats = self._lower.tolist(), self._upper.tolist()
         dof = robot.dof
+        self._qpos_at, self._dof_at = _contiguous(robot.qpos), _contiguous(dof)
+        """``robot.qpos`` and ``robot.dof`` as slices where they are contiguous (a chain's):
+        the fixed-base float paths write MuJoCo's arrays through them."""
         self._dof_order = (None if np.array_equal(dof, np.arange(nv)) else np.ix_(dof, dof))
         """Rows and columns of MuJoCo's M in description order (None: the same order)."""
         self._last_mass: tuple[tuple[float, ...] | None, np.ndarray | None] = (None, None)
@@ -596,8 +599,8 @@ class DescriptionModel(MechanicalModel):
         last_q, last = self._last_mass
         if q == last_q:
             return last
-        robot, data, model = self.robot, self._data, self.robot.model
-        data.qpos[robot.qpos] = q
+        data, model = self._data, self.robot.model
+        data.qpos[self._qpos_at] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
@@ -626,13 +629,13 @@ class DescriptionModel(MechanicalModel):
         if self._floating or not _floats(n, q, q_dot):
             return super().energy(q, q_dot)
         robot, data, model = self.robot, self._data, self.robot.model
-        position = np.array(q)
-        data.qpos[robot.qpos] = position
+        data.qpos[self._qpos_at] = q
+        position = data.qpos[self._qpos_at]   # q as floats (a view where it is a slice)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_crb(model, data)
         rates, momentum = self._rates, self._momentum
-        rates[robot.dof] = q_dot
+        rates[self._dof_at] = q_dot
         mujoco.mj_mulM(model, data, momentum, rates)
         if not self._springs_on_coordinates:
             position = robot.spring_matrix @ position
@@ -830,6 +833,13 @@ def _floats(n: int, *vectors) -> bool:
         if not _FLOAT_TYPES.issuperset(map(type, v)) or not math.isfinite(sum(v)):
             return False
     return True
+
+
+def _contiguous(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` (ints) as the slice of the same entries where they run by one, else itself."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def load_description(source, springs=None) -> DescriptionModel:
