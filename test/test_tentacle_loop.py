@@ -6,8 +6,9 @@ filter, 1 kHz) lost: its linear modes reach 3635 rad/s, far above the filter's c
 rad/s) and the control rate, and a PD term on all of them ran the tentacle into a joint limit
 within 73 ms of a start 3 mrad off its manifold (0.07 to 0.23 s from rest with the energy law);
 the 5- and 10-link tentacles held. The controller now acts on the modes the filter resolves
-(:func:`~softleg_control.control.controller.resolved_projection`) and the simulation takes RK4
-steps short enough for the fastest mode (:data:`softleg_sim.description.RK4_STEP`).
+(:func:`~softleg_control.control.controller.resolved_projection`) and the simulation steps by
+semi-implicit Euler short enough for the fastest mode (:data:`softleg_sim.description.EULER_STEP`:
+the fixed base beyond RK4's step, :data:`~softleg_sim.description.RK4_STEP`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ import numpy as np
 import pytest
 
 from softleg_control.control.controller import Controller, ControllerGains, resolved_projection
+from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.description.tentacle import tentacle_urdf
+from softleg_control.errors import ParameterError
 from softleg_control.manifold.embedding import fit_embedding
 from softleg_control.models import model_from_parameters
 from softleg_control.models.description import load_description
@@ -194,6 +197,19 @@ def test_the_simulation_steps_within_the_fastest_mode():
         swing.append(sim.energy() - start)
     omega_h = model.linear_modes().frequencies[0] * 1e-3 / 3
     assert np.max(np.abs(swing)) <= omega_h * (start - rest_energy)
+
+
+def test_only_a_stiff_fixed_base_steps_by_euler():
+    # The 3-link tentacle's fastest spring mode, 188 rad/s, gives h omega_max = 0.19 <=
+    # RK4_STEP at the 1 ms max_substep: RK4, one step a period (the plant before). A floating
+    # base (the planar quadruped, feet on the floor) keeps RK4 whatever its springs, and its
+    # plant refuses Euler in one line.
+    sim = DescriptionSimulation(load_description(tentacle_urdf(3)), PlantEffects(), 1000.0)
+    assert (sim.integrator, sim.substeps) == ('rk4', 1)
+    sim = DescriptionSimulation(load_description(quadruped_urdf()), PlantEffects(), 1000.0)
+    assert sim.integrator == 'rk4'
+    with pytest.raises(ParameterError, match='a floating base steps by RK4'):
+        sim.plant.use_euler()
 
 
 EXACT_PERIOD_50 = 2.82354
