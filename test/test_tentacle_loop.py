@@ -221,8 +221,8 @@ def test_the_fifty_link_tentacle_steps_at_the_bound_and_keeps_its_first_mode():
     # omega_max of the 50 springs: 14190.5 rad/s -> 8 semi-implicit Euler steps per 1 ms
     # period (h omega_max = 1.77 < 2; RK4 took 15 steps of 4 evaluations at h omega_max <= 1).
     # Free, from rest at a = A/2 along the linear first mode, over 3 s (past 3/4 of a period):
-    # - the oscillation's energy E - E* (53 mJ) swings by at most h omega_1 = 2.8e-4 of itself
-    #   (the rates half a step behind the positions; measured 1.4e-4 at every 10th step);
+    # - the oscillation's energy E - E* (52 mJ) swings by at most h omega_1 = 2.8e-4 of itself
+    #   (the rates half a step behind the positions; measured 1.39e-4);
     # - the half period between the downward and the upward crossing of joint1 lies between
     #   the exact normal mode's at A (2.82354 s: the tentacle softens) and the linear one's
     #   (2 pi / omega_1 = 2.82458 s), within 1e-5 relative of T(a) = T_0 + (T(A) - T_0) / 4
