@@ -137,7 +137,7 @@ def held_loop(model, embedding, amplitude: float, seconds: float, exact: float |
     return row
 
 
-def measure(links: int, family: bool, loop: float) -> dict[str, tuple[float, float]]:
+def measure(links: int, family: bool, loop: float = 0.0) -> dict[str, tuple[float, float]]:
     """The parts' ``(wall, CPU)`` times [s] for ``links`` (module docstring), printed."""
     text = tentacle_urdf(links)
     model, load = timed(load_description, text)
