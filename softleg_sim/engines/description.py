@@ -377,11 +377,12 @@ class MujocoDescription:
         """Integrate ``n`` MuJoCo steps of length ``h`` [s] (:attr:`integrator`), the motor held.
 
         ``mj_step`` without its checks (which would reset a blown-up state instead of letting
-        the simulation end the run), so that the data end at the forward dynamics of the new
+        the simulation end the run). RK4: the data end at the forward dynamics of the new
         state (the feet's forces are the new state's, no second forward to read them): the
         forward dynamics from the velocity stage on (the motor shifts the springs' lengths,
-        passive forces), then per step ``mj_RungeKutta`` (or ``mj_Euler``) and ``mj_forward``
-        of its end.
+        passive forces), then per step ``mj_RungeKutta`` and ``mj_forward`` of its end. Euler
+        (a fixed base, whose positions and rates alone are read): per step ``mj_forward`` and
+        ``mj_Euler``, one force evaluation each.
 
         Raises
         ------
@@ -396,12 +397,11 @@ class MujocoDescription:
             self.model.opt.timestep = self._timestep = h
         model, data = self.model, self.data
         forward = mujoco.mj_forward
-        if self.integrator == 'euler':   # a fixed base: no push
-            mujoco.mj_forwardSkip(model, data, mujoco.mjtStage.mjSTAGE_POS, 1)
+        if self.integrator == 'euler':   # a fixed base: no push, no forces read after a step
             euler = mujoco.mj_Euler
             for _ in range(n):
-                euler(model, data)
                 forward(model, data)
+                euler(model, data)
             return
         runge_kutta = mujoco.mj_RungeKutta
         start, end, force_x, force_z = self._push
