@@ -43,7 +43,9 @@ softleg_simulator:
     duration: 0.0
     lockstep_timeout: 0.5
     displacement_limit: 1.0
-    max_substep: 0.001
+    max_substep: 0.001        # longest MuJoCo step [s]; a stiff fixed base (its fastest spring
+                              # mode beyond h omega = 1) steps shorter, by semi-implicit Euler
+                              # (softleg_sim.description.EULER_STEP: the n-link tentacle)
     joint_state_topic: /joint_states
     command_topic: /motor_displacement_controller/commands
 
