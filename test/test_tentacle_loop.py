@@ -273,9 +273,10 @@ def test_the_first_mode_rises_from_rest_and_holds_its_band(tentacle):
     # band E - E* = dE (1 +- 2 %), dE = (omega_1 A / |v_1|)^2 / 2 = 0.034177 J the linear mode's
     # of A = 0.011521 rad on joint1 (tip 0.1 rad), from rest for 10 s. Held over the last three
     # cycles: half the swing of joint1 within 5 % of A (the band's +-2 % in energy is +-1 % in
-    # amplitude; measured +1.6 %), the period within 2 % of the exact normal mode's of amplitude A,
-    # 1.79950 s (nnm_family, main at 36791c8: its energy E - E* = 0.034192 J lies in the band;
-    # the linear 2 pi / omega_1 is 1.80016 s), measured -0.25 %.
+    # amplitude; measured +4.1 %, +4.0 % on the RK4 plant before), the period within 2 % of the
+    # exact normal mode's of amplitude A, 1.79950 s (nnm_family, main at 36791c8: its energy
+    # E - E* = 0.034192 J lies in the band; the linear 2 pi / omega_1 is 1.80016 s), measured
+    # -0.16 % (-0.22 % before).
     model, embedding, amplitude = tentacle
     modes = model.linear_modes()
     omega, shape = modes.frequencies[0], modes.shapes[:, 0]
