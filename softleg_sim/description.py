@@ -340,7 +340,7 @@ class DescriptionSimulation(SteppingCore):
 
     def _check(self) -> None:
         q, q_dot = self.plant.q, self.plant.q_dot
-        if not math.isfinite(float(np.sum(q) + np.sum(q_dot))):
+        if not math.isfinite(float(q.sum() + q_dot.sum())):
             raise StateError('the integration blew up (non-finite state)')
         beyond = self.plant.joint_limits()   # a fixed base's are its coordinates'
         if beyond:

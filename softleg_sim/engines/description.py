@@ -369,7 +369,10 @@ class MujocoDescription:
     def joint_limits(self) -> list[str]:
         """The plant's joints at or beyond a position limit, as ``name = value`` texts."""
         x = self.joints()
-        out = np.flatnonzero(~((self._lower < x) & (x < self._upper)))
+        inside = (self._lower < x) & (x < self._upper)
+        if inside.all():
+            return []
+        out = np.flatnonzero(~inside)
         joints = self.description.robot.joints
         return [f'{joints[self._kept[i]].name} = {x[i]!r}' for i in out]
 
