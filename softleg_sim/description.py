@@ -73,15 +73,15 @@ modes need, and what matters is how the scheme treats the fast ones. Semi-implic
 symplectic: on an undamped mode it rotates ``(q, v)`` with ``cos theta = 1 - y^2/2`` and keeps
 the energy ``1/2 (v^2 + w^2 q^2 - h w^2 q v)`` exactly, stable up to ``y = 2`` (1.8: 10 % inside
 it, for the fastest mode's rise off the start pose, largest on the straight tentacle, 0.4-0.7
-% lower at random 0.05 rad bends). So it loses no energy to the scheme: RK4 at its bound damped
-the tentacle's fast modes (``|R(2.5 i)| = 0.51`` a step; 1 - 0.994 a step at ``y = 1``: a free
-20-link tentacle 3 mrad off its rest in every mode lost 33 % of the energy off its first mode in
-0.3 s at ``y <= 1``, none here). The positions are Stormer-Verlet's (second order; a mode's
-frequency is off by ``y^2/24``, 3e-9 for the first mode at 50 links), the rates half a step
-behind them: the measured energy of a mode swings by ``+-y/2`` of itself about the kept one
-(1.4e-4 for the first mode at 50 links, ``h = 1/8`` ms) and a start from rest lags by ``h/2``.
-Cost: ``ceil(dt omega_max / 1.8)`` evaluations per period (8 at 50 links, against RK4's 60 at
-``y <= 1``)."""
+% lower at random 0.05 rad bends). So no energy is lost to the scheme, where RK4 damps the fast
+modes (``|R(i y)|`` 0.994 a step at ``y = 1``, 0.51 at 2.5): a free 20-link tentacle 3 mrad off
+its rest in every mode lost 33 % of the energy off its first mode in 0.3 s to RK4 at ``y <=
+1``, and keeps 98.3 % of it here (the rest exchanged with the first mode). The positions are
+Stormer-Verlet's (second order; a mode's frequency is off by ``y^2/24``, 3e-9 for the first
+mode at 50 links), the rates half a step behind them: the measured energy of a mode swings by
+``+-y/2`` of itself about the kept one (1.4e-4 for the first mode at 50 links, ``h = 1/8`` ms)
+and a start from rest lags by ``h/2``. Cost: ``ceil(dt omega_max / 1.8)`` evaluations per
+period (8 at 50 links, against RK4's 60 at ``y <= 1``)."""
 
 
 def _fastest_spring_mode(model: DescriptionModel, q: np.ndarray) -> float:
