@@ -16,7 +16,8 @@ its rigid bodies are the model's; on top of them it adds what the model leaves o
 - the profile's viscous damping ``c_v`` [N m s/rad] on each spring angle, the tendon's
   ``damping`` (the force ``-c_v C^T C q_dot``: as the leg's ``effects.damping`` on its joints,
   which are its springs; :meth:`MujocoDescription.set_spring_damping`);
-- gravity along -z, MuJoCo's RK4 integrator.
+- gravity along -z, MuJoCo's RK4 integrator (semi-implicit Euler where the simulation asks
+  for it: :meth:`MujocoDescription.use_euler`, a stiff fixed base).
 
 A fixed base has no ground: contacts, joint limits and equality constraints stay off, as in
 the model; a joint at or beyond a position limit ends the run instead
@@ -289,10 +290,15 @@ class MujocoDescription:
         self.base_link = m.body(int(max(base_bodies))).name if self.floating else None
         """The link the base joints move (the deepest body on them; None for a fixed base)."""
         self._base_body = int(max(base_bodies)) if self.floating else -1
+        self._lengthspring = m.tendon_lengthspring
+        """The model's ``tendon_lengthspring`` (ntendon, 2) [rad], a view kept: the bindings
+        make a new one per attribute read."""
         self.motor = np.zeros(len(robot.springs))
         """Motor displacements ``d`` [rad] in force, shape (m,)."""
         self.set_motor(self.motor)
         self._push = (0.0, 0.0, 0.0, 0.0)   # (start [s], end [s], F_x [N], F_z [N])
+        self.integrator = 'rk4'
+        """``'rk4'`` (MuJoCo's RK4), or ``'euler'`` (semi-implicit Euler: :meth:`use_euler`)."""
 
     def __repr__(self) -> str:
         return f'MujocoDescription({self.description!r})'
@@ -306,6 +312,19 @@ class MujocoDescription:
         """
         self._push = (float(start), float(end), float(force_x), float(force_z))
 
+    def use_euler(self) -> None:
+        """Step a fixed base by MuJoCo's semi-implicit Euler (``mj_Euler``) from now on.
+
+        Raises
+        ------
+        ParameterError
+            For a floating base (its contacts keep RK4).
+        """
+        if self.floating:
+            raise ParameterError('a floating base steps by RK4 (its contacts)')
+        self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        self.integrator = 'euler'
+
     def set_spring_damping(self, damping: float) -> None:
         """Viscous damping ``c_v`` [N m s/rad] >= 0 on every spring angle, from the next step."""
         self.model.tendon_damping[self._tendons] = damping
@@ -313,9 +332,7 @@ class MujocoDescription:
     def set_motor(self, displacement: Sequence[float]) -> None:
         """Hold the motor displacements ``d`` [rad], shape (m,): spring lengths ``q0 + d``."""
         self.motor = np.array(displacement, dtype=float)
-        length = self._reference + self.motor
-        self.model.tendon_lengthspring[self._tendons, 0] = length
-        self.model.tendon_lengthspring[self._tendons, 1] = length
+        self._lengthspring[self._tendons] = (self._reference + self.motor)[:, None]
 
     def reset(self, q: Sequence[float], q_dot: Sequence[float]) -> None:
         """Set the state ``q`` [rad or m], ``q_dot`` (n,) at time 0 (the motor held).
@@ -352,17 +369,23 @@ class MujocoDescription:
     def joint_limits(self) -> list[str]:
         """The plant's joints at or beyond a position limit, as ``name = value`` texts."""
         x = self.joints()
-        out = np.flatnonzero(~((self._lower < x) & (x < self._upper)))
+        inside = (self._lower < x) & (x < self._upper)
+        if inside.all():
+            return []
+        out = np.flatnonzero(~inside)
         joints = self.description.robot.joints
         return [f'{joints[self._kept[i]].name} = {x[i]!r}' for i in out]
 
     def advance(self, h: float, n: int) -> None:
-        """Integrate ``n`` MuJoCo RK4 steps of length ``h`` [s], the motor held.
+        """Integrate ``n`` MuJoCo steps of length ``h`` [s] (:attr:`integrator`), the motor held.
 
-        ``mj_step``'s RK4 without its checks, so that the data end at the forward dynamics of
-        the new state (the feet's forces are the new state's, no second forward to read them):
-        the forward dynamics from the velocity stage on (the motor shifts the springs' lengths,
-        passive forces), then per step ``mj_RungeKutta`` and ``mj_forward`` of its end.
+        ``mj_step`` without its checks (which would reset a blown-up state instead of letting
+        the simulation end the run). RK4: the data end at the forward dynamics of the new
+        state (the feet's forces are the new state's, no second forward to read them): the
+        forward dynamics from the velocity stage on (the motor shifts the springs' lengths,
+        passive forces), then per step ``mj_RungeKutta`` and ``mj_forward`` of its end. Euler
+        (a fixed base, whose positions and rates alone are read): per step ``mj_forward`` and
+        ``mj_Euler``, one force evaluation each.
 
         Raises
         ------
@@ -376,7 +399,14 @@ class MujocoDescription:
                                      f's (the friction damping of the contacts), got {h!r}')
             self.model.opt.timestep = self._timestep = h
         model, data = self.model, self.data
-        runge_kutta, forward = mujoco.mj_RungeKutta, mujoco.mj_forward
+        forward = mujoco.mj_forward
+        if self.integrator == 'euler':   # a fixed base: no push, no forces read after a step
+            euler = mujoco.mj_Euler
+            for _ in range(n):
+                forward(model, data)
+                euler(model, data)
+            return
+        runge_kutta = mujoco.mj_RungeKutta
         start, end, force_x, force_z = self._push
         pushing = end > start and data.time + n * h > start and data.time < end
         if pushing:
