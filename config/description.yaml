@@ -14,8 +14,8 @@ softleg_controller:
     use_sim_time: true
     robot: description
     regulator: adaptive
-    adaptation_kp: 2.0        # [N m/J]
-    adaptation_ki: 1.5        # [N m/(J s)]
+    # adaptation_kp, adaptation_ki: the model's (a floating base's 50 and 5, sized for its
+    # small body-mode energies: models/description/model.py) or the law's 2 and 1.5
     alpha_max: 10.0           # [N m]
     kp: 400.0                 # PD onto the manifold, through M(q) [1/s^2], on the linear modes
     kd: 40.0                  # [1/s]      up to 2 pi velocity_cutoff_hz (resolved_projection)

@@ -25,12 +25,20 @@ from softleg_control.models.description.read import (
     read_text,
 )
 
-__all__ = ['DescriptionModel', 'load_description']
+__all__ = ['DescriptionModel', 'FLOATING_ADAPTATION', 'load_description']
 
 _IK_TOL = 1e-14        # foot position error of the inverse kinematics [m]
 _IK_ITERATIONS = 50
 _UNREACHABLE = 1e30    # potential [J] the equilibrium's start search gives unreachable states
 _HESSIAN_STEP = 1e-4   # step [rad or m] of the start search's first Hessian
+
+FLOATING_ADAPTATION = {'adaptation_kp': 50.0, 'adaptation_ki': 5.0}
+"""A floating base's adaptive gains [N/J or N m/J, N/(J s) or N m/(J s)]
+(:mod:`~softleg_control.control.adaptive`). Its body modes carry tens of mJ at their targets
+and push with ``c = <|theta_dot|> ~ (2/pi) omega A``, 0.06-0.08 m/s for a few mm of heave:
+the leg's 2 and 1.5 (``c ~ 0.33 rad/s``) leave the energy loop ``s^2 + c k_P s + c k_I`` at
+0.35 rad/s with damping ratio 0.23 (the planar quadruped's 1 cm heave 20 % high after 15 s),
+these at ``c k_P ~ 3-4 1/s``, still 3-8 times slower than the modes (12-31 rad/s)."""
 
 # ----------------------------------------------------------------------- the model
 
@@ -230,7 +238,8 @@ class DescriptionModel(MechanicalModel):
         return tuple(efforts)
 
     def controller_defaults(self) -> dict[str, Any]:
-        """``max_joint_angle`` [rad] beyond every spring angle the joint limits allow.
+        """``max_joint_angle`` [rad] beyond every spring angle the joint limits allow; a
+        floating base's adaptive gains too (:data:`FLOATING_ADAPTATION`).
 
         A spring's angle ``y_i = sum_j c_ij q_j`` stays within ``sum_j |c_ij| max(|lower_j|,
         |upper_j|)``; the controller's garbage bound is the largest of these (at least the
@@ -240,7 +249,10 @@ class DescriptionModel(MechanicalModel):
         spans = np.abs(self.robot.spring_matrix)
         weighted = np.multiply(spans, reach, out=np.zeros_like(spans), where=spans > 0.0)
         bound = float(np.max(weighted.sum(axis=1)))   # inf * 0 never taken: no NaN
-        return {'max_joint_angle': max(2.0 * math.pi, bound)} if math.isfinite(bound) else {}
+        defaults = dict(FLOATING_ADAPTATION) if self._floating else {}
+        if math.isfinite(bound):
+            defaults['max_joint_angle'] = max(2.0 * math.pi, bound)
+        return defaults
 
     # ------------------------------------------------------------------ validation
 
