@@ -36,7 +36,7 @@ def test_block_inverse_kinematics_equal_the_general_newton(model):
     # the per-foot solve is the least-squares Newton step of the whole: both converge to the
     # feet's 1e-14 m, so the joints agree to ~1e-14 m / 0.1 m lever (1e-12 leaves margin) and
     # A = d(joints)/dq, a product of the same Jacobians, to 1e-10 relative.
-    assert model._square and len(model._chains) == 4
+    assert model._kept[2].sum() == 0 and len(model._chains) == 4
     general = load_description(SHIPPED)
     general._chains = None                   # the least-squares path over every leg joint
     for q in _poses(model, 20, 5e-3).T:

@@ -62,3 +62,65 @@ def test_heave_from_rest_is_held_with_the_feet_down():
     assert abs(period / (2.0 * math.pi / HEAVE) - 1.0) < 0.01, period
     # every foot on the floor (9.4 N each at rest, +-30 % by the heave) and within 1 mm
     assert lowest > 5.0 and drift < 1e-3, (lowest, drift)
+
+
+def _read(bag: Path) -> dict[str, list]:
+    """``{topic: [(bag time, message)]}`` of the bag."""
+    from rosbags.highlevel import AnyReader
+
+    from softleg_control.bags.codec import jazzy_typestore
+
+    messages: dict[str, list] = {}
+    with AnyReader([bag], default_typestore=jazzy_typestore()) as reader:
+        for connection, t, raw in reader.messages():
+            messages.setdefault(connection.topic, []).append(
+                (t, reader.deserialize(raw, connection.msgtype)))
+    return messages
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_heave_on_ros_is_the_headless_run_with_every_link_in_tf(tmp_path):
+    # softleg-experiment on both backends, 0.4 s of the 3 mm heave from rest with the REPORT's
+    # settings: the ROS lockstep nodes run the headless loop's cores in its order, so the
+    # joint states and commands are the headless bag's to the bit; the ROS bag holds a joint
+    # state, a /body/odometry and a command at each of the 401 stamps, and /tf at 100 Hz
+    # (41) carrying every link of the description, whose chain from odom to base_link is the
+    # odometry's pose of that stamp (the floating base's six joints composed: 1e-12).
+    from softleg_control.description.urdf import Transform
+    from softleg_control.models.description import load_description
+    from softleg_sim.tools.experiment_cli import main
+
+    common = ['--robot-description', str(SHIPPED), '--mode', '4', '--amplitude', '0.003',
+              '--duration', '0.4', '--no-figures']
+    for setting in SETTINGS:
+        common += ['--set', setting]
+    bags = {}
+    for backend in ('headless', 'ros'):
+        assert main(common + ['--backend', backend, '--out', str(tmp_path / backend)]) == 0
+        bags[backend] = _read(tmp_path / backend / '4_0.003')
+    ros, headless = bags['ros'], bags['headless']
+    for topic in ('/joint_states', '/motor_displacement_controller/commands'):
+        assert [t for t, _ in ros[topic]] == [t for t, _ in headless[topic]]
+        assert len(ros[topic]) == 401
+    for (_, a), (_, b) in zip(ros['/joint_states'], headless['/joint_states'], strict=True):
+        assert list(a.position) == list(b.position) and list(a.velocity) == list(b.velocity)
+    commands = [list(m.data) for _, m in ros['/motor_displacement_controller/commands']]
+    assert commands == [list(m.data) for _, m in
+                        headless['/motor_displacement_controller/commands']]
+    assert np.abs(commands).max() > 1e-4   # the controller pumped the heave
+    links = load_description(SHIPPED).links
+    odometry = dict(ros['/body/odometry'])
+    assert len(odometry) == 401 and len(ros['/tf']) == 41
+    for t, msg in ros['/tf']:
+        assert [s.child_frame_id for s in msg.transforms] == list(links[1:])
+        chain = np.eye(4)
+        for stamped in msg.transforms:
+            tr, q = stamped.transform.translation, stamped.transform.rotation
+            chain = chain @ Transform(stamped.header.frame_id, stamped.child_frame_id,
+                                      (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)).matrix()
+            if stamped.child_frame_id == 'base_link':
+                break
+        pose = odometry[t].pose.pose
+        np.testing.assert_allclose(chain[:3, 3], [pose.position.x, pose.position.y,
+                                                  pose.position.z], rtol=0, atol=1e-12)

@@ -105,6 +105,8 @@ class DescriptionModel(MechanicalModel):
         """Every body's mass [kg] (the world's subtree)."""
         self._last_q: tuple[np.ndarray, ...] | None = None
         """The last floating-base pose and :meth:`_pinned` of it."""
+        self._other_q: tuple[np.ndarray, ...] | None = None
+        """The one before it: a control step alternates the reference and the state."""
         self._last_pose: tuple[np.ndarray, np.ndarray] | None = None
         """The last spring angles and :meth:`_pose` of them."""
         self._foot_jac = np.zeros((3 * len(robot.feet), robot.model.nv))
@@ -116,18 +118,17 @@ class DescriptionModel(MechanicalModel):
                             robot.legs[chains])
             """Fancy indices of the feet's blocks in the feet's Jacobian, ``(rows (F, 3, 1),
             columns (F, 1, k))``, and of their joints, ``(F, k)`` into every joint."""
-            self._square = False
+            self._kept: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
             try:
                 self._pinned(robot.rest[robot.base])
             except SingularStateError:   # a rest pose the feet cannot reach: SVD throughout
                 pass
             else:
-                blocks = self._foot_jac[self._blocks[0], self._blocks[1]]
-                smallest = np.linalg.svd(blocks, compute_uv=False)[:, -1]
-                self._square = bool(blocks.shape[1] == blocks.shape[2] and np.all(
-                    smallest > 1e-8 * np.abs(blocks).max()))
-            """Whether the feet's blocks are square and invertible at the rest pose."""
-            self._last_q = None
+                self._kept = _kept_blocks(self._foot_jac[self._blocks[0], self._blocks[1]])
+            """The feet's blocks' rows and columns not zero at the rest pose, where these
+            form square blocks invertible there, and the mask of the others (a planar leg's
+            row across its plane, a foot pivot's column), else None (:func:`_block_inverses`)."""
+            self._last_q = self._other_q = None
         self._lower = np.array([j.lower for j in robot.joints])
         self._upper = np.array([j.upper for j in robot.joints])
         self._lower_floats, self._upper_floats = self._lower.tolist(), self._upper.tolist()
@@ -238,12 +239,12 @@ class DescriptionModel(MechanicalModel):
         return tuple(efforts)
 
     def controller_defaults(self) -> dict[str, Any]:
-        """``max_joint_angle`` [rad] beyond every spring angle the joint limits allow; a
-        floating base's adaptive gains too (:data:`FLOATING_ADAPTATION`).
+        """``max_joint_angle`` [rad] beyond the joint limits; a floating base's adaptive gains.
 
-        A spring's angle ``y_i = sum_j c_ij q_j`` stays within ``sum_j |c_ij| max(|lower_j|,
-        |upper_j|)``; the controller's garbage bound is the largest of these (at least the
-        default 2 pi). Joints without limits keep the default.
+        The gains: :data:`FLOATING_ADAPTATION`. A spring's angle ``y_i = sum_j c_ij q_j``
+        stays within ``sum_j |c_ij| max(|lower_j|, |upper_j|)``; the controller's garbage
+        bound is the largest of these (at least the default 2 pi). Joints without limits keep
+        the default.
         """
         reach = np.array([max(abs(j.lower), abs(j.upper)) for j in self.robot.joints])
         spans = np.abs(self.robot.spring_matrix)
@@ -336,18 +337,22 @@ class DescriptionModel(MechanicalModel):
         its pseudo-inverse (the least-squares solution of every system in ``J_legs``). Where
         each leg joint moves one foot alone (:attr:`_chains`), ``J_legs`` is block diagonal
         and each foot's block is solved and inverted on its own, all feet in one stacked call.
-        The MjData holds the joints' kinematics and ``mj_comPos`` on return. The last call is
-        kept.
+        The MjData holds the joints' kinematics and ``mj_comPos`` on return. The last two
+        calls are kept (a control step's reference and state, in turn: ``energy`` at the one,
+        ``mass_matrix`` at the other).
         """
         import mujoco
         robot = self.robot
         model, data = robot.model, self._data
         last = self._last_q
-        if last is not None and np.array_equal(last[0], q):
-            data.qpos[robot.qpos] = last[1]
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            return last[1:]
+        for kept in (last, self._other_q):
+            if kept is not None and np.array_equal(kept[0], q):
+                if kept is not last:
+                    self._last_q, self._other_q = kept, last
+                data.qpos[robot.qpos] = kept[1]
+                mujoco.mj_kinematics(model, data)
+                mujoco.mj_comPos(model, data)
+                return kept[1:]
         if last is None:
             joints = robot.rest.copy()
         else:
@@ -371,7 +376,7 @@ class DescriptionModel(MechanicalModel):
                 step, *_ = np.linalg.lstsq(jac[:, legs], error.ravel(), rcond=None)
                 joints[robot.legs] -= step
                 continue
-            inverses = _block_inverses(jac[rows, columns], self._square)
+            inverses = _block_inverses(jac[rows, columns], self._kept)
             if converged:
                 break
             joints[moved] -= np.einsum('fij,fj->fi', inverses, error)
@@ -386,6 +391,7 @@ class DescriptionModel(MechanicalModel):
             inverse = np.zeros((legs.size, jac.shape[0]))
             for i, chain in enumerate(chains):
                 inverse[chain, 3 * i:3 * i + 3] = inverses[i]
+        self._other_q = last
         self._last_q = (q.copy(), joints, inverse, jac[:, robot.dof[robot.base]])
         return self._last_q[1:]
 
@@ -504,10 +510,11 @@ class DescriptionModel(MechanicalModel):
     def _pose(self, y: np.ndarray) -> np.ndarray:
         """The floating base pose (n,) whose spring angles fit ``y`` (m,) best.
 
-        Gauss-Newton on ``C joints(q) = y`` to a step below 1e-13, from the last answer (the
-        last pinned pose, or the equilibrium search's start, before the first); the last answer
-        is kept, so that the same ``y`` (:meth:`margin`, then the control law, at one step) is
-        solved once.
+        Gauss-Newton on ``C joints(q) = y`` until a step is below 1e-13, from the last answer
+        (the last pinned pose, or the equilibrium search's start, before the first); the answer
+        is the pose that step starts from (quadratic convergence: within ~1e-16 of it; it is
+        the pose last pinned, so that ``from_joints``' map of it is kept), and is kept, so that
+        the same ``y`` (:meth:`margin`, then the control law, at one step) is solved once.
         """
         last = self._last_pose
         if last is not None and np.array_equal(last[0], y):
@@ -520,9 +527,9 @@ class DescriptionModel(MechanicalModel):
         for _ in range(_IK_ITERATIONS):
             joints, a = self._joint_map(guess)
             step, *_ = np.linalg.lstsq(c @ a, y - c @ joints, rcond=None)
-            guess = guess + step
             if np.max(np.abs(step)) < 1e-13:
                 break
+            guess = guess + step
         self._last_pose = (y.copy(), guess.copy())
         return guess
 
@@ -769,16 +776,47 @@ class DescriptionModel(MechanicalModel):
         return out
 
 
-def _block_inverses(blocks: np.ndarray, square: bool) -> np.ndarray:
-    """Pseudo-inverses of stacked ``(F, 3, k)`` blocks: their inverses where ``square``.
+def _kept_blocks(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(rows, columns, others)`` of stacked ``(F, 3, k)`` blocks (:func:`_block_inverses`).
 
-    ``square`` (blocks of full rank 3 = k at the rest pose): LU (``np.linalg.inv``), SVD where
-    a block turns exactly singular; otherwise SVD (``np.linalg.pinv``, singular values below
-    ``max(3, k) eps`` of the largest cut: a planar leg's zero row).
+    The rows and columns with an entry other than 0.0 in some block, where the blocks they
+    keep are square and of full rank (smallest singular value above 1e-8 of the largest
+    entry), and the ``(3, k)`` mask of the entries they leave out; None otherwise.
     """
-    if square:
+    rows = np.flatnonzero(np.any(blocks != 0.0, axis=(0, 2)))
+    columns = np.flatnonzero(np.any(blocks != 0.0, axis=(0, 1)))
+    if rows.size != columns.size or rows.size == 0:
+        return None
+    kept = blocks[:, rows[:, None], columns]
+    if not np.all(np.linalg.svd(kept, compute_uv=False)[:, -1] > 1e-8 * np.abs(kept).max()):
+        return None
+    others = np.ones(blocks.shape[1:], dtype=bool)
+    others[rows[:, None], columns] = False
+    return rows, columns, others
+
+
+def _block_inverses(blocks: np.ndarray,
+                    kept: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """Pseudo-inverses ``(F, k, 3)`` of stacked ``(F, 3, k)`` blocks.
+
+    ``kept`` (:func:`_kept_blocks` at the rest pose): while the entries it leaves out are
+    exactly 0.0, each block's pseudo-inverse is the inverse of its kept square block, by LU
+    (``np.linalg.inv``), in the transposed places, zeros elsewhere (a block ``P^T [S 0; 0 0]
+    Q`` of permutations ``P``, ``Q`` has the pseudo-inverse ``Q^T [S^-1 0; 0 0] P``): a
+    spatial leg's whole 3 x 3 block, a planar leg's 2 x 2 of its 3 x 3 (4x cheaper than the
+    SVD). Otherwise, or where a kept block turns exactly singular, SVD (``np.linalg.pinv``,
+    singular values below ``max(3, k) eps`` of the largest cut).
+    """
+    if kept is not None:
+        rows, columns, others = kept
         try:
-            return np.linalg.inv(blocks)
+            if rows.size == blocks.shape[1] == columns.size == blocks.shape[2]:
+                return np.linalg.inv(blocks)
+            if not blocks[:, others].any():
+                out = np.zeros((blocks.shape[0], blocks.shape[2], blocks.shape[1]))
+                out[:, columns[:, None], rows] = np.linalg.inv(
+                    blocks[:, rows[:, None], columns])
+                return out
         except np.linalg.LinAlgError:
             pass
     return np.linalg.pinv(blocks, rcond=max(blocks.shape[1:]) * np.finfo(float).eps)
