@@ -53,18 +53,19 @@ END = '<!-- spatial:end -->'
 ROBOT = Path('robots/spatial_quadruped.urdf')
 """The shipped spatial quadruped (relative to the repository, as ``make report`` runs)."""
 
-MODES = ((4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0))
+MODES = ((4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0), (2, 0.003, 15.0), (3, 0.02, 6.0))
 """``(mode, amplitude, duration [s])`` of each held run from rest: heave 3 mm, pitch 0.02 rad,
-roll 0.02 rad (modes by ascending linear frequency: 1 surge, 2 sway, 3 yaw, 4 heave, 5 pitch,
-6 roll). The metrics' steady state is each run's last third."""
+roll 0.02 rad, sway 3 mm, yaw 0.02 rad (modes by ascending linear frequency: 1 surge, 2 sway,
+3 yaw, 4 heave, 5 pitch, 6 roll). The metrics' steady state is each run's last third. Sway,
+the slowest (0.59 s), runs 15 s: its energy loop ``s^2 + c k_P s + c k_I`` with ``c ~ (2/pi)
+omega A = 0.02 m/s`` has a 9 s pole, and over 4-6 s of a 6 s run it is still 6 % high."""
 
-SETTINGS = ('controller.adaptation_kp=50.0', 'controller.adaptation_ki=5.0',
-            'controller.velocity_cutoff_hz=300.0')
-"""The robot's run settings on top of ``config/description.yaml`` (``--set``): the adaptive
-law's gains for its small mode energies (tens of mJ: the defaults, 2 N/J and 1.5 N/(J s), take
-tens of seconds to pump them), and the velocity filter's cutoff above its fast modes (roll at
-77 rad/s: the 50 Hz filter's lag shortens the periods; measured at 4 s: pitch -2.27 % at 50 Hz,
--0.47 % at 300 Hz; heave -0.35 % and -0.11 %)."""
+SETTINGS = ('controller.velocity_cutoff_hz=300.0',)
+"""The robot's run settings on top of ``config/description.yaml`` (``--set``): the velocity
+filter's cutoff above its fast modes (roll at 77 rad/s: the 50 Hz filter's lag shortens the
+periods; measured at 4 s: pitch -2.27 % at 50 Hz, -0.47 % at 300 Hz; heave -0.35 % and
+-0.11 %). The adaptive law's gains for its small mode energies (tens of mJ) are the floating
+model's own (:data:`~softleg_control.models.description.model.FLOATING_ADAPTATION`)."""
 
 PUSH_MODE = (4, 0.003)
 """The pushed run's mode and amplitude."""
@@ -224,7 +225,7 @@ model pins the feet (six base coordinates, the legs by inverse kinematics); the 
 Body modes by ascending linear frequency: 1 surge, 2 sway, 3 yaw, 4 heave, 5 pitch, 6 roll
 (`test/test_spatial_quadruped.py` checks them against an independent model). Each row is one run
 from rest at the equilibrium, headless ({durations}), the adaptive law on the exact
-normal mode's energy at the target, by
+normal mode's energy at the target (the floating model's gains, 50 N/J and 5 N/(J s)), by
 
     softleg-experiment --robot-description {robot.as_posix()} --mode N --amplitude A \\
         --backend headless --duration T {settings}
@@ -248,9 +249,9 @@ the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
 {pushed.unit} over the last second. The feet over the pushed run: normal force
 >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
 
-Not here: sway and yaw (modes 2 and 3) were not run for this section; surge (mode 1) has no
-exact normal mode to aim at: `nnm_family` stops near the equilibrium (`Newton did not converge
-near amplitude 7.8e-05 m`, last step 1.9e-11), its shooting residual carrying the floating
+Not here: surge (mode 1) has no exact normal mode to aim at: `nnm_family` stops near the
+equilibrium (`Newton did not converge near amplitude 7.8e-05 m`, last step 1.9e-11), its
+shooting residual carrying the floating
 model's start-dependent inverse kinematics (feet to 1e-14 m). With the feet solved on to
 rounding (2e-16 m) the 5 mm surge family converged (period 0.69884 s), but the pitch's build
 then ran minutes instead of seconds, and the experiment's second family of the surge still
