@@ -13,11 +13,18 @@ time is what the load does not inflate):
 5. ``fit_embedding(order 4)`` of surge (mode 1) at 0.1 m and of heave (mode 4) at 0.01 m;
 6. ``nnm_family`` of one heave orbit of 0.01 m (Floquet multipliers included).
 
-Usage: ``python bench/bench_spatial.py``.
+``--step FILE MODE AMPLITUDE`` instead: ``Controller.step`` of that description's run
+(``softleg-experiment``'s controller and MuJoCo plant of ``config/description.yaml``, built as
+``--backend headless`` builds them) in CPU time per call over 1 s of the lockstep loop from
+rest, its p50 and p99 (the first 50 steps left out: numba's loading).
+
+Usage: ``python bench/bench_spatial.py`` or, e.g., ``softleg-urdf --robot quadruped --out
+/tmp/q.urdf && python bench/bench_spatial.py --step /tmp/q.urdf 2 0.01``.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 from pathlib import Path
@@ -52,7 +59,45 @@ def _control_calls(model, joint_states) -> None:
         model.joint_torques(q, mass @ np.ones(len(q)))
 
 
-def main() -> int:
+def controller_step(robot: str, mode: str, amplitude: str) -> None:
+    """Print ``Controller.step``'s CPU time per call [us] over 1 s of the run (docstring)."""
+    from softleg_control.control.controller import controller_from_parameters
+    from softleg_sim.experiment.runs import build_specs
+    from softleg_sim.loop import lockstep
+    from softleg_sim.simulation import settings_from_parameters
+    from softleg_sim.tools.experiment_cli import _parser
+
+    argv = ['--robot-description', robot, '--mode', mode, '--amplitude', amplitude,
+            '--backend', 'headless', '--duration', '1.0']
+    (spec,) = build_specs(_parser().parse_args(argv))
+    settings = settings_from_parameters(spec.simulator)
+    sim = settings.simulation()
+    controller = controller_from_parameters(spec.controller)
+    step, times = controller.step, []
+
+    def timed_step(*args, **kwargs):
+        start = time.process_time_ns()
+        out = step(*args, **kwargs)
+        times.append(time.process_time_ns() - start)
+        return out
+
+    controller.step = timed_step
+    for _ in lockstep(sim, controller, list(settings.joint_names), 1.0):
+        pass
+    cpu = np.array(times[50:]) * 1e-3
+    print(f'Controller.step of {robot} mode {mode} at {amplitude}: CPU p50 '
+          f'{np.median(cpu):.0f} us, p99 {np.percentile(cpu, 99):.0f} us over {cpu.size} '
+          f'steps, load {os.getloadavg()[0]:.1f}', flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--step', nargs=3, metavar=('FILE', 'MODE', 'AMPLITUDE'),
+                        help="only Controller.step of this description's run")
+    args = parser.parse_args(argv)
+    if args.step:
+        controller_step(*args.step)
+        return 0
     model = timed('load_description', lambda: load_description(ROBOT))
     q_star = timed('equilibrium', model.equilibrium)
     timed('linear_modes', model.linear_modes)
