@@ -85,8 +85,11 @@ def test_heave_on_ros_is_the_headless_run_with_every_link_in_tf(tmp_path):
     # settings: the ROS lockstep nodes run the headless loop's cores in its order, so the
     # joint states and commands are the headless bag's to the bit; the ROS bag holds a joint
     # state, a /body/odometry and a command at each of the 401 stamps, and /tf at 100 Hz
-    # (41) carrying every link of the description, whose chain from odom to base_link is the
-    # odometry's pose of that stamp (the floating base's six joints composed: 1e-12).
+    # (41) carrying every link of the description. Its chain from odom to base_link is the
+    # base pose the model puts at that joint state (feet pinned: ``from_joints``; composed
+    # through the six base joints: 8e-14 m over a 3 s run, 1e-12); the plant's own pose,
+    # /body/odometry, lies within the feet's give in the floor's soft contact of it (2.5 um in
+    # z at the first failing stamp of a 1e-12 check, 37 um at most over 3 s: 50 um).
     from softleg_control.description.urdf import Transform
     from softleg_control.models.description import load_description
     from softleg_sim.tools.experiment_cli import main
@@ -109,7 +112,8 @@ def test_heave_on_ros_is_the_headless_run_with_every_link_in_tf(tmp_path):
     assert commands == [list(m.data) for _, m in
                         headless['/motor_displacement_controller/commands']]
     assert np.abs(commands).max() > 1e-4   # the controller pumped the heave
-    links = load_description(SHIPPED).links
+    model = load_description(SHIPPED)
+    links, states = model.links, dict(ros['/joint_states'])
     odometry = dict(ros['/body/odometry'])
     assert len(odometry) == 401 and len(ros['/tf']) == 41
     for t, msg in ros['/tf']:
@@ -121,6 +125,10 @@ def test_heave_on_ros_is_the_headless_run_with_every_link_in_tf(tmp_path):
                                       (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)).matrix()
             if stamped.child_frame_id == 'base_link':
                 break
+        q, _ = model.from_joints(np.array(states[t].position), np.zeros(12))
+        positions, _ = model.link_poses(q)
+        np.testing.assert_allclose(chain[:3, 3], positions[links.index('base_link')], rtol=0,
+                                   atol=1e-12)
         pose = odometry[t].pose.pose
         np.testing.assert_allclose(chain[:3, 3], [pose.position.x, pose.position.y,
-                                                  pose.position.z], rtol=0, atol=1e-12)
+                                                  pose.position.z], rtol=0, atol=5e-5)
