@@ -250,12 +250,12 @@ the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
 >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
 
 Not here: surge (mode 1) has no exact normal mode to aim at: `nnm_family` stops near the
-equilibrium (`Newton did not converge near amplitude 7.8e-05 m`, last step 1.9e-11), its
-shooting residual carrying the floating
-model's start-dependent inverse kinematics (feet to 1e-14 m). With the feet solved on to
-rounding (2e-16 m) the 5 mm surge family converged (period 0.69884 s), but the pitch's build
-then ran minutes instead of seconds, and the experiment's second family of the surge still
-failed: left to the family's own tolerance near the equilibrium (BENCHMARKS).
+equilibrium (`Newton did not converge near amplitude 7.8e-05 m`, last step 1.2e-11 to
+2.6e-11). Its shooting residual falls to ~1e-12 in two Newton steps, then wanders between
+5e-14 and 1.6e-12 over 40 more, so the steps never drop below the corrector's 1e-12. Not
+the inverse kinematics: with the feet solved to rounding (one more Newton step whenever the
+1e-14 m tolerance was reached from outside the quadratic range) and with the shooting
+integration at rtol 1e-13, atol 1e-14 it stops the same way (BENCHMARKS).
 
 {figures}"""
 
