@@ -105,8 +105,6 @@ class DescriptionModel(MechanicalModel):
         """Every body's mass [kg] (the world's subtree)."""
         self._last_q: tuple[np.ndarray, ...] | None = None
         """The last floating-base pose and :meth:`_pinned` of it."""
-        self._other_q: tuple[np.ndarray, ...] | None = None
-        """The one before it: a control step alternates the reference and the state."""
         self._last_pose: tuple[np.ndarray, np.ndarray] | None = None
         """The last spring angles and :meth:`_pose` of them."""
         self._foot_jac = np.zeros((3 * len(robot.feet), robot.model.nv))
@@ -128,7 +126,7 @@ class DescriptionModel(MechanicalModel):
             """The feet's blocks' rows and columns not zero at the rest pose, where these
             form square blocks invertible there, and the mask of the others (a planar leg's
             row across its plane, a foot pivot's column), else None (:func:`_block_inverses`)."""
-            self._last_q = self._other_q = None
+            self._last_q = None
         self._lower = np.array([j.lower for j in robot.joints])
         self._upper = np.array([j.upper for j in robot.joints])
         self._lower_floats, self._upper_floats = self._lower.tolist(), self._upper.tolist()
@@ -337,22 +335,18 @@ class DescriptionModel(MechanicalModel):
         its pseudo-inverse (the least-squares solution of every system in ``J_legs``). Where
         each leg joint moves one foot alone (:attr:`_chains`), ``J_legs`` is block diagonal
         and each foot's block is solved and inverted on its own, all feet in one stacked call.
-        The MjData holds the joints' kinematics and ``mj_comPos`` on return. The last two
-        calls are kept (a control step's reference and state, in turn: ``energy`` at the one,
-        ``mass_matrix`` at the other).
+        The MjData holds the joints' kinematics and ``mj_comPos`` on return. The last call is
+        kept.
         """
         import mujoco
         robot = self.robot
         model, data = robot.model, self._data
         last = self._last_q
-        for kept in (last, self._other_q):
-            if kept is not None and np.array_equal(kept[0], q):
-                if kept is not last:
-                    self._last_q, self._other_q = kept, last
-                data.qpos[robot.qpos] = kept[1]
-                mujoco.mj_kinematics(model, data)
-                mujoco.mj_comPos(model, data)
-                return kept[1:]
+        if last is not None and np.array_equal(last[0], q):
+            data.qpos[robot.qpos] = last[1]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            return last[1:]
         if last is None:
             joints = robot.rest.copy()
         else:
@@ -391,7 +385,6 @@ class DescriptionModel(MechanicalModel):
             inverse = np.zeros((legs.size, jac.shape[0]))
             for i, chain in enumerate(chains):
                 inverse[chain, 3 * i:3 * i + 3] = inverses[i]
-        self._other_q = last
         self._last_q = (q.copy(), joints, inverse, jac[:, robot.dof[robot.base]])
         return self._last_q[1:]
 
