@@ -123,6 +123,50 @@ def test_settings_build_a_floating_base_that_measures_its_body(model):
     assert m.odometry[2] == pytest.approx(model.equilibrium()[1], abs=1e-12)
 
 
+def test_a_floating_base_runs_on_its_models_adaptive_gains(model, tmp_path):
+    # config/description.yaml sets no adaptive gains: the experiment's controller takes the
+    # model's (FLOATING_ADAPTATION, 50 N/J and 5 N/(J s), for a floating base; the law's 2 and
+    # 1.5 for a fixed one, the tentacle), unless --set gives them.
+    from softleg_control.control.controller import ControllerGains
+    from softleg_control.description.tentacle import tentacle_urdf
+    from softleg_control.models.description.model import FLOATING_ADAPTATION
+    from softleg_sim.experiment.runs import build_specs
+    from softleg_sim.tools.experiment_cli import _parser
+
+    def gains(text, robot, *extra):
+        urdf = tmp_path / f'{len(text)}.urdf'
+        urdf.write_text(text)
+        (spec,) = build_specs(_parser().parse_args(
+            ['--robot-description', str(urdf), '--mode', '1', '--amplitude', '0.01', *extra]))
+        merged = {**robot.controller_defaults(), **spec.controller}
+        g = ControllerGains.from_parameters(merged)
+        return g.adaptation_kp, g.adaptation_ki
+
+    assert FLOATING_ADAPTATION == {'adaptation_kp': 50.0, 'adaptation_ki': 5.0}
+    planar = quadruped_urdf()
+    assert gains(planar, model) == (50.0, 5.0)
+    assert gains(planar, model, '--set', 'controller.adaptation_kp=2.0') == (2.0, 5.0)
+    tentacle = tentacle_urdf(3)
+    assert gains(tentacle, load_description(tentacle)) == (2.0, 1.5)
+
+
+def test_planar_feet_blocks_are_inverted_on_their_nonzero_part(model):
+    # A planar leg's 3 x 3 foot block (hip, knee, foot pivot) has a zero row across the plane
+    # (y) and the pivot's zero column: its pseudo-inverse is the inverse of the 2 x 2 left, in
+    # the transposed places. The joints and A = d(joints)/dq equal the SVD path's (the same
+    # Newton to 1e-14 m: 1e-13 leaves margin) at 20 poses about the equilibrium.
+    rows, columns, others = model._kept
+    assert rows.tolist() == [0, 2] and columns.tolist() == [0, 1] and others.sum() == 5
+    svd = load_description(quadruped_urdf())
+    svd._kept = None
+    rng = np.random.default_rng(3)
+    for q in (model.equilibrium()[:, None] + 5e-3 * rng.standard_normal((3, 20))).T:
+        joints, a = model._joint_map(q)
+        joints_svd, a_svd = svd._joint_map(q)
+        np.testing.assert_allclose(joints, joints_svd, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(a, a_svd, rtol=0, atol=1e-13 * np.abs(a_svd).max())
+
+
 def test_feet_off_one_level_are_refused_in_one_line():
     # The front-left hip 1 cm higher: that foot rests 1 cm above the others, no one floor.
     urdf = quadruped_urdf().replace('xyz="0.3 0.1 0.0"', 'xyz="0.3 0.1 0.01"', 1)
