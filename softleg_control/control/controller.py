@@ -488,7 +488,6 @@ class Controller:
         self._n = len(model.coordinates)
         self._modal_equilibrium = embedding.modal_equilibrium
         self._stiffness = model.joint_stiffness
-        self._stiffness_array = np.array(self._stiffness)
         self._safe = (0.0,) * m
         self.state_fields = state_fields(model, self.modal)
         """Names of the controller state message, ``status`` last (:meth:`state_values`)."""
@@ -504,10 +503,17 @@ class Controller:
         self._mode_frequency = model.mode(embedding.mode, embedding.coordinates[0]).frequency
         self.projection: np.ndarray | None = None
         """The PD term's ``P`` (:func:`resolved_projection`), None for ``P = I``."""
-        self._modal_row: np.ndarray | None = None
-        """The modal coordinate's row of :attr:`projection` (where it is not None) and the
-        offset of its resolved ``(x_m, v_m) = (q, q_dot) . row + (q*_m - row . q*, 0)``."""
+        self._modal_rows: np.ndarray | None = None
+        """Where :attr:`projection` is not None: the modal coordinate's row ``p`` of it twice,
+        ``[[p, 0], [0, p]]`` (2, 2n), and the offset of the resolved ``(x_m, v_m) = rows @ [q,
+        q_dot] + (q*_m - p . q*, 0)``."""
         self._modal_offset: np.ndarray | None = None
+        self._pd: np.ndarray | None = None
+        """``[kp P, kd P]`` (n, 2n) where :attr:`projection` is not None: the PD term's
+        accelerations ``_pd @ [X - q, X_dot - q_dot]`` in one product."""
+        self._state = np.zeros(2 * self._n)
+        """``[q, q_dot]`` of the step, and ``[X - q, X_dot - q_dot]`` (buffers, resolved step)."""
+        self._error = np.zeros(2 * self._n)
         self._resolve(self._gains.velocity_cutoff_hz)
         self._t_ns: int | None = None
         polynomial = isinstance(embedding, Embedding)
@@ -600,11 +606,14 @@ class Controller:
         compiled = self.compiled
         if compiled:
             self._to_python()
-        if gains.regulator != self._gains.regulator:
+        previous = self._gains
+        if gains.regulator != previous.regulator:
             self._regulator = self._new_regulator(gains.regulator)
-        if gains.velocity_cutoff_hz != self._gains.velocity_cutoff_hz:
-            self._resolve(gains.velocity_cutoff_hz)
         self._gains = gains
+        if gains.velocity_cutoff_hz != previous.velocity_cutoff_hz:
+            self._resolve(gains.velocity_cutoff_hz)
+        elif (gains.kp, gains.kd) != (previous.kp, previous.kd):
+            self._set_pd()
         self._active = self._absolute(gains)
         self.gains_array = self._kernel_gains(self._active)
         self.law_kernel = self._law_kernel()
@@ -616,9 +625,17 @@ class Controller:
         self.projection = resolved_projection(self.model, self._mode_frequency, cutoff_hz)
         if self.projection is not None:
             rest = np.asarray(self.model.equilibrium(), dtype=float)
-            self._modal_row = self.projection[self.modal].copy()
-            self._modal_offset = np.array(
-                (rest[self.modal] - float(self._modal_row @ rest), 0.0))
+            row = self.projection[self.modal]
+            self._modal_rows = np.zeros((2, 2 * self._n))
+            self._modal_rows[0, :self._n] = self._modal_rows[1, self._n:] = row
+            self._modal_offset = np.array((rest[self.modal] - float(row @ rest), 0.0))
+        self._set_pd()
+
+    def _set_pd(self) -> None:
+        """``_pd`` of :attr:`projection` and the gains' ``kp``, ``kd``."""
+        if self.projection is not None:
+            self._pd = np.hstack((self._gains.kp * self.projection,
+                                  self._gains.kd * self.projection))
 
     def _new_regulator(self, name: str):
         """A fresh law ``name`` for the model and the embedding's mode."""
@@ -815,7 +832,7 @@ class Controller:
             return self._safe_output(
                 t_ns, Status.STALE, f'{dt!r} s since the previous sample exceeds state_timeout '
                 f'{gains.state_timeout!r} s: velocity filter restarted')
-        y_dot = self._estimator.update(y, dt, gains.velocity_cutoff_hz)
+        y_dot = self._estimator.advance(y, dt, gains.velocity_cutoff_hz)   # y, dt checked above
         self._t_ns = t_ns
         margin = self.model.margin(y)
         if margin < gains.min_knee_bend:
@@ -872,24 +889,29 @@ class Controller:
         coordinates. The model's mass matrix at a float state is an array or nested sequences
         (``@`` takes both).
         """
-        model, modal = self.model, self.modal
-        state = np.array((q, q_dot))
-        x_m, v_m = (state @ self._modal_row + self._modal_offset).tolist()
+        model, modal, n = self.model, self.modal, self._n
+        state, error = self._state, self._error
+        state[:n] = q
+        state[n:] = q_dot
+        x_m, v_m = (self._modal_rows @ state + self._modal_offset).tolist()
         X, X_dot = self.embedding.reference(x_m, v_m)
         energy = model.energy(X, X_dot)
         tau_E, alpha = self._regulator(energy, x_m - self._modal_equilibrium, v_m, dt,
                                        self._active)
-        error = np.array((X, X_dot))
+        error[:n] = X
+        error[n:] = X_dot
         error -= state
-        accel = self.projection @ np.dot((gains.kp, gains.kd), error)
-        tau_q = (model.mass_matrix(q) @ accel).tolist()
+        tau_q = (model.mass_matrix(q) @ (self._pd @ error)).tolist()
         tau_q[modal] += alpha * tau_E
         tau_joints = tuple(model.joint_torques(q, tau_q))
         limit = gains.max_displacement
-        divided = np.divide(tau_joints, self._stiffness_array)
-        raw = tuple(divided.tolist())
-        np.minimum(divided, limit, out=divided)   # np.clip's wrapper costs more at n = 20
-        command = tuple(np.maximum(divided, -limit, out=divided).tolist())
+        raw = tuple(map(operator.truediv, tau_joints, self._stiffness))
+        if all(map(limit.__ge__, map(abs, raw))):   # NaN fails: clipped below, saturated
+            command = raw
+        else:   # np.clip's wrapper costs more at n = 20
+            divided = np.array(raw)
+            np.minimum(divided, limit, out=divided)
+            command = tuple(np.maximum(divided, -limit, out=divided).tolist())
         return ControllerOutput(
             t_ns, Status.OK, '', command, model.coordinates, dt, tuple(y_dot), tuple(q),
             tuple(q_dot), X, X_dot, energy, tau_E, alpha, tuple(tau_q), tau_joints,

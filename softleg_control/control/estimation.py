@@ -133,10 +133,21 @@ class VelocityEstimator:
             raise StateError(f'sample interval dt must be finite and > 0 s, got {dt!r}')
         if not 0.0 < cutoff_hz < math.inf:
             raise ParameterError(f'cutoff_hz must be finite and > 0 Hz, got {cutoff_hz!r}')
+        return self.advance(new, dt, cutoff_hz)
+
+    def advance(self, positions: tuple[float, ...], dt: float,
+                cutoff_hz: float) -> tuple[float, ...]:
+        """:meth:`update` of a seeded filter on input checked already, unchecked here.
+
+        For a caller that has checked what :meth:`update` would (the controller step, on every
+        sample): the filter :attr:`seeded`, ``positions`` a tuple of ``channels`` finite floats,
+        ``0 < dt < inf`` [s], ``cutoff_hz`` finite and > 0 [Hz]. The same operations as
+        :meth:`update`, so the same velocities [unit of position / s].
+        """
         a = high_pass_pole(cutoff_hz, dt)
         gain = (1.0 - a) / dt
         self._velocities = tuple([a * v + gain * (x - x_old)
-                                  for v, x, x_old in zip(self._velocities, new, previous,
-                                                          strict=True)])
-        self._positions = new
+                                  for v, x, x_old in zip(self._velocities, positions,
+                                                          self._positions, strict=True)])
+        self._positions = positions
         return self._velocities
