@@ -808,7 +808,11 @@ class Controller:
         if len(y) != m:
             return self._safe_output(t_ns, Status.BAD_INPUT,
                                      f'expected {m} joint positions [rad], got {len(y)}')
-        if not all(map(float(gains.max_joint_angle).__ge__, map(abs, y))):   # NaN fails too
+        limit = gains.max_joint_angle
+        # A finite sum: every entry finite, so max() finds the largest (one that overflows
+        # takes the check entry by entry, which the NaN of a non-finite entry fails).
+        if not (math.isfinite(sum(y)) and max(map(abs, y)) <= limit) and not all(
+                map(limit.__ge__, map(abs, y))):
             if not all(map(math.isfinite, y)):
                 return self._safe_output(t_ns, Status.BAD_INPUT,
                                          f'joint positions must be finite, got {list(y)!r}')

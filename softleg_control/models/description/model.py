@@ -819,19 +819,29 @@ def _hessian(function, x: np.ndarray, step: float) -> np.ndarray:
 _FLOAT_TYPES = frozenset({float, np.float64})
 
 
+_PASSED: list[tuple[float, ...] | None] = [None]
+"""The last tuple :func:`_floats` passed: a tuple of floats cannot change, so the same object
+passes again without a pass over its entries (the controller step hands the same ``y`` to
+``margin``, ``from_joints`` and, as ``q`` of a chain, ``mass_matrix``)."""
+
+
 def _floats(n: int, *vectors) -> bool:
     """Whether every vector (None aside) is a tuple or list of ``n`` finite floats.
 
     One pass over the types and one sum per vector (a sum of finite floats that overflows
-    takes the array path, which refuses nothing it should not).
+    takes the array path, which refuses nothing it should not); none for :data:`_PASSED`.
     """
     for v in vectors:
         if v is None:
+            continue
+        if v is _PASSED[0] and len(v) == n:
             continue
         if not isinstance(v, (tuple, list)) or len(v) != n:
             return False
         if not _FLOAT_TYPES.issuperset(map(type, v)) or not math.isfinite(sum(v)):
             return False
+        if type(v) is tuple:
+            _PASSED[0] = v
     return True
 
 
