@@ -888,10 +888,12 @@ class Controller:
         The reference and the energy law read the resolved state ``x = q* + P (q - q*)``, ``v
         = P q_dot`` (the modal coordinate without the ripple of the modes left alone: its row
         of ``P`` alone), and the PD accelerations ``P (kp (X - x) + kd (X_dot - v))`` are
-        projected too, computed as ``P (kp (X - q) + kd (X_dot - q_dot))`` (the same: ``P`` is
-        a projection); matrix products, as a chain with modes beyond the filter has many
-        coordinates. The model's mass matrix at a float state is an array or nested sequences
-        (``@`` takes both).
+        projected too, computed as ``[kp P, kd P] [X - q, X_dot - q_dot]`` (the same: ``P`` is
+        a projection; one product by the matrix made when ``kp``, ``kd`` or ``P`` change);
+        matrix products on preallocated ``[q, q_dot]`` and error buffers, as a chain with modes
+        beyond the filter has many coordinates (``(x_m, v_m)`` one product too). The command is
+        ``tau / k`` where no displacement is beyond ``max_displacement``, else clipped. The
+        model's mass matrix at a float state is an array or nested sequences (``@`` takes both).
         """
         model, modal, n = self.model, self.modal, self._n
         state, error = self._state, self._error
