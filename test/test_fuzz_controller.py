@@ -357,7 +357,8 @@ def test_the_compiled_step_is_the_python_step_bit_for_bit(leg, gains, start_ns, 
     if sut is None:
         return
     python = Controller(model, embedding, gains, compiled=False)
-    assert sut.compiled and not python.compiled   # every law has its compiled twin
+    assert sut.kernel is not None and not python.compiled   # every law has its compiled twin
+    assert sut.compiled is (sut.projection is None)   # a projected PD term runs in Python
     CASES['compiled = Python, bit for bit' + (' (compiled)' if sut.compiled else '')] += 1
     s = Stream(model, gains, start_ns)
     for event in stream:

@@ -161,3 +161,32 @@ def test_the_float_check_passes_a_passed_tuple_again_and_no_list():
     bad = (0.1, math.inf, 0.3)
     assert not _floats(3, bad) and not _floats(3, bad)
     assert not _floats(3, (0.1, 1, 0.3))   # an int: the array path
+
+
+def test_a_leg_with_a_cutoff_below_its_radial_mode_runs_the_projected_python_step():
+    # The leg's kernel computes the paper's PD (P = I). At 1 Hz (2 pi rad/s) the cutoff lies
+    # below the leg's radial mode, so P keeps the swing alone and the controller runs its Python
+    # step, which projects: the commands equal the Python-only controller's, bit for bit (the
+    # kernel's would carry the radial PD term, 2.1e-6 N m at kp 0, kd 1 in the fuzz case this
+    # pins). Raising the cutoff back runs the kernel again, from the same filter state.
+    from softleg_control.jit import NUMBA
+    from softleg_control.models.leg import LegModel
+    model = LegModel()
+    embedding = fit_embedding(model, 4, 0.35)
+    low = ControllerGains(kp=0.0, kd=1.0, velocity_cutoff_hz=1.0)
+    sut, python = Controller(model, embedding, low), Controller(model, embedding, low,
+                                                                compiled=False)
+    assert sut.projection is not None and not sut.compiled
+    theta, r = model.equilibrium()
+    for k in range(5):
+        y = model.polar_to_joint(theta + 0.01 * k, r + 0.001 * k)
+        out = sut.step(y, 1_000_000 * k)
+        assert repr(out) == repr(python.step(y, 1_000_000 * k))
+    assert out.status is Status.OK and out.tau_q[1] == 0.0   # the radial PD term left out
+    sut.gains = python.gains = ControllerGains(kp=0.0, kd=1.0, velocity_cutoff_hz=20.0)
+    assert sut.projection is None and sut.compiled is (sut.kernel is not None) is NUMBA
+    for k in range(5, 10):
+        y = model.polar_to_joint(theta + 0.01 * k, r + 0.001 * k)
+        out = sut.step(y, 1_000_000 * k)
+        assert repr(out) == repr(python.step(y, 1_000_000 * k))
+    assert out.tau_q[1] != 0.0

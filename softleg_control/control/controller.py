@@ -49,9 +49,10 @@ Compiled path: when the model has a compiled control step (:meth:`MechanicalMode
 <softleg_control.models.base.MechanicalModel.control_kernel>`, the leg's), :meth:`Controller.step`
 runs it with the energy law's compiled twin (:mod:`softleg_control.control.kernels`,
 :mod:`softleg_control.control.energy_law`: the same operations, bit for bit) and this module's
-Python code only for the samples it declines (every status but ``OK``, and the models without a
-kernel). ``Controller(..., compiled=False)`` runs the Python code alone, the reference
-``test/test_fuzz_controller.py`` holds the kernel to on any stream.
+Python code only for the samples it declines (every status but ``OK``), the models without a
+kernel, and a velocity cutoff below one of the model's modes (the PD term then projected,
+:func:`resolved_projection`). ``Controller(..., compiled=False)`` runs the Python code alone,
+the reference ``test/test_fuzz_controller.py`` holds the kernel to on any stream.
 """
 
 from __future__ import annotations
@@ -617,7 +618,7 @@ class Controller:
         self._active = self._absolute(gains)
         self.gains_array = self._kernel_gains(self._active)
         self.law_kernel = self._law_kernel()
-        if compiled:
+        if self.compiled:
             self._to_arrays()
 
     def _resolve(self, cutoff_hz: float) -> None:
@@ -656,8 +657,13 @@ class Controller:
 
     @property
     def compiled(self) -> bool:
-        """Whether the next normal step runs the compiled kernel (the model has one)."""
-        return self.kernel is not None
+        """Whether the next normal step runs the compiled kernel.
+
+        The model has one, and the PD term acts on every mode (:attr:`projection` None): the
+        kernels compute the paper's PD; a cutoff below some mode's frequency runs the Python
+        step, which projects it.
+        """
+        return self.kernel is not None and self.projection is None
 
     def check_gains(self, gains: ControllerGains) -> None:
         """Check what ``gains`` need of the model.
