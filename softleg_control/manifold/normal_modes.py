@@ -79,6 +79,7 @@ _SHOOT_ATOL = 1e-13
 _NEWTON_STEPS = 12           # corrector iterations before the step is refused
 _NEWTON_TOL = 1e-12          # last Newton step [units of q] of an exact (requested) orbit
 _BRANCH_TOL = 1e-10          # last corrector step [units of q] of a point on the branch
+_STALL = 0.5                 # |F| ratio over an iteration above which Newton has stalled
 _JACOBIAN_STEP = 1e-7        # forward-difference step of F [units of q]
 _VARIATIONAL_STEP = 1e-5     # central-difference step of Df, times max(1, |x_i|)
 _START_AMPLITUDE = 0.02      # first amplitude of a branch [mode scale]
@@ -476,6 +477,24 @@ class _Shooter:
         return np.where(odd, y[:n][self.others] - self.q_star[self.others],
                         y[n:][self.others])
 
+    def floor(self, z: np.ndarray) -> np.ndarray:
+        """The rounding floor of :meth:`residual` at ``z``, shape (n - 1,) [units of F].
+
+        Each integration step keeps its error on a coordinate within ``dq = atol + rtol |q|``
+        (``|q|`` the largest coordinate at the turning point, ``atol`` 1e-13, ``rtol`` 1e-12
+        of DOP853); a position error ``dq`` on the stiffest mode (``omega_max``) carries a
+        velocity error ``omega_max dq``, so a velocity condition cannot be met below
+        ``dv = atol + omega_max dq``, a coordinate condition (symmetric path) below ``dq``.
+        (The spatial quadruped's surge: ``dv`` 8.6e-12 m/s, its residual wanders over
+        5e-14 to 1.7e-12 m/s once Newton has converged.)
+        """
+        q = self.start(z)[:self.n]
+        dq = _SHOOT_ATOL + _SHOOT_RTOL * float(np.max(np.abs(q)))
+        dv = _SHOOT_ATOL + self.omega_max * dq
+        if self.signs is None:
+            return np.full(self.n - 1, dv)
+        return np.where(self.signs[self.others] < 0.0, dq, dv)
+
     def jacobian(self, z: np.ndarray, f0: np.ndarray) -> np.ndarray:
         """``dF/dzeta``, shape (n - 1, n): by forward differences, or collocated.
 
@@ -509,7 +528,11 @@ class _Shooter:
         amplitude fixed at ``z_pred[0]``). Each iteration costs one integration and updates
         ``jac`` by Broyden's rank-one secant formula (collocated: takes the exact Jacobian of
         that integration, :meth:`jacobian`); converged when a step is below ``tol`` (times
-        ``max(1, |z|)``).
+        ``max(1, |z|)``), or at the integration's floor: the residual no longer falls (by
+        more than 2 over an iteration) and lies within :meth:`floor`, and the step is below
+        the branch's ``1e-10`` (the noise of ``F`` at its floor, amplified by an
+        ill-conditioned direction, keeps the step above ``tol``; no step can then improve
+        the orbit).
 
         Returns
         -------
@@ -539,6 +562,10 @@ class _Shooter:
             if np.all(np.abs(step) <= tol * self.size(z)):
                 return z, jac, iteration
             f_new = self.residual(z)
+            if (np.max(np.abs(f_new)) > _STALL * np.max(np.abs(f))
+                    and np.all(np.abs(f_new) <= self.floor(z))
+                    and np.all(np.abs(step) <= _BRANCH_TOL * self.size(z))):
+                return z, jac, iteration + 1
             if self.collocation is not None:
                 jac = self.jacobian(z, f_new)       # exact, from the same integration
             elif np.max(np.abs(step) / self.size(z)) > _JACOBIAN_STEP:
