@@ -53,12 +53,14 @@ END = '<!-- spatial:end -->'
 ROBOT = Path('robots/spatial_quadruped.urdf')
 """The shipped spatial quadruped (relative to the repository, as ``make report`` runs)."""
 
-MODES = ((4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0), (2, 0.003, 15.0), (3, 0.02, 6.0))
+MODES = ((4, 0.003, 6.0), (5, 0.02, 6.0), (6, 0.02, 6.0), (2, 0.003, 15.0), (3, 0.02, 6.0),
+         (1, 0.003, 15.0))
 """``(mode, amplitude, duration [s])`` of each held run from rest: heave 3 mm, pitch 0.02 rad,
-roll 0.02 rad, sway 3 mm, yaw 0.02 rad (modes by ascending linear frequency: 1 surge, 2 sway,
-3 yaw, 4 heave, 5 pitch, 6 roll). The metrics' steady state is each run's last third. Sway,
-the slowest (0.59 s), runs 15 s: its energy loop ``s^2 + c k_P s + c k_I`` with ``c ~ (2/pi)
-omega A = 0.02 m/s`` has a 9 s pole, and over 4-6 s of a 6 s run it is still 6 % high."""
+roll 0.02 rad, sway 3 mm, yaw 0.02 rad, surge 3 mm (modes by ascending linear frequency:
+1 surge, 2 sway, 3 yaw, 4 heave, 5 pitch, 6 roll). The metrics' steady state is each run's
+last third. Sway and surge, the slowest (0.59 and 0.70 s), run 15 s: their energy loop
+``s^2 + c k_P s + c k_I`` with ``c ~ (2/pi) omega A = 0.02 m/s`` has a 9 s pole, and over
+4-6 s of a 6 s run sway is still 6 % high."""
 
 SETTINGS = ('controller.velocity_cutoff_hz=300.0',)
 """The robot's run settings on top of ``config/description.yaml`` (``--set``): the velocity
@@ -249,13 +251,9 @@ the second before, {1e3 * rise.distance_peak:.3f} m{pushed.unit} at its peak
 {pushed.unit} over the last second. The feet over the pushed run: normal force
 >= {pushed.min_normal_force:.2f} N, drift {1e3 * pushed.slip:.3f} mm.
 
-Not here: surge (mode 1) has no exact normal mode to aim at: `nnm_family` stops near the
-equilibrium (`Newton did not converge near amplitude 7.8e-05 m`, last step 1.2e-11 to
-2.6e-11). Its shooting residual falls to ~1e-12 in two Newton steps, then wanders between
-5e-14 and 1.6e-12 over 40 more, so the steps never drop below the corrector's 1e-12. Not
-the inverse kinematics: with the feet solved to rounding (one more Newton step whenever the
-1e-14 m tolerance was reached from outside the quadratic range) and with the shooting
-integration at rtol 1e-13, atol 1e-14 it stops the same way (BENCHMARKS).
+Surge's exact normal mode converges only at the shooting integration's rounding floor: its
+start orbit's residual stalls at ~1e-12 m/s after two Newton steps while the steps, that noise
+through an ill-conditioned direction, stay above 1e-12 (`_Shooter.floor`).
 
 {figures}"""
 

@@ -137,19 +137,21 @@ def _integrate_half(reference, turn, period):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('mode, amplitude', [(4, 0.01), (6, 0.03)])
+@pytest.mark.parametrize('mode, amplitude', [(4, 0.01), (6, 0.03), (1, 0.005)])
 def test_manifold_json_orbits_periodic_in_the_independent_model(capsys, reference, mode,
                                                                 amplitude):
-    # heave (4) by 1 cm and roll (6) by 0.03 rad: softleg-manifold's turning points and
-    # periods, integrated by the reference, come to rest at the far turning point half a
-    # period later (issue 19: rates there below 1e-4 of their peak).
+    # heave (4) by 1 cm, roll (6) by 0.03 rad and surge (1) by 5 mm: softleg-manifold's
+    # turning points and periods, integrated by the reference, come to rest at the far
+    # turning point half a period later (issue 19: rates there below 1e-4 of their peak).
+    # The surge family's start orbit (7.8e-5 m) converges only at the integration's
+    # rounding floor (issue 20: its residual stalls at ~1e-12 m/s, the steps above 1e-12).
     argv = ['--robot-description', str(SHIPPED), '--mode', str(mode), '--amplitude',
             str(amplitude), '--amplitudes', str(amplitude), '--json']
     assert manifold_cli.main(argv) == 0
     report = json.loads(capsys.readouterr().out)
     assert report['coordinates'] == list(BASE)
     assert report['mode'] == mode
-    assert report['modal_coordinate'] == {4: 'base_z', 6: 'base_roll'}[mode]
+    assert report['modal_coordinate'] == {1: 'base_x', 4: 'base_z', 6: 'base_roll'}[mode]
     (orbit,) = report['normal_modes']
     turn = np.array([orbit['turn'][name] for name in BASE])
     far = np.array([orbit['far'][name] for name in BASE])
