@@ -21,6 +21,7 @@ from spatial_quadruped_reference import Reference, rotation
 from softleg_control.description.quadruped import quadruped_urdf
 from softleg_control.description.spatial_quadruped import spatial_quadruped_urdf
 from softleg_control.errors import DescriptionError, SingularStateError
+from softleg_control.manifold import normal_modes
 from softleg_control.models.description import load_description
 from softleg_control.tools import manifold_cli, urdf_cli
 
@@ -164,6 +165,29 @@ def test_manifold_json_orbits_periodic_in_the_independent_model(capsys, referenc
     # move it by ~1e-5 of the swing)
     swing = np.max(np.abs(far - turn))
     np.testing.assert_allclose(solution.y[:6, -1], far, rtol=0, atol=1e-5 * swing)
+
+
+def test_surge_start_orbit_converges_at_the_rounding_floor(model, reference):
+    # Surge (mode 1) from the linear mode at its family's start, 0.02 of the 2^-8 m scale
+    # (7.8e-5 m): the residual stalls at ~1e-12 m/s after two Newton steps while the steps
+    # stay above 1e-12 (issue 20); Newton stops at the floor (8.6e-12 m/s, the step below
+    # 1e-10), within the 12 iterations it used to run out of.
+    shooter = normal_modes._Shooter(model, model.mode(1), True, 0.005)
+    zeta = shooter.linear_guess(0.02)
+    jac = shooter.jacobian(zeta, shooter.residual(zeta))
+    zeta, _, iterations = shooter.correct(zeta, jac, np.eye(6)[0], 1e-12, 1.0)
+    assert iterations < 12
+    assert np.all(np.abs(shooter.residual(zeta)) <= shooter.floor(zeta))
+    half, far, _ = shooter.segment(zeta)
+    turn = shooter.start(zeta)[:6]
+    assert turn[0] == pytest.approx(0.02 * 2.0 ** -8, rel=1e-15)
+    # Periodic in the independent model: at rest half a period later (as the families above),
+    # at the shooter's far turning point (to 1e-5 of the swing).
+    solution = _integrate_half(reference, turn, 2.0 * half)
+    rates = solution.sol(np.linspace(0.0, half, 201))[6:]
+    assert np.max(np.abs(solution.y[6:, -1])) < 1e-4 * np.max(np.abs(rates))
+    swing = np.max(np.abs(far[:6] - turn))
+    np.testing.assert_allclose(solution.y[:6, -1], far[:6], rtol=0, atol=1e-5 * swing)
 
 
 def test_floating_pitch_singularity_is_a_limit(model):
