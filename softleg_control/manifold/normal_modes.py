@@ -10,7 +10,9 @@ point, half a period), the orbit is a time-reversal-symmetric periodic (brake) o
 when every other velocity is 0 there too: ``n - 1`` conditions ``F(A, u) = 0``, solved by
 Newton-Broyden (a forward-difference Jacobian at the start and after a refused step, secant
 updates otherwise, none from a step shorter than the difference step: it would measure the
-integration's rounding; on stiff chains Newton with the exact Jacobian, below). The modal
+integration's rounding; on stiff chains Newton with the exact Jacobian, below), until its
+step is below 1e-12 or ``F`` stalls at the integration's rounding floor
+(:meth:`_Shooter.floor`). The modal
 coordinate's turning is watched through the linear mode ``v``: ``eta = v_m v^T M* (q - q*)``
 (``M*`` the mass matrix at ``q*``), ``q_m - q*_m`` on the linear mode and blind to every
 other, ``M*``-orthogonal mode. Where many stiffer modes lie
@@ -851,7 +853,8 @@ def nnm_family(model: MechanicalModel, amplitudes, samples: int = 257,
     equilibrium) and is integrated (:meth:`MechanicalModel.state_derivative`, ``solve_ivp``
     DOP853, rtol 1e-12, atol 1e-13; collocated where the mode lies 30 times below the
     stiffest one: module docstring) to the far turning point; Newton on the other turning
-    coordinates makes every velocity vanish there (to 1e-12 in the turning point). The family
+    coordinates makes every velocity vanish there (to 1e-12 in the turning point, or to the
+    integration's rounding floor where that noise keeps the steps above it). The family
     is continued by pseudo-arclength from the linear mode, separately for positive and
     negative amplitudes, through folds in the amplitude; each amplitude is solved where the
     branch first crosses it (module docstring).
