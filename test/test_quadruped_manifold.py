@@ -1,7 +1,8 @@
 """The quadruped's Eigenmanifolds from the model-generic engine (docs/MODEL.md section 9).
 
 Each mode's Galerkin embedding (orders 2, 4, 6) against its exact normal modes, the Floquet
-multipliers, saved files, and ``softleg-manifold --robot quadruped --json``.
+multipliers, the default run's length against the sway period, saved files, and
+``softleg-manifold --robot quadruped --json``.
 """
 
 import json
@@ -86,6 +87,33 @@ def test_linear_mode_shapes_in_the_orbits(orbits):
     assert sway.psi_turn / sway.x_turn == pytest.approx(-0.8235, rel=0.02)
     pitch = orbits['pitch'][0]
     assert pitch.x_turn / pitch.psi_turn == pytest.approx(0.0275, rel=0.02)
+
+
+def test_the_default_run_holds_its_sway_period_in_the_steady_state(orbits):
+    # issue 24 item 9: the default run is long enough for the analysis' period of sway
+    import argparse
+
+    from softleg_control.bags.signals import STEADY_FRACTION, upward_period
+    from softleg_sim.experiment.runs import build_specs
+
+    args = argparse.Namespace(config='softleg.yaml', duration=None, realtime=False,
+                              profile=None, seed=None, set=[], alpha=None, backend='headless',
+                              robot='quadruped', mode='sway', amplitude=None)
+    (spec,) = build_specs(args)
+    assert spec.duration == QuadrupedModel.runs.duration
+    plus, _ = orbits['sway']   # the default model's normal mode of the default 0.05 m
+    assert plus.amplitude == spec.controller['amplitude_target'] == 0.05
+    period = plus.period
+    # the period needs two upward crossings in the steady state (the last third): 15 s gave
+    # 5 s, under two sway periods (3.67 s), a NaN for some phases; the default gives three
+    for duration, defined in ((15.0, False), (spec.duration, True)):
+        t = np.arange(0.0, duration, 1e-3)
+        steady = t >= duration * (1.0 - STEADY_FRACTION)
+        phases = np.linspace(0.0, 2 * np.pi, 13)
+        periods = [upward_period(t[steady], np.sin(2 * np.pi * t[steady] / period + phase),
+                                 0.05) for phase in phases]
+        assert all(np.isfinite(periods)) == defined, (duration, periods)
+    assert np.allclose(periods, period, rtol=1e-3)
 
 
 def test_embedding_round_trips_through_a_file(model, tmp_path):

@@ -2,7 +2,8 @@
 
 The hard exit deadline inside the middleware (item 3), command-line parameters rcl ignores
 (item 4), one line instead of a traceback (item 5), lockstep logs (item 11), the replay's
-parameters (item 13).
+parameters (item 13). The quadruped's period (item 9) is in test_quadruped_manifold.py, beside
+the normal modes it needs.
 """
 
 from __future__ import annotations
@@ -297,41 +298,6 @@ def test_no_log_line_starts_with_a_carriage_return_off_a_terminal(tmp_path):
     assert '\r' not in result.stdout + result.stderr
     assert any(line.startswith('[1/1] alpha_0.5: complete') for line in
                result.stdout.splitlines()), result.stdout
-
-
-
-# ----------------------------------------------------------------- item 9: the quadruped's period
-
-
-@pytest.mark.unit
-def test_the_quadrupeds_default_run_holds_its_sway_period_in_the_steady_state(
-        quadruped_orbits):
-    import argparse
-
-    import numpy as np
-
-    from softleg_control.bags.signals import STEADY_FRACTION, upward_period
-    from softleg_control.models.quadruped import QuadrupedModel
-    from softleg_sim.experiment.runs import build_specs
-
-    args = argparse.Namespace(config='softleg.yaml', duration=None, realtime=False,
-                              profile=None, seed=None, set=[], alpha=None, backend='headless',
-                              robot='quadruped', mode='sway', amplitude=None)
-    (spec,) = build_specs(args)
-    assert spec.duration == QuadrupedModel.runs.duration
-    plus, _ = quadruped_orbits['sway']   # the default model's normal mode of the default 0.05 m
-    assert plus.amplitude == spec.controller['amplitude_target'] == 0.05
-    period = plus.period
-    # the period needs two upward crossings in the steady state (the last third): 15 s gave
-    # 5 s, under two sway periods (3.67 s), a NaN for some phases; the default gives three
-    for duration, defined in ((15.0, False), (spec.duration, True)):
-        t = np.arange(0.0, duration, 1e-3)
-        steady = t >= duration * (1.0 - STEADY_FRACTION)
-        phases = np.linspace(0.0, 2 * np.pi, 13)
-        periods = [upward_period(t[steady], np.sin(2 * np.pi * t[steady] / period + phase),
-                                 0.05) for phase in phases]
-        assert all(np.isfinite(periods)) == defined, (duration, periods)
-    assert np.allclose(periods, period, rtol=1e-3)
 
 
 # ----------------------------------------------------------------- item 12: figures, lines
