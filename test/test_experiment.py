@@ -327,11 +327,14 @@ def test_headless_blocks_write_the_bytes_of_one_message_at_a_time(tmp_path, robo
                                                                   monkeypatch):
     # The leg: 2201 steps, hardware profile (noise, NaN state values at the first sample), in
     # blocks of 1000 (and the 201 left) across the 1 MiB chunks (three of them); the quadruped
-    # with its body topics. The block path's MCAP file and metadata equal the per-message ones.
+    # with its body topics (on the pitch mode, whose normal mode, solved at start, takes a
+    # fraction of sway's CPU). The block path's MCAP file and metadata equal the per-message
+    # ones.
     from softleg_sim.experiment import headless
 
     args = ['--duration', str(duration), '--backend', 'headless']
-    args += ['--robot', 'quadruped'] if robot == 'quadruped' else ['--alpha', '0.5']
+    args += ['--robot', 'quadruped', '--mode', 'pitch'] if robot == 'quadruped' else [
+        '--alpha', '0.5']
     (spec,) = build_specs(_parser().parse_args(args))
     headless.run_headless(spec, tmp_path / 'blocks')
     per_message_bag(spec, tmp_path / 'single')
