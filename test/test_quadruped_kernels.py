@@ -113,12 +113,15 @@ def test_closed_loop_compiled_equals_python(mode, law):
     # the Python controller (compiled=False) stepped on the same measurements: every output
     # of every step equal to the last bit (the same operations in the same order, and
     # CPython's hypot). The adaptive law on the experiment's settings (config/quadruped.yaml,
-    # the mode's default amplitude target); the bang-bang law on an energy band above the
+    # the mode's default amplitude target), but for sway on the file's band centre 79.10 J
+    # (its normal mode of 0.05 m, 79.0997 J, alone takes about 11 CPU s to solve; the kernel
+    # gets a target energy either way); the bang-bang law on an energy band above the
     # equilibrium's 79.05 J. Both pump (tau_E != 0) through much of the run.
     params = load_parameters('config/quadruped.yaml', 'softleg_controller')
     amplitude = QuadrupedModel.runs.amplitudes[mode]
+    target = amplitude if law == 'adaptive' and mode != 'sway' else 0.0
     params.update(mode=mode, regulator=law, embedding_amplitude=2.0 * amplitude,
-                  amplitude_target=amplitude if law == 'adaptive' else 0.0, alpha=2.0)
+                  amplitude_target=target, alpha=2.0)
     compiled = controller_from_parameters(params)
     python = Controller(compiled.model, compiled.embedding, compiled.gains,
                         compiled.joint_names, compiled=False)
