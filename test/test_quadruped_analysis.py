@@ -1,8 +1,9 @@
 """The quadruped's per-run figures in softleg-analyze and softleg-experiment (issue 10).
 
 A short headless heave run on MuJoCo; its figures against the bag's ``/body/odometry`` and
-``/feet/contacts`` read here by hand (rosbags' own deserializer, not ``load_body``), and the
-metric functions against synthetic motions whose values are known in closed form.
+``/feet/contacts`` read here by hand (rosbags' own deserializer, not ``load_body``), the
+quadruped report's evaluation of it against them, and the metric functions against synthetic
+motions whose values are known in closed form.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from test_analysis import write_synthetic_bag
 
+from report.quadruped_report import evaluate
 from softleg_control.bags.analysis import analyze_bag
 from softleg_control.bags.codec import jazzy_typestore
 from softleg_control.bags.quadruped_metrics import analyze_quadruped
@@ -188,3 +190,19 @@ def test_a_run_without_a_target(heave):
     assert banded.label == 'heave energy band' and math.isnan(banded.exact_period)
     assert banded.amplitude == analyze_bag(heave[1]).amplitude      # measured all the same
     assert 'no target' in target_line(banded)
+
+
+def test_the_reports_evaluate_uses_the_analysis_figures(heave):
+    # The report's figures of a run come from softleg_control.bags.analysis, as softleg-analyze's
+    # do: the same feet and exact-period values; the 3 s heave run is the report's 35 s one up to
+    # 3 s (same start at rest, deterministic), so it reaches the band at the report's 2.22 s.
+    _, bag = heave
+    assert bag.parts[-2:] == ('heave', 'heave_0.01')   # run_mode's layout
+    result, _ = evaluate(bag)
+    metrics = analyze_bag(bag)
+    assert result.exact_period == metrics.exact_period
+    assert (result.min_normal_force, result.slip, result.friction_ratio) == (
+        metrics.min_normal_force, metrics.slip, metrics.friction_ratio)
+    assert result.reached_at == pytest.approx(2.22, abs=5e-3)
+    assert not result.held                 # 3 s cannot hold for 20 s
+    assert set(result.deviations) == set(metrics.deviations) == {'x', 'psi'}

@@ -1,11 +1,12 @@
-"""The quadruped report's verdicts can fail, and its section says which check did."""
+"""The quadruped report's verdicts can fail, and its section says which check did.
+
+That its figures of a run are the analysis' is test_quadruped_analysis.py's (its heave run).
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import replace
-
-import pytest
 
 from report.paper_report import replace_between
 from report.quadruped_report import (
@@ -13,10 +14,8 @@ from report.quadruped_report import (
     END,
     ModeResult,
     PushResult,
-    evaluate,
     section,
 )
-from softleg_control.bags.analysis import analyze_bag
 
 GOOD = ModeResult(mode='heave', coordinate='z', unit='m', target=0.01, reached_at=2.2,
                   held_min=0.0097, held_max=0.0101, held=True, period=0.4950,
@@ -56,18 +55,3 @@ def test_section_names_the_failure_and_replaces_only_its_block(tmp_path):
     updated = replace_between(report, BEGIN, END, text)
     assert updated.startswith('intro\n') and updated.rstrip().endswith('outro')
     assert 'PLACEHOLDER' not in updated and updated.count(BEGIN) == 1
-
-
-def test_evaluate_uses_the_analysis_figures(quadruped_heave):
-    # The report's figures of a run come from softleg_control.bags.analysis, as softleg-analyze's
-    # do: the same feet and exact-period values; the 3 s heave run is the report's 35 s one up to
-    # 3 s (same start at rest, deterministic), so it reaches the band at the report's 2.22 s.
-    assert quadruped_heave.parts[-2:] == ('heave', 'heave_0.01')   # run_mode's layout
-    result, _ = evaluate(quadruped_heave)
-    metrics = analyze_bag(quadruped_heave)
-    assert result.exact_period == metrics.exact_period
-    assert (result.min_normal_force, result.slip, result.friction_ratio) == (
-        metrics.min_normal_force, metrics.slip, metrics.friction_ratio)
-    assert result.reached_at == pytest.approx(2.22, abs=5e-3)
-    assert not result.held                 # 3 s cannot hold for 20 s
-    assert set(result.deviations) == set(metrics.deviations) == {'x', 'psi'}
