@@ -77,7 +77,13 @@ def test_each_node_declares_the_parameters_of_its_robot_only(ros_context, tmp_pa
             if make is SimulatorNode and robot.get('robot') == 'quadruped':
                 overrides += [Parameter('engine', value='mujoco'),
                               Parameter('profile', value='ideal')]
-            if make is ControllerNode and robot.get('robot') != 'leg':   # no band of 21-22 J
+            if make is ControllerNode and robot.get('robot') == 'quadruped':
+                # no band of 21-22 J; pitch, whose normal mode takes a fraction of sway's CPU
+                overrides += [Parameter('regulator', value='adaptive'),
+                              Parameter('mode', value='pitch'),
+                              Parameter('amplitude_target', value=0.02),
+                              Parameter('embedding_amplitude', value=0.04)]
+            elif make is ControllerNode and robot.get('robot') != 'leg':
                 overrides += [Parameter('regulator', value='adaptive'),
                               Parameter('amplitude_target', value=0.05),
                               Parameter('embedding_amplitude', value=0.1)]
