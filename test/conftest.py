@@ -4,7 +4,6 @@ Fixtures shared by the modules, each built once per session (per pytest-xdist wo
 embeddings and bags are read only): ``leg_model``, the default leg of docs/MODEL.md section 3;
 ``links_model``, the leg with the link masses of section 8, whose facts are known;
 ``quadruped_model``, the soft quadruped of section 9; ``embedding``, the default leg's;
-``quadruped_orbits``, the quadruped's exact normal modes at the experiment's targets;
 ``quadruped_bag`` and ``quadruped_heave``, two headless quadruped runs. ``model`` is the one a
 module tests: the default leg, or the robot its ``robot`` marker names
 (``pytestmark = pytest.mark.robot('quadruped')``).
@@ -74,19 +73,6 @@ def quadruped_model():
     from softleg_control.models.quadruped import QuadrupedModel
 
     return QuadrupedModel()
-
-
-@pytest.fixture(scope='session')
-def quadruped_orbits(quadruped_model):
-    """The quadruped's exact normal modes ``{mode: [orbit of +A, orbit of -A]}``.
-
-    ``A`` the experiment's default target of each mode (sway 0.05 m, heave 0.01 m, pitch
-    0.02 rad: the model's ``runs.amplitudes``); sway's pair alone takes tens of CPU seconds.
-    """
-    from softleg_control.manifold.normal_modes import nnm_family
-
-    return {mode: nnm_family(quadruped_model, [target, -target], mode=mode)
-            for mode, target in quadruped_model.runs.amplitudes.items()}
 
 
 @pytest.fixture(scope='module')

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from softleg_control.manifold.embedding import Embedding, fit_embedding
-from softleg_control.manifold.normal_modes import embedding_error
+from softleg_control.manifold.normal_modes import embedding_error, nnm_family
 from softleg_control.models import MODELS
 from softleg_control.models.leg import LegParameters
 from softleg_control.models.quadruped import QuadrupedModel, QuadrupedParameters
@@ -28,10 +28,17 @@ pytestmark = pytest.mark.robot('quadruped')
 
 
 @pytest.fixture(scope='module')
-def orbits(quadruped_orbits):
-    assert {mode: orbits[0].amplitude for mode, orbits in quadruped_orbits.items()} == {
-        mode: target for mode, (_, target, _) in MODES.items()}
-    return quadruped_orbits
+def orbits(model):
+    """``{mode: [orbit of +A, orbit of -A]}`` at the experiment's targets; sway's +A alone.
+
+    ``A`` the model's ``runs.amplitudes`` (sway 0.05 m, heave 0.01 m, pitch 0.02 rad). Sway's
+    orbits take about 13 CPU s each: its -A, the mirror image, is the slow test's
+    (:func:`test_sways_orbit_of_minus_a_is_the_mirror_image_of_plus_a`); pitch's mirror here.
+    """
+    assert model.runs.amplitudes == {mode: target for mode, (_, target, _) in MODES.items()}
+    return {mode: nnm_family(model, [target] if mode == 'sway' else [target, -target],
+                             mode=mode)
+            for mode, target in model.runs.amplitudes.items()}
 
 
 def test_registered_under_its_name(model):
@@ -74,11 +81,23 @@ def test_orbits_are_the_named_mode_and_linearly_stable(model, orbits, mode):
         assert orbit.floquet.shape == (6,)
         assert orbit.stable
         assert np.max(np.abs(orbit.floquet)) < 1.0 + 1e-3
-    if mode != 'heave':
-        # The mirror (x, z, psi) -> (-x, z, -psi) maps the orbit of +A onto that of -A.
-        plus, minus = orbits[mode]
-        assert minus.period == pytest.approx(plus.period, rel=1e-8)
-        assert minus.q_turn == pytest.approx(plus.q_turn * [-1, 1, -1], abs=1e-9)
+    if mode == 'pitch':
+        _mirrored(*orbits[mode])
+
+
+def _mirrored(plus, minus):
+    # The mirror (x, z, psi) -> (-x, z, -psi) maps the orbit of +A onto that of -A.
+    assert minus.period == pytest.approx(plus.period, rel=1e-8)
+    assert minus.q_turn == pytest.approx(plus.q_turn * [-1, 1, -1], abs=1e-9)
+
+
+@pytest.mark.slow
+def test_sways_orbit_of_minus_a_is_the_mirror_image_of_plus_a(model, orbits):
+    # pitch's pair in make test above; the embedding's error along sway's -A as along its +A
+    (minus,) = nnm_family(model, [-MODES['sway'][1]], mode='sway')
+    _mirrored(orbits['sway'][0], minus)
+    embedding = fit_embedding(model, order=4, amplitude=MODES['sway'][0], mode='sway')
+    assert max(d.x_error for d in embedding_error(embedding, [minus])) < MODES['sway'][2]
 
 
 def test_linear_mode_shapes_in_the_orbits(orbits):
@@ -101,7 +120,7 @@ def test_the_default_run_holds_its_sway_period_in_the_steady_state(orbits):
                               robot='quadruped', mode='sway', amplitude=None)
     (spec,) = build_specs(args)
     assert spec.duration == QuadrupedModel.runs.duration
-    plus, _ = orbits['sway']   # the default model's normal mode of the default 0.05 m
+    (plus,) = orbits['sway']   # the default model's normal mode of the default 0.05 m
     assert plus.amplitude == spec.controller['amplitude_target'] == 0.05
     period = plus.period
     # the period needs two upward crossings in the steady state (the last third): 15 s gave
