@@ -38,7 +38,8 @@ from softleg_control.sources import SourceTracker
 from softleg_control.topics import CLOCK
 
 __all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'OneClockTimeSource',
-           'follow_one_clock', 'graph_publishers', 'publishers_text', 'subscribe_with_info']
+           'follow_one_clock', 'graph_publishers', 'publishers_text', 'subscribe_polled',
+           'subscribe_with_info', 'take_all']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -72,6 +73,34 @@ def subscribe_with_info(node: Node, msgtype, topic: str, callback: Callable[[obj
     # deliver takes one argument or two: rclpy would take it for a message-only callback
     subscription._callback_type = Subscription.CallbackType.WithMessageInfo
     return subscription
+
+
+def subscribe_polled(node: Node, msgtype, topic: str, qos) -> Subscription:
+    """A raw subscription of ``node`` that no executor dispatches: :func:`take_all` reads it.
+
+    A node that acts on an input only at its own tick (the realtime simulator's commands)
+    takes the queue there instead of waking once per message (a wake-up of the executor and a
+    Python callback each). The subscription is left out of the node's list, which every
+    executor reads (rclpy's ``EventsExecutor`` ignores callback groups, so a group that never
+    runs would not keep it out); the node destroys it no more, its owner must
+    (``Subscription.destroy``, before ``Node.destroy_node``).
+    """
+    subscription = node.create_subscription(msgtype, topic, _never_called, qos, raw=True)
+    node._subscriptions.remove(subscription)   # rclpy has no public way to keep it out
+    return subscription
+
+
+def _never_called(message) -> None:
+    raise AssertionError('a polled subscription was dispatched')
+
+
+def take_all(subscription: Subscription) -> list[tuple[bytes, dict]]:
+    """Every ``(CDR bytes, message info)`` queued in the raw ``subscription``, oldest first."""
+    taken = []
+    with subscription.handle:
+        while (message := subscription.handle.take_message(subscription.msg_type, True)):
+            taken.append(message)
+    return taken
 
 
 def graph_publishers(node: Node, topic: str) -> dict[str, str]:

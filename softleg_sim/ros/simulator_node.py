@@ -12,7 +12,11 @@ Topics
     ``data = [d1, d2]`` motor displacements [rad], taken as CDR bytes and decoded by
     :func:`~softleg_control.bags.codec.decode_float64_array` (no rclpy message per command). A
     bad command (undecodable, not two entries, non-finite, beyond ``displacement_limit``) is
-    rejected with a throttled error; the last good one holds.
+    rejected with a throttled error; the last good one holds. Realtime, the commands are
+    not waited on: each tick takes what the subscription's queue holds
+    (:func:`~softleg_control.ros.input_sources.subscribe_polled`), each command at its arrival
+    (the middleware's reception time), so the node wakes once per tick, not once more per
+    command; the freshness rule (below) is what the take at the tick sees.
     One source: the commands of the first publisher to send are followed; those of a second
     publisher (a ``ros2 topic pub``, another run's controller) are ignored unless
     ``allow_multiple_publishers``, and either way logged as an error naming the topic's
@@ -175,7 +179,12 @@ from softleg_control.models import model_class, robot_class
 from softleg_control.models.description import DescriptionModel
 from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
-from softleg_control.ros.input_sources import InputSource, subscribe_with_info
+from softleg_control.ros.input_sources import (
+    InputSource,
+    subscribe_polled,
+    subscribe_with_info,
+    take_all,
+)
 from softleg_control.ros.node_main import (
     CPU_LATENCY_DEVICE,
     hold_cpu_latency,
@@ -321,9 +330,14 @@ class SimulatorNode(CheckedParameters, Node):
         self._joint_pub = self.create_publisher(JointState, self._value('joint_state_topic'),
                                                 PUBLISHER_DEPTH)
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK, PUBLISHER_DEPTH)
-        self._command_sub = subscribe_with_info(
-            self, Float64MultiArray, self._value('command_topic'), self._on_command, 10,
-            raw=True)
+        self._polled = settings.mode == 'realtime'   # commands taken at the tick (docstring)
+        if self._polled:
+            self._command_sub = subscribe_polled(
+                self, Float64MultiArray, self._value('command_topic'), 10)
+        else:
+            self._command_sub = subscribe_with_info(
+                self, Float64MultiArray, self._value('command_topic'), self._on_command, 10,
+                raw=True)
         self.input_source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
         if self._free_body:
@@ -519,11 +533,15 @@ class SimulatorNode(CheckedParameters, Node):
         if self.settings.mode == 'realtime':
             self._tick_timer.reset()
 
-    def _on_command(self, raw: bytes, info: dict) -> None:
-        """One serialized command (CDR, decoded here: no rclpy message built)."""
+    def _on_command(self, raw: bytes, info: dict, now: int | None = None) -> None:
+        """One serialized command (CDR, decoded here: no rclpy message built).
+
+        ``now``: its arrival [ns, monotonic]; None: the call's time.
+        """
         if self.finished.done() or not self.input_source.accept(info):
             return
-        now = time.monotonic_ns()
+        if now is None:
+            now = time.monotonic_ns()
         self.deadlines.command_received(now)
         try:
             try:
@@ -610,9 +628,22 @@ class SimulatorNode(CheckedParameters, Node):
             throttle_duration_sec=LOG_PERIOD)
         self._advance()
 
+    def _take_commands(self, now: int) -> None:
+        """Realtime: the commands queued since the last tick, each at its arrival time.
+
+        The arrival is the middleware's reception time (``received_timestamp``, the system
+        clock) on the monotonic clock, at most ``now`` [ns, monotonic] (the take's time where
+        the middleware gives none or the system clock stepped).
+        """
+        offset = time.time_ns() - now
+        for raw, info in take_all(self._command_sub):
+            received = info.get('received_timestamp') or 0
+            self._on_command(raw, info, min(received - offset, now) if received > 0 else now)
+
     def _on_tick(self) -> None:
         """Realtime: step up to the wall clock, publishing each state (module docstring)."""
         now = time.monotonic_ns()
+        self._take_commands(now)
         period = self.sim.period_ns
         due = (now - self._start_ns + period // 4) // period - self.sim.step_index
         max_lag = round(self.settings.max_lag * 1e9)
@@ -788,6 +819,8 @@ class SimulatorNode(CheckedParameters, Node):
             self.cpu_latency_fd = None
         if getattr(self, '_compiled_start', None) is not None:
             self._compiled_start.close()
+        if getattr(self, '_polled', False):
+            self._command_sub.destroy()   # not the node's: subscribe_polled
         super().destroy_node()
 
 
