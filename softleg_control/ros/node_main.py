@@ -89,7 +89,8 @@ _stop_requests: list[Future] = []   # completed by the signal watcher
 _stopped = threading.Event()        # set once a signal arrived
 
 
-def spin_events(node: Node, until: Future | None = None) -> None:
+def spin_events(node: Node, until: Future | None = None,
+                tick: Callable[[], float | None] | None = None) -> None:
     """Spin ``node`` on an ``rclpy.experimental.EventsExecutor`` until shutdown or ``until``.
 
     Also returns, between two callbacks, when SIGINT or SIGTERM reached a process run by
@@ -97,10 +98,24 @@ def spin_events(node: Node, until: Future | None = None) -> None:
     Python per callback: several times the message rate of ``rclpy.spin`` (BENCHMARKS.md). Its
     ``spin_until_future_complete`` without a timeout does not return when the future is done
     (rclpy 7.1), hence the loop with a timeout.
+
+    ``tick``: called by the spinning thread between two callbacks, it does what is due and
+    returns the time [s] until it is due again (None: not before an event), which the spin
+    waits for events at most: a periodic task without an rclpy timer (the realtime simulator's
+    step). At 1 kHz the events executor's timer cost 82-89 us of CPU per tick (its timer
+    thread wakes the spinning one) and fired 1942-1983 of 3000 ticks at load 9, such a tick
+    33-41 us and all 3000 (BENCHMARKS.md, realtime).
     """
     executor = EventsExecutor(context=node.context)
-    _spin(executor, node, until,
-          lambda wake: executor.spin_until_future_complete(wake, timeout_sec=1.0))
+    if tick is None:
+        _spin(executor, node, until,
+              lambda wake: executor.spin_until_future_complete(wake, timeout_sec=1.0))
+        return
+
+    def once(_) -> None:
+        delay = tick()
+        executor.spin_once(timeout_sec=1.0 if delay is None else min(delay, 1.0))
+    _spin(executor, node, until, once)
 
 
 def spin_single(node: Node, until: Future | None = None) -> None:

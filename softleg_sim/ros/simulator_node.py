@@ -75,8 +75,10 @@ Stepping (``mode``)
     holds the last command and steps anyway; a command that arrives later is then taken for the
     next state (a timeout breaks determinism, hence the warning).
 ``realtime``
-    A wall-clock timer at ``rate`` steps the leg with the latest command (zero-order hold),
-    like the hardware. The first state is published once the same subscribers and publisher
+    A wall-clock tick at ``rate`` steps the leg with the latest command (zero-order hold),
+    like the hardware (an rclpy timer; in ``softleg-simulator``'s process the spin itself
+    ticks at each period's end, :meth:`SimulatorNode.drive_ticks`, at less than half the
+    timer's CPU). The first state is published once the same subscribers and publisher
     as in lockstep are matched (``wait_for_subscribers``; 0 starts at once); from then on the
     simulated time follows the wall clock: the period ``[t_k, t_k+1)`` is the wall interval
     ``[w_k, w_k+1)``, ``w_k = w_0 + t_k``, and a tick that comes late steps as many periods as
@@ -358,6 +360,7 @@ class SimulatorNode(CheckedParameters, Node):
         self._commandless = False   # realtime: the watchdog holds the safe command
         self._starved = False       # realtime: the last period stepped was starved
         self._starved_ns = -(1 << 62)   # wall time of the last starved period [ns, monotonic]
+        self._driven = False        # realtime: the spin ticks, not the timer (drive_ticks)
         if settings.mode == 'lockstep':
             self._timeout = self.create_timer(settings.lockstep_timeout, self._on_timeout,
                                               clock=steady, autostart=False)
@@ -530,8 +533,30 @@ class SimulatorNode(CheckedParameters, Node):
         self.get_logger().info('subscribers matched: publishing the state at t = 0')
         self._start_ns = self._command_ns = time.monotonic_ns()
         self._publish()
-        if self.settings.mode == 'realtime':
+        if self.settings.mode == 'realtime' and not self._driven:
             self._tick_timer.reset()
+
+    def drive_ticks(self) -> Callable[[], float | None]:
+        """Realtime: the tick for a spin that calls it (``spin_events(tick=...)``), not a timer.
+
+        From now on the tick timer never starts; the returned function steps what is due
+        (:meth:`_on_tick`, at each period's end ``w_k+1``) and returns the time [s] until the
+        next period ends, None before the first state and after the run.
+        """
+        self._driven = True
+        self._tick_timer.cancel()
+        return self._tick_when_due
+
+    def _tick_when_due(self) -> float | None:
+        if not self._started or self.finished.done():
+            return None
+        due_ns = self._wall_ns(self.sim.step_index + 1)
+        if time.monotonic_ns() >= due_ns:
+            self._on_tick()
+            if self.finished.done():
+                return None
+            due_ns = self._wall_ns(self.sim.step_index + 1)
+        return max(due_ns - time.monotonic_ns(), 0) * 1e-9
 
     def _on_command(self, raw: bytes, info: dict, now: int | None = None) -> None:
         """One serialized command (CDR, decoded here: no rclpy message built).
@@ -855,8 +880,12 @@ def main(args: list[str] | None = None) -> int:
 
 
 def _spin_until_finished(node: SimulatorNode) -> int:
-    """Spin until the run ends: 0 when complete, 1 when the leg fell or went singular."""
-    spin_events(node, until=node.finished)
+    """Spin until the run ends: 0 when complete, 1 when the leg fell or went singular.
+
+    Realtime, the spin itself ticks (:meth:`SimulatorNode.drive_ticks`).
+    """
+    spin_events(node, until=node.finished,
+                tick=node.drive_ticks() if node.settings.mode == 'realtime' else None)
     return 1 if node.finished.done() and node.finished.result() != COMPLETE else 0
 
 
