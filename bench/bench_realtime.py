@@ -2,7 +2,7 @@
 
 ``python bench/bench_realtime.py [--duration 10] [--runs 1] [--fifo] [--env KEY=VALUE]
 [--tree DIR] [--domain ID] [--recorder full|diagnostics|none] [--idle-latency US]
-[--threads]``. Starts
+[--threads] [--alone]``. Starts
 the README's three by-hand commands (simulator with ``mode: realtime``, controller, recorder;
 ``config/softleg.yaml``) as processes in a private DDS domain, waits for the run to complete,
 ends the controller and the recorder with SIGINT and reads the bag.
@@ -38,6 +38,12 @@ earlier commit from ``git archive``) is measured the same way:
   thread, Fast DDS's event and receive threads, ...; threads of one name summed, digits
   dropped), from the first state to 1 s before the run's end (a process that has ended has no
   threads to read).
+
+``--alone`` runs the realtime simulator by itself instead (no peers, ``wait_for_subscribers:
+0``, 15 s) ``--runs`` times and reports its CPU per tick, wake-ups (voluntary context
+switches) and preemptions (involuntary ones) per tick, every thread, over wall seconds 5 to 13
+(after its start-up and compiled load): the tick's own cost, which the loop's share of a
+loaded machine leaves noisy; with ``--tree``, alternated run by run with this tree.
 
 ``--fifo`` runs the simulator and the controller under ``SCHED_FIFO`` priority 10, the recorder
 under 5 (as ``chrt -f 10``; needs the privilege; every thread, DDS's included), ``--env`` sets
@@ -211,6 +217,46 @@ def run_once(duration: float, rate: float = 1000.0, tree: Path | None = None,
     return result
 
 
+def alone_once(tree: Path | None, domain: int) -> dict:
+    """``--alone``: the realtime simulator by itself, its costs per tick (module docstring)."""
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain))
+    if tree is not None:
+        env['PYTHONPATH'] = f'{tree}{os.pathsep}{env.get("PYTHONPATH", "")}'
+    with tempfile.TemporaryFile('w+') as log:
+        process = subprocess.Popen(
+            _command('simulator', tree, '-p', 'softleg_simulator:mode:=realtime',
+                     '-p', 'softleg_simulator:wait_for_subscribers:=0',
+                     '-p', 'softleg_simulator:duration:=15.0'),
+            env=env, stdout=log, stderr=subprocess.STDOUT, cwd=tree or ROOT)
+        try:
+            time.sleep(5.0)
+            start = time.monotonic(), _cpu_s(process.pid), _switches(process.pid)
+            time.sleep(8.0)
+            end = time.monotonic(), _cpu_s(process.pid), _switches(process.pid)
+            process.wait(timeout=60)
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    ticks = 1000.0 * (end[0] - start[0])
+    return {'cpu_us': 1e6 * (end[1] - start[1]) / ticks,
+            'wakeups': (end[2][0] - start[2][0]) / ticks,
+            'preemptions': (end[2][1] - start[2][1]) / ticks}
+
+
+def _switches(pid: int) -> tuple[int, int]:
+    """Voluntary and involuntary context switches of every thread of ``pid`` so far."""
+    voluntary = involuntary = 0
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            status = (task / 'status').read_text()
+        except FileNotFoundError:   # a thread that ended meanwhile
+            continue
+        voluntary += int(status.split('\nvoluntary_ctxt_switches:')[1].split()[0])
+        involuntary += int(status.split('nonvoluntary_ctxt_switches:')[1].split()[0])
+    return voluntary, involuntary
+
+
 def _cpu_s(pid: int) -> float:
     """CPU time [s] of process ``pid`` so far, user and system, every thread."""
     fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -371,7 +417,20 @@ def main(argv: list[str] | None = None) -> int:
                         help='report each process\'s CPU per tick by thread')
     parser.add_argument('--idle-latency', type=int, metavar='US',
                         help='hold /dev/cpu_dma_latency at US microseconds (0: idle CPUs poll)')
+    parser.add_argument('--alone', action='store_true',
+                        help='the realtime simulator by itself: its CPU and wake-ups per tick')
     args = parser.parse_args(argv)
+    if args.alone:
+        domain = args.domain if args.domain is not None else 201 + os.getpid() % 31
+        trees = [args.tree, None] if args.tree is not None else [None]
+        for i in range(args.runs):
+            for tree in trees:
+                result = alone_once(tree, domain)
+                print(f'run {i + 1}, tree {tree or "this one"}: simulator alone, CPU per tick '
+                      f'{result["cpu_us"]:.0f} us, wake-ups {result["wakeups"]:.2f}, '
+                      f'preemptions {result["preemptions"]:.2f} per tick; load average '
+                      f'{os.getloadavg()[0]:.1f}', flush=True)
+        return 0
     env = dict(item.split('=', 1) for item in args.env)
     ok = True
     print(f'three processes, realtime at 1 kHz, {args.duration:g} s simulated; '
