@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_helpers import spin_until
@@ -20,9 +21,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from softleg_control.bags.codec import decode_float64_array
 from softleg_control.errors import SoftlegError
 from softleg_control.models.leg import LegBody, LegModel, LegParameters
-from softleg_control.ros.node_main import CPU_LATENCY_DEVICE
+from softleg_control.ros.input_sources import subscribe_polled, take_all
+from softleg_control.ros.node_main import CPU_LATENCY_DEVICE, spin_events
+from softleg_control.ros.typestore import RclpyTypestore
 from softleg_sim.profiles import load_profile
 from softleg_sim.ros.simulator_node import COMPLETE, SimulatorNode
 
@@ -159,6 +163,69 @@ def test_realtime_steps_on_the_wall_clock(ros_context):
     assert set(stamps) <= set(responder.clocks)
     # A wall timer never runs ahead of real time: 20 periods take at least ~0.4 s.
     assert wall >= 0.35
+
+
+def test_a_polled_subscription_is_never_dispatched_and_gives_its_queue_in_order(ros_context):
+    # rclpy's EventsExecutor ignores callback groups: a polled subscription is kept out of the
+    # node's list instead; its callback raises if ever called, which the spin would propagate.
+    node = Node('polled', context=ros_context)
+    subscription = subscribe_polled(node, Float64MultiArray, '/polled', 10)
+    publisher = node.create_publisher(Float64MultiArray, '/polled', 10)
+    executor = EventsExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        assert spin_until(executor, lambda: publisher.get_subscription_count() == 1)
+        for i in range(3):
+            publisher.publish(Float64MultiArray(data=[float(i), 0.5]))
+        spin_until(executor, lambda: False, 0.3)   # a dispatch would raise here
+        taken = take_all(subscription)
+        assert take_all(subscription) == []        # taken once
+    finally:
+        executor.remove_node(node)
+        subscription.destroy()
+        node.destroy_node()
+    typestore = RclpyTypestore()
+    assert [tuple(decode_float64_array(raw, typestore)) for raw, _ in taken] == [
+        (0.0, 0.5), (1.0, 0.5), (2.0, 0.5)]
+    assert [info['publication_sequence_number'] for _, info in taken] == [1, 2, 3]
+    assert all(info['received_timestamp'] > 0 for _, info in taken)   # arrival times given
+
+
+@pytest.mark.realtime
+def test_a_realtime_run_ticked_by_the_spin_takes_its_commands_at_the_tick(ros_context):
+    # softleg-simulator's own loop: spin_events(tick=drive_ticks()), no rclpy timer. 50 Hz,
+    # 0.4 s: states 0..20. The responder answers state k with (0.001 k, 0); each answer arrives
+    # within its period, is taken at the next tick and held over that period, so state k + 1
+    # shows the answer to state k (ideal profile: motors from the spring torques).
+    sim_node = simulator(ros_context, mode='realtime', profile='ideal', rate=50.0,
+                         duration=0.4, command_timeout=1.0)
+    responder = Responder(ros_context, lambda k, msg: (0.001 * k, 0.0))
+    tick = sim_node.drive_ticks()
+    executor = SingleThreadedExecutor(context=ros_context)   # the responder's, spun between
+    executor.add_node(responder)
+
+    def both() -> float:   # the responder served every 2 ms at least
+        for _ in range(4):   # its /clock and its state
+            executor.spin_once(timeout_sec=0)
+        delay = tick()
+        return 0.002 if delay is None else min(delay, 0.002)
+    try:
+        spin_events(sim_node, until=sim_node.finished, tick=both)
+        spin_until(executor, lambda: len(responder.states) == 21, 5.0)
+        assert sim_node._tick_timer.is_canceled()   # the spin ticked, not the timer
+    finally:
+        executor.remove_node(responder)
+        responder.destroy_node()
+        sim_node.destroy_node()
+    assert sim_node.finished.result() == COMPLETE
+    assert [stamp(m) for m in responder.states] == list(range(0, 400_000_001, 20_000_000))
+    motors = [round(motor_of(m)[0], 9) for m in responder.states]   # to 1e-15 rad
+    # fresh answers unless this machine stalled a period (then the last good one holds, or
+    # after max_lag the safe command): each state shows an earlier answer or 0, never a later
+    assert all(m in (0.0,) + tuple(round(0.001 * j, 9) for j in range(k))
+               for k, m in enumerate(motors)), motors
+    fresh = sum(m == round(0.001 * (k - 1), 9) for k, m in enumerate(motors) if k)
+    assert fresh >= 10, motors   # 20 on a quiet machine; 13-20 at load 6: taken at all
 
 
 def test_bad_commands_are_rejected_and_the_last_good_one_held(ros_context):
