@@ -204,7 +204,11 @@ def test_a_realtime_run_ticked_by_the_spin_takes_its_commands_at_the_tick(ros_co
     executor = SingleThreadedExecutor(context=ros_context)   # the responder's, spun between
     executor.add_node(responder)
 
+    deadline = time.monotonic() + 30.0
+
     def both() -> float:   # the responder served every 2 ms at least
+        if time.monotonic() > deadline and not sim_node.finished.done():
+            sim_node.finished.set_result('no end within 30 s')   # ends the spin: fails below
         for _ in range(4):   # its /clock and its state
             executor.spin_once(timeout_sec=0)
         delay = tick()
