@@ -44,6 +44,9 @@ class SteppingCore:
     period_ns: int
     dt: float
     step_index: int
+    integrator = 'rk4'
+    """The plant's scheme per substep: ``'rk4'``, or ``'euler'`` where a plant says so
+    (:attr:`softleg_sim.description.DescriptionSimulation.integrator`)."""
 
     def _start(self, rate: float, seed: int, max_substep: float, displacement_limit: float,
                fall_angle: float) -> None:

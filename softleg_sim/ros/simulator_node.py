@@ -378,8 +378,8 @@ class SimulatorNode(CheckedParameters, Node):
                  'kg (profile)')
         self.get_logger().info(
             f'{settings.mode} at {settings.rate:g} Hz, profile {settings.profile!r}, seed '
-            f'{settings.seed}, {self.sim.substeps} RK4 substep(s) per period, duration '
-            f'{settings.duration:g} s (0 = forever); {robot}')
+            f'{settings.seed}, {self.sim.substeps} {self.sim.integrator} substep(s) per period, '
+            f'duration {settings.duration:g} s (0 = forever); {robot}')
 
     # ----------------------------------------------------------------- parameters
 
