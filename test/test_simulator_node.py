@@ -163,6 +163,11 @@ def test_realtime_steps_on_the_wall_clock(ros_context):
     assert set(stamps) <= set(responder.clocks)
     # A wall timer never runs ahead of real time: 20 periods take at least ~0.4 s.
     assert wall >= 0.35
+    # The finished run's totals keep the wall time it ended at (its /diagnostics go on).
+    ended = sim_node.loop_report()
+    time.sleep(0.05)
+    assert sim_node.loop_report().key_values() == ended.key_values()   # (NaN ages: no commands)
+    assert ended.sim_time_s == pytest.approx(0.4)
 
 
 def test_a_polled_subscription_is_never_dispatched_and_gives_its_queue_in_order(ros_context):

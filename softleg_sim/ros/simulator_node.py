@@ -360,6 +360,7 @@ class SimulatorNode(CheckedParameters, Node):
         self._commandless = False   # realtime: the watchdog holds the safe command
         self._starved = False       # realtime: the last period stepped was starved
         self._starved_ns = -(1 << 62)   # wall time of the last starved period [ns, monotonic]
+        self._stopped_ns: int | None = None   # wall time the run ended [ns, monotonic]
         self._driven = False        # realtime: the spin ticks, not the timer (drive_ticks)
         if settings.mode == 'lockstep':
             self._timeout = self.create_timer(settings.lockstep_timeout, self._on_timeout,
@@ -779,6 +780,7 @@ class SimulatorNode(CheckedParameters, Node):
 
     def _stop(self) -> None:
         self._waiting = False
+        self._stopped_ns = time.monotonic_ns()   # a finished run's report keeps its wall time
         for name in ('_timeout', '_start_timer', '_tick_timer'):
             timer = getattr(self, name, None)
             if timer is not None:
@@ -786,13 +788,21 @@ class SimulatorNode(CheckedParameters, Node):
         self._diagnostics.publish()
         self._log_deadlines()
 
+    def loop_report(self):
+        """The loop's totals (:class:`~softleg_control.diagnostics.LoopReport`).
+
+        A finished run's wall time is taken when it ended, not now: its ``/diagnostics``, still
+        published until the node stops, keep saying how long the run took.
+        """
+        return self.deadlines.report(self._stopped_ns or time.monotonic_ns())
+
     def _log_deadlines(self) -> None:
-        report = self.deadlines.report(time.monotonic_ns())
+        report = self.loop_report()
         self.get_logger().info(
             f'deadlines: {report.summary(realtime=self.settings.mode == "realtime")}')
 
     def _diagnostic_status(self):
-        report = self.deadlines.report(time.monotonic_ns())
+        report = self.loop_report()
         closed = max(report.ticks - 1, 1)
         share = (report.late_commands + report.missing_commands) / closed
         starved = time.monotonic_ns() - self._starved_ns < STARVED_HOLD * 1e9
