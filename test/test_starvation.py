@@ -177,11 +177,16 @@ def test_a_starved_loop_leaves_the_leg_passive_says_so_and_recovers(tmp_path):
         print(f'  {name}: ' + '; '.join(f'{t} s {m}' for t, m in statuses[:3]))
     # the run completed: the leg never fell nor reached the singularity
     assert r['code'] == 0, r['logs']['simulator'][-3000:]
-    # /diagnostics said what happened while it lasted: an ERROR naming the starvation,
-    # stamped within the hogs' time (simulated time follows the wall clock; 1 Hz statuses)
+    # /diagnostics said what happened while it lasted: an ERROR naming the starvation (the
+    # simulator stepping periods late, the controller answering late states) or, where the
+    # loop kept up but for a gap, the held safe command the gap brought, stamped within the
+    # hogs' time (simulated time follows the wall clock; 1 Hz statuses), wherever the hogs
+    # disturbed the loop: a period stepped late, or the controlled share 5 points below its
+    # share before (a loop the hogs leave be, as CFS may on a quiet machine, has nothing to say).
     starved = [t for ms in f['errors'].values() for t, m in ms
-               if m.startswith(('starved', 'late states'))]
-    assert any(r['start'] <= t <= r['end'] + 1.0 for t in starved), f['errors']
+               if m.startswith(('starved', 'late states', 'safe command'))]
+    if f['episodes'] or f['during'] < f['before'] - 0.05:
+        assert any(r['start'] <= t <= r['end'] + 1.0 for t in starved), f['errors']
     # the band held after the hogs (ideal profile: the passive leg keeps its energy; E from
     # the controller's states, NaN where it answered with the safe command)
     after = run.state_t_ns * 1e-9 > r['end']
