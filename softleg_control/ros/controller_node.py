@@ -217,11 +217,10 @@ class ControllerNode(CheckedParameters, Node):
         self._last_status = Status.OK
         self._stale_ns = -(1 << 62)   # wall time of the last late state [ns, monotonic]
         self._step_joint_state = self.controller.step_joint_state
-        self.step_path = 'python'
-        """Which step answers: ``compiled``, ``python``, or ``loading`` (module docstring)."""
+        self._loading = False   # the compiled step is loading in a thread
         if NUMBA:
             self._step_joint_state = CompiledStart.python(self.controller.step_joint_state)
-            self.step_path = 'loading'
+            self._loading = True
             self._compiled_start = CompiledStart(self, lambda: self.controller.load_kernel(),
                                                  self._use_kernel)
         self.get_logger().info(
@@ -245,7 +244,18 @@ class ControllerNode(CheckedParameters, Node):
             self.get_logger().info(f'compiled step loaded in {seconds:.2f} s: it answers from '
                                    'the next joint state')
         self._step_joint_state = self.controller.step_joint_state
-        self.step_path = 'compiled' if self.controller.kernel is not None else 'python'
+        self._loading = False
+
+    @property
+    def step_path(self) -> str:
+        """Which step answers: ``compiled``, ``python``, or ``loading`` (module docstring).
+
+        ``python`` also where the compiled step is loaded but the gains project the PD term
+        (:attr:`Controller.compiled <softleg_control.control.controller.Controller.compiled>`).
+        """
+        if self._loading:
+            return 'loading'
+        return 'compiled' if self.controller.compiled else 'python'
 
     # ----------------------------------------------------------------- parameters
 
