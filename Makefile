@@ -83,12 +83,12 @@ lint: $(STAMP)
 # Bytecode writing on: pytest then keeps its assertion-rewritten modules (the tests' and the
 # plugins', hypothesis's among them) instead of rewriting them at every collection.
 # JOBS pytest-xdist workers (JOBS=0: none), each a whole file at a time (a module's fixtures
-# built once) on DDS domains of its own (test/conftest.py): three on two cores, the third filling
-# the others' waits (DDS discovery, console scripts starting, BENCHMARKS.md). One BLAS thread per
+# built once) on DDS domains of its own (test/conftest.py): one per core (a third filled the
+# others' waits but raised the ROS tests' contention on a busy machine). One BLAS thread per
 # process: the workers fill the cores already, and OpenBLAS's threads spin against each other on
 # a busy machine (BENCHMARKS.md, the n-link tentacle).
 PYTEST := env -u PYTHONDONTWRITEBYTECODE OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest
-JOBS ?= 3
+JOBS ?= 2
 pytest: $(STAMP)
 	$(PYTEST) -q -m "not realtime and not slow" -n $(JOBS) --dist loadfile
 
