@@ -487,8 +487,6 @@ class _Shooter:
         of DOP853); a position error ``dq`` on the stiffest mode (``omega_max``) carries a
         velocity error ``omega_max dq``, so a velocity condition cannot be met below
         ``dv = atol + omega_max dq``, a coordinate condition (symmetric path) below ``dq``.
-        (Measured on a floating base, ``omega_max`` 77 rad/s, ``|q|`` 9.4 mm: ``dv`` 8.6e-12
-        m/s, the converged residual wandering over 5e-14 to 1.7e-12 m/s.)
         """
         q = self.start(z)[:self.n]
         dq = _SHOOT_ATOL + _SHOOT_RTOL * float(np.max(np.abs(q)))

@@ -102,9 +102,8 @@ def spin_events(node: Node, until: Future | None = None,
     ``tick``: called by the spinning thread between two callbacks, it does what is due and
     returns the time [s] until it is due again (None: not before an event), which the spin
     waits for events at most: a periodic task without an rclpy timer (the realtime simulator's
-    step). At 1 kHz the events executor's timer cost 82-89 us of CPU per tick (its timer
-    thread wakes the spinning one) and fired 1942-1983 of 3000 ticks at load 9, such a tick
-    33-41 us and all 3000 (BENCHMARKS.md, realtime).
+    step): the events executor's timer wakes the spinning thread from a thread of its own and,
+    on a busy machine, loses ticks; the spin's own wait does neither (BENCHMARKS.md, realtime).
     """
     executor = EventsExecutor(context=node.context)
     if tick is None:

@@ -799,8 +799,8 @@ def _block_inverses(blocks: np.ndarray,
     exactly 0.0, each block's pseudo-inverse is the inverse of its kept square block, by LU
     (``np.linalg.inv``), in the transposed places, zeros elsewhere (a block ``P^T [S 0; 0 0]
     Q`` of permutations ``P``, ``Q`` has the pseudo-inverse ``Q^T [S^-1 0; 0 0] P``): a
-    spatial leg's whole 3 x 3 block, a planar leg's 2 x 2 of its 3 x 3 (the planar
-    quadruped's four: 28 us against the SVD's 91, best of 15 x 1000 calls). Otherwise, or
+    spatial leg's whole 3 x 3 block, a planar leg's 2 x 2 of its 3 x 3 (a fraction of the
+    SVD's cost, BENCHMARKS.md). Otherwise, or
     where a kept block turns exactly singular, SVD (``np.linalg.pinv``, singular values below
     ``max(3, k) eps`` of the largest cut).
     """
