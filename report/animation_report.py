@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from report import section_parser
-from report.paper_report import replace_between
+from report.paper_report import write_section
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.bags.leg_metrics import analyze
 from softleg_control.bags.reading import load_body, load_run
@@ -121,8 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                            walk, args.start, args.length, args.report.parent)
             print(f'wrote {walk.path} ({walk.frames} frames, {walk.size / 1024:.0f} KiB, '
                   f'{walk.render_time:.1f} s)')
-        text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_between(text, BEGIN, END, section))
+        write_section(args.report, BEGIN, END, section)
     except (SoftlegError, OSError) as err:
         print(f'animation_report: error: {err}', file=sys.stderr)
         return 1

@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from report import section_parser
-from report.paper_report import replace_between
+from report.paper_report import write_section
 from softleg_control.bags.leg_metrics import analyze
 from softleg_control.bags.reading import load_run
 from softleg_control.bags.runs import state_series
@@ -496,9 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         results = run_cases(args.out, args.duration)
         figure = args.figures / 'link_manifold.png'
         write_figure(results, args.out, args.report.parent / figure)
-        text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_between(text, BEGIN, END, links_section(results,
-                                                                              figure)))
+        write_section(args.report, BEGIN, END, links_section(results, figure))
     except (SoftlegError, OSError, KeyError) as err:
         print(f'links_report: error: {err}', file=sys.stderr)
         return 1

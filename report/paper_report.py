@@ -252,6 +252,15 @@ def replace_between(text: str, begin: str, end: str, section: str) -> str:
     return text + ('\n' if text and not text.endswith('\n') else '') + header + block
 
 
+def write_section(path: Path, begin: str, end: str, section: str) -> None:
+    """Write ``section`` between the markers ``begin`` and ``end`` of the report ``path``.
+
+    The rest of the file is kept (:func:`replace_between`); a missing file is created.
+    """
+    text = path.read_text() if path.exists() else ''
+    path.write_text(replace_between(text, begin, end, section))
+
+
 def replace_section(text: str, section: str) -> str:
     """``text`` with the paper section (:data:`BEGIN` .. :data:`END`) replaced or appended."""
     return replace_between(text, BEGIN, END, section)
@@ -276,8 +285,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for png in sorted((args.hardware / 'figures').glob('*.png')):
             if f'{args.figures.as_posix()}/{png.name}' in section:  # only the figures shown
                 shutil.copyfile(png, target / png.name)
-        text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_section(text, section))
+        write_section(args.report, BEGIN, END, section)
     except (SoftlegError, OSError, KeyError, IndexError) as err:
         print(f'paper_report: error: {err}', file=sys.stderr)
         return 1

@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from report import section_parser
-from report.paper_report import replace_between
+from report.paper_report import write_section
 from softleg_control.bags.reading import load_body, load_run
 from softleg_control.bags.runs import controller_parameters, run_embedding, run_model
 from softleg_control.bags.signals import manifold_deviation, turning_points, upward_period
@@ -423,10 +423,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         trajectory_figure(args.figures / 'trajectories.png', evaluated)
         picture_figure(args.figures / 'quadruped.png', evaluated)
         results = [r for r, _ in evaluated]
-        text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_between(
-            text, BEGIN, END, section(results, args.figures, args.report, args.duration,
-                                      args.backend, pushes)))
+        write_section(args.report, BEGIN, END, section(results, args.figures, args.report,
+                                                       args.duration, args.backend, pushes))
     except (SoftlegError, OSError) as err:
         print(f'quadruped_report: {err}', file=sys.stderr)
         return 1

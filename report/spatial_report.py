@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from report import section_parser
-from report.paper_report import replace_between
+from report.paper_report import write_section
 from report.tentacle_report import summary_metrics
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.bags.description_metrics import DescriptionMetrics
@@ -291,10 +291,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             last = float(first.t[-1]) - held[0].period
             times = last + held[0].period * np.arange(STRIP_FRAMES) / STRIP_FRAMES
             strip = still_strip(first, figures / 'spatial_strip.png', times, size=SIZE)
-        text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_between(
-            text, BEGIN, END, section(held, pushed, rise, args.robot, movie, strip, times,
-                                      args.report.parent)))
+        write_section(args.report, BEGIN, END, section(held, pushed, rise, args.robot, movie,
+                                                       strip, times, args.report.parent))
     except (SoftlegError, OSError) as err:
         print(f'spatial_report: error: {err}', file=sys.stderr)
         return 1

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from report import section_parser
-from report.paper_report import replace_between
+from report.paper_report import write_section
 from softleg_control.bags.animation import AnimationResult, animate, still_strip
 from softleg_control.bags.description_metrics import DescriptionMetrics
 from softleg_control.bags.reading import Run, load_run
@@ -290,10 +290,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             last = float(run.t[-1]) - metrics.period
             times = last + metrics.period * np.arange(STRIP_FRAMES) / STRIP_FRAMES
             strip = still_strip(run, figures / 'tentacle_strip.png', times, size=SIZE)
-        text = args.report.read_text() if args.report.exists() else ''
-        args.report.write_text(replace_between(
-            text, BEGIN, END, section(metrics, rise, args.robot, args.backend, movie, strip,
-                                      times, args.report.parent)))
+        write_section(args.report, BEGIN, END, section(metrics, rise, args.robot, args.backend,
+                                                       movie, strip, times, args.report.parent))
     except (SoftlegError, OSError) as err:
         print(f'tentacle_report: error: {err}', file=sys.stderr)
         return 1
