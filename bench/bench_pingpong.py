@@ -1,24 +1,36 @@
-"""The floor of the realtime loop: a bare rclpy ping-pong across two processes, no softleg code.
+"""The floor of the realtime loop: a bare rclpy ping-pong across processes, no softleg code.
 
 ``python bench/bench_pingpong.py [--count 10000] [--rate 1000] [--executor events|single]
-[--raw] [--clock] [--fifo] [--cpus DRIVER,ECHO] [--env KEY=VALUE]``.
+[--raw] [--clock] [--state] [--listener] [--fifo] [--cpus DRIVER,ECHO] [--env KEY=VALUE]``.
 
-The driver (this process) does what the realtime simulator does at each tick, on a steady-clock
-timer at ``--rate``: publishes a ``rosgraph_msgs/Clock`` (``/clock``) and then a two-joint
-``sensor_msgs/JointState`` (``/joint_states``, reliable, keep last 10). The echo (a child
-process) does what the controller node does: its subscription (keep last 1) answers each joint
-state with a ``std_msgs/Float64MultiArray`` of two doubles (``/pingpong/commands``); with
-``--clock`` it also subscribes ``/clock`` (what ``use_sim_time`` costs the controller), with
-``--raw`` it takes the serialized CDR joint state and publishes serialized bytes (``struct``
-only, the same bytes). The round trip (the simulator's *command age*: just before the joint
-state's ``publish`` to the answer's callback in the driver, ``time.monotonic_ns``) is measured
-for every ping after ``--warmup`` ones; *fresh* is the share answered before the next tick.
+The driver (this process) does what the realtime simulator does at each tick, on a fixed
+schedule at ``--rate`` (its spin waits for the next period's start, as the simulator's does;
+a late tick publishes every period due): it publishes a ``rosgraph_msgs/Clock`` (``/clock``),
+then a two-joint ``sensor_msgs/JointState`` (``/joint_states``, reliable, keep last 10). The
+echo (a child process) does what the controller node does: its subscription (keep last 1)
+answers each joint state with a ``std_msgs/Float64MultiArray`` of two doubles
+(``/pingpong/commands``); with ``--clock`` it also subscribes ``/clock`` (what
+``use_sim_time`` costs the controller); with ``--raw`` both take and publish serialized CDR
+bytes (``struct`` only, the same bytes); with ``--state`` the echo publishes after each answer
+a 14-name ``JointState`` too (``/pingpong/state``, the controller's ``~/state``).
+``--listener`` adds a third process that does what the recorder does: raw subscriptions
+(reliable, keep last 1000) of every topic of the loop (``/clock``, ``/joint_states``, the
+answers and the state), each message's bytes kept in a list.
 
-``--executor`` is the executor of both processes (``events``: ``rclpy.experimental.
+Measured for every ping after ``--warmup`` ones: the round trip (the simulator's *command
+age*: just before the joint state's ``publish`` to the answer's callback in the driver,
+``time.monotonic_ns``); *fresh*, the share answered within a period of its state; *by the
+schedule*, the share answered before its period's end on the fixed schedule (the simulator's
+rule: a late tick leaves its answer less time); each process's CPU time per tick (every thread:
+the driver's ``time.process_time``, the others' ``/proc/PID/stat``). With ``--raw --clock
+--state --listener`` that is the loop's graph of messages, and its CPU the middleware's and
+rclpy's share of the loop's.
+
+``--executor`` is the executor of every process (``events``: ``rclpy.experimental.
 EventsExecutor``, as the softleg nodes; ``single``: ``SingleThreadedExecutor``); ``--fifo``
-runs both under ``SCHED_FIFO`` 10 (every thread); ``--cpus 0,1`` pins the driver to CPU 0 and
-the echo to CPU 1 (``os.sched_setaffinity``, every thread); ``--env`` sets environment
-variables of both (``FASTRTPS_DEFAULT_PROFILES_FILE=...``).
+runs the driver and the echo under ``SCHED_FIFO`` 10 (every thread); ``--cpus 0,1`` pins the
+driver to CPU 0 and the echo to CPU 1 (``os.sched_setaffinity``, every thread); ``--env`` sets
+environment variables of all (``FASTRTPS_DEFAULT_PROFILES_FILE=...``).
 """
 
 from __future__ import annotations
@@ -43,7 +55,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 JOINTS = ['joint1', 'joint2']
-STATES, COMMANDS, CLOCK = '/joint_states', '/pingpong/commands', '/clock'
+STATES, COMMANDS, CLOCK, STATE = '/joint_states', '/pingpong/commands', '/clock', '/pingpong/state'
 _ARRAY = struct.Struct('<4sIII4x2d')   # CDR LE header, dim count, data_offset, count, 2 doubles
 _CDR_LE = b'\x00\x01\x00\x00'
 
@@ -71,9 +83,15 @@ def echo(args) -> int:
         assert deserialize_message(_ARRAY.pack(_CDR_LE, 0, 0, 2, 1.0, 2.0),
                                    Float64MultiArray).data.tolist() == [1.0, 2.0]
 
+        state_pub = node.create_publisher(JointState, STATE, 10)
+        state = serialize_message(JointState(name=[f'field{i}' for i in range(14)],
+                                             position=[0.0] * 14))
+
         def on_state(raw: bytes) -> None:
             x1, x2 = struct.unpack_from('<2d', raw, len(raw) - 64)
             pub.publish(_ARRAY.pack(_CDR_LE, 0, 0, 2, 0.1 * x1, 0.1 * x2))
+            if args.state:
+                state_pub.publish(state)
     else:
         def on_state(msg: JointState) -> None:
             command.data = [0.1 * msg.position[0], 0.1 * msg.position[1]]
@@ -92,11 +110,37 @@ def echo(args) -> int:
     return 0
 
 
+def listen(args) -> int:
+    """The recorder's part: every message of the loop kept as bytes."""
+    rclpy.init()
+    node = rclpy.create_node('pingpong_listener')
+    kept: list[bytes] = []
+    for topic, msgtype in ((CLOCK, ClockMsg), (STATES, JointState),
+                           (COMMANDS, Float64MultiArray), (STATE, JointState)):
+        node.create_subscription(msgtype, topic, kept.append, 1000, raw=True)
+    executor = _executor(args.executor)
+    executor.add_node(node)
+    never = rclpy.task.Future()
+    try:
+        while rclpy.ok():
+            executor.spin_until_future_complete(never, timeout_sec=1.0)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    return 0
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU time [s] of process ``pid``, every thread (``/proc/PID/stat``: utime + stime)."""
+    with open(f'/proc/{pid}/stat') as stat:
+        fields = stat.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 def drive(args) -> int:
     """The simulator's part: the ticks, the round trips, the figures."""
     env = dict(os.environ, **dict(item.split('=', 1) for item in args.env))
     child = [sys.executable, __file__, '--echo', '--executor', args.executor]
-    child += ['--raw'] * args.raw + ['--clock'] * args.clock
+    child += ['--raw'] * args.raw + ['--clock'] * args.clock + ['--state'] * args.state
     cpus = [int(c) for c in args.cpus.split(',')] if args.cpus else None
 
     def prepare(cpu):
@@ -110,17 +154,24 @@ def drive(args) -> int:
         os.environ[key] = value
     prepare(cpus[0] if cpus else None)()
     process = subprocess.Popen(child, env=env, preexec_fn=prepare(cpus[1] if cpus else None))
+    peers = [process]
+    if args.listener:
+        peers.append(subprocess.Popen(
+            [sys.executable, __file__, '--listen', '--executor', args.executor], env=env,
+            preexec_fn=prepare(None)))
     rclpy.init()
     node = rclpy.create_node('pingpong_driver')
     clock_pub = node.create_publisher(ClockMsg, CLOCK, 10)
     state_pub = node.create_publisher(JointState, STATES, 10)
     state = _state()
+    raw_state = bytearray(serialize_message(state))
     tick = ClockMsg()
     total = args.warmup + args.count
     sent = np.zeros(total, dtype=np.int64)
     answered = np.zeros(total, dtype=np.int64)
     index = [0]
     done = rclpy.task.Future()
+    cpu = []   # (driver, peers...) CPU [s] at the first measured ping and after the last
 
     def on_command(msg) -> None:
         now = time.monotonic_ns()
@@ -130,12 +181,22 @@ def drive(args) -> int:
 
     def on_tick() -> None:
         i = index[0]
+        if i in (args.warmup, total):
+            cpu.append([time.process_time()] + [_cpu_s(peer.pid) for peer in peers])
         if i >= total:
             done.set_result(True)
-            timer.cancel()
+            index[0] = total + 1
             return
         t_ns = i * 1_000_000
         tick.clock.sec, tick.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        if args.raw:   # the stamp is the first field of both: 8 bytes after the CDR header
+            stamp = struct.pack('<iI', tick.clock.sec, tick.clock.nanosec)
+            clock_pub.publish(_CDR_LE + stamp)
+            raw_state[4:12] = stamp
+            sent[i] = time.monotonic_ns()
+            index[0] = i + 1
+            state_pub.publish(bytes(raw_state))
+            return
         clock_pub.publish(tick)
         state.header.stamp = tick.clock
         sent[i] = time.monotonic_ns()
@@ -146,35 +207,51 @@ def drive(args) -> int:
     executor = _executor(args.executor)
     executor.add_node(node)
     deadline = time.monotonic() + 20.0   # discovery runs in DDS's threads
-    while (state_pub.get_subscription_count() == 0 or node.count_publishers(COMMANDS) == 0) \
-            and time.monotonic() < deadline:
+    listeners = 1 + args.listener
+    while (state_pub.get_subscription_count() < listeners
+           or node.count_publishers(COMMANDS) == 0) and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(0.5)   # the echo's own matching
     steady = Clock(clock_type=ClockType.STEADY_TIME)
-    timer = node.create_timer(1.0 / args.rate, on_tick, clock=steady)
+    period_ns = round(1e9 / args.rate)
+    start = time.monotonic_ns() + period_ns
     while not done.done():
-        executor.spin_until_future_complete(done, timeout_sec=0.5)
+        now = time.monotonic_ns()
+        while index[0] <= total and now >= start + index[0] * period_ns:
+            on_tick()
+        wait = start + index[0] * period_ns - now
+        executor.spin_once(timeout_sec=max(wait, 0) * 1e-9)
     later = rclpy.task.Future()
     node.create_timer(0.2, lambda: later.set_result(True) if not later.done() else None,
                       clock=steady)
     executor.spin_until_future_complete(later, timeout_sec=0.5)
-    process.send_signal(signal.SIGINT)
-    try:
-        process.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
+    for peer in peers:
+        peer.send_signal(signal.SIGINT)
+        try:
+            peer.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            peer.kill()
+            peer.wait()
     sent, answered = sent[args.warmup:], answered[args.warmup:]
     ok = answered > 0
     age = (answered[ok] - sent[ok]) * 1e-6
     period_ms = 1e3 / args.rate
     fresh = np.mean(ok & ((answered - sent) * 1e-6 < period_ms))
+    # the period's end on the schedule, as the simulator judges (whenever its state went out)
+    ends = start + (np.arange(args.warmup, total) + 1) * period_ns
+    on_time = np.mean(ok & (answered < ends))
     p50, p99, pmax = np.percentile(age, [50, 99, 100])
-    print(f'executor {args.executor}, raw {args.raw}, /clock {args.clock}, fifo {args.fifo}, '
+    per_tick = [(end - start) / args.count * 1e6 for start, end in zip(*cpu, strict=True)]
+    names = ['driver', 'echo', 'listener'][:len(per_tick)]
+    print(f'executor {args.executor}, raw {args.raw}, /clock {args.clock}, state {args.state}, '
+          f'listener {args.listener}, fifo {args.fifo}, '
           f'cpus {args.cpus or "-"}, env {args.env or "-"}; load average '
           f'{os.getloadavg()[0]:.2f}: {args.count} pings at {args.rate:g} Hz, answered '
-          f'{ok.sum()}, fresh {100 * fresh:.2f} %, round trip p50 {1e3 * p50:.0f} us, p99 '
-          f'{1e3 * p99:.0f} us, max {pmax:.2f} ms', flush=True)
+          f'{ok.sum()}, fresh {100 * fresh:.2f} % (by the schedule {100 * on_time:.2f} %), '
+          f'round trip p50 {1e3 * p50:.0f} us, p99 '
+          f'{1e3 * p99:.0f} us, max {pmax:.2f} ms; CPU per tick '
+          + ', '.join(f'{name} {us:.0f} us' for name, us in zip(names, per_tick, strict=True))
+          + f' ({sum(per_tick):.0f} us together)', flush=True)
     return 0
 
 
@@ -186,11 +263,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--executor', choices=('events', 'single'), default='events')
     parser.add_argument('--raw', action='store_true')
     parser.add_argument('--clock', action='store_true')
+    parser.add_argument('--state', action='store_true')
+    parser.add_argument('--listener', action='store_true')
+    parser.add_argument('--listen', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--fifo', action='store_true')
     parser.add_argument('--cpus', default='')
     parser.add_argument('--env', action='append', default=[], metavar='KEY=VALUE')
     parser.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.listen:
+        return listen(args)
     return echo(args) if args.echo else drive(args)
 
 

@@ -29,6 +29,8 @@ earlier commit from ``git archive``) is measured the same way:
   ``/clock`` at arrival) <= that state's stamp;
 - the simulator's and the controller's last ``/diagnostics`` status, when the bag has them
   (else the simulator's end-of-run ``deadlines:`` log line, when it logs one);
+- the fresh share second by second, between consecutive ``/diagnostics`` of the simulator (a
+  start-up or an episode shows there; an even spread is the loop's steady collisions);
 - each process's CPU time (every thread, ``/proc/PID/stat``) from the simulator's first state
   to its end, per tick (NaN for a simulator that does not log its first state), and the
   controller's main-thread wake-ups per tick over the same time (its voluntary context
@@ -351,8 +353,17 @@ def _bag_figures(bag: Path, rate: float) -> dict:
         'recorder_fresh': float(np.mean(lag <= 0)) if n else float('nan'),
         'recorder_lag_max_ms': float(lag.max() * 1e-6) if n else float('nan'),
         'simulator': statuses.get('softleg_simulator', [(0, {})])[-1][1],
+        'fresh_by_second': _fresh_by_second(statuses.get('softleg_simulator', [])),
         'controller': statuses.get('softleg_controller', [(0, {})])[-1][1],
     }
+
+
+def _fresh_by_second(entries: list) -> list[float]:
+    """Fresh share [%] between consecutive ``/diagnostics`` of the simulator (about 1 s each)."""
+    totals = [(int(kv['ticks']), int(kv['fresh_commands'])) for _, kv in entries
+              if 'ticks' in kv and 'fresh_commands' in kv]
+    pairs = zip(totals[:-1], totals[1:], strict=True)
+    return [100.0 * (f1 - f0) / (t1 - t0) for (t0, f0), (t1, f1) in pairs if t1 > t0]
 
 
 def report(result: dict, duration: float) -> bool:
@@ -386,6 +397,9 @@ def report(result: dict, duration: float) -> bool:
           f'p99 {sim["tick_lateness_p99_ms"]} ms, overruns {sim["overruns"]}; simulated '
           f'{sim["sim_time_s"]} s in {sim["wall_time_s"]} s, wall lag {sim["wall_lag_ms"]} ms; '
           f'command timeouts {sim["command_timeouts"]}')
+    if result.get('fresh_by_second'):
+        print('  fresh by second [%]: ' + ' '.join(f'{share:.0f}'
+                                                  for share in result['fresh_by_second']))
     if ctl:
         print(f'  /diagnostics softleg_controller: states {ctl["states"]}, dropped '
               f'{ctl["dropped_states"]}, callback p50 {ctl["latency_p50_ms"]} ms, p99 '

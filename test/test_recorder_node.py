@@ -421,6 +421,63 @@ def test_subscribes_to_other_topics_once_they_appear(ros_context, tmp_path):
     assert texts == ['one', 'two', 'three']
 
 
+def test_records_best_effort_publishers_of_known_and_discovered_topics(ros_context, tmp_path):
+    """A best-effort publisher (a driver's sensor-data QoS) is recorded, not silently missed.
+
+    A reliable subscription cannot match a best-effort publisher (DDS's request-offer rule):
+    before, the bag held none of its messages. ``/joint_states`` is subscribed reliable at
+    start-up and a reliable publisher's samples come first; then a best-effort publisher
+    appears: the recorder subscribes it again best effort, keeping the first samples.
+    ``/notes`` is discovered with a best-effort publisher only: subscribed best effort at once.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from softleg_control.ros.recorder_node import Recorder
+
+    path = tmp_path / 'run'
+    recorder = Recorder(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(path)),
+        Parameter('topics', value=['/joint_states', '/notes']),
+        Parameter('discovery_period', value=0.05)])
+    source = Node('driver', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(recorder)
+    executor.add_node(source)
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    try:
+        reliable = source.create_publisher(JointState, '/joint_states', 10)
+        wait_for_matching(executor, [reliable], timeout=TIMEOUT)
+        for i in range(3):
+            reliable.publish(joint_state(i))
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == 3,
+                          timeout=TIMEOUT)
+        joints = source.create_publisher(JointState, '/joint_states', best_effort)
+        notes = source.create_publisher(String, '/notes', best_effort)
+        assert spin_until(executor, lambda: not recorder.pending_topics, timeout=TIMEOUT)
+        wait_for_matching(executor, [joints, notes], timeout=TIMEOUT)
+        for i in range(3, 6):
+            joints.publish(joint_state(i))
+        for text in ('one', 'two'):
+            notes.publish(String(data=text))
+        assert spin_until(executor, lambda: recorder.counts['/joint_states'] == 6
+                          and recorder.counts['/notes'] == 2, timeout=TIMEOUT)
+    finally:
+        recorder.destroy_node()
+        source.destroy_node()
+    with AnyReader([path], default_typestore=STORE) as reader:
+        messages = [(c.topic, reader.deserialize(raw, c.msgtype)) for c, _, raw in
+                    reader.messages() if c.topic in ('/joint_states', '/notes')]
+    stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+              for topic, m in messages if topic == '/joint_states']
+    assert stamps == [stamp_ns(i) for i in range(6)]
+    assert [m.data for topic, m in messages if topic == '/notes'] == ['one', 'two']
+
+
 def start_recorder(path: Path, *params: str) -> subprocess.Popen:
     args = [RECORDER, '--ros-args', '-p', f'output:={path}']
     for param in params:

@@ -207,10 +207,12 @@ def _definition(typestore: Typestore, msgtype: str) -> tuple[MessageDefinition, 
 def recording_qos(depth: int = 1000) -> Qos:
     """The QoS the recorder subscribes with and stores as every topic's offered profile.
 
-    Reliable, volatile, keep last ``depth``: it matches reliable and best-effort publishers
-    alike, a reliable publisher resends what was lost, and ``depth`` queued messages absorb
-    bursts while a bag chunk is written. ``ros2 bag play`` offers it again on playback, which
-    every subscriber (reliable or best-effort, volatile) accepts.
+    Reliable, volatile, keep last ``depth``: a reliable publisher resends what was lost, and
+    ``depth`` queued messages absorb bursts while a bag chunk is written. ``ros2 bag play``
+    offers it again on playback, which every subscriber (reliable or best-effort, volatile)
+    accepts. A best-effort publisher needs a best-effort subscription (a reliable one does not
+    match it): the recorder node takes such a topic so
+    (:mod:`softleg_control.ros.recorder_node`), the profile stored stays this one.
 
     Parameters
     ----------

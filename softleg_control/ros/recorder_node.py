@@ -39,8 +39,14 @@ recorded but not taken (unless ``allow_multiple_publishers``), logged as an erro
 publishers, and reported ``ERROR`` on ``/diagnostics`` (status ``softleg_recorder``, 1 Hz,
 ``foreign_clocks``) while it comes, then ``OK`` once.
 
-QoS: reliable, volatile, keep last ``qos_depth`` (default 1000) — a reliable publisher resends
-lost samples, and 1000 queued messages (1 s at 1 kHz) ride out the time a chunk takes to write.
+QoS: volatile, keep last ``qos_depth`` (default 1000): 1000 queued messages (1 s at 1 kHz)
+ride out the time a chunk takes to write. Reliable, so that a reliable publisher resends lost
+samples, unless a publisher of the topic offers only best effort, which a reliable reader
+cannot match (DDS's request-offer rule; a driver's sensor-data QoS): the recorder then takes
+that topic best effort, as ``ros2 bag record`` adapts to the offers, and says so in the log
+(lost samples are not resent). A topic subscribed before its publishers appeared (softleg's
+own) is subscribed again, best effort, once the graph shows such a publisher (searched every
+``discovery_period``); what the reliable subscription held is recorded first.
 
 Stops cleanly on SIGINT and SIGTERM: the bag is closed, its summary and ``metadata.yaml`` are
 written. A run killed harder (SIGKILL) keeps every message up to the last chunk flush
@@ -68,7 +74,8 @@ qos_depth : int
 flush_period : float
     Wall-clock period [s] at which the pending chunk is written out.
 discovery_period : float
-    Wall-clock period [s] at which the graph is searched for topics not yet subscribed.
+    Wall-clock period [s] at which the graph is searched for topics not yet subscribed, and for
+    best-effort publishers of the reliable ones (QoS, above).
 custom_data : list of str
     ``key=value`` pairs stored in ``metadata.yaml`` (run parameters, read by the analysis).
 allow_multiple_publishers : bool
@@ -127,7 +134,11 @@ from softleg_control.bags.visuals import run_visuals
 from softleg_control.errors import RecordingError
 from softleg_control.models import DEFAULT_ROBOT, MODELS, free_body, robot_class
 from softleg_control.ros.diagnostics import PERIOD
-from softleg_control.ros.input_sources import InputSource, graph_publishers, subscribe_with_info
+from softleg_control.ros.input_sources import (
+    InputSource,
+    graph_publishers,
+    subscribe_with_info,
+)
 from softleg_control.ros.node_main import run_node, spin_single
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -260,6 +271,8 @@ class Recorder(CheckedParameters, Node):
                                or name.partition('.')[0] in groups)
         self._raw_subscriptions: dict[str, object] = {}
         self._record: dict[str, object] = {}   # topic -> record(data, info) of one message
+        self._types: dict[str, str] = {}       # topic -> its message type, as subscribed
+        self._best_effort: set[str] = set()    # topics subscribed best effort (QoS)
         self._polled = _Polled()
         self._clocks: deque[tuple[int, int]] = deque(maxlen=CLOCK_HISTORY)
         """``(source time [ns, the publisher's], simulated time [ns])`` of the newest
@@ -452,12 +465,31 @@ class Recorder(CheckedParameters, Node):
             if follow is not None:
                 follow(data)
 
-        subscription = subscribe_with_info(self, message_class(msgtype), topic,
-                                           self._guarded(record), self._qos, raw=True,
-                                           callback_group=self._polled)
-        self._raw_subscriptions[topic] = subscription
         self._record[topic] = record
+        self._listen(topic, msgtype, self._best_effort_publishers(topic))
         self._pending.remove(topic)
+
+    def _listen(self, topic: str, msgtype: str, best_effort: list[str]) -> None:
+        """Subscribe ``topic``, best effort if ``best_effort`` names publishers (docstring)."""
+        qos = self._qos
+        if best_effort:
+            qos = QoSProfile(history=qos.history, depth=qos.depth, durability=qos.durability,
+                             reliability=ReliabilityPolicy.BEST_EFFORT)
+            self._best_effort.add(topic)
+            self.get_logger().warning(
+                f'recording {topic!r} best effort: its publisher {", ".join(best_effort)} '
+                'offers no reliability (a reliable subscription would receive nothing from '
+                'it); lost samples are not resent')
+        self._raw_subscriptions[topic] = subscribe_with_info(
+            self, message_class(msgtype), topic, self._guarded(self._record[topic]), qos,
+            raw=True, callback_group=self._polled)
+        self._types[topic] = msgtype
+
+    def _best_effort_publishers(self, topic: str) -> list[str]:
+        """The nodes publishing ``topic`` best effort only, in the ROS graph now."""
+        return sorted(f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                      for info in self.get_publishers_info_by_topic(topic)
+                      if info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT)
 
     def _clock_time(self, published_ns: int) -> int:
         """Bag time [ns] of an unstamped message published at ``published_ns`` [ns].
@@ -497,8 +529,12 @@ class Recorder(CheckedParameters, Node):
         self.bag.flush()
 
     def _discover(self) -> None:
+        for topic in [t for t in self._raw_subscriptions if t not in self._best_effort]:
+            if best_effort := self._best_effort_publishers(topic):   # subscribed again
+                self._drain()   # what the reliable subscription holds comes first
+                self.destroy_subscription(self._raw_subscriptions.pop(topic))
+                self._listen(topic, self._types[topic], best_effort)
         if not self._pending:
-            self._discovery_timer.cancel()
             return
         types = dict(self.get_topic_names_and_types())
         for topic in list(self._pending):
