@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -533,6 +534,54 @@ def test_console_script_with_the_params_file(harness_factory, tmp_path):
     assert process.returncode == 0, output
     assert 'bang_bang regulator' in output
     assert 'ERROR' not in output
+
+
+@pytest.mark.parametrize('events', [False, True], ids=['SingleThreadedExecutor', 'EventsExecutor'])
+def test_a_best_effort_joint_state_publisher_is_answered(harness_factory, model, events):
+    """A driver publishing its joint states best effort (sensor-data QoS) is controlled.
+
+    A reliable subscription cannot match it (before: no command, only rclpy's warning); the node
+    subscribes again best effort, says so naming the publisher, and answers; under both
+    executors (the node's own process spins the events one).
+    """
+    from rclpy.experimental import EventsExecutor
+
+    h = harness_factory()
+    if events:   # the controller alone on the events executor, the peer on the harness's
+        h.executor.remove_node(h.node)
+        executor = EventsExecutor(context=h.node.context)
+        executor.add_node(h.node)
+        stop = threading.Event()
+
+        def spin():
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.05)
+        thread = threading.Thread(target=spin, daemon=True)
+        thread.start()
+    try:
+        driver = h.peer.create_publisher(
+            JointState, '/joint_states',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        wait_for_matching(h.executor, [driver], timeout=TIMEOUT)
+        assert spin_until(h.executor, lambda: any(
+            'joint states taken best effort: their publisher /controller_test_peer' in log.msg
+            and log.level == Log.WARN for log in h.logs), TIMEOUT)
+        answered = 0
+        for (x1, x2), t_ns in swing(model, 3):
+            count = len(h.commands)
+            deadline = time.monotonic() + TIMEOUT   # best effort: a sample may be repeated
+            while len(h.commands) == count and time.monotonic() < deadline:
+                driver.publish(joint_state(['joint1', 'joint2'], [x1, x2], t_ns))
+                spin_until(h.executor, lambda count=count: len(h.commands) > count, 0.5)
+            answered += len(h.commands) > count
+        assert answered == 3
+        assert h.commands[-1] != (0.0, 0.0)
+    finally:
+        if events:
+            stop.set()
+            thread.join()
+            executor.remove_node(h.node)
+            h.executor.add_node(h.node)
 
 
 def test_watchdog_follows_the_sim_clock(harness_factory, model):

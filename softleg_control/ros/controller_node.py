@@ -31,6 +31,10 @@ Topics
 QoS: reliable, volatile; the joint state subscription keeps the last 1, so after a stall the
 controller answers the newest state instead of a backlog of stale ones (lossless in lockstep,
 where one state is in flight at a time); the publishers keep the last :data:`PUBLISHER_DEPTH`.
+A joint state publisher that offers best effort only (a hardware driver's sensor-data QoS),
+which a reliable subscription cannot match, is heard all the same: once the ROS graph shows
+one (checked every :data:`OFFER_CHECK`), the node subscribes again best effort and warns,
+naming it.
 
 Serialized messages: the joint states are taken as CDR bytes and decoded by
 :class:`~softleg_control.bags.codec.JointStateDecoder`, the command and the state published
@@ -103,8 +107,10 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -134,7 +140,13 @@ from softleg_control.models import (
 from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
-from softleg_control.ros.input_sources import InputSource, follow_one_clock, subscribe_with_info
+from softleg_control.ros.input_sources import (
+    InputSource,
+    best_effort_publishers,
+    best_effort_qos,
+    follow_one_clock,
+    subscribe_with_info,
+)
 from softleg_control.ros.node_main import run_node
 from softleg_control.ros.parameters import (
     CheckedParameters,
@@ -156,6 +168,9 @@ PUBLISHER_DEPTH = 10
 """History [messages] of the command and state publishers: 10, as the simulator's (see
 :data:`softleg_sim.ros.simulator_node.PUBLISHER_DEPTH`: a deeper one stalled the publisher ~2 s
 after a reliable subscriber was SIGKILLed)."""
+
+OFFER_CHECK = 0.5
+"""Period [s, wall clock] of the search for a best-effort joint state publisher (QoS)."""
 
 STALE_HOLD = 1.0
 """Time [s, wall clock] ``/diagnostics`` stays ERROR after the last late state: one publication
@@ -201,9 +216,12 @@ class ControllerNode(CheckedParameters, Node):
                                                   PUBLISHER_DEPTH)
         self._state_pub = self.create_publisher(JointState, '~/state', PUBLISHER_DEPTH)
         self._subscription = subscribe_with_info(
-            self, JointState, values['joint_state_topic'], self._on_joint_state, 1, raw=True)
+            self, JointState, values['joint_state_topic'], self._on_joint_state,
+            QoSProfile(depth=1), raw=True)
         self.input_source = InputSource(self, self._subscription.topic_name,
                                         values['allow_multiple_publishers'])
+        self._offers = self.create_timer(OFFER_CHECK, self._check_offers,
+                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.clock_source = follow_one_clock(self, values['allow_multiple_publishers'])
         """The source followed on ``/clock`` (under ``use_sim_time``; module docstring)."""
         self.statistics = StateStatistics()
@@ -423,6 +441,21 @@ class ControllerNode(CheckedParameters, Node):
         elif self._last_status not in (Status.OK, Status.FIRST_SAMPLE):
             self.get_logger().info('good joint states again: control resumed')
         self._last_status = out.status
+
+    def _check_offers(self) -> None:
+        """Subscribe the joint states best effort once a publisher offers no more (QoS)."""
+        topic = self._subscription.topic_name
+        names = best_effort_publishers(self, topic)
+        if not names:
+            return
+        self._offers.cancel()
+        qos = best_effort_qos(self._subscription.qos_profile)
+        self.destroy_subscription(self._subscription)
+        self._subscription = subscribe_with_info(self, JointState, topic, self._on_joint_state,
+                                                 qos, raw=True)
+        self.get_logger().warning(
+            f'joint states taken best effort: their publisher {", ".join(names)} offers no '
+            'reliability (a reliable subscription would receive nothing from it)')
 
     def _on_timeout(self) -> None:
         self._watchdog.cancel()

@@ -38,8 +38,8 @@ from softleg_control.sources import SourceTracker
 from softleg_control.topics import CLOCK
 
 __all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'OneClockTimeSource',
-           'follow_one_clock', 'graph_publishers', 'publishers_text', 'subscribe_polled',
-           'subscribe_with_info', 'take_all']
+           'best_effort_publishers', 'best_effort_qos', 'follow_one_clock', 'graph_publishers',
+           'publishers_text', 'subscribe_polled', 'subscribe_with_info', 'take_all']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -110,6 +110,23 @@ def graph_publishers(node: Node, topic: str) -> dict[str, str]:
         gid = '.'.join(f'{b:02x}' for b in info.endpoint_gid)
         publishers[gid] = f'{info.node_namespace.rstrip("/")}/{info.node_name} (gid {gid})'
     return publishers
+
+
+def best_effort_publishers(node: Node, topic: str) -> list[str]:
+    """The nodes publishing ``topic`` best effort only, in the ROS graph now (sorted names).
+
+    A reliable subscription does not match such a publisher (DDS's request-offer rule: a
+    driver's sensor-data QoS): it receives nothing from it, rclpy only warns.
+    """
+    return sorted(f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                  for info in node.get_publishers_info_by_topic(topic)
+                  if info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT)
+
+
+def best_effort_qos(qos: QoSProfile) -> QoSProfile:
+    """``qos`` with best-effort reliability: it matches every publisher, reliable or not."""
+    return QoSProfile(history=qos.history, depth=qos.depth, durability=qos.durability,
+                      reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 def publishers_text(node: Node, topic: str) -> str:

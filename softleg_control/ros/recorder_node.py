@@ -136,6 +136,8 @@ from softleg_control.models import DEFAULT_ROBOT, MODELS, free_body, robot_class
 from softleg_control.ros.diagnostics import PERIOD
 from softleg_control.ros.input_sources import (
     InputSource,
+    best_effort_publishers,
+    best_effort_qos,
     graph_publishers,
     subscribe_with_info,
 )
@@ -466,15 +468,14 @@ class Recorder(CheckedParameters, Node):
                 follow(data)
 
         self._record[topic] = record
-        self._listen(topic, msgtype, self._best_effort_publishers(topic))
+        self._listen(topic, msgtype, best_effort_publishers(self, topic))
         self._pending.remove(topic)
 
     def _listen(self, topic: str, msgtype: str, best_effort: list[str]) -> None:
         """Subscribe ``topic``, best effort if ``best_effort`` names publishers (docstring)."""
         qos = self._qos
         if best_effort:
-            qos = QoSProfile(history=qos.history, depth=qos.depth, durability=qos.durability,
-                             reliability=ReliabilityPolicy.BEST_EFFORT)
+            qos = best_effort_qos(qos)
             self._best_effort.add(topic)
             self.get_logger().warning(
                 f'recording {topic!r} best effort: its publisher {", ".join(best_effort)} '
@@ -485,11 +486,6 @@ class Recorder(CheckedParameters, Node):
             raw=True, callback_group=self._polled)
         self._types[topic] = msgtype
 
-    def _best_effort_publishers(self, topic: str) -> list[str]:
-        """The nodes publishing ``topic`` best effort only, in the ROS graph now."""
-        return sorted(f'{info.node_namespace.rstrip("/")}/{info.node_name}'
-                      for info in self.get_publishers_info_by_topic(topic)
-                      if info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT)
 
     def _clock_time(self, published_ns: int) -> int:
         """Bag time [ns] of an unstamped message published at ``published_ns`` [ns].
@@ -530,7 +526,7 @@ class Recorder(CheckedParameters, Node):
 
     def _discover(self) -> None:
         for topic in [t for t in self._raw_subscriptions if t not in self._best_effort]:
-            if best_effort := self._best_effort_publishers(topic):   # subscribed again
+            if best_effort := best_effort_publishers(self, topic):   # subscribed again
                 self._drain()   # what the reliable subscription holds comes first
                 self.destroy_subscription(self._raw_subscriptions.pop(topic))
                 self._listen(topic, self._types[topic], best_effort)
