@@ -1,18 +1,19 @@
 """The floor of the realtime loop: a bare rclpy ping-pong across processes, no softleg code.
 
 ``python bench/bench_pingpong.py [--count 10000] [--rate 1000] [--executor events|single]
-[--raw] [--clock] [--state] [--listener] [--fifo] [--cpus DRIVER,ECHO] [--env KEY=VALUE]``.
+[--raw] [--clock] [--no-clock] [--state] [--listener] [--fifo] [--cpus DRIVER,ECHO]
+[--env KEY=VALUE]``.
 
 The driver (this process) does what the realtime simulator does at each tick, on a fixed
-schedule at ``--rate`` (its spin waits for the next period's start, as the simulator's does;
-a late tick publishes every period due): it publishes a ``rosgraph_msgs/Clock`` (``/clock``),
-then a two-joint ``sensor_msgs/JointState`` (``/joint_states``, reliable, keep last 10). The
-echo (a child process) does what the controller node does: its subscription (keep last 1)
-answers each joint state with a ``std_msgs/Float64MultiArray`` of two doubles
-(``/pingpong/commands``); with ``--clock`` it also subscribes ``/clock`` (what
-``use_sim_time`` costs the controller); with ``--raw`` both take and publish serialized CDR
-bytes (``struct`` only, the same bytes); with ``--state`` the echo publishes after each answer
-a 14-name ``JointState`` too (``/pingpong/state``, the controller's ``~/state``).
+schedule at ``--rate`` (its spin waits for the next period's start, as the simulator's does; a
+late tick publishes every period due): it publishes a ``rosgraph_msgs/Clock`` (``/clock``), then
+a two-joint ``sensor_msgs/JointState`` (``/joint_states``, reliable, keep last 10). The echo (a
+child process) does what the controller node does: its subscription (keep last 1) answers each
+joint state with a ``std_msgs/Float64MultiArray`` of two doubles (``/pingpong/commands``); with
+``--clock`` it also subscribes ``/clock`` (what ``use_sim_time`` costs the controller;
+``--no-clock``: the driver publishes none); with ``--raw`` both take and publish serialized CDR
+bytes (``struct`` only, the same bytes); with ``--state`` the echo publishes after each answer a
+14-name ``JointState`` too (``/pingpong/state``, the controller's ``~/state``).
 ``--listener`` adds a third process that does what the recorder does: raw subscriptions
 (reliable, keep last 1000) of every topic of the loop (``/clock``, ``/joint_states``, the
 answers and the state), each message's bytes kept in a list.
@@ -191,13 +192,15 @@ def drive(args) -> int:
         tick.clock.sec, tick.clock.nanosec = divmod(t_ns, 1_000_000_000)
         if args.raw:   # the stamp is the first field of both: 8 bytes after the CDR header
             stamp = struct.pack('<iI', tick.clock.sec, tick.clock.nanosec)
-            clock_pub.publish(_CDR_LE + stamp)
+            if not args.no_clock:
+                clock_pub.publish(_CDR_LE + stamp)
             raw_state[4:12] = stamp
             sent[i] = time.monotonic_ns()
             index[0] = i + 1
             state_pub.publish(bytes(raw_state))
             return
-        clock_pub.publish(tick)
+        if not args.no_clock:
+            clock_pub.publish(tick)
         state.header.stamp = tick.clock
         sent[i] = time.monotonic_ns()
         index[0] = i + 1
@@ -243,7 +246,8 @@ def drive(args) -> int:
     p50, p99, pmax = np.percentile(age, [50, 99, 100])
     per_tick = [(end - start) / args.count * 1e6 for start, end in zip(*cpu, strict=True)]
     names = ['driver', 'echo', 'listener'][:len(per_tick)]
-    print(f'executor {args.executor}, raw {args.raw}, /clock {args.clock}, state {args.state}, '
+    print(f'executor {args.executor}, raw {args.raw}, /clock {args.clock}, no /clock '
+          f'{args.no_clock}, state {args.state}, '
           f'listener {args.listener}, fifo {args.fifo}, '
           f'cpus {args.cpus or "-"}, env {args.env or "-"}; load average '
           f'{os.getloadavg()[0]:.2f}: {args.count} pings at {args.rate:g} Hz, answered '
@@ -263,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--executor', choices=('events', 'single'), default='events')
     parser.add_argument('--raw', action='store_true')
     parser.add_argument('--clock', action='store_true')
+    parser.add_argument('--no-clock', action='store_true')
     parser.add_argument('--state', action='store_true')
     parser.add_argument('--listener', action='store_true')
     parser.add_argument('--listen', action='store_true', help=argparse.SUPPRESS)
