@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from softleg_control.bags.codec import decode_float64_array
 from softleg_control.errors import SoftlegError
 from softleg_control.models.leg import LegBody, LegModel, LegParameters
-from softleg_control.ros.input_sources import subscribe_polled, take_all
+from softleg_control.ros.input_sources import destroy_polled, subscribe_polled, take_all
 from softleg_control.ros.node_main import CPU_LATENCY_DEVICE, spin_events
 from softleg_control.ros.typestore import RclpyTypestore
 from softleg_sim.profiles import load_profile
@@ -187,7 +187,7 @@ def test_a_polled_subscription_is_never_dispatched_and_gives_its_queue_in_order(
         assert take_all(subscription) == []        # taken once
     finally:
         executor.remove_node(node)
-        subscription.destroy()
+        destroy_polled(node, subscription)
         node.destroy_node()
     typestore = RclpyTypestore()
     assert [tuple(decode_float64_array(raw, typestore)) for raw, _ in taken] == [
@@ -235,6 +235,39 @@ def test_a_realtime_run_ticked_by_the_spin_takes_its_commands_at_the_tick(ros_co
                for k, m in enumerate(motors)), motors
     fresh = sum(m == round(0.001 * (k - 1), 9) for k, m in enumerate(motors) if k)
     assert fresh >= 10, motors   # 20 on a quiet machine; 13-20 at load 6: taken at all
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_a_best_effort_command_publisher_is_heard(ros_context, mode):
+    """A controller publishing its commands best effort drives the simulated leg.
+
+    A reliable subscription cannot match it: before, a lockstep simulator never started (no
+    command publisher matched) and a realtime one ran on the safe command. The node subscribes
+    again best effort, says so naming the publisher, and steps with the commands: in lockstep
+    every state after the first shows its answer; in realtime, at 20 Hz over 1 s, most do
+    (a busy machine may leave a period on the last command or, after ``max_lag``, the safe one).
+    """
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    sim_node = simulator(ros_context, mode=mode, profile='ideal', rate=20.0, duration=1.0,
+                         lockstep_timeout=5.0, command_timeout=1.0)
+    responder = Responder(ros_context, lambda k, msg: (0.02, -0.01))
+    responder.destroy_publisher(responder.publisher)
+    responder.publisher = responder.create_publisher(
+        Float64MultiArray, COMMAND_TOPIC,
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    logs = []
+    responder.create_subscription(
+        Log, '/rosout', lambda m: logs.append(m.msg) if m.name == 'softleg_simulator' else None,
+        QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    run(ros_context, [sim_node, responder], sim_node)
+    assert sim_node.finished.result() == COMPLETE
+    assert any('commands taken best effort: their publisher /responder' in text
+               for text in logs), logs
+    motors = [motor_of(m) for m in responder.states[1:]]
+    held = sum(m == pytest.approx((0.02, -0.01), abs=1e-12) for m in motors)
+    assert held == len(motors) == 20 if mode == 'lockstep' else held >= 10, motors
 
 
 def test_bad_commands_are_rejected_and_the_last_good_one_held(ros_context):

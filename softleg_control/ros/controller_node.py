@@ -33,8 +33,8 @@ controller answers the newest state instead of a backlog of stale ones (lossless
 where one state is in flight at a time); the publishers keep the last :data:`PUBLISHER_DEPTH`.
 A joint state publisher that offers best effort only (a hardware driver's sensor-data QoS),
 which a reliable subscription cannot match, is heard all the same: once the ROS graph shows
-one (checked every :data:`OFFER_CHECK`), the node subscribes again best effort and warns,
-naming it.
+one (checked every :data:`~softleg_control.ros.input_sources.OFFER_CHECK`), the node
+subscribes again best effort and warns, naming it.
 
 Serialized messages: the joint states are taken as CDR bytes and decoded by
 :class:`~softleg_control.bags.codec.JointStateDecoder`, the command and the state published
@@ -141,6 +141,7 @@ from softleg_control.models.base import MechanicalModel
 from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import (
+    OFFER_CHECK,
     InputSource,
     best_effort_publishers,
     best_effort_qos,
@@ -168,9 +169,6 @@ PUBLISHER_DEPTH = 10
 """History [messages] of the command and state publishers: 10, as the simulator's (see
 :data:`softleg_sim.ros.simulator_node.PUBLISHER_DEPTH`: a deeper one stalled the publisher ~2 s
 after a reliable subscriber was SIGKILLed)."""
-
-OFFER_CHECK = 0.5
-"""Period [s, wall clock] of the search for a best-effort joint state publisher (QoS)."""
 
 STALE_HOLD = 1.0
 """Time [s, wall clock] ``/diagnostics`` stays ERROR after the last late state: one publication

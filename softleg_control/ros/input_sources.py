@@ -37,9 +37,10 @@ from softleg_control.bags.codec import leading_stamp
 from softleg_control.sources import SourceTracker
 from softleg_control.topics import CLOCK
 
-__all__ = ['REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'OneClockTimeSource',
-           'best_effort_publishers', 'best_effort_qos', 'follow_one_clock', 'graph_publishers',
-           'publishers_text', 'subscribe_polled', 'subscribe_with_info', 'take_all']
+__all__ = ['OFFER_CHECK', 'REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'OneClockTimeSource',
+           'best_effort_publishers', 'best_effort_qos', 'destroy_polled', 'follow_one_clock',
+           'graph_publishers', 'publishers_text', 'subscribe_polled', 'subscribe_with_info',
+           'take_all']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -49,6 +50,10 @@ SOURCE_TIMEOUT = 0.5
 REPORT_HOLD = 1.0
 """Time [s, wall clock] ``/diagnostics`` stays ``ERROR`` after the last foreign message: one
 publication (1 Hz) at least reports each episode."""
+
+OFFER_CHECK = 0.5
+"""Period [s, wall clock] of a node's search for a best-effort publisher of its input
+(:func:`best_effort_publishers`): a peer that appears is heard within it."""
 
 UNSUPPORTED = 2**64 - 1
 """``RMW_MESSAGE_INFO_SEQUENCE_NUMBER_UNSUPPORTED``: the RMW does not number the messages."""
@@ -83,11 +88,22 @@ def subscribe_polled(node: Node, msgtype, topic: str, qos) -> Subscription:
     Python callback each). The subscription is left out of the node's list, which every
     executor reads (rclpy's ``EventsExecutor`` ignores callback groups, so a group that never
     runs would not keep it out); the node destroys it no more, its owner must
-    (``Subscription.destroy``, before ``Node.destroy_node``).
+    (:func:`destroy_polled`, before ``Node.destroy_node``).
     """
     subscription = node.create_subscription(msgtype, topic, _never_called, qos, raw=True)
     node._subscriptions.remove(subscription)   # rclpy has no public way to keep it out
     return subscription
+
+
+def destroy_polled(node: Node, subscription: Subscription) -> None:
+    """Destroy a :func:`subscribe_polled` subscription of ``node``, and its event handlers.
+
+    The handlers (rclpy's incompatible-QoS warnings, ...) are the node's waitables: left there,
+    an executor would wait on a destroyed handle.
+    """
+    for handler in subscription.event_handlers:
+        node.remove_waitable(handler)
+    subscription.destroy()
 
 
 def _never_called(message) -> None:

@@ -55,7 +55,10 @@ stands on a floor and publishes ``/body/odometry`` too, its base link's pose and
 ``_y``, ``_z`` [m] per foot link (:data:`softleg_sim.description.FOOT_VALUES`).
 
 QoS: reliable, volatile, keep last 10 (a lockstep run must not lose a message; the
-publishers' depth is :data:`PUBLISHER_DEPTH`).
+publishers' depth is :data:`PUBLISHER_DEPTH`). A command publisher that offers best effort only,
+which a reliable subscription cannot match, is heard all the same: once the ROS graph shows one
+(checked every :data:`~softleg_control.ros.input_sources.OFFER_CHECK`), the node subscribes
+again best effort (the commands the old subscription held taken first) and warns, naming it.
 
 Stepping (``mode``)
 -------------------
@@ -168,6 +171,7 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMessage
 from sensor_msgs.msg import JointState
@@ -182,7 +186,11 @@ from softleg_control.models.description import DescriptionModel
 from softleg_control.ros.compiled_start import CompiledStart
 from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher
 from softleg_control.ros.input_sources import (
+    OFFER_CHECK,
     InputSource,
+    best_effort_publishers,
+    best_effort_qos,
+    destroy_polled,
     subscribe_polled,
     subscribe_with_info,
     take_all,
@@ -333,13 +341,8 @@ class SimulatorNode(CheckedParameters, Node):
                                                 PUBLISHER_DEPTH)
         self._clock_pub = self.create_publisher(ClockMessage, CLOCK, PUBLISHER_DEPTH)
         self._polled = settings.mode == 'realtime'   # commands taken at the tick (docstring)
-        if self._polled:
-            self._command_sub = subscribe_polled(
-                self, Float64MultiArray, self._value('command_topic'), 10)
-        else:
-            self._command_sub = subscribe_with_info(
-                self, Float64MultiArray, self._value('command_topic'), self._on_command, 10,
-                raw=True)
+        self._command_sub = self._subscribe_commands(self._value('command_topic'),
+                                                     QoSProfile(depth=10))
         self.input_source = InputSource(self, self._command_sub.topic_name,
                                    self.get_parameter('allow_multiple_publishers').value)
         if self._free_body:
@@ -369,6 +372,7 @@ class SimulatorNode(CheckedParameters, Node):
             self._tick_timer = self.create_timer(self.sim.dt, self._on_tick, clock=steady,
                                                  autostart=False)
         self._start_timer = self.create_timer(START_POLL, self._try_start, clock=steady)
+        self._offers = self.create_timer(OFFER_CHECK, self._check_offers, clock=steady)
         self._diagnostics = DiagnosticsPublisher(self, self._diagnostic_status,
                                                  lambda: self._clock_msg.clock)
         leg, effects = settings.leg, settings.effects
@@ -654,6 +658,31 @@ class SimulatorNode(CheckedParameters, Node):
             throttle_duration_sec=LOG_PERIOD)
         self._advance()
 
+    def _subscribe_commands(self, topic: str, qos: QoSProfile):
+        """The command subscription: taken at the tick (realtime) or a callback (lockstep)."""
+        if self._polled:
+            return subscribe_polled(self, Float64MultiArray, topic, qos)
+        return subscribe_with_info(self, Float64MultiArray, topic, self._on_command, qos,
+                                   raw=True)
+
+    def _check_offers(self) -> None:
+        """Subscribe the commands best effort once a publisher offers no more (docstring)."""
+        topic = self._command_sub.topic_name
+        names = best_effort_publishers(self, topic)
+        if not names:
+            return
+        self._offers.cancel()
+        old = self._command_sub
+        if self._polled:
+            self._take_commands(time.monotonic_ns())   # what the old one holds, first
+            destroy_polled(self, old)
+        else:
+            self.destroy_subscription(old)
+        self._command_sub = self._subscribe_commands(topic, best_effort_qos(old.qos_profile))
+        self.get_logger().warning(
+            f'commands taken best effort: their publisher {", ".join(names)} offers no '
+            'reliability (a reliable subscription would receive nothing from it)')
+
     def _take_commands(self, now: int) -> None:
         """Realtime: the commands queued since the last tick, each at its arrival time.
 
@@ -855,7 +884,7 @@ class SimulatorNode(CheckedParameters, Node):
         if getattr(self, '_compiled_start', None) is not None:
             self._compiled_start.close()
         if getattr(self, '_polled', False):
-            self._command_sub.destroy()   # not the node's: subscribe_polled
+            destroy_polled(self, self._command_sub)   # not the node's: subscribe_polled
         super().destroy_node()
 
 
