@@ -70,6 +70,19 @@ def _executor(kind: str, context=None):
         context=context)
 
 
+def _serve(node, executor_kind: str) -> int:
+    """Spin ``node`` until SIGINT (a peer's process)."""
+    executor = _executor(executor_kind)
+    executor.add_node(node)
+    never = rclpy.task.Future()
+    try:
+        while rclpy.ok():   # the events executor's spin does not return at shutdown (7.1)
+            executor.spin_until_future_complete(never, timeout_sec=1.0)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    return 0
+
+
 def echo(args) -> int:
     """The controller's part: one answer per joint state."""
     rclpy.init()
@@ -100,15 +113,7 @@ def echo(args) -> int:
     node.create_subscription(JointState, STATES, on_state, 1, raw=args.raw)
     if args.clock:
         node.create_subscription(ClockMsg, CLOCK, lambda msg: None, 10)
-    executor = _executor(args.executor)
-    executor.add_node(node)
-    never = rclpy.task.Future()
-    try:
-        while rclpy.ok():   # the events executor's spin does not return at shutdown (7.1)
-            executor.spin_until_future_complete(never, timeout_sec=1.0)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    return 0
+    return _serve(node, args.executor)
 
 
 def listen(args) -> int:
@@ -119,15 +124,7 @@ def listen(args) -> int:
     for topic, msgtype in ((CLOCK, ClockMsg), (STATES, JointState),
                            (COMMANDS, Float64MultiArray), (STATE, JointState)):
         node.create_subscription(msgtype, topic, kept.append, 1000, raw=True)
-    executor = _executor(args.executor)
-    executor.add_node(node)
-    never = rclpy.task.Future()
-    try:
-        while rclpy.ok():
-            executor.spin_until_future_complete(never, timeout_sec=1.0)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    return 0
+    return _serve(node, args.executor)
 
 
 def _cpu_s(pid: int) -> float:

@@ -143,8 +143,7 @@ from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublishe
 from softleg_control.ros.input_sources import (
     OFFER_CHECK,
     InputSource,
-    best_effort_publishers,
-    best_effort_qos,
+    follow_best_effort,
     follow_one_clock,
     subscribe_with_info,
 )
@@ -442,18 +441,13 @@ class ControllerNode(CheckedParameters, Node):
 
     def _check_offers(self) -> None:
         """Subscribe the joint states best effort once a publisher offers no more (QoS)."""
-        topic = self._subscription.topic_name
-        names = best_effort_publishers(self, topic)
-        if not names:
-            return
-        self._offers.cancel()
-        qos = best_effort_qos(self._subscription.qos_profile)
-        self.destroy_subscription(self._subscription)
-        self._subscription = subscribe_with_info(self, JointState, topic, self._on_joint_state,
-                                                 qos, raw=True)
-        self.get_logger().warning(
-            f'joint states taken best effort: their publisher {", ".join(names)} offers no '
-            'reliability (a reliable subscription would receive nothing from it)')
+        def resubscribe(qos: QoSProfile) -> None:
+            topic = self._subscription.topic_name
+            self.destroy_subscription(self._subscription)
+            self._subscription = subscribe_with_info(self, JointState, topic,
+                                                     self._on_joint_state, qos, raw=True)
+        if follow_best_effort(self, self._subscription, 'joint states', resubscribe):
+            self._offers.cancel()
 
     def _on_timeout(self) -> None:
         self._watchdog.cancel()

@@ -38,9 +38,9 @@ from softleg_control.sources import SourceTracker
 from softleg_control.topics import CLOCK
 
 __all__ = ['OFFER_CHECK', 'REPORT_HOLD', 'SOURCE_TIMEOUT', 'InputSource', 'OneClockTimeSource',
-           'best_effort_publishers', 'best_effort_qos', 'destroy_polled', 'follow_one_clock',
-           'graph_publishers', 'publishers_text', 'subscribe_polled', 'subscribe_with_info',
-           'take_all']
+           'best_effort_publishers', 'best_effort_qos', 'destroy_polled', 'follow_best_effort',
+           'follow_one_clock', 'graph_publishers', 'publishers_text', 'subscribe_polled',
+           'subscribe_with_info', 'take_all']
 
 SOURCE_TIMEOUT = 0.5
 """Silence [s, wall clock] after which a source is dead. A peer restarts in more than a second
@@ -143,6 +143,23 @@ def best_effort_qos(qos: QoSProfile) -> QoSProfile:
     """``qos`` with best-effort reliability: it matches every publisher, reliable or not."""
     return QoSProfile(history=qos.history, depth=qos.depth, durability=qos.durability,
                       reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def follow_best_effort(node: Node, subscription: Subscription, what: str,
+                       resubscribe: Callable[[QoSProfile], None]) -> bool:
+    """Subscribe again best effort if a publisher of the topic offers no more; whether it did.
+
+    ``resubscribe(qos)`` replaces ``subscription`` by one of ``qos`` (its own, best effort);
+    the node warns, naming the publishers and ``what`` it takes.
+    """
+    names = best_effort_publishers(node, subscription.topic_name)
+    if not names:
+        return False
+    resubscribe(best_effort_qos(subscription.qos_profile))
+    node.get_logger().warning(
+        f'{what} taken best effort: their publisher {", ".join(names)} offers no reliability '
+        '(a reliable subscription would receive nothing from it)')
+    return True
 
 
 def publishers_text(node: Node, topic: str) -> str:

@@ -136,8 +136,7 @@ from softleg_control.models import DEFAULT_ROBOT, MODELS, free_body, robot_class
 from softleg_control.ros.diagnostics import PERIOD
 from softleg_control.ros.input_sources import (
     InputSource,
-    best_effort_publishers,
-    best_effort_qos,
+    follow_best_effort,
     graph_publishers,
     subscribe_with_info,
 )
@@ -273,7 +272,6 @@ class Recorder(CheckedParameters, Node):
                                or name.partition('.')[0] in groups)
         self._raw_subscriptions: dict[str, object] = {}
         self._record: dict[str, object] = {}   # topic -> record(data, info) of one message
-        self._types: dict[str, str] = {}       # topic -> its message type, as subscribed
         self._best_effort: set[str] = set()    # topics subscribed best effort (QoS)
         self._polled = _Polled()
         self._clocks: deque[tuple[int, int]] = deque(maxlen=CLOCK_HISTORY)
@@ -468,23 +466,27 @@ class Recorder(CheckedParameters, Node):
                 follow(data)
 
         self._record[topic] = record
-        self._listen(topic, msgtype, best_effort_publishers(self, topic))
+        self._listen(topic, message_class(msgtype), self._qos)
+        self._follow_offers(topic)
         self._pending.remove(topic)
 
-    def _listen(self, topic: str, msgtype: str, best_effort: list[str]) -> None:
-        """Subscribe ``topic``, best effort if ``best_effort`` names publishers (docstring)."""
-        qos = self._qos
-        if best_effort:
-            qos = best_effort_qos(qos)
-            self._best_effort.add(topic)
-            self.get_logger().warning(
-                f'recording {topic!r} best effort: its publisher {", ".join(best_effort)} '
-                'offers no reliability (a reliable subscription would receive nothing from '
-                'it); lost samples are not resent')
+    def _listen(self, topic: str, msgclass, qos: QoSProfile) -> None:
+        """Subscribe ``topic`` with ``qos`` (module docstring)."""
         self._raw_subscriptions[topic] = subscribe_with_info(
-            self, message_class(msgtype), topic, self._guarded(self._record[topic]), qos,
-            raw=True, callback_group=self._polled)
-        self._types[topic] = msgtype
+            self, msgclass, topic, self._guarded(self._record[topic]), qos, raw=True,
+            callback_group=self._polled)
+
+    def _follow_offers(self, topic: str) -> None:
+        """Take ``topic`` best effort once a publisher of it offers no more (docstring)."""
+        old = self._raw_subscriptions[topic]
+
+        def resubscribe(qos: QoSProfile) -> None:
+            self._drain()   # what the reliable subscription holds comes first
+            self.destroy_subscription(self._raw_subscriptions.pop(topic))
+            self._listen(topic, old.msg_type, qos)
+        if follow_best_effort(self, old, f'{topic!r} (recorded; lost samples are not resent)',
+                              resubscribe):
+            self._best_effort.add(topic)
 
 
     def _clock_time(self, published_ns: int) -> int:
@@ -526,10 +528,7 @@ class Recorder(CheckedParameters, Node):
 
     def _discover(self) -> None:
         for topic in [t for t in self._raw_subscriptions if t not in self._best_effort]:
-            if best_effort := best_effort_publishers(self, topic):   # subscribed again
-                self._drain()   # what the reliable subscription holds comes first
-                self.destroy_subscription(self._raw_subscriptions.pop(topic))
-                self._listen(topic, self._types[topic], best_effort)
+            self._follow_offers(topic)
         if not self._pending:
             return
         types = dict(self.get_topic_names_and_types())

@@ -188,9 +188,8 @@ from softleg_control.ros.diagnostics import ERROR, OK, WARN, DiagnosticsPublishe
 from softleg_control.ros.input_sources import (
     OFFER_CHECK,
     InputSource,
-    best_effort_publishers,
-    best_effort_qos,
     destroy_polled,
+    follow_best_effort,
     subscribe_polled,
     subscribe_with_info,
     take_all,
@@ -667,21 +666,16 @@ class SimulatorNode(CheckedParameters, Node):
 
     def _check_offers(self) -> None:
         """Subscribe the commands best effort once a publisher offers no more (docstring)."""
-        topic = self._command_sub.topic_name
-        names = best_effort_publishers(self, topic)
-        if not names:
-            return
-        self._offers.cancel()
-        old = self._command_sub
-        if self._polled:
-            self._take_commands(time.monotonic_ns())   # what the old one holds, first
-            destroy_polled(self, old)
-        else:
-            self.destroy_subscription(old)
-        self._command_sub = self._subscribe_commands(topic, best_effort_qos(old.qos_profile))
-        self.get_logger().warning(
-            f'commands taken best effort: their publisher {", ".join(names)} offers no '
-            'reliability (a reliable subscription would receive nothing from it)')
+        def resubscribe(qos: QoSProfile) -> None:
+            old, topic = self._command_sub, self._command_sub.topic_name
+            if self._polled:
+                self._take_commands(time.monotonic_ns())   # what the old one holds, first
+                destroy_polled(self, old)
+            else:
+                self.destroy_subscription(old)
+            self._command_sub = self._subscribe_commands(topic, qos)
+        if follow_best_effort(self, self._command_sub, 'commands', resubscribe):
+            self._offers.cancel()
 
     def _take_commands(self, now: int) -> None:
         """Realtime: the commands queued since the last tick, each at its arrival time.
