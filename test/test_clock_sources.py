@@ -85,6 +85,18 @@ def test_the_controller_keeps_the_time_of_the_first_clock(ros_context, allow, ex
             deliver(executor, intruder, 500 * S + k * MS,
                     lambda k=k: node.clock_source.tracker.foreign >= k + 1)
         assert node_ns(node) == (500 * S + 2 * MS if allow else first)
+        # /diagnostics (1 Hz) says ERROR while foreign clocks come (and REPORT_HOLD after the
+        # last), naming both publishers: the intruder repeats its last clock until a report
+        # is out (a fixed wait let a loaded machine's late timer miss the 1 s hold)
+        deliver(executor, intruder, 500 * S + 2 * MS, lambda: any(
+            s.level == DiagnosticStatus.ERROR for s in simulator.diagnostics))
+        status = next(s for s in simulator.diagnostics if s.level == DiagnosticStatus.ERROR)
+        assert '2 sources on /clock' in status.message, status.message
+        assert '/fake_simulator (gid ' in status.message and '/intruder (gid ' in status.message
+        assert ('acting on all of them' if allow else 'ignoring all but the first') \
+            in status.message
+        values = dict((v.key, v.value) for v in status.values)
+        assert int(values['foreign_clocks']) >= 3 and values['foreign_messages'] == '0'
         deliver(executor, simulator, first + MS, lambda: node_ns(node) == first + MS)
         # bytes that hold no time (a raw publisher's 4): ignored, one error logged
         source = node._time_source
@@ -93,16 +105,6 @@ def test_the_controller_keeps_the_time_of_the_first_clock(ros_context, allow, ex
             simulator.publisher.publish(b'\x00\x01\x00\x00')
             spin_until(executor, lambda: source._undecoded > 0, 0.5)
         assert source._undecoded and node_ns(node) == first + MS
-        # /diagnostics (1 Hz) says ERROR, naming both publishers
-        assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR
-                                                for s in simulator.diagnostics), TIMEOUT)
-        status = next(s for s in simulator.diagnostics if s.level == DiagnosticStatus.ERROR)
-        assert '2 sources on /clock' in status.message, status.message
-        assert '/fake_simulator (gid ' in status.message and '/intruder (gid ' in status.message
-        assert ('acting on all of them' if allow else 'ignoring all but the first') \
-            in status.message
-        values = dict((v.key, v.value) for v in status.values)
-        assert int(values['foreign_clocks']) >= 3 and values['foreign_messages'] == '0'
         # the intruder gone: REPORT_HOLD (1 s) after its last clock the report ends
         executor.remove_node(intruder)
         intruder.destroy_node()
@@ -153,12 +155,14 @@ def test_the_recorder_times_the_commands_by_the_first_clock(ros_context, tmp_pat
         # allowed, by the intruder's (500.002 s)
         commands.publish(Float64MultiArray(data=[0.01, -0.01]))
         assert spin_until(executor, lambda: recorder.counts[COMMANDS] == 1, TIMEOUT)
-        assert spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR
-                                                for s in simulator.diagnostics), TIMEOUT)
+        # ERROR while foreign clocks come (and 1 s after the last): the intruder repeats its
+        # last clock until the 1 Hz report is out (a loaded machine's late timer missed the hold)
+        deliver(executor, intruder, 500 * S + 2 * MS, lambda: any(
+            s.level == DiagnosticStatus.ERROR for s in simulator.diagnostics))
         status = next(s for s in simulator.diagnostics if s.level == DiagnosticStatus.ERROR)
         assert '2 sources on /clock' in status.message, status.message
         assert '/fake_simulator (gid ' in status.message and '/intruder (gid ' in status.message
-        assert dict((v.key, v.value) for v in status.values)['foreign_clocks'] == '3'
+        assert int(dict((v.key, v.value) for v in status.values)['foreign_clocks']) >= 3
         # the intruder gone: OK once its report's hold (1 s) is over
         executor.remove_node(intruder)
         intruder.destroy_node()
@@ -174,6 +178,6 @@ def test_the_recorder_times_the_commands_by_the_first_clock(ros_context, tmp_pat
         (command,) = [t for c, t, _ in reader.messages() if c.topic == COMMANDS]
         clocks = sorted(t for c, t, _ in reader.messages() if c.topic == '/clock')
     assert command == (500 * S + 2 * MS if allow else 10 * S + 99 * MS)
-    assert clocks[-3:] == [500 * S + k * MS for k in range(3)]   # all recorded either way
+    assert sorted(set(clocks))[-3:] == [500 * S + k * MS for k in range(3)]   # recorded either way
     with pytest.raises(RecordingError, match='/clock came from 2 sources'):
         check_sources(path)
