@@ -430,10 +430,11 @@ def test_records_best_effort_publishers_of_known_and_discovered_topics(ros_conte
     appears: the recorder subscribes it again best effort, keeping the first samples.
     ``/notes`` is discovered with a best-effort publisher only: subscribed best effort at once.
     """
+    from rcl_interfaces.msg import Log
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
@@ -449,6 +450,10 @@ def test_records_best_effort_publishers_of_known_and_discovered_topics(ros_conte
     executor.add_node(recorder)
     executor.add_node(source)
     best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    logs = []
+    source.create_subscription(
+        Log, '/rosout', lambda m: logs.append(m.msg) if m.name == 'softleg_recorder' else None,
+        QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     try:
         reliable = source.create_publisher(JointState, '/joint_states', 10)
         wait_for_matching(executor, [reliable], timeout=TIMEOUT)
@@ -466,6 +471,10 @@ def test_records_best_effort_publishers_of_known_and_discovered_topics(ros_conte
             notes.publish(String(data=text))
         assert spin_until(executor, lambda: recorder.counts['/joint_states'] == 6
                           and recorder.counts['/notes'] == 2, timeout=TIMEOUT)
+        for topic in ('/joint_states', '/notes'):   # said once each, naming the publisher
+            assert spin_until(executor, lambda topic=topic: sum(
+                f"'{topic}' taken best effort: their publisher /driver " in text
+                for text in logs) == 1, timeout=TIMEOUT), logs
     finally:
         recorder.destroy_node()
         source.destroy_node()

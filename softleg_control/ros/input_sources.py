@@ -158,7 +158,7 @@ def follow_best_effort(node: Node, subscription: Subscription, what: str,
     resubscribe(best_effort_qos(subscription.qos_profile))
     node.get_logger().warning(
         f'{what} taken best effort: their publisher {", ".join(names)} offers no reliability '
-        '(a reliable subscription would receive nothing from it)')
+        '(a reliable subscription would receive nothing from it); lost samples are not resent')
     return True
 
 

@@ -484,10 +484,8 @@ class Recorder(CheckedParameters, Node):
             self._drain()   # what the reliable subscription holds comes first
             self.destroy_subscription(self._raw_subscriptions.pop(topic))
             self._listen(topic, old.msg_type, qos)
-        if follow_best_effort(self, old, f'{topic!r} (recorded; lost samples are not resent)',
-                              resubscribe):
+        if follow_best_effort(self, old, f'{topic!r}', resubscribe):
             self._best_effort.add(topic)
-
 
     def _clock_time(self, published_ns: int) -> int:
         """Bag time [ns] of an unstamped message published at ``published_ns`` [ns].
