@@ -89,6 +89,13 @@ def echo(args) -> int:
     node = rclpy.create_node('pingpong_echo')
     pub = node.create_publisher(Float64MultiArray, COMMANDS, 10)
     command = Float64MultiArray()
+    state_pub = node.create_publisher(JointState, STATE, 10) if args.state else None
+    state = serialize_message(JointState(name=[f'field{i}' for i in range(14)],
+                                         position=[0.0] * 14))   # 14 fields, as the controller's
+
+    def publish_state() -> None:
+        if state_pub is not None:
+            state_pub.publish(state)
     if args.raw:
         # position, velocity, effort of two doubles each end the message: each a count, 4
         # pad bytes (8-byte alignment) and 16 bytes, so position starts 64 bytes from the end
@@ -97,19 +104,15 @@ def echo(args) -> int:
         assert deserialize_message(_ARRAY.pack(_CDR_LE, 0, 0, 2, 1.0, 2.0),
                                    Float64MultiArray).data.tolist() == [1.0, 2.0]
 
-        state_pub = node.create_publisher(JointState, STATE, 10)
-        state = serialize_message(JointState(name=[f'field{i}' for i in range(14)],
-                                             position=[0.0] * 14))
-
         def on_state(raw: bytes) -> None:
             x1, x2 = struct.unpack_from('<2d', raw, len(raw) - 64)
             pub.publish(_ARRAY.pack(_CDR_LE, 0, 0, 2, 0.1 * x1, 0.1 * x2))
-            if args.state:
-                state_pub.publish(state)
+            publish_state()
     else:
         def on_state(msg: JointState) -> None:
             command.data = [0.1 * msg.position[0], 0.1 * msg.position[1]]
             pub.publish(command)
+            publish_state()
     node.create_subscription(JointState, STATES, on_state, 1, raw=args.raw)
     if args.clock:
         node.create_subscription(ClockMsg, CLOCK, lambda msg: None, 10)
@@ -165,6 +168,7 @@ def drive(args) -> int:
     raw_state = bytearray(serialize_message(state))
     tick = ClockMsg()
     total = args.warmup + args.count
+    period_ns = round(1e9 / args.rate)
     sent = np.zeros(total, dtype=np.int64)
     answered = np.zeros(total, dtype=np.int64)
     index = [0]
@@ -185,23 +189,19 @@ def drive(args) -> int:
             done.set_result(True)
             index[0] = total + 1
             return
-        t_ns = i * 1_000_000
-        tick.clock.sec, tick.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        tick.clock.sec, tick.clock.nanosec = divmod(i * period_ns, 1_000_000_000)
         if args.raw:   # the stamp is the first field of both: 8 bytes after the CDR header
             stamp = struct.pack('<iI', tick.clock.sec, tick.clock.nanosec)
-            if not args.no_clock:
-                clock_pub.publish(_CDR_LE + stamp)
-            raw_state[4:12] = stamp
-            sent[i] = time.monotonic_ns()
-            index[0] = i + 1
-            state_pub.publish(bytes(raw_state))
-            return
+            clock, raw_state[4:12] = _CDR_LE + stamp, stamp
+            joints = bytes(raw_state)
+        else:
+            clock, joints = tick, state
+            state.header.stamp = tick.clock
         if not args.no_clock:
-            clock_pub.publish(tick)
-        state.header.stamp = tick.clock
+            clock_pub.publish(clock)
         sent[i] = time.monotonic_ns()
         index[0] = i + 1
-        state_pub.publish(state)
+        state_pub.publish(joints)
 
     node.create_subscription(Float64MultiArray, COMMANDS, on_command, 10)
     executor = _executor(args.executor)
@@ -213,7 +213,6 @@ def drive(args) -> int:
         time.sleep(0.05)
     time.sleep(0.5)   # the echo's own matching
     steady = Clock(clock_type=ClockType.STEADY_TIME)
-    period_ns = round(1e9 / args.rate)
     start = time.monotonic_ns() + period_ns
     while not done.done():
         now = time.monotonic_ns()
